@@ -1,0 +1,40 @@
+# The two commands a new user needs: `make demo` and `make test`.
+# Each creates .venv with Python 3.12 (drake 1.58 needs it) when missing and
+# installs the project editable with its dev extra before it runs.
+
+VENV := .venv
+STAMP := $(VENV)/.installed-stamp
+# The first interpreter found that really is Python 3.12 (a pyenv shim may
+# exist on the PATH and still not run).
+PYTHON312 := $(shell for p in python3.12 $$(pyenv root 2>/dev/null)/versions/3.12*/bin/python3.12 \
+	$$HOME/.pyenv/versions/3.12*/bin/python3.12 /usr/local/bin/python3.12 /usr/bin/python3.12; do \
+	"$$p" -c 'import sys; assert sys.version_info[:2] == (3, 12)' >/dev/null 2>&1 && { echo "$$p"; break; }; \
+	done)
+
+.PHONY: demo test lint bench clean
+
+$(VENV)/bin/python:
+	@if [ -z "$(PYTHON312)" ]; then \
+		echo "error: Python 3.12 not found; install it (e.g. 'pyenv install 3.12') - drake 1.58 needs it"; \
+		exit 1; fi
+	"$(PYTHON312)" -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --quiet --upgrade pip
+
+$(STAMP): pyproject.toml | $(VENV)/bin/python
+	$(VENV)/bin/python -m pip install --quiet -e '.[dev]'
+	@touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/fgm-drake demo --output demo_output
+
+test: $(STAMP)
+	$(VENV)/bin/python -m pytest
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check fgm_drake systems tests benchmarks tools
+
+bench: $(STAMP)
+	$(VENV)/bin/python benchmarks/planner.py
+
+clean:
+	rm -rf $(VENV) demo_output build *.egg-info

@@ -1,0 +1,35 @@
+"""fgm_drake: grasp planning with adaptive fuzzy Gaussian mixture models.
+
+The numpy core (this package without ``fgm_drake.systems``) never imports
+pydrake. Typical use::
+
+    from fgm_drake import CameraIntrinsics, segment, plan_grasp
+    mask = segment(color, depth, background_color, background_depth)
+    plan = plan_grasp(mask, depth, CameraIntrinsics(525, 525, 319.5, 239.5))
+"""
+
+from fgm_drake.camera import CameraIntrinsics, back_project
+from fgm_drake.config import GripperSpec, PlannerConfig
+from fgm_drake.mixture import ConvergenceWarning, FuzzyGaussianMixture
+from fgm_drake.planner import Candidate, Grasp, GraspPlan, plan_grasp
+from fgm_drake.rectangle import GraspRectangle, rectangle_from_gaussian
+from fgm_drake.segmentation import intersection_over_union, segment
+
+__all__ = [
+    "CameraIntrinsics",
+    "Candidate",
+    "ConvergenceWarning",
+    "FuzzyGaussianMixture",
+    "Grasp",
+    "GraspPlan",
+    "GraspRectangle",
+    "GripperSpec",
+    "PlannerConfig",
+    "back_project",
+    "intersection_over_union",
+    "plan_grasp",
+    "rectangle_from_gaussian",
+    "segment",
+]
+
+__version__ = "0.1.0"

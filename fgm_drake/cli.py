@@ -1,0 +1,194 @@
+"""The ``fgm-drake`` command line.
+
+``fgm-drake plan`` plans a grasp from RGB-D image files; ``fgm-drake demo``
+plans one on the bundled example and says where the results are.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from fgm_drake.camera import CameraIntrinsics
+from fgm_drake.config import GripperSpec, PlannerConfig
+from fgm_drake.io import read_color, read_depth, write_color
+from fgm_drake.overlay import draw_plan
+from fgm_drake.planner import GraspPlan, plan_grasp
+from fgm_drake.segmentation import segment
+
+logger = logging.getLogger("fgm_drake")
+
+EXAMPLE_NAME = "tape"
+
+
+def example_dir(name: str = EXAMPLE_NAME) -> Path:
+    """The folder of a bundled RGB-D example (colour, depth, backgrounds, camera.json)."""
+    return Path(str(resources.files("fgm_drake.data") / "examples" / name))
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return value
+
+
+def _intrinsics(text: str) -> CameraIntrinsics:
+    try:
+        return CameraIntrinsics.from_string(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def run_plan(
+    *,
+    color: Path,
+    depth: Path,
+    background_color: Path,
+    background_depth: Path,
+    intrinsics: CameraIntrinsics,
+    depth_scale: float = 0.001,
+    config: PlannerConfig | None = None,
+    gripper: GripperSpec | None = None,
+    output: Path | None = None,
+    overlay: Path | None = None,
+) -> tuple[GraspPlan, dict]:
+    """Reads the four images, segments, plans, and writes what was asked.
+
+    Returns the plan and its JSON-ready dict (with the mask's pixel count).
+    """
+    config = config or PlannerConfig()
+    color_image = read_color(color)
+    depth_image = read_depth(depth, depth_scale)
+    background_color_image = read_color(background_color)
+    background_depth_image = read_depth(background_depth, depth_scale)
+    mask = segment(
+        color_image, depth_image, background_color_image, background_depth_image, config
+    )
+    plan = plan_grasp(mask, depth_image, intrinsics, gripper, config)
+    result = plan.to_dict()
+    result["mask_pixels"] = int(np.count_nonzero(mask))
+    if output is not None:
+        output.parent.mkdir(parents=True, exist_ok=True)
+        output.write_text(json.dumps(result, indent=2) + "\n")
+    if overlay is not None:
+        overlay.parent.mkdir(parents=True, exist_ok=True)
+        write_color(overlay, draw_plan(plan, mask, color_image))
+    return plan, result
+
+
+def _summary(plan: GraspPlan) -> str:
+    if plan.grasp is None:
+        return f"no feasible grasp: {plan.reason}"
+    g = plan.grasp
+    p = g.X_CG[:3, 3]
+    return (
+        f"grasp at K={plan.k}: centre ({g.candidate.rectangle.center_px[0]:.1f}, "
+        f"{g.candidate.rectangle.center_px[1]:.1f}) px, closing angle "
+        f"{np.degrees(g.candidate.rectangle.angle_rad):.1f} deg, S(R)={g.candidate.quality:.3f}, "
+        f"opening {g.opening_m * 1000:.1f} mm, p_CG=({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m, "
+        f"planned in {plan.timing_ms['total']:.1f} ms"
+    )
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    plan, result = run_plan(
+        color=args.color,
+        depth=args.depth,
+        background_color=args.background_color,
+        background_depth=args.background_depth,
+        intrinsics=args.intrinsics,
+        depth_scale=args.depth_scale,
+        output=args.output,
+        overlay=args.overlay,
+    )
+    if args.output is None:
+        json.dump(result, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    print(_summary(plan), file=sys.stderr if args.output is None else sys.stdout)
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    folder = example_dir()
+    camera = json.loads((folder / "camera.json").read_text())
+    output: Path = args.output
+    plan, _ = run_plan(
+        color=folder / "color.png",
+        depth=folder / "depth.png",
+        background_color=folder / "background_color.png",
+        background_depth=folder / "background_depth.png",
+        intrinsics=CameraIntrinsics(camera["fx"], camera["fy"], camera["cx"], camera["cy"]),
+        depth_scale=camera["depth_scale"],
+        output=output / "plan.json",
+        overlay=output / "plan.png",
+    )
+    print(f"bundled example: {folder}")
+    print(_summary(plan))
+    for candidate in plan.candidates:
+        verdict = "chosen" if plan.grasp and candidate is plan.grasp.candidate else (
+            candidate.rejected or "feasible"
+        )
+        print(f"  K={candidate.k} component {candidate.component}: {verdict}")
+    print(f"wrote {output / 'plan.json'} and {output / 'plan.png'}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="fgm-drake",
+        description="Grasp planning with adaptive fuzzy Gaussian mixture models.",
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="log what the planner does")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    plan = commands.add_parser(
+        "plan",
+        help="plan a grasp from RGB-D image files",
+        description="Segment the object against a background pair and plan a grasp.",
+    )
+    plan.add_argument("--color", type=Path, required=True, help="colour image (PNG/JPEG)")
+    plan.add_argument("--depth", type=Path, required=True,
+                      help="depth image: 16-bit PNG in depth-scale units, or .npy metres")
+    plan.add_argument("--background-color", type=Path, required=True,
+                      help="colour image of the scene without the object")
+    plan.add_argument("--background-depth", type=Path, required=True,
+                      help="depth image of the scene without the object")
+    plan.add_argument("--intrinsics", type=_intrinsics, required=True,
+                      help="camera intrinsics fx,fy,cx,cy in pixels, e.g. 525,525,319.5,239.5")
+    plan.add_argument("--depth-scale", type=_positive_float, default=0.001,
+                      help="metres per depth unit of PNG depth files (default 0.001: mm)")
+    plan.add_argument("--output", type=Path, help="write the plan as JSON here (else stdout)")
+    plan.add_argument("--overlay", type=Path, help="write a picture of the plan here (PNG)")
+    plan.set_defaults(handler=_cmd_plan)
+
+    demo = commands.add_parser("demo", help="plan a grasp on the bundled RGB-D example")
+    demo.add_argument("--output", type=Path, default=Path("demo_output"),
+                      help="folder for plan.json and plan.png (default demo_output)")
+    demo.set_defaults(handler=_cmd_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return args.handler(args)
+    except ValueError as error:
+        print(f"fgm-drake: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

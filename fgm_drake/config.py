@@ -1,0 +1,192 @@
+"""Configuration of the planner and the gripper.
+
+Every field has the paper's value as its default where the paper gives one
+(f = 2.5, N = 100, tau = 0.7, K from 1, weights 0.6 colour / 0.4 depth); the
+others were chosen by measurement (see ``benchmarks/``) and say so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+SegmentationMethod = Literal["rgbd", "color"]
+MixtureMethod = Literal["fuzzy", "em"]
+MixtureInit = Literal["kmeans++", "split"]
+ContactModel = Literal["line", "segment"]
+
+
+def _require(condition: bool, message: str) -> None:
+    if not condition:
+        raise ValueError(message)
+
+
+def _require_choice(name: str, value: object, choices: tuple[str, ...]) -> None:
+    _require(value in choices, f"{name} must be one of {choices}, got {value!r}")
+
+
+def _require_positive(name: str, value: float) -> None:
+    _require(
+        isinstance(value, (int, float)) and math.isfinite(value) and value > 0,
+        f"{name} must be a finite number > 0, got {value!r}",
+    )
+
+
+def _require_nonnegative(name: str, value: float) -> None:
+    _require(
+        isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
+        f"{name} must be a finite number >= 0, got {value!r}",
+    )
+
+
+@dataclass
+class GripperSpec:
+    """A parallel-jaw gripper, in metres.
+
+    The defaults describe the project's idealised Baxter-like electric gripper
+    (``../shared/notes/robot-and-camera-facts.md``).
+    """
+
+    # Largest distance between the pads' inner faces [m].
+    max_opening_m: float = 0.10
+    # Thickness of one finger along the closing direction [m]; the strip the
+    # finger occupies outside each jaw line must be free of the object.
+    finger_thickness_m: float = 0.010
+    # How far the fingertips go below the object's top surface [m].
+    grasp_depth_m: float = 0.015
+    # The fingertips never go closer than this to the support plane [m].
+    min_clearance_m: float = 0.005
+
+    def __post_init__(self) -> None:
+        _require_positive("GripperSpec.max_opening_m", self.max_opening_m)
+        _require_positive("GripperSpec.finger_thickness_m", self.finger_thickness_m)
+        _require_nonnegative("GripperSpec.grasp_depth_m", self.grasp_depth_m)
+        _require_nonnegative("GripperSpec.min_clearance_m", self.min_clearance_m)
+
+
+@dataclass
+class PlannerConfig:
+    """Parameters of segmentation, shape approximation and grasp scoring.
+
+    Units are given per field: pixels (px), metres (m), or none.
+    """
+
+    # --- Segmentation (paper Sect. 3.2) -----------------------------------
+    # "rgbd" is Eq. 3 (colour and depth, weighted); "color" is Eq. 2.
+    segmentation: SegmentationMethod = "rgbd"
+    # Eq. 3 weight of each colour channel (colour in [0, 1]).
+    color_weight: float = 0.6
+    # Eq. 3 weight of the normalised depth difference.
+    depth_weight: float = 0.4
+    # Eq. 3 threshold on the weighted distance. Not in the paper: with the
+    # 0.6 colour weight a shadow whose colour distance is under 0.5 (a grey
+    # table darkened to 60 %) stays out, while an object of the table's own
+    # colour at least depth_scale_m tall (0.4 * 1 = 0.4) is kept.
+    rgbd_threshold: float = 0.3
+    # Eq. 2 threshold on the colour distance (colour in [0, 1]).
+    color_threshold: float = 0.12
+    # Height change that counts as a full unit of normalised depth [m]: a
+    # 1.5 cm tall object moves D' as much as a full colour change; Kinect
+    # noise at 1 m (~2 mm) moves it by ~0.13.
+    depth_scale_m: float = 0.015
+    # Radius of the morphological opening that removes speckle [px]; 0 = off.
+    opening_radius_px: int = 1
+    # Holes in the mask up to this area are filled [px]; larger ones (the
+    # hole of a tape roll) are kept. 0 = no filling.
+    max_hole_area_px: int = 40
+    # A mask with fewer object pixels than this is treated as empty [px].
+    min_object_area_px: int = 30
+
+    # --- Shape approximation (Sect. 4.2-4.3) --------------------------------
+    # "fuzzy" is the paper's fuzzy EM (Eq. 13-18), "em" the normal EM (Eq. 9-12).
+    mixture: MixtureMethod = "fuzzy"
+    # Degree of fuzziness m (> 1) of fuzzy EM.
+    fuzziness: float = 2.0
+    # Stop when the mean log-likelihood changes by less than this.
+    tol: float = 1e-3
+    # Most EM iterations per fit.
+    max_iter: int = 100
+    # Added to covariance diagonals [px^2].
+    reg_covar: float = 1e-3
+    # "kmeans++" seeds every K afresh; "split" warm-starts K from the K - 1
+    # fit by splitting its widest component.
+    init: MixtureInit = "kmeans++"
+    # Mask pixels are subsampled to at most this many points.
+    max_points: int = 600
+    # Seed of every random choice of the planner.
+    seed: int = 0
+
+    # --- Grasping rectangle (Sect. 4.1, Eq. 21-22) --------------------------
+    # f: width = f * 2 * sqrt(lambda_2).
+    width_scale: float = 2.5
+    # height = height_ratio * width.
+    height_ratio: float = 0.5
+
+    # --- Grasp quality (Eq. 23-25) -------------------------------------------
+    # N: contact pairs sampled per rectangle.
+    n_pairs: int = 100
+    # tau of Eq. 25: a feasible rectangle has S(R) > quality_threshold.
+    quality_threshold: float = 0.7
+    # "line": the jaws close along the line through p1 and p2 from outside
+    # the rectangle (see fgm_drake.quality); "segment": from p1 and p2.
+    contact_model: ContactModel = "line"
+    # Standard deviation of the Gaussian that smooths the mask before its
+    # gradient gives contact normals [px].
+    normal_smoothing_px: float = 2.0
+
+    # --- Adaptive K (Sect. 4.3) ------------------------------------------------
+    k_min: int = 1
+    k_max: int = 6
+
+    def __post_init__(self) -> None:
+        _require_choice("PlannerConfig.segmentation", self.segmentation, ("rgbd", "color"))
+        _require_choice("PlannerConfig.mixture", self.mixture, ("fuzzy", "em"))
+        _require_choice("PlannerConfig.init", self.init, ("kmeans++", "split"))
+        _require_choice("PlannerConfig.contact_model", self.contact_model, ("line", "segment"))
+        for name in ("color_weight", "depth_weight", "reg_covar", "tol"):
+            _require_nonnegative(f"PlannerConfig.{name}", getattr(self, name))
+        for name in (
+            "rgbd_threshold",
+            "color_threshold",
+            "depth_scale_m",
+            "width_scale",
+            "height_ratio",
+            "normal_smoothing_px",
+        ):
+            _require_positive(f"PlannerConfig.{name}", getattr(self, name))
+        _require(
+            math.isfinite(self.fuzziness) and self.fuzziness > 1.0,
+            f"PlannerConfig.fuzziness must be > 1 (m = 1 is hard clustering), "
+            f"got {self.fuzziness!r}",
+        )
+        _require(
+            0.0 <= self.quality_threshold < 1.0,
+            f"PlannerConfig.quality_threshold must be in [0, 1), got {self.quality_threshold!r}",
+        )
+        for name in ("opening_radius_px", "max_hole_area_px", "min_object_area_px"):
+            value = getattr(self, name)
+            _require(
+                isinstance(value, int) and value >= 0,
+                f"PlannerConfig.{name} must be an integer >= 0, got {value!r}",
+            )
+        for name in ("max_iter", "max_points", "n_pairs", "k_min", "k_max"):
+            value = getattr(self, name)
+            _require(
+                isinstance(value, int) and value >= 1,
+                f"PlannerConfig.{name} must be an integer >= 1, got {value!r}",
+            )
+        _require(
+            self.k_min <= self.k_max,
+            f"PlannerConfig.k_min ({self.k_min}) must not exceed k_max ({self.k_max})",
+        )
+        _require(
+            self.max_points >= 2 * self.k_max,
+            f"PlannerConfig.max_points ({self.max_points}) must be at least 2 * k_max "
+            f"({2 * self.k_max}) so every component can own points",
+        )
+
+    def replace(self, **changes: object) -> PlannerConfig:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)

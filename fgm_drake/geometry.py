@@ -1,0 +1,113 @@
+"""The support plane under the object and pixel-to-plane mapping.
+
+The grasp lives in a plane parallel to the surface the object rests on: the
+contacts, the closing vector and the contact normals of Eq. 23 are 3-D
+vectors in that plane, and the gripper approaches along its normal
+(``../shared/notes/paper-interpretation.md`` sect. 5 and 7). The plane is
+fitted to the valid depth in a ring of pixels around the object mask.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from fgm_drake.camera import CameraIntrinsics
+
+logger = logging.getLogger(__name__)
+
+# A ring plane fit needs this many points, and its normal must be this
+# close to facing the camera (cosine), or the object's depth is used instead.
+_MIN_PLANE_POINTS = 30
+_MIN_FACING_COSINE = 0.2
+
+
+@dataclass(frozen=True)
+class SupportPlane:
+    """A plane in the camera frame C: ``height(p_C) = normal_C . p_C + offset_m``.
+
+    ``normal_C`` (3,) is a unit vector pointing from the plane towards the
+    camera, so heights above the surface are positive [m]. ``fitted`` is
+    False when no plane could be fitted and a fronto-parallel plane behind
+    the object stands in for it.
+    """
+
+    normal_C: np.ndarray
+    offset_m: float
+    fitted: bool
+
+    def height(self, p_C: np.ndarray) -> np.ndarray:
+        """Height above the plane [m] of points ``p_C`` (N, 3) [m] -> (N,)."""
+        return p_C @ self.normal_C + self.offset_m
+
+    def intersect(
+        self, uv: np.ndarray, height_m: float, intrinsics: CameraIntrinsics
+    ) -> np.ndarray:
+        """Camera-frame points (N, 3) [m] where the rays of pixels ``uv``
+        (N, 2) [px] meet the parallel plane ``height_m`` above this one."""
+        rays = intrinsics.rays(uv)
+        along = rays @ self.normal_C
+        # Rays nearly parallel to the plane never meet it in front of the
+        # camera; the clamp keeps them far instead of dividing by zero.
+        along = np.where(np.abs(along) < 1e-9, -1e-9, along)
+        return rays * ((height_m - self.offset_m) / along)[:, None]
+
+
+def fit_plane(points_C: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """Least-squares plane through points (N, 3) [m], with one pass of
+    outlier rejection; ``(normal, offset)`` facing the camera, or None."""
+    if points_C.shape[0] < _MIN_PLANE_POINTS:
+        return None
+    keep = np.ones(points_C.shape[0], dtype=bool)
+    normal = np.zeros(3)
+    offset = 0.0
+    for _ in range(2):
+        chosen = points_C[keep]
+        if chosen.shape[0] < _MIN_PLANE_POINTS:
+            return None
+        centroid = chosen.mean(axis=0)
+        _, _, vt = np.linalg.svd(chosen - centroid, full_matrices=False)
+        normal = vt[2]
+        # Face the camera (origin): the height of the origin is positive.
+        if -normal @ centroid < 0:
+            normal = -normal
+        offset = float(-normal @ centroid)
+        residual = np.abs(points_C @ normal + offset)
+        spread = 1.4826 * np.median(residual[keep]) + 1e-4
+        keep = residual < 3.0 * spread
+    return normal, offset
+
+
+def support_plane(
+    ring_points_C: np.ndarray, object_points_C: np.ndarray
+) -> SupportPlane:
+    """The plane the object rests on.
+
+    Parameters
+    ----------
+    ring_points_C : (N, 3) [m] valid points around the object.
+    object_points_C : (M, 3) [m] valid points of the object, M >= 1.
+
+    Returns
+    -------
+    The fitted plane when the ring gives one that faces the camera and lies
+    behind the object; otherwise a plane facing the camera through the
+    farthest object points (the object's own base).
+    """
+    fit = fit_plane(ring_points_C)
+    if fit is not None:
+        normal, offset = fit
+        axis_cosine = float(-normal[2])
+        object_heights = object_points_C @ normal + offset
+        if axis_cosine > _MIN_FACING_COSINE and np.median(object_heights) > 0:
+            return SupportPlane(normal, offset, fitted=True)
+        logger.info(
+            "support plane rejected (normal . -z = %.2f, median object height %.4f m)",
+            axis_cosine,
+            float(np.median(object_heights)),
+        )
+    normal = np.array([0.0, 0.0, -1.0])
+    base_depth = float(np.percentile(object_points_C[:, 2], 95))
+    return SupportPlane(normal, base_depth, fitted=False)

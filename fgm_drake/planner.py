@@ -1,0 +1,485 @@
+"""The adaptive-K grasp planner (paper Sect. 4.3 and Eq. 25).
+
+Mask and depth in, the best grasping rectangle and its 7-D gripper
+configuration (``X_CG`` and opening width) out. K starts at ``k_min``; each
+component's rectangle is checked for (1) width within the gripper's opening,
+(2) fingers clear of the object, (3) ``S(R) > tau``; the first K with a
+feasible rectangle wins, with its best ``S(R)``. At ``k_max`` the plan says
+that no grasp was found and why each candidate failed.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from fgm_drake._validation import as_depth, as_mask, require_same_shape, require_some_valid_depth
+from fgm_drake.camera import CameraIntrinsics, back_project_pixels, valid_depth
+from fgm_drake.config import GripperSpec, PlannerConfig
+from fgm_drake.geometry import SupportPlane, support_plane
+from fgm_drake.mixture import ConvergenceWarning, FuzzyGaussianMixture, split_widest
+from fgm_drake.quality import MaskWindow, finger_overlap_px, grasp_quality
+from fgm_drake.rectangle import GraspRectangle, rectangle_from_gaussian
+
+logger = logging.getLogger(__name__)
+
+# The support plane is fitted to valid depth this far outside the mask [px].
+_RING_INNER_PX = 4
+_RING_OUTER_PX = 16
+# At most this many ring pixels go into the plane fit.
+_MAX_RING_POINTS = 800
+# At most this many object pixels give the object's heights.
+_MAX_OBJECT_POINTS = 2000
+
+
+@dataclass
+class Candidate:
+    """One grasping rectangle tried, with its verdict.
+
+    Rules are checked in the paper's order and stop at the first failure:
+    ``width_m`` is the rectangle's width at the object's top [m];
+    ``top_height_m`` and ``fingertip_height_m`` are heights above the
+    support plane [m];
+    ``finger_overlap_px`` the object pixels under the finger strips (0 when
+    not checked); ``quality`` is S(R), None when an earlier rule failed;
+    ``rejected`` is None for a feasible candidate, else the reason.
+    """
+
+    k: int
+    component: int
+    rectangle: GraspRectangle
+    width_m: float
+    quality: float | None
+    finger_overlap_px: int
+    top_height_m: float
+    fingertip_height_m: float
+    rejected: str | None
+
+    @property
+    def feasible(self) -> bool:
+        return self.rejected is None
+
+    def to_dict(self) -> dict:
+        return {
+            "k": self.k,
+            "component": self.component,
+            "center_px": [float(c) for c in self.rectangle.center_px],
+            "angle_rad": float(self.rectangle.angle_rad),
+            "width_px": float(self.rectangle.width_px),
+            "height_px": float(self.rectangle.height_px),
+            "width_m": float(self.width_m),
+            "quality": None if self.quality is None else float(self.quality),
+            "finger_overlap_px": int(self.finger_overlap_px),
+            "top_height_m": float(self.top_height_m),
+            "fingertip_height_m": float(self.fingertip_height_m),
+            "feasible": self.feasible,
+            "rejected": self.rejected,
+        }
+
+
+@dataclass
+class Grasp:
+    """The chosen grasp: its rectangle and its 7-D gripper configuration.
+
+    ``X_CG`` (4, 4) is the pose of the gripper tool frame G in the camera
+    frame C [m]: origin between the fingertips, +z the approach direction
+    (into the support surface), +y the closing direction. ``opening_m`` is
+    the opening to command before closing [m].
+    """
+
+    candidate: Candidate
+    X_CG: np.ndarray
+    opening_m: float
+
+    def to_dict(self) -> dict:
+        rect = self.candidate.rectangle
+        return {
+            "k": self.candidate.k,
+            "component": self.candidate.component,
+            "center_px": [float(c) for c in rect.center_px],
+            "angle_rad": float(rect.angle_rad),
+            "width_px": float(rect.width_px),
+            "height_px": float(rect.height_px),
+            "width_m": float(self.candidate.width_m),
+            "quality": float(self.candidate.quality),
+            "opening_m": float(self.opening_m),
+            "X_CG": self.X_CG.tolist(),
+        }
+
+
+@dataclass
+class MixtureFit:
+    """The fitted mixture for one K: (K,), (K, 2) [px], (K, 2, 2) [px^2]."""
+
+    k: int
+    weights: np.ndarray
+    means: np.ndarray
+    covariances: np.ndarray
+    n_iter: int
+    converged: bool
+
+    def to_dict(self) -> dict:
+        return {
+            "k": self.k,
+            "weights": self.weights.tolist(),
+            "means_px": self.means.tolist(),
+            "covariances_px2": self.covariances.tolist(),
+            "iterations": self.n_iter,
+            "converged": self.converged,
+        }
+
+
+@dataclass
+class GraspPlan:
+    """What the planner found, and everything it tried on the way.
+
+    ``k`` is the K of the chosen grasp (the last K tried when none was
+    found); ``timing_ms`` holds the time of each stage [ms].
+    """
+
+    found: bool
+    k: int
+    grasp: Grasp | None
+    candidates: list[Candidate]
+    fits: list[MixtureFit]
+    support_plane: SupportPlane
+    n_points: int
+    reason: str
+    timing_ms: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def iterations(self) -> dict[int, int]:
+        """EM iterations per K (0 for the closed form of K = 1)."""
+        return {fit.k: fit.n_iter for fit in self.fits}
+
+    def to_dict(self) -> dict:
+        """JSON-ready data: numbers, lists, strings, booleans and None."""
+        return {
+            "found": self.found,
+            "k": self.k,
+            "reason": self.reason,
+            "grasp": None if self.grasp is None else self.grasp.to_dict(),
+            "candidates": [c.to_dict() for c in self.candidates],
+            "iterations": {str(k): n for k, n in self.iterations.items()},
+            "converged": {str(f.k): f.converged for f in self.fits},
+            "mixtures": [f.to_dict() for f in self.fits],
+            "support_plane": {
+                "normal_C": self.support_plane.normal_C.tolist(),
+                "offset_m": float(self.support_plane.offset_m),
+                "fitted": self.support_plane.fitted,
+            },
+            "n_points": self.n_points,
+            "timing_ms": {name: float(ms) for name, ms in self.timing_ms.items()},
+        }
+
+
+def _ring_points(
+    mask: np.ndarray,
+    valid: np.ndarray,
+    depth: np.ndarray,
+    origin_px: tuple[int, int],
+    intrinsics: CameraIntrinsics,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """Valid camera-frame points (N, 3) [m] in a ring just outside the mask.
+
+    All images are the same crop, whose top-left pixel is ``origin_px``.
+    """
+    mask_u8 = mask.astype(np.uint8)
+    near = cv2.dilate(mask_u8, np.ones((2 * _RING_INNER_PX + 1,) * 2, np.uint8))
+    far = cv2.dilate(mask_u8, np.ones((2 * _RING_OUTER_PX + 1,) * 2, np.uint8))
+    rows, cols = np.nonzero((far > 0) & (near == 0) & valid)
+    if rows.size > _MAX_RING_POINTS:
+        pick = rng.choice(rows.size, _MAX_RING_POINTS, replace=False)
+        rows, cols = rows[pick], cols[pick]
+    uv = np.stack([cols + origin_px[0], rows + origin_px[1]], axis=1).astype(float)
+    return back_project_pixels(uv, depth[rows, cols], intrinsics)
+
+
+def _subsample(count: int, limit: int, rng: np.random.Generator) -> np.ndarray | slice:
+    """Indices of at most ``limit`` of ``count`` items, chosen without replacement."""
+    if count <= limit:
+        return slice(None)
+    return rng.choice(count, limit, replace=False)
+
+
+class _Scene:
+    """What every candidate of one plan shares: the mask window with its
+    normals, the shape points, the object's 3-D heights and the support
+    plane. Everything is computed on a crop around the mask."""
+
+    def __init__(
+        self,
+        mask: np.ndarray,
+        depth: np.ndarray,
+        intrinsics: CameraIntrinsics,
+        gripper: GripperSpec,
+        config: PlannerConfig,
+        rng: np.random.Generator,
+    ) -> None:
+        rows = np.flatnonzero(mask.any(axis=1))
+        cols = np.flatnonzero(mask.any(axis=0))
+        margin = max(_RING_OUTER_PX, int(math.ceil(3 * config.normal_smoothing_px)) + 2)
+        v0, v1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, mask.shape[0])
+        u0, u1 = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, mask.shape[1])
+        origin = (int(u0), int(v0))
+        mask_c = np.ascontiguousarray(mask[v0:v1, u0:u1])
+        depth_c = depth[v0:v1, u0:u1]
+        valid_c = valid_depth(depth_c)
+        object_valid = mask_c & valid_c
+        if not object_valid.any():
+            require_some_valid_depth(depth, "depth")
+            raise ValueError(
+                "the mask covers no pixel with valid depth, so the grasp cannot be placed "
+                "in 3-D; check that the mask and the depth image are registered"
+            )
+
+        # Shape points for the mixture: every mask pixel, subsampled.
+        mask_rows, mask_cols = np.nonzero(mask_c)
+        pick = _subsample(mask_rows.size, config.max_points, rng)
+        self.points_px = np.stack([mask_cols[pick] + u0, mask_rows[pick] + v0], axis=1).astype(
+            float
+        )
+        # Object points with depth, for heights above the support.
+        obj_rows, obj_cols = np.nonzero(object_valid)
+        pick = _subsample(obj_rows.size, _MAX_OBJECT_POINTS, rng)
+        obj_rows, obj_cols = obj_rows[pick], obj_cols[pick]
+        self.object_uv = np.stack([obj_cols + u0, obj_rows + v0], axis=1).astype(float)
+        object_points = back_project_pixels(
+            self.object_uv, depth_c[obj_rows, obj_cols], intrinsics
+        )
+        self.plane = support_plane(
+            _ring_points(mask_c, valid_c, depth_c, origin, intrinsics, rng), object_points
+        )
+        self.object_heights = self.plane.height(object_points)
+        self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
+        self.intrinsics = intrinsics
+        self.gripper = gripper
+
+    def heights(self, rect: GraspRectangle) -> tuple[float, float]:
+        """``(top, fingertips)`` above the support plane [m] for a rectangle.
+
+        ``top`` is the object's median height inside the rectangle (all of
+        the object when none lies inside): the silhouette seen by the camera
+        is that surface, so pixels map into 3-D there. The fingertips go the
+        grasp depth below it, never closer than the clearance to the support.
+        """
+        s, t = rect.to_local(self.object_uv)
+        inside = (np.abs(s) <= rect.width_px / 2) & (np.abs(t) <= rect.height_px / 2)
+        heights = self.object_heights[inside] if inside.any() else self.object_heights
+        top = max(float(np.median(heights)), 0.0)
+        fingertips = max(top - self.gripper.grasp_depth_m, self.gripper.min_clearance_m)
+        return top, fingertips
+
+    def width_m(self, rect: GraspRectangle, height_m: float) -> float:
+        """The rectangle's width [m] in the plane ``height_m`` above the support."""
+        ends = rect.to_image(np.array([-rect.width_px / 2, rect.width_px / 2]), np.zeros(2))
+        p = self.plane.intersect(ends, height_m, self.intrinsics)
+        return float(np.linalg.norm(p[1] - p[0]))
+
+    def pose(self, rect: GraspRectangle, top_m: float, fingertips_m: float) -> np.ndarray:
+        """``X_CG`` (4, 4): origin on the support normal through the point of
+        the top surface under the rectangle centre, at the fingertip height;
+        +z along the support normal into the surface, +y along the
+        rectangle's closing axis."""
+        center = np.asarray(rect.center_px, dtype=float)[None]
+        ends = np.vstack([center - rect.closing_axis, center + rect.closing_axis])
+        normal = self.plane.normal_C
+        p_top = self.plane.intersect(center, top_m, self.intrinsics)[0]
+        p_CG = p_top - (top_m - fingertips_m) * normal
+        p_ends = self.plane.intersect(ends, top_m, self.intrinsics)
+        z = -normal
+        y = p_ends[1] - p_ends[0]
+        y -= (y @ z) * z
+        y /= np.linalg.norm(y)
+        x = np.cross(y, z)
+        X_CG = np.eye(4)
+        X_CG[:3, :3] = np.column_stack([x, y, z])
+        X_CG[:3, 3] = p_CG
+        return X_CG
+
+
+def _fit(
+    points: np.ndarray, k: int, config: PlannerConfig, previous: MixtureFit | None
+) -> MixtureFit:
+    init: dict = {}
+    if k > 1 and config.init == "split" and previous is not None and previous.k == k - 1:
+        weights, means, covariances = split_widest(
+            previous.weights, previous.means, previous.covariances
+        )
+        init = {"weights_init": weights, "means_init": means, "covariances_init": covariances}
+    model = FuzzyGaussianMixture(
+        k,
+        method=config.mixture,
+        fuzziness=config.fuzziness,
+        tol=config.tol,
+        max_iter=config.max_iter,
+        reg_covar=config.reg_covar,
+        random_state=np.random.default_rng([config.seed, k]),
+        **init,
+    )
+    with warnings.catch_warnings():
+        # Non-convergence is reported in the plan, per K.
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        model.fit(points)
+    return MixtureFit(
+        k, model.weights_, model.means_, model.covariances_, model.n_iter_, model.converged_
+    )
+
+
+def _judge(
+    k: int,
+    component: int,
+    rect: GraspRectangle,
+    scene: _Scene,
+    config: PlannerConfig,
+    rng: np.random.Generator,
+) -> Candidate:
+    top, fingertips = scene.heights(rect)
+    width_m = scene.width_m(rect, top)
+    quality: float | None = None
+    overlap = 0
+    if width_m > scene.gripper.max_opening_m:
+        rejected = (
+            f"too wide: {width_m * 1000:.1f} mm > gripper opening "
+            f"{scene.gripper.max_opening_m * 1000:.1f} mm"
+        )
+    else:
+        px_per_m = rect.width_px / width_m if width_m > 0 else 0.0
+        overlap = finger_overlap_px(
+            rect, scene.window, scene.gripper.finger_thickness_m * px_per_m
+        )
+        if overlap > 0:
+            rejected = f"finger lands on the object ({overlap} px under the finger strips)"
+        else:
+            quality = grasp_quality(
+                rect, scene.window, scene.plane, top, scene.intrinsics, config.n_pairs,
+                rng, config.contact_model,
+            ).quality
+            rejected = (
+                None
+                if quality > config.quality_threshold
+                else f"quality S(R) = {quality:.3f} <= {config.quality_threshold:.2f}"
+            )
+    return Candidate(k, component, rect, width_m, quality, overlap, top, fingertips, rejected)
+
+
+def plan_grasp(
+    mask: np.ndarray,
+    depth: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    gripper: GripperSpec | None = None,
+    config: PlannerConfig | None = None,
+) -> GraspPlan:
+    """Plans a parallel-jaw grasp on a segmented object.
+
+    Parameters
+    ----------
+    mask : (H, W) bool object mask (from :func:`fgm_drake.segment`).
+    depth : (H, W) float depth image [m]; 0, NaN or inf where invalid.
+    intrinsics : the camera that took ``depth``.
+    gripper : opening, finger thickness, grasp depth [m].
+    config : planner parameters; the defaults are the paper's.
+
+    Returns
+    -------
+    A :class:`GraspPlan`. ``found`` is False, with every candidate's reason,
+    when no K up to ``config.k_max`` gives a feasible rectangle.
+
+    Raises
+    ------
+    ValueError
+        For inputs of the wrong type or shape, an empty mask, or no valid
+        depth on the object.
+    """
+    start = time.perf_counter()
+    gripper = gripper or GripperSpec()
+    config = config or PlannerConfig()
+    mask = as_mask(mask)
+    depth = as_depth(depth, "depth")
+    require_same_shape({"mask": mask, "depth": depth})
+    intrinsics.check_image_shape(mask.shape, "mask")
+    n_object = int(np.count_nonzero(mask))
+    if n_object < config.min_object_area_px:
+        raise ValueError(
+            f"the mask has {n_object} object pixels, fewer than min_object_area_px = "
+            f"{config.min_object_area_px}; segmentation found no object (check the background "
+            "images and thresholds)"
+        )
+    rng = np.random.default_rng(config.seed)
+    scene = _Scene(mask, depth, intrinsics, gripper, config, rng)
+    points = scene.points_px
+    prepared = time.perf_counter()
+
+    candidates: list[Candidate] = []
+    fits: list[MixtureFit] = []
+    fit_s = score_s = 0.0
+    best: Candidate | None = None
+    previous: MixtureFit | None = None
+    k = config.k_min
+    for k in range(config.k_min, config.k_max + 1):
+        tick = time.perf_counter()
+        fit = _fit(points, k, config, previous)
+        fits.append(fit)
+        previous = fit
+        tock = time.perf_counter()
+        fit_s += tock - tick
+        judged = [
+            _judge(
+                k,
+                i,
+                rectangle_from_gaussian(
+                    fit.means[i], fit.covariances[i], config.width_scale, config.height_ratio
+                ),
+                scene,
+                config,
+                np.random.default_rng([config.seed, k, i]),
+            )
+            for i in range(k)
+        ]
+        candidates.extend(judged)
+        score_s += time.perf_counter() - tock
+        feasible = [c for c in judged if c.feasible]
+        if feasible:
+            best = max(feasible, key=lambda c: c.quality or 0.0)
+            break
+
+    if best is None:
+        grasp = None
+        reason = (
+            f"no feasible grasp for K = {config.k_min}..{config.k_max}: "
+            + "; ".join(f"K={c.k}#{c.component}: {c.rejected}" for c in candidates)
+        )
+        logger.info(reason)
+    else:
+        opening = min(best.width_m, gripper.max_opening_m)
+        grasp = Grasp(
+            best,
+            scene.pose(best.rectangle, best.top_height_m, best.fingertip_height_m),
+            opening,
+        )
+        reason = f"feasible grasp at K = {k} with S(R) = {best.quality:.3f}"
+    end = time.perf_counter()
+    timing = {
+        "prepare": (prepared - start) * 1e3,
+        "fit": fit_s * 1e3,
+        "score": score_s * 1e3,
+        "total": (end - start) * 1e3,
+    }
+    return GraspPlan(
+        found=best is not None,
+        k=k,
+        grasp=grasp,
+        candidates=candidates,
+        fits=fits,
+        support_plane=scene.plane,
+        n_points=int(points.shape[0]),
+        reason=reason,
+        timing_ms=timing,
+    )

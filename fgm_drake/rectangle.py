@@ -1,0 +1,99 @@
+"""Ellipse to grasping rectangle (paper Sect. 4.1, Eq. 21-22).
+
+The rectangle is centred on a component's mean. Its width (the gripper's
+closing direction, the long side) lies along the minor axis ``v_2`` with
+``width = f * 2 * sqrt(lambda_2)``; its height (the jaw length) lies along the
+major axis ``v_1`` with ``height = height_ratio * width``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class GraspRectangle:
+    """An oriented grasping rectangle in the image, in pixels and radians.
+
+    ``angle_rad`` is the direction of the closing axis (the width side),
+    measured from the image +u axis towards +v, in (-pi/2, pi/2].
+    """
+
+    center_px: tuple[float, float]
+    angle_rad: float
+    width_px: float
+    height_px: float
+
+    @property
+    def closing_axis(self) -> np.ndarray:
+        """Unit vector (2,) along the width, the direction the jaws close."""
+        return np.array([math.cos(self.angle_rad), math.sin(self.angle_rad)])
+
+    @property
+    def jaw_axis(self) -> np.ndarray:
+        """Unit vector (2,) along the height, the direction of the jaws."""
+        return np.array([-math.sin(self.angle_rad), math.cos(self.angle_rad)])
+
+    def to_image(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Pixels (..., 2) of rectangle coordinates ``s`` along the closing
+        axis and ``t`` along the jaws [px], both measured from the centre."""
+        s = np.asarray(s, dtype=float)[..., None]
+        t = np.asarray(t, dtype=float)[..., None]
+        return np.asarray(self.center_px) + s * self.closing_axis + t * self.jaw_axis
+
+    def to_local(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rectangle coordinates ``(s, t)`` [px] of pixels ``uv`` (..., 2)."""
+        offset = np.asarray(uv, dtype=float) - np.asarray(self.center_px)
+        return offset @ self.closing_axis, offset @ self.jaw_axis
+
+    def corners(self) -> np.ndarray:
+        """The four corners (4, 2) [px], going round."""
+        hw, hh = self.width_px / 2.0, self.height_px / 2.0
+        return self.to_image(np.array([-hw, hw, hw, -hw]), np.array([-hh, -hh, hh, hh]))
+
+    def jaw_segments(self) -> np.ndarray:
+        """The two short sides (2, 2, 2) [px], where the jaws stand."""
+        hw, hh = self.width_px / 2.0, self.height_px / 2.0
+        return np.stack(
+            [
+                self.to_image(np.array([-hw, -hw]), np.array([-hh, hh])),
+                self.to_image(np.array([hw, hw]), np.array([-hh, hh])),
+            ]
+        )
+
+
+def normalize_axis_angle(angle_rad: float) -> float:
+    """An axis direction (sign-free) as an angle in (-pi/2, pi/2]."""
+    angle = math.remainder(angle_rad, math.pi)
+    return math.pi / 2 if angle == -math.pi / 2 else angle
+
+
+def rectangle_from_gaussian(
+    mean: np.ndarray,
+    covariance: np.ndarray,
+    width_scale: float = 2.5,
+    height_ratio: float = 0.5,
+) -> GraspRectangle:
+    """Eq. 21-22: the grasping rectangle of one Gaussian.
+
+    Parameters
+    ----------
+    mean : (2,) centre [px].
+    covariance : (2, 2) covariance [px^2].
+    width_scale : f of Eq. 21.
+    height_ratio : height / width (Eq. 22 uses 1/2).
+    """
+    eigenvalues, eigenvectors = np.linalg.eigh(covariance)
+    minor_variance = max(float(eigenvalues[0]), 0.0)
+    minor_axis = eigenvectors[:, 0]
+    width = width_scale * 2.0 * math.sqrt(minor_variance)
+    angle = normalize_axis_angle(math.atan2(minor_axis[1], minor_axis[0]))
+    return GraspRectangle(
+        center_px=(float(mean[0]), float(mean[1])),
+        angle_rad=angle,
+        width_px=width,
+        height_px=height_ratio * width,
+    )

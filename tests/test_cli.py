@@ -1,0 +1,128 @@
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from fgm_drake import intersection_over_union
+from fgm_drake.cli import example_dir, main
+from fgm_drake.io import read_color, read_depth, write_color, write_depth
+from fgm_drake.synthetic import render
+
+
+@pytest.fixture(scope="module")
+def image_files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("rgbd")
+    scene = render("hammer", yaw_rad=0.6, depth_noise=True, seed=21)
+    write_color(folder / "c.png", scene.color)
+    write_color(folder / "bc.png", scene.background_color)
+    write_depth(folder / "d.png", scene.depth)
+    write_depth(folder / "bd.npy", scene.background_depth)
+    return folder, scene
+
+
+def _plan_args(folder, *extra):
+    return [
+        "plan", "--color", str(folder / "c.png"), "--depth", str(folder / "d.png"),
+        "--background-color", str(folder / "bc.png"),
+        "--background-depth", str(folder / "bd.npy"),
+        "--intrinsics", "525,525,319.5,239.5", *extra,
+    ]
+
+
+def test_depth_files_round_trip_in_millimetres_and_npy(tmp_path):
+    depth = np.array([[0.0, 0.8004, np.nan], [1.2, 0.5, 0.0]], np.float32)
+    write_depth(tmp_path / "d.png", depth)
+    raw = cv2.imread(str(tmp_path / "d.png"), cv2.IMREAD_ANYDEPTH)
+    assert raw.dtype == np.uint16 and raw.tolist() == [[0, 800, 0], [1200, 500, 0]]
+    np.testing.assert_allclose(read_depth(tmp_path / "d.png"), [[0, 0.8, 0], [1.2, 0.5, 0]])
+    np.testing.assert_allclose(read_depth(tmp_path / "d.png", 0.0001), [[0, 0.08, 0],
+                                                                        [0.12, 0.05, 0]])
+    write_depth(tmp_path / "d.npy", depth)
+    np.testing.assert_array_equal(read_depth(tmp_path / "d.npy"), depth)
+
+
+def test_plan_command_writes_json_and_overlay(image_files, tmp_path, capsys):
+    folder, scene = image_files
+    out, overlay = tmp_path / "plan.json", tmp_path / "plan.png"
+    assert main(_plan_args(folder, "--output", str(out), "--overlay", str(overlay))) == 0
+    data = json.loads(out.read_text())
+    assert data["found"] is True and data["k"] >= 1
+    assert np.asarray(data["grasp"]["X_CG"]).shape == (4, 4)
+    # The mask found from the files is the true object.
+    assert data["mask_pixels"] == pytest.approx(scene.true_mask.sum(), rel=0.05)
+    picture = read_color(overlay)
+    assert picture.shape == scene.color.shape
+    # The overlay draws the jaws in yellow and the opening in green.
+    assert np.all(picture == (255, 255, 0), axis=2).sum() > 20
+    assert np.all(picture == (0, 230, 0), axis=2).sum() > 20
+    assert "grasp at K=" in capsys.readouterr().out
+
+
+def test_plan_command_prints_json_without_output(image_files, capsys):
+    folder, _ = image_files
+    assert main(_plan_args(folder)) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["found"] is True
+    assert "grasp at K=" in captured.err
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (("--color", "missing.png"), "does not exist"),
+        (("--depth", "c.png"), "is 8-bit; depth needs 16-bit PNG"),
+        (("--intrinsics", "525,525,nan,1"), "finite"),
+    ],
+)
+def test_plan_command_reports_bad_files_clearly(image_files, capsys, change, message):
+    folder, _ = image_files
+    args = _plan_args(folder)
+    flag, value = change
+    args[args.index(flag) + 1] = value if flag == "--intrinsics" else str(folder / value)
+    try:
+        code = main(args)
+    except SystemExit as exit_:  # argparse rejects bad intrinsics itself
+        code = exit_.code
+    assert code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_unreadable_image_file(tmp_path, capsys):
+    (tmp_path / "junk.png").write_bytes(b"not an image")
+    with pytest.raises(ValueError, match="cannot read"):
+        read_color(tmp_path / "junk.png")
+    with pytest.raises(ValueError, match="cannot read"):
+        read_depth(tmp_path / "junk.png")
+
+
+def test_demo_plans_the_bundled_tape(tmp_path, capsys):
+    assert main(["demo", "--output", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "plan.json").read_text())
+    assert data["found"] and data["k"] >= 2  # a tape roll is wider than the gripper
+    printed = capsys.readouterr().out
+    assert "too wide" in printed and str(tmp_path / "plan.png") in printed
+    truth = read_color(example_dir() / "true_mask.png")[..., 0] > 127
+    assert data["mask_pixels"] == pytest.approx(truth.sum(), rel=0.05)
+
+
+def test_console_script_runs(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "fgm_drake.cli", "demo", "--output", str(tmp_path)],
+        capture_output=True, text=True, check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "grasp at K=" in result.stdout
+
+
+def test_iou_of_the_bundled_example_segmentation():
+    from fgm_drake import segment
+
+    folder = example_dir()
+    mask = segment(read_color(folder / "color.png"), read_depth(folder / "depth.png"),
+                   read_color(folder / "background_color.png"),
+                   read_depth(folder / "background_depth.png"))
+    truth = read_color(folder / "true_mask.png")[..., 0] > 127
+    assert intersection_over_union(mask, truth) > 0.95

@@ -1,0 +1,39 @@
+"""The numpy core stands alone, and a plain (non-editable) install works."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_core_never_imports_pydrake():
+    code = (
+        "import sys, fgm_drake, fgm_drake.cli, fgm_drake.synthetic, fgm_drake.overlay, "
+        "fgm_drake.io\n"
+        "assert not [m for m in sys.modules if m.startswith('pydrake')], 'pydrake imported'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+@pytest.mark.slow
+def test_plain_install_is_importable_from_any_directory(tmp_path):
+    target = tmp_path / "site"
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
+         "--target", str(target), str(ROOT)],
+        check=True,
+    )
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    code = (
+        "import fgm_drake, pathlib; from fgm_drake.cli import example_dir\n"
+        f"assert pathlib.Path(fgm_drake.__file__).is_relative_to({str(target)!r})\n"
+        "assert (example_dir() / 'color.png').is_file()\n"
+        "from fgm_drake.cli import main\n"
+        "assert main(['demo', '--output', 'out']) == 0\n"
+    )
+    env = {"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin"}
+    subprocess.run([sys.executable, "-c", code], cwd=elsewhere, env=env, check=True)

@@ -1,0 +1,197 @@
+import json
+import math
+
+import numpy as np
+import pytest
+from conftest import filled_ellipse_mask
+
+from fgm_drake import CameraIntrinsics, GripperSpec, PlannerConfig, plan_grasp, segment
+from fgm_drake.camera import back_project_pixels
+from fgm_drake.synthetic import KINECT
+
+TABLE_DEPTH_M = 0.8
+OBJECT_HEIGHT_M = 0.03
+
+
+def _flat_scene(mask):
+    """Top-down depth: a table at 0.8 m and the object's top 3 cm above it."""
+    depth = np.full(mask.shape, TABLE_DEPTH_M, np.float32)
+    depth[mask] = TABLE_DEPTH_M - OBJECT_HEIGHT_M
+    return depth
+
+
+def _axis_angle_deg(a, b):
+    """Angle between two sign-free axes given as angles [rad], in degrees."""
+    d = abs(math.remainder(a - b, math.pi))
+    return math.degrees(d)
+
+
+def _plan_synthetic(scene_cache, shape, **kwargs):
+    scene = scene_cache(shape, depth_noise=True, **kwargs)
+    mask = segment(scene.color, scene.depth, scene.background_color, scene.background_depth)
+    return scene, mask, plan_grasp(mask, scene.depth, scene.intrinsics)
+
+
+def test_filled_ellipse_plans_k1_across_its_minor_axis_with_width_5_sigma():
+    major_angle = math.radians(30)
+    mask = filled_ellipse_mask((480, 640), (300.0, 250.0), 45.0, 14.0, major_angle)
+    plan = plan_grasp(mask, _flat_scene(mask), KINECT)
+    assert plan.found and plan.k == 1
+    rect = plan.grasp.candidate.rectangle
+    # Closing along the minor axis, 90 degrees from the major one.
+    assert _axis_angle_deg(rect.angle_rad, major_angle + math.pi / 2) < 1.0
+    v, u = np.nonzero(mask)
+    points = np.stack([u, v], axis=1).astype(float)
+    minor_sigma = math.sqrt(np.linalg.eigvalsh(np.cov(points.T, bias=True))[0])
+    assert rect.width_px == pytest.approx(5.0 * minor_sigma, rel=0.01)
+    assert rect.height_px == pytest.approx(rect.width_px / 2)
+    # 600 of ~2000 pixels are sampled: the mean is within its standard error.
+    np.testing.assert_allclose(rect.center_px, (300.0, 250.0), atol=2.0)
+    assert plan.grasp.candidate.quality > 0.85
+    assert plan.iterations == {1: 0}
+    every_pixel = plan_grasp(mask, _flat_scene(mask), KINECT,
+                             config=PlannerConfig(max_points=mask.size))
+    np.testing.assert_allclose(every_pixel.grasp.candidate.rectangle.center_px, (300.0, 250.0),
+                               atol=1e-6)
+
+
+def test_gripper_pose_is_top_down_at_the_grasp_depth():
+    mask = filled_ellipse_mask((480, 640), (300.0, 250.0), 45.0, 14.0, 0.3)
+    gripper = GripperSpec(grasp_depth_m=0.012)
+    plan = plan_grasp(mask, _flat_scene(mask), KINECT, gripper)
+    X_CG = np.asarray(plan.grasp.X_CG)
+    R = X_CG[:3, :3]
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+    assert np.linalg.det(R) == pytest.approx(1.0)
+    # Approach (+z of G) along the camera axis, into the table.
+    np.testing.assert_allclose(R[:, 2], [0, 0, 1], atol=1e-6)
+    # Fingertips 12 mm below the top surface.
+    expected_depth = TABLE_DEPTH_M - OBJECT_HEIGHT_M + 0.012
+    assert X_CG[2, 3] == pytest.approx(expected_depth, abs=1e-4)
+    # Straight below the top surface seen at the rectangle centre, closing
+    # along its axis.
+    rect = plan.grasp.candidate.rectangle
+    top_depth = TABLE_DEPTH_M - OBJECT_HEIGHT_M
+    p_top = back_project_pixels(np.array([rect.center_px]), np.array([top_depth]), KINECT)[0]
+    np.testing.assert_allclose(X_CG[:3, 3], p_top + [0.0, 0.0, 0.012], atol=1e-9)
+    assert _axis_angle_deg(math.atan2(R[1, 1], R[0, 1]), rect.angle_rad) < 1e-6
+    # Opening: the rectangle's width in metres at that depth.
+    assert plan.grasp.opening_m == pytest.approx(rect.width_px * top_depth / KINECT.fx, rel=1e-6)
+
+
+def test_tilted_camera_fits_the_table_and_approaches_along_its_normal(scene_cache):
+    scene, mask, plan = _plan_synthetic(
+        scene_cache, "glue", tilt_rad=math.radians(25), x_m=0.02, yaw_rad=0.5, seed=11
+    )
+    assert plan.found and plan.support_plane.fitted
+    R_WC, p_WC = scene.X_WC[:3, :3], scene.X_WC[:3, 3]
+    table_normal_C = R_WC.T @ np.array([0.0, 0.0, 1.0])
+    assert np.degrees(np.arccos(plan.support_plane.normal_C @ table_normal_C)) < 1.0
+    X_CG = np.asarray(plan.grasp.X_CG)
+    p_WG = R_WC @ X_CG[:3, 3] + p_WC
+    z_WG = R_WC @ X_CG[:3, 2]
+    np.testing.assert_allclose(z_WG, [0, 0, -1], atol=0.02)
+    # The glue stick (2.6 cm tall, centred at x = 2 cm) is gripped 1.5 cm below its top.
+    np.testing.assert_allclose(p_WG[:2], [0.02, 0.0], atol=0.006)
+    assert p_WG[2] == pytest.approx(0.026 - 0.015, abs=0.003)
+
+
+def test_ring_wider_than_the_gripper_needs_more_than_one_component(scene_cache):
+    _, _, plan = _plan_synthetic(scene_cache, "ring", seed=12)
+    assert plan.candidates[0].k == 1
+    assert plan.candidates[0].rejected.startswith("too wide")
+    assert plan.found and plan.k >= 2
+    assert plan.grasp.opening_m <= GripperSpec().max_opening_m
+
+
+@pytest.mark.parametrize("shape", ["L", "T"])
+def test_l_and_t_shapes_are_grasped_across_one_arm(scene_cache, shape):
+    scene, mask, plan = _plan_synthetic(scene_cache, shape, seed=13)
+    assert plan.found and plan.k >= 2
+    rect = plan.grasp.candidate.rectangle
+    u, v = (int(round(c)) for c in rect.center_px)
+    assert mask[v, u], "the grasp centre lies on the object"
+    # Arms lie along the image axes (yaw 0, top-down camera): the closing
+    # direction is perpendicular to the arm under the grasp.
+    column_run = mask[:, u].sum()
+    row_run = mask[v, :].sum()
+    arm_along_u = row_run > column_run
+    expected = math.pi / 2 if arm_along_u else 0.0
+    assert _axis_angle_deg(rect.angle_rad, expected) < 10.0
+
+
+def test_object_wider_than_the_gripper_everywhere_gives_no_grasp_with_reasons(scene_cache):
+    config = PlannerConfig(k_max=4)
+    scene = scene_cache("wide_disc", seed=14)
+    mask = segment(scene.color, scene.depth, scene.background_color, scene.background_depth)
+    plan = plan_grasp(mask, scene.depth, scene.intrinsics, config=config)
+    assert not plan.found and plan.grasp is None and plan.k == 4
+    assert len(plan.candidates) == 1 + 2 + 3 + 4
+    assert all(c.rejected for c in plan.candidates)
+    assert "no feasible grasp for K = 1..4" in plan.reason
+    data = plan.to_dict()
+    assert data["found"] is False and data["grasp"] is None
+    assert all(c["rejected"] for c in data["candidates"])
+
+
+def test_plan_dict_is_json_ready_and_complete(scene_cache):
+    _, _, plan = _plan_synthetic(scene_cache, "hammer", seed=15)
+    data = json.loads(json.dumps(plan.to_dict()))
+    assert data["found"] is True and data["k"] == plan.k
+    grasp = data["grasp"]
+    for key in ("center_px", "angle_rad", "width_px", "height_px", "quality", "opening_m",
+                "X_CG"):
+        assert key in grasp
+    assert np.asarray(grasp["X_CG"]).shape == (4, 4)
+    assert len(data["candidates"]) == sum(range(1, plan.k + 1))
+    assert set(data["iterations"]) == {str(k) for k in range(1, plan.k + 1)}
+    assert data["timing_ms"]["total"] > 0
+
+
+def test_plans_are_deterministic_for_a_seed(scene_cache):
+    scene = scene_cache("scissors", depth_noise=True, seed=16)
+    mask = segment(scene.color, scene.depth, scene.background_color, scene.background_depth)
+    config = PlannerConfig(seed=3)
+    a = plan_grasp(mask, scene.depth, scene.intrinsics, config=config).to_dict()
+    b = plan_grasp(mask, scene.depth, scene.intrinsics, config=config).to_dict()
+    a.pop("timing_ms"), b.pop("timing_ms")
+    assert a == b
+
+
+@pytest.mark.parametrize("mixture", ["em", "fuzzy"])
+@pytest.mark.parametrize("init", ["kmeans++", "split"])
+def test_every_mixture_setting_plans_the_ring(scene_cache, mixture, init):
+    scene = scene_cache("ring", depth_noise=True, seed=12)
+    mask = segment(scene.color, scene.depth, scene.background_color, scene.background_depth)
+    plan = plan_grasp(mask, scene.depth, scene.intrinsics,
+                      config=PlannerConfig(mixture=mixture, init=init))
+    assert plan.found and plan.k >= 2
+
+
+def test_bad_inputs_are_named():
+    mask = filled_ellipse_mask((480, 640), (300.0, 250.0), 45.0, 14.0, 0.0)
+    depth = _flat_scene(mask)
+    with pytest.raises(ValueError, match="same size"):
+        plan_grasp(mask, depth[:, :-1], KINECT)
+    with pytest.raises(ValueError, match="float metres"):
+        plan_grasp(mask, (depth * 1000).astype(np.uint16), KINECT)
+    with pytest.raises(ValueError, match="bool"):
+        plan_grasp(mask.astype(float) * 0.5, depth, KINECT)
+    with pytest.raises(ValueError, match=r"shape \(H, W\)"):
+        plan_grasp(mask[..., None].repeat(3, 2), depth, KINECT)
+    with pytest.raises(ValueError, match="no valid pixel"):
+        plan_grasp(mask, np.zeros_like(depth), KINECT)
+    with pytest.raises(ValueError, match="0 object pixels"):
+        plan_grasp(np.zeros_like(mask), depth, KINECT)
+    holes = depth.copy()
+    holes[mask] = np.nan
+    with pytest.raises(ValueError, match="covers no pixel with valid depth"):
+        plan_grasp(mask, holes, KINECT)
+    with pytest.raises(ValueError, match="intrinsics are for 320x240"):
+        plan_grasp(mask, depth, CameraIntrinsics(525, 525, 160, 120, 320, 240))
+    with pytest.raises(ValueError, match="k_min"):
+        PlannerConfig(k_min=3, k_max=2)
+    with pytest.raises(ValueError, match="fuzziness must be > 1"):
+        PlannerConfig(fuzziness=1.0)
+    with pytest.raises(ValueError, match="mixture must be one of"):
+        PlannerConfig(mixture="kmeans")
