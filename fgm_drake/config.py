@@ -5,17 +5,13 @@ Every field has the paper's value as its default where the paper gives one
 others were chosen by measurement (see ``benchmarks/``) and say so.
 """
 
-from __future__ import annotations
 
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Literal
 
-SegmentationMethod = Literal["rgbd", "color"]
-MixtureMethod = Literal["fuzzy", "em"]
-MixtureInit = Literal["kmeans++", "split"]
-ContactModel = Literal["line", "segment"]
+# Choices are plain strings (checked in validate()) so that these dataclasses
+# load from scenario YAML with Drake's yaml_load_typed as they are.
 
 
 def _require(condition: bool, message: str) -> None:
@@ -60,6 +56,10 @@ class GripperSpec:
     min_clearance_m: float = 0.005
 
     def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raises ValueError naming the first field out of range."""
         _require_positive("GripperSpec.max_opening_m", self.max_opening_m)
         _require_positive("GripperSpec.finger_thickness_m", self.finger_thickness_m)
         _require_nonnegative("GripperSpec.grasp_depth_m", self.grasp_depth_m)
@@ -70,12 +70,14 @@ class GripperSpec:
 class PlannerConfig:
     """Parameters of segmentation, shape approximation and grasp scoring.
 
-    Units are given per field: pixels (px), metres (m), or none.
+    Units are given per field: pixels (px), metres (m), or none. (No
+    ``from __future__ import annotations`` here: Drake's YAML loader reads
+    the field types themselves.)
     """
 
     # --- Segmentation (paper Sect. 3.2) -----------------------------------
     # "rgbd" is Eq. 3 (colour and depth, weighted); "color" is Eq. 2.
-    segmentation: SegmentationMethod = "rgbd"
+    segmentation: str = "rgbd"
     # Eq. 3 weight of each colour channel (colour in [0, 1]).
     color_weight: float = 0.6
     # Eq. 3 weight of the normalised depth difference.
@@ -101,9 +103,12 @@ class PlannerConfig:
 
     # --- Shape approximation (Sect. 4.2-4.3) --------------------------------
     # "fuzzy" is the paper's fuzzy EM (Eq. 13-18), "em" the normal EM (Eq. 9-12).
-    mixture: MixtureMethod = "fuzzy"
-    # Degree of fuzziness m (> 1) of fuzzy EM.
-    fuzziness: float = 2.0
+    mixture: str = "fuzzy"
+    # Degree of fuzziness m (> 1) of fuzzy EM. Not in the paper: chosen by
+    # the sweep in benchmarks/planner.py, where m = 1.2 needed the fewest
+    # iterations (about half of EM's at tol 1e-5) for a fit within 0.015
+    # nats/point of EM's; m = 2 needs more and fits worse.
+    fuzziness: float = 1.2
     # Stop when the mean log-likelihood changes by less than this.
     tol: float = 1e-3
     # Most EM iterations per fit.
@@ -112,7 +117,7 @@ class PlannerConfig:
     reg_covar: float = 1e-3
     # "kmeans++" seeds every K afresh; "split" warm-starts K from the K - 1
     # fit by splitting its widest component.
-    init: MixtureInit = "kmeans++"
+    init: str = "kmeans++"
     # Mask pixels are subsampled to at most this many points.
     max_points: int = 600
     # Seed of every random choice of the planner.
@@ -131,7 +136,7 @@ class PlannerConfig:
     quality_threshold: float = 0.7
     # "line": the jaws close along the line through p1 and p2 from outside
     # the rectangle (see fgm_drake.quality); "segment": from p1 and p2.
-    contact_model: ContactModel = "line"
+    contact_model: str = "line"
     # Standard deviation of the Gaussian that smooths the mask before its
     # gradient gives contact normals [px].
     normal_smoothing_px: float = 2.0
@@ -141,6 +146,10 @@ class PlannerConfig:
     k_max: int = 6
 
     def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Raises ValueError naming the first field out of range."""
         _require_choice("PlannerConfig.segmentation", self.segmentation, ("rgbd", "color"))
         _require_choice("PlannerConfig.mixture", self.mixture, ("fuzzy", "em"))
         _require_choice("PlannerConfig.init", self.init, ("kmeans++", "split"))
@@ -187,6 +196,6 @@ class PlannerConfig:
             f"({2 * self.k_max}) so every component can own points",
         )
 
-    def replace(self, **changes: object) -> PlannerConfig:
+    def replace(self, **changes: object) -> "PlannerConfig":
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)

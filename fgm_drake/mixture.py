@@ -159,7 +159,7 @@ class FuzzyGaussianMixture:
         n_components: int = 1,
         *,
         method: str = "fuzzy",
-        fuzziness: float = 2.0,
+        fuzziness: float = 1.2,
         tol: float = 1e-3,
         max_iter: int = 100,
         reg_covar: float = 1e-3,
