@@ -1,7 +1,8 @@
 """The ``fgm-drake`` command line.
 
 ``fgm-drake plan`` plans a grasp from RGB-D image files; ``fgm-drake demo``
-plans one on the bundled example and says where the results are.
+plans one on the bundled example and says where the results are;
+``fgm-drake show`` plans on a simulated view and shows it in Meshcat.
 """
 
 from __future__ import annotations
@@ -143,6 +144,26 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def default_scenario_file() -> Path:
+    """The embedded scenario file (scenarios/paper.yaml), which holds ``default``."""
+    return Path(str(resources.files("fgm_drake.scenarios") / "paper.yaml"))
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    # Drake is imported here, so that the core command line never needs it.
+    from fgm_drake.systems.show import run_show
+
+    return run_show(
+        scenario_file=args.scenario or default_scenario_file(),
+        name=args.name,
+        object_spec=args.object,
+        trial=args.trial,
+        html=args.html,
+        port=args.port,
+        wait=not args.no_wait,
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fgm-drake",
@@ -175,6 +196,26 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--output", type=Path, default=Path("demo_output"),
                       help="folder for plan.json and plan.png (default demo_output)")
     demo.set_defaults(handler=_cmd_demo)
+
+    show = commands.add_parser(
+        "show",
+        help="plan one simulated view and show it in Meshcat",
+        description="Build the scenario's scene, render one camera view, plan a grasp and "
+        "show robot, table, object, camera frustum, point cloud, ellipses, rectangles "
+        "and the gripper target in Meshcat (localhost only).",
+    )
+    show.add_argument("scenario", type=Path, nargs="?",
+                      help="scenario YAML file (default: the embedded scenarios/paper.yaml)")
+    show.add_argument("--name", default="default", help="scenario name in the file")
+    show.add_argument("--object", help="object to show (default: the scenario's first)")
+    show.add_argument("--trial", type=int, default=0,
+                      help="which trial's random pose to show (default 0)")
+    show.add_argument("--html", type=Path,
+                      help="also save a self-contained HTML file of the scene")
+    show.add_argument("--port", type=int, help="Meshcat port (default: 7000 or the next free)")
+    show.add_argument("--no-wait", action="store_true",
+                      help="exit after drawing instead of waiting for Ctrl-C")
+    show.set_defaults(handler=_cmd_show)
     return parser
 
 

@@ -90,11 +90,15 @@ class PlannerConfig:
     # Eq. 2 threshold on the colour distance (colour in [0, 1]).
     color_threshold: float = 0.12
     # Height change that counts as a full unit of normalised depth [m]: a
-    # 1.5 cm tall object moves D' as much as a full colour change; Kinect
-    # noise at 1 m (~2 mm) moves it by ~0.13.
-    depth_scale_m: float = 0.015
+    # 1 cm tall object moves D' as much as a full colour change. Measured on
+    # the simulated Kinect (benchmarks/sim_perception.py): 1 cm keeps thin
+    # objects (pliers, scissors) that 1.5 cm loses, with no noise speckle.
+    depth_scale_m: float = 0.01
     # Radius of the morphological opening that removes speckle [px]; 0 = off.
-    opening_radius_px: int = 1
+    # Off by default: it erases parts under 3 px wide (wire handles, blades,
+    # a pen at 1 m), and stray noise is already dropped with every component
+    # but the object's.
+    opening_radius_px: int = 0
     # Holes in the mask up to this area are filled [px]; larger ones (the
     # hole of a tape roll) are kept. 0 = no filling.
     max_hole_area_px: int = 40
@@ -129,6 +133,11 @@ class PlannerConfig:
     # height = height_ratio * width.
     height_ratio: float = 0.5
 
+    # Share of the finger strips' area that may lie on object pixels: the
+    # paper allows none; one pixel of segmentation noise along a strip's
+    # edge is about 3 %, and a finger that really lands covers far more.
+    max_finger_overlap: float = 0.03
+
     # --- Grasp quality (Eq. 23-25) -------------------------------------------
     # N: contact pairs sampled per rectangle.
     n_pairs: int = 100
@@ -154,7 +163,7 @@ class PlannerConfig:
         _require_choice("PlannerConfig.mixture", self.mixture, ("fuzzy", "em"))
         _require_choice("PlannerConfig.init", self.init, ("kmeans++", "split"))
         _require_choice("PlannerConfig.contact_model", self.contact_model, ("line", "segment"))
-        for name in ("color_weight", "depth_weight", "reg_covar", "tol"):
+        for name in ("color_weight", "depth_weight", "reg_covar", "tol", "max_finger_overlap"):
             _require_nonnegative(f"PlannerConfig.{name}", getattr(self, name))
         for name in (
             "rgbd_threshold",

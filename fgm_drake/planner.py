@@ -47,7 +47,8 @@ class Candidate:
     ``top_height_m`` and ``fingertip_height_m`` are heights above the
     support plane [m];
     ``finger_overlap_px`` the object pixels under the finger strips (0 when
-    not checked); ``quality`` is S(R), None when an earlier rule failed;
+    not checked; at most ``max_finger_overlap`` of their area is allowed);
+    ``quality`` is S(R), None when an earlier rule failed;
     ``rejected`` is None for a feasible candidate, else the reason.
     """
 
@@ -148,10 +149,15 @@ class GraspPlan:
     grasp: Grasp | None
     candidates: list[Candidate]
     fits: list[MixtureFit]
-    support_plane: SupportPlane
+    support_plane: SupportPlane | None
     n_points: int
     reason: str
     timing_ms: dict[str, float] = field(default_factory=dict)
+
+    @classmethod
+    def nothing(cls, reason: str) -> GraspPlan:
+        """A plan with no grasp and nothing tried, e.g. when no object is in view."""
+        return cls(False, 0, None, [], [], None, 0, reason, {})
 
     @property
     def iterations(self) -> dict[int, int]:
@@ -169,7 +175,9 @@ class GraspPlan:
             "iterations": {str(k): n for k, n in self.iterations.items()},
             "converged": {str(f.k): f.converged for f in self.fits},
             "mixtures": [f.to_dict() for f in self.fits],
-            "support_plane": {
+            "support_plane": None
+            if self.support_plane is None
+            else {
                 "normal_C": self.support_plane.normal_C.tolist(),
                 "offset_m": float(self.support_plane.offset_m),
                 "fitted": self.support_plane.fitted,
@@ -352,11 +360,14 @@ def _judge(
         )
     else:
         px_per_m = rect.width_px / width_m if width_m > 0 else 0.0
-        overlap = finger_overlap_px(
+        overlap, strip_area = finger_overlap_px(
             rect, scene.window, scene.gripper.finger_thickness_m * px_per_m
         )
-        if overlap > 0:
-            rejected = f"finger lands on the object ({overlap} px under the finger strips)"
+        if overlap > config.max_finger_overlap * strip_area:
+            rejected = (
+                f"finger lands on the object ({overlap} of {strip_area} px under the finger "
+                "strips)"
+            )
         else:
             quality = grasp_quality(
                 rect, scene.window, scene.plane, top, scene.intrinsics, config.n_pairs,

@@ -188,9 +188,10 @@ def grasp_quality(
 
 def finger_overlap_px(
     rect: GraspRectangle, window: MaskWindow, finger_thickness_px: float
-) -> int:
-    """Object pixels under the two finger strips: each short side of the
-    rectangle widened outwards by the finger thickness [px]."""
+) -> tuple[int, int]:
+    """Object pixels under the two finger strips (each short side of the
+    rectangle widened outwards by the finger thickness [px]), and the
+    strips' own area [px]: ``(overlap, area)``."""
     half_w, half_h = rect.width_px / 2.0, rect.height_px / 2.0
     outer = half_w + max(finger_thickness_px, 1.0)
     strips = np.zeros(window.mask.shape, np.uint8)
@@ -202,4 +203,7 @@ def finger_overlap_px(
         )
         fixed = np.rint((corners - origin) * (1 << _SHIFT_BITS)).astype(np.int32)
         cv2.fillConvexPoly(strips, fixed, 1, lineType=cv2.LINE_8, shift=_SHIFT_BITS)
-    return int(np.count_nonzero(strips.view(bool) & window.mask))
+    covered = strips.view(bool)
+    # Strip pixels outside the crop are background and count towards the area.
+    area = max(int(np.count_nonzero(covered)), int(2 * (outer - half_w) * rect.height_px))
+    return int(np.count_nonzero(covered & window.mask)), area

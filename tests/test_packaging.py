@@ -32,8 +32,15 @@ def test_plain_install_is_importable_from_any_directory(tmp_path):
         "import fgm_drake, pathlib; from fgm_drake.cli import example_dir\n"
         f"assert pathlib.Path(fgm_drake.__file__).is_relative_to({str(target)!r})\n"
         "assert (example_dir() / 'color.png').is_file()\n"
-        "from fgm_drake.cli import main\n"
+        "from fgm_drake.cli import main, default_scenario_file\n"
         "assert main(['demo', '--output', 'out']) == 0\n"
+        "from fgm_drake.models import package_xml\n"
+        f"assert package_xml().is_relative_to({str(target)!r}) and package_xml().is_file()\n"
+        "from fgm_drake.systems.station import object_catalogue, MakeGraspStation\n"
+        "from fgm_drake.systems.scenario import load_scenario\n"
+        "assert len(object_catalogue()) == 13\n"
+        "scenario = load_scenario(default_scenario_file(), 'table2')\n"
+        "MakeGraspStation(scenario, 'tape')\n"
     )
     env = {"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin"}
     subprocess.run([sys.executable, "-c", code], cwd=elsewhere, env=env, check=True)

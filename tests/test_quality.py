@@ -69,9 +69,10 @@ def test_finger_strips_count_the_object_pixels_under_them():
     window = MaskWindow.from_crop(mask, (0, 0), 2.0)
     # Closing along v, jaws outside the bar: free.
     free = GraspRectangle((50.0, 50.0), math.pi / 2, 30.0, 15.0)
-    assert finger_overlap_px(free, window, 4.0) == 0
+    overlap, area = finger_overlap_px(free, window, 4.0)
+    assert overlap == 0 and 2 * 4 * 15 <= area <= 2 * 6 * 17
     # Closing along u across the bar's length: the jaws land on it.
     landing = GraspRectangle((50.0, 50.0), 0.0, 30.0, 15.0)
-    overlap = finger_overlap_px(landing, window, 4.0)
+    overlap, area = finger_overlap_px(landing, window, 4.0)
     # Two strips ~5 px wide and ~16 px long, both fully on the bar.
-    assert 2 * 4 * 15 <= overlap <= 2 * 6 * 17
+    assert overlap == area and 2 * 4 * 15 <= overlap <= 2 * 6 * 17

@@ -1,0 +1,1 @@
+"""Scenario YAML files, installed as ``fgm_drake.scenarios`` (``paper.yaml``)."""

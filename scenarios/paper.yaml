@@ -1,0 +1,92 @@
+# Scenarios of the paper's experiments, and the small default one that
+# `make demo` runs. Each top-level key is a scenario; keys starting with `_`
+# only hold shared settings. Every field is documented in
+# fgm_drake/systems/scenario.py (class Scenario); anything left out takes
+# the default written there. Load one with
+#   fgm_drake.systems.scenario.load_scenario("scenarios/paper.yaml", "table2")
+
+# The paper's setup (Sect. 5.2): a Kinect near the Baxter's head looking
+# down at a table in front of the robot, the left arm grasping.
+_setup: &setup
+  random_seed: 1
+  placement:
+    # World frame, robot base at the origin [m]; yaw about the table normal [deg].
+    x_m: [0.62, 0.74]
+    y_m: [0.10, 0.30]
+    yaw_deg: [-180, 180]
+  camera:
+    name: kinect
+    # Kinect v1: 640 x 480, fx = fy = 525 px, registered colour and depth.
+    width: 640
+    height: 480
+    focal: !FocalLength {x: 525.0, y: 525.0}
+    center_x: 319.5
+    center_y: 239.5
+    z_near: 0.5
+    z_far: 5.0
+    clipping_near: 0.05
+    clipping_far: 10.0
+    rgb: true
+    depth: true
+    label: true
+    renderer_class: RenderEngineVtk
+    # Near the robot's head (x 0.12 m, 1.62 m above the floor), looking
+    # 57 degrees down at the middle of the object region, 1.03 m away.
+    X_PB:
+      translation: [0.12, 0.20, 1.62]
+      rotation: !Rpy {deg: [-146.93, 0.0, -90.0]}
+  depth_noise:
+    # Kinect v1 axial noise (Nguyen, Izadi & Lovell 2012) and quantisation.
+    enabled: true
+    sigma_base_m: 0.0012
+    sigma_quadratic_per_m: 0.0019
+    sigma_offset_m: 0.4
+    quantization_per_m: 0.00307
+  calibration_error:
+    translation_sigma_m: 0.0
+    rotation_sigma_deg: 0.0
+  gripper:
+    # The idealised Baxter electric gripper (robot-and-camera-facts.md).
+    max_opening_m: 0.10
+    finger_thickness_m: 0.010
+    grasp_depth_m: 0.015
+    min_clearance_m: 0.005
+  planner:
+    # The paper's values: f = 2.5, N = 100, tau = 0.7, K from 1; fuzzy EM.
+    mixture: fuzzy
+    fuzziness: 1.2
+    width_scale: 2.5
+    n_pairs: 100
+    quality_threshold: 0.7
+    k_min: 1
+    k_max: 6
+
+# The main job's short batch: three objects, two trials each.
+default:
+  <<: *setup
+  objects: [glue, tape, mouse]
+  trials_per_object: 2
+
+# Table 1: planning speed and the adaptive K, on the offline objects.
+table1:
+  <<: *setup
+  objects: [screwdriver, glue, mouse, hammer, pliers, scissors, tape]
+  trials_per_object: 10
+
+# Table 2: grasp trials on the real-robot objects, 10 per object.
+table2:
+  <<: *setup
+  objects: [tape, screwdriver, glue, mouse, pliers, scissors, stapler, flashlight, clip, pen,
+            wrench]
+  trials_per_object: 10
+
+# Table 2 with camera-to-robot calibration error, where the paper blamed
+# its failures: 5 mm and 1 degree standard deviation per axis.
+table2_calibration_error:
+  <<: *setup
+  objects: [tape, screwdriver, glue, mouse, pliers, scissors, stapler, flashlight, clip, pen,
+            wrench]
+  trials_per_object: 10
+  calibration_error:
+    translation_sigma_m: 0.005
+    rotation_sigma_deg: 1.0

@@ -1,0 +1,281 @@
+"""Drake LeafSystems over the numpy planner: segmentation, planning, gripper pose.
+
+Each system is a thin adapter: it converts Drake images to numpy arrays,
+calls :mod:`fgm_drake`, and puts the answer on its output ports. They can be
+used alone in any Diagram.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U
+
+from fgm_drake.camera import CameraIntrinsics, valid_depth
+from fgm_drake.config import GripperSpec, PlannerConfig
+from fgm_drake.planner import GraspPlan, plan_grasp
+from fgm_drake.segmentation import segment
+
+logger = logging.getLogger(__name__)
+
+
+def color_array(image: ImageRgba8U) -> np.ndarray:
+    """A Drake RGBA image as (H, W, 3) uint8 RGB (a copy)."""
+    return np.array(image.data[..., :3], dtype=np.uint8)
+
+
+def depth_array(image: ImageDepth32F) -> np.ndarray:
+    """A Drake depth image as (H, W) float32 metres (a copy); +inf (too far)
+    and 0 (too near) stay, and the planner treats them as invalid."""
+    return np.array(image.data[..., 0], dtype=np.float32)
+
+
+def intrinsics_from_camera_info(info: CameraInfo) -> CameraIntrinsics:
+    """Drake's CameraInfo as the core's CameraIntrinsics [px]."""
+    return CameraIntrinsics(
+        info.focal_x(), info.focal_y(), info.center_x(), info.center_y(),
+        info.width(), info.height(),
+    )
+
+
+def _input_value(port, context: Context, what: str):
+    if not port.HasValue(context):
+        raise RuntimeError(
+            f"{port.get_system().get_name()}: input port '{port.get_name()}' has no value; "
+            f"connect it or fix it ({what})"
+        )
+    return port.Eval(context)
+
+
+class RgbdSegmenter(LeafSystem):
+    """Segments the object against a background image pair (paper Eq. 2/3).
+
+    Input ports:
+      - ``color_image`` (ImageRgba8U)
+      - ``depth_image`` (ImageDepth32F, metres)
+      - ``background_color_image`` (ImageRgba8U), taken without the object
+      - ``background_depth_image`` (ImageDepth32F, metres)
+
+    Output ports:
+      - ``mask`` (abstract numpy (H, W) bool array; all False when no object)
+
+    Where either depth image has no valid pixel at all, the colour-only rule
+    (Eq. 2) is used instead of failing.
+    """
+
+    def __init__(self, config: PlannerConfig | None = None) -> None:
+        super().__init__()
+        self._config = config or PlannerConfig()
+        color = AbstractValue.Make(ImageRgba8U())
+        depth = AbstractValue.Make(ImageDepth32F())
+        self._color_port = self.DeclareAbstractInputPort("color_image", color)
+        self._depth_port = self.DeclareAbstractInputPort("depth_image", depth)
+        self._background_color_port = self.DeclareAbstractInputPort(
+            "background_color_image", color
+        )
+        self._background_depth_port = self.DeclareAbstractInputPort(
+            "background_depth_image", depth
+        )
+        self.DeclareAbstractOutputPort(
+            "mask", lambda: AbstractValue.Make(np.zeros((0, 0), bool)), self._calc_mask
+        )
+
+    def _calc_mask(self, context: Context, output: AbstractValue) -> None:
+        hint = "capture a background view without the object first"
+        color = color_array(_input_value(self._color_port, context, "the camera's colour"))
+        depth = depth_array(_input_value(self._depth_port, context, "the camera's depth"))
+        background_color = color_array(
+            _input_value(self._background_color_port, context, hint)
+        )
+        background_depth = depth_array(
+            _input_value(self._background_depth_port, context, hint)
+        )
+        config = self._config
+        if not (valid_depth(depth).any() and valid_depth(background_depth).any()):
+            # Nothing within the depth range (a camera looking at the sky):
+            # colour alone decides, and an empty view gives an empty mask.
+            logger.warning("%s: no valid depth in view; segmenting by colour only",
+                           self.get_name())
+            config = config.replace(segmentation="color")
+        output.set_value(segment(color, depth, background_color, background_depth, config))
+
+
+class FuzzyGmmGraspPlanner(LeafSystem):
+    """Plans a grasp on the segmented object (paper Sect. 4).
+
+    Input ports:
+      - ``mask`` (abstract (H, W) bool array)
+      - ``depth_image`` (ImageDepth32F, metres)
+      - ``camera_info`` (abstract CameraInfo)
+
+    Output ports:
+      - ``grasp_plan`` (abstract :class:`fgm_drake.GraspPlan`; ``found`` False
+        with a reason when the mask is empty or no grasp is feasible)
+      - ``X_CG`` (abstract RigidTransform: the gripper tool frame in the
+        camera frame; identity when nothing was found)
+      - ``opening`` (vector of 1: the opening to command [m]; 0 when none)
+    """
+
+    def __init__(
+        self, gripper: GripperSpec | None = None, config: PlannerConfig | None = None
+    ) -> None:
+        super().__init__()
+        self._gripper = gripper or GripperSpec()
+        self._config = config or PlannerConfig()
+        self._mask_port = self.DeclareAbstractInputPort(
+            "mask", AbstractValue.Make(np.zeros((0, 0), bool))
+        )
+        self._depth_port = self.DeclareAbstractInputPort(
+            "depth_image", AbstractValue.Make(ImageDepth32F())
+        )
+        self._camera_info_port = self.DeclareAbstractInputPort(
+            "camera_info", AbstractValue.Make(CameraInfo(1, 1, 1.0, 1.0, 0.5, 0.5))
+        )
+        self._plan_port = self.DeclareAbstractOutputPort(
+            "grasp_plan",
+            lambda: AbstractValue.Make(GraspPlan.nothing("not planned yet")),
+            self._calc_plan,
+        )
+        self.DeclareAbstractOutputPort(
+            "X_CG", lambda: AbstractValue.Make(RigidTransform()), self._calc_X_CG
+        )
+        self.DeclareVectorOutputPort("opening", 1, self._calc_opening)
+
+    def _calc_plan(self, context: Context, output: AbstractValue) -> None:
+        mask = _input_value(self._mask_port, context, "the segmenter's mask")
+        depth = depth_array(_input_value(self._depth_port, context, "the camera's depth"))
+        info = _input_value(self._camera_info_port, context, "the camera's CameraInfo")
+        if np.count_nonzero(mask) < self._config.min_object_area_px:
+            output.set_value(GraspPlan.nothing("no object in view: the mask is empty"))
+            return
+        intrinsics = intrinsics_from_camera_info(info)
+        output.set_value(plan_grasp(mask, depth, intrinsics, self._gripper, self._config))
+
+    def _calc_X_CG(self, context: Context, output: AbstractValue) -> None:
+        plan: GraspPlan = self._plan_port.Eval(context)
+        output.set_value(RigidTransform() if plan.grasp is None else RigidTransform(
+            plan.grasp.X_CG))
+
+    def _calc_opening(self, context: Context, output: BasicVector) -> None:
+        plan: GraspPlan = self._plan_port.Eval(context)
+        output.SetAtIndex(0, 0.0 if plan.grasp is None else plan.grasp.opening_m)
+
+
+class GraspToGripperPose(LeafSystem):
+    """Turns the camera-frame grasp into a world-frame gripper target.
+
+    The robot knows the camera only through its calibration, so the target
+    is ``X_WG = X_WC_believed * X_CG`` with ``X_WC_believed = X_WC * X_CCb``,
+    where ``X_CCb`` is the calibration error (a parameter, identity by
+    default; set it per trial with :meth:`set_calibration_error`).
+
+    Input ports:
+      - ``grasp_plan`` (abstract GraspPlan)
+      - ``X_WC`` (abstract RigidTransform: the camera's true pose in world)
+
+    Output ports:
+      - ``X_WG`` (abstract RigidTransform: the tool-frame target; identity
+        when no grasp was found)
+      - ``opening`` (vector of 1 [m])
+      - ``found`` (vector of 1: 1.0 when a grasp was planned, else 0.0)
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._plan_port = self.DeclareAbstractInputPort(
+            "grasp_plan", AbstractValue.Make(GraspPlan.nothing("not planned yet"))
+        )
+        self._X_WC_port = self.DeclareAbstractInputPort(
+            "X_WC", AbstractValue.Make(RigidTransform())
+        )
+        self._error_index = self.DeclareAbstractParameter(AbstractValue.Make(RigidTransform()))
+        self.DeclareAbstractOutputPort(
+            "X_WG", lambda: AbstractValue.Make(RigidTransform()), self._calc_X_WG
+        )
+        self.DeclareVectorOutputPort("opening", 1, self._calc_opening)
+        self.DeclareVectorOutputPort("found", 1, self._calc_found)
+
+    def set_calibration_error(self, context: Context, X_CCb: RigidTransform) -> None:
+        """Sets the pose of the believed camera frame Cb in the true one C."""
+        context.get_mutable_abstract_parameter(self._error_index).set_value(X_CCb)
+
+    def calibration_error(self, context: Context) -> RigidTransform:
+        return context.get_abstract_parameter(self._error_index).get_value()
+
+    def _plan(self, context: Context) -> GraspPlan:
+        return _input_value(self._plan_port, context, "the planner's grasp_plan")
+
+    def _calc_X_WG(self, context: Context, output: AbstractValue) -> None:
+        plan = self._plan(context)
+        if plan.grasp is None:
+            output.set_value(RigidTransform())
+            return
+        X_WC = _input_value(self._X_WC_port, context, "the camera pose")
+        X_WCb = X_WC @ self.calibration_error(context)
+        output.set_value(X_WCb @ RigidTransform(plan.grasp.X_CG))
+
+    def _calc_opening(self, context: Context, output: BasicVector) -> None:
+        plan = self._plan(context)
+        output.SetAtIndex(0, 0.0 if plan.grasp is None else plan.grasp.opening_m)
+
+    def _calc_found(self, context: Context, output: BasicVector) -> None:
+        output.SetAtIndex(0, 1.0 if self._plan(context).found else 0.0)
+
+
+class KinectDepthNoise(LeafSystem):
+    """Kinect v1-like depth noise: axial Gaussian noise growing with the
+    square of distance, ``sigma = base + quadratic * (z - offset)^2`` [m],
+    then disparity quantisation in steps of ``quantization * z^2`` [m].
+
+    Deterministic: the noise is drawn from the seed parameter and the
+    context time, so one trial's images can be re-made exactly.
+
+    Input ports:
+      - ``depth_image`` (ImageDepth32F, metres)
+
+    Output ports:
+      - ``depth_image`` (ImageDepth32F, metres; invalid pixels stay invalid)
+    """
+
+    def __init__(
+        self,
+        *,
+        sigma_base_m: float = 0.0012,
+        sigma_quadratic_per_m: float = 0.0019,
+        sigma_offset_m: float = 0.4,
+        quantization_per_m: float = 0.00307,
+        seed: int = 0,
+    ) -> None:
+        super().__init__()
+        self._sigma = (sigma_base_m, sigma_quadratic_per_m, sigma_offset_m)
+        self._quantization = quantization_per_m
+        self._depth_port = self.DeclareAbstractInputPort(
+            "depth_image", AbstractValue.Make(ImageDepth32F())
+        )
+        self._seed_index = self.DeclareAbstractParameter(AbstractValue.Make(int(seed)))
+        self.DeclareAbstractOutputPort(
+            "depth_image", lambda: AbstractValue.Make(ImageDepth32F()), self._calc_depth
+        )
+
+    def set_seed(self, context: Context, seed: int) -> None:
+        context.get_mutable_abstract_parameter(self._seed_index).set_value(int(seed))
+
+    def _calc_depth(self, context: Context, output: AbstractValue) -> None:
+        image: ImageDepth32F = self._depth_port.Eval(context)
+        depth = image.data[..., 0].astype(np.float64)
+        seed = context.get_abstract_parameter(self._seed_index).get_value()
+        rng = np.random.default_rng([seed, int(round(context.get_time() * 1e6))])
+        valid = np.isfinite(depth) & (depth > 0)
+        base, quadratic, offset = self._sigma
+        sigma = base + quadratic * (np.where(valid, depth, offset) - offset) ** 2
+        noisy = depth + rng.standard_normal(depth.shape) * sigma
+        if self._quantization > 0:
+            step = self._quantization * np.where(valid, depth, 1.0) ** 2
+            noisy = np.round(noisy / step) * step
+        result = ImageDepth32F(image.width(), image.height())
+        result.mutable_data[..., 0] = np.where(valid, noisy, depth).astype(np.float32)
+        output.set_value(result)

@@ -1,0 +1,189 @@
+"""Scenario files: the schema, loaded with Drake's ``yaml_load_typed``.
+
+In the style of Drake's ``examples/hardware_sim``: one YAML file holds
+several named scenarios (sharing structure through anchors and ``<<:``
+merge keys), each a :class:`Scenario`; unknown keys are errors that name the
+key. Poses use ``pydrake.common.schema.Transform`` (``!Rpy {deg: [...]}``).
+(No ``from __future__ import annotations``: the loader reads field types.)
+"""
+
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pydrake.common.yaml import yaml_load, yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlantConfig
+from pydrake.systems.analysis import SimulatorConfig
+from pydrake.systems.sensors import CameraConfig
+from pydrake.visualization import VisualizationConfig
+
+from fgm_drake.config import GripperSpec, PlannerConfig
+
+# The scenario the demo runs when none is named.
+DEFAULT_SCENARIO = "default"
+
+
+def _kinect_camera() -> CameraConfig:
+    """A Kinect v1 near the robot's head, 55 degrees down at the table."""
+    config = CameraConfig()
+    config.name = "kinect"
+    config.width, config.height = 640, 480
+    config.focal = CameraConfig.FocalLength(x=525.0, y=525.0)
+    config.center_x, config.center_y = 319.5, 239.5
+    config.z_near, config.z_far = 0.5, 5.0
+    config.clipping_near, config.clipping_far = 0.05, 10.0
+    config.rgb = config.depth = config.label = True
+    config.renderer_class = "RenderEngineVtk"
+    config.fps = 30.0
+    return config
+
+
+@dataclass
+class ObjectPlacement:
+    """Where objects are placed on the table, drawn uniformly per trial."""
+
+    # Range [min, max] of the object's x in the world frame [m]; the robot's
+    # base is at the world origin, +x forward.
+    x_m: list[float] = field(default_factory=lambda: [0.62, 0.74])
+    # Range [min, max] of the object's y in the world frame [m] (+y left).
+    y_m: list[float] = field(default_factory=lambda: [0.10, 0.30])
+    # Range [min, max] of the object's yaw about the table normal [deg].
+    yaw_deg: list[float] = field(default_factory=lambda: [-180.0, 180.0])
+
+
+@dataclass
+class DepthNoise:
+    """Kinect v1 axial noise: sigma = base + quadratic (z - offset)^2, then
+    disparity quantisation in steps of quantization z^2 (all metres)."""
+
+    # Whether to add noise at all.
+    enabled: bool = True
+    # sigma at the offset distance [m].
+    sigma_base_m: float = 0.0012
+    # Growth of sigma with the square of distance [1/m].
+    sigma_quadratic_per_m: float = 0.0019
+    # Distance where sigma is smallest [m].
+    sigma_offset_m: float = 0.4
+    # Quantisation step per squared metre [1/m]; 0 = off.
+    quantization_per_m: float = 0.00307
+
+
+@dataclass
+class CalibrationError:
+    """Camera-to-robot calibration error, drawn per trial (standard deviations)."""
+
+    # Per-axis translation error [m].
+    translation_sigma_m: float = 0.0
+    # Per-axis rotation error [deg].
+    rotation_sigma_deg: float = 0.0
+
+
+@dataclass
+class Scenario:
+    """One experiment: what to grasp, how often, with what camera and planner."""
+
+    # The objects to try: names from models/objects/objects.yaml (tape,
+    # screwdriver, glue, mouse, pliers, scissors, stapler, flashlight, clip,
+    # pen, wrench, hammer, umbrella) or paths / package:// URLs of any SDF
+    # or URDF file holding one free body.
+    objects: list[str] = field(default_factory=lambda: ["glue", "tape"])
+    # Trials per object.
+    trials_per_object: int = 2
+    # Seed of every random draw of the scenario (poses, noise, errors).
+    random_seed: int = 0
+    # Object pose distribution on the table.
+    placement: ObjectPlacement = field(default_factory=ObjectPlacement)
+    # The RGB-D camera (Drake's CameraConfig; X_PB is its pose in world).
+    camera: CameraConfig = field(default_factory=_kinect_camera)
+    # Depth noise added to the camera's depth image.
+    depth_noise: DepthNoise = field(default_factory=DepthNoise)
+    # Camera-to-robot calibration error injected between truth and belief.
+    calibration_error: CalibrationError = field(default_factory=CalibrationError)
+    # The parallel gripper.
+    gripper: GripperSpec = field(default_factory=GripperSpec)
+    # The planner (m = fuzziness, tau = quality_threshold, f = width_scale,
+    # N = n_pairs, K_max = k_max, mixture = fuzzy or em).
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    # The MultibodyPlant (time step, contact model).
+    plant_config: MultibodyPlantConfig = field(
+        default_factory=lambda: MultibodyPlantConfig(
+            time_step=0.001, discrete_contact_approximation="lagged"
+        )
+    )
+    # The simulator (integration accuracy, target real-time rate).
+    simulator_config: SimulatorConfig = field(
+        default_factory=lambda: SimulatorConfig(target_realtime_rate=0.0)
+    )
+    # What Meshcat shows when visualisation is on.
+    visualization: VisualizationConfig = field(
+        default_factory=lambda: VisualizationConfig(publish_contacts=False)
+    )
+
+    def validate(self) -> None:
+        """Raises ValueError naming the first field that makes no sense."""
+        if not self.objects:
+            raise ValueError("scenario.objects is empty; name at least one object")
+        if self.trials_per_object < 1:
+            raise ValueError(
+                f"scenario.trials_per_object must be >= 1, got {self.trials_per_object}"
+            )
+        for name in ("x_m", "y_m", "yaw_deg"):
+            bounds = getattr(self.placement, name)
+            finite = len(bounds) == 2 and all(math.isfinite(b) for b in bounds)
+            if not finite or bounds[0] > bounds[1]:
+                raise ValueError(
+                    f"scenario.placement.{name} must be [min, max] with min <= max, got {bounds}"
+                )
+        for name in ("translation_sigma_m", "rotation_sigma_deg"):
+            value = getattr(self.calibration_error, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"scenario.calibration_error.{name} must be >= 0, got {value}")
+        if self.depth_noise.enabled and (
+            self.depth_noise.sigma_base_m < 0 or self.depth_noise.quantization_per_m < 0
+        ):
+            raise ValueError("scenario.depth_noise sigma and quantization must be >= 0")
+        camera = self.camera
+        if not (camera.rgb and camera.depth):
+            raise ValueError("scenario.camera needs rgb: true and depth: true for the planner")
+        self.gripper.validate()
+        self.planner.validate()
+
+
+def scenario_names(filename: str | Path) -> list[str]:
+    """The names of the scenarios in a file (its top-level keys)."""
+    filename = Path(filename)
+    if not filename.is_file():
+        raise ValueError(f"scenario file {filename} does not exist")
+    data = yaml_load(filename=str(filename))
+    if not isinstance(data, dict):
+        raise ValueError(f"{filename} must map scenario names to scenarios")
+    return [name for name in data if not str(name).startswith("_")]
+
+
+def load_scenario(filename: str | Path, name: str = DEFAULT_SCENARIO) -> Scenario:
+    """Loads and validates the scenario ``name`` of a YAML file.
+
+    Raises ValueError for a missing file, an unknown scenario name (listing
+    the known ones), an unknown key (naming it), or a bad value.
+    """
+    filename = Path(filename)
+    names = scenario_names(filename)
+    if name not in names:
+        raise ValueError(f"{filename} has no scenario {name!r}; it has {', '.join(names)}")
+    try:
+        scenario = yaml_load_typed(
+            schema=Scenario, filename=str(filename), child_name=name, defaults=Scenario()
+        )
+    except RuntimeError as error:
+        raise ValueError(f"{filename}, scenario {name!r}: {error}") from None
+    scenario.validate()
+    return scenario
+
+
+def with_changes(scenario: Scenario, **changes: object) -> Scenario:
+    """A copy of a scenario with some top-level fields replaced, validated."""
+    changed = dataclasses.replace(scenario, **changes)
+    changed.validate()
+    return changed

@@ -1,0 +1,378 @@
+"""The grasp station: a scenario turned into a named Diagram.
+
+``MakeGraspStation(scenario, object_spec)`` builds the plant with the
+Baxter-like robot, the table and one object, the scene graph, a VTK
+``RgbdSensor`` from the scenario's ``CameraConfig`` (headless), Kinect-like
+depth noise, and the three planner systems connected::
+
+    rgbd_sensor --color--> RgbdSegmenter --mask--> FuzzyGmmGraspPlanner
+         |       --depth--> KinectDepthNoise --^          |  grasp_plan
+         |                                                v
+         +--body_pose_in_world (X_WC)--------> GraspToGripperPose --> X_WG, opening
+
+Exported diagram ports: inputs ``background_color_image`` and
+``background_depth_image`` (fixed by :meth:`GraspStation.capture_background`);
+outputs ``color_image``, ``depth_image``, ``label_image``, ``mask``,
+``grasp_plan``, ``X_WC``, ``X_WG``, ``opening``, ``found`` and the plant's
+``<instance>.state`` ports.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.common.yaml import yaml_load
+from pydrake.geometry import Meshcat
+from pydrake.lcm import DrakeLcm
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex, RigidBody
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder
+from pydrake.systems.lcm import LcmBuses
+from pydrake.systems.primitives import ConstantValueSource
+from pydrake.systems.sensors import ApplyCameraConfig, CameraInfo, RgbdSensor
+from pydrake.visualization import ApplyVisualizationConfig
+
+from fgm_drake.models import PACKAGE_NAME, package_xml
+from fgm_drake.planner import GraspPlan
+from fgm_drake.systems.perception import (
+    FuzzyGmmGraspPlanner,
+    GraspToGripperPose,
+    KinectDepthNoise,
+    RgbdSegmenter,
+    color_array,
+    depth_array,
+)
+from fgm_drake.systems.scenario import Scenario
+
+logger = logging.getLogger(__name__)
+
+ROBOT_URL = f"package://{PACKAGE_NAME}/baxter_like/baxter_like.sdf"
+TABLE_URL = f"package://{PACKAGE_NAME}/table/table.sdf"
+# The table's weld (models/table/table.sdf): its top spans x 0.45-1.05 m and
+# y -0.40-0.80 m, 0.76 m above the floor; the robot's base is the world origin.
+X_W_TABLE = RigidTransform([0.75, 0.20, 0.0])
+TABLE_TOP_Z_M = 0.76
+TABLE_TOP_X_M = (0.45, 1.05)
+TABLE_TOP_Y_M = (-0.40, 0.80)
+# An object's footprint must stay this far inside the table's edges [m].
+TABLE_EDGE_MARGIN_M = 0.06
+# Where an object waits while the background view is taken: far below the
+# table, out of the camera's view.
+X_W_PARKED = RigidTransform([0.0, 0.0, -10.0])
+
+ARM_JOINTS = ("left_s0", "left_s1", "left_e0", "left_e1", "left_w0", "left_w1", "left_w2")
+FINGER_JOINTS = ("left_gripper_l_finger_joint", "left_gripper_r_finger_joint")
+# The left arm raised out to the side, out of the camera's view of the table.
+ARM_HOME_Q = (1.2, -1.2, 0.0, 2.0, 0.0, 0.8, 0.0)
+
+
+def ConfigureParser(parser: Parser) -> None:
+    """Registers ``package://fgm_drake_models`` with a parser."""
+    parser.package_map().AddPackageXml(str(package_xml()))
+
+
+@cache
+def object_catalogue() -> dict[str, str]:
+    """Object name -> package URL, from models/objects/objects.yaml."""
+    data = yaml_load(filename=str(package_xml().parent / "objects" / "objects.yaml"))
+    return {entry["name"]: entry["file"] for entry in data["objects"]}
+
+
+def resolve_object(spec: str) -> tuple[str, str]:
+    """``(name, url_or_path)`` of an object given by catalogue name or file.
+
+    Raises ValueError naming the known objects when ``spec`` is neither a
+    catalogue name nor an existing SDF/URDF file.
+    """
+    catalogue = object_catalogue()
+    if spec in catalogue:
+        return spec, catalogue[spec]
+    if spec.startswith("package://"):
+        return Path(spec).stem, spec
+    path = Path(spec).expanduser()
+    if path.suffix.lower() in (".sdf", ".urdf", ".xml"):
+        if not path.is_file():
+            raise ValueError(f"object model file {path} does not exist")
+        return path.stem, str(path.resolve())
+    raise ValueError(
+        f"unknown object {spec!r}: give one of {', '.join(sorted(catalogue))} "
+        "or the path of an .sdf/.urdf file"
+    )
+
+
+def check_placement_on_table(scenario: Scenario) -> None:
+    """Raises ValueError when the placement ranges leave the table top."""
+    x_lo, x_hi = TABLE_TOP_X_M[0] + TABLE_EDGE_MARGIN_M, TABLE_TOP_X_M[1] - TABLE_EDGE_MARGIN_M
+    y_lo, y_hi = TABLE_TOP_Y_M[0] + TABLE_EDGE_MARGIN_M, TABLE_TOP_Y_M[1] - TABLE_EDGE_MARGIN_M
+    x_range, y_range = scenario.placement.x_m, scenario.placement.y_m
+    if x_range[0] < x_lo or x_range[1] > x_hi or y_range[0] < y_lo or y_range[1] > y_hi:
+        raise ValueError(
+            f"scenario.placement puts objects off the table: x {x_range}, y {y_range} m, but "
+            f"the table top (less a {TABLE_EDGE_MARGIN_M} m margin) spans x "
+            f"[{x_lo:.2f}, {x_hi:.2f}] and y [{y_lo:.2f}, {y_hi:.2f}] m"
+        )
+
+
+def X_W_object(x_m: float, y_m: float, yaw_rad: float) -> RigidTransform:
+    """An object's pose resting on the table top (its origin is its base)."""
+    return RigidTransform(RollPitchYaw(0.0, 0.0, yaw_rad), [x_m, y_m, TABLE_TOP_Z_M + 5e-4])
+
+
+def _single_free_body(
+    plant: MultibodyPlant, instance: ModelInstanceIndex, where: str
+) -> RigidBody:
+    bodies = [plant.get_body(index) for index in plant.GetBodyIndices(instance)]
+    if len(bodies) != 1:
+        raise ValueError(
+            f"{where} must hold exactly one body (a free object), it has {len(bodies)}: "
+            f"{[b.name() for b in bodies]}"
+        )
+    return bodies[0]
+
+
+@dataclass
+class CapturedView:
+    """One RGB-D capture: (H, W, 3) uint8 RGB, (H, W) float32 depth [m]
+    (noisy when the scenario says so), (H, W) int label image."""
+
+    color: np.ndarray
+    depth: np.ndarray
+    label: np.ndarray
+
+
+@dataclass
+class GraspStation:
+    """The built diagram and handles to its parts."""
+
+    scenario: Scenario
+    diagram: Diagram
+    plant: MultibodyPlant
+    robot: ModelInstanceIndex
+    object_name: str
+    object_instance: ModelInstanceIndex
+    object_body: RigidBody
+    object_label: int
+    sensor: RgbdSensor
+    depth_noise: KinectDepthNoise | None
+    segmenter: RgbdSegmenter
+    planner: FuzzyGmmGraspPlanner
+    to_gripper_pose: GraspToGripperPose
+    camera_info: CameraInfo
+    meshcat: Meshcat | None
+
+    def create_context(self) -> Context:
+        """A default context with the arm at home and the gripper open."""
+        context = self.diagram.CreateDefaultContext()
+        plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        for name, q in zip(ARM_JOINTS, ARM_HOME_Q, strict=True):
+            self.plant.GetJointByName(name, self.robot).set_angle(plant_context, q)
+        for name in FINGER_JOINTS:
+            joint = self.plant.GetJointByName(name, self.robot)
+            joint.set_translation(plant_context, joint.position_upper_limits()[0])
+        return context
+
+    def set_object_pose(self, context: Context, X_WO: RigidTransform) -> None:
+        plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        self.plant.SetFreeBodyPose(plant_context, self.object_body, X_WO)
+        self.plant.SetFreeBodySpatialVelocity(plant_context, self.object_body,
+                                              SpatialVelocity.Zero())
+
+    def object_pose(self, context: Context) -> RigidTransform:
+        plant_context = self.plant.GetMyContextFromRoot(context)
+        return self.plant.EvalBodyPoseInWorld(plant_context, self.object_body)
+
+    def set_noise_seed(self, context: Context, seed: int) -> None:
+        if self.depth_noise is not None:
+            self.depth_noise.set_seed(self.depth_noise.GetMyMutableContextFromRoot(context), seed)
+
+    def capture(self, context: Context) -> CapturedView:
+        """Renders the camera's current view."""
+        color = color_array(self.diagram.GetOutputPort("color_image").Eval(context))
+        depth = depth_array(self.diagram.GetOutputPort("depth_image").Eval(context))
+        label = np.array(self.diagram.GetOutputPort("label_image").Eval(context).data[..., 0])
+        return CapturedView(color, depth, label)
+
+    def capture_background(self, context: Context, seed: int) -> CapturedView:
+        """Takes the background view with the object parked out of sight and
+        fixes the segmenter's background inputs with it; the object returns
+        to where it was."""
+        X_WO = self.object_pose(context)
+        self.set_object_pose(context, X_W_PARKED)
+        self.set_noise_seed(context, seed)
+        view = self.capture(context)
+        self.diagram.GetInputPort("background_color_image").FixValue(
+            context, self.diagram.GetOutputPort("color_image").Eval(context)
+        )
+        self.diagram.GetInputPort("background_depth_image").FixValue(
+            context, self.diagram.GetOutputPort("depth_image").Eval(context)
+        )
+        self.set_object_pose(context, X_WO)
+        return view
+
+    def object_mask(self, view: CapturedView) -> np.ndarray:
+        """The true object mask of a view, from the label image."""
+        return view.label == self.object_label
+
+    def plan(self, context: Context) -> GraspPlan:
+        return self.diagram.GetOutputPort("grasp_plan").Eval(context)
+
+    def X_WC(self, context: Context) -> RigidTransform:
+        return self.diagram.GetOutputPort("X_WC").Eval(context)
+
+
+def _object_render_label(plant: MultibodyPlant, scene_graph, body: RigidBody) -> int:
+    inspector = scene_graph.model_inspector()
+    labels = set()
+    for geometry_id in plant.GetVisualGeometriesForBody(body):
+        properties = inspector.GetPerceptionProperties(geometry_id)
+        if properties is not None and properties.HasProperty("label", "id"):
+            labels.add(int(properties.GetProperty("label", "id")))
+    if len(labels) != 1:
+        raise ValueError(
+            f"object {body.name()} has render labels {sorted(labels)}; expected one"
+        )
+    return labels.pop()
+
+
+def MakeGraspStation(
+    scenario: Scenario, object_spec: str, *, meshcat: Meshcat | None = None
+) -> GraspStation:
+    """Builds the station diagram for one object of a scenario.
+
+    Raises ValueError for an unknown object, a missing model file, a model
+    with other than one body, or a placement off the table.
+    """
+    scenario.validate()
+    check_placement_on_table(scenario)
+    object_name, object_url = resolve_object(object_spec)
+    if not scenario.camera.X_BC.GetDeterministicValue().IsExactlyIdentity():
+        raise ValueError("scenario.camera.X_BC must be identity (the colour camera is the body)")
+
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(config=scenario.plant_config, builder=builder)
+    parser = Parser(plant)
+    ConfigureParser(parser)
+    (robot,) = parser.AddModels(url=ROBOT_URL)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", robot))
+    (table,) = parser.AddModels(url=TABLE_URL)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table", table), X_W_TABLE)
+    parser.SetAutoRenaming(True)
+    try:
+        if object_url.startswith("package://"):
+            instances = parser.AddModels(url=object_url)
+        else:
+            instances = parser.AddModels(file_name=object_url)
+    except RuntimeError as error:
+        raise ValueError(f"cannot load object model {object_url}: {error}") from None
+    if len(instances) != 1:
+        raise ValueError(f"{object_url} must hold one model, it has {len(instances)}")
+    object_instance = instances[0]
+    object_body = _single_free_body(plant, object_instance, object_url)
+    plant.Finalize()
+    if not object_body.is_floating_base_body():
+        raise ValueError(f"object {object_name} must be a free body (not welded)")
+
+    lcm_buses = LcmBuses()
+    lcm_buses.Add("default", DrakeLcm("memq://null"))
+    ApplyCameraConfig(config=scenario.camera, builder=builder, lcm_buses=lcm_buses,
+                      plant=plant, scene_graph=scene_graph)
+    sensor: RgbdSensor = builder.GetSubsystemByName(f"rgbd_sensor_{scenario.camera.name}")
+    intrinsics = sensor.default_color_render_camera().core().intrinsics()
+    camera_info = CameraInfo(intrinsics.width(), intrinsics.height(), intrinsics.focal_x(),
+                             intrinsics.focal_y(), intrinsics.center_x(), intrinsics.center_y())
+
+    depth_port = sensor.GetOutputPort("depth_image_32f")
+    depth_noise = None
+    if scenario.depth_noise.enabled:
+        noise = scenario.depth_noise
+        depth_noise = builder.AddNamedSystem("depth_noise", KinectDepthNoise(
+            sigma_base_m=noise.sigma_base_m, sigma_quadratic_per_m=noise.sigma_quadratic_per_m,
+            sigma_offset_m=noise.sigma_offset_m, quantization_per_m=noise.quantization_per_m,
+            seed=scenario.random_seed))
+        builder.Connect(depth_port, depth_noise.get_input_port())
+        depth_port = depth_noise.get_output_port()
+
+    segmenter = builder.AddNamedSystem("segmenter", RgbdSegmenter(scenario.planner))
+    planner = builder.AddNamedSystem(
+        "planner", FuzzyGmmGraspPlanner(scenario.gripper, scenario.planner))
+    to_pose = builder.AddNamedSystem("grasp_to_gripper_pose", GraspToGripperPose())
+    info_source = builder.AddNamedSystem(
+        "camera_info", ConstantValueSource(AbstractValue.Make(camera_info)))
+
+    builder.Connect(sensor.GetOutputPort("color_image"), segmenter.GetInputPort("color_image"))
+    builder.Connect(depth_port, segmenter.GetInputPort("depth_image"))
+    builder.Connect(segmenter.GetOutputPort("mask"), planner.GetInputPort("mask"))
+    builder.Connect(depth_port, planner.GetInputPort("depth_image"))
+    builder.Connect(info_source.get_output_port(), planner.GetInputPort("camera_info"))
+    builder.Connect(planner.GetOutputPort("grasp_plan"), to_pose.GetInputPort("grasp_plan"))
+    builder.Connect(sensor.GetOutputPort("body_pose_in_world"), to_pose.GetInputPort("X_WC"))
+
+    builder.ExportInput(segmenter.GetInputPort("background_color_image"),
+                        "background_color_image")
+    builder.ExportInput(segmenter.GetInputPort("background_depth_image"),
+                        "background_depth_image")
+    builder.ExportOutput(sensor.GetOutputPort("color_image"), "color_image")
+    builder.ExportOutput(depth_port, "depth_image")
+    builder.ExportOutput(sensor.GetOutputPort("label_image"), "label_image")
+    builder.ExportOutput(sensor.GetOutputPort("body_pose_in_world"), "X_WC")
+    builder.ExportOutput(segmenter.GetOutputPort("mask"), "mask")
+    builder.ExportOutput(planner.GetOutputPort("grasp_plan"), "grasp_plan")
+    for name in ("X_WG", "opening", "found"):
+        builder.ExportOutput(to_pose.GetOutputPort(name), name)
+    for index in range(plant.num_model_instances()):
+        instance = ModelInstanceIndex(index)
+        if plant.num_positions(instance) > 0:
+            builder.ExportOutput(plant.get_state_output_port(instance),
+                                 f"{plant.GetModelInstanceName(instance)}.state")
+
+    if meshcat is not None:
+        ApplyVisualizationConfig(scenario.visualization, builder, meshcat=meshcat,
+                                 lcm_buses=lcm_buses)
+
+    diagram = builder.Build()
+    diagram.set_name(f"grasp_station_{object_name}")
+    return GraspStation(
+        scenario=scenario,
+        diagram=diagram,
+        plant=plant,
+        robot=robot,
+        object_name=object_name,
+        object_instance=object_instance,
+        object_body=object_body,
+        object_label=_object_render_label(plant, scene_graph, object_body),
+        sensor=sensor,
+        depth_noise=depth_noise,
+        segmenter=segmenter,
+        planner=planner,
+        to_gripper_pose=to_pose,
+        camera_info=camera_info,
+        meshcat=meshcat,
+    )
+
+
+def sample_object_pose(scenario: Scenario, rng: np.random.Generator) -> RigidTransform:
+    """A pose from the scenario's placement distribution."""
+    placement = scenario.placement
+    return X_W_object(
+        rng.uniform(*placement.x_m),
+        rng.uniform(*placement.y_m),
+        math.radians(rng.uniform(*placement.yaw_deg)),
+    )
+
+
+def sample_calibration_error(scenario: Scenario, rng: np.random.Generator) -> RigidTransform:
+    """A calibration error ``X_CCb``: per-axis Gaussian translation [m] and
+    rotation (roll, pitch, yaw) [deg] with the scenario's deviations."""
+    error = scenario.calibration_error
+    translation = rng.normal(0.0, error.translation_sigma_m, 3)
+    angles = np.radians(rng.normal(0.0, error.rotation_sigma_deg, 3))
+    return RigidTransform(RotationMatrix(RollPitchYaw(angles)), translation)

@@ -1,0 +1,118 @@
+"""Scenario files load, build, and reject bad input with clear errors."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fgm_drake.systems.scenario import load_scenario, scenario_names, with_changes
+from fgm_drake.systems.show import plan_view
+from fgm_drake.systems.station import MakeGraspStation
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO_FILES = sorted((ROOT / "scenarios").glob("*.yaml"))
+ALL_SCENARIOS = [(f, name) for f in SCENARIO_FILES for name in scenario_names(f)]
+
+
+def test_the_paper_scenarios_exist():
+    names = scenario_names(ROOT / "scenarios" / "paper.yaml")
+    assert {"default", "table1", "table2", "table2_calibration_error"} <= set(names)
+    table2 = load_scenario(ROOT / "scenarios" / "paper.yaml", "table2")
+    assert table2.objects == ["tape", "screwdriver", "glue", "mouse", "pliers", "scissors",
+                              "stapler", "flashlight", "clip", "pen", "wrench"]
+    assert table2.trials_per_object == 10
+    error = load_scenario(ROOT / "scenarios" / "paper.yaml", "table2_calibration_error")
+    assert error.calibration_error.translation_sigma_m == 0.005
+    assert error.calibration_error.rotation_sigma_deg == 1.0
+
+
+@pytest.mark.parametrize("filename, name", ALL_SCENARIOS,
+                         ids=[f"{f.stem}:{n}" for f, n in ALL_SCENARIOS])
+def test_every_scenario_loads_and_builds(filename, name):
+    scenario = load_scenario(filename, name)
+    station = MakeGraspStation(scenario, scenario.objects[0])
+    context = station.create_context()
+    view = station.capture(context)
+    assert view.color.shape == (scenario.camera.height, scenario.camera.width, 3)
+    assert station.diagram.get_name() == f"grasp_station_{station.object_name}"
+
+
+def _write(tmp_path, text):
+    path = tmp_path / "s.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_unknown_key_is_named(tmp_path):
+    path = _write(tmp_path, "mine:\n  objects: [glue]\n  trails_per_object: 3\n")
+    with pytest.raises(ValueError, match="trails_per_object"):
+        load_scenario(path, "mine")
+
+
+def test_unknown_nested_key_is_named(tmp_path):
+    path = _write(tmp_path, "mine:\n  planner: {fuzzyness: 2.0}\n")
+    with pytest.raises(ValueError, match="fuzzyness"):
+        load_scenario(path, "mine")
+
+
+def test_bad_planner_value_is_named(tmp_path):
+    path = _write(tmp_path, "mine:\n  planner: {mixture: kmeans}\n")
+    with pytest.raises(ValueError, match="mixture must be one of"):
+        load_scenario(path, "mine")
+
+
+def test_unknown_scenario_and_missing_file(tmp_path):
+    path = _write(tmp_path, "mine:\n  objects: [glue]\n")
+    with pytest.raises(ValueError, match="no scenario 'yours'; it has mine"):
+        load_scenario(path, "yours")
+    with pytest.raises(ValueError, match="does not exist"):
+        load_scenario(tmp_path / "none.yaml", "mine")
+
+
+def test_missing_model_file_and_unknown_object():
+    scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", "default")
+    with pytest.raises(ValueError, match="object model file .*nothing.sdf does not exist"):
+        MakeGraspStation(scenario, "/tmp/nothing.sdf")
+    with pytest.raises(ValueError, match="unknown object 'banana': give one of clip"):
+        MakeGraspStation(scenario, "banana")
+
+
+def test_any_sdf_file_can_be_the_object(tmp_path):
+    model = tmp_path / "block.sdf"
+    model.write_text("""<?xml version="1.0"?>
+<sdf version="1.10"><model name="block"><link name="block">
+  <inertial><mass>0.1</mass><inertia><ixx>1e-5</ixx><iyy>1e-5</iyy><izz>1e-5</izz>
+  <ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia><pose>0 0 0.015 0 0 0</pose></inertial>
+  <visual name="v"><pose>0 0 0.015 0 0 0</pose><geometry><box><size>0.08 0.03 0.03</size>
+  </box></geometry><material><diffuse>0.1 0.7 0.2 1</diffuse></material></visual>
+  <collision name="c"><pose>0 0 0.015 0 0 0</pose><geometry><box>
+  <size>0.08 0.03 0.03</size></box></geometry></collision>
+</link></model></sdf>""")
+    scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", "default")
+    planned = plan_view(scenario, str(model))
+    assert planned.station.object_name == "block"
+    assert planned.plan.found and planned.plan.k == 1
+
+
+def test_object_placed_off_the_table():
+    scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", "default")
+    scenario.placement.x_m = [0.2, 0.3]
+    with pytest.raises(ValueError, match="puts objects off the table"):
+        MakeGraspStation(scenario, "glue")
+
+
+def test_camera_that_sees_no_object_gives_a_clean_no_grasp():
+    scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", "default")
+    # Turn the camera to look up at the sky.
+    scenario.camera.X_PB.rotation.deg = np.array([0.0, 0.0, 0.0])
+    planned = plan_view(scenario, "glue")
+    assert not planned.plan.found
+    assert planned.plan.grasp is None
+    assert "no object in view" in planned.plan.reason
+    assert planned.station.diagram.GetOutputPort("found").Eval(planned.context)[0] == 0.0
+
+
+def test_with_changes_validates():
+    scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", "default")
+    with pytest.raises(ValueError, match="trials_per_object must be >= 1"):
+        with_changes(scenario, trials_per_object=0)

@@ -1,0 +1,168 @@
+"""The Drake systems: each LeafSystem with fixed inputs, and the station."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U
+
+from fgm_drake import GraspPlan, intersection_over_union, plan_grasp, segment
+from fgm_drake.synthetic import render
+from fgm_drake.systems.perception import (
+    FuzzyGmmGraspPlanner,
+    GraspToGripperPose,
+    KinectDepthNoise,
+    RgbdSegmenter,
+)
+from fgm_drake.systems.scenario import load_scenario
+from fgm_drake.systems.show import plan_view
+from fgm_drake.systems.station import object_catalogue
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _rgba(color):
+    image = ImageRgba8U(color.shape[1], color.shape[0])
+    image.mutable_data[..., :3] = color
+    image.mutable_data[..., 3] = 255
+    return image
+
+
+def _depth(depth):
+    image = ImageDepth32F(depth.shape[1], depth.shape[0])
+    image.mutable_data[..., 0] = depth
+    return image
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return render("hammer", yaw_rad=0.8, depth_noise=True, seed=31)
+
+
+def test_segmenter_outputs_the_core_mask(scene):
+    system = RgbdSegmenter()
+    context = system.CreateDefaultContext()
+    system.GetInputPort("color_image").FixValue(context, _rgba(scene.color))
+    system.GetInputPort("depth_image").FixValue(context, _depth(scene.depth))
+    system.GetInputPort("background_color_image").FixValue(context, _rgba(scene.background_color))
+    system.GetInputPort("background_depth_image").FixValue(context, _depth(scene.background_depth))
+    mask = system.GetOutputPort("mask").Eval(context)
+    expected = segment(scene.color, scene.depth, scene.background_color, scene.background_depth)
+    np.testing.assert_array_equal(mask, expected)
+    assert intersection_over_union(mask, scene.true_mask) > 0.97
+
+
+def test_segmenter_without_background_says_what_is_missing(scene):
+    system = RgbdSegmenter()
+    context = system.CreateDefaultContext()
+    system.GetInputPort("color_image").FixValue(context, _rgba(scene.color))
+    system.GetInputPort("depth_image").FixValue(context, _depth(scene.depth))
+    with pytest.raises(RuntimeError, match="background_color_image' has no value; connect it"):
+        system.GetOutputPort("mask").Eval(context)
+
+
+def test_planner_system_outputs_the_core_plan_and_pose(scene):
+    system = FuzzyGmmGraspPlanner()
+    context = system.CreateDefaultContext()
+    k = scene.intrinsics
+    system.GetInputPort("mask").FixValue(context, AbstractValue.Make(scene.true_mask))
+    system.GetInputPort("depth_image").FixValue(context, _depth(scene.depth))
+    system.GetInputPort("camera_info").FixValue(
+        context, AbstractValue.Make(CameraInfo(k.width, k.height, k.fx, k.fy, k.cx, k.cy)))
+    plan = system.GetOutputPort("grasp_plan").Eval(context)
+    expected = plan_grasp(scene.true_mask, scene.depth, k)
+    assert plan.found and plan.k == expected.k
+    np.testing.assert_allclose(plan.grasp.X_CG, expected.grasp.X_CG)
+    X_CG = system.GetOutputPort("X_CG").Eval(context)
+    np.testing.assert_allclose(X_CG.GetAsMatrix4(), expected.grasp.X_CG)
+    opening = system.GetOutputPort("opening").Eval(context)
+    assert opening[0] == pytest.approx(expected.grasp.opening_m)
+
+
+def test_planner_system_with_an_empty_mask_reports_no_object(scene):
+    system = FuzzyGmmGraspPlanner()
+    context = system.CreateDefaultContext()
+    system.GetInputPort("mask").FixValue(
+        context, AbstractValue.Make(np.zeros(scene.depth.shape, bool)))
+    system.GetInputPort("depth_image").FixValue(context, _depth(scene.depth))
+    system.GetInputPort("camera_info").FixValue(
+        context, AbstractValue.Make(CameraInfo(640, 480, 525.0, 525.0, 319.5, 239.5)))
+    plan = system.GetOutputPort("grasp_plan").Eval(context)
+    assert not plan.found and "no object in view" in plan.reason
+    assert system.GetOutputPort("opening").Eval(context)[0] == 0.0
+
+
+def test_grasp_to_gripper_pose_applies_the_calibration_error(scene):
+    plan = plan_grasp(scene.true_mask, scene.depth, scene.intrinsics)
+    system = GraspToGripperPose()
+    context = system.CreateDefaultContext()
+    X_WC = RigidTransform(RollPitchYaw(2.5, 0.1, -1.6), [0.1, 0.2, 1.6])
+    X_CCb = RigidTransform(RollPitchYaw(0.01, -0.02, 0.015), [0.004, -0.003, 0.002])
+    system.GetInputPort("grasp_plan").FixValue(context, AbstractValue.Make(plan))
+    system.GetInputPort("X_WC").FixValue(context, AbstractValue.Make(X_WC))
+    truth = (X_WC @ RigidTransform(plan.grasp.X_CG)).GetAsMatrix4()
+    np.testing.assert_allclose(system.GetOutputPort("X_WG").Eval(context).GetAsMatrix4(), truth)
+    system.set_calibration_error(context, X_CCb)
+    believed = system.GetOutputPort("X_WG").Eval(context).GetAsMatrix4()
+    np.testing.assert_allclose(believed, (X_WC @ X_CCb @ RigidTransform(plan.grasp.X_CG))
+                               .GetAsMatrix4(), atol=1e-12)
+    assert 0.002 < np.linalg.norm(believed[:3, 3] - truth[:3, 3]) < 0.1
+    assert system.GetOutputPort("found").Eval(context)[0] == 1.0
+    assert system.GetOutputPort("opening").Eval(context)[0] == pytest.approx(plan.grasp.opening_m)
+    system.GetInputPort("grasp_plan").FixValue(
+        context, AbstractValue.Make(GraspPlan.nothing("none")))
+    assert system.GetOutputPort("found").Eval(context)[0] == 0.0
+
+
+def test_depth_noise_matches_the_kinect_model_and_is_seeded():
+    system = KinectDepthNoise(quantization_per_m=0.0)
+    context = system.CreateDefaultContext()
+    depth = np.full((200, 300), 1.0, np.float32)
+    depth[:10] = 0.0  # too near: invalid
+    depth[10:20] = np.inf  # too far: invalid
+    system.get_input_port().FixValue(context, _depth(depth))
+    noisy = system.get_output_port().Eval(context).data[..., 0].copy()
+    assert (noisy[:10] == 0).all() and np.isinf(noisy[10:20]).all()
+    expected_sigma = 0.0012 + 0.0019 * (1.0 - 0.4) ** 2
+    assert np.std(noisy[20:] - 1.0) == pytest.approx(expected_sigma, rel=0.05)
+    assert abs(np.mean(noisy[20:] - 1.0)) < 1e-4
+    again = system.get_output_port().Eval(context)
+    np.testing.assert_array_equal(again.data[..., 0], noisy)
+    system.set_seed(context, 99)
+    assert not np.array_equal(system.get_output_port().Eval(context).data[..., 0], noisy)
+
+
+def test_depth_noise_quantises_in_disparity_steps():
+    system = KinectDepthNoise(sigma_base_m=0.0, sigma_quadratic_per_m=0.0)
+    context = system.CreateDefaultContext()
+    system.get_input_port().FixValue(context, _depth(np.full((4, 4), 1.2345, np.float32)))
+    out = float(system.get_output_port().Eval(context).data[0, 0, 0])
+    step = 0.00307 * 1.2345**2
+    assert out == pytest.approx(round(1.2345 / step) * step, abs=1e-6)
+
+
+SCENARIO = load_scenario(ROOT / "scenarios" / "paper.yaml", "table2")
+
+
+@pytest.mark.parametrize("name", sorted(object_catalogue()))
+def test_every_object_is_segmented_and_grasped_on_the_simulated_camera(name):
+    index = sorted(object_catalogue()).index(name)
+    planned = plan_view(SCENARIO, name, object_index=index, trial=3)
+    station = planned.station
+    truth = station.object_mask(planned.view)
+    mask = station.diagram.GetOutputPort("mask").Eval(planned.context)
+    assert truth.sum() > 200
+    # The clip's wire handles (2.5 mm silver wire on the table) are below
+    # the Kinect's resolution in colour and depth alike.
+    assert intersection_over_union(mask, truth) > (0.85 if name == "clip" else 0.9)
+    plan = planned.plan
+    assert plan.found, plan.reason
+    # The target lies on the object, approaching from above.
+    X_WG = station.diagram.GetOutputPort("X_WG").Eval(planned.context)
+    X_WO = station.object_pose(planned.context)
+    offset = X_WG.translation() - X_WO.translation()
+    assert np.linalg.norm(offset[:2]) < 0.15
+    assert 0.0 < X_WG.translation()[2] - 0.76 < 0.06
+    assert X_WG.rotation().matrix()[2, 2] < -0.9
