@@ -164,6 +164,12 @@ def _cmd_show(args: argparse.Namespace) -> int:
     )
 
 
+def _cmd_trials(args: argparse.Namespace) -> int:
+    from fgm_drake.systems.run_trials import run_trials_command
+
+    return run_trials_command(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fgm-drake",
@@ -216,6 +222,35 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--no-wait", action="store_true",
                       help="exit after drawing instead of waiting for Ctrl-C")
     show.set_defaults(handler=_cmd_show)
+
+    trials = commands.add_parser(
+        "trials",
+        help="run a scenario's grasp trials and write success tables and plots",
+        description="Run every trial of a scenario (capture, plan, IK, move, close, lift, "
+        "hold 3 s, judge) with a progress bar, appending one JSON line per trial to "
+        "DIR/trials.jsonl; trials already there are skipped, so an interrupted batch "
+        "resumes. Writes summary.md, summary.csv, plots and per-trial overlays.",
+    )
+    trials.add_argument("scenario", type=Path, nargs="?",
+                        help="scenario YAML file (default: the embedded scenarios/paper.yaml)")
+    trials.add_argument("--name", default="default", help="scenario name in the file")
+    trials.add_argument("--output", type=Path,
+                        help="results folder (default: trials_output/<name>)")
+    trials.add_argument("--workers", type=int, default=1,
+                        help="parallel worker processes on this machine (default 1)")
+    trials.add_argument("--scheduler",
+                        help="address of a Dask distributed scheduler to send trials to")
+    trials.add_argument("--baseline", action="store_true",
+                        help="also run the single-Gaussian planner (K = 1) on the same trials")
+    trials.add_argument("--objects", nargs="+", help="only these objects of the scenario")
+    trials.add_argument("--trials", type=int, help="only the first N trials per object")
+    trials.add_argument("--trial-id", help="re-run one trial alone, e.g. fgm/tape/003")
+    trials.add_argument("--meshcat", action="store_true",
+                        help="show the running trial live in Meshcat (one worker)")
+    trials.add_argument("--html", action="store_true",
+                        help="save a Meshcat replay of each trial as HTML (one worker)")
+    trials.add_argument("--no-progress", action="store_true", help="no progress bar")
+    trials.set_defaults(handler=_cmd_trials)
     return parser
 
 

@@ -52,8 +52,13 @@ class GripperSpec:
     finger_thickness_m: float = 0.010
     # How far the fingertips go below the object's top surface [m].
     grasp_depth_m: float = 0.015
-    # The fingertips never go closer than this to the support plane [m].
-    min_clearance_m: float = 0.005
+    # The fingertips never go closer than this to the support plane [m]:
+    # low enough that the pads reach a 7 mm wrench and the middle of an
+    # 11 mm pen (at 5 mm both slipped out in simulated trials).
+    min_clearance_m: float = 0.002
+    # The fingers open up to this much wider than the grasping rectangle
+    # where the object leaves room [m], for pose error.
+    opening_margin_m: float = 0.02
 
     def __post_init__(self) -> None:
         self.validate()
@@ -64,6 +69,7 @@ class GripperSpec:
         _require_positive("GripperSpec.finger_thickness_m", self.finger_thickness_m)
         _require_nonnegative("GripperSpec.grasp_depth_m", self.grasp_depth_m)
         _require_nonnegative("GripperSpec.min_clearance_m", self.min_clearance_m)
+        _require_nonnegative("GripperSpec.opening_margin_m", self.opening_margin_m)
 
 
 @dataclass
@@ -133,6 +139,10 @@ class PlannerConfig:
     # height = height_ratio * width.
     height_ratio: float = 0.5
 
+    # How the fingers' landing is checked: "points" tests the object's 3-D
+    # points under where the fingers descend (right for a tilted camera that
+    # sees a hole's inner wall), "pixels" the paper's test in the image.
+    finger_check: str = "points"
     # Share of the finger strips' area that may lie on object pixels: the
     # paper allows none; one pixel of segmentation noise along a strip's
     # edge is about 3 %, and a finger that really lands covers far more.
@@ -163,6 +173,7 @@ class PlannerConfig:
         _require_choice("PlannerConfig.mixture", self.mixture, ("fuzzy", "em"))
         _require_choice("PlannerConfig.init", self.init, ("kmeans++", "split"))
         _require_choice("PlannerConfig.contact_model", self.contact_model, ("line", "segment"))
+        _require_choice("PlannerConfig.finger_check", self.finger_check, ("points", "pixels"))
         for name in ("color_weight", "depth_weight", "reg_covar", "tol", "max_finger_overlap"):
             _require_nonnegative(f"PlannerConfig.{name}", getattr(self, name))
         for name in (

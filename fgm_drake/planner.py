@@ -24,7 +24,14 @@ from fgm_drake.camera import CameraIntrinsics, back_project_pixels, valid_depth
 from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.geometry import SupportPlane, support_plane
 from fgm_drake.mixture import ConvergenceWarning, FuzzyGaussianMixture, split_widest
-from fgm_drake.quality import MaskWindow, finger_overlap_px, grasp_quality
+from fgm_drake.quality import (
+    MaskWindow,
+    finger_overlap_px,
+    finger_strips_px,
+    grasp_quality,
+    points_in_convex_polygon,
+    polygon_area,
+)
 from fgm_drake.rectangle import GraspRectangle, rectangle_from_gaussian
 
 logger = logging.getLogger(__name__)
@@ -35,7 +42,11 @@ _RING_OUTER_PX = 16
 # At most this many ring pixels go into the plane fit.
 _MAX_RING_POINTS = 800
 # At most this many object pixels give the object's heights.
-_MAX_OBJECT_POINTS = 2000
+_MAX_OBJECT_POINTS = 4000
+# Object points this far below the fingertips cannot be hit by them [m].
+_FINGER_HEIGHT_MARGIN_M = 0.002
+# Widths tried when the opening is widened beyond the rectangle.
+_OPENING_STEPS = 5
 
 
 @dataclass
@@ -210,6 +221,14 @@ def _ring_points(
     return back_project_pixels(uv, depth[rows, cols], intrinsics)
 
 
+def _plane_basis(normal: np.ndarray) -> np.ndarray:
+    """Two orthonormal axes (3, 2) spanning the plane with this normal."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(normal, helper)
+    e1 /= np.linalg.norm(e1)
+    return np.column_stack([e1, np.cross(normal, e1)])
+
+
 def _subsample(count: int, limit: int, rng: np.random.Generator) -> np.ndarray | slice:
     """Indices of at most ``limit`` of ``count`` items, chosen without replacement."""
     if count <= limit:
@@ -266,6 +285,11 @@ class _Scene:
             _ring_points(mask_c, valid_c, depth_c, origin, intrinsics, rng), object_points
         )
         self.object_heights = self.plane.height(object_points)
+        # Object points in the support plane (for the 3-D finger test), and
+        # how many object pixels each kept point stands for.
+        self._plane_basis = _plane_basis(self.plane.normal_C)
+        self.object_in_plane = object_points @ self._plane_basis
+        self.pixels_per_point = int(np.count_nonzero(object_valid)) / len(obj_rows)
         self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
         self.intrinsics = intrinsics
         self.gripper = gripper
@@ -284,6 +308,48 @@ class _Scene:
         top = max(float(np.median(heights)), 0.0)
         fingertips = max(top - self.gripper.grasp_depth_m, self.gripper.min_clearance_m)
         return top, fingertips
+
+    def finger_overlap(self, rect: GraspRectangle, finger_thickness_px: float,
+                       top_m: float, fingertips_m: float, method: str) -> tuple[int, int]:
+        """Object under the finger strips and the strips' area, in pixels.
+
+        ``"pixels"`` is the paper's test in the image. ``"points"`` maps the
+        strips to where the fingers will really descend (the strip corners
+        on the object's top surface) and counts the object's 3-D points
+        above the fingertips that lie in them, so a tilted camera's view of
+        a hole's inner wall is not mistaken for free space.
+        """
+        if method == "pixels":
+            return finger_overlap_px(rect, self.window, finger_thickness_px)
+        strips = finger_strips_px(rect, finger_thickness_px)
+        area = int(round(sum(polygon_area(strip) for strip in strips)))
+        above = self.object_heights > fingertips_m - _FINGER_HEIGHT_MARGIN_M
+        points = self.object_in_plane[above]
+        hits = 0
+        for strip in strips:
+            corners = self.plane.intersect(strip, top_m, self.intrinsics) @ self._plane_basis
+            hits += int(np.count_nonzero(points_in_convex_polygon(points, corners)))
+        return int(round(hits * self.pixels_per_point)), area
+
+    def free_opening(self, candidate: Candidate, config: PlannerConfig) -> float:
+        """The opening to command [m]: the rectangle's width plus as much of
+        the gripper's ``opening_margin_m`` as keeps both widened finger
+        strips clear (the rectangle's own width was checked already), within
+        the gripper's maximum. Clearance absorbs pose error; a finger inside
+        a tape roll's hole gets only what the hole allows."""
+        rect, gripper = candidate.rectangle, self.gripper
+        px_per_m = rect.width_px / candidate.width_m if candidate.width_m > 0 else 0.0
+        finger_px = gripper.finger_thickness_m * px_per_m
+        limit = min(gripper.opening_margin_m, gripper.max_opening_m - candidate.width_m)
+        for extra_m in np.linspace(limit, 0.0, _OPENING_STEPS):
+            wider = GraspRectangle(rect.center_px, rect.angle_rad,
+                                   rect.width_px + extra_m * px_per_m, rect.height_px)
+            overlap, area = self.finger_overlap(
+                wider, finger_px, candidate.top_height_m, candidate.fingertip_height_m,
+                config.finger_check)
+            if overlap <= config.max_finger_overlap * area:
+                return candidate.width_m + float(extra_m)
+        return candidate.width_m
 
     def width_m(self, rect: GraspRectangle, height_m: float) -> float:
         """The rectangle's width [m] in the plane ``height_m`` above the support."""
@@ -360,8 +426,9 @@ def _judge(
         )
     else:
         px_per_m = rect.width_px / width_m if width_m > 0 else 0.0
-        overlap, strip_area = finger_overlap_px(
-            rect, scene.window, scene.gripper.finger_thickness_m * px_per_m
+        overlap, strip_area = scene.finger_overlap(
+            rect, scene.gripper.finger_thickness_m * px_per_m, top, fingertips,
+            config.finger_check,
         )
         if overlap > config.max_finger_overlap * strip_area:
             rejected = (
@@ -469,7 +536,7 @@ def plan_grasp(
         )
         logger.info(reason)
     else:
-        opening = min(best.width_m, gripper.max_opening_m)
+        opening = scene.free_opening(best, config)
         grasp = Grasp(
             best,
             scene.pose(best.rectangle, best.top_height_m, best.fingertip_height_m),

@@ -186,24 +186,43 @@ def grasp_quality(
     return QualityResult(float(scores.mean()), scores, contacts, ~hit)
 
 
+def finger_strips_px(rect: GraspRectangle, finger_thickness_px: float) -> np.ndarray:
+    """The corners (2, 4, 2) [px] of the two finger strips: each short side
+    of the rectangle widened outwards by the finger thickness [px]."""
+    half_w, half_h = rect.width_px / 2.0, rect.height_px / 2.0
+    outer = half_w + max(finger_thickness_px, 1.0)
+    return np.stack([
+        rect.to_image(np.array([inner_s, outer_s, outer_s, inner_s]),
+                      np.array([-half_h, -half_h, half_h, half_h]))
+        for inner_s, outer_s in ((half_w, outer), (-half_w, -outer))
+    ])
+
+
+def polygon_area(corners: np.ndarray) -> float:
+    """Area of a simple polygon (n, 2), in the units of its coordinates squared."""
+    x, y = corners[:, 0], corners[:, 1]
+    return 0.5 * abs(float(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
+
+
 def finger_overlap_px(
     rect: GraspRectangle, window: MaskWindow, finger_thickness_px: float
 ) -> tuple[int, int]:
-    """Object pixels under the two finger strips (each short side of the
-    rectangle widened outwards by the finger thickness [px]), and the
-    strips' own area [px]: ``(overlap, area)``."""
-    half_w, half_h = rect.width_px / 2.0, rect.height_px / 2.0
-    outer = half_w + max(finger_thickness_px, 1.0)
+    """The paper's test, in the image: object pixels under the two finger
+    strips, and the strips' own area [px]: ``(overlap, area)``."""
     strips = np.zeros(window.mask.shape, np.uint8)
     origin = np.asarray(window.origin_px, dtype=float)
-    for inner_s, outer_s in ((half_w, outer), (-half_w, -outer)):
-        corners = rect.to_image(
-            np.array([inner_s, outer_s, outer_s, inner_s]),
-            np.array([-half_h, -half_h, half_h, half_h]),
-        )
-        fixed = np.rint((corners - origin) * (1 << _SHIFT_BITS)).astype(np.int32)
+    corners = finger_strips_px(rect, finger_thickness_px)
+    for strip in corners:
+        fixed = np.rint((strip - origin) * (1 << _SHIFT_BITS)).astype(np.int32)
         cv2.fillConvexPoly(strips, fixed, 1, lineType=cv2.LINE_8, shift=_SHIFT_BITS)
-    covered = strips.view(bool)
-    # Strip pixels outside the crop are background and count towards the area.
-    area = max(int(np.count_nonzero(covered)), int(2 * (outer - half_w) * rect.height_px))
-    return int(np.count_nonzero(covered & window.mask)), area
+    area = int(round(sum(polygon_area(strip) for strip in corners)))
+    return int(np.count_nonzero(strips.view(bool) & window.mask)), area
+
+
+def points_in_convex_polygon(points: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Which of ``points`` (N, 2) lie inside the convex polygon ``corners``
+    (n, 2), given in order (either way round) -> (N,) bool."""
+    edges = np.roll(corners, -1, axis=0) - corners
+    offsets = points[:, None, :] - corners[None, :, :]
+    cross = edges[None, :, 0] * offsets[..., 1] - edges[None, :, 1] * offsets[..., 0]
+    return (cross >= 0).all(axis=1) | (cross <= 0).all(axis=1)

@@ -50,7 +50,11 @@ _setup: &setup
     max_opening_m: 0.10
     finger_thickness_m: 0.010
     grasp_depth_m: 0.015
-    min_clearance_m: 0.005
+    min_clearance_m: 0.002
+    opening_margin_m: 0.02
+  plant_config:
+    time_step: 0.004
+    discrete_contact_approximation: lagged
   planner:
     # The paper's values: f = 2.5, N = 100, tau = 0.7, K from 1; fuzzy EM.
     mixture: fuzzy

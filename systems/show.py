@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,9 +52,14 @@ def plan_view(
     trial: int = 0,
     meshcat: Meshcat | None = None,
     station: GraspStation | None = None,
+    before_capture: Callable[[Context], None] | None = None,
 ) -> PlannedView:
     """Places the object at the trial's random pose, takes the background and
-    the object views (each with its own noise seed), and plans."""
+    the object views (each with its own noise seed), and plans.
+
+    ``before_capture(context)`` runs after the object is placed, e.g. to let
+    it settle in a simulation of the context.
+    """
     station = station or MakeGraspStation(scenario, object_spec, meshcat=meshcat)
     rng = trial_rng(scenario, object_index, trial)
     context = station.create_context()
@@ -63,6 +69,8 @@ def plan_view(
         sample_calibration_error(scenario, rng),
     )
     noise_seeds = rng.integers(0, 2**31, size=2)
+    if before_capture is not None:
+        before_capture(context)
     background = station.capture_background(context, int(noise_seeds[0]))
     station.set_noise_seed(context, int(noise_seeds[1]))
     view = station.capture(context)

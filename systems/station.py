@@ -28,13 +28,13 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.common.yaml import yaml_load
-from pydrake.geometry import Meshcat
+from pydrake.geometry import Meshcat, SceneGraph
 from pydrake.lcm import DrakeLcm
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
-from pydrake.multibody.tree import ModelInstanceIndex, RigidBody
+from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains, RigidBody
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.lcm import LcmBuses
 from pydrake.systems.primitives import ConstantValueSource
@@ -43,6 +43,7 @@ from pydrake.visualization import ApplyVisualizationConfig
 
 from fgm_drake.models import PACKAGE_NAME, package_xml
 from fgm_drake.planner import GraspPlan
+from fgm_drake.systems.control import GravityCompensation, JointTrajectoryPlayer
 from fgm_drake.systems.perception import (
     FuzzyGmmGraspPlanner,
     GraspToGripperPose,
@@ -73,6 +74,32 @@ ARM_JOINTS = ("left_s0", "left_s1", "left_e0", "left_e1", "left_w0", "left_w1", 
 FINGER_JOINTS = ("left_gripper_l_finger_joint", "left_gripper_r_finger_joint")
 # The left arm raised out to the side, out of the camera's view of the table.
 ARM_HOME_Q = (1.2, -1.2, 0.0, 2.0, 0.0, 0.8, 0.0)
+
+
+def home_positions() -> np.ndarray:
+    """The robot's 9 joint positions at home: arm raised, gripper open."""
+    return np.array([*ARM_HOME_Q, 0.05, 0.05])
+
+
+def _set_pd_gains(plant: MultibodyPlant, robot: ModelInstanceIndex, scenario: Scenario) -> None:
+    control = scenario.control
+    gains = [*zip(control.arm_kp, control.arm_kd, strict=True)]
+    gains += [(control.finger_kp, control.finger_kd)] * len(FINGER_JOINTS)
+    for name, (kp, kd) in zip(ARM_JOINTS + FINGER_JOINTS, gains, strict=True):
+        actuator = plant.GetJointActuatorByName(name, robot)
+        actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
+
+
+def make_robot_plant() -> MultibodyPlant:
+    """The robot alone, welded at the world origin (for IK and gravity
+    compensation): the same 9 joints in the same order as in the station."""
+    plant = MultibodyPlant(time_step=0.0)
+    parser = Parser(plant)
+    ConfigureParser(parser)
+    (robot,) = parser.AddModels(url=ROBOT_URL)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", robot))
+    plant.Finalize()
+    return plant
 
 
 def ConfigureParser(parser: Parser) -> None:
@@ -156,6 +183,9 @@ class GraspStation:
     scenario: Scenario
     diagram: Diagram
     plant: MultibodyPlant
+    scene_graph: SceneGraph
+    controller_plant: MultibodyPlant
+    player: JointTrajectoryPlayer
     robot: ModelInstanceIndex
     object_name: str
     object_instance: ModelInstanceIndex
@@ -173,12 +203,12 @@ class GraspStation:
         """A default context with the arm at home and the gripper open."""
         context = self.diagram.CreateDefaultContext()
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
-        for name, q in zip(ARM_JOINTS, ARM_HOME_Q, strict=True):
-            self.plant.GetJointByName(name, self.robot).set_angle(plant_context, q)
-        for name in FINGER_JOINTS:
-            joint = self.plant.GetJointByName(name, self.robot)
-            joint.set_translation(plant_context, joint.position_upper_limits()[0])
+        self.plant.SetPositions(plant_context, self.robot, home_positions())
         return context
+
+    def robot_positions(self, context: Context) -> np.ndarray:
+        """The robot's 9 joint positions (7 arm [rad], 2 fingers [m])."""
+        return self.plant.GetPositions(self.plant.GetMyContextFromRoot(context), self.robot)
 
     def set_object_pose(self, context: Context, X_WO: RigidTransform) -> None:
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
@@ -277,6 +307,7 @@ def MakeGraspStation(
         raise ValueError(f"{object_url} must hold one model, it has {len(instances)}")
     object_instance = instances[0]
     object_body = _single_free_body(plant, object_instance, object_url)
+    _set_pd_gains(plant, robot, scenario)
     plant.Finalize()
     if not object_body.is_floating_base_body():
         raise ValueError(f"object {object_name} must be a free body (not welded)")
@@ -316,6 +347,16 @@ def MakeGraspStation(
     builder.Connect(planner.GetOutputPort("grasp_plan"), to_pose.GetInputPort("grasp_plan"))
     builder.Connect(sensor.GetOutputPort("body_pose_in_world"), to_pose.GetInputPort("X_WC"))
 
+    controller_plant = make_robot_plant()
+    player = builder.AddNamedSystem("joint_trajectory_player",
+                                    JointTrajectoryPlayer(home_positions()))
+    gravity = builder.AddNamedSystem("gravity_compensation",
+                                     GravityCompensation(controller_plant))
+    builder.Connect(player.get_output_port(), plant.get_desired_state_input_port(robot))
+    builder.Connect(plant.get_state_output_port(robot), gravity.get_input_port())
+    builder.Connect(gravity.get_output_port(), plant.get_actuation_input_port(robot))
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+
     builder.ExportInput(segmenter.GetInputPort("background_color_image"),
                         "background_color_image")
     builder.ExportInput(segmenter.GetInputPort("background_depth_image"),
@@ -341,6 +382,9 @@ def MakeGraspStation(
     diagram = builder.Build()
     diagram.set_name(f"grasp_station_{object_name}")
     return GraspStation(
+        scene_graph=scene_graph,
+        controller_plant=controller_plant,
+        player=player,
         scenario=scenario,
         diagram=diagram,
         plant=plant,

@@ -75,8 +75,11 @@ def test_gripper_pose_is_top_down_at_the_grasp_depth():
     p_top = back_project_pixels(np.array([rect.center_px]), np.array([top_depth]), KINECT)[0]
     np.testing.assert_allclose(X_CG[:3, 3], p_top + [0.0, 0.0, 0.012], atol=1e-9)
     assert _axis_angle_deg(math.atan2(R[1, 1], R[0, 1]), rect.angle_rad) < 1e-6
-    # Opening: the rectangle's width in metres at that depth.
-    assert plan.grasp.opening_m == pytest.approx(rect.width_px * top_depth / KINECT.fx, rel=1e-6)
+    # Opening: the rectangle's width in metres at that depth, plus the full
+    # margin, since nothing else is near.
+    width_m = rect.width_px * top_depth / KINECT.fx
+    assert plan.grasp.candidate.width_m == pytest.approx(width_m, rel=1e-6)
+    assert plan.grasp.opening_m == pytest.approx(width_m + gripper.opening_margin_m, rel=1e-6)
 
 
 def test_tilted_camera_fits_the_table_and_approaches_along_its_normal(scene_cache):
@@ -102,6 +105,37 @@ def test_ring_wider_than_the_gripper_needs_more_than_one_component(scene_cache):
     assert plan.candidates[0].rejected.startswith("too wide")
     assert plan.found and plan.k >= 2
     assert plan.grasp.opening_m <= GripperSpec().max_opening_m
+
+
+def test_opening_margin_stops_where_the_fingers_would_land():
+    # A bar to grasp (20 px tall, along u) and a second bar 14 px above it:
+    # across the first, the upper finger may open only until it would land
+    # on the second; with the second bar gone it opens by the full margin.
+    from fgm_drake.planner import Candidate, _Scene
+    from fgm_drake.rectangle import GraspRectangle
+
+    mask = np.zeros((480, 640), bool)
+    mask[230:250, 200:400] = True
+    obstacle = np.zeros_like(mask)
+    obstacle[203:216, 200:400] = True
+    config, gripper = PlannerConfig(), GripperSpec()
+    top_depth = TABLE_DEPTH_M - OBJECT_HEIGHT_M
+    rect = GraspRectangle((300.0, 240.0), math.pi / 2, 26.0, 13.0)
+    width_m = rect.width_px * top_depth / KINECT.fx
+    candidate = Candidate(1, 0, rect, width_m, 0.9, 0, OBJECT_HEIGHT_M,
+                          OBJECT_HEIGHT_M - gripper.grasp_depth_m, None)
+    openings = []
+    for scene_mask in (mask | obstacle, mask):
+        scene = _Scene(scene_mask, _flat_scene(scene_mask), KINECT, gripper, config,
+                       np.random.default_rng(0))
+        openings.append(scene.free_opening(candidate, config))
+    limited, free = openings
+    assert free == pytest.approx(width_m + gripper.opening_margin_m)
+    assert width_m <= limited < free
+    # The upper finger's outer face stays below the obstacle (row 216).
+    px_per_m = KINECT.fx / top_depth
+    upper_outer_row = 240.0 - limited * px_per_m / 2 - gripper.finger_thickness_m * px_per_m
+    assert upper_outer_row >= 216 - 1
 
 
 @pytest.mark.parametrize("shape", ["L", "T"])

@@ -74,5 +74,8 @@ def test_finger_strips_count_the_object_pixels_under_them():
     # Closing along u across the bar's length: the jaws land on it.
     landing = GraspRectangle((50.0, 50.0), 0.0, 30.0, 15.0)
     overlap, area = finger_overlap_px(landing, window, 4.0)
-    # Two strips ~5 px wide and ~16 px long, both fully on the bar.
-    assert overlap == area and 2 * 4 * 15 <= overlap <= 2 * 6 * 17
+    # Two strips 4 px wide and 15 px long, both fully on the bar: every
+    # pixel they rasterise to is an object pixel.
+    everything = MaskWindow.from_crop(np.ones_like(mask), (0, 0), 2.0)
+    assert overlap == finger_overlap_px(landing, everything, 4.0)[0]
+    assert area == 2 * 4 * 15 and area <= overlap <= 2 * 6 * 17

@@ -1,0 +1,210 @@
+"""Inverse kinematics and joint trajectories for a top-down grasp.
+
+``plan_grasp_motion`` solves IK (Drake's ``InverseKinematics`` with joint
+limits, each solve seeded from the previous one) for the pre-grasp pose above
+the object, a straight descent to the grasp pose, and a straight lift, then
+times a smooth joint trajectory (``PiecewisePolynomial``) within the joint
+velocity limits: approach, descend, close, lift, hold.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.solvers import Solve
+from pydrake.trajectories import PiecewisePolynomial
+
+from fgm_drake.systems.scenario import RobotControl
+
+TOOL_FRAME = "left_gripper_tool"
+# IK tolerances: tool position [m] and orientation [rad].
+_POSITION_TOLERANCE_M = 0.0005
+_ORIENTATION_TOLERANCE_RAD = math.radians(0.5)
+# Waypoints of the straight descent and lift.
+_STRAIGHT_STEPS = 4
+# Shortest time of any trajectory segment [s].
+_MIN_SEGMENT_S = 0.3
+# A cubic between rest points peaks at 1.5x its mean speed; keep headroom.
+_SPEED_PEAK = 1.6
+
+
+@dataclass
+class GraspMotion:
+    """The timed joint trajectory of one grasp (9 rows: 7 arm [rad], 2
+    fingers [m]) and its phase boundaries [s] after the trajectory start."""
+
+    trajectory: PiecewisePolynomial
+    approach_end_s: float
+    close_end_s: float
+    lift_end_s: float
+    hold_end_s: float
+    X_WG_target: RigidTransform
+
+
+class Unreachable(Exception):
+    """IK found no joint configuration for a pose of the motion."""
+
+
+def _solve_ik(plant: MultibodyPlant, X_WG: RigidTransform, q_seed: np.ndarray,
+              fingers_m: float) -> np.ndarray | None:
+    context = plant.CreateDefaultContext()
+    ik = InverseKinematics(plant, context, with_joint_limits=True)
+    tool = plant.GetFrameByName(TOOL_FRAME)
+    p = X_WG.translation()
+    tolerance = np.full(3, _POSITION_TOLERANCE_M)
+    ik.AddPositionConstraint(tool, np.zeros(3), plant.world_frame(), p - tolerance,
+                             p + tolerance)
+    ik.AddOrientationConstraint(plant.world_frame(), X_WG.rotation(), tool,
+                                RollPitchYaw(0, 0, 0).ToRotationMatrix(),
+                                _ORIENTATION_TOLERANCE_RAD)
+    q = ik.q()
+    prog = ik.get_mutable_prog()
+    # The fingers hold their commanded opening.
+    prog.AddBoundingBoxConstraint(fingers_m, fingers_m, q[7:9])
+    prog.AddQuadraticErrorCost(np.eye(7), q_seed[:7], q[:7])
+    guess = q_seed.copy()
+    guess[7:9] = fingers_m
+    prog.SetInitialGuess(q, guess)
+    result = Solve(prog)
+    if not result.is_success():
+        return None
+    return result.GetSolution(q)
+
+
+def _straight_line(plant: MultibodyPlant, start: RigidTransform, end: RigidTransform,
+                   q_start: np.ndarray, fingers_m: float) -> list[np.ndarray] | None:
+    """IK at evenly spaced poses from ``start`` to ``end`` (same rotation)."""
+    solutions = []
+    q = q_start
+    for step in range(1, _STRAIGHT_STEPS + 1):
+        s = step / _STRAIGHT_STEPS
+        p = (1 - s) * start.translation() + s * end.translation()
+        q = _solve_ik(plant, RigidTransform(end.rotation(), p), q, fingers_m)
+        if q is None:
+            return None
+        solutions.append(q)
+    return solutions
+
+
+def _with_fingers(q: np.ndarray, fingers_m: float) -> np.ndarray:
+    q = q.copy()
+    q[7:9] = fingers_m
+    return q
+
+
+def plan_grasp_motion(
+    plant: MultibodyPlant,
+    q_start: np.ndarray,
+    X_WG: RigidTransform,
+    opening_m: float,
+    control: RobotControl,
+    max_opening_m: float,
+) -> GraspMotion:
+    """The whole grasp motion from ``q_start`` (9,) to a target ``X_WG``.
+
+    The target may be turned half a turn about its approach axis (a parallel
+    grasp is symmetric); the turn whose IK succeeds with the smaller joint
+    motion is used.
+
+    Raises
+    ------
+    Unreachable
+        Naming the pose IK could not reach.
+    """
+    open_each = min(opening_m, max_opening_m) / 2.0
+    candidates = []
+    failures = []
+    for turn in (0.0, math.pi):
+        X_WG_turned = X_WG @ RigidTransform(RollPitchYaw(0, 0, turn), np.zeros(3))
+        try:
+            waypoints = _waypoints(plant, q_start, X_WG_turned, open_each, control)
+        except Unreachable as error:
+            failures.append(str(error))
+            continue
+        pregrasp, descent, lift = waypoints
+        path = np.array([q_start, pregrasp, *descent, *lift])[:, :7]
+        motion = float(np.abs(np.diff(path, axis=0)).sum())
+        candidates.append((motion, waypoints, X_WG_turned))
+    if not candidates:
+        raise Unreachable(failures[0])
+    _, (pregrasp, descent, lift), X_WG_used = min(candidates, key=lambda c: c[0])
+    return _time_motion(q_start, pregrasp, descent, lift, open_each, plant, control,
+                        X_WG_used)
+
+
+def _waypoints(plant, q_start, X_WG, open_each, control):
+    X_WPre = X_WG @ RigidTransform([0.0, 0.0, -control.pregrasp_height_m])
+    pregrasp = _solve_ik(plant, X_WPre, q_start, open_each)
+    if pregrasp is None:
+        raise Unreachable(f"no IK solution for the pre-grasp pose at {X_WPre.translation()}")
+    descent = _straight_line(plant, X_WPre, X_WG, pregrasp, open_each)
+    if descent is None:
+        raise Unreachable(f"no IK solution on the descent to {X_WG.translation()}")
+    X_WLift = RigidTransform(X_WG.rotation(),
+                             X_WG.translation() + [0.0, 0.0, control.lift_height_m])
+    lift = _straight_line(plant, X_WG, X_WLift, descent[-1], 0.0)
+    if lift is None:
+        raise Unreachable(f"no IK solution on the lift to {X_WLift.translation()}")
+    return pregrasp, descent, lift
+
+
+def _segment_time(a: np.ndarray, b: np.ndarray, limits: np.ndarray, minimum: float) -> float:
+    return max(minimum, float(np.max(np.abs(b - a) / limits)) * _SPEED_PEAK)
+
+
+def _time_motion(q_start, pregrasp, descent, lift, open_each, plant, control, X_WG):
+    limits = plant.GetVelocityUpperLimits() * control.velocity_fraction
+    limits[7:9] = 0.1  # finger speed [m/s]
+    times = [0.0]
+    knots = [_with_fingers(q_start, open_each)]
+
+    def add(q, minimum=_MIN_SEGMENT_S, duration=None):
+        dt = duration if duration is not None else _segment_time(knots[-1], q, limits, minimum)
+        times.append(times[-1] + dt)
+        knots.append(q)
+
+    add(pregrasp, minimum=1.0)
+    descend_s = _segment_time(pregrasp, descent[-1], limits, 0.8)
+    for q in descent:
+        add(q, duration=descend_s / len(descent))
+    approach_end = times[-1]
+    # Close: the arm holds while the finger targets go to zero.
+    add(_with_fingers(descent[-1], 0.0), duration=control.close_duration_s)
+    close_end = times[-1]
+    lift_s = _segment_time(descent[-1], lift[-1], limits, 1.0)
+    for q in lift:
+        add(_with_fingers(q, 0.0), duration=lift_s / len(lift))
+    lift_end = times[-1]
+    add(_with_fingers(lift[-1], 0.0), duration=control.hold_duration_s)
+    hold_end = times[-1]
+
+    q = np.column_stack(knots)
+    # Shape-preserving cubics neither overshoot a knot (no dip below the
+    # grasp pose) nor move between two equal knots (the hold stays put).
+    trajectory = PiecewisePolynomial.CubicShapePreserving(times, q, True)
+    # Check the speed limit on the sampled trajectory; slow down if needed.
+    samples = np.linspace(0.0, hold_end, 400)
+    speed = np.max(np.abs(np.column_stack([trajectory.EvalDerivative(t, 1) for t in samples])),
+                   axis=1)
+    ratio = float(np.max(speed / limits))
+    if ratio > 1.0:
+        scaled = [t * ratio for t in times]
+        trajectory = PiecewisePolynomial.CubicShapePreserving(scaled, q, True)
+        approach_end, close_end, lift_end, hold_end = (
+            x * ratio for x in (approach_end, close_end, lift_end, hold_end))
+    return GraspMotion(trajectory, approach_end, close_end, lift_end, hold_end, X_WG)
+
+
+def max_joint_speed_ratio(motion: GraspMotion, plant: MultibodyPlant,
+                          control: RobotControl) -> float:
+    """The trajectory's largest joint speed over its allowed speed (<= 1 is within)."""
+    limits = plant.GetVelocityUpperLimits() * control.velocity_fraction
+    limits[7:9] = 0.1
+    t = np.linspace(motion.trajectory.start_time(), motion.trajectory.end_time(), 2000)
+    speed = np.abs(np.column_stack([motion.trajectory.EvalDerivative(x, 1) for x in t]))
+    return float(np.max(speed.max(axis=1) / limits))
