@@ -24,8 +24,11 @@ $(STAMP): pyproject.toml | $(VENV)/bin/python
 	$(VENV)/bin/python -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
 
+# The main job: a short batch of grasp trials on the embedded default
+# scenario (after planning on the bundled RGB-D image files).
 demo: $(STAMP)
-	$(VENV)/bin/fgm-drake demo --output demo_output
+	$(VENV)/bin/fgm-drake demo --output demo_output/plan
+	$(VENV)/bin/fgm-drake trials --name default --output demo_output/trials --html
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest

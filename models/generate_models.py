@@ -389,7 +389,10 @@ FINGER_STROKE = 0.05
 FINGER_MASS = 0.02
 GRIPPER_BASE_MASS = 0.30
 TOOL_Z = PAD_Z0 + PAD_SIZE[2]      # fingertips, in the gripper base frame
-PAD_HYDRO = {"modulus": 1.0e7, "dissipation": 2.0}
+# Stiff rubber pads. With 1e7 Pa a pad squeezing a 7 mm wrench near its
+# tip sank in so far that the pressure field pushed the wrench up and out
+# (0 of 4 lifted); 1e9 Pa held 6 of 6 (benchmarks/trials, scenario table2).
+PAD_HYDRO = {"modulus": 1.0e9, "dissipation": 2.0}
 # Point contact (used for pairs without a hydroelastic representation, or
 # when a scenario selects the point contact model): explicit stiffness and
 # dissipation so that the default estimate (from the lightest free body and

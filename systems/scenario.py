@@ -8,6 +8,7 @@ key. Poses use ``pydrake.common.schema.Transform`` (``!Rpy {deg: [...]}``).
 """
 
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -90,9 +91,10 @@ class RobotControl:
     # Arm joint damping [N m s / rad] (7 values).
     arm_kd: list[float] = field(
         default_factory=lambda: [60.0, 60.0, 30.0, 30.0, 6.0, 6.0, 3.0])
-    # Finger stiffness [N / m] and damping [N s / m]; with the 40 N effort
-    # limit the fingers squeeze with about 25-40 N once closed on an object.
-    finger_kp: float = 5000.0
+    # Finger stiffness [N / m] and damping [N s / m]: closing on a 1-5 cm
+    # object the fingers squeeze with about 15-40 N (the 40 N effort limit),
+    # the Baxter gripper's 20-40 N.
+    finger_kp: float = 2500.0
     finger_kd: float = 30.0
     # Share of each joint's velocity limit that the trajectory may use.
     velocity_fraction: float = 0.5
@@ -218,7 +220,8 @@ def load_scenario(filename: str | Path, name: str = DEFAULT_SCENARIO) -> Scenari
 
 
 def with_changes(scenario: Scenario, **changes: object) -> Scenario:
-    """A copy of a scenario with some top-level fields replaced, validated."""
-    changed = dataclasses.replace(scenario, **changes)
+    """A deep copy of a scenario with some top-level fields replaced,
+    validated; changing the copy's nested settings leaves the original be."""
+    changed = dataclasses.replace(copy.deepcopy(scenario), **changes)
     changed.validate()
     return changed

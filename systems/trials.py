@@ -252,6 +252,9 @@ class TrialRunner:
         simulator = simulator_box[0]
         context = planned.context
         X_WO_rest = station.object_pose(context)
+        if self.meshcat is not None:
+            target = X_WO_rest.translation()
+            self.meshcat.SetCameraPose(target + np.array([0.6, 0.5, 0.45]), target)
         plan = planned.plan
         record.update(
             object_pose=_pose_record(X_WO_rest),

@@ -1,0 +1,146 @@
+"""Grasp trials end to end, and batches that resume, in parallel and on Dask."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RotationMatrix
+
+from fgm_drake import GripperSpec
+from fgm_drake.systems.batch import load_results, run_batch
+from fgm_drake.systems.motion import Unreachable, max_joint_speed_ratio, plan_grasp_motion
+from fgm_drake.systems.scenario import CalibrationError, load_scenario, with_changes
+from fgm_drake.systems.station import home_positions, make_robot_plant
+from fgm_drake.systems.trials import TrialRunner, TrialSpec, parse_trial_id, trial_specs
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper.yaml"
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario(PAPER, "default")
+
+
+def test_an_easy_object_is_grasped_lifted_and_held(scenario):
+    record = TrialRunner(scenario).run(TrialSpec("glue", 0, 0))
+    assert record["outcome"] == "success", record["reason"]
+    assert record["rise_at_hold_end_m"] >= 0.10
+    assert record["fingers_holding"] == 2
+    assert record["found"] and record["k"] == 1
+    json.dumps(record)  # every field is JSON-ready
+
+
+def test_an_object_too_slippery_to_hold_is_judged_missed(scenario):
+    soap = with_changes(scenario, objects=[str(ROOT / "tests" / "data" / "soap_bar.sdf")])
+    record = TrialRunner(soap).run(TrialSpec(soap.objects[0], 0, 0))
+    assert record["found"], "the planner finds the bar easy"
+    assert record["outcome"] == "missed"
+    assert "rose without the object" in record["reason"]
+
+
+def test_calibration_error_makes_the_fingers_hit_the_object(scenario):
+    # 3 cm of camera calibration error: the gripper comes down off target.
+    off = with_changes(scenario, calibration_error=CalibrationError(translation_sigma_m=0.03))
+    record = TrialRunner(off).run(TrialSpec("glue", 0, 0))
+    assert record["outcome"] == "collision"
+    assert "touched glue" in record["reason"] and "on the approach" in record["reason"]
+    error = np.asarray(record["calibration_error"]["xyz"])
+    assert np.linalg.norm(error) > 0.01
+
+
+def test_no_grasp_when_the_object_is_wider_than_the_gripper(scenario):
+    narrow = with_changes(scenario, gripper=GripperSpec(max_opening_m=0.02))
+    record = TrialRunner(narrow).run(TrialSpec("tape", 1, 0))
+    assert record["outcome"] == "no_grasp"
+    assert "no feasible grasp" in record["reason"]
+
+
+def test_ik_reports_an_unreachable_target_and_respects_speed_limits(scenario):
+    plant = make_robot_plant()
+    far = RigidTransform([2.0, 0.0, 0.8])
+    with pytest.raises(Unreachable, match="pre-grasp"):
+        plan_grasp_motion(plant, home_positions(), far, 0.05, scenario.control, 0.1)
+    down = RigidTransform(RotationMatrix(np.diag([1.0, -1.0, -1.0])), [0.68, 0.2, 0.78])
+    motion = plan_grasp_motion(plant, home_positions(), down, 0.05, scenario.control, 0.1)
+    assert max_joint_speed_ratio(motion, plant, scenario.control) <= 1.0
+    assert motion.approach_end_s < motion.close_end_s < motion.lift_end_s < motion.hold_end_s
+    assert motion.hold_end_s - motion.lift_end_s == pytest.approx(3.0)
+    # The trajectory ends where IK put the tool: above the target by the lift.
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, motion.trajectory.value(motion.hold_end_s)[:, 0])
+    tool = plant.GetFrameByName("left_gripper_tool").CalcPoseInWorld(context)
+    np.testing.assert_allclose(tool.translation(), [0.68, 0.2, 0.78 + 0.15], atol=0.002)
+
+
+def test_trial_ids_round_trip_and_are_checked(scenario):
+    specs = trial_specs(scenario, ("fgm", "single_gaussian"))
+    assert len(specs) == 2 * len(scenario.objects) * scenario.trials_per_object
+    assert len({s.id for s in specs}) == len(specs)
+    assert parse_trial_id(scenario, specs[3].id) == specs[3]
+    with pytest.raises(ValueError, match="planner/object/number"):
+        parse_trial_id(scenario, "glue-3")
+    with pytest.raises(ValueError, match="not in the scenario"):
+        parse_trial_id(scenario, "fgm/banana/000")
+    with pytest.raises(ValueError, match="beyond"):
+        parse_trial_id(scenario, "fgm/glue/099")
+
+
+def _small(scenario):
+    return with_changes(scenario, objects=["glue", "mouse"], trials_per_object=2)
+
+
+def test_a_killed_batch_resumes_with_every_trial_once(tmp_path, scenario):
+    command = [sys.executable, "-m", "fgm_drake.cli", "trials", str(PAPER), "--name",
+               "default", "--objects", "glue", "mouse", "--output", str(tmp_path),
+               "--workers", "2", "--no-progress"]
+    results = tmp_path / "trials.jsonl"
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and process.poll() is None:
+        if results.exists() and results.read_text().count("\n") >= 1:
+            break
+        time.sleep(0.2)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    first = load_results(results)
+    assert 1 <= len(first) < 4, "the kill came too late to test resuming"
+    # A line cut short by the kill is dropped on resume, not fatal.
+    with results.open("a") as stream:
+        stream.write('{"id": "fgm/mouse/001", "outc')
+    finished = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert finished.returncode == 0, finished.stderr
+    records = load_results(results)
+    ids = [r["id"] for r in records]
+    assert sorted(ids) == sorted({"fgm/glue/000", "fgm/glue/001", "fgm/mouse/000",
+                                  "fgm/mouse/001"})
+    assert [r["id"] for r in records[: len(first)]] == [r["id"] for r in first]
+    assert f"skipped {len(first)} already in" in finished.stdout
+    assert (tmp_path / "summary.md").exists() and (tmp_path / "summary.csv").exists()
+    assert (tmp_path / "success_per_object.png").stat().st_size > 10_000
+    assert len(list((tmp_path / "overlays").glob("*.png"))) == 4
+
+
+def test_a_batch_runs_on_a_dask_local_cluster(tmp_path, scenario):
+    distributed = pytest.importorskip("dask.distributed")
+    small = with_changes(scenario, objects=["glue"], trials_per_object=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            result = run_batch(small, tmp_path, scheduler=client, progress=False)
+    outcomes = [(r["id"], r["outcome"], r.get("reason")) for r in result.records]
+    assert sorted(r["id"] for r in result.records) == ["fgm/glue/000", "fgm/glue/001"], outcomes
+    assert all(r["outcome"] == "success" for r in result.records), outcomes
+    # The same trial run alone gives the same draw and the same outcome.
+    alone = TrialRunner(small).run(TrialSpec("glue", 0, 1))
+    batch = next(r for r in result.records if r["id"] == "fgm/glue/001")
+    assert alone["object_pose"] == batch["object_pose"]
+    assert alone["outcome"] == batch["outcome"]
+    summary = (tmp_path / "summary.csv").read_text().splitlines()
+    assert summary[0].startswith("object,fgm success %")
+    assert summary[1].startswith("glue,100")
