@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fgm_drake.report import markdown_table  # noqa: F401 - re-exported for the scripts
+
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
@@ -47,17 +49,6 @@ def header(title: str) -> str:
         f"- Python {platform.python_version()}, NumPy {np.__version__}, Drake {drake}\n"
         f"- command: {' '.join([Path(sys.argv[0]).name, *sys.argv[1:]])}\n"
     )
-
-
-def markdown_table(columns: list[str], rows: list[list[object]]) -> str:
-    def cell(value: object) -> str:
-        if isinstance(value, float):
-            return f"{value:.3g}" if abs(value) < 100 else f"{value:.0f}"
-        return str(value)
-
-    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
-    return "\n".join(lines) + "\n"
 
 
 def save(name: str, text: str) -> Path:

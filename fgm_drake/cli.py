@@ -242,6 +242,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="address of a Dask distributed scheduler to send trials to")
     trials.add_argument("--baseline", action="store_true",
                         help="also run the single-Gaussian planner (K = 1) on the same trials")
+    trials.add_argument("--planners", nargs="+",
+                        choices=("fgm", "single_gaussian", "exhaustive"),
+                        help="the planners to run on the same trials (default: fgm, plus "
+                        "single_gaussian with --baseline)")
     trials.add_argument("--objects", nargs="+", help="only these objects of the scenario")
     trials.add_argument("--trials", type=int, help="only the first N trials per object")
     trials.add_argument("--trial-id", help="re-run one trial alone, e.g. fgm/tape/003")

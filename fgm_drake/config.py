@@ -164,6 +164,15 @@ class PlannerConfig:
     k_min: int = 1
     k_max: int = 6
 
+    # --- Search ------------------------------------------------------------------
+    # "mixture": the paper's planner; "exhaustive": the sliding-window
+    # baseline (Jiang et al., Lenz et al.) judged by the same rules and S(R).
+    search: str = "mixture"
+    # Exhaustive search grid: centre stride [px], angle step [deg], width step [m].
+    exhaustive_stride_px: int = 6
+    exhaustive_angle_step_deg: float = 15.0
+    exhaustive_width_step_m: float = 0.01
+
     def __post_init__(self) -> None:
         self.validate()
 
@@ -174,6 +183,9 @@ class PlannerConfig:
         _require_choice("PlannerConfig.init", self.init, ("kmeans++", "split"))
         _require_choice("PlannerConfig.contact_model", self.contact_model, ("line", "segment"))
         _require_choice("PlannerConfig.finger_check", self.finger_check, ("points", "pixels"))
+        _require_choice("PlannerConfig.search", self.search, ("mixture", "exhaustive"))
+        for name in ("exhaustive_angle_step_deg", "exhaustive_width_step_m"):
+            _require_positive(f"PlannerConfig.{name}", getattr(self, name))
         for name in ("color_weight", "depth_weight", "reg_covar", "tol", "max_finger_overlap"):
             _require_nonnegative(f"PlannerConfig.{name}", getattr(self, name))
         for name in (
@@ -200,7 +212,8 @@ class PlannerConfig:
                 isinstance(value, int) and value >= 0,
                 f"PlannerConfig.{name} must be an integer >= 0, got {value!r}",
             )
-        for name in ("max_iter", "max_points", "n_pairs", "k_min", "k_max"):
+        for name in ("max_iter", "max_points", "n_pairs", "k_min", "k_max",
+                     "exhaustive_stride_px"):
             value = getattr(self, name)
             _require(
                 isinstance(value, int) and value >= 1,

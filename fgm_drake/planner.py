@@ -285,6 +285,7 @@ class _Scene:
             _ring_points(mask_c, valid_c, depth_c, origin, intrinsics, rng), object_points
         )
         self.object_heights = self.plane.height(object_points)
+        self.object_depths_m = object_points[:, 2]
         # Object points in the support plane (for the 3-D finger test), and
         # how many object pixels each kept point stands for.
         self._plane_basis = _plane_basis(self.plane.normal_C)
@@ -328,7 +329,9 @@ class _Scene:
         hits = 0
         for strip in strips:
             corners = self.plane.intersect(strip, top_m, self.intrinsics) @ self._plane_basis
-            hits += int(np.count_nonzero(points_in_convex_polygon(points, corners)))
+            low, high = corners.min(axis=0), corners.max(axis=0)
+            near = points[((points >= low) & (points <= high)).all(axis=1)]
+            hits += int(np.count_nonzero(points_in_convex_polygon(near, corners)))
         return int(round(hits * self.pixels_per_point)), area
 
     def free_opening(self, candidate: Candidate, config: PlannerConfig) -> float:
@@ -448,6 +451,65 @@ def _judge(
     return Candidate(k, component, rect, width_m, quality, overlap, top, fingertips, rejected)
 
 
+def _exhaustive_rectangles(scene: _Scene, config: PlannerConfig) -> list[GraspRectangle]:
+    """Rectangles slid over the object: centres on a grid of object pixels,
+    closing angles every ``exhaustive_angle_step_deg``, widths from 1 cm to
+    the gripper's opening every ``exhaustive_width_step_m``; height = width / 2
+    as for the mixture's rectangles."""
+    stride = config.exhaustive_stride_px
+    centres = scene.points_px[
+        (np.rint(scene.points_px[:, 0]).astype(int) % stride == 0)
+        & (np.rint(scene.points_px[:, 1]).astype(int) % stride == 0)
+    ]
+    if centres.shape[0] == 0:
+        centres = scene.points_px[:1]
+    # Pixels per metre at the object, from its median depth.
+    px_per_m = scene.intrinsics.fx / float(np.median(scene.object_depths_m))
+    widths_m = np.arange(0.01, scene.gripper.max_opening_m + 1e-9, config.exhaustive_width_step_m)
+    angles = np.radians(np.arange(-90.0, 90.0, config.exhaustive_angle_step_deg))
+    return [
+        GraspRectangle((float(u), float(v)), float(angle), float(w * px_per_m),
+                       float(w * px_per_m * config.height_ratio))
+        for u, v in centres for angle in angles for w in widths_m
+    ]
+
+
+def _plan_exhaustive(
+    scene: _Scene, config: PlannerConfig, start: float, prepared: float
+) -> GraspPlan:
+    """The sliding-window baseline in the style of Jiang et al. and Lenz et
+    al.: every rectangle of :func:`_exhaustive_rectangles` is judged by the
+    same rules and S(R); the best feasible one wins. Not the paper's method:
+    it measures what the shape approximation saves."""
+    rectangles = _exhaustive_rectangles(scene, config)
+    judged = [
+        _judge(0, i, rect, scene, config, np.random.default_rng([config.seed, 0, i]))
+        for i, rect in enumerate(rectangles)
+    ]
+    scored = time.perf_counter()
+    feasible = [c for c in judged if c.feasible]
+    best = max(feasible, key=lambda c: c.quality or 0.0) if feasible else None
+    grasp = None
+    if best is not None:
+        grasp = Grasp(best, scene.pose(best.rectangle, best.top_height_m,
+                                       best.fingertip_height_m),
+                      scene.free_opening(best, config))
+        reason = (f"exhaustive search: best of {len(feasible)} feasible rectangles "
+                  f"(of {len(judged)}) has S(R) = {best.quality:.3f}")
+    else:
+        reason = f"exhaustive search: none of {len(judged)} rectangles is feasible"
+    # Keep the plan small: the best few and a count, not every rectangle.
+    kept = sorted(feasible, key=lambda c: -(c.quality or 0.0))[:20]
+    end = time.perf_counter()
+    return GraspPlan(
+        found=best is not None, k=0, grasp=grasp, candidates=kept, fits=[],
+        support_plane=scene.plane, n_points=int(scene.points_px.shape[0]), reason=reason,
+        timing_ms={"prepare": (prepared - start) * 1e3, "fit": 0.0,
+                   "score": (scored - prepared) * 1e3, "total": (end - start) * 1e3,
+                   "rectangles": float(len(judged))},
+    )
+
+
 def plan_grasp(
     mask: np.ndarray,
     depth: np.ndarray,
@@ -494,6 +556,8 @@ def plan_grasp(
     scene = _Scene(mask, depth, intrinsics, gripper, config, rng)
     points = scene.points_px
     prepared = time.perf_counter()
+    if config.search == "exhaustive":
+        return _plan_exhaustive(scene, config, start, prepared)
 
     candidates: list[Candidate] = []
     fits: list[MixtureFit] = []

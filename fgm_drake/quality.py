@@ -109,7 +109,15 @@ class QualityResult:
 def sample_contact_pairs(
     rect: GraspRectangle, n_pairs: int, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
-    """N pairs ``p1`` uniform in S1 and ``p2`` uniform in S3, each (N, 2) [px]."""
+    """N pairs ``p1`` uniform in S1 and ``p2`` uniform in S3, each (N, 2) [px].
+
+    With N = 1 the one pair is the nominal one, the middles of S1 and S3 on
+    the rectangle's centre line: S(R) without pose error.
+    """
+    if n_pairs == 1:
+        s = rect.width_px / 3.0
+        return rect.to_image(np.array([-s]), np.zeros(1)), rect.to_image(np.array([s]),
+                                                                          np.zeros(1))
     third = rect.width_px / 3.0
     half_w, half_h = rect.width_px / 2.0, rect.height_px / 2.0
     s1 = rng.uniform(-half_w, -half_w + third, n_pairs)

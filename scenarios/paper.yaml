@@ -94,3 +94,16 @@ table2_calibration_error:
   calibration_error:
     translation_sigma_m: 0.005
     rotation_sigma_deg: 1.0
+
+# The same error, corrected by the robot's knowledge that the table is level
+# at 0.76 m: the believed camera pose is turned and lifted until the table
+# the planner fitted lies there (not in the paper).
+table2_calibration_error_corrected:
+  <<: *setup
+  objects: [tape, screwdriver, glue, mouse, pliers, scissors, stapler, flashlight, clip, pen,
+            wrench]
+  trials_per_object: 10
+  calibration_error:
+    translation_sigma_m: 0.005
+    rotation_sigma_deg: 1.0
+    correction: table_plane

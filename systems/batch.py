@@ -197,7 +197,10 @@ def _run_in_processes(scenario, pending, overlay_dir, workers, finished) -> None
 
 
 def _run_on_dask(scenario, pending, overlay_dir, scheduler, finished) -> None:
-    from dask.distributed import Client, as_completed
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise ValueError("--scheduler needs Dask: pip install 'fgm-drake[cluster]'") from None
 
     client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
     scenario_yaml = yaml_dump_typed(scenario)
@@ -226,7 +229,8 @@ def _rate(records: list[dict]) -> float:
 def summarise(records: list[dict]) -> tuple[list[str], list[list[object]]]:
     """Table 2 layout: one row per object, success % per planner, then the
     paper's figures; a last row with the averages."""
-    planners = [p for p in ("fgm", "single_gaussian") if any(r["planner"] == p for r in records)]
+    planners = [p for p in ("fgm", "single_gaussian", "exhaustive")
+                if any(r["planner"] == p for r in records)]
     planners += sorted({r["planner"] for r in records} - set(planners))
     objects = list(dict.fromkeys(r["object"] for r in records))
     columns = ["object", *(f"{p} success %" for p in planners), "trials",

@@ -8,10 +8,12 @@ used alone in any Diagram.
 from __future__ import annotations
 
 import logging
+import math
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U
 
@@ -173,6 +175,11 @@ class GraspToGripperPose(LeafSystem):
     where ``X_CCb`` is the calibration error (a parameter, identity by
     default; set it per trial with :meth:`set_calibration_error`).
 
+    With ``known_support_height_m`` (a horizontal support surface at that
+    world height, such as a table the robot knows), the believed camera pose
+    is first corrected so that the support plane the planner fitted lies
+    there: see :func:`correct_with_support_plane`. Not in the paper.
+
     Input ports:
       - ``grasp_plan`` (abstract GraspPlan)
       - ``X_WC`` (abstract RigidTransform: the camera's true pose in world)
@@ -184,8 +191,9 @@ class GraspToGripperPose(LeafSystem):
       - ``found`` (vector of 1: 1.0 when a grasp was planned, else 0.0)
     """
 
-    def __init__(self) -> None:
+    def __init__(self, known_support_height_m: float | None = None) -> None:
         super().__init__()
+        self._known_support_height_m = known_support_height_m
         self._plan_port = self.DeclareAbstractInputPort(
             "grasp_plan", AbstractValue.Make(GraspPlan.nothing("not planned yet"))
         )
@@ -216,6 +224,10 @@ class GraspToGripperPose(LeafSystem):
             return
         X_WC = _input_value(self._X_WC_port, context, "the camera pose")
         X_WCb = X_WC @ self.calibration_error(context)
+        if self._known_support_height_m is not None and plan.support_plane.fitted:
+            X_WCb = correct_with_support_plane(
+                X_WCb, plan.support_plane.normal_C, plan.support_plane.offset_m,
+                self._known_support_height_m)
         output.set_value(X_WCb @ RigidTransform(plan.grasp.X_CG))
 
     def _calc_opening(self, context: Context, output: BasicVector) -> None:
@@ -224,6 +236,34 @@ class GraspToGripperPose(LeafSystem):
 
     def _calc_found(self, context: Context, output: BasicVector) -> None:
         output.SetAtIndex(0, 1.0 if self._plan(context).found else 0.0)
+
+
+def correct_with_support_plane(
+    X_WCb: RigidTransform, normal_C: np.ndarray, offset_m: float, support_height_m: float
+) -> RigidTransform:
+    """A believed camera pose corrected against a known horizontal support.
+
+    The camera saw the support plane ``normal_C . p_C + offset_m = 0``
+    (``normal_C`` towards the camera). Through ``X_WCb`` it should be the
+    plane ``z = support_height_m`` with normal +z. The smallest rotation of
+    the camera about its own origin that makes the normals agree, then a
+    vertical shift that puts the plane at its height, remove the
+    calibration error's roll, pitch and height; a rotation about the
+    vertical and a horizontal shift leave the plane unchanged and stay.
+    """
+    n_W = X_WCb.rotation().matrix() @ np.asarray(normal_C, dtype=float)
+    up = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(n_W, up)
+    sin_angle, cos_angle = np.linalg.norm(axis), float(n_W @ up)
+    if sin_angle < 1e-12:
+        R_fix = RotationMatrix()
+    else:
+        R_fix = RotationMatrix(AngleAxis(math.atan2(sin_angle, cos_angle), axis / sin_angle))
+    R_WC = R_fix @ X_WCb.rotation()
+    p_WC = X_WCb.translation().copy()
+    p_W_plane = p_WC + R_WC.matrix() @ (-offset_m * np.asarray(normal_C, dtype=float))
+    p_WC[2] += support_height_m - p_W_plane[2]
+    return RigidTransform(R_WC, p_WC)
 
 
 class KinectDepthNoise(LeafSystem):

@@ -30,7 +30,8 @@ def run_trials_command(args: argparse.Namespace) -> int:
     if viewing and (args.workers > 1 or args.scheduler):
         raise ValueError("--meshcat and --html run in this process: drop --workers/--scheduler")
     output = args.output or Path("trials_output") / args.name
-    planners = ("fgm", "single_gaussian") if args.baseline else ("fgm",)
+    planners = tuple(args.planners) if args.planners else (
+        ("fgm", "single_gaussian") if args.baseline else ("fgm",))
     meshcat = make_meshcat() if viewing else None
     if meshcat is not None:
         print(f"Meshcat: {meshcat.web_url()}")

@@ -79,6 +79,10 @@ class CalibrationError:
     translation_sigma_m: float = 0.0
     # Per-axis rotation error [deg].
     rotation_sigma_deg: float = 0.0
+    # How the robot corrects it: "none" (the paper), or "table_plane": the
+    # robot knows the table is level at its height, and turns and lifts its
+    # believed camera pose so the table the planner fitted lies there.
+    correction: str = "none"
 
 
 @dataclass
@@ -166,6 +170,9 @@ class Scenario:
                 raise ValueError(
                     f"scenario.placement.{name} must be [min, max] with min <= max, got {bounds}"
                 )
+        if self.calibration_error.correction not in ("none", "table_plane"):
+            raise ValueError("scenario.calibration_error.correction must be 'none' or "
+                             f"'table_plane', got {self.calibration_error.correction!r}")
         for name in ("translation_sigma_m", "rotation_sigma_deg"):
             value = getattr(self.calibration_error, name)
             if not (math.isfinite(value) and value >= 0):

@@ -66,9 +66,11 @@ TABLE_TOP_X_M = (0.45, 1.05)
 TABLE_TOP_Y_M = (-0.40, 0.80)
 # An object's footprint must stay this far inside the table's edges [m].
 TABLE_EDGE_MARGIN_M = 0.06
-# Where an object waits while the background view is taken: far below the
-# table, out of the camera's view.
-X_W_PARKED = RigidTransform([0.0, 0.0, -10.0])
+# Where an object waits while the background view is taken: under the
+# middle of the table top, hidden from a camera above it. Not far away: the
+# renderer's shadow map spans the whole scene, and an object 10 m down made
+# the background's shadows coarser than the view's.
+X_W_PARKED = RigidTransform([0.75, 0.20, 0.35])
 
 ARM_JOINTS = ("left_s0", "left_s1", "left_e0", "left_e1", "left_w0", "left_w1", "left_w2")
 FINGER_JOINTS = ("left_gripper_l_finger_joint", "left_gripper_r_finger_joint")
@@ -335,7 +337,9 @@ def MakeGraspStation(
     segmenter = builder.AddNamedSystem("segmenter", RgbdSegmenter(scenario.planner))
     planner = builder.AddNamedSystem(
         "planner", FuzzyGmmGraspPlanner(scenario.gripper, scenario.planner))
-    to_pose = builder.AddNamedSystem("grasp_to_gripper_pose", GraspToGripperPose())
+    known_table = (TABLE_TOP_Z_M if scenario.calibration_error.correction == "table_plane"
+                   else None)
+    to_pose = builder.AddNamedSystem("grasp_to_gripper_pose", GraspToGripperPose(known_table))
     info_source = builder.AddNamedSystem(
         "camera_info", ConstantValueSource(AbstractValue.Make(camera_info)))
 

@@ -45,8 +45,9 @@ logger = logging.getLogger(__name__)
 
 OUTCOMES = ("success", "no_grasp", "unreachable", "collision", "missed", "slipped", "dropped",
             "error")
-# The planners a batch can compare on the same trials.
-PLANNERS = ("fgm", "single_gaussian")
+# The planners a batch can compare on the same trials: the paper's, the
+# single Gaussian (K = 1 always) and the exhaustive sliding-window search.
+PLANNERS = ("fgm", "single_gaussian", "exhaustive")
 # The paper's success rule.
 LIFT_SUCCESS_M = 0.10
 # Below this rise the object did not come up at all [m].
@@ -112,9 +113,12 @@ def parse_trial_id(scenario: Scenario, trial_id: str) -> TrialSpec:
 
 
 def planner_scenario(scenario: Scenario, planner: str) -> Scenario:
-    """The scenario as a planner runs it: ``single_gaussian`` fixes K = 1."""
+    """The scenario as a planner runs it: ``single_gaussian`` fixes K = 1,
+    ``exhaustive`` slides rectangles over the object instead of fitting."""
     if planner == "single_gaussian":
         return with_changes(scenario, planner=scenario.planner.replace(k_min=1, k_max=1))
+    if planner == "exhaustive":
+        return with_changes(scenario, planner=scenario.planner.replace(search="exhaustive"))
     return scenario
 
 

@@ -79,3 +79,16 @@ def test_finger_strips_count_the_object_pixels_under_them():
     everything = MaskWindow.from_crop(np.ones_like(mask), (0, 0), 2.0)
     assert overlap == finger_overlap_px(landing, everything, 4.0)[0]
     assert area == 2 * 4 * 15 and area <= overlap <= 2 * 6 * 17
+
+
+def test_one_pair_is_the_nominal_pair_on_the_centre_line():
+    from fgm_drake.quality import sample_contact_pairs
+
+    rect = GraspRectangle((100.0, 50.0), 0.0, 60.0, 30.0)
+    p1, p2 = sample_contact_pairs(rect, 1, np.random.default_rng(0))
+    np.testing.assert_allclose(p1, [[80.0, 50.0]])
+    np.testing.assert_allclose(p2, [[120.0, 50.0]])
+    p1, p2 = sample_contact_pairs(rect, 500, np.random.default_rng(0))
+    assert (p1[:, 0] >= 70).all() and (p1[:, 0] <= 90).all()
+    assert (p2[:, 0] >= 110).all() and (p2[:, 0] <= 130).all()
+    assert np.ptp(p1[:, 1]) > 25  # spread over the jaw length

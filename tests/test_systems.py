@@ -166,3 +166,28 @@ def test_every_object_is_segmented_and_grasped_on_the_simulated_camera(name):
     assert np.linalg.norm(offset[:2]) < 0.15
     assert 0.0 < X_WG.translation()[2] - 0.76 < 0.06
     assert X_WG.rotation().matrix()[2, 2] < -0.9
+
+
+def test_support_plane_correction_removes_tilt_and_height_error_only():
+    from fgm_drake.systems.perception import correct_with_support_plane
+
+    # A camera 1 m above a table at z = 0.76, looking 57 degrees down.
+    R_WC = RollPitchYaw(np.radians([-146.93, 0.0, -90.0])).ToRotationMatrix()
+    X_WC = RigidTransform(R_WC, [0.12, 0.2, 1.62])
+    n_C = R_WC.inverse() @ np.array([0.0, 0.0, 1.0])
+    p_W_on_table = np.array([0.7, 0.2, 0.76])
+    offset = -float(n_C @ (X_WC.inverse() @ p_W_on_table))
+    p_C = X_WC.inverse() @ np.array([0.68, 0.25, 0.78])  # a point the camera sees
+    # Tilt and height errors are removed entirely ...
+    tilt = RigidTransform(RollPitchYaw(0.02, -0.015, 0.0), [0.0, 0.0, 0.0])
+    lift = RigidTransform([0.0, 0.004, 0.008])
+    for X_CCb in (tilt, lift):
+        X_WCb = X_WC @ X_CCb
+        fixed = correct_with_support_plane(X_WCb, n_C, offset, 0.76)
+        np.testing.assert_allclose(fixed.rotation().matrix() @ n_C, [0, 0, 1], atol=1e-12)
+        assert (fixed @ p_C)[2] == pytest.approx(0.78, abs=1e-3)
+    # ... while a turn about the vertical moves nothing the table can show.
+    X_VV = RigidTransform(RollPitchYaw(0.0, 0.0, 0.02), [0.0, 0.0, 0.0])
+    turned = RigidTransform(X_VV.rotation() @ X_WC.rotation(), X_WC.translation())
+    fixed = correct_with_support_plane(turned, n_C, offset, 0.76)
+    np.testing.assert_allclose(fixed.GetAsMatrix4(), turned.GetAsMatrix4(), atol=1e-9)
