@@ -17,6 +17,7 @@ import logging
 import multiprocessing
 import os
 import statistics
+import sys
 from collections import Counter
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -82,6 +83,19 @@ def _runner_for(scenario_yaml: str, overlay_dir: str | None) -> TrialRunner:
         _RUNNERS[key] = TrialRunner(
             scenario, overlay_dir=Path(overlay_dir) if overlay_dir else None)
     return _RUNNERS[key]
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Worker initializer: on Linux, end this worker when the batch process
+    dies (even by SIGKILL), so a killed batch leaves no orphans computing."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent_pid:  # it died while this worker was starting
+        os._exit(1)
 
 
 def run_remote_trial(scenario_yaml: str, spec: TrialSpec, overlay_dir: str | None) -> dict:
@@ -177,7 +191,9 @@ def _run_in_processes(scenario, pending, overlay_dir, workers, finished) -> None
     # Fresh interpreters (spawn): pydrake must not be forked mid-flight.
     context = multiprocessing.get_context("spawn")
     while queue:
-        with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
+        with concurrent.futures.ProcessPoolExecutor(
+                workers, mp_context=context, initializer=_die_with_parent,
+                initargs=(os.getpid(),)) as pool:
             futures = {pool.submit(run_remote_trial, scenario_yaml, spec, str(overlay_dir)): spec
                        for spec in queue}
             queue = []

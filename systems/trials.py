@@ -53,10 +53,12 @@ LIFT_SUCCESS_M = 0.10
 # Below this rise the object did not come up at all [m].
 NOT_LIFTED_M = 0.02
 # The object settles on the table before the views are taken: it is still
-# when it moves slower than these for a check interval [m/s, rad/s] ...
-_STILL_SPEED_M_S = 0.002
-_STILL_ANGULAR_RAD_S = 0.02
+# when it moves and turns less than these over a check interval [m, rad] ...
+_STILL_MOVE_M = 0.0001
+_STILL_TURN_RAD = math.radians(0.3)
 _SETTLE_CHECK_S = 0.1
+# ... for this many intervals in a row (a slowly rolling pen is not still).
+_STILL_CHECKS = 2
 # ... and the trial goes on regardless after this long [s].
 SETTLE_MAX_S = 2.0
 # Contacts are checked this often during the approach [s].
@@ -170,16 +172,21 @@ class _ContactWatch:
 
 def settle_object(station: GraspStation, simulator: Simulator) -> float:
     """Advances until the object lies still on the table (a pen may roll onto
-    its clip); returns the time it took [s]."""
+    its clip); returns the time it took [s]. Still means it moved less than
+    ``_STILL_MOVE_M`` and turned less than ``_STILL_TURN_RAD`` over a check
+    interval: the contact solver's chatter makes instantaneous velocities
+    useless for this."""
     context = simulator.get_context()
-    plant_context = station.plant.GetMyContextFromRoot(context)
     start = context.get_time()
-    while context.get_time() - start < SETTLE_MAX_S:
+    before = station.object_pose(context)
+    still = 0
+    while context.get_time() - start < SETTLE_MAX_S and still < _STILL_CHECKS:
         simulator.AdvanceTo(context.get_time() + _SETTLE_CHECK_S)
-        V = station.plant.EvalBodySpatialVelocityInWorld(plant_context, station.object_body)
-        if (np.linalg.norm(V.translational()) < _STILL_SPEED_M_S
-                and np.linalg.norm(V.rotational()) < _STILL_ANGULAR_RAD_S):
-            break
+        after = station.object_pose(context)
+        moved = np.linalg.norm(after.translation() - before.translation())
+        turned = before.rotation().inverse().multiply(after.rotation()).ToAngleAxis().angle()
+        still = still + 1 if moved < _STILL_MOVE_M and turned < _STILL_TURN_RAD else 0
+        before = after
     return context.get_time() - start
 
 

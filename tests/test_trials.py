@@ -144,3 +144,29 @@ def test_a_batch_runs_on_a_dask_local_cluster(tmp_path, scenario):
     summary = (tmp_path / "summary.csv").read_text().splitlines()
     assert summary[0].startswith("object,fgm success %")
     assert summary[1].startswith("glue,100")
+
+
+def test_killing_a_batch_leaves_no_worker_behind(tmp_path):
+    command = [sys.executable, "-m", "fgm_drake.cli", "trials", str(PAPER), "--name",
+               "default", "--objects", "glue", "mouse", "--output", str(tmp_path),
+               "--workers", "2", "--no-progress"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    results = tmp_path / "trials.jsonl"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and not (results.exists() and results.read_text()):
+        time.sleep(0.2)
+    listing = subprocess.run(["pgrep", "-P", str(process.pid), "-f", "spawn_main"],
+                             capture_output=True, text=True).stdout
+    workers = [int(pid) for pid in listing.split()]
+    assert workers, "the batch started no workers"
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+
+    def running(pid):
+        status = Path(f"/proc/{pid}/status")
+        return status.exists() and "zombie" not in status.read_text().lower()
+
+    deadline = time.monotonic() + 10
+    while any(running(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not [pid for pid in workers if running(pid)], "workers outlived the killed batch"
