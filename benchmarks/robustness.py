@@ -61,7 +61,8 @@ def main() -> None:
                  for index, name in enumerate(scenario.objects) for trial in range(args.trials)]
         print(f"[{number + 1}/{len(cells) * len(VARIANTS)}] {t_mm} mm, {r_deg} deg, {variant}",
               flush=True)
-        batch = run_batch(scenario, folder, workers=args.workers, specs=specs, progress=False)
+        batch = run_batch(scenario, folder, workers=args.workers, specs=specs, progress=False,
+                          overlays=False)
         wins = sum(r["outcome"] == "success" for r in batch.records)
         results[(t_mm, r_deg, variant)] = 100.0 * wins / len(batch.records)
     for t_mm, r_deg in cells:

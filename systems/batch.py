@@ -127,12 +127,14 @@ def run_batch(
     specs: Iterable[TrialSpec] | None = None,
     progress: bool = True,
     on_record: Callable[[dict], None] | None = None,
+    overlays: bool = True,
 ) -> BatchResult:
     """Runs every trial of ``scenario`` not yet in ``output/trials.jsonl``.
 
     ``runner`` (in-process only) may carry a Meshcat for live viewing or
-    HTML replays. ``scheduler`` is a Dask scheduler address or a
-    ``dask.distributed.Client``. Returns all records, old and new.
+    HTML replays. ``overlays`` writes a plan picture per trial. ``scheduler``
+    is a Dask scheduler address or a ``dask.distributed.Client``. Returns
+    all records, old and new.
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
@@ -144,7 +146,7 @@ def run_batch(
     skipped = len(specs) - len(pending)
     if skipped:
         logger.info("%d of %d trials are already in %s", skipped, len(specs), results_path)
-    overlay_dir = output / "overlays"
+    overlay_dir = output / "overlays" if overlays else None
 
     bar = tqdm(total=len(specs), initial=skipped, desc="trials", unit="trial",
                disable=not progress)
@@ -165,8 +167,6 @@ def run_batch(
             _run_in_processes(scenario, pending, overlay_dir, workers, finished)
         else:
             runner = runner or TrialRunner(scenario, overlay_dir=overlay_dir)
-            if runner.overlay_dir is None:
-                runner.overlay_dir = overlay_dir
             for spec in pending:
                 finished(runner.run(spec))
     finally:
@@ -194,7 +194,8 @@ def _run_in_processes(scenario, pending, overlay_dir, workers, finished) -> None
         with concurrent.futures.ProcessPoolExecutor(
                 workers, mp_context=context, initializer=_die_with_parent,
                 initargs=(os.getpid(),)) as pool:
-            futures = {pool.submit(run_remote_trial, scenario_yaml, spec, str(overlay_dir)): spec
+            futures = {pool.submit(run_remote_trial, scenario_yaml, spec,
+                                   str(overlay_dir) if overlay_dir else None): spec
                        for spec in queue}
             queue = []
             broken = False
@@ -221,7 +222,8 @@ def _run_on_dask(scenario, pending, overlay_dir, scheduler, finished) -> None:
     client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
     scenario_yaml = yaml_dump_typed(scenario)
     try:
-        futures = {client.submit(run_remote_trial, scenario_yaml, spec, str(overlay_dir),
+        futures = {client.submit(run_remote_trial, scenario_yaml, spec,
+                                 str(overlay_dir) if overlay_dir else None,
                                  pure=False, key=f"trial-{spec.id}-{os.getpid()}"): spec
                    for spec in pending}
         for future in as_completed(futures):
