@@ -295,9 +295,16 @@ def write_summary(records: list[dict], output: Path) -> tuple[Path, Path]:
         chosen = [r for r in records if r["planner"] == planner]
         counts = Counter(r["outcome"] for r in chosen)
         outcome_rows.append([planner, *(counts.get(o, 0) for o in OUTCOMES)])
-    planning = [r["planning_ms"] for r in records if r.get("planning_ms") is not None]
-    walls = [r["wall_time_s"] for r in records if r.get("wall_time_s") is not None]
-    sims = [r["sim_time_s"] for r in records if r.get("sim_time_s")]
+    timing_rows = []
+    for planner in dict.fromkeys(r["planner"] for r in records):
+        chosen = [r for r in records if r["planner"] == planner]
+
+        def median_of(key, values=chosen):
+            found = [r[key] for r in values if r.get(key) is not None]
+            return statistics.median(found) if found else "-"
+
+        timing_rows.append([planner, median_of("planning_ms"), median_of("wall_time_s"),
+                            median_of("sim_time_s")])
     failures = [r for r in records if r["outcome"] != "success"]
     text = (
         "# Grasp trials\n\n"
@@ -307,9 +314,8 @@ def write_summary(records: list[dict], output: Path) -> tuple[Path, Path]:
         + "\n## Outcomes\n\n"
         + markdown_table(["planner", *OUTCOMES], outcome_rows)
         + "\n## Timing (medians)\n\n"
-        + f"- planning: {statistics.median(planning):.2f} ms\n" * bool(planning)
-        + f"- wall time per trial: {statistics.median(walls):.2f} s\n" * bool(walls)
-        + f"- simulated time per trial: {statistics.median(sims):.2f} s\n" * bool(sims)
+        + markdown_table(["planner", "planning ms", "wall s per trial", "simulated s per trial"],
+                         timing_rows)
         + "\n## Failures\n\n"
         + ("".join(f"- `{r['id']}`: {r['outcome']}: {r.get('reason', '')}\n" for r in failures)
            or "None.\n")
