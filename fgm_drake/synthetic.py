@@ -157,12 +157,6 @@ def footprint(name: str) -> Footprint:
     return shapes[name]
 
 
-SHAPE_NAMES = (
-    "ellipse", "ring", "stick", "glue", "mouse", "hammer", "pliers", "scissors", "L", "T",
-    "wide_disc",
-)
-
-
 @dataclass
 class SyntheticScene:
     """One view with and without the object.

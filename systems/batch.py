@@ -338,7 +338,7 @@ def write_plots(records: list[dict], output: Path) -> list[Path]:
     planners = list(dict.fromkeys(r["planner"] for r in records))
     x = np.arange(len(objects))
     width = 0.8 / len(planners)
-    fig, ax = plt.subplots(figsize=(max(6, len(objects) * 0.8), 4))
+    fig, ax = plt.subplots(figsize=(max(6, len(objects) * 0.8) + 2, 4))
     for i, planner in enumerate(planners):
         rates = [_rate([r for r in records if r["object"] == o and r["planner"] == planner]
                        or [{"outcome": "-"}]) for o in objects]
@@ -348,7 +348,7 @@ def write_plots(records: list[dict], output: Path) -> list[Path]:
     ax.set_xticks(x + 0.4 - width / 2, objects, rotation=30, ha="right")
     ax.set_ylabel("success %")
     ax.set_ylim(0, 105)
-    ax.legend(loc="lower right")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
     ax.set_title("Grasp success per object")
     fig.tight_layout()
     success_png = output / "success_per_object.png"
