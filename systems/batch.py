@@ -219,7 +219,14 @@ def _run_on_dask(scenario, pending, overlay_dir, scheduler, finished) -> None:
     except ImportError:
         raise ValueError("--scheduler needs Dask: pip install 'fgm-drake[cluster]'") from None
 
-    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    if isinstance(scheduler, Client):
+        client = scheduler
+    else:
+        try:
+            client = Client(scheduler, timeout=10)
+        except (OSError, TimeoutError) as error:
+            raise ValueError(f"cannot reach the Dask scheduler at {scheduler!r}: {error}; "
+                             "start one with `dask scheduler` or drop --scheduler") from None
     scenario_yaml = yaml_dump_typed(scenario)
     try:
         futures = {client.submit(run_remote_trial, scenario_yaml, spec,

@@ -170,3 +170,10 @@ def test_killing_a_batch_leaves_no_worker_behind(tmp_path):
     while any(running(pid) for pid in workers) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not [pid for pid in workers if running(pid)], "workers outlived the killed batch"
+
+
+def test_an_unreachable_dask_scheduler_is_a_clear_error(tmp_path, scenario):
+    pytest.importorskip("dask.distributed")
+    small = with_changes(scenario, objects=["glue"], trials_per_object=1)
+    with pytest.raises(ValueError, match="cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'"):
+        run_batch(small, tmp_path, scheduler="tcp://127.0.0.1:9", progress=False)
