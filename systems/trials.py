@@ -258,6 +258,19 @@ class TrialRunner:
         if recording:
             self.meshcat.Delete("/fgm")
             self.meshcat.StartRecording(frames_per_second=30.0)
+        try:
+            self._plan_and_execute(spec, station, settle, simulator_box, record)
+        finally:
+            if recording:
+                self.meshcat.StopRecording()
+                self.meshcat.PublishRecording()
+                self.html_dir.mkdir(parents=True, exist_ok=True)
+                (self.html_dir / f"{spec.id.replace('/', '_')}.html").write_text(
+                    self.meshcat.StaticHtml())
+                self.meshcat.DeleteRecording()
+
+    def _plan_and_execute(self, spec, station, settle, simulator_box, record) -> None:
+        scenario = station.scenario
         planned = plan_view(scenario, spec.object, object_index=spec.object_index,
                             trial=spec.trial, station=station, before_capture=settle)
         simulator = simulator_box[0]
@@ -281,13 +294,6 @@ class TrialRunner:
             self._execute(spec, station, planned, simulator, X_WO_rest, record)
         finally:
             record["sim_time_s"] = context.get_time()
-            if recording:
-                self.meshcat.StopRecording()
-                self.meshcat.PublishRecording()
-                self.html_dir.mkdir(parents=True, exist_ok=True)
-                (self.html_dir / f"{spec.id.replace('/', '_')}.html").write_text(
-                    self.meshcat.StaticHtml())
-                self.meshcat.DeleteRecording()
 
     def _write_overlay(self, spec: TrialSpec, station: GraspStation,
                        planned: PlannedView) -> None:
