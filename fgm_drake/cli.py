@@ -170,6 +170,12 @@ def _cmd_trials(args: argparse.Namespace) -> int:
     return run_trials_command(args)
 
 
+def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", type=Path, nargs="?",
+                        help="scenario YAML file (default: the embedded scenarios/paper.yaml)")
+    parser.add_argument("--name", default="default", help="scenario name in the file")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fgm-drake",
@@ -210,9 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
         "show robot, table, object, camera frustum, point cloud, ellipses, rectangles "
         "and the gripper target in Meshcat (localhost only).",
     )
-    show.add_argument("scenario", type=Path, nargs="?",
-                      help="scenario YAML file (default: the embedded scenarios/paper.yaml)")
-    show.add_argument("--name", default="default", help="scenario name in the file")
+    _add_scenario_arguments(show)
     show.add_argument("--object", help="object to show (default: the scenario's first)")
     show.add_argument("--trial", type=int, default=0,
                       help="which trial's random pose to show (default 0)")
@@ -231,9 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
         "DIR/trials.jsonl; trials already there are skipped, so an interrupted batch "
         "resumes. Writes summary.md, summary.csv, plots and per-trial overlays.",
     )
-    trials.add_argument("scenario", type=Path, nargs="?",
-                        help="scenario YAML file (default: the embedded scenarios/paper.yaml)")
-    trials.add_argument("--name", default="default", help="scenario name in the file")
+    _add_scenario_arguments(trials)
     trials.add_argument("--output", type=Path,
                         help="results folder (default: trials_output/<name>)")
     trials.add_argument("--workers", type=int, default=1,

@@ -334,6 +334,12 @@ class _Scene:
             hits += int(np.count_nonzero(points_in_convex_polygon(near, corners)))
         return int(round(hits * self.pixels_per_point)), area
 
+    def grasp(self, candidate: Candidate, config: PlannerConfig) -> Grasp:
+        """The chosen candidate as a gripper configuration: pose and opening."""
+        X_CG = self.pose(candidate.rectangle, candidate.top_height_m,
+                         candidate.fingertip_height_m)
+        return Grasp(candidate, X_CG, self.free_opening(candidate, config))
+
     def free_opening(self, candidate: Candidate, config: PlannerConfig) -> float:
         """The opening to command [m]: the rectangle's width plus as much of
         the gripper's ``opening_margin_m`` as keeps both widened finger
@@ -491,9 +497,7 @@ def _plan_exhaustive(
     best = max(feasible, key=lambda c: c.quality or 0.0) if feasible else None
     grasp = None
     if best is not None:
-        grasp = Grasp(best, scene.pose(best.rectangle, best.top_height_m,
-                                       best.fingertip_height_m),
-                      scene.free_opening(best, config))
+        grasp = scene.grasp(best, config)
         reason = (f"exhaustive search: best of {len(feasible)} feasible rectangles "
                   f"(of {len(judged)}) has S(R) = {best.quality:.3f}")
     else:
@@ -600,12 +604,7 @@ def plan_grasp(
         )
         logger.info(reason)
     else:
-        opening = scene.free_opening(best, config)
-        grasp = Grasp(
-            best,
-            scene.pose(best.rectangle, best.top_height_m, best.fingertip_height_m),
-            opening,
-        )
+        grasp = scene.grasp(best, config)
         reason = f"feasible grasp at K = {k} with S(R) = {best.quality:.3f}"
     end = time.perf_counter()
     timing = {

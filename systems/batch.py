@@ -28,7 +28,7 @@ from tqdm import tqdm
 
 from fgm_drake.report import markdown_table
 from fgm_drake.systems.scenario import Scenario
-from fgm_drake.systems.trials import OUTCOMES, TrialRunner, TrialSpec, trial_specs
+from fgm_drake.systems.trials import OUTCOMES, PLANNERS, TrialRunner, TrialSpec, trial_specs
 
 logger = logging.getLogger(__name__)
 
@@ -254,8 +254,7 @@ def _rate(records: list[dict]) -> float:
 def summarise(records: list[dict]) -> tuple[list[str], list[list[object]]]:
     """Table 2 layout: one row per object, success % per planner, then the
     paper's figures; a last row with the averages."""
-    planners = [p for p in ("fgm", "single_gaussian", "exhaustive")
-                if any(r["planner"] == p for r in records)]
+    planners = [p for p in PLANNERS if any(r["planner"] == p for r in records)]
     planners += sorted({r["planner"] for r in records} - set(planners))
     objects = list(dict.fromkeys(r["object"] for r in records))
     columns = ["object", *(f"{p} success %" for p in planners), "trials",

@@ -36,7 +36,7 @@ from pydrake.systems.framework import Context, EventStatus
 
 from fgm_drake.io import write_color
 from fgm_drake.overlay import draw_plan
-from fgm_drake.systems.motion import Unreachable, plan_grasp_motion
+from fgm_drake.systems.motion import TOOL_FRAME, Unreachable, plan_grasp_motion
 from fgm_drake.systems.scenario import Scenario, with_changes
 from fgm_drake.systems.show import PlannedView, plan_view
 from fgm_drake.systems.station import FINGER_JOINTS, GraspStation, MakeGraspStation
@@ -349,10 +349,8 @@ class TrialRunner:
                           reason=f"{touched[0]} at t = {context.get_time():.2f} s on the approach")
             return
 
-        X_WTool = station.plant.EvalBodyPoseInWorld(
-            station.plant.GetMyContextFromRoot(context),
-            station.plant.GetBodyByName("left_gripper_base", station.robot),
-        ) @ station.plant.GetFrameByName("left_gripper_tool").GetFixedPoseInBodyFrame()
+        X_WTool = station.plant.GetFrameByName(TOOL_FRAME, station.robot).CalcPoseInWorld(
+            station.plant.GetMyContextFromRoot(context))
         record["tool_error_at_grasp_m"] = float(np.linalg.norm(
             X_WTool.translation() - motion.X_WG_target.translation()))
         simulator.AdvanceTo(t0 + motion.lift_end_s)
