@@ -101,7 +101,7 @@ def fmts(vals):
 class Piece:
     def __init__(self, name, shape, xyz=(0, 0, 0), rpy=(0, 0, 0),
                  rgba=(0.5, 0.5, 0.5, 1.0), rho=1.0, mu=0.9,
-                 collision=True, visual=True, hydro=None, stiffness=None,
+                 collision=True, visual=True, hydro="rigid", stiffness=None,
                  dissipation=None):
         self.name = name
         self.shape = shape          # ("box", (sx,sy,sz)), ("cylinder", r, L) ...
@@ -112,7 +112,10 @@ class Piece:
         self.mu = mu
         self.collision = collision
         self.visual = visual
-        self.hydro = hydro          # None, "rigid" or dict for compliant
+        # "rigid" or a dict for compliant: every piece declares its own, so
+        # the scenario's contact defaults for third-party models never
+        # reach ours.
+        self.hydro = hydro
         self.stiffness = stiffness  # point contact stiffness [N/m] or None
         self.dissipation = dissipation  # Hunt-Crossley [s/m] or None
 
