@@ -180,7 +180,7 @@ def run_batch(
 
 
 def _crash_record(spec: TrialSpec, error: BaseException) -> dict:
-    return {"id": spec.id, "object": Path(spec.object).stem, "trial": spec.trial,
+    return {"id": spec.id, "object": spec.object, "trial": spec.trial,
             "planner": spec.planner, "outcome": "error",
             "reason": f"the worker running it died: {type(error).__name__}: {error}"}
 

@@ -17,10 +17,10 @@ def run_trials_command(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario or default_scenario_file(), args.name)
     if args.objects:
-        unknown = [o for o in args.objects if o not in scenario.objects]
+        unknown = [o for o in args.objects if o not in scenario.object_labels()]
         if unknown:
             raise ValueError(f"objects {unknown} are not in scenario {args.name!r} "
-                             f"({', '.join(scenario.objects)})")
+                             f"({', '.join(scenario.object_labels())})")
     if args.trials is not None:
         if args.trials < 1:
             raise ValueError(f"--trials must be >= 1, got {args.trials}")

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pydrake.common.yaml import yaml_load, yaml_load_typed
+from pydrake.geometry import SceneGraphConfig
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.sensors import CameraConfig
@@ -42,6 +43,44 @@ def _kinect_camera() -> CameraConfig:
 
 
 @dataclass
+class ObjectModel:
+    """An object given by file, with what the file itself cannot say."""
+
+    # A catalogue name, or the path / package:// URL of an SDF or URDF file
+    # holding one free body.
+    file: str = ""
+    # Uniform scale applied to the model's geometry and poses (the file is
+    # not edited; its declared mass is kept, its inertia scales by scale^2).
+    scale: float = 1.0
+    # The object's name in records; default: the file's stem.
+    name: str = ""
+
+    @property
+    def label(self) -> str:
+        return self.name or Path(self.file).stem
+
+
+def _default_scene_graph_config() -> SceneGraphConfig:
+    """Contact for models that declare none (what a model declares is kept).
+
+    Compliant hydroelastic at 1e7 Pa: chosen by measurement on the
+    third-party development set (benchmarks/third_party.py), where rigid
+    (as our own objects are) rests a light mesh object on the rigid table
+    by point contact, one point per piece with no torsional friction, and
+    it creeps for seconds instead of settling. Drake's parsers give mu = 1
+    to a collision that declares no friction, so the friction here only
+    serves geometry added in code.
+    """
+    config = SceneGraphConfig()
+    properties = config.default_proximity_properties
+    properties.compliance_type = "compliant"
+    properties.hydroelastic_modulus = 1e7
+    properties.resolution_hint = 0.004
+    properties.dynamic_friction = properties.static_friction = 0.9
+    return config
+
+
+@dataclass
 class ObjectPlacement:
     """Where objects are placed on the table, drawn uniformly per trial."""
 
@@ -52,6 +91,13 @@ class ObjectPlacement:
     y_m: list[float] = field(default_factory=lambda: [0.10, 0.30])
     # Range [min, max] of the object's yaw about the table normal [deg].
     yaw_deg: list[float] = field(default_factory=lambda: [-180.0, 180.0])
+    # Which face rests on the table: "model" (the model's own +z up) or
+    # "random" (one of the six faces of the model frame, drawn per trial).
+    resting_face: str = "model"
+    # What touches the table top: "geometry" (the lowest point of the
+    # collision geometry, wherever the model's origin is) or "origin" (the
+    # model's origin, for models whose origin is their base).
+    support: str = "geometry"
 
 
 @dataclass
@@ -119,7 +165,8 @@ class Scenario:
     # screwdriver, glue, mouse, pliers, scissors, stapler, flashlight, clip,
     # pen, wrench, hammer, umbrella) or paths / package:// URLs of any SDF
     # or URDF file holding one free body.
-    objects: list[str] = field(default_factory=lambda: ["glue", "tape"])
+    # An entry may also be a mapping {file: ..., scale: 0.67, name: ...}.
+    objects: list[ObjectModel | str] = field(default_factory=lambda: ["glue", "tape"])
     # Trials per object.
     trials_per_object: int = 2
     # Seed of every random draw of the scenario (poses, noise, errors).
@@ -150,6 +197,13 @@ class Scenario:
     simulator_config: SimulatorConfig = field(
         default_factory=lambda: SimulatorConfig(target_realtime_rate=0.0)
     )
+    # Contact properties for geometry whose model declares none (Drake's
+    # SceneGraphConfig.default_proximity_properties).
+    scene_graph_config: SceneGraphConfig = field(default_factory=_default_scene_graph_config)
+    # The objects' inertia: "checked" (replaced by that of the collision
+    # geometry at the declared mass, with a warning, where it is not
+    # physically valid or more than 10x off) or "file" (as declared).
+    object_inertia: str = "checked"
     # What Meshcat shows when visualisation is on.
     visualization: VisualizationConfig = field(
         default_factory=lambda: VisualizationConfig(publish_contacts=False)
@@ -159,6 +213,25 @@ class Scenario:
         """Raises ValueError naming the first field that makes no sense."""
         if not self.objects:
             raise ValueError("scenario.objects is empty; name at least one object")
+        labels = [model.label for model in self.object_models()]
+        for model in self.object_models():
+            if not model.file:
+                raise ValueError("scenario.objects has an entry with no file")
+            if not (math.isfinite(model.scale) and model.scale > 0):
+                raise ValueError(f"scenario.objects: {model.label} has scale {model.scale}; "
+                                 "give a scale > 0")
+            if labels.count(model.label) > 1:
+                raise ValueError(f"scenario.objects names {model.label!r} twice; give the "
+                                 "entries different files or a name each ({file: ..., name: ...})")
+        if self.placement.resting_face not in ("model", "random"):
+            raise ValueError("scenario.placement.resting_face must be 'model' or 'random', got "
+                             f"{self.placement.resting_face!r}")
+        if self.placement.support not in ("geometry", "origin"):
+            raise ValueError("scenario.placement.support must be 'geometry' or 'origin', got "
+                             f"{self.placement.support!r}")
+        if self.object_inertia not in ("checked", "file"):
+            raise ValueError("scenario.object_inertia must be 'checked' or 'file', got "
+                             f"{self.object_inertia!r}")
         if self.trials_per_object < 1:
             raise ValueError(
                 f"scenario.trials_per_object must be >= 1, got {self.trials_per_object}"
@@ -193,6 +266,15 @@ class Scenario:
                 f"{control.velocity_fraction}")
         self.gripper.validate()
         self.planner.validate()
+
+    def object_models(self) -> list[ObjectModel]:
+        """Every entry of ``objects`` as an :class:`ObjectModel`."""
+        return [entry if isinstance(entry, ObjectModel) else ObjectModel(file=entry)
+                for entry in self.objects]
+
+    def object_labels(self) -> list[str]:
+        """The objects' names as records and trial ids give them."""
+        return [model.label for model in self.object_models()]
 
 
 def scenario_names(filename: str | Path) -> list[str]:

@@ -14,7 +14,7 @@ from pydrake.systems.framework import Context
 
 from fgm_drake.planner import GraspPlan
 from fgm_drake.systems.meshcat_view import make_meshcat, show_view
-from fgm_drake.systems.scenario import Scenario, load_scenario
+from fgm_drake.systems.scenario import ObjectModel, Scenario, load_scenario
 from fgm_drake.systems.station import (
     CapturedView,
     GraspStation,
@@ -46,7 +46,7 @@ def trial_rng(scenario: Scenario, object_index: int, trial: int) -> np.random.Ge
 
 def plan_view(
     scenario: Scenario,
-    object_spec: str,
+    object_spec: str | ObjectModel,
     *,
     object_index: int = 0,
     trial: int = 0,
@@ -63,7 +63,7 @@ def plan_view(
     station = station or MakeGraspStation(scenario, object_spec, meshcat=meshcat)
     rng = trial_rng(scenario, object_index, trial)
     context = station.create_context()
-    station.set_object_pose(context, sample_object_pose(scenario, rng))
+    station.set_object_pose(context, sample_object_pose(station, rng))
     station.to_gripper_pose.set_calibration_error(
         station.to_gripper_pose.GetMyMutableContextFromRoot(context),
         sample_calibration_error(scenario, rng),
@@ -88,9 +88,14 @@ def run_show(
     wait: bool,
 ) -> int:
     scenario = load_scenario(scenario_file, name)
-    object_spec = object_spec or scenario.objects[0]
-    resolve_object(object_spec)  # a bad name fails before a server starts
-    object_index = scenario.objects.index(object_spec) if object_spec in scenario.objects else 0
+    labels = scenario.object_labels()
+    object_spec = object_spec or labels[0]
+    if object_spec in labels:  # a scenario's object, by name
+        object_index = labels.index(object_spec)
+        object_spec = scenario.objects[object_index]
+    else:
+        object_index = 0
+        resolve_object(object_spec)  # a bad name fails before a server starts
     meshcat = make_meshcat(port)
     planned = plan_view(scenario, object_spec, object_index=object_index, trial=trial,
                         meshcat=meshcat)

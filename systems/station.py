@@ -22,19 +22,21 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from functools import cache
-from pathlib import Path
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.common.yaml import yaml_load
 from pydrake.geometry import Meshcat, SceneGraph
 from pydrake.lcm import DrakeLcm
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
-from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains, RigidBody
+from pydrake.multibody.tree import (
+    ModelInstanceIndex,
+    PdControllerGains,
+    RigidBody,
+    SpatialInertia,
+)
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.lcm import LcmBuses
 from pydrake.systems.primitives import ConstantValueSource
@@ -44,6 +46,14 @@ from pydrake.visualization import ApplyVisualizationConfig
 from fgm_drake.models import PACKAGE_NAME, package_xml
 from fgm_drake.planner import GraspPlan
 from fgm_drake.systems.control import GravityCompensation, JointTrajectoryPlayer
+from fgm_drake.systems.object_models import (  # noqa: F401 - object_catalogue re-exported
+    PreparedModel,
+    checked_inertia,
+    lowest_point_below_origin,
+    object_catalogue,
+    prepare_model,
+    resolve_object,
+)
 from fgm_drake.systems.perception import (
     FuzzyGmmGraspPlanner,
     GraspToGripperPose,
@@ -52,7 +62,7 @@ from fgm_drake.systems.perception import (
     color_array,
     depth_array,
 )
-from fgm_drake.systems.scenario import Scenario
+from fgm_drake.systems.scenario import ObjectModel, Scenario
 
 logger = logging.getLogger(__name__)
 
@@ -109,35 +119,6 @@ def ConfigureParser(parser: Parser) -> None:
     parser.package_map().AddPackageXml(str(package_xml()))
 
 
-@cache
-def object_catalogue() -> dict[str, str]:
-    """Object name -> package URL, from models/objects/objects.yaml."""
-    data = yaml_load(filename=str(package_xml().parent / "objects" / "objects.yaml"))
-    return {entry["name"]: entry["file"] for entry in data["objects"]}
-
-
-def resolve_object(spec: str) -> tuple[str, str]:
-    """``(name, url_or_path)`` of an object given by catalogue name or file.
-
-    Raises ValueError naming the known objects when ``spec`` is neither a
-    catalogue name nor an existing SDF/URDF file.
-    """
-    catalogue = object_catalogue()
-    if spec in catalogue:
-        return spec, catalogue[spec]
-    if spec.startswith("package://"):
-        return Path(spec).stem, spec
-    path = Path(spec).expanduser()
-    if path.suffix.lower() in (".sdf", ".urdf", ".xml"):
-        if not path.is_file():
-            raise ValueError(f"object model file {path} does not exist")
-        return path.stem, str(path.resolve())
-    raise ValueError(
-        f"unknown object {spec!r}: give one of {', '.join(sorted(catalogue))} "
-        "or the path of an .sdf/.urdf file"
-    )
-
-
 def check_placement_on_table(scenario: Scenario) -> None:
     """Raises ValueError when the placement ranges leave the table top."""
     x_lo, x_hi = TABLE_TOP_X_M[0] + TABLE_EDGE_MARGIN_M, TABLE_TOP_X_M[1] - TABLE_EDGE_MARGIN_M
@@ -151,9 +132,23 @@ def check_placement_on_table(scenario: Scenario) -> None:
         )
 
 
-def X_W_object(x_m: float, y_m: float, yaw_rad: float) -> RigidTransform:
-    """An object's pose resting on the table top (its origin is its base)."""
-    return RigidTransform(RollPitchYaw(0.0, 0.0, yaw_rad), [x_m, y_m, TABLE_TOP_Z_M + 5e-4])
+# Objects are put down this far above the table top, then settle [m].
+_DROP_HEIGHT_M = 5e-4
+# The six ways a model can lie on a face: which of its axes points up.
+_RESTING_FACES = (RollPitchYaw(0, 0, 0), RollPitchYaw(math.pi, 0, 0),
+                  RollPitchYaw(math.pi / 2, 0, 0), RollPitchYaw(-math.pi / 2, 0, 0),
+                  RollPitchYaw(0, math.pi / 2, 0), RollPitchYaw(0, -math.pi / 2, 0))
+
+
+def X_W_object(x_m: float, y_m: float, yaw_rad: float,
+               depth_below_origin_m: float = 0.0,
+               R_face: RotationMatrix | None = None) -> RigidTransform:
+    """An object's pose on the table top: turned by ``yaw_rad`` after
+    ``R_face``, its origin ``depth_below_origin_m`` above the table, so the
+    lowest point of its geometry rests on it."""
+    R_WO = RotationMatrix(RollPitchYaw(0.0, 0.0, yaw_rad)).multiply(
+        R_face if R_face is not None else RotationMatrix())
+    return RigidTransform(R_WO, [x_m, y_m, TABLE_TOP_Z_M + depth_below_origin_m + _DROP_HEIGHT_M])
 
 
 def _single_free_body(
@@ -193,6 +188,9 @@ class GraspStation:
     object_instance: ModelInstanceIndex
     object_body: RigidBody
     object_label: int
+    # The object's inertia as simulated (the file's, or its geometry's).
+    object_inertia: SpatialInertia
+    object_model: PreparedModel
     sensor: RgbdSensor
     depth_noise: KinectDepthNoise | None
     segmenter: RgbdSegmenter
@@ -206,7 +204,21 @@ class GraspStation:
         context = self.diagram.CreateDefaultContext()
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
         self.plant.SetPositions(plant_context, self.robot, home_positions())
+        self.object_body.SetSpatialInertiaInBodyFrame(plant_context, self.object_inertia)
         return context
+
+    def resting_pose(self, x_m: float, y_m: float, yaw_rad: float,
+                     R_face: RotationMatrix | None = None) -> RigidTransform:
+        """The object's pose at ``(x_m, y_m)`` [m] on the table, turned by
+        ``yaw_rad`` after ``R_face``, with its lowest point (or its origin,
+        ``placement.support: origin``) on the table top."""
+        depth = 0.0
+        if self.scenario.placement.support == "geometry":
+            R_WO = RotationMatrix(RollPitchYaw(0.0, 0.0, yaw_rad)).multiply(
+                R_face if R_face is not None else RotationMatrix())
+            depth = lowest_point_below_origin(self.plant, self.scene_graph.model_inspector(),
+                                              self.object_body, R_WO)
+        return X_W_object(x_m, y_m, yaw_rad, depth, R_face)
 
     def robot_positions(self, context: Context) -> np.ndarray:
         """The robot's 9 joint positions (7 arm [rad], 2 fingers [m])."""
@@ -276,21 +288,28 @@ def _object_render_label(plant: MultibodyPlant, scene_graph, body: RigidBody) ->
 
 
 def MakeGraspStation(
-    scenario: Scenario, object_spec: str, *, meshcat: Meshcat | None = None
+    scenario: Scenario, object_spec: str | ObjectModel, *, meshcat: Meshcat | None = None
 ) -> GraspStation:
-    """Builds the station diagram for one object of a scenario.
+    """Builds the station diagram for one object of a scenario (a catalogue
+    name, a model file, or an :class:`ObjectModel` with a scale).
 
-    Raises ValueError for an unknown object, a missing model file, a model
-    with other than one body, or a placement off the table.
+    Raises ValueError for an unknown object, a missing or unreadable model
+    or mesh file, a model with other than one body, or a placement off the
+    table. Meshes Drake cannot use and scaled models are prepared first
+    (:func:`fgm_drake.systems.object_models.prepare_model`).
     """
     scenario.validate()
     check_placement_on_table(scenario)
-    object_name, object_url = resolve_object(object_spec)
+    model = object_spec if isinstance(object_spec, ObjectModel) else ObjectModel(file=object_spec)
+    prepared = prepare_model(model.file, model.scale, model.name or None)
+    object_name = prepared.name
+    object_url = prepared.url or prepared.file_name
     if not scenario.camera.X_BC.GetDeterministicValue().IsExactlyIdentity():
         raise ValueError("scenario.camera.X_BC must be identity (the colour camera is the body)")
 
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlant(config=scenario.plant_config, builder=builder)
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, scenario.scene_graph_config,
+                                           builder)
     parser = Parser(plant)
     ConfigureParser(parser)
     (robot,) = parser.AddModels(url=ROBOT_URL)
@@ -299,12 +318,12 @@ def MakeGraspStation(
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table", table), X_W_TABLE)
     parser.SetAutoRenaming(True)
     try:
-        if object_url.startswith("package://"):
-            instances = parser.AddModels(url=object_url)
+        if prepared.url is not None:
+            instances = parser.AddModels(url=prepared.url)
         else:
-            instances = parser.AddModels(file_name=object_url)
+            instances = parser.AddModels(file_name=prepared.file_name)
     except RuntimeError as error:
-        raise ValueError(f"cannot load object model {object_url}: {error}") from None
+        raise ValueError(f"cannot load object model {prepared.source}: {error}") from None
     if len(instances) != 1:
         raise ValueError(f"{object_url} must hold one model, it has {len(instances)}")
     object_instance = instances[0]
@@ -313,6 +332,14 @@ def MakeGraspStation(
     plant.Finalize()
     if not object_body.is_floating_base_body():
         raise ValueError(f"object {object_name} must be a free body (not welded)")
+    object_inertia = object_body.default_spatial_inertia()
+    if scenario.object_inertia == "checked":
+        object_inertia, why = checked_inertia(plant, scene_graph.model_inspector(), object_body)
+        if why is not None:
+            logger.warning("object %s: the inertia of body %s in %s cannot be right (%s); "
+                           "using its collision geometry's at %.3g kg (scenario.object_inertia: "
+                           "file keeps it)", object_name, object_body.name(), prepared.source,
+                           why, object_inertia.get_mass())
 
     lcm_buses = LcmBuses()
     lcm_buses.Add("default", DrakeLcm("memq://null"))
@@ -397,6 +424,8 @@ def MakeGraspStation(
         object_instance=object_instance,
         object_body=object_body,
         object_label=_object_render_label(plant, scene_graph, object_body),
+        object_inertia=object_inertia,
+        object_model=prepared,
         sensor=sensor,
         depth_noise=depth_noise,
         segmenter=segmenter,
@@ -407,14 +436,16 @@ def MakeGraspStation(
     )
 
 
-def sample_object_pose(scenario: Scenario, rng: np.random.Generator) -> RigidTransform:
-    """A pose from the scenario's placement distribution."""
-    placement = scenario.placement
-    return X_W_object(
-        rng.uniform(*placement.x_m),
-        rng.uniform(*placement.y_m),
-        math.radians(rng.uniform(*placement.yaw_deg)),
-    )
+def sample_object_pose(station: GraspStation, rng: np.random.Generator) -> RigidTransform:
+    """A resting pose of the station's object from its scenario's placement
+    distribution: x, y, yaw, then (``resting_face: random``) the face down."""
+    placement = station.scenario.placement
+    x_m, y_m = rng.uniform(*placement.x_m), rng.uniform(*placement.y_m)
+    yaw_rad = math.radians(rng.uniform(*placement.yaw_deg))
+    R_face = None
+    if placement.resting_face == "random":
+        R_face = RotationMatrix(_RESTING_FACES[rng.integers(len(_RESTING_FACES))])
+    return station.resting_pose(x_m, y_m, yaw_rad, R_face)
 
 
 def sample_calibration_error(scenario: Scenario, rng: np.random.Generator) -> RigidTransform:

@@ -67,10 +67,10 @@ _CONTACT_CHECK_S = 0.01
 
 @dataclass(frozen=True)
 class TrialSpec:
-    """Which trial: the object (as the scenario names it), its index in the
-    scenario, the trial number and the planner. The random draws depend on
-    the scenario seed, the object index and the trial number only, so both
-    planners see the same trial."""
+    """Which trial: the object (its name, ``Scenario.object_labels``), its
+    index in the scenario, the trial number and the planner. The random
+    draws depend on the scenario seed, the object index and the trial
+    number only, so every planner sees the same trial."""
 
     object: str
     object_index: int
@@ -79,7 +79,7 @@ class TrialSpec:
 
     @property
     def id(self) -> str:
-        return f"{self.planner}/{Path(self.object).stem}/{self.trial:03d}"
+        return f"{self.planner}/{self.object}/{self.trial:03d}"
 
 
 def trial_specs(scenario: Scenario, planners: tuple[str, ...] = ("fgm",)) -> list[TrialSpec]:
@@ -90,7 +90,7 @@ def trial_specs(scenario: Scenario, planners: tuple[str, ...] = ("fgm",)) -> lis
     return [
         TrialSpec(name, index, trial, planner)
         for planner in planners
-        for index, name in enumerate(scenario.objects)
+        for index, name in enumerate(scenario.object_labels())
         for trial in range(scenario.trials_per_object)
     ]
 
@@ -102,10 +102,10 @@ def parse_trial_id(scenario: Scenario, trial_id: str) -> TrialSpec:
         raise ValueError(f"a trial id is planner/object/number, e.g. fgm/tape/003; got "
                          f"{trial_id!r}")
     planner, name, number = parts
-    stems = [Path(o).stem for o in scenario.objects]
-    if name not in stems:
-        raise ValueError(f"object {name!r} is not in the scenario ({', '.join(stems)})")
-    spec = TrialSpec(scenario.objects[stems.index(name)], stems.index(name), int(number), planner)
+    labels = scenario.object_labels()
+    if name not in labels:
+        raise ValueError(f"object {name!r} is not in the scenario ({', '.join(labels)})")
+    spec = TrialSpec(name, labels.index(name), int(number), planner)
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; choose from {PLANNERS}")
     if spec.trial >= scenario.trials_per_object:
@@ -224,14 +224,15 @@ class TrialRunner:
         key = (spec.object, spec.planner)
         if key not in self._stations:
             scenario = planner_scenario(self.scenario, spec.planner)
-            self._stations[key] = MakeGraspStation(scenario, spec.object, meshcat=self.meshcat)
+            self._stations[key] = MakeGraspStation(
+                scenario, scenario.objects[spec.object_index], meshcat=self.meshcat)
         return self._stations[key]
 
     def run(self, spec: TrialSpec) -> dict:
         """Runs one trial; never raises for the trial's own failures: an
         exception becomes outcome ``error`` with its traceback."""
         wall_start = time.perf_counter()
-        record: dict = {"id": spec.id, "object": Path(spec.object).stem, "trial": spec.trial,
+        record: dict = {"id": spec.id, "object": spec.object, "trial": spec.trial,
                         "planner": spec.planner, "seed": self.scenario.random_seed}
         try:
             self._run(spec, record)
@@ -271,7 +272,8 @@ class TrialRunner:
 
     def _plan_and_execute(self, spec, station, settle, simulator_box, record) -> None:
         scenario = station.scenario
-        planned = plan_view(scenario, spec.object, object_index=spec.object_index,
+        planned = plan_view(scenario, scenario.objects[spec.object_index],
+                            object_index=spec.object_index,
                             trial=spec.trial, station=station, before_capture=settle)
         simulator = simulator_box[0]
         context = planned.context
