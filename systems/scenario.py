@@ -11,9 +11,11 @@ key. Poses use ``pydrake.common.schema.Transform`` (``!Rpy {deg: [...]}``).
 import copy
 import dataclasses
 import math
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import yaml
 from pydrake.common.yaml import yaml_load, yaml_load_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
@@ -200,7 +202,12 @@ def scenario_names(filename: str | Path) -> list[str]:
     filename = Path(filename)
     if not filename.is_file():
         raise ValueError(f"scenario file {filename} does not exist")
-    data = yaml_load(filename=str(filename))
+    try:
+        data = yaml_load(filename=str(filename))
+    except yaml.YAMLError as error:
+        raise ValueError(yaml_error_message(filename, error)) from None
+    except OSError as error:
+        raise ValueError(f"cannot read scenario file {filename}: {error.strerror}") from None
     if not isinstance(data, dict):
         raise ValueError(f"{filename} must map scenario names to scenarios")
     return [name for name in data if not str(name).startswith("_")]
@@ -220,10 +227,51 @@ def load_scenario(filename: str | Path, name: str = DEFAULT_SCENARIO) -> Scenari
         scenario = yaml_load_typed(
             schema=Scenario, filename=str(filename), child_name=name, defaults=Scenario()
         )
-    except RuntimeError as error:
+    except (RuntimeError, ValueError, TypeError) as error:
+        field_name = _mistyped_field(yaml_load(filename=str(filename))[name], Scenario)
+        where = f", {field_name}" if field_name else ""
+        raise ValueError(f"{filename}, scenario {name!r}{where}: {error}") from None
+    try:
+        scenario.validate()
+    except ValueError as error:
         raise ValueError(f"{filename}, scenario {name!r}: {error}") from None
-    scenario.validate()
     return scenario
+
+
+def _mistyped_field(data: object, schema: type, path: str = "") -> str | None:
+    """The dotted name of the first plain number, text or flag in ``data``
+    whose YAML value has the wrong type for ``schema`` (for the message:
+    the typed loader's own error may not say which field it was)."""
+    if not (isinstance(data, dict) and dataclasses.is_dataclass(schema)):
+        return None
+    hints = typing.get_type_hints(schema)
+    for key, value in data.items():
+        expected = hints.get(key)
+        name = f"{path}{key}"
+        if expected in (int, float) and (isinstance(value, bool)
+                                         or not isinstance(value, int | float)):
+            return name
+        if expected is int and isinstance(value, float):
+            return name
+        if expected in (str, bool) and not isinstance(value, expected):
+            return name
+        if isinstance(expected, type):
+            found = _mistyped_field(value, expected, f"{name}.")
+            if found:
+                return found
+    return None
+
+
+def yaml_error_message(filename: Path, error: yaml.YAMLError) -> str:
+    """One line for a YAML syntax error: the file, the line and column, the problem."""
+    mark = getattr(error, "problem_mark", None) or getattr(error, "context_mark", None)
+    where = f", line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+    context = getattr(error, "context", None)
+    context_mark = getattr(error, "context_mark", None)
+    if context and context_mark is not None and context_mark is not mark:
+        problem += f" ({context} that starts at line {context_mark.line + 1})"
+    return f"{filename}{where}: YAML syntax error: {problem}"
 
 
 def with_changes(scenario: Scenario, **changes: object) -> Scenario:

@@ -19,10 +19,10 @@ from fgm_drake.systems.station import (
     CapturedView,
     GraspStation,
     MakeGraspStation,
-    resolve_object,
     sample_calibration_error,
     sample_object_pose,
 )
+from fgm_drake.systems.validation import validate_scenario
 
 logger = logging.getLogger(__name__)
 
@@ -89,7 +89,9 @@ def run_show(
 ) -> int:
     scenario = load_scenario(scenario_file, name)
     object_spec = object_spec or scenario.objects[0]
-    resolve_object(object_spec)  # a bad name fails before a server starts
+    # A mistake ends the command before a server starts.
+    validate_scenario(scenario, source=f"{scenario_file}, scenario {name!r}",
+                      objects=[object_spec])
     object_index = scenario.objects.index(object_spec) if object_spec in scenario.objects else 0
     meshcat = make_meshcat(port)
     planned = plan_view(scenario, object_spec, object_index=object_index, trial=trial,

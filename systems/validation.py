@@ -1,0 +1,77 @@
+"""Checking a scenario before anything runs.
+
+A batch that discovers a mistake in its scenario at trial 37 has wasted the
+first 36 and records the mistake as a trial failure. :func:`validate_scenario`
+instead does, once and up front, everything a trial would do that can fail
+on bad input: check every value, check the placement against the table, and
+resolve, parse and build the station of every object. Building a station
+takes about 0.15 s per object on the project's 2-core machines.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterable
+
+from fgm_drake.systems.scenario import Scenario
+from fgm_drake.systems.station import MakeGraspStation, check_placement_on_table, resolve_object
+
+logger = logging.getLogger(__name__)
+
+# Drake's parser messages can run to many lines; the first ones say what is wrong.
+_MAX_MESSAGE_CHARS = 400
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot run. The message names the file, the field or
+    object, and what to do, in one or two lines."""
+
+
+def _short(error: BaseException) -> str:
+    text = " ".join(line.strip() for line in str(error).strip().splitlines()[:3])
+    return text if len(text) <= _MAX_MESSAGE_CHARS else text[: _MAX_MESSAGE_CHARS - 3] + "..."
+
+
+def validate_scenario(
+    scenario: Scenario,
+    *,
+    source: str = "the scenario",
+    objects: Iterable[str] | None = None,
+) -> None:
+    """Raises :class:`ScenarioError` when any trial of ``scenario`` would fail
+    on bad input rather than on the grasp itself.
+
+    Parameters
+    ----------
+    scenario : the scenario to check.
+    source : where it came from, for the message, e.g.
+        ``"scenarios/mine.yaml, scenario 'mine'"``.
+    objects : the object entries to check (default: all of ``scenario.objects``).
+    """
+    try:
+        scenario.validate()
+        check_placement_on_table(scenario)
+    except ValueError as error:
+        raise ScenarioError(f"{source}: {error}") from None
+    entries = list(scenario.objects if objects is None else objects)
+
+    def where(spec: str) -> str:
+        index = scenario.objects.index(spec) if spec in scenario.objects else None
+        field = f"objects[{index}]" if index is not None else "object"
+        return f"{source}, {field} {spec!r}"
+
+    # Names first (no parsing): a typo is reported before any model is built.
+    for spec in entries:
+        try:
+            resolve_object(spec)
+        except ValueError as error:
+            raise ScenarioError(f"{where(spec)}: {error}") from None
+    for spec in entries:
+        try:
+            MakeGraspStation(scenario, spec)
+        except (ValueError, RuntimeError, OSError) as error:
+            raise ScenarioError(
+                f"{where(spec)}: {_short(error)}\n"
+                "  fix the model file or remove the entry from the scenario's objects"
+            ) from None
+        logger.info("%s builds", where(spec))
