@@ -16,10 +16,13 @@ import json
 import logging
 import multiprocessing
 import os
+import socket
 import statistics
 import sys
+import time
 from collections import Counter
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,12 +30,17 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from tqdm import tqdm
 
 from fgm_drake.report import markdown_table
+from fgm_drake.report_page import write_report_page
 from fgm_drake.systems.scenario import Scenario
 from fgm_drake.systems.trials import OUTCOMES, PLANNERS, TrialRunner, TrialSpec, trial_specs
 
 logger = logging.getLogger(__name__)
 
 RESULTS_NAME = "trials.jsonl"
+# Held in the results folder while a batch runs there.
+LOCK_NAME = "batch.lock"
+# A lock file younger than this with no owner written yet is being written [s].
+_LOCK_WRITE_GRACE_S = 10.0
 # The paper's Table 2 (success %, 10 trials per object).
 PAPER_TABLE2 = {
     "tape": (80, 90), "screwdriver": (90, 90), "glue": (100, 100), "mouse": (100, 90),
@@ -71,6 +79,103 @@ def _append(path: Path, record: dict) -> None:
         os.fsync(stream.fileno())
 
 
+# --- One batch per folder -----------------------------------------------------
+
+
+class BatchInUse(ValueError):
+    """Another batch is running on the same results folder."""
+
+
+def _process_start_ticks(pid: int) -> str | None:
+    """When a process started (clock ticks since boot, from /proc), or None.
+    With the pid it tells a live batch from a new process that reused the
+    pid of a killed one."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return stat.rsplit(")", 1)[1].split()[19]
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, owned by someone else
+        return True
+    return True
+
+
+def _lock_holder(path: Path) -> dict | None:
+    """Who holds a lock file, or None when the lock is stale (its batch is
+    gone). A lock from another host cannot be checked and counts as held."""
+    try:
+        holder = json.loads(path.read_text())
+        pid = int(holder["pid"])
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError, KeyError, TypeError):
+        # Unreadable: just created and not yet written, or garbage.
+        try:
+            young = time.time() - path.stat().st_mtime < _LOCK_WRITE_GRACE_S
+        except OSError:
+            return None
+        return {"pid": "?", "host": "?", "started": "just now"} if young else None
+    if holder.get("host") != socket.gethostname():
+        return holder
+    if not _pid_alive(pid):
+        return None
+    start = holder.get("start_ticks")
+    if start is not None and _process_start_ticks(pid) not in (None, start):
+        return None  # the pid now belongs to another process
+    return holder
+
+
+@contextmanager
+def batch_lock(folder: Path) -> Iterator[Path]:
+    """Holds ``folder/batch.lock`` for the duration of a batch.
+
+    Raises :class:`BatchInUse` at once when a live batch holds it; a lock
+    left by a killed batch (its pid gone, or reused) is removed. The lock
+    goes on any exit that runs Python's ``finally`` (an exception, Ctrl-C,
+    SIGTERM through the command line's handler); SIGKILL leaves a stale
+    lock, which the next batch detects.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / LOCK_NAME
+    owner = {"pid": os.getpid(), "host": socket.gethostname(),
+             "start_ticks": _process_start_ticks(os.getpid()),
+             "started": time.strftime("%Y-%m-%d %H:%M:%S"), "command": " ".join(sys.argv)}
+    for _ in range(3):  # a stale lock is removed, then taken; another batch may race us
+        try:
+            descriptor = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            holder = _lock_holder(path)
+            if holder is not None:
+                raise BatchInUse(
+                    f"{folder} is in use by another batch (pid {holder.get('pid')} on "
+                    f"{holder.get('host')}, started {holder.get('started')}); wait for it to "
+                    f"finish or give another --output (if no batch runs, delete {path})"
+                ) from None
+            logger.warning("removing the stale lock %s of a batch that is gone", path)
+            path.unlink(missing_ok=True)
+            continue
+        with os.fdopen(descriptor, "w") as stream:
+            json.dump(owner, stream)
+        break
+    else:
+        raise BatchInUse(f"cannot take the lock {path}: other batches keep taking it")
+    try:
+        yield path
+    finally:
+        try:
+            if json.loads(path.read_text()).get("pid") == os.getpid():
+                path.unlink()
+        except (OSError, ValueError):
+            pass
+
+
 # --- Worker side --------------------------------------------------------------
 # Each worker process (or Dask worker) keeps one TrialRunner per scenario.
 _RUNNERS: dict[str, TrialRunner] = {}
@@ -85,12 +190,17 @@ def _runner_for(scenario_yaml: str, overlay_dir: str | None) -> TrialRunner:
     return _RUNNERS[key]
 
 
-def _die_with_parent(parent_pid: int) -> None:
-    """Worker initializer: on Linux, end this worker when the batch process
-    dies (even by SIGKILL), so a killed batch leaves no orphans computing."""
+def _init_worker(parent_pid: int) -> None:
+    """Worker initializer. Ctrl-C in a terminal reaches every process of the
+    group: the batch process alone handles it (and stops the workers), so a
+    worker ignores SIGINT rather than print a traceback. On Linux the worker
+    also ends when the batch process dies (even by SIGKILL), so a killed
+    batch leaves no orphans computing."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         import ctypes
-        import signal
 
         PR_SET_PDEATHSIG = 1
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
@@ -114,6 +224,8 @@ class BatchResult:
     plots: list[Path]
     ran: int
     skipped: int
+    # The report page (summary, plots, every trial's picture), DIR/index.html.
+    report: Path | None = None
 
 
 def run_batch(
@@ -138,7 +250,14 @@ def run_batch(
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
-    output.mkdir(parents=True, exist_ok=True)
+    with batch_lock(output):
+        return _run_locked(scenario, output, planners=planners, workers=workers,
+                           scheduler=scheduler, runner=runner, specs=specs,
+                           progress=progress, on_record=on_record, overlays=overlays)
+
+
+def _run_locked(scenario, output, *, planners, workers, scheduler, runner, specs, progress,
+                on_record, overlays) -> BatchResult:
     results_path = output / RESULTS_NAME
     done = {record["id"] for record in load_results(results_path)}
     specs = list(specs) if specs is not None else trial_specs(scenario, planners)
@@ -175,8 +294,14 @@ def run_batch(
     records = load_results(results_path)
     summary_md, summary_csv = write_summary(records, output)
     plots = write_plots(records, output)
+    report = write_report_page(
+        output, records, title=f"Grasp trials: {output.name}",
+        tables=[("Success (Table 2 layout)", *summarise_or_empty(records)),
+                ("Outcomes", *outcome_table(records)),
+                ("Timing (medians)", *timing_table(records))],
+        plots=plots)
     return BatchResult(records, results_path, summary_md, summary_csv, plots,
-                       len(pending), skipped)
+                       len(pending), skipped, report)
 
 
 def _crash_record(spec: TrialSpec, error: BaseException) -> dict:
@@ -190,10 +315,11 @@ def _run_in_processes(scenario, pending, overlay_dir, workers, finished) -> None
     queue = list(pending)
     # Fresh interpreters (spawn): pydrake must not be forked mid-flight.
     context = multiprocessing.get_context("spawn")
+    others = set(multiprocessing.active_children())
     while queue:
-        with concurrent.futures.ProcessPoolExecutor(
-                workers, mp_context=context, initializer=_die_with_parent,
-                initargs=(os.getpid(),)) as pool:
+        pool = concurrent.futures.ProcessPoolExecutor(
+            workers, mp_context=context, initializer=_init_worker, initargs=(os.getpid(),))
+        try:
             futures = {pool.submit(run_remote_trial, scenario_yaml, spec,
                                    str(overlay_dir) if overlay_dir else None): spec
                        for spec in queue}
@@ -211,6 +337,14 @@ def _run_in_processes(scenario, pending, overlay_dir, workers, finished) -> None
                         broken = True
                     else:
                         queue.append(spec)
+        except BaseException:
+            # Ctrl-C (or any error here): stop the workers now rather than
+            # wait for the trials in flight; their trials run on resume.
+            pool.shutdown(wait=False, cancel_futures=True)
+            for child in set(multiprocessing.active_children()) - others:
+                child.terminate()
+            raise
+        pool.shutdown()
 
 
 def _run_on_dask(scenario, pending, overlay_dir, scheduler, finished) -> None:
@@ -228,6 +362,7 @@ def _run_on_dask(scenario, pending, overlay_dir, scheduler, finished) -> None:
             raise ValueError(f"cannot reach the Dask scheduler at {scheduler!r}: {error}; "
                              "start one with `dask scheduler` or drop --scheduler") from None
     scenario_yaml = yaml_dump_typed(scenario)
+    futures: dict = {}
     try:
         futures = {client.submit(run_remote_trial, scenario_yaml, spec,
                                  str(overlay_dir) if overlay_dir else None,
@@ -239,6 +374,10 @@ def _run_on_dask(scenario, pending, overlay_dir, scheduler, finished) -> None:
                 finished(future.result())
             except Exception as error:  # noqa: BLE001 - a lost worker fails one trial only
                 finished(_crash_record(spec, error))
+    except BaseException:
+        # Ctrl-C: the cluster must not go on computing trials nobody collects.
+        client.cancel(list(futures), force=True)
+        raise
     finally:
         if client is not scheduler:
             client.close()
@@ -285,6 +424,35 @@ def summarise(records: list[dict]) -> tuple[list[str], list[list[object]]]:
     return columns, rows
 
 
+def summarise_or_empty(records: list[dict]) -> tuple[list[str], list[list[object]]]:
+    """:func:`summarise`, or an empty table when no trial ran."""
+    return summarise(records) if records else (["object"], [])
+
+
+def outcome_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
+    """How many trials of each planner ended in each outcome."""
+    rows = []
+    for planner in dict.fromkeys(r["planner"] for r in records):
+        counts = Counter(r["outcome"] for r in records if r["planner"] == planner)
+        rows.append([planner, *(counts.get(o, 0) for o in OUTCOMES)])
+    return ["planner", *OUTCOMES], rows
+
+
+def timing_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
+    """Median planning time [ms], wall time [s] and simulated time [s] per trial."""
+    rows = []
+    for planner in dict.fromkeys(r["planner"] for r in records):
+        chosen = [r for r in records if r["planner"] == planner]
+
+        def median_of(key, values=chosen):
+            found = [r[key] for r in values if r.get(key) is not None]
+            return statistics.median(found) if found else "-"
+
+        rows.append([planner, median_of("planning_ms"), median_of("wall_time_s"),
+                     median_of("sim_time_s")])
+    return ["planner", "planning ms", "wall s per trial", "simulated s per trial"], rows
+
+
 def write_summary(records: list[dict], output: Path) -> tuple[Path, Path]:
     summary_md, summary_csv = output / "summary.md", output / "summary.csv"
     if not records:
@@ -296,21 +464,8 @@ def write_summary(records: list[dict], output: Path) -> tuple[Path, Path]:
         writer = csv.writer(stream)
         writer.writerow(columns)
         writer.writerows(rows)
-    outcome_rows = []
-    for planner in dict.fromkeys(r["planner"] for r in records):
-        chosen = [r for r in records if r["planner"] == planner]
-        counts = Counter(r["outcome"] for r in chosen)
-        outcome_rows.append([planner, *(counts.get(o, 0) for o in OUTCOMES)])
-    timing_rows = []
-    for planner in dict.fromkeys(r["planner"] for r in records):
-        chosen = [r for r in records if r["planner"] == planner]
-
-        def median_of(key, values=chosen):
-            found = [r[key] for r in values if r.get(key) is not None]
-            return statistics.median(found) if found else "-"
-
-        timing_rows.append([planner, median_of("planning_ms"), median_of("wall_time_s"),
-                            median_of("sim_time_s")])
+    outcome_columns, outcome_rows = outcome_table(records)
+    timing_columns, timing_rows = timing_table(records)
     failures = [r for r in records if r["outcome"] != "success"]
     text = (
         "# Grasp trials\n\n"
@@ -318,10 +473,9 @@ def write_summary(records: list[dict], output: Path) -> tuple[Path, Path]:
         "after the lift (the paper's rule).\n\n"
         + markdown_table(columns, rows)
         + "\n## Outcomes\n\n"
-        + markdown_table(["planner", *OUTCOMES], outcome_rows)
+        + markdown_table(outcome_columns, outcome_rows)
         + "\n## Timing (medians)\n\n"
-        + markdown_table(["planner", "planning ms", "wall s per trial", "simulated s per trial"],
-                         timing_rows)
+        + markdown_table(timing_columns, timing_rows)
         + "\n## Failures\n\n"
         + ("".join(f"- `{r['id']}`: {r['outcome']}: {r.get('reason', '')}\n" for r in failures)
            or "None.\n")
