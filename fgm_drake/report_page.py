@@ -32,7 +32,8 @@ table { border-collapse: collapse; margin: 4px 0 10px; font-size: 13px; }
 th, td { border: 1px solid #b8bec8; padding: 3px 8px; text-align: right; }
 th { background: #dfe6f0; } th:first-child, td:first-child { text-align: left; }
 .tables { display: flex; flex-wrap: wrap; gap: 0 28px; align-items: flex-start; }
-.plots img { max-width: 48%; height: auto; margin-right: 1%; border: 1px solid #ddd; }
+.plots img { height: 300px; width: auto; max-width: 48%; object-fit: contain;
+  margin-right: 1%; border: 1px solid #ddd; }
 .legend span { display: inline-block; margin-right: 14px; font-size: 13px; }
 .legend i { display: inline-block; width: 12px; height: 12px; margin-right: 4px;
   vertical-align: -1px; }

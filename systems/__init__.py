@@ -1,9 +1,85 @@
 """Drake systems around the fgm_drake planner (importable as ``fgm_drake.systems``).
 
-- :mod:`fgm_drake.systems.perception`: LeafSystems ``RgbdSegmenter``,
+The public names are handed on here, as ``pydrake.systems.sensors`` does::
+
+    from fgm_drake.systems import (FuzzyGmmGraspPlanner, GraspToGripperPose,
+                                   KinectDepthNoise, MakeGraspStation, RgbdSegmenter,
+                                   Scenario, load_scenario)
+
+- :mod:`~fgm_drake.systems.perception`: LeafSystems ``RgbdSegmenter``,
   ``FuzzyGmmGraspPlanner``, ``GraspToGripperPose``, ``KinectDepthNoise``.
-- :mod:`fgm_drake.systems.scenario`: the scenario schema and loader.
-- :mod:`fgm_drake.systems.station`: the diagram builder.
+- :mod:`~fgm_drake.systems.control`: ``JointTrajectoryPlayer``, ``GravityCompensation``.
+- :mod:`~fgm_drake.systems.scenario`: the scenario schema and loader.
+- :mod:`~fgm_drake.systems.validation`: ``validate_scenario`` before running.
+- :mod:`~fgm_drake.systems.station`: the diagram builder ``MakeGraspStation``.
+- :mod:`~fgm_drake.systems.motion`, :mod:`~fgm_drake.systems.trials`,
+  :mod:`~fgm_drake.systems.batch`: grasp motions, trials and batches.
+
+Each name is imported on first use (PEP 562), so ``import fgm_drake.systems``
+costs nothing and loads no pydrake, and a submodule importing another
+through the package cannot make an import cycle.
 
 This is the only part of fgm_drake that imports pydrake.
 """
+
+from __future__ import annotations
+
+import importlib
+
+# Public name -> the submodule that defines it.
+_EXPORTS = {
+    "RgbdSegmenter": "perception",
+    "FuzzyGmmGraspPlanner": "perception",
+    "GraspToGripperPose": "perception",
+    "KinectDepthNoise": "perception",
+    "intrinsics_from_camera_info": "perception",
+    "JointTrajectoryPlayer": "control",
+    "GravityCompensation": "control",
+    "Scenario": "scenario",
+    "ObjectPlacement": "scenario",
+    "DepthNoise": "scenario",
+    "CalibrationError": "scenario",
+    "RobotControl": "scenario",
+    "load_scenario": "scenario",
+    "scenario_names": "scenario",
+    "with_changes": "scenario",
+    "ScenarioError": "validation",
+    "validate_scenario": "validation",
+    "MakeGraspStation": "station",
+    "GraspStation": "station",
+    "CapturedView": "station",
+    "ConfigureParser": "station",
+    "object_catalogue": "station",
+    "resolve_object": "station",
+    "plan_view": "show",
+    "PlannedView": "show",
+    "make_meshcat": "meshcat_view",
+    "show_view": "meshcat_view",
+    "plan_grasp_motion": "motion",
+    "GraspMotion": "motion",
+    "Unreachable": "motion",
+    "TrialRunner": "trials",
+    "TrialSpec": "trials",
+    "trial_specs": "trials",
+    "OUTCOMES": "trials",
+    "run_batch": "batch",
+    "BatchResult": "batch",
+    "BatchInUse": "batch",
+    "load_results": "batch",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+

@@ -146,7 +146,8 @@ def batch_lock(folder: Path) -> Iterator[Path]:
     path = folder / LOCK_NAME
     owner = {"pid": os.getpid(), "host": socket.gethostname(),
              "start_ticks": _process_start_ticks(os.getpid()),
-             "started": time.strftime("%Y-%m-%d %H:%M:%S"), "command": " ".join(sys.argv)}
+             "started": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()),
+             "command": " ".join(sys.argv)}
     for _ in range(3):  # a stale lock is removed, then taken; another batch may race us
         try:
             descriptor = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
