@@ -35,9 +35,9 @@ _SHIFT_BITS = 4
 # _CROP_PAD_PX pixels, so that rectangles and jaws beyond the silhouette show.
 _CROP_MARGIN = 0.35
 _CROP_PAD_PX = 8.0
-# The crop is never narrower than this [px]: the zoom is at most 640 / 48,
-# about 13x, so a 2 cm object (about 10 px at 1 m) becomes about 140 px.
-_MIN_CROP_WIDTH_PX = 48.0
+# The crop is never narrower than this [px]: the zoom is at most 640 / 40,
+# 16x, so a 2 cm object (about 10 px at 1 m) becomes about 170 px.
+_MIN_CROP_WIDTH_PX = 40.0
 # Width of the whole-frame inset, as a share of the picture's width.
 _INSET_SHARE = 0.25
 

@@ -44,3 +44,30 @@ def test_plain_install_is_importable_from_any_directory(tmp_path):
     )
     env = {"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin"}
     subprocess.run([sys.executable, "-c", code], cwd=elsewhere, env=env, check=True)
+
+
+def test_the_systems_package_hands_on_its_public_names_without_loading_drake():
+    code = (
+        "import sys, importlib\n"
+        "import fgm_drake.systems as systems\n"
+        "assert not [m for m in sys.modules if m.startswith('pydrake')], 'pydrake imported'\n"
+        "from fgm_drake.systems import (RgbdSegmenter, FuzzyGmmGraspPlanner, GraspToGripperPose,\n"
+        "    KinectDepthNoise, MakeGraspStation, load_scenario, Scenario, validate_scenario,\n"
+        "    TrialRunner, run_batch)\n"
+        "from fgm_drake.systems import perception, station, scenario\n"
+        "assert FuzzyGmmGraspPlanner is perception.FuzzyGmmGraspPlanner\n"
+        "assert MakeGraspStation is station.MakeGraspStation and Scenario is scenario.Scenario\n"
+        "for name in systems.__all__:\n"
+        "    assert getattr(systems, name) is not None, name\n"
+        "assert 'MakeGraspStation' in dir(systems)\n"
+        "try:\n"
+        "    systems.NoSuchThing\n"
+        "except AttributeError as error:\n"
+        "    assert 'NoSuchThing' in str(error)\n"
+        "else:\n"
+        "    raise AssertionError('unknown names must raise AttributeError')\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+    # Each submodule still imports first, alone, with no cycle through the package.
+    for module in ("scenario", "station", "validation", "batch", "run_trials", "show"):
+        subprocess.run([sys.executable, "-c", f"import fgm_drake.systems.{module}"], check=True)

@@ -1,0 +1,231 @@
+"""Batches never collide, stop cleanly on Ctrl-C, tell the truth in their exit
+status, and write a report page that a real browser draws."""
+
+import json
+import logging
+import os
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from fgm_drake.cli import main
+from fgm_drake.report_page import write_report_page
+from fgm_drake.systems.batch import LOCK_NAME, BatchInUse, batch_lock, load_results
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper.yaml"
+BROWSER = next((b for b in ("chromium", "chromium-browser", "google-chrome")
+                if shutil.which(b)), None)
+needs_browser = pytest.mark.skipif(
+    BROWSER is None, reason="no Chromium on this machine (.ci/run installs Debian's chromium)")
+
+
+def _trials_command(output, *extra):
+    return [sys.executable, "-m", "fgm_drake.cli", "trials", str(PAPER), "--name", "default",
+            "--output", str(output), "--no-progress", *extra]
+
+
+def _wait_for(condition, timeout_s=240.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def _chromium(url, tmp_path, *, screenshot=None, window=(1200, 1400)):
+    """Headless Chromium on a file:// page: the DOM after load, or a screenshot."""
+    command = [BROWSER, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+               "--disable-background-networking", "--disable-component-update",
+               "--disable-sync", f"--user-data-dir={tmp_path / 'chromium-profile'}",
+               f"--window-size={window[0]},{window[1]}", "--virtual-time-budget=5000",
+               *([f"--screenshot={screenshot}"] if screenshot else ["--dump-dom"]), url]
+    result = subprocess.run(command, check=True, capture_output=True, text=True, timeout=120)
+    if screenshot is None:
+        return result.stdout
+    image = cv2.imread(str(screenshot))
+    assert image is not None, "Chromium wrote no screenshot"
+    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+
+
+def _pixels_near(image, rgb, tolerance=12):
+    return int(np.all(np.abs(image.astype(int) - rgb) <= tolerance, axis=2).sum())
+
+
+# --- The lock -----------------------------------------------------------------
+
+
+def _write_lock(folder, **owner):
+    folder.mkdir(parents=True, exist_ok=True)
+    holder = {"pid": os.getpid(), "host": socket.gethostname(), "started": "earlier"}
+    holder.update(owner)
+    (folder / LOCK_NAME).write_text(json.dumps(holder))
+
+
+def test_a_live_batch_holds_its_folder_until_it_ends(tmp_path):
+    with batch_lock(tmp_path) as lock:
+        assert json.loads(lock.read_text())["pid"] == os.getpid()
+        with pytest.raises(BatchInUse, match=rf"{tmp_path} is in use by another batch \(pid "
+                                             rf"{os.getpid()} on "):
+            with batch_lock(tmp_path):
+                pass
+    assert not (tmp_path / LOCK_NAME).exists()
+    with pytest.raises(RuntimeError), batch_lock(tmp_path):
+        raise RuntimeError("a batch that fails")
+    assert not (tmp_path / LOCK_NAME).exists(), "an error left the lock behind"
+
+
+def test_stale_locks_are_taken_over(tmp_path, caplog):
+    finished = subprocess.run(["true"], check=True)
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    assert finished.returncode == 0
+    cases = {"dead pid": {"pid": dead.pid},
+             "pid reused by another process": {"start_ticks": "1"}}
+    for name, owner in cases.items():
+        _write_lock(tmp_path, **owner)
+        with caplog.at_level(logging.WARNING), batch_lock(tmp_path) as lock:
+            assert json.loads(lock.read_text())["pid"] == os.getpid(), name
+        assert "stale lock" in caplog.text, name
+        caplog.clear()
+    # Garbage: being written when it is young, stale when it is old.
+    (tmp_path / LOCK_NAME).write_text("")
+    with pytest.raises(BatchInUse):
+        with batch_lock(tmp_path):
+            pass
+    old = time.time() - 60
+    os.utime(tmp_path / LOCK_NAME, (old, old))
+    with batch_lock(tmp_path):
+        pass
+
+
+def test_a_lock_from_another_host_is_respected(tmp_path):
+    _write_lock(tmp_path, host="elsewhere")
+    with pytest.raises(BatchInUse, match=f"on elsewhere.*delete {tmp_path / LOCK_NAME}"):
+        with batch_lock(tmp_path):
+            pass
+
+
+# --- Whole batches --------------------------------------------------------------
+
+
+@needs_browser
+def test_a_second_batch_on_the_same_folder_refuses_and_the_report_page_draws(
+        tmp_path, capsys):
+    output = tmp_path / "batch"
+    first = subprocess.Popen(_trials_command(output, "--objects", "glue", "--trials", "2",
+                                             "--html"),
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert _wait_for(lambda: (output / LOCK_NAME).exists()), "the first batch took no lock"
+    start = time.perf_counter()
+    code = main(["trials", str(PAPER), "--name", "default", "--output", str(output),
+                 "--objects", "glue", "--trials", "2", "--no-progress"])
+    refused_in = time.perf_counter() - start
+    err = capsys.readouterr().err
+    assert code == 2
+    assert f"{output} is in use by another batch (pid {first.pid} on" in err
+    assert "give another --output" in err
+    assert refused_in < 10.0
+    out, err = first.communicate(timeout=300)
+    assert first.returncode == 0, err
+    records = load_results(output / "trials.jsonl")
+    assert sorted(r["id"] for r in records) == ["fgm/glue/000", "fgm/glue/001"]
+    assert not (output / LOCK_NAME).exists(), "the lock outlived the batch"
+    assert f"report page: {output / 'index.html'}" in out
+
+    page = (output / "index.html").read_text()
+    for stem in ("fgm_glue_000", "fgm_glue_001"):
+        assert f'href="replays/{stem}.html"' in page and (output / "replays" / f"{stem}.html"
+                                                          ).is_file()
+        assert f'src="overlays/{stem}.png"' in page
+    dom = _chromium((output / "index.html").as_uri(), tmp_path)
+    assert dom.count("<table>") == 3 and "<td>glue</td>" in dom
+    image = _chromium((output / "index.html").as_uri(), tmp_path,
+                      screenshot=tmp_path / "page.png")
+    # Drawn: the tables' header cells, the green frames of the two successful
+    # trials, and the pictures inside them (the overlays' yellow jaws).
+    assert _pixels_near(image, (223, 230, 240), 3) > 2000, "no table drawn"
+    assert _pixels_near(image, (44, 160, 44), 10) > 2 * 4 * 200, "no trial frames drawn"
+    jaws = (image[..., 0] > 200) & (image[..., 1] > 200) & (image[..., 2] < 90)
+    assert jaws.sum() > 20, "the trial pictures are not drawn"
+
+
+def test_ctrl_c_saves_the_finished_trials_stops_the_workers_and_says_how_to_resume(tmp_path):
+    output = tmp_path / "batch"
+    process = subprocess.Popen(
+        _trials_command(output, "--objects", "glue", "mouse", "--trials", "2", "--workers", "2"),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    results = output / "trials.jsonl"
+    assert _wait_for(lambda: results.exists() and results.read_text().count("\n") >= 1)
+    listing = subprocess.run(["pgrep", "-P", str(process.pid), "-f", "spawn_main"],
+                             capture_output=True, text=True).stdout
+    workers = [int(pid) for pid in listing.split()]
+    assert workers, "the batch started no workers"
+    # As a terminal's Ctrl-C does: SIGINT to the whole process group.
+    os.killpg(process.pid, signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    match = re.search(r"interrupted: (\d+) trials saved in (\S+); run the same command again "
+                      r"to resume", err)
+    assert match, err
+    saved = load_results(results)
+    assert int(match.group(1)) == len(saved) and 1 <= len(saved) < 4
+    assert match.group(2) == str(output)
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert not (output / LOCK_NAME).exists()
+
+    def running(pid):
+        status = Path(f"/proc/{pid}/status")
+        return status.exists() and "zombie" not in status.read_text().lower()
+
+    assert _wait_for(lambda: not any(running(pid) for pid in workers), 10.0), \
+        "workers outlived the interrupted batch"
+
+
+def test_a_batch_with_a_trial_in_error_exits_1_after_writing_everything(tmp_path, capsys):
+    # A trial whose worker died, as the batch records it; the rest of the
+    # batch (nothing here) runs, then the command says so and exits 1.
+    tmp_path.joinpath("trials.jsonl").write_text(json.dumps(
+        {"id": "fgm/glue/000", "object": "glue", "trial": 0, "planner": "fgm",
+         "outcome": "error", "reason": "the worker running it died: BrokenProcessPool"}) + "\n")
+    code = main(["trials", str(PAPER), "--name", "default", "--objects", "glue", "--trials",
+                 "1", "--output", str(tmp_path), "--no-progress"])
+    captured = capsys.readouterr()
+    assert code == 1
+    assert "1 of 1 trials ended in error (fgm/glue/000)" in captured.err
+    assert "ran 0 trials, skipped 1" in captured.out
+    assert "fgm/glue/000`: error: the worker running it died" in (
+        tmp_path / "summary.md").read_text()
+    page = (tmp_path / "index.html").read_text()
+    assert 'class="trial outcome-error"' in page and "no picture" in page
+
+
+def test_the_report_page_links_each_trial_to_what_it_has(tmp_path):
+    (tmp_path / "overlays").mkdir()
+    (tmp_path / "replays").mkdir()
+    cv2.imwrite(str(tmp_path / "overlays" / "fgm_tape_000.png"), np.zeros((48, 64, 3), np.uint8))
+    cv2.imwrite(str(tmp_path / "overlays" / "fgm_tape_001.png"), np.zeros((48, 64, 3), np.uint8))
+    (tmp_path / "replays" / "fgm_tape_001.html").write_text("<html></html>")
+    records = [{"id": "fgm/tape/001", "outcome": "collision", "reason": "finger <touched> tape"},
+               {"id": "fgm/tape/000", "outcome": "success", "reason": "lifted"},
+               {"id": "fgm/tape/002", "outcome": "error", "reason": "boom"}]
+    page = write_report_page(tmp_path, records, title="t", tables=[("T", ["a"], [[1.23456]])],
+                             plots=[]).read_text()
+    cards = re.findall(r'<(a|div) class="trial outcome-(\w+)"( href="([^"]+)")?', page)
+    assert cards == [("a", "success", ' href="overlays/fgm_tape_000.png"',
+                      "overlays/fgm_tape_000.png"),
+                     ("a", "collision", ' href="replays/fgm_tape_001.html"',
+                      "replays/fgm_tape_001.html"),
+                     ("div", "error", "", "")]
+    assert "finger &lt;touched&gt; tape" in page and "<td>1.23</td>" in page
+    assert "<script" not in page

@@ -1,0 +1,108 @@
+"""Bad input ends `trials` and `show` at once: exit status 2, one or two
+lines naming the file, the field or object and what to do, nothing written."""
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from fgm_drake.cli import main
+from fgm_drake.systems.scenario import load_scenario
+from fgm_drake.systems.validation import ScenarioError, validate_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+# Rejecting a scenario builds each object's station once (about 0.15 s each).
+REJECT_WITHIN_S = 10.0
+
+TWO_BODIES_SDF = """<?xml version="1.0"?>
+<sdf version="1.10"><model name="pair">
+  <link name="a"><inertial><mass>0.1</mass></inertial></link>
+  <link name="b"><inertial><mass>0.1</mass></inertial></link>
+</model></sdf>
+"""
+
+# (scenario text, what the message must say). {dir} is the test's folder.
+BAD_SCENARIOS = {
+    "unknown object": ("mine:\n  objects: [glue, banana]\n",
+                       ["s.yaml", "objects[1] 'banana'", "unknown object 'banana'",
+                        "give one of clip"]),
+    "missing model file": ("mine:\n  objects: [glue, {dir}/nothing.sdf]\n",
+                           ["s.yaml", "objects[1]", "nothing.sdf does not exist"]),
+    "unreadable model file": ("mine:\n  objects: [{dir}/broken.sdf]\n",
+                              ["s.yaml", "objects[0]", "broken.sdf", "XML",
+                               "fix the model file or remove the entry"]),
+    "not one free body": ("mine:\n  objects: [{dir}/pair.sdf]\n",
+                          ["s.yaml", "objects[0]", "exactly one body", "it has 2",
+                           "fix the model file or remove the entry"]),
+    "placement off the table": ("mine:\n  objects: [glue]\n  placement: {{x_m: [0.2, 0.3]}}\n",
+                                ["s.yaml", "scenario 'mine'", "puts objects off the table",
+                                 "spans x"]),
+    "value of the wrong type": ("mine:\n  objects: [glue]\n  planner: {{k_max: many}}\n",
+                                ["s.yaml", "scenario 'mine'", "planner.k_max", "'many'"]),
+    "value out of range": ("mine:\n  objects: [glue]\n  trials_per_object: 0\n",
+                           ["s.yaml", "scenario 'mine'", "trials_per_object must be >= 1"]),
+    "YAML syntax error": ("mine:\n  objects: [glue\n  trials_per_object: 2\n",
+                          ["s.yaml, line 3, column 20: YAML syntax error",
+                           "expected ',' or ']'"]),
+}
+
+
+@pytest.fixture
+def folder(tmp_path):
+    (tmp_path / "pair.sdf").write_text(TWO_BODIES_SDF)
+    (tmp_path / "broken.sdf").write_text('<sdf version="1.10"><model name="x"><link name="a">')
+    return tmp_path
+
+
+@pytest.mark.parametrize("case", list(BAD_SCENARIOS))
+def test_a_bad_scenario_ends_trials_at_once_with_status_2(case, folder, capsys):
+    text, expected = BAD_SCENARIOS[case]
+    scenario_file = folder / "s.yaml"
+    scenario_file.write_text(text.format(dir=folder))
+    output = folder / "results"
+    start = time.perf_counter()
+    code = main(["trials", str(scenario_file), "--name", "mine", "--output", str(output),
+                 "--no-progress"])
+    elapsed = time.perf_counter() - start
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.startswith("fgm-drake: error: ")
+    for piece in expected:
+        assert piece in err, err
+    assert len(err.strip().splitlines()) <= 2, err
+    assert "Traceback" not in err
+    assert not output.exists(), "a rejected batch wrote its results folder"
+    assert elapsed < REJECT_WITHIN_S
+
+
+def test_show_rejects_a_bad_object_before_starting_meshcat(folder, capsys):
+    scenario_file = folder / "s.yaml"
+    scenario_file.write_text(f"mine:\n  objects: [{folder}/pair.sdf]\n")
+    code = main(["show", str(scenario_file), "--name", "mine", "--no-wait"])
+    captured = capsys.readouterr()
+    assert code == 2
+    assert "objects[0]" in captured.err and "exactly one body" in captured.err
+    assert "Meshcat" not in captured.out + captured.err
+
+
+def test_the_console_script_prints_one_line_and_no_traceback(tmp_path):
+    scenario_file = tmp_path / "s.yaml"
+    scenario_file.write_text("mine:\n\tobjects: [glue]\n")
+    result = subprocess.run(
+        [sys.executable, "-m", "fgm_drake.cli", "trials", str(scenario_file), "--name", "mine",
+         "--output", str(tmp_path / "out")], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        f"fgm-drake: error: {scenario_file}, line 2, column 1: YAML syntax error: found "
+        "character '\\t' that cannot start any token"]
+    assert not (tmp_path / "out").exists()
+
+
+def test_validate_scenario_checks_only_the_objects_asked_for():
+    scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", "default")
+    scenario.objects = ["glue", "banana"]
+    validate_scenario(scenario, objects=["glue"])  # builds glue's station, no error
+    with pytest.raises(ScenarioError, match=r"^mine.yaml, objects\[1\] 'banana': unknown"):
+        validate_scenario(scenario, source="mine.yaml")
