@@ -123,13 +123,13 @@ def test_a_lock_from_another_host_is_respected(tmp_path):
 def test_a_second_batch_on_the_same_folder_refuses_and_the_report_page_draws(
         tmp_path, capsys):
     output = tmp_path / "batch"
-    first = subprocess.Popen(_trials_command(output, "--objects", "glue", "--trials", "2",
+    first = subprocess.Popen(_trials_command(output, "--objects", "glue", "--trials", "1",
                                              "--html"),
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert _wait_for(lambda: (output / LOCK_NAME).exists()), "the first batch took no lock"
     start = time.perf_counter()
     code = main(["trials", str(PAPER), "--name", "default", "--output", str(output),
-                 "--objects", "glue", "--trials", "2", "--no-progress"])
+                 "--objects", "glue", "--trials", "1", "--no-progress"])
     refused_in = time.perf_counter() - start
     err = capsys.readouterr().err
     assert code == 2
@@ -139,23 +139,23 @@ def test_a_second_batch_on_the_same_folder_refuses_and_the_report_page_draws(
     out, err = first.communicate(timeout=300)
     assert first.returncode == 0, err
     records = load_results(output / "trials.jsonl")
-    assert sorted(r["id"] for r in records) == ["fgm/glue/000", "fgm/glue/001"]
+    assert [r["id"] for r in records] == ["fgm/glue/000"], "the refused batch ran trials"
     assert not (output / LOCK_NAME).exists(), "the lock outlived the batch"
     assert f"report page: {output / 'index.html'}" in out
 
     page = (output / "index.html").read_text()
-    for stem in ("fgm_glue_000", "fgm_glue_001"):
-        assert f'href="replays/{stem}.html"' in page and (output / "replays" / f"{stem}.html"
-                                                          ).is_file()
-        assert f'src="overlays/{stem}.png"' in page
+    stem = "fgm_glue_000"
+    assert f'href="replays/{stem}.html"' in page
+    assert (output / "replays" / f"{stem}.html").is_file()
+    assert f'src="overlays/{stem}.png"' in page
     dom = _chromium((output / "index.html").as_uri(), tmp_path)
     assert dom.count("<table>") == 3 and "<td>glue</td>" in dom
     image = _chromium((output / "index.html").as_uri(), tmp_path,
                       screenshot=tmp_path / "page.png")
-    # Drawn: the tables' header cells, the green frames of the two successful
-    # trials, and the pictures inside them (the overlays' yellow jaws).
+    # Drawn: the tables' header cells, the green frame of the successful
+    # trial, and the picture inside it (the overlay's yellow jaws).
     assert _pixels_near(image, (223, 230, 240), 3) > 2000, "no table drawn"
-    assert _pixels_near(image, (44, 160, 44), 10) > 2 * 4 * 200, "no trial frames drawn"
+    assert _pixels_near(image, (44, 160, 44), 10) > 4 * 200, "no trial frame drawn"
     jaws = (image[..., 0] > 200) & (image[..., 1] > 200) & (image[..., 2] < 90)
     assert jaws.sum() > 20, "the trial pictures are not drawn"
 

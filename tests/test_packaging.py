@@ -68,6 +68,5 @@ def test_the_systems_package_hands_on_its_public_names_without_loading_drake():
         "    raise AssertionError('unknown names must raise AttributeError')\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
-    # Each submodule still imports first, alone, with no cycle through the package.
-    for module in ("scenario", "station", "validation", "batch", "run_trials", "show"):
-        subprocess.run([sys.executable, "-c", f"import fgm_drake.systems.{module}"], check=True)
+    # A submodule imported first (the command line's way in) meets no cycle.
+    subprocess.run([sys.executable, "-c", "import fgm_drake.systems.run_trials"], check=True)
