@@ -229,3 +229,28 @@ def test_the_report_page_links_each_trial_to_what_it_has(tmp_path):
                      ("div", "error", "", "")]
     assert "finger &lt;touched&gt; tape" in page and "<td>1.23</td>" in page
     assert "<script" not in page
+
+
+def test_an_interrupted_dask_batch_cancels_its_tasks(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    from fgm_drake.systems.batch import run_batch
+    from fgm_drake.systems.scenario import load_scenario, with_changes
+
+    small = with_changes(load_scenario(PAPER, "default"), objects=["glue"], trials_per_object=3)
+
+    def interrupt(record):
+        raise KeyboardInterrupt  # what Ctrl-C raises in the batch's main thread
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            with pytest.raises(KeyboardInterrupt):
+                run_batch(small, tmp_path, scheduler=client, progress=False,
+                          on_record=interrupt, overlays=False)
+            # Cancelled, the next trial goes at once; left alone it would
+            # run its 2-3 s (and the third after it).
+            assert _wait_for(lambda: not client.run_on_scheduler(
+                lambda dask_scheduler: len(dask_scheduler.tasks)), 2.0), \
+                "the cluster still holds the batch's trials"
+    assert len(load_results(tmp_path / "trials.jsonl")) == 1
+    assert not (tmp_path / LOCK_NAME).exists()
