@@ -233,7 +233,12 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run every trial of a scenario (capture, plan, IK, move, close, lift, "
         "hold 3 s, judge) with a progress bar, appending one JSON line per trial to "
         "DIR/trials.jsonl; trials already there are skipped, so an interrupted batch "
-        "resumes. Writes summary.md, summary.csv, plots and per-trial overlays.",
+        "resumes. Writes summary.md, summary.csv, plots, per-trial overlays and the report "
+        "page index.html. The scenario and every object are checked before the first trial; "
+        "one batch at a time may use a results folder.",
+        epilog="exit status: 0 every trial ran; 1 some trial ended in error (all results "
+        "written); 2 bad input or the folder in use by another batch (nothing run); "
+        "130 Ctrl-C (finished trials saved; run again to resume)",
     )
     _add_scenario_arguments(trials)
     trials.add_argument("--output", type=Path,
