@@ -131,7 +131,8 @@ class PreparedModel:
     changes: tuple[str, ...] = ()
 
 
-def _warn_once(key: str, message: str) -> None:
+def warn_once(key: str, message: str) -> None:
+    """Logs ``message`` as a warning the first time ``key`` comes in this process."""
     if key not in _warned:
         _warned.add(key)
         logger.warning("%s", message)
@@ -373,7 +374,10 @@ def prepare_model(spec: str, scale: float = 1.0, name: str | None = None) -> Pre
     is_urdf = model_file.suffix.lower() == ".urdf"
     try:
         tree = ET.parse(model_file)
-    except (ET.ParseError, OSError) as error:
+    except ET.ParseError as error:
+        raise ValueError(f"cannot read object model {model_file}: not well-formed XML: "
+                         f"{error}") from None
+    except OSError as error:
         raise ValueError(f"cannot read object model {model_file}: {error}") from None
     root = tree.getroot()
     if not is_urdf and root.find(".//include") is not None and scale != 1.0:
@@ -421,7 +425,7 @@ def prepare_model(spec: str, scale: float = 1.0, name: str | None = None) -> Pre
                     raise
         finally:
             shutil.rmtree(staging, ignore_errors=True)
-    _warn_once(str(model_file), f"object {name}: {model_file} needed {', '.join(changes)}; "
+    warn_once(str(model_file), f"object {name}: {model_file} needed {', '.join(changes)}; "
                f"using the prepared copy {target} (your file is unchanged)")
     return PreparedModel(name, spec, None, str(target), tuple(changes))
 

@@ -19,10 +19,10 @@ from fgm_drake.systems.station import (
     CapturedView,
     GraspStation,
     MakeGraspStation,
-    resolve_object,
     sample_calibration_error,
     sample_object_pose,
 )
+from fgm_drake.systems.validation import validate_scenario
 
 logger = logging.getLogger(__name__)
 
@@ -90,12 +90,12 @@ def run_show(
     scenario = load_scenario(scenario_file, name)
     labels = scenario.object_labels()
     object_spec = object_spec or labels[0]
+    object_index = labels.index(object_spec) if object_spec in labels else 0
     if object_spec in labels:  # a scenario's object, by name
-        object_index = labels.index(object_spec)
         object_spec = scenario.objects[object_index]
-    else:
-        object_index = 0
-        resolve_object(object_spec)  # a bad name fails before a server starts
+    # A mistake ends the command before a server starts.
+    validate_scenario(scenario, source=f"{scenario_file}, scenario {name!r}",
+                      objects=[object_spec])
     meshcat = make_meshcat(port)
     planned = plan_view(scenario, object_spec, object_index=object_index, trial=trial,
                         meshcat=meshcat)

@@ -53,6 +53,7 @@ from fgm_drake.systems.object_models import (  # noqa: F401 - object_catalogue r
     object_catalogue,
     prepare_model,
     resolve_object,
+    warn_once,
 )
 from fgm_drake.systems.perception import (
     FuzzyGmmGraspPlanner,
@@ -336,10 +337,10 @@ def MakeGraspStation(
     if scenario.object_inertia == "checked":
         object_inertia, why = checked_inertia(plant, scene_graph.model_inspector(), object_body)
         if why is not None:
-            logger.warning("object %s: the inertia of body %s in %s cannot be right (%s); "
-                           "using its collision geometry's at %.3g kg (scenario.object_inertia: "
-                           "file keeps it)", object_name, object_body.name(), prepared.source,
-                           why, object_inertia.get_mass())
+            warn_once(f"inertia {prepared.source}", (
+                f"object {object_name}: the inertia of body {object_body.name()} in "
+                f"{prepared.source} cannot be right ({why}); using its collision geometry's at "
+                f"{object_inertia.get_mass():.3g} kg (scenario.object_inertia: file keeps it)"))
 
     lcm_buses = LcmBuses()
     lcm_buses.Add("default", DrakeLcm("memq://null"))
