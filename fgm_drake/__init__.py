@@ -5,6 +5,7 @@ pydrake. Typical use::
 
     from fgm_drake import CameraIntrinsics, segment, plan_grasp
     mask = segment(color, depth, background_color, background_depth)
+    labels = segment_objects(color, depth, background_color, background_depth)  # 0, 1..M
     plan = plan_grasp(mask, depth, CameraIntrinsics(525, 525, 319.5, 239.5))
 """
 
@@ -13,7 +14,7 @@ from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.mixture import ConvergenceWarning, FuzzyGaussianMixture
 from fgm_drake.planner import Candidate, Grasp, GraspPlan, plan_grasp
 from fgm_drake.rectangle import GraspRectangle, rectangle_from_gaussian
-from fgm_drake.segmentation import intersection_over_union, segment
+from fgm_drake.segmentation import intersection_over_union, segment, segment_objects
 
 __all__ = [
     "CameraIntrinsics",
@@ -30,6 +31,7 @@ __all__ = [
     "plan_grasp",
     "rectangle_from_gaussian",
     "segment",
+    "segment_objects",
 ]
 
 __version__ = "0.1.0"

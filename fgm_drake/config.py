@@ -108,8 +108,14 @@ class PlannerConfig:
     # Holes in the mask up to this area are filled [px]; larger ones (the
     # hole of a tape roll) are kept. 0 = no filling.
     max_hole_area_px: int = 40
-    # A mask with fewer object pixels than this is treated as empty [px].
+    # A mask with fewer object pixels than this is treated as empty [px];
+    # segment_objects drops smaller specks and splits off no smaller object.
     min_object_area_px: int = 30
+    # segment_objects splits touching objects where the depth of
+    # neighbouring pixels differs by more than this [m]; 0 = no split.
+    # A table or object top seen 1 m away at 35-55 degrees changes depth by
+    # 1.5-3 mm per pixel and Kinect noise by about 3 mm between neighbours.
+    split_depth_step_m: float = 0.008
 
     # --- Shape approximation (Sect. 4.2-4.3) --------------------------------
     # "fuzzy" is the paper's fuzzy EM (Eq. 13-18), "em" the normal EM (Eq. 9-12).
@@ -186,7 +192,8 @@ class PlannerConfig:
         _require_choice("PlannerConfig.search", self.search, ("mixture", "exhaustive"))
         for name in ("exhaustive_angle_step_deg", "exhaustive_width_step_m"):
             _require_positive(f"PlannerConfig.{name}", getattr(self, name))
-        for name in ("color_weight", "depth_weight", "reg_covar", "tol", "max_finger_overlap"):
+        for name in ("color_weight", "depth_weight", "reg_covar", "tol", "max_finger_overlap",
+                     "split_depth_step_m"):
             _require_nonnegative(f"PlannerConfig.{name}", getattr(self, name))
         for name in (
             "rgbd_threshold",

@@ -17,6 +17,7 @@ import logging
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from fgm_drake._validation import (
     as_color,
@@ -24,6 +25,7 @@ from fgm_drake._validation import (
     require_same_shape,
     require_some_valid_depth,
 )
+from fgm_drake.camera import valid_depth
 from fgm_drake.config import PlannerConfig
 
 logger = logging.getLogger(__name__)
@@ -94,11 +96,7 @@ def clean_mask(
     (H, W) bool; all False when nothing of at least ``min_object_area_px``
     pixels remains.
     """
-    mask = raw.astype(np.uint8)
-    if config.opening_radius_px > 0:
-        size = 2 * config.opening_radius_px + 1
-        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
-        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel)
+    mask = _open(raw.astype(np.uint8), config.opening_radius_px)
 
     count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if count <= 1:
@@ -119,8 +117,23 @@ def clean_mask(
         )
         return np.zeros(raw.shape, dtype=bool)
     mask = (labels == best + 1).astype(np.uint8)
+    return _fill_small_holes(mask, config.max_hole_area_px).astype(bool)
 
-    if config.max_hole_area_px > 0:
+
+def _open(mask: np.ndarray, radius_px: int) -> np.ndarray:
+    """Morphological opening of a (H, W) uint8 mask with a disc of
+    ``radius_px`` [px]; the mask itself when the radius is 0."""
+    if radius_px <= 0:
+        return mask
+    size = 2 * radius_px + 1
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+    return cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel)
+
+
+def _fill_small_holes(mask: np.ndarray, max_hole_area_px: int) -> np.ndarray:
+    """The (H, W) uint8 mask with its holes of at most ``max_hole_area_px``
+    [px] filled (in place); 0 = no filling."""
+    if max_hole_area_px > 0:
         # Holes are background components that do not touch the border.
         hole_count, hole_labels, hole_stats, _ = cv2.connectedComponentsWithStats(
             1 - mask, connectivity=4
@@ -128,10 +141,10 @@ def clean_mask(
         height, width = mask.shape
         x, y, w, h, area = (hole_stats[:, i] for i in range(5))
         touches_border = (x == 0) | (y == 0) | (x + w == width) | (y + h == height)
-        fill = ~touches_border & (area <= config.max_hole_area_px)
+        fill = ~touches_border & (area <= max_hole_area_px)
         fill[0] = False  # label 0 is the object itself
         mask[fill[hole_labels]] = 1
-    return mask.astype(bool)
+    return mask
 
 
 def segment(
@@ -165,6 +178,158 @@ def segment(
     return clean_mask(distance > threshold, config, roi)
 
 
+def depth_jump_edges(
+    depth: np.ndarray, step_m: float, within: np.ndarray | None = None
+) -> np.ndarray:
+    """Pixels on a depth discontinuity, (H, W) bool.
+
+    A pixel is marked when its depth [m] differs by more than ``step_m`` [m]
+    from one of its four neighbours, both readings valid (and, with
+    ``within``, a (H, W) bool mask, both pixels inside it: the jump from an
+    object down to the table is its outline, not a line between objects).
+    Both sides of a jump are marked, so the edge is two pixels wide and
+    4-connected regions cannot leak across it. Invalid depth (0, NaN, inf)
+    never makes an edge.
+    """
+    depth = np.asarray(depth, dtype=np.float32)
+    valid = valid_depth(depth)
+    if within is not None:
+        valid &= np.asarray(within, dtype=bool)
+    filled = np.where(valid, depth, 0.0)
+    edges = np.zeros(depth.shape, dtype=bool)
+    for axis in (0, 1):
+        # Jumps between each pixel and its next neighbour along the axis.
+        jump = np.abs(np.diff(filled, axis=axis)) > step_m
+        jump &= np.logical_and(
+            valid[1:] if axis == 0 else valid[:, 1:],
+            valid[:-1] if axis == 0 else valid[:, :-1],
+        )
+        if axis == 0:
+            edges[1:] |= jump
+            edges[:-1] |= jump
+        else:
+            edges[:, 1:] |= jump
+            edges[:, :-1] |= jump
+    return edges
+
+
+def split_touching_objects(
+    mask: np.ndarray, edges: np.ndarray, min_area_px: int
+) -> np.ndarray:
+    """Labels the objects of a foreground mask, split along ``edges``.
+
+    Parameters
+    ----------
+    mask : (H, W) bool foreground (its connected components are objects or
+        groups of touching objects).
+    edges : (H, W) bool pixels where objects may meet (e.g.
+        :func:`depth_jump_edges`).
+    min_area_px : a region left between the edges counts as an object only
+        with at least this many pixels [px]; smaller regions and the edge
+        pixels go to the nearest object of the same component.
+
+    Returns
+    -------
+    (H, W) int32 labels: 0 background, 1..M objects, numbered in the order
+    OpenCV meets them scanning rows from the top (deterministic). A
+    component with no region large enough stays one object.
+    """
+    mask_u8 = mask.astype(np.uint8)
+    count, components, stats, _ = cv2.connectedComponentsWithStats(mask_u8, connectivity=8)
+    labels = np.zeros(mask.shape, dtype=np.int32)
+    next_label = 1
+    for component in range(1, count):
+        x, y, w, h = (int(stats[component, i]) for i in range(4))
+        window = (slice(y, y + h), slice(x, x + w))
+        inside = components[window] == component
+        # Regions between the edges, 4-connected so they cannot cross an edge.
+        region_count, regions, region_stats, _ = cv2.connectedComponentsWithStats(
+            (inside & ~edges[window]).astype(np.uint8), connectivity=4
+        )
+        large = np.flatnonzero(region_stats[1:, cv2.CC_STAT_AREA] >= min_area_px) + 1
+        out = labels[window]
+        if large.size <= 1:
+            out[inside] = next_label
+            next_label += 1
+            continue
+        # Renumber the large regions next_label.. and regrow every other
+        # pixel of the component to its nearest large region.
+        seeds = np.zeros(region_count, dtype=np.int32)
+        seeds[large] = np.arange(next_label, next_label + large.size)
+        seed_image = seeds[regions]
+        _, (nearest_row, nearest_col) = ndimage.distance_transform_edt(
+            seed_image == 0, return_indices=True
+        )
+        grown = seed_image[nearest_row, nearest_col]
+        out[inside] = grown[inside]
+        next_label += large.size
+    return labels
+
+
+def segment_objects(
+    color: np.ndarray,
+    depth: np.ndarray | None,
+    background_color: np.ndarray,
+    background_depth: np.ndarray | None,
+    config: PlannerConfig | None = None,
+) -> np.ndarray:
+    """Segments every object in view from a background image pair.
+
+    The foreground is thresholded as in :func:`segment` (Eq. 2 or 3, the
+    same opening); each connected component of at least
+    ``config.min_object_area_px`` pixels has its small holes filled (as
+    :func:`segment` does for its one object) and is then split where the
+    depth jumps by more than ``config.split_depth_step_m`` between
+    neighbouring pixels (objects that touch at different heights); see
+    :func:`split_touching_objects`. Colour-only segmentation
+    (``config.segmentation == "color"``) or ``split_depth_step_m == 0``
+    splits nothing: each component is one object.
+
+    Parameters
+    ----------
+    color, background_color : (H, W, 3) uint8 RGB images of the scene with and
+        without the objects.
+    depth, background_depth : (H, W) float depth images [m] (0, NaN or inf
+        where the sensor has no reading); may be None with
+        ``config.segmentation == "color"``.
+    config : thresholds, weights, clean-up sizes and the split step.
+
+    Returns
+    -------
+    (H, W) int32 label image: 0 background, 1..M the objects (numbered from
+    the top of the image down, deterministically); all 0 when nothing is
+    found. With one object in view, ``labels > 0`` equals :func:`segment`'s
+    mask.
+    """
+    config = config or PlannerConfig()
+    distance = foreground_distance(color, depth, background_color, background_depth, config)
+    threshold = config.color_threshold if config.segmentation == "color" else config.rgbd_threshold
+    raw = _open((distance > threshold).astype(np.uint8), config.opening_radius_px)
+    count, components, stats, _ = cv2.connectedComponentsWithStats(raw, connectivity=8)
+    keep = stats[:, cv2.CC_STAT_AREA] >= config.min_object_area_px
+    keep[0] = False
+    unfilled = keep[components]
+    mask = np.zeros(raw.shape, dtype=np.uint8)
+    for component in np.flatnonzero(keep):
+        # Holes are filled per component, exactly as segment() fills its one.
+        x, y, w, h = (int(stats[component, i]) for i in range(4))
+        # One pixel of margin so the hole test sees the outside of the box.
+        y0, x0 = max(y - 1, 0), max(x - 1, 0)
+        window = (slice(y0, y + h + 1), slice(x0, x + w + 1))
+        own = (components[window] == component).astype(np.uint8)
+        mask[window] |= _fill_small_holes(own, config.max_hole_area_px)
+    if config.segmentation == "color" or config.split_depth_step_m == 0 or depth is None:
+        edges = np.zeros(mask.shape, dtype=bool)
+    else:
+        # Filled holes hold the table's depth: they must not draw edges.
+        edges = depth_jump_edges(
+            as_depth(depth, "depth"), config.split_depth_step_m, within=unfilled
+        )
+    labels = split_touching_objects(mask.astype(bool), edges, config.min_object_area_px)
+    logger.debug("segment_objects: %d objects", int(labels.max()))
+    return labels
+
+
 def intersection_over_union(mask: np.ndarray, truth: np.ndarray) -> float:
     """IoU of two bool masks of one shape; 1.0 when both are empty."""
     if mask.shape != truth.shape:
@@ -173,3 +338,39 @@ def intersection_over_union(mask: np.ndarray, truth: np.ndarray) -> float:
     if union == 0:
         return 1.0
     return np.count_nonzero(mask & truth) / union
+
+
+def object_ious(labels: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Per true object, the IoU of the predicted object that overlaps it most.
+
+    Parameters
+    ----------
+    labels, truth : (H, W) int label images of one shape, 0 = background,
+        1..M predicted and 1..N true objects (labels need not be contiguous).
+
+    Returns
+    -------
+    (N,) float: entry ``i`` for true object ``i + 1``; 0.0 where no
+    predicted object overlaps it, and for a true label absent from ``truth``.
+    """
+    if labels.shape != truth.shape:
+        raise ValueError(f"label images differ in shape: {labels.shape} vs {truth.shape}")
+    labels = np.asarray(labels, dtype=np.int64).ravel()
+    truth = np.asarray(truth, dtype=np.int64).ravel()
+    if labels.min(initial=0) < 0 or truth.min(initial=0) < 0:
+        raise ValueError("label images must hold labels >= 0")
+    n_pred, n_true = int(labels.max(initial=0)) + 1, int(truth.max(initial=0)) + 1
+    # overlap[t, p]: pixels of true object t labelled p.
+    overlap = np.bincount(truth * n_pred + labels, minlength=n_true * n_pred).reshape(
+        n_true, n_pred
+    )
+    true_area, pred_area = overlap.sum(axis=1), overlap.sum(axis=0)
+    union = true_area[:, None] + pred_area[None, :] - overlap
+    with np.errstate(invalid="ignore", divide="ignore"):
+        iou = np.where(union > 0, overlap / np.maximum(union, 1), 0.0)
+    iou[:, 0] = 0.0  # the background is never an object
+    best = np.zeros(n_true - 1)
+    for t in range(1, n_true):
+        if true_area[t] > 0:
+            best[t - 1] = iou[t, int(np.argmax(overlap[t, 1:])) + 1] if n_pred > 1 else 0.0
+    return best

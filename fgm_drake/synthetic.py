@@ -188,6 +188,62 @@ def camera_pose(distance_m: float, tilt_rad: float) -> np.ndarray:
     return X_WC
 
 
+def _footprint_grid(fp: Footprint) -> np.ndarray:
+    """The footprint drawn on the metric grid, (cells, cells) uint8 indexed [x, y]."""
+    cells = int(round(2 * _GRID_HALF_EXTENT_M / _GRID_RESOLUTION_M))
+
+    def to_cells(points_m: np.ndarray) -> np.ndarray:
+        return (points_m + _GRID_HALF_EXTENT_M) / _GRID_RESOLUTION_M
+
+    grid = np.zeros((cells, cells), np.uint8)
+    for part in fp.parts:
+        part(grid, to_cells)
+    return grid.T
+
+
+def _rays_W(intrinsics: CameraIntrinsics, X_WC: np.ndarray) -> np.ndarray:
+    """Each pixel's ray direction in the table frame (z_C = 1), (H, W, 3)."""
+    width, height = intrinsics.width or 640, intrinsics.height or 480
+    u, v = np.meshgrid(np.arange(width, dtype=float), np.arange(height, dtype=float))
+    rays_C = np.stack(
+        [
+            (u - intrinsics.cx) / intrinsics.fx,
+            (v - intrinsics.cy) / intrinsics.fy,
+            np.ones_like(u),
+        ],
+        axis=-1,
+    )
+    return rays_C @ X_WC[:3, :3].T
+
+
+def _footprint_hits(
+    grid: np.ndarray,
+    rays_W: np.ndarray,
+    p_WC: np.ndarray,
+    plane_height_m: float,
+    x_m: float,
+    y_m: float,
+    yaw_rad: float,
+    offset_m: tuple[float, float] = (0.0, 0.0),
+) -> tuple[np.ndarray, np.ndarray]:
+    """Where each ray meets the plane ``z = plane_height_m`` inside the
+    footprint ``grid`` placed at ``(x_m, y_m, yaw_rad)``: (H, W) bool hits and
+    (H, W) ray parameters t (the camera-frame depth [m])."""
+    cells = grid.shape[0]
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    t = (plane_height_m - p_WC[2]) / rays_W[..., 2]
+    px = p_WC[0] + t * rays_W[..., 0] - x_m - offset_m[0]
+    py = p_WC[1] + t * rays_W[..., 1] - y_m - offset_m[1]
+    # Into the object's own frame.
+    ox, oy = c * px + s * py, -s * px + c * py
+    ix = np.floor((ox + _GRID_HALF_EXTENT_M) / _GRID_RESOLUTION_M).astype(np.int64)
+    iy = np.floor((oy + _GRID_HALF_EXTENT_M) / _GRID_RESOLUTION_M).astype(np.int64)
+    inside = (ix >= 0) & (ix < cells) & (iy >= 0) & (iy < cells)
+    hit = np.zeros(t.shape, dtype=bool)
+    hit[inside] = grid[ix[inside], iy[inside]] > 0
+    return hit, t
+
+
 def render(
     shape: str | Footprint,
     *,
@@ -214,43 +270,15 @@ def render(
     """
     fp = footprint(shape) if isinstance(shape, str) else shape
     rng = np.random.default_rng(seed)
-    cells = int(round(2 * _GRID_HALF_EXTENT_M / _GRID_RESOLUTION_M))
-
-    def to_cells(points_m: np.ndarray) -> np.ndarray:
-        return (points_m + _GRID_HALF_EXTENT_M) / _GRID_RESOLUTION_M
-
-    grid = np.zeros((cells, cells), np.uint8)
-    for part in fp.parts:
-        part(grid, to_cells)
-    grid = grid.T  # index [x, y]
-
+    grid = _footprint_grid(fp)
     width, height = intrinsics.width or 640, intrinsics.height or 480
     X_WC = camera_pose(distance_m, tilt_rad)
-    u, v = np.meshgrid(np.arange(width, dtype=float), np.arange(height, dtype=float))
-    rays_C = np.stack(
-        [
-            (u - intrinsics.cx) / intrinsics.fx,
-            (v - intrinsics.cy) / intrinsics.fy,
-            np.ones_like(u),
-        ],
-        axis=-1,
-    )
-    rays_W = rays_C @ X_WC[:3, :3].T
-    p_WC = X_WC[:3, 3]
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    rays_W = _rays_W(intrinsics, X_WC)
 
     def footprint_at(plane_height: float, offset: tuple[float, float] = (0.0, 0.0)):
-        t = (plane_height - p_WC[2]) / rays_W[..., 2]
-        px = p_WC[0] + t * rays_W[..., 0] - x_m - offset[0]
-        py = p_WC[1] + t * rays_W[..., 1] - y_m - offset[1]
-        # Into the object's own frame.
-        ox, oy = c * px + s * py, -s * px + c * py
-        ix = np.floor((ox + _GRID_HALF_EXTENT_M) / _GRID_RESOLUTION_M).astype(np.int64)
-        iy = np.floor((oy + _GRID_HALF_EXTENT_M) / _GRID_RESOLUTION_M).astype(np.int64)
-        inside = (ix >= 0) & (ix < cells) & (iy >= 0) & (iy < cells)
-        hit = np.zeros(t.shape, dtype=bool)
-        hit[inside] = grid[ix[inside], iy[inside]] > 0
-        return hit, t
+        return _footprint_hits(
+            grid, rays_W, X_WC[:3, 3], plane_height, x_m, y_m, yaw_rad, offset
+        )
 
     on_object, t_top = footprint_at(fp.height_m)
     _, t_table = footprint_at(0.0)
@@ -284,4 +312,101 @@ def render(
         true_mask=on_object,
         intrinsics=intrinsics,
         X_WC=X_WC,
+    )
+
+
+@dataclass(frozen=True)
+class Placement:
+    """One object of a several-object scene: a shape at ``(x_m, y_m)`` [m]
+    on the table, turned ``yaw_rad`` [rad]; ``height_m`` [m] and
+    ``color_rgb`` (0-255) override the shape's own when given."""
+
+    shape: str | Footprint
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
+    height_m: float | None = None
+    color_rgb: tuple[int, int, int] | None = None
+
+
+@dataclass
+class SyntheticMultiScene:
+    """One view of several objects and the view of the empty table.
+
+    Images are (H, W, 3) uint8 RGB and (H, W) float32 depth [m];
+    ``true_labels`` (H, W) int32 holds ``i + 1`` where the ray first meets
+    the top face of ``placements[i]`` and 0 on the table. ``X_WC`` (4, 4) is
+    the camera's pose in the table frame W [m].
+    """
+
+    color: np.ndarray
+    depth: np.ndarray
+    background_color: np.ndarray
+    background_depth: np.ndarray
+    true_labels: np.ndarray
+    intrinsics: CameraIntrinsics
+    X_WC: np.ndarray
+    placements: tuple[Placement, ...]
+
+
+def render_objects(
+    placements: list[Placement] | tuple[Placement, ...],
+    *,
+    distance_m: float = 0.8,
+    tilt_rad: float = 0.0,
+    intrinsics: CameraIntrinsics = KINECT,
+    table_rgb: tuple[int, int, int] = (150, 150, 150),
+    depth_noise: bool = False,
+    color_noise: float = 2.0,
+    seed: int = 0,
+) -> SyntheticMultiScene:
+    """Renders several objects on the table; where the top faces of two
+    overlap in the image, the one nearer the camera is seen (as for objects
+    that touch at different heights). Side walls are not drawn, as in
+    :func:`render`; noise parameters are those of :func:`render`.
+    """
+    rng = np.random.default_rng(seed)
+    width, height = intrinsics.width or 640, intrinsics.height or 480
+    X_WC = camera_pose(distance_m, tilt_rad)
+    rays_W = _rays_W(intrinsics, X_WC)
+    _, t_table = _footprint_hits(
+        np.zeros((1, 1), np.uint8), rays_W, X_WC[:3, 3], 0.0, 0.0, 0.0, 0.0
+    )
+    depth = t_table.copy()
+    labels = np.zeros((height, width), np.int32)
+    table = np.broadcast_to(np.asarray(table_rgb, dtype=float), (height, width, 3))
+    color = table.copy()
+    for index, placement in enumerate(placements):
+        fp = footprint(placement.shape) if isinstance(placement.shape, str) else placement.shape
+        top_m = fp.height_m if placement.height_m is None else placement.height_m
+        hit, t_top = _footprint_hits(
+            _footprint_grid(fp), rays_W, X_WC[:3, 3], top_m,
+            placement.x_m, placement.y_m, placement.yaw_rad,
+        )
+        seen = hit & (t_top < depth)  # nearer than what was drawn so far
+        depth = np.where(seen, t_top, depth)
+        labels[seen] = index + 1
+        color[seen] = np.asarray(placement.color_rgb or fp.color_rgb, dtype=float)
+
+    def noisy_color(image: np.ndarray) -> np.ndarray:
+        noise = rng.normal(0.0, color_noise, image.shape) if color_noise > 0 else 0.0
+        return np.clip(np.rint(image + noise), 0, 255).astype(np.uint8)
+
+    def noisy_depth(image: np.ndarray) -> np.ndarray:
+        image = image.astype(np.float32)
+        if not depth_noise:
+            return image
+        return (image + rng.normal(0.0, 1.0, image.shape) * kinect_depth_sigma(image)).astype(
+            np.float32
+        )
+
+    return SyntheticMultiScene(
+        color=noisy_color(color),
+        depth=noisy_depth(depth),
+        background_color=noisy_color(table),
+        background_depth=noisy_depth(t_table),
+        true_labels=labels,
+        intrinsics=intrinsics,
+        X_WC=X_WC,
+        placements=tuple(placements),
     )
