@@ -20,7 +20,7 @@ from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U
 from fgm_drake.camera import CameraIntrinsics, valid_depth
 from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.planner import GraspPlan, plan_grasp
-from fgm_drake.segmentation import segment
+from fgm_drake.segmentation import segment, segment_objects
 
 logger = logging.getLogger(__name__)
 
@@ -64,9 +64,14 @@ class RgbdSegmenter(LeafSystem):
 
     Output ports:
       - ``mask`` (abstract numpy (H, W) bool array; all False when no object)
+      - ``labels`` (abstract numpy (H, W) int32 array: 0 background, 1..M
+        the objects in view, touching ones split where the depth jumps; see
+        :func:`fgm_drake.segment_objects`). A numpy array rather than
+        Drake's ImageLabel16I: the planner and the core take numpy, and
+        label counts are not bounded by 16 bits' worth of reserved values.
 
     Where either depth image has no valid pixel at all, the colour-only rule
-    (Eq. 2) is used instead of failing.
+    (Eq. 2) is used instead of failing (and nothing is split).
     """
 
     def __init__(self, config: PlannerConfig | None = None) -> None:
@@ -85,8 +90,19 @@ class RgbdSegmenter(LeafSystem):
         self.DeclareAbstractOutputPort(
             "mask", lambda: AbstractValue.Make(np.zeros((0, 0), bool)), self._calc_mask
         )
+        self.DeclareAbstractOutputPort(
+            "labels", lambda: AbstractValue.Make(np.zeros((0, 0), np.int32)),
+            self._calc_labels,
+        )
 
     def _calc_mask(self, context: Context, output: AbstractValue) -> None:
+        output.set_value(segment(*self._images_and_config(context)))
+
+    def _calc_labels(self, context: Context, output: AbstractValue) -> None:
+        output.set_value(segment_objects(*self._images_and_config(context)))
+
+    def _images_and_config(self, context: Context) -> tuple:
+        """(color, depth, background_color, background_depth, config) for the core."""
         hint = "capture a background view without the object first"
         color = color_array(_input_value(self._color_port, context, "the camera's colour"))
         depth = depth_array(_input_value(self._depth_port, context, "the camera's depth"))
@@ -103,7 +119,7 @@ class RgbdSegmenter(LeafSystem):
             logger.warning("%s: no valid depth in view; segmenting by colour only",
                            self.get_name())
             config = config.replace(segmentation="color")
-        output.set_value(segment(color, depth, background_color, background_depth, config))
+        return color, depth, background_color, background_depth, config
 
 
 class FuzzyGmmGraspPlanner(LeafSystem):
@@ -113,6 +129,15 @@ class FuzzyGmmGraspPlanner(LeafSystem):
       - ``mask`` (abstract (H, W) bool array)
       - ``depth_image`` (ImageDepth32F, metres)
       - ``camera_info`` (abstract CameraInfo)
+      - ``labels`` (abstract (H, W) int array, 0 background, 1..M objects,
+        as :class:`RgbdSegmenter` gives it; optional)
+
+    Which object: with the ``label`` parameter 0 (the default) the planner
+    plans on ``mask``, as it always has, and ``labels`` is not read. With
+    ``label`` = k >= 1 (the constructor's ``label`` or
+    :meth:`set_label` per context) it plans on ``labels == k`` and ``mask``
+    may stay unconnected; a label not in the image plans on an empty mask
+    (``found`` False, "no object in view").
 
     Output ports:
       - ``grasp_plan`` (abstract :class:`fgm_drake.GraspPlan`; ``found`` False
@@ -123,13 +148,23 @@ class FuzzyGmmGraspPlanner(LeafSystem):
     """
 
     def __init__(
-        self, gripper: GripperSpec | None = None, config: PlannerConfig | None = None
+        self,
+        gripper: GripperSpec | None = None,
+        config: PlannerConfig | None = None,
+        *,
+        label: int = 0,
     ) -> None:
         super().__init__()
         self._gripper = gripper or GripperSpec()
         self._config = config or PlannerConfig()
         self._mask_port = self.DeclareAbstractInputPort(
             "mask", AbstractValue.Make(np.zeros((0, 0), bool))
+        )
+        self._labels_port = self.DeclareAbstractInputPort(
+            "labels", AbstractValue.Make(np.zeros((0, 0), np.int32))
+        )
+        self._label_index = self.DeclareAbstractParameter(
+            AbstractValue.Make(_checked_label(label))
         )
         self._depth_port = self.DeclareAbstractInputPort(
             "depth_image", AbstractValue.Make(ImageDepth32F())
@@ -147,8 +182,24 @@ class FuzzyGmmGraspPlanner(LeafSystem):
         )
         self.DeclareVectorOutputPort("opening", 1, self._calc_opening)
 
+    def set_label(self, context: Context, label: int) -> None:
+        """Plans on ``labels == label`` from now on; 0 plans on ``mask``."""
+        context.get_mutable_abstract_parameter(self._label_index).set_value(
+            _checked_label(label)
+        )
+
+    def label(self, context: Context) -> int:
+        return context.get_abstract_parameter(self._label_index).get_value()
+
     def _calc_plan(self, context: Context, output: AbstractValue) -> None:
-        mask = _input_value(self._mask_port, context, "the segmenter's mask")
+        label = self.label(context)
+        if label == 0:
+            mask = _input_value(self._mask_port, context, "the segmenter's mask")
+        else:
+            labels = _input_value(
+                self._labels_port, context, f"the segmenter's labels, to plan on label {label}"
+            )
+            mask = np.asarray(labels) == label
         depth = depth_array(_input_value(self._depth_port, context, "the camera's depth"))
         info = _input_value(self._camera_info_port, context, "the camera's CameraInfo")
         if np.count_nonzero(mask) < self._config.min_object_area_px:
@@ -165,6 +216,14 @@ class FuzzyGmmGraspPlanner(LeafSystem):
     def _calc_opening(self, context: Context, output: BasicVector) -> None:
         plan: GraspPlan = self._plan_port.Eval(context)
         output.SetAtIndex(0, 0.0 if plan.grasp is None else plan.grasp.opening_m)
+
+
+def _checked_label(label: int) -> int:
+    if isinstance(label, bool) or not isinstance(label, (int, np.integer)) or label < 0:
+        raise ValueError(
+            f"label must be an integer >= 0 (0 = plan on the mask input), got {label!r}"
+        )
+    return int(label)
 
 
 class GraspToGripperPose(LeafSystem):
