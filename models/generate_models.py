@@ -7,6 +7,7 @@
 Writes:
     models/baxter_like/baxter_like.sdf   Baxter-like robot (left arm + gripper)
     models/table/table.sdf               the table
+    models/bin/bin.sdf                   the bin cleared objects go into
     models/objects/<name>.sdf            the 13 objects of the paper
     models/objects/objects.yaml          object list (mass, size, colour, ...)
     models/README.md                     summary of the models
@@ -745,6 +746,73 @@ def table_sdf():
 
 
 # ----------------------------------------------------------------------------
+# The bin that cleared objects are dropped into.
+# ----------------------------------------------------------------------------
+
+BIN_OUTER_SIZE = (0.30, 0.25, 0.10)   # x, y, z outside [m]
+BIN_WALL = 0.004                      # wall and floor thickness [m]
+BIN_COLOUR = (0.20, 0.42, 0.30, 1.0)  # dark green plastic
+BIN_MASS = 0.6
+# The intended weld: on the table top beside the object region, on the left
+# arm's side (+y). Outside x 0.51 .. 0.81 m, y 0.455 .. 0.705 m: 5.5 cm from
+# the object region's edge (y 0.4 m), 15 cm from the largest object centre
+# the scenarios draw (y 0.30 m), and within the left arm's reach from above.
+BIN_WELD_XYZ = (0.66, 0.58, TABLE_TOP_Z)
+
+
+def bin_pieces():
+    sx, sy, sz = BIN_OUTER_SIZE
+    t = BIN_WALL
+    wall = {"rgba": BIN_COLOUR, "mu": 0.6, "hydro": "rigid",
+            "stiffness": POINT_STIFFNESS, "dissipation": POINT_DISSIPATION}
+    h = sz - t  # walls stand on the floor plate
+    return [
+        Piece("floor", ("box", (sx, sy, t)), (0, 0, t / 2), **wall),
+        Piece("wall_front", ("box", (t, sy, h)), (-(sx - t) / 2, 0, t + h / 2), **wall),
+        Piece("wall_back", ("box", (t, sy, h)), ((sx - t) / 2, 0, t + h / 2), **wall),
+        Piece("wall_right", ("box", (sx - 2 * t, t, h)), (0, -(sy - t) / 2, t + h / 2),
+              **wall),
+        Piece("wall_left", ("box", (sx - 2 * t, t, h)), (0, (sy - t) / 2, t + h / 2),
+              **wall),
+    ]
+
+
+def bin_sdf():
+    sx, sy, sz = BIN_OUTER_SIZE
+    t = BIN_WALL
+    out = HEADER
+    out += f"""<!--
+  bin: a box open at the top that cleared objects are dropped into.
+  Outside {fmt(sx)} m (x) x {fmt(sy)} m (y) x {fmt(sz)} m (z), walls and floor
+  {fmt(t)} m thick (inside {fmt(sx - 2 * t)} x {fmt(sy - 2 * t)} x {fmt(sz - t)} m),
+  rigid hydroelastic collision, friction 0.6.
+
+  Model origin: centre of the bottom face. Frames `bin_floor_center`
+  (centre of the inside floor, z up) and `bin_opening_center` (centre of
+  the open top, at the rim's height).
+
+  Weld it (link `bin`) to the world. Intended weld (robot `base` at the
+  world origin, table welded as table.sdf says):
+      X_W_bin = translation ({fmts(BIN_WELD_XYZ)})
+  on the table top beside the object region (x 0.55-0.8 m, y 0-0.4 m):
+  outside x {fmt(BIN_WELD_XYZ[0] - sx / 2)} .. {fmt(BIN_WELD_XYZ[0] + sx / 2)} m,
+  y {fmt(BIN_WELD_XYZ[1] - sy / 2)} .. {fmt(BIN_WELD_XYZ[1] + sy / 2)} m.
+-->
+"""
+    out += '<sdf version="1.10" xmlns:drake="http://drake.mit.edu">\n'
+    out += '  <model name="bin">\n'
+    out += link_xml("bin", bin_pieces(), BIN_MASS)
+    out += ('    <frame name="bin_floor_center" attached_to="bin">\n'
+            f'      <pose relative_to="bin">0 0 {fmt(t)} 0 0 0</pose>\n'
+            "    </frame>\n"
+            '    <frame name="bin_opening_center" attached_to="bin">\n'
+            f'      <pose relative_to="bin">0 0 {fmt(sz)} 0 0 0</pose>\n'
+            "    </frame>\n")
+    out += "  </model>\n</sdf>\n"
+    return out
+
+
+# ----------------------------------------------------------------------------
 # The objects.
 # ----------------------------------------------------------------------------
 
@@ -1201,6 +1269,15 @@ the top; frame `table_top_center` on the top surface.
 Intended weld (robot `base` at the world origin): `X_W_table =
 translation(0.75, 0.20, 0)`, i.e. top x 0.45 .. 1.05 m, y -0.40 .. 0.80 m.
 
+## bin/bin.sdf
+
+Model `bin`, link `bin`: a box open at the top, {fmt(BIN_OUTER_SIZE[0])} m (x) x
+{fmt(BIN_OUTER_SIZE[1])} m (y) x {fmt(BIN_OUTER_SIZE[2])} m outside, walls and floor {fmt(BIN_WALL)} m,
+{rgba_hex(BIN_COLOUR)}, rigid hydroelastic, friction 0.6. Origin at the centre of the
+bottom face; frames `bin_floor_center` and `bin_opening_center` (the open
+top, at the rim). Weld it; intended weld `X_W_bin = translation({fmts(BIN_WELD_XYZ).replace(" ", ", ")})`:
+on the table top beside the object region, within the left arm's reach.
+
 ## objects/
 
 One free body per object (link named as the model), origin at the bottom
@@ -1224,6 +1301,7 @@ def build_all():
     files = {
         "baxter_like/baxter_like.sdf": robot_sdf(),
         "table/table.sdf": table_sdf(),
+        "bin/bin.sdf": bin_sdf(),
     }
     objects, rows = build_objects()
     files.update(objects)

@@ -31,7 +31,7 @@ from pydrake.geometry import (
     SceneGraph,
     Sphere,
 )
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import (
@@ -868,3 +868,126 @@ def test_top_down_grasp_poses_are_reachable(robot, xy):
     robot.plant.SetPositions(robot.plant_context, q)
     X_WG = tool.CalcPoseInWorld(robot.plant_context)
     np.testing.assert_allclose(X_WG.translation(), target, atol=2e-3)
+
+
+# --------------------------------------------------------------------------
+# Bin.
+# --------------------------------------------------------------------------
+
+BIN_URL = "package://fgm_drake_models/bin/bin.sdf"
+# Facts of the bin, written down here independently of the generator: a box
+# open at the top, 0.30 x 0.25 x 0.10 m outside, 4 mm walls and floor.
+BIN_OUTER = np.array([0.30, 0.25, 0.10])
+BIN_WALL = 0.004
+# The intended weld (documented in bin.sdf): on the table beside the
+# object region.
+X_W_BIN = RigidTransform([0.66, 0.58, TABLE_TOP_Z])
+# The left arm's object region (x 0.55-0.8 m, y 0-0.4 m, facts sheet).
+OBJECT_REGION = ((0.55, 0.8), (0.0, 0.4))
+
+
+def bin_plant(object_names=()):
+    """Table and bin welded as intended, and the named objects free."""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, TIME_STEP)
+    parser = make_parser(plant)
+    parser.AddModelsFromUrl(TABLE_URL)
+    (bin_model,) = parser.AddModelsFromUrl(BIN_URL)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table"), X_W_TABLE)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("bin", bin_model),
+                     X_W_BIN)
+    objects = {name: parser.AddModelsFromUrl(OBJ[name]["file"])[0]
+               for name in object_names}
+    plant.Finalize()
+    return builder.Build(), plant, scene_graph, bin_model, objects
+
+
+def test_bin_is_a_welded_open_box_beside_the_object_region():
+    diagram, plant, scene_graph, bin_model, _ = bin_plant()
+    # Welded: the bin adds no degree of freedom and no floating body.
+    assert plant.num_positions() == 0
+    body = plant.GetBodyByName("bin", bin_model)
+    assert body.index() not in plant.GetFloatingBaseBodies()
+    context = plant.CreateDefaultContext()
+    lo, hi = collision_bounds(plant, scene_graph, body)
+    np.testing.assert_allclose(lo, [-0.15, -0.125, 0.0], atol=1e-9)
+    np.testing.assert_allclose(hi, [0.15, 0.125, 0.10], atol=1e-9)
+    X_WF = plant.GetFrameByName("bin_floor_center", bin_model).CalcPoseInWorld(context)
+    X_WO = plant.GetFrameByName("bin_opening_center", bin_model).CalcPoseInWorld(context)
+    np.testing.assert_allclose(X_WF.translation(),
+                               X_W_BIN.translation() + [0, 0, BIN_WALL], atol=1e-12)
+    np.testing.assert_allclose(X_WO.translation(),
+                               X_W_BIN.translation() + [0, 0, BIN_OUTER[2]], atol=1e-12)
+    # Open at the top: nothing of the bin lies over its inside.
+    query = scene_graph.get_query_output_port().Eval(
+        scene_graph.GetMyContextFromRoot(diagram.CreateDefaultContext()))
+    inside_top = X_WO.translation() - [0, 0, 0.01]
+    distances = query.ComputeSignedDistanceToPoint(inside_top)
+    assert min(d.distance for d in distances) > 0.05
+    # Every collision geometry is rigid hydroelastic.
+    inspector = scene_graph.model_inspector()
+    geometries = plant.GetCollisionGeometriesForBody(body)
+    assert len(geometries) == 5  # floor and four walls
+    for gid in geometries:
+        props = inspector.GetProximityProperties(gid)
+        # Declared hydroelastic, with no modulus: rigid (a compliant one has one).
+        assert props.HasProperty("hydroelastic", "compliance_type")
+        assert not props.HasProperty("hydroelastic", "hydroelastic_modulus")
+    # On the table top, clear of the object region.
+    (x_lo, x_hi), (y_lo, y_hi) = OBJECT_REGION
+    bin_lo = X_W_BIN.translation()[:2] - BIN_OUTER[:2] / 2
+    bin_hi = X_W_BIN.translation()[:2] + BIN_OUTER[:2] / 2
+    assert bin_lo[1] > y_hi + 0.05 or bin_hi[1] < y_lo - 0.05
+    assert np.all(bin_lo >= [0.45, -0.40]) and np.all(bin_hi <= [1.05, 0.80])
+    assert x_lo - 0.1 < X_W_BIN.translation()[0] < x_hi + 0.1
+
+
+@pytest.mark.parametrize("name", ["mouse", "glue"])
+def test_object_dropped_into_the_bin_stays_in_it(name):
+    diagram, plant, _, bin_model, objects = bin_plant([name])
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    # Released 12 cm above the rim, tilted and off-centre, as a gripper
+    # opening over the bin would let it go.
+    X_WO = plant.GetFrameByName("bin_opening_center", bin_model).CalcPoseInWorld(
+        plant_context)
+    body = plant.GetBodyByName(name, objects[name])
+    X_release = X_WO @ RigidTransform(RollPitchYaw(0.3, 0.2, 0.8), [0.03, -0.02, 0.12])
+    plant.SetFreeBodyPose(plant_context, body, X_release)
+    simulator.AdvanceTo(1.0)
+    p = plant.EvalBodyPoseInWorld(plant_context, body).translation()
+    inner_half = (BIN_OUTER[:2] - 2 * BIN_WALL) / 2
+    offset = p - X_W_BIN.translation()
+    assert np.all(np.abs(offset[:2]) < inner_half), (name, offset)
+    assert BIN_WALL - 1e-3 < offset[2] < BIN_OUTER[2], (name, offset)
+    speed = np.linalg.norm(
+        plant.EvalBodySpatialVelocityInWorld(plant_context, body).translational())
+    assert speed < 0.05, (name, speed)
+
+
+def test_bin_opening_is_reachable_from_above(robot):
+    from pydrake.multibody.inverse_kinematics import InverseKinematics
+    from pydrake.solvers import Solve
+
+    plant = robot.plant
+    tool = robot.frame("left_gripper_tool")
+    # The fingertips 10 cm above the rim's centre, pointing down: where the
+    # gripper would let an object go.
+    target = X_W_BIN.translation() + [0, 0, BIN_OUTER[2] + 0.10]
+    ik = InverseKinematics(plant)
+    ik.AddPositionConstraint(tool, np.zeros(3), plant.world_frame(),
+                             target - 0.001, target + 0.001)
+    ik.AddAngleBetweenVectorsConstraint(plant.world_frame(), [0, 0, -1],
+                                        tool, [0, 0, 1], 0.0, 0.02)
+    q0 = np.array(NEUTRAL_Q + [0.02, 0.02])
+    ik.prog().AddQuadraticErrorCost(np.eye(9), q0, ik.q())
+    ik.prog().SetInitialGuess(ik.q(), q0)
+    result = Solve(ik.prog())
+    assert result.is_success()
+    q = result.GetSolution(ik.q())
+    assert np.all(q >= plant.GetPositionLowerLimits() - 1e-6)
+    assert np.all(q <= plant.GetPositionUpperLimits() + 1e-6)
+    plant.SetPositions(robot.plant_context, q)
+    np.testing.assert_allclose(tool.CalcPoseInWorld(robot.plant_context).translation(),
+                               target, atol=2e-3)
