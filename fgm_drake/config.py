@@ -112,10 +112,18 @@ class PlannerConfig:
     # segment_objects drops smaller specks and splits off no smaller object.
     min_object_area_px: int = 30
     # segment_objects splits touching objects where the depth of
-    # neighbouring pixels differs by more than this [m]; 0 = no split.
-    # A table or object top seen 1 m away at 35-55 degrees changes depth by
-    # 1.5-3 mm per pixel and Kinect noise by about 3 mm between neighbours.
-    split_depth_step_m: float = 0.008
+    # neighbouring pixels differs by more than this [m] (continued along
+    # jumps of 0.6 times it); 0 = no split. An object top seen 1 m away at
+    # 35-55 degrees changes depth by 1.5-3 mm per pixel, Kinect noise by
+    # about 3 mm between neighbours. Chosen on 72 simulated scenes of 2-4
+    # objects (benchmarks/segment_objects.py, a separate draw from the one
+    # it reports): 14 mm split the most touching pairs (64 %); 8-10 mm
+    # over-split single objects on noise, 20 mm misses low objects.
+    split_depth_step_m: float = 0.014
+    # How split lines are drawn: "hysteresis" continues the jumps along
+    # weaker ones and closes one-pixel gaps (split 64 % of touching pairs
+    # in that measurement); "jumps" takes the jumps alone (40 % at 8 mm).
+    split_edges: str = "hysteresis"
 
     # --- Shape approximation (Sect. 4.2-4.3) --------------------------------
     # "fuzzy" is the paper's fuzzy EM (Eq. 13-18), "em" the normal EM (Eq. 9-12).
@@ -190,6 +198,7 @@ class PlannerConfig:
         _require_choice("PlannerConfig.contact_model", self.contact_model, ("line", "segment"))
         _require_choice("PlannerConfig.finger_check", self.finger_check, ("points", "pixels"))
         _require_choice("PlannerConfig.search", self.search, ("mixture", "exhaustive"))
+        _require_choice("PlannerConfig.split_edges", self.split_edges, ("hysteresis", "jumps"))
         for name in ("exhaustive_angle_step_deg", "exhaustive_width_step_m"):
             _require_positive(f"PlannerConfig.{name}", getattr(self, name))
         for name in ("color_weight", "depth_weight", "reg_covar", "tol", "max_finger_overlap",

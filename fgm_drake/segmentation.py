@@ -213,6 +213,38 @@ def depth_jump_edges(
     return edges
 
 
+# Hysteresis of the split edges: a jump of at least this share of
+# split_depth_step_m counts where it continues a full jump. Measured on the
+# simulated Kinect (benchmarks/segment_objects.py): with 0.6, a contact line
+# whose jump noise dips below the step stays closed.
+WEAK_JUMP_RATIO = 0.6
+
+
+def object_split_edges(
+    depth: np.ndarray, step_m: float, within: np.ndarray | None = None
+) -> np.ndarray:
+    """The lines along which touching objects are split, (H, W) bool.
+
+    Depth jumps of more than ``step_m`` [m] between neighbouring pixels
+    (:func:`depth_jump_edges`, inside ``within``), continued by hysteresis
+    along jumps of more than ``WEAK_JUMP_RATIO * step_m`` that touch them
+    (as Canny links its edges), then thickened by one pixel inside
+    ``within`` so that single-pixel gaps left by depth noise close. Isolated
+    weak jumps (noise) are dropped.
+    """
+    strong = depth_jump_edges(depth, step_m, within)
+    weak = depth_jump_edges(depth, WEAK_JUMP_RATIO * step_m, within)
+    count, pieces = cv2.connectedComponents(weak.astype(np.uint8), connectivity=8)
+    continues_strong = np.zeros(count, dtype=bool)
+    continues_strong[np.unique(pieces[strong])] = True
+    continues_strong[0] = False
+    edges = cv2.dilate(continues_strong[pieces].astype(np.uint8), np.ones((3, 3), np.uint8))
+    edges = edges.astype(bool)
+    if within is not None:
+        edges &= np.asarray(within, dtype=bool)
+    return edges
+
+
 def split_touching_objects(
     mask: np.ndarray, edges: np.ndarray, min_area_px: int
 ) -> np.ndarray:
@@ -280,8 +312,11 @@ def segment_objects(
     ``config.min_object_area_px`` pixels has its small holes filled (as
     :func:`segment` does for its one object) and is then split where the
     depth jumps by more than ``config.split_depth_step_m`` between
-    neighbouring pixels (objects that touch at different heights); see
-    :func:`split_touching_objects`. Colour-only segmentation
+    neighbouring pixels (objects that touch at different heights; see
+    :func:`object_split_edges`, or :func:`depth_jump_edges` with
+    ``config.split_edges == "jumps"``, and :func:`split_touching_objects`). Objects
+    that touch with no depth jump between them (a low, thin object beside
+    another) stay one label: depth alone cannot tell them apart. Colour-only segmentation
     (``config.segmentation == "color"``) or ``split_depth_step_m == 0``
     splits nothing: each component is one object.
 
@@ -322,9 +357,8 @@ def segment_objects(
         edges = np.zeros(mask.shape, dtype=bool)
     else:
         # Filled holes hold the table's depth: they must not draw edges.
-        edges = depth_jump_edges(
-            as_depth(depth, "depth"), config.split_depth_step_m, within=unfilled
-        )
+        find_edges = object_split_edges if config.split_edges == "hysteresis" else depth_jump_edges
+        edges = find_edges(as_depth(depth, "depth"), config.split_depth_step_m, within=unfilled)
     labels = split_touching_objects(mask.astype(bool), edges, config.min_object_area_px)
     logger.debug("segment_objects: %d objects", int(labels.max()))
     return labels

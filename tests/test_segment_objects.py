@@ -5,7 +5,12 @@ import numpy as np
 import pytest
 
 from fgm_drake import PlannerConfig, segment, segment_objects
-from fgm_drake.segmentation import depth_jump_edges, object_ious, split_touching_objects
+from fgm_drake.segmentation import (
+    depth_jump_edges,
+    object_ious,
+    object_split_edges,
+    split_touching_objects,
+)
 from fgm_drake.synthetic import Footprint, Placement, _box, render_objects
 
 # A 3.5 cm mouse and a glue stick 1.5 cm tall touching its side, both the
@@ -154,3 +159,27 @@ def test_object_ious_against_a_direct_count():
 def test_negative_split_step_is_rejected():
     with pytest.raises(ValueError, match="split_depth_step_m"):
         PlannerConfig(split_depth_step_m=-0.01)
+
+
+def test_split_edges_continue_along_weaker_jumps_and_drop_isolated_ones():
+    step = 0.014
+    depth = np.full((12, 12), 1.0, np.float32)
+    depth[:, 6:] = 0.98  # a 2 cm jump between columns 5 and 6 ...
+    depth[4:7, 6:] = 0.99  # ... only 1 cm (above 0.6 * step, below step) in rows 4-6
+    depth[10, 1] = 1.01  # an isolated 1 cm noise spike
+    jumps = depth_jump_edges(depth, step)
+    assert not jumps[4:7].any()  # the plain jumps leave a gap in the line
+    edges = object_split_edges(depth, step)
+    assert edges[:, 5:7].all()  # the line is closed
+    assert not edges[8:, :3].any()  # the spike is gone
+    mask = np.ones_like(edges)
+    assert split_touching_objects(mask, edges, min_area_px=10).max() == 2
+    assert split_touching_objects(mask, jumps, min_area_px=10).max() == 1
+
+
+def test_jumps_method_is_selectable():
+    scene = render_objects(TOUCHING, tilt_rad=0.5, distance_m=1.0, depth_noise=True, seed=12)
+    labels = _labels(scene, PlannerConfig(split_edges="jumps", split_depth_step_m=0.008))
+    assert labels.max() == 2
+    with pytest.raises(ValueError, match="split_edges"):
+        PlannerConfig(split_edges="canny")
