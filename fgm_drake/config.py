@@ -116,13 +116,14 @@ class PlannerConfig:
     # jumps of 0.6 times it); 0 = no split. An object top seen 1 m away at
     # 35-55 degrees changes depth by 1.5-3 mm per pixel, Kinect noise by
     # about 3 mm between neighbours. Chosen on 72 simulated scenes of 2-4
-    # objects (benchmarks/segment_objects.py, a separate draw from the one
-    # it reports): 14 mm split the most touching pairs (64 %); 8-10 mm
-    # over-split single objects on noise, 20 mm misses low objects.
+    # objects (benchmarks/segment_objects.py --seed 7): 12 mm split 71 % of
+    # touching pairs, 14 mm 60 %, 16 mm 50 %, but at 10 mm depth noise
+    # shatters single objects (27 %); 14 mm keeps a margin from that cliff.
+    # On the held-out draw (seed 12) 12 and 14 mm both split 48 %.
     split_depth_step_m: float = 0.014
     # How split lines are drawn: "hysteresis" continues the jumps along
-    # weaker ones and closes one-pixel gaps (split 64 % of touching pairs
-    # in that measurement); "jumps" takes the jumps alone (40 % at 8 mm).
+    # weaker ones and closes one-pixel gaps (48 % of touching pairs split on
+    # the held-out draw); "jumps" takes the jumps alone (37 % at 8 mm).
     split_edges: str = "hysteresis"
 
     # --- Shape approximation (Sect. 4.2-4.3) --------------------------------
