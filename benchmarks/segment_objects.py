@@ -12,7 +12,7 @@ bin welded where models/bin/bin.sdf says), in three layouts:
   farther one's side faces the camera).
 
 Objects are dropped 1 mm above the table and settle for 0.3 s before the
-view; the background view has every object parked out of sight. Each
+view; the background view has every object moved behind the camera. Each
 object's IoU is that of the predicted label overlapping it most (against
 the label image); a pair of objects that touch in the image (their true
 regions within one pixel) is split correctly when the two get different
@@ -53,7 +53,6 @@ from fgm_drake.systems.perception import KinectDepthNoise, color_array, depth_ar
 from fgm_drake.systems.scenario import load_scenario  # noqa: E402
 from fgm_drake.systems.station import (  # noqa: E402
     TABLE_TOP_Z_M,
-    X_W_PARKED,
     X_W_TABLE,
     ConfigureParser,
     object_catalogue,
@@ -204,8 +203,9 @@ class SceneRenderer:
         color, depth, label = self._capture(context)
         settled = [self.plant.EvalBodyPoseInWorld(plant_context, b) for b in self.bodies]
         for i, body in enumerate(self.bodies):
-            self.plant.SetFreeBodyPose(
-                plant_context, body, X_W_PARKED @ RigidTransform([0, 0, -0.1 * i]))
+            # Behind the camera, apart: the station's parking spot under the
+            # table hides one object, not a stack of them.
+            self.plant.SetFreeBodyPose(plant_context, body, RigidTransform([-5.0, i, 0.0]))
         self.noise.set_seed(noise_context, 2 * seed + 1)
         background_color, background_depth, _ = self._capture(context)
         for body, X in zip(self.bodies, settled, strict=True):

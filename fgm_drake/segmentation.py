@@ -9,6 +9,10 @@ invalid in either image only the colour term counts.
 
 The clean-up (opening, small-hole filling, one connected component) is not
 in the paper; a real camera needs it.
+
+:func:`segment_objects` (not in the paper either) labels every object in
+view instead of keeping one, splitting objects that touch where the depth
+jumps between them.
 """
 
 from __future__ import annotations
@@ -259,7 +263,8 @@ def split_touching_objects(
         :func:`depth_jump_edges`).
     min_area_px : a region left between the edges counts as an object only
         with at least this many pixels [px]; smaller regions and the edge
-        pixels go to the nearest object of the same component.
+        pixels go to the nearest (straight-line) such region of the same
+        component.
 
     Returns
     -------
@@ -315,11 +320,12 @@ def segment_objects(
     depth jumps by more than ``config.split_depth_step_m`` between
     neighbouring pixels (objects that touch at different heights; see
     :func:`object_split_edges`, or :func:`depth_jump_edges` with
-    ``config.split_edges == "jumps"``, and :func:`split_touching_objects`). Objects
-    that touch with no depth jump between them (a low, thin object beside
-    another) stay one label: depth alone cannot tell them apart. Colour-only segmentation
-    (``config.segmentation == "color"``) or ``split_depth_step_m == 0``
-    splits nothing: each component is one object.
+    ``config.split_edges == "jumps"``, and :func:`split_touching_objects`).
+    Objects that touch with no depth jump between them (a low, thin object
+    beside another) stay one label: depth alone cannot tell them apart.
+    Colour-only segmentation (``config.segmentation == "color"``) or
+    ``split_depth_step_m == 0`` splits nothing: each component is one
+    object.
 
     Parameters
     ----------
