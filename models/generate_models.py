@@ -1273,7 +1273,7 @@ translation(0.75, 0.20, 0)`, i.e. top x 0.45 .. 1.05 m, y -0.40 .. 0.80 m.
 
 Model `bin`, link `bin`: a box open at the top, {fmt(BIN_OUTER_SIZE[0])} m (x) x
 {fmt(BIN_OUTER_SIZE[1])} m (y) x {fmt(BIN_OUTER_SIZE[2])} m outside, walls and floor {fmt(BIN_WALL)} m,
-{rgba_hex(BIN_COLOUR)}, rigid hydroelastic, friction 0.6. Origin at the centre of the
+dark green {rgba_hex(BIN_COLOUR)}, rigid hydroelastic, friction 0.6. Origin at the centre of the
 bottom face; frames `bin_floor_center` and `bin_opening_center` (the open
 top, at the rim). Weld it; intended weld `X_W_bin = translation({fmts(BIN_WELD_XYZ).replace(" ", ", ")})`:
 on the table top beside the object region, within the left arm's reach.
