@@ -66,9 +66,9 @@ class RgbdSegmenter(LeafSystem):
       - ``mask`` (abstract numpy (H, W) bool array; all False when no object)
       - ``labels`` (abstract numpy (H, W) int32 array: 0 background, 1..M
         the objects in view, touching ones split where the depth jumps; see
-        :func:`fgm_drake.segment_objects`). A numpy array rather than
-        Drake's ImageLabel16I: the planner and the core take numpy, and
-        label counts are not bounded by 16 bits' worth of reserved values.
+        :func:`fgm_drake.segment_objects`). A numpy array, like ``mask``,
+        rather than Drake's ImageLabel16I: the planner and the numpy core
+        take numpy arrays, so nothing is converted on the way.
 
     Where either depth image has no valid pixel at all, the colour-only rule
     (Eq. 2) is used instead of failing (and nothing is split).
@@ -160,17 +160,18 @@ class FuzzyGmmGraspPlanner(LeafSystem):
         self._mask_port = self.DeclareAbstractInputPort(
             "mask", AbstractValue.Make(np.zeros((0, 0), bool))
         )
-        self._labels_port = self.DeclareAbstractInputPort(
-            "labels", AbstractValue.Make(np.zeros((0, 0), np.int32))
-        )
-        self._label_index = self.DeclareAbstractParameter(
-            AbstractValue.Make(_checked_label(label))
-        )
         self._depth_port = self.DeclareAbstractInputPort(
             "depth_image", AbstractValue.Make(ImageDepth32F())
         )
         self._camera_info_port = self.DeclareAbstractInputPort(
             "camera_info", AbstractValue.Make(CameraInfo(1, 1, 1.0, 1.0, 0.5, 0.5))
+        )
+        # Declared last so the older ports keep their indices.
+        self._labels_port = self.DeclareAbstractInputPort(
+            "labels", AbstractValue.Make(np.zeros((0, 0), np.int32))
+        )
+        self._label_index = self.DeclareAbstractParameter(
+            AbstractValue.Make(_checked_label(label))
         )
         self._plan_port = self.DeclareAbstractOutputPort(
             "grasp_plan",
