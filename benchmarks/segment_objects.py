@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -234,8 +235,10 @@ def touching_pairs(truth: np.ndarray, min_area_px: int) -> list[tuple[int, int]]
 
 
 def score(scene: Scene, config) -> dict:
+    start = time.perf_counter()
     labels = segment_objects(scene.color, scene.depth, scene.background_color,
                              scene.background_depth, config)
+    elapsed_ms = 1000 * (time.perf_counter() - start)
     areas = np.bincount(scene.truth.ravel(), minlength=len(scene.names) + 1)
     visible = [i for i in range(1, len(scene.names) + 1) if areas[i] >= config.min_object_area_px]
     ious = object_ious(labels, scene.truth)
@@ -248,13 +251,13 @@ def score(scene: Scene, config) -> dict:
     split = sum(1 for a, b in pairs if best[a] != best[b]
                 and ious[a - 1] >= GOOD_IOU and ious[b - 1] >= GOOD_IOU)
     merged = sum(1 for a, b in pairs if best[a] == best[b])
-    # Labels that cover mostly table or no visible object (spurious).
     return {
         "ious": [float(ious[i - 1]) for i in visible],
         "pairs": len(pairs),
         "split": split,
         "merged": merged,
         "count_right": int(labels.max()) == len(visible),
+        "ms": elapsed_ms,
     }
 
 
@@ -331,6 +334,9 @@ def main() -> None:
         f"draw seeded 7 (results/segment_objects_seed7.md); the draw seeded 12 "
         f"(results/segment_objects.md) was not used to choose it.\n\n"
     ) + markdown_table(columns, rows) + (
+        f"\nsegment_objects takes {statistics.median(r['ms'] for r in results_of[default]):.0f} "
+        f"ms per {scenes[0].color.shape[1]} x {scenes[0].color.shape[0]} view (median, "
+        f"default method, one thread).\n"
         f"\nPer object, default method ({default_step * 1000:g} mm), all layouts:\n\n"
     ) + markdown_table(["object", "views", "IoU median", "IoU min"], object_rows)
     print(text)
