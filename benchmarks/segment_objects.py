@@ -281,20 +281,29 @@ def main() -> None:
             print(f"rendered {len(scenes)} scenes", file=sys.stderr)
 
     base = scenario.planner
-    # (method, split_edges, split step [m]); the default last.
-    variants = [("connected components only", base.split_edges, 0.0)]
-    variants += [("depth jumps", "jumps", step) for step in (0.008, 0.010, 0.014)]
-    variants += [("jumps + hysteresis", "hysteresis", step)
-                 for step in (0.010, 0.012, 0.016, 0.02)]
-    variants += [("jumps + hysteresis (default)", base.split_edges, base.split_depth_step_m)]
+    # (method, PlannerConfig changes); the default last.
+    variants = [("connected components only", {"split_depth_step_m": 0.0,
+                                               "split_crease_curvature_m_per_px2": 0.0})]
+    variants += [("depth jumps", {"split_edges": "jumps", "split_depth_step_m": step,
+                                  "split_crease_curvature_m_per_px2": 0.0})
+                 for step in (0.008, 0.010, 0.014)]
+    variants += [("jumps + hysteresis", {"split_edges": "hysteresis", "split_depth_step_m": step,
+                                         "split_crease_curvature_m_per_px2": 0.0})
+                 for step in (0.010, 0.012, 0.014, 0.016, 0.02)]
+    variants += [("jumps + hysteresis + creases",
+                  {"split_edges": "hysteresis", "split_depth_step_m": 0.014,
+                   "split_crease_curvature_m_per_px2": curvature})
+                 for curvature in (0.001, 0.002, 0.003)]
+    variants += [("default", {})]
     rows = []
     results_of = {}
-    for method, split_edges, step in variants:
-        config = base.replace(split_edges=split_edges, split_depth_step_m=step)
-        results_of[(method, step)] = [score(s, config) for s in scenes]
-    default = (variants[-1][0], variants[-1][2])
-    for (method, step), results in results_of.items():
-        by_layout = (method, step) in (default, ("connected components only", 0.0))
+    for method, changes in variants:
+        config = base.replace(**changes)
+        key = (method, config.split_depth_step_m, config.split_crease_curvature_m_per_px2)
+        results_of[key] = [score(s, config) for s in scenes]
+    default = (variants[-1][0], base.split_depth_step_m, base.split_crease_curvature_m_per_px2)
+    for (method, step, curvature), results in results_of.items():
+        by_layout = method in ("default", "connected components only")
         layouts = (*LAYOUTS, "all") if by_layout else ("all",)
         for layout in layouts:
             chosen = [r for r, s in zip(results, scenes, strict=True)
@@ -303,17 +312,17 @@ def main() -> None:
             pairs = sum(r["pairs"] for r in chosen)
             split = sum(r["split"] for r in chosen)
             rows.append([
-                method, f"{step * 1000:g}", layout, len(chosen), len(ious),
+                method, f"{step * 1000:g}", f"{curvature * 1000:g}", layout, len(chosen),
+                len(ious),
                 statistics.median(ious), min(ious),
                 f"{100 * np.mean([v >= 0.9 for v in ious]):.0f} %",
                 f"{split}/{pairs}" + (f" ({100 * split / pairs:.0f} %)" if pairs else ""),
                 sum(r["merged"] for r in chosen),
                 f"{sum(r['count_right'] for r in chosen)}/{len(chosen)}",
             ])
-    columns = ["method", "step mm", "layout", "scenes", "objects", "IoU median", "IoU min",
-               "IoU >= 0.9", "touching pairs split correctly", "pairs merged",
-               "label count right"]
-    default_step = base.split_depth_step_m
+    columns = ["method", "step mm", "crease mm/px^2", "layout", "scenes", "objects",
+               "IoU median", "IoU min", "IoU >= 0.9", "touching pairs split correctly",
+               "pairs merged", "label count right"]
     per_object = {}
     for scene, result in zip(scenes, results_of[default], strict=True):
         areas = np.bincount(scene.truth.ravel(), minlength=len(scene.names) + 1)
@@ -328,7 +337,10 @@ def main() -> None:
         f"{len(scenes)} scenes ({args.scenes} draws of 2, 3 and 4 objects from the Table 2 "
         f"objects, each in the {len(LAYOUTS)} layouts: {', '.join(LAYOUTS)}).\n"
         f"- a touching pair is split correctly when the two objects get different labels, "
-        f"each with IoU >= {GOOD_IOU}; split step 0 = connected components only.\n"
+        f"each with IoU >= {GOOD_IOU}; split step 0 = connected components only; crease "
+        f"0 = no crease split. default: split_edges {base.split_edges!r}, step "
+        f"{base.split_depth_step_m * 1000:g} mm, crease "
+        f"{base.split_crease_curvature_m_per_px2 * 1000:g} mm/px^2.\n"
         f"- label count right: as many labels as visible objects.\n"
         f"- object draws seeded {args.seed}. The default split step was chosen on the "
         f"draw seeded 7 (results/segment_objects_seed7.md); the draw seeded 12 "
@@ -337,7 +349,7 @@ def main() -> None:
         f"\nsegment_objects takes {statistics.median(r['ms'] for r in results_of[default]):.0f} "
         f"ms per {scenes[0].color.shape[1]} x {scenes[0].color.shape[0]} view (median, "
         f"default method, one thread).\n"
-        f"\nPer object, default method ({default_step * 1000:g} mm), all layouts:\n\n"
+        f"\nPer object, default method, all layouts:\n\n"
     ) + markdown_table(["object", "views", "IoU median", "IoU min"], object_rows)
     print(text)
     name = "segment_objects.md" if args.seed == 12 else f"segment_objects_seed{args.seed}.md"

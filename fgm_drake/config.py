@@ -125,6 +125,14 @@ class PlannerConfig:
     # weaker ones and closes one-pixel gaps (48 % of touching pairs split on
     # the held-out draw); "jumps" takes the jumps alone (37 % at 8 mm).
     split_edges: str = "hysteresis"
+    # segment_objects also splits along concave creases, where the depth's
+    # curvature is below minus this [m / px^2] (one object's side rising
+    # from another, no jump between them); 0 = off. On the draw seeded 7 of
+    # benchmarks/segment_objects.py, with the 14 mm step: 2 mm/px^2 split
+    # 67 % of touching pairs (60 % without creases) and got the number of
+    # objects right in 52 of 72 scenes (49 without); 1 mm/px^2 cuts single
+    # objects on noise (23 of 72), 3 mm/px^2 split 62 %.
+    split_crease_curvature_m_per_px2: float = 0.002
 
     # --- Shape approximation (Sect. 4.2-4.3) --------------------------------
     # "fuzzy" is the paper's fuzzy EM (Eq. 13-18), "em" the normal EM (Eq. 9-12).
@@ -203,7 +211,7 @@ class PlannerConfig:
         for name in ("exhaustive_angle_step_deg", "exhaustive_width_step_m"):
             _require_positive(f"PlannerConfig.{name}", getattr(self, name))
         for name in ("color_weight", "depth_weight", "reg_covar", "tol", "max_finger_overlap",
-                     "split_depth_step_m"):
+                     "split_depth_step_m", "split_crease_curvature_m_per_px2"):
             _require_nonnegative(f"PlannerConfig.{name}", getattr(self, name))
         for name in (
             "rgbd_threshold",

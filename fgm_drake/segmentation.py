@@ -12,7 +12,7 @@ in the paper; a real camera needs it.
 
 :func:`segment_objects` (not in the paper either) labels every object in
 view instead of keeping one, splitting objects that touch where the depth
-jumps between them.
+jumps or folds between them.
 """
 
 from __future__ import annotations
@@ -250,6 +250,61 @@ def object_split_edges(
     return edges
 
 
+# Smoothing of the depth before its curvature is taken [px]: Kinect noise
+# (about 2.5 mm a pixel at 1 m) would otherwise swamp it.
+CREASE_SMOOTHING_PX = 1.0
+
+
+def concave_crease_edges(
+    depth: np.ndarray, curvature_m_per_px2: float, within: np.ndarray
+) -> np.ndarray:
+    """Pixels on a concave crease seen from the camera, (H, W) bool.
+
+    Where one object's side rises from another (a low object in front of a
+    taller one, a cylinder's flank meeting a flat top) the depth does not
+    jump, but it folds: across the line it rises and falls again, so the
+    depth's smallest second derivative there is strongly negative. Convex
+    edges and curved tops (depth least at their nearest point) give positive
+    curvature and are never marked. Pixels on the outline of ``within`` are
+    not tested; a crease found inside is widened by one pixel (so it
+    reaches the outline and cuts).
+
+    Parameters
+    ----------
+    depth : (H, W) float depth [m]; invalid pixels (0, NaN, inf) ignored.
+    curvature_m_per_px2 : a pixel is marked where the smallest eigenvalue of
+        the Hessian of the smoothed depth is below minus this [m / px^2].
+    within : (H, W) bool: only these pixels count; the depth outside is
+        replaced by that of the nearest pixel inside, so an object's outline
+        makes no crease.
+    """
+    within = np.asarray(within, dtype=bool)
+    valid = valid_depth(depth) & within
+    if not valid.any():
+        return np.zeros(within.shape, dtype=bool)
+    _, (rows, cols) = ndimage.distance_transform_edt(~valid, return_indices=True)
+    # The fill (and the image border) bends a slope into a flat: the pixels
+    # on the outline would see a fold as deep as the slope, so they are not
+    # tested; creases found inside are then widened by a pixel, which takes
+    # them across the outline so that they still cut.
+    border = cv2.BORDER_REPLICATE
+    filled = cv2.GaussianBlur(
+        np.asarray(depth, dtype=np.float32)[rows, cols], (0, 0), CREASE_SMOOTHING_PX,
+        borderType=border,
+    )
+    # Sobel second derivatives are 4 times the central differences.
+    d_uu = cv2.Sobel(filled, cv2.CV_32F, 2, 0, ksize=3, borderType=border) / 4
+    d_vv = cv2.Sobel(filled, cv2.CV_32F, 0, 2, ksize=3, borderType=border) / 4
+    d_uv = cv2.Sobel(filled, cv2.CV_32F, 1, 1, ksize=3, borderType=border) / 4
+    smallest = (d_uu + d_vv) / 2 - np.sqrt(((d_uu - d_vv) / 2) ** 2 + d_uv**2)
+    square = np.ones((3, 3), np.uint8)
+    interior = cv2.erode(
+        within.astype(np.uint8), square, borderType=cv2.BORDER_CONSTANT, borderValue=0
+    ).astype(bool)
+    creases = ((smallest < -curvature_m_per_px2) & interior).astype(np.uint8)
+    return cv2.dilate(creases, square).astype(bool) & within
+
+
 def split_touching_objects(
     mask: np.ndarray, edges: np.ndarray, min_area_px: int
 ) -> np.ndarray:
@@ -320,12 +375,13 @@ def segment_objects(
     depth jumps by more than ``config.split_depth_step_m`` between
     neighbouring pixels (objects that touch at different heights; see
     :func:`object_split_edges`, or :func:`depth_jump_edges` with
-    ``config.split_edges == "jumps"``, and :func:`split_touching_objects`).
-    Objects that touch with no depth jump between them (a low, thin object
-    beside another) stay one label: depth alone cannot tell them apart.
-    Colour-only segmentation (``config.segmentation == "color"``) or
-    ``split_depth_step_m == 0`` splits nothing: each component is one
-    object.
+    ``config.split_edges == "jumps"``, and :func:`split_touching_objects`),
+    and along concave creases of the depth (one object's side rising from
+    another with no jump; :func:`concave_crease_edges`, with
+    ``config.split_crease_curvature_m_per_px2`` > 0). Objects that touch
+    with neither between them stay one label. Colour-only segmentation
+    (``config.segmentation == "color"``) or ``split_depth_step_m == 0``
+    splits nothing: each component is one object.
 
     Parameters
     ----------
@@ -365,7 +421,12 @@ def segment_objects(
     else:
         # Filled holes hold the table's depth: they must not draw edges.
         find_edges = object_split_edges if config.split_edges == "hysteresis" else depth_jump_edges
-        edges = find_edges(as_depth(depth, "depth"), config.split_depth_step_m, within=unfilled)
+        depth = as_depth(depth, "depth")
+        edges = find_edges(depth, config.split_depth_step_m, within=unfilled)
+        if config.split_crease_curvature_m_per_px2 > 0:
+            edges |= concave_crease_edges(
+                depth, config.split_crease_curvature_m_per_px2, unfilled
+            )
     labels = split_touching_objects(mask.astype(bool), edges, config.min_object_area_px)
     logger.debug("segment_objects: %d objects", int(labels.max()))
     return labels

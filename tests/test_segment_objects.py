@@ -6,6 +6,7 @@ import pytest
 
 from fgm_drake import PlannerConfig, segment, segment_objects
 from fgm_drake.segmentation import (
+    concave_crease_edges,
     depth_jump_edges,
     object_ious,
     object_split_edges,
@@ -183,3 +184,48 @@ def test_jumps_method_is_selectable():
     assert labels.max() == 2
     with pytest.raises(ValueError, match="split_edges"):
         PlannerConfig(split_edges="canny")
+
+
+def _fold(slopes_m_per_px, rows=20, columns=40, start_m=1.0):
+    """A depth image whose columns follow piecewise-linear slopes [m/px]:
+    (left slope, right slope) either side of the middle column."""
+    left, right = slopes_m_per_px
+    u = np.arange(columns) - columns // 2
+    profile = start_m + np.where(u < 0, left * u, right * u)
+    return np.tile(profile.astype(np.float32), (rows, 1))
+
+
+def test_concave_creases_are_found_where_the_depth_folds_and_nowhere_else():
+    within = np.ones((20, 40), bool)
+    # Depth rising 3 mm/px then falling 6 mm/px: one object's side rising
+    # from another's top (a fold of 9 mm/px; with 1 px smoothing its
+    # curvature peaks at 9 / sqrt(2 pi) = 3.6 mm/px^2).
+    valley = concave_crease_edges(_fold((0.003, -0.006)), 0.002, within)
+    assert valley[:, 19:22].all()
+    assert not valley[:, :15].any() and not valley[:, 25:].any()
+    # A convex edge (falling then rising) and a plane make no crease.
+    assert not concave_crease_edges(_fold((-0.003, 0.002)), 0.002, within).any()
+    assert not concave_crease_edges(_fold((0.002, 0.002)), 0.002, within).any()
+    # Nor does the outline of the region: depth outside it is ignored.
+    plane = _fold((0.002, 0.002))
+    plane[:, 30:] = 0.5
+    assert not concave_crease_edges(plane, 0.002, within & (plane > 0.6)).any()
+
+
+def test_a_fold_with_no_jump_is_split_only_with_creases():
+    depth = _fold((0.003, -0.006))
+    mask = np.ones(depth.shape, bool)
+    jumps = object_split_edges(depth, 0.014, mask)
+    assert split_touching_objects(mask, jumps, min_area_px=30).max() == 1
+    creases = concave_crease_edges(depth, 0.002, mask)
+    labels = split_touching_objects(mask, jumps | creases, min_area_px=30)
+    assert labels.max() == 2
+    assert np.all(labels[:, :18] == 1) and np.all(labels[:, 22:] == 2)
+
+
+def test_creases_do_not_fire_on_kinect_noise_over_a_tilted_top():
+    rng = np.random.default_rng(13)
+    depth = _fold((0.002, 0.002), rows=60, columns=80)
+    depth += rng.normal(0.0, 0.0025, depth.shape).astype(np.float32)  # Kinect at 1 m
+    edges = concave_crease_edges(depth, 0.002, np.ones(depth.shape, bool))
+    assert np.count_nonzero(edges) < 0.01 * edges.size
