@@ -11,6 +11,8 @@ The public names are handed on here, as ``pydrake.systems.sensors`` does::
 - :mod:`~fgm_drake.systems.control`: ``JointTrajectoryPlayer``, ``GravityCompensation``.
 - :mod:`~fgm_drake.systems.scenario`: the scenario schema and loader.
 - :mod:`~fgm_drake.systems.validation`: ``validate_scenario`` before running.
+- :mod:`~fgm_drake.systems.object_models`: object models as users bring them
+  (``prepare_model``: meshes, scale; inertia and placement checks).
 - :mod:`~fgm_drake.systems.station`: the diagram builder ``MakeGraspStation``.
 - :mod:`~fgm_drake.systems.motion`, :mod:`~fgm_drake.systems.trials`,
   :mod:`~fgm_drake.systems.batch`: grasp motions, trials and batches.
@@ -49,8 +51,11 @@ _EXPORTS = {
     "GraspStation": "station",
     "CapturedView": "station",
     "ConfigureParser": "station",
-    "object_catalogue": "station",
-    "resolve_object": "station",
+    "object_catalogue": "object_models",
+    "resolve_object": "object_models",
+    "prepare_model": "object_models",
+    "PreparedModel": "object_models",
+    "ObjectModel": "scenario",
     "plan_view": "show",
     "PlannedView": "show",
     "make_meshcat": "meshcat_view",

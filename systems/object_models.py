@@ -484,27 +484,47 @@ def checked_inertia(plant: MultibodyPlant, inspector: SceneGraphInspector,
 # --- Placement ------------------------------------------------------------------
 
 
-def _depth_below_origin(shape: Shape, R_WG: RotationMatrix) -> float:
-    """How far the shape reaches below its own origin along world -z [m],
-    for orientation ``R_WG``."""
-    down = R_WG.matrix()[2]  # world z of each of the shape's axes
+def _support(shape: Shape, R_WG: RotationMatrix, direction_W: np.ndarray) -> float:
+    """How far the shape reaches from its own origin along the unit vector
+    ``direction_W`` (world axes) when turned by ``R_WG`` [m]: the largest
+    ``direction_W . p_GoP_W`` over its points P."""
+    d = R_WG.inverse().multiply(direction_W)  # the direction in the shape's axes
     if isinstance(shape, Box):
-        return float(np.abs(down) @ (np.array([shape.width(), shape.depth(),
-                                               shape.height()]) / 2))
+        return float(np.abs(d) @ (np.array([shape.width(), shape.depth(), shape.height()]) / 2))
     if isinstance(shape, Sphere):
         return shape.radius()
     if isinstance(shape, Ellipsoid):
-        return float(np.linalg.norm(down * [shape.a(), shape.b(), shape.c()]))
-    if isinstance(shape, Cylinder | Capsule):
-        axial = abs(down[2]) * shape.length() / 2
-        radial = shape.radius() * (1.0 if isinstance(shape, Capsule)
-                                   else np.sqrt(max(0.0, 1.0 - down[2] ** 2)))
-        return float(axial + radial)
+        return float(np.linalg.norm(d * [shape.a(), shape.b(), shape.c()]))
+    if isinstance(shape, Cylinder):
+        return float(abs(d[2]) * shape.length() / 2 + shape.radius() * np.hypot(d[0], d[1]))
+    if isinstance(shape, Capsule):
+        return float(abs(d[2]) * shape.length() / 2 + shape.radius())
     if isinstance(shape, Mesh | Convex):
         hull = shape.GetConvexHull()
         vertices = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
-        return float(np.max(-(vertices @ down)))
+        return float(np.max(vertices @ d))
     raise ValueError(f"cannot place an object with a {type(shape).__name__} collision shape")
+
+
+def geometry_bounds(plant: MultibodyPlant, inspector: SceneGraphInspector, body: RigidBody,
+                    R_WB: RotationMatrix) -> tuple[np.ndarray, np.ndarray]:
+    """``(lower, upper)``: the world-aligned box around the body's collision
+    geometry when the body is turned by ``R_WB``, relative to the body's
+    origin [m] (each of shape (3,))."""
+    axes = np.eye(3)
+    lower, upper = np.full(3, np.inf), np.full(3, -np.inf)
+    geometry_ids = plant.GetCollisionGeometriesForBody(body)
+    if not geometry_ids:
+        raise ValueError(f"body {body.name()} has no collision geometry to rest on the table")
+    for geometry_id in geometry_ids:
+        X_BG = inspector.GetPoseInFrame(geometry_id)
+        R_WG = R_WB.multiply(X_BG.rotation())
+        p_BoGo_W = R_WB.multiply(X_BG.translation())
+        shape = inspector.GetShape(geometry_id)
+        for i in range(3):
+            upper[i] = max(upper[i], p_BoGo_W[i] + _support(shape, R_WG, axes[i]))
+            lower[i] = min(lower[i], p_BoGo_W[i] - _support(shape, R_WG, -axes[i]))
+    return lower, upper
 
 
 def lowest_point_below_origin(plant: MultibodyPlant, inspector: SceneGraphInspector,
@@ -512,12 +532,4 @@ def lowest_point_below_origin(plant: MultibodyPlant, inspector: SceneGraphInspec
     """How far the body's collision geometry reaches below the body origin
     along world -z [m] when the body is turned by ``R_WB`` (negative: all
     of it lies above the origin)."""
-    depths = []
-    for geometry_id in plant.GetCollisionGeometriesForBody(body):
-        X_BG = inspector.GetPoseInFrame(geometry_id)
-        R_WG = R_WB.multiply(X_BG.rotation())
-        p_z = (R_WB.multiply(X_BG.translation()))[2]
-        depths.append(_depth_below_origin(inspector.GetShape(geometry_id), R_WG) - p_z)
-    if not depths:
-        raise ValueError(f"body {body.name()} has no collision geometry to rest on the table")
-    return max(depths)
+    return float(-geometry_bounds(plant, inspector, body, R_WB)[0][2])

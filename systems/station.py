@@ -49,7 +49,7 @@ from fgm_drake.systems.control import GravityCompensation, JointTrajectoryPlayer
 from fgm_drake.systems.object_models import (  # noqa: F401 - object_catalogue re-exported
     PreparedModel,
     checked_inertia,
-    lowest_point_below_origin,
+    geometry_bounds,
     object_catalogue,
     prepare_model,
     resolve_object,
@@ -210,16 +210,22 @@ class GraspStation:
 
     def resting_pose(self, x_m: float, y_m: float, yaw_rad: float,
                      R_face: RotationMatrix | None = None) -> RigidTransform:
-        """The object's pose at ``(x_m, y_m)`` [m] on the table, turned by
-        ``yaw_rad`` after ``R_face``, with its lowest point (or its origin,
-        ``placement.support: origin``) on the table top."""
-        depth = 0.0
-        if self.scenario.placement.support == "geometry":
-            R_WO = RotationMatrix(RollPitchYaw(0.0, 0.0, yaw_rad)).multiply(
-                R_face if R_face is not None else RotationMatrix())
-            depth = lowest_point_below_origin(self.plant, self.scene_graph.model_inspector(),
-                                              self.object_body, R_WO)
-        return X_W_object(x_m, y_m, yaw_rad, depth, R_face)
+        """The object's pose on the table, turned by ``yaw_rad`` after
+        ``R_face``, with the lowest point of its collision geometry on the
+        table top, wherever the model's origin is, and its origin at
+        ``(x_m, y_m)`` [m] (or, for a model whose origin lies off its own
+        footprint, the middle of the footprint). ``placement.support:
+        origin``: the origin at ``(x_m, y_m)`` on the table top."""
+        if self.scenario.placement.support == "origin":
+            return X_W_object(x_m, y_m, yaw_rad, 0.0, R_face)
+        R_WO = RotationMatrix(RollPitchYaw(0.0, 0.0, yaw_rad)).multiply(
+            R_face if R_face is not None else RotationMatrix())
+        lower, upper = geometry_bounds(self.plant, self.scene_graph.model_inspector(),
+                                       self.object_body, R_WO)
+        shift = np.zeros(2)
+        if np.any(lower[:2] > 0) or np.any(upper[:2] < 0):
+            shift = (lower[:2] + upper[:2]) / 2
+        return X_W_object(x_m - shift[0], y_m - shift[1], yaw_rad, -lower[2], R_face)
 
     def robot_positions(self, context: Context) -> np.ndarray:
         """The robot's 9 joint positions (7 arm [rad], 2 fingers [m])."""

@@ -274,3 +274,16 @@ def test_scenario_rejects_duplicate_names_and_bad_scales():
         Scenario(objects=["a/blob.urdf", ObjectModel(file="b/blob.urdf")]).validate()
     with pytest.raises(ValueError, match="scale -1"):
         Scenario(objects=[ObjectModel(file="b/blob.urdf", scale=-1)]).validate()
+
+
+def test_an_origin_off_the_footprint_puts_the_footprint_at_the_sampled_place(blob, scenario):
+    text = blob.read_text().replace('<origin rpy="0 0 0" xyz="0 0 0"/>\n      <geometry>',
+                                    '<origin rpy="0 0 0" xyz="0.3 0 0"/>\n      <geometry>')
+    blob.write_text(text)  # geometry 30 cm beside the origin, as pybullet's teddy has it
+    station = MakeGraspStation(scenario, str(blob))
+    X_WO = station.resting_pose(0.7, 0.2, 0.0)
+    np.testing.assert_allclose(X_WO.translation()[:2], [0.4, 0.2], atol=1e-6)
+    # An origin over the footprint stays where it was sampled.
+    np.testing.assert_allclose(
+        MakeGraspStation(scenario, "hammer").resting_pose(0.7, 0.2, 1.0).translation()[:2],
+        [0.7, 0.2])
