@@ -18,7 +18,9 @@ for a 10 cm gripper) and nothing else changed. One trial per object on the
   hydroelastic);
 - ``inertia``: plus inertia recomputed where the file's cannot be right;
 - ``all``: plus placement by geometry (the scenario defaults);
-- ``all_but_contact``: every fix but the contact defaults (point contact).
+- ``all_but_contact``: every fix but the contact defaults (point contact);
+- ``all_rigid``: every fix, with rigid instead of compliant hydroelastic
+  contact defaults (as our own objects are rigid).
 
 Usage::
 
@@ -104,6 +106,7 @@ VARIANTS = {
     "inertia": ("contact", "inertia"),
     "all": ("contact", "inertia", "placement"),
     "all_but_contact": ("inertia", "placement"),
+    "all_rigid": ("rigid contact", "inertia", "placement"),
 }
 
 
@@ -118,8 +121,10 @@ def variant_scenario(base, variant: str):
         scenario.placement.support = "origin"
     if "inertia" not in fixes:
         scenario.object_inertia = "file"
-    if "contact" not in fixes:
-        properties = scenario.scene_graph_config.default_proximity_properties
+    properties = scenario.scene_graph_config.default_proximity_properties
+    if "rigid contact" in fixes:
+        properties.compliance_type = "rigid"
+    elif "contact" not in fixes:
         properties.compliance_type = "undefined"
     scenario.validate()
     return scenario

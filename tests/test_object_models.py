@@ -222,16 +222,17 @@ def test_scaled_sdf_primitives(tmp_path, scenario):
     assert inspector.GetPoseInFrame(geometry).translation()[2] == pytest.approx(0.02)
 
 
-def test_stl_meshes_are_converted(tmp_path, scenario):
+@pytest.mark.parametrize("suffix", ["stl", "ply", "dae", "glb", "off"])
+def test_meshes_drake_cannot_read_are_converted(tmp_path, scenario, suffix):
     import trimesh
 
-    trimesh.creation.box((0.03, 0.02, 0.02)).export(tmp_path / "brick.stl")
+    trimesh.creation.box((0.03, 0.02, 0.02)).export(tmp_path / f"brick.{suffix}")
     urdf = tmp_path / "brick.urdf"
     urdf.write_text(BLOB.joinpath("blob.urdf").read_text()
                     .replace('filename="blob.obj" scale="0.01 0.01 0.01"',
-                             'filename="brick.stl"'))
+                             f'filename="brick.{suffix}"'))
     station = MakeGraspStation(scenario, str(urdf))
-    assert {"convert brick.stl"} <= set(station.object_model.changes)
+    assert {f"convert brick.{suffix}"} <= set(station.object_model.changes)
     context = station.create_context()
     station.set_object_pose(context, station.resting_pose(0.68, 0.2, 0.0))
     assert station.object_mask(station.capture(context)).sum() > 50
