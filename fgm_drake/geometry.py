@@ -43,10 +43,11 @@ class SupportPlane:
         return p_C @ self.normal_C + self.offset_m
 
     def intersect(
-        self, uv: np.ndarray, height_m: float, intrinsics: CameraIntrinsics
+        self, uv: np.ndarray, height_m: float | np.ndarray, intrinsics: CameraIntrinsics
     ) -> np.ndarray:
         """Camera-frame points (N, 3) [m] where the rays of pixels ``uv``
-        (N, 2) [px] meet the parallel plane ``height_m`` above this one."""
+        (N, 2) [px] meet the parallel plane ``height_m`` above this one
+        (a number, or (N,) [m], one height per pixel)."""
         rays = intrinsics.rays(uv)
         along = rays @ self.normal_C
         # Rays nearly parallel to the plane never meet it in front of the

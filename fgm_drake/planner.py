@@ -26,13 +26,13 @@ from fgm_drake.geometry import SupportPlane, support_plane
 from fgm_drake.mixture import ConvergenceWarning, FuzzyGaussianMixture, split_widest
 from fgm_drake.quality import (
     MaskWindow,
+    batch_finger_strips,
+    batch_polygon_area,
+    batch_quality,
+    count_points_in_quads,
     finger_overlap_px,
-    finger_strips_px,
-    grasp_quality,
-    points_in_convex_polygon,
-    polygon_area,
 )
-from fgm_drake.rectangle import GraspRectangle, rectangle_from_gaussian
+from fgm_drake.rectangle import GraspRectangle, RectangleBatch, rectangle_from_gaussian
 
 logger = logging.getLogger(__name__)
 
@@ -47,6 +47,9 @@ _MAX_OBJECT_POINTS = 4000
 _FINGER_HEIGHT_MARGIN_M = 0.002
 # Widths tried when the opening is widened beyond the rectangle.
 _OPENING_STEPS = 5
+# The exhaustive search judges this many rectangles at a time (memory: a
+# few (batch, object points) arrays).
+_EXHAUSTIVE_BATCH = 128
 
 
 @dataclass
@@ -285,6 +288,9 @@ class _Scene:
             _ring_points(mask_c, valid_c, depth_c, origin, intrinsics, rng), object_points
         )
         self.object_heights = self.plane.height(object_points)
+        by_height = np.argsort(self.object_heights, kind="stable")
+        self._heights_sorted = self.object_heights[by_height]
+        self._uv_by_height = self.object_uv[by_height]
         self.object_depths_m = object_points[:, 2]
         # Object points in the support plane (for the 3-D finger test), and
         # how many object pixels each kept point stands for.
@@ -295,44 +301,56 @@ class _Scene:
         self.intrinsics = intrinsics
         self.gripper = gripper
 
-    def heights(self, rect: GraspRectangle) -> tuple[float, float]:
-        """``(top, fingertips)`` above the support plane [m] for a rectangle.
+    def heights(self, rects: RectangleBatch) -> tuple[np.ndarray, np.ndarray]:
+        """``(top, fingertips)`` (R,) above the support plane [m] per rectangle.
 
         ``top`` is the object's median height inside the rectangle (all of
         the object when none lies inside): the silhouette seen by the camera
         is that surface, so pixels map into 3-D there. The fingertips go the
         grasp depth below it, never closer than the clearance to the support.
+        The object's points are sorted by height once per plan, so each
+        median is read off at its rank among the points inside.
         """
-        s, t = rect.to_local(self.object_uv)
-        inside = (np.abs(s) <= rect.width_px / 2) & (np.abs(t) <= rect.height_px / 2)
-        heights = self.object_heights[inside] if inside.any() else self.object_heights
-        top = max(float(np.median(heights)), 0.0)
-        fingertips = max(top - self.gripper.grasp_depth_m, self.gripper.min_clearance_m)
+        s, t = rects.to_local(self._uv_by_height)
+        inside = ((np.abs(s) <= (rects.widths_px / 2)[:, None])
+                  & (np.abs(t) <= (rects.heights_px / 2)[:, None]))
+        inside[~inside.any(axis=1)] = True
+        count = inside.sum(axis=1)
+        rank = np.cumsum(inside, axis=1)
+        lower = np.argmax(rank > ((count - 1) // 2)[:, None], axis=1)
+        upper = np.argmax(rank > (count // 2)[:, None], axis=1)
+        median = (self._heights_sorted[lower] + self._heights_sorted[upper]) / 2
+        top = np.maximum(median, 0.0)
+        fingertips = np.maximum(top - self.gripper.grasp_depth_m, self.gripper.min_clearance_m)
         return top, fingertips
 
-    def finger_overlap(self, rect: GraspRectangle, finger_thickness_px: float,
-                       top_m: float, fingertips_m: float, method: str) -> tuple[int, int]:
-        """Object under the finger strips and the strips' area, in pixels.
+    def finger_overlaps(self, rects: RectangleBatch, finger_thickness_px: np.ndarray,
+                        top_m: np.ndarray, fingertips_m: np.ndarray,
+                        method: str) -> tuple[np.ndarray, np.ndarray]:
+        """Object under the finger strips and the strips' area, (R,) each, in pixels.
 
         ``"pixels"`` is the paper's test in the image. ``"points"`` maps the
         strips to where the fingers will really descend (the strip corners
         on the object's top surface) and counts the object's 3-D points
         above the fingertips that lie in them, so a tilted camera's view of
-        a hole's inner wall is not mistaken for free space.
+        a hole's inner wall is not mistaken for free space. Thicknesses,
+        tops and fingertips are (R,) [px, m, m].
         """
+        strips = batch_finger_strips(rects, finger_thickness_px)  # (R, 2, 4, 2)
         if method == "pixels":
-            return finger_overlap_px(rect, self.window, finger_thickness_px)
-        strips = finger_strips_px(rect, finger_thickness_px)
-        area = int(round(sum(polygon_area(strip) for strip in strips)))
-        above = self.object_heights > fingertips_m - _FINGER_HEIGHT_MARGIN_M
-        points = self.object_in_plane[above]
-        hits = 0
-        for strip in strips:
-            corners = self.plane.intersect(strip, top_m, self.intrinsics) @ self._plane_basis
-            low, high = corners.min(axis=0), corners.max(axis=0)
-            near = points[((points >= low) & (points <= high)).all(axis=1)]
-            hits += int(np.count_nonzero(points_in_convex_polygon(near, corners)))
-        return int(round(hits * self.pixels_per_point)), area
+            counted = [finger_overlap_px(rects.rectangle(i), self.window,
+                                         float(finger_thickness_px[i]))
+                       for i in range(len(rects))]
+            return (np.array([c[0] for c in counted], dtype=np.int64),
+                    np.array([c[1] for c in counted], dtype=np.int64))
+        area = np.rint(batch_polygon_area(strips).sum(axis=1)).astype(np.int64)
+        corners = self.plane.intersect(strips.reshape(-1, 2), np.repeat(top_m, 8),
+                                       self.intrinsics) @ self._plane_basis
+        above = self.object_heights[None, :] > (fingertips_m - _FINGER_HEIGHT_MARGIN_M)[:, None]
+        hits = count_points_in_quads(self.object_in_plane, corners.reshape(-1, 4, 2),
+                                     np.repeat(above, 2, axis=0))
+        hits = hits.reshape(-1, 2).sum(axis=1)
+        return np.rint(hits * self.pixels_per_point).astype(np.int64), area
 
     def grasp(self, candidate: Candidate, config: PlannerConfig) -> Grasp:
         """The chosen candidate as a gripper configuration: pose and opening."""
@@ -345,26 +363,35 @@ class _Scene:
         the gripper's ``opening_margin_m`` as keeps both widened finger
         strips clear (the rectangle's own width was checked already), within
         the gripper's maximum. Clearance absorbs pose error; a finger inside
-        a tape roll's hole gets only what the hole allows."""
+        a tape roll's hole gets only what the hole allows. The widths tried
+        are judged together; the widest clear one wins."""
         rect, gripper = candidate.rectangle, self.gripper
         px_per_m = rect.width_px / candidate.width_m if candidate.width_m > 0 else 0.0
         finger_px = gripper.finger_thickness_m * px_per_m
         limit = min(gripper.opening_margin_m, gripper.max_opening_m - candidate.width_m)
-        for extra_m in np.linspace(limit, 0.0, _OPENING_STEPS):
-            wider = GraspRectangle(rect.center_px, rect.angle_rad,
-                                   rect.width_px + extra_m * px_per_m, rect.height_px)
-            overlap, area = self.finger_overlap(
-                wider, finger_px, candidate.top_height_m, candidate.fingertip_height_m,
-                config.finger_check)
-            if overlap <= config.max_finger_overlap * area:
-                return candidate.width_m + float(extra_m)
+        extras_m = np.linspace(limit, 0.0, _OPENING_STEPS)
+        wider = RectangleBatch.of([
+            GraspRectangle(rect.center_px, rect.angle_rad, rect.width_px + extra_m * px_per_m,
+                           rect.height_px)
+            for extra_m in extras_m])
+        overlap, area = self.finger_overlaps(
+            wider, np.full(_OPENING_STEPS, finger_px),
+            np.full(_OPENING_STEPS, candidate.top_height_m),
+            np.full(_OPENING_STEPS, candidate.fingertip_height_m), config.finger_check)
+        clear = np.flatnonzero(overlap <= config.max_finger_overlap * area)
+        if clear.size:
+            return candidate.width_m + float(extras_m[clear[0]])
         return candidate.width_m
 
-    def width_m(self, rect: GraspRectangle, height_m: float) -> float:
-        """The rectangle's width [m] in the plane ``height_m`` above the support."""
-        ends = rect.to_image(np.array([-rect.width_px / 2, rect.width_px / 2]), np.zeros(2))
-        p = self.plane.intersect(ends, height_m, self.intrinsics)
-        return float(np.linalg.norm(p[1] - p[0]))
+    def widths_m(self, rects: RectangleBatch, heights_m: np.ndarray) -> np.ndarray:
+        """The rectangles' widths (R,) [m] in the planes ``heights_m`` (R,)
+        above the support."""
+        half = (rects.widths_px / 2)[:, None]
+        ends = rects.to_image(np.hstack([-half, half]), np.zeros((len(rects), 2)))
+        p = self.plane.intersect(ends.reshape(-1, 2), np.repeat(heights_m, 2),
+                                 self.intrinsics).reshape(-1, 2, 3)
+        delta = p[:, 1] - p[:, 0]
+        return np.sqrt((delta * delta).sum(axis=1))
 
     def pose(self, rect: GraspRectangle, top_m: float, fingertips_m: float) -> np.ndarray:
         """``X_CG`` (4, 4): origin on the support normal through the point of
@@ -418,43 +445,61 @@ def _fit(
 
 def _judge(
     k: int,
-    component: int,
-    rect: GraspRectangle,
+    rects: list[GraspRectangle],
     scene: _Scene,
     config: PlannerConfig,
-    rng: np.random.Generator,
-) -> Candidate:
-    top, fingertips = scene.heights(rect)
-    width_m = scene.width_m(rect, top)
-    quality: float | None = None
-    overlap = 0
-    if width_m > scene.gripper.max_opening_m:
-        rejected = (
-            f"too wide: {width_m * 1000:.1f} mm > gripper opening "
-            f"{scene.gripper.max_opening_m * 1000:.1f} mm"
-        )
-    else:
-        px_per_m = rect.width_px / width_m if width_m > 0 else 0.0
-        overlap, strip_area = scene.finger_overlap(
-            rect, scene.gripper.finger_thickness_m * px_per_m, top, fingertips,
-            config.finger_check,
-        )
-        if overlap > config.max_finger_overlap * strip_area:
+    rngs: list[np.random.Generator],
+    first_component: int = 0,
+) -> list[Candidate]:
+    """Every rule of Eq. 25 on rectangles ``rects`` (component
+    ``first_component + i`` of K = ``k``)
+    at once: the widths, one finger test for those narrow enough, one S(R)
+    for those whose fingers are clear (pairs drawn from ``rngs[i]``)."""
+    batch = RectangleBatch.of(rects)
+    top, fingertips = scene.heights(batch)
+    width_m = scene.widths_m(batch, top)
+    max_opening = scene.gripper.max_opening_m
+    narrow = np.flatnonzero(width_m <= max_opening)
+    overlap = np.zeros(len(rects), dtype=np.int64)
+    strip_area = np.zeros(len(rects), dtype=np.int64)
+    if narrow.size:
+        sub = batch.take(narrow)
+        px_per_m = np.where(width_m[narrow] > 0,
+                            sub.widths_px / np.where(width_m[narrow] > 0, width_m[narrow], 1.0),
+                            0.0)
+        overlap[narrow], strip_area[narrow] = scene.finger_overlaps(
+            sub, scene.gripper.finger_thickness_m * px_per_m, top[narrow], fingertips[narrow],
+            config.finger_check)
+    clear = narrow[overlap[narrow] <= config.max_finger_overlap * strip_area[narrow]]
+    quality = np.full(len(rects), np.nan)
+    if clear.size:
+        quality[clear] = batch_quality(
+            [rects[i] for i in clear], scene.window, scene.plane, top[clear], scene.intrinsics,
+            config.n_pairs, [rngs[i] for i in clear], config.contact_model)
+    candidates = []
+    for i, rect in enumerate(rects):
+        q: float | None = None
+        if width_m[i] > max_opening:
             rejected = (
-                f"finger lands on the object ({overlap} of {strip_area} px under the finger "
-                "strips)"
+                f"too wide: {width_m[i] * 1000:.1f} mm > gripper opening "
+                f"{max_opening * 1000:.1f} mm"
+            )
+        elif overlap[i] > config.max_finger_overlap * strip_area[i]:
+            rejected = (
+                f"finger lands on the object ({overlap[i]} of {strip_area[i]} px under the "
+                "finger strips)"
             )
         else:
-            quality = grasp_quality(
-                rect, scene.window, scene.plane, top, scene.intrinsics, config.n_pairs,
-                rng, config.contact_model,
-            ).quality
+            q = float(quality[i])
             rejected = (
                 None
-                if quality > config.quality_threshold
-                else f"quality S(R) = {quality:.3f} <= {config.quality_threshold:.2f}"
+                if q > config.quality_threshold
+                else f"quality S(R) = {q:.3f} <= {config.quality_threshold:.2f}"
             )
-    return Candidate(k, component, rect, width_m, quality, overlap, top, fingertips, rejected)
+        candidates.append(Candidate(k, first_component + i, rect, float(width_m[i]), q,
+                                    int(overlap[i]), float(top[i]), float(fingertips[i]),
+                                    rejected))
+    return candidates
 
 
 def _exhaustive_rectangles(scene: _Scene, config: PlannerConfig) -> list[GraspRectangle]:
@@ -488,10 +533,11 @@ def _plan_exhaustive(
     same rules and S(R); the best feasible one wins. Not the paper's method:
     it measures what the shape approximation saves."""
     rectangles = _exhaustive_rectangles(scene, config)
-    judged = [
-        _judge(0, i, rect, scene, config, np.random.default_rng([config.seed, 0, i]))
-        for i, rect in enumerate(rectangles)
-    ]
+    judged: list[Candidate] = []
+    for first in range(0, len(rectangles), _EXHAUSTIVE_BATCH):
+        chunk = rectangles[first:first + _EXHAUSTIVE_BATCH]
+        rngs = [np.random.default_rng([config.seed, 0, first + i]) for i in range(len(chunk))]
+        judged += _judge(0, chunk, scene, config, rngs, first_component=first)
     scored = time.perf_counter()
     feasible = [c for c in judged if c.feasible]
     best = max(feasible, key=lambda c: c.quality or 0.0) if feasible else None
@@ -576,19 +622,14 @@ def plan_grasp(
         previous = fit
         tock = time.perf_counter()
         fit_s += tock - tick
-        judged = [
-            _judge(
-                k,
-                i,
-                rectangle_from_gaussian(
-                    fit.means[i], fit.covariances[i], config.width_scale, config.height_ratio
-                ),
-                scene,
-                config,
-                np.random.default_rng([config.seed, k, i]),
+        rects = [
+            rectangle_from_gaussian(
+                fit.means[i], fit.covariances[i], config.width_scale, config.height_ratio
             )
             for i in range(k)
         ]
+        judged = _judge(k, rects, scene, config,
+                        [np.random.default_rng([config.seed, k, i]) for i in range(k)])
         candidates.extend(judged)
         score_s += time.perf_counter() - tock
         feasible = [c for c in judged if c.feasible]

@@ -24,7 +24,6 @@ model, so a tilted camera is handled.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import cv2
@@ -32,7 +31,7 @@ import numpy as np
 
 from fgm_drake.camera import CameraIntrinsics
 from fgm_drake.geometry import SupportPlane
-from fgm_drake.rectangle import GraspRectangle
+from fgm_drake.rectangle import GraspRectangle, RectangleBatch
 
 # Contacts are searched at this spacing along the closing line [px].
 _STEP_PX = 1.0
@@ -140,47 +139,102 @@ def grasp_quality(
     """Eq. 23-24: the mean antipodal score of ``n_pairs`` sampled contact pairs.
 
     ``grasp_height_m`` is the height above ``plane`` [m] at which the
-    contacts and normals are mapped into 3-D.
+    contacts and normals are mapped into 3-D. One rectangle of
+    :func:`batch_quality`.
     """
     p1, p2 = sample_contact_pairs(rect, n_pairs, rng)
+    scores, contacts, missed = batch_pair_scores(
+        RectangleBatch.of([rect]), p1[None], p2[None], window, plane,
+        np.array([grasp_height_m], dtype=float), intrinsics, contact_model)
+    return QualityResult(float(scores[0].mean()), scores[0], contacts[0], missed[0])
+
+
+def batch_quality(
+    rects: list[GraspRectangle],
+    window: MaskWindow,
+    plane: SupportPlane,
+    grasp_heights_m: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    n_pairs: int,
+    rngs: list[np.random.Generator],
+    contact_model: str = "line",
+) -> np.ndarray:
+    """S(R) (R,) of R rectangles at once, rectangle ``r`` at height
+    ``grasp_heights_m[r]`` [m] with its pairs drawn from ``rngs[r]``: the
+    same numbers as :func:`grasp_quality` on each one."""
+    pairs = [sample_contact_pairs(rect, n_pairs, rng) for rect, rng in zip(rects, rngs,
+                                                                          strict=True)]
+    p1 = np.stack([p[0] for p in pairs])
+    p2 = np.stack([p[1] for p in pairs])
+    scores, _, _ = batch_pair_scores(RectangleBatch.of(rects), p1, p2, window, plane,
+                                     np.asarray(grasp_heights_m, dtype=float), intrinsics,
+                                     contact_model)
+    return scores.mean(axis=1)
+
+
+def batch_pair_scores(
+    rects: RectangleBatch,
+    p1: np.ndarray,
+    p2: np.ndarray,
+    window: MaskWindow,
+    plane: SupportPlane,
+    grasp_heights_m: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    contact_model: str = "line",
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. 23 for R rectangles and their N pairs ``p1``, ``p2`` (R, N, 2) [px].
+
+    Returns the scores (R, N), the contacts (R, N, 2, 2) [px] (NaN where the
+    pair missed) and which pairs missed (R, N). Each rectangle walks its
+    lines with its own number of steps (its longest line in pixels), padded
+    to the longest of all, so every rectangle gets the samples it would get
+    alone.
+    """
+    n_rects, n_pairs = p1.shape[:2]
     if contact_model == "line":
-        s_p1, _ = rect.to_local(p1)
-        s_p2, _ = rect.to_local(p2)
+        s_p1, _ = rects.to_local(p1)
+        s_p2, _ = rects.to_local(p2)
         span = s_p2 - s_p1  # > 0: S3 lies a third of the width beyond S1
-        half_w = rect.width_px / 2.0
+        half_w = (rects.widths_px / 2.0)[:, None]
         direction = p2 - p1
-        start = p1 - direction * ((s_p1 + half_w) / span)[:, None]
-        end = p2 + direction * ((half_w - s_p2) / span)[:, None]
+        start = p1 - direction * ((s_p1 + half_w) / span)[..., None]
+        end = p2 + direction * ((half_w - s_p2) / span)[..., None]
     else:
         start, end = p1, p2
-    length = np.linalg.norm(end - start, axis=1)
-    n_steps = max(int(math.ceil(length.max() / _STEP_PX)) + 1, 2)
-    fraction = np.linspace(0.0, 1.0, n_steps)
-    samples = start[:, None, :] + fraction[None, :, None] * (end - start)[:, None, :]
-    on_object = window.is_object(samples)  # (N, steps)
-    hit = on_object.any(axis=1)
-    first = np.argmax(on_object, axis=1)
-    last = n_steps - 1 - np.argmax(on_object[:, ::-1], axis=1)
-    rows = np.arange(n_pairs)
-    c1 = samples[rows, first]
-    c2 = samples[rows, last]
+    delta = end - start
+    length = np.sqrt((delta * delta).sum(axis=-1))
+    n_steps = np.maximum(np.ceil(length.max(axis=1) / _STEP_PX).astype(np.int64) + 1, 2)
+    longest = int(n_steps.max())
+    # np.linspace(0, 1, n) per rectangle: j * (1 / (n - 1)), the last exactly 1.
+    step_index = np.arange(longest, dtype=float)
+    fraction = step_index[None, :] * (1.0 / (n_steps - 1.0))[:, None]
+    fraction[np.arange(n_rects), n_steps - 1] = 1.0
+    samples = start[:, :, None, :] + fraction[:, None, :, None] * delta[:, :, None, :]
+    on_object = window.is_object(samples)  # (R, N, steps)
+    on_object &= (step_index[None, :] < n_steps[:, None])[:, None, :]
+    hit = on_object.any(axis=2)
+    first = np.argmax(on_object, axis=2)
+    last = longest - 1 - np.argmax(on_object[..., ::-1], axis=2)
+    c1 = np.take_along_axis(samples, first[..., None, None], axis=2)[:, :, 0]
+    c2 = np.take_along_axis(samples, last[..., None, None], axis=2)[:, :, 0]
 
-    n1, defined1 = window.normals(c1)
-    n2, defined2 = window.normals(c2)
+    flat = n_rects * n_pairs
+    c1f, c2f = c1.reshape(flat, 2), c2.reshape(flat, 2)
+    n1, defined1 = window.normals(c1f)
+    n2, defined2 = window.normals(c2f)
     # 3-D contacts, and normals as the difference of mapped points one pixel
-    # apart, all in the grasp plane.
-    c1_3d = plane.intersect(c1, grasp_height_m, intrinsics)
-    c2_3d = plane.intersect(c2, grasp_height_m, intrinsics)
-    n1_3d = plane.intersect(c1 + n1, grasp_height_m, intrinsics) - c1_3d
-    n2_3d = plane.intersect(c2 + n2, grasp_height_m, intrinsics) - c2_3d
+    # apart, all in the grasp plane; one intersection for all six kinds.
+    heights = np.repeat(grasp_heights_m, n_pairs)
+    mapped = plane.intersect(
+        np.concatenate([c1f, c2f, c1f + n1, c2f + n2, end.reshape(flat, 2),
+                        start.reshape(flat, 2)]),
+        np.tile(heights, 6), intrinsics).reshape(6, flat, 3)
+    c1_3d, c2_3d = mapped[0], mapped[1]
+    n1_3d, n2_3d = mapped[2] - c1_3d, mapped[3] - c2_3d
     closing = c2_3d - c1_3d
     closing_length = np.linalg.norm(closing, axis=1)
     # A pair touching the object at a single point closes along its sampled line.
-    fallback = (
-        plane.intersect(end, grasp_height_m, intrinsics)
-        - plane.intersect(start, grasp_height_m, intrinsics)
-    )
-    closing = np.where((closing_length > 1e-9)[:, None], closing, fallback)
+    closing = np.where((closing_length > 1e-9)[:, None], closing, mapped[4] - mapped[5])
     closing /= np.linalg.norm(closing, axis=1)[:, None]
     cos1 = np.abs(np.sum(closing * n1_3d, axis=1)) / np.maximum(
         np.linalg.norm(n1_3d, axis=1), 1e-12
@@ -188,10 +242,11 @@ def grasp_quality(
     cos2 = np.abs(np.sum(closing * n2_3d, axis=1)) / np.maximum(
         np.linalg.norm(n2_3d, axis=1), 1e-12
     )
-    scores = np.where(hit & defined1 & defined2, cos1 * cos2, 0.0)
-    contacts = np.stack([c1, c2], axis=1)
+    hit_flat = hit.reshape(flat)
+    scores = np.where(hit_flat & defined1 & defined2, cos1 * cos2, 0.0).reshape(n_rects, n_pairs)
+    contacts = np.stack([c1, c2], axis=2)
     contacts[~hit] = np.nan
-    return QualityResult(float(scores.mean()), scores, contacts, ~hit)
+    return scores, contacts, ~hit
 
 
 def finger_strips_px(rect: GraspRectangle, finger_thickness_px: float) -> np.ndarray:
@@ -234,3 +289,41 @@ def points_in_convex_polygon(points: np.ndarray, corners: np.ndarray) -> np.ndar
     offsets = points[:, None, :] - corners[None, :, :]
     cross = edges[None, :, 0] * offsets[..., 1] - edges[None, :, 1] * offsets[..., 0]
     return (cross >= 0).all(axis=1) | (cross <= 0).all(axis=1)
+
+
+def batch_finger_strips(rects: RectangleBatch, finger_thickness_px: np.ndarray) -> np.ndarray:
+    """The corners (R, 2, 4, 2) [px] of every rectangle's two finger strips,
+    as :func:`finger_strips_px` gives them, with thicknesses (R,) [px]."""
+    half_w, half_h = rects.widths_px / 2.0, rects.heights_px / 2.0
+    outer = half_w + np.maximum(finger_thickness_px, 1.0)
+    s = np.stack([np.stack([half_w, outer, outer, half_w], axis=1),
+                  np.stack([-half_w, -outer, -outer, -half_w], axis=1)], axis=1)
+    t = np.stack([-half_h, -half_h, half_h, half_h], axis=1)
+    return rects.to_image(s, np.broadcast_to(t[:, None, :], s.shape))
+
+
+def batch_polygon_area(corners: np.ndarray) -> np.ndarray:
+    """Areas (...) of simple polygons (..., n, 2), in coordinate units squared."""
+    x, y = corners[..., 0], corners[..., 1]
+    rolled_x, rolled_y = np.roll(x, -1, axis=-1), np.roll(y, -1, axis=-1)
+    return 0.5 * np.abs((x * rolled_y).sum(axis=-1) - (y * rolled_x).sum(axis=-1))
+
+
+def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
+                          eligible: np.ndarray) -> np.ndarray:
+    """How many of ``points`` (M, 2) lie in each convex quadrilateral
+    ``corners`` (Q, 4, 2), counting only the points ``eligible`` (Q, M) for
+    it -> (Q,) integers. A bounding-box test first keeps the exact
+    edge test (that of :func:`points_in_convex_polygon`) to the few points
+    near each quadrilateral."""
+    low, high = corners.min(axis=1), corners.max(axis=1)
+    x, y = points[None, :, 0], points[None, :, 1]
+    near = (eligible & (x >= low[:, 0, None]) & (x <= high[:, 0, None])
+            & (y >= low[:, 1, None]) & (y <= high[:, 1, None]))
+    quad, index = np.nonzero(near)
+    quad_corners = corners[quad]  # (P, 4, 2)
+    edges = np.roll(quad_corners, -1, axis=1) - quad_corners
+    offsets = points[index][:, None, :] - quad_corners
+    cross = edges[..., 0] * offsets[..., 1] - edges[..., 1] * offsets[..., 0]
+    inside = (cross >= 0).all(axis=1) | (cross <= 0).all(axis=1)
+    return np.bincount(quad[inside], minlength=corners.shape[0])

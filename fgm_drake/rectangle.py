@@ -97,3 +97,68 @@ def rectangle_from_gaussian(
         width_px=width,
         height_px=height_ratio * width,
     )
+
+
+@dataclass(frozen=True)
+class RectangleBatch:
+    """R grasping rectangles as arrays, to judge them together.
+
+    ``centers_px`` (R, 2) [px]; ``angles_rad`` (R,) closing angles and their
+    ``cos``, ``sin``; ``widths_px``, ``heights_px`` (R,) [px]. The axes are taken from
+    ``math.cos``/``math.sin`` of each angle, as :class:`GraspRectangle` does,
+    so both give the same pixels to the last bit.
+    """
+
+    centers_px: np.ndarray
+    angles_rad: np.ndarray
+    cos: np.ndarray
+    sin: np.ndarray
+    widths_px: np.ndarray
+    heights_px: np.ndarray
+
+    @classmethod
+    def of(cls, rectangles: list[GraspRectangle]) -> RectangleBatch:
+        return cls(
+            np.array([r.center_px for r in rectangles], dtype=float).reshape(-1, 2),
+            np.array([r.angle_rad for r in rectangles], dtype=float),
+            np.array([math.cos(r.angle_rad) for r in rectangles]),
+            np.array([math.sin(r.angle_rad) for r in rectangles]),
+            np.array([r.width_px for r in rectangles], dtype=float),
+            np.array([r.height_px for r in rectangles], dtype=float),
+        )
+
+    def __len__(self) -> int:
+        return self.widths_px.shape[0]
+
+    def to_image(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Pixels (R, ..., 2) of rectangle coordinates ``s``, ``t`` (R, ...) [px]."""
+        extra = (None,) * (np.ndim(s) - 1)
+        cos = self.cos[(slice(None), *extra)]
+        sin = self.sin[(slice(None), *extra)]
+        out = np.empty((*np.shape(s), 2))
+        # centre + s * closing_axis + t * jaw_axis, in GraspRectangle's order.
+        out[..., 0] = self.centers_px[(slice(None), *extra, 0)] + s * cos + t * -sin
+        out[..., 1] = self.centers_px[(slice(None), *extra, 1)] + s * sin + t * cos
+        return out
+
+    def to_local(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Coordinates ``(s, t)`` (R, M) [px] of pixels ``uv``: (M, 2), the
+        same pixels for every rectangle, or (R, M, 2), each rectangle its own."""
+        uv = np.asarray(uv, dtype=float)
+        if uv.ndim == 2:
+            uv = uv[None]
+        du = uv[..., 0] - self.centers_px[:, 0, None]
+        dv = uv[..., 1] - self.centers_px[:, 1, None]
+        cos, sin = self.cos[:, None], self.sin[:, None]
+        return du * cos + dv * sin, du * -sin + dv * cos
+
+    def take(self, index: np.ndarray) -> RectangleBatch:
+        """The rectangles at ``index`` (an integer array), as a batch."""
+        return RectangleBatch(self.centers_px[index], self.angles_rad[index], self.cos[index],
+                              self.sin[index], self.widths_px[index], self.heights_px[index])
+
+    def rectangle(self, index: int) -> GraspRectangle:
+        """Rectangle ``index`` as a :class:`GraspRectangle`."""
+        return GraspRectangle((float(self.centers_px[index, 0]), float(self.centers_px[index, 1])),
+                              float(self.angles_rad[index]), float(self.widths_px[index]),
+                              float(self.heights_px[index]))
