@@ -56,9 +56,23 @@ class SupportPlane:
         return rays * ((height_m - self.offset_m) / along)[:, None]
 
 
+def median(values: np.ndarray) -> float:
+    """``np.median`` of a 1-D array (the same number), without its overhead."""
+    n = values.shape[0]
+    middle = n // 2
+    if n % 2:
+        return float(np.partition(values, middle)[middle])
+    low, high = np.partition(values, (middle - 1, middle))[middle - 1:middle + 1]
+    return float((low + high) / 2.0)
+
+
 def fit_plane(points_C: np.ndarray) -> tuple[np.ndarray, float] | None:
     """Least-squares plane through points (N, 3) [m], with one pass of
-    outlier rejection; ``(normal, offset)`` facing the camera, or None."""
+    outlier rejection; ``(normal, offset)`` facing the camera, or None.
+
+    The normal is the eigenvector of the smallest eigenvalue of the points'
+    3 x 3 scatter matrix (the last right-singular vector of the centred
+    points, for the cost of a 3 x 3 problem)."""
     if points_C.shape[0] < _MIN_PLANE_POINTS:
         return None
     keep = np.ones(points_C.shape[0], dtype=bool)
@@ -68,15 +82,16 @@ def fit_plane(points_C: np.ndarray) -> tuple[np.ndarray, float] | None:
         chosen = points_C[keep]
         if chosen.shape[0] < _MIN_PLANE_POINTS:
             return None
-        centroid = chosen.mean(axis=0)
-        _, _, vt = np.linalg.svd(chosen - centroid, full_matrices=False)
-        normal = vt[2]
+        centroid = np.add.reduce(chosen, axis=0) / chosen.shape[0]
+        centred = chosen - centroid
+        _, eigenvectors = np.linalg.eigh(centred.T @ centred)
+        normal = eigenvectors[:, 0]
         # Face the camera (origin): the height of the origin is positive.
         if -normal @ centroid < 0:
             normal = -normal
         offset = float(-normal @ centroid)
         residual = np.abs(points_C @ normal + offset)
-        spread = 1.4826 * np.median(residual[keep]) + 1e-4
+        spread = 1.4826 * median(residual[keep]) + 1e-4
         keep = residual < 3.0 * spread
     return normal, offset
 
@@ -102,7 +117,7 @@ def support_plane(
         normal, offset = fit
         axis_cosine = float(-normal[2])
         object_heights = object_points_C @ normal + offset
-        if axis_cosine > _MIN_FACING_COSINE and np.median(object_heights) > 0:
+        if axis_cosine > _MIN_FACING_COSINE and median(object_heights) > 0:
             return SupportPlane(normal, offset, fitted=True)
         logger.info(
             "support plane rejected (normal . -z = %.2f, median object height %.4f m)",

@@ -27,7 +27,6 @@ from fgm_drake.mixture import ConvergenceWarning, FuzzyGaussianMixture, split_wi
 from fgm_drake.quality import (
     MaskWindow,
     batch_finger_strips,
-    batch_polygon_area,
     batch_quality,
     count_points_in_quads,
     finger_overlap_px,
@@ -224,12 +223,18 @@ def _ring_points(
     return back_project_pixels(uv, depth[rows, cols], intrinsics)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of two 3-vectors, without its per-call overhead."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def _plane_basis(normal: np.ndarray) -> np.ndarray:
     """Two orthonormal axes (3, 2) spanning the plane with this normal."""
     helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(normal, helper)
+    e1 = _cross(normal, helper)
     e1 /= np.linalg.norm(e1)
-    return np.column_stack([e1, np.cross(normal, e1)])
+    return np.column_stack([e1, _cross(normal, e1)])
 
 
 def _subsample(count: int, limit: int, rng: np.random.Generator) -> np.ndarray | slice:
@@ -253,11 +258,11 @@ class _Scene:
         config: PlannerConfig,
         rng: np.random.Generator,
     ) -> None:
-        rows = np.flatnonzero(mask.any(axis=1))
-        cols = np.flatnonzero(mask.any(axis=0))
+        # The mask's bounding box: columns u_min.., rows v_min.. [px].
+        u_min, v_min, box_w, box_h = cv2.boundingRect(mask.view(np.uint8))
         margin = max(_RING_OUTER_PX, int(math.ceil(3 * config.normal_smoothing_px)) + 2)
-        v0, v1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, mask.shape[0])
-        u0, u1 = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, mask.shape[1])
+        v0, v1 = max(v_min - margin, 0), min(v_min + box_h + margin, mask.shape[0])
+        u0, u1 = max(u_min - margin, 0), min(u_min + box_w + margin, mask.shape[1])
         origin = (int(u0), int(v0))
         mask_c = np.ascontiguousarray(mask[v0:v1, u0:u1])
         depth_c = depth[v0:v1, u0:u1]
@@ -288,7 +293,7 @@ class _Scene:
             _ring_points(mask_c, valid_c, depth_c, origin, intrinsics, rng), object_points
         )
         self.object_heights = self.plane.height(object_points)
-        by_height = np.argsort(self.object_heights, kind="stable")
+        by_height = np.argsort(self.object_heights)
         self._heights_sorted = self.object_heights[by_height]
         self._uv_by_height = self.object_uv[by_height]
         self.object_depths_m = object_points[:, 2]
@@ -336,19 +341,24 @@ class _Scene:
         a hole's inner wall is not mistaken for free space. Thicknesses,
         tops and fingertips are (R,) [px, m, m].
         """
-        strips = batch_finger_strips(rects, finger_thickness_px)  # (R, 2, 4, 2)
+        strips, strip_area = batch_finger_strips(rects, finger_thickness_px)  # (R, 2, 4, 2)
         if method == "pixels":
             counted = [finger_overlap_px(rects.rectangle(i), self.window,
                                          float(finger_thickness_px[i]))
                        for i in range(len(rects))]
             return (np.array([c[0] for c in counted], dtype=np.int64),
                     np.array([c[1] for c in counted], dtype=np.int64))
-        area = np.rint(batch_polygon_area(strips).sum(axis=1)).astype(np.int64)
+        area = np.rint(strip_area).astype(np.int64)
         corners = self.plane.intersect(strips.reshape(-1, 2), np.repeat(top_m, 8),
                                        self.intrinsics) @ self._plane_basis
-        above = self.object_heights[None, :] > (fingertips_m - _FINGER_HEIGHT_MARGIN_M)[:, None]
+        floor = fingertips_m - _FINGER_HEIGHT_MARGIN_M
+        heights = self.object_heights
+
+        def above_fingertips(strip: np.ndarray, point: np.ndarray) -> np.ndarray:
+            return heights[point] > floor[strip // 2]
+
         hits = count_points_in_quads(self.object_in_plane, corners.reshape(-1, 4, 2),
-                                     np.repeat(above, 2, axis=0))
+                                     above_fingertips)
         hits = hits.reshape(-1, 2).sum(axis=1)
         return np.rint(hits * self.pixels_per_point).astype(np.int64), area
 
@@ -408,7 +418,7 @@ class _Scene:
         y = p_ends[1] - p_ends[0]
         y -= (y @ z) * z
         y /= np.linalg.norm(y)
-        x = np.cross(y, z)
+        x = _cross(y, z)
         X_CG = np.eye(4)
         X_CG[:3, :3] = np.column_stack([x, y, z])
         X_CG[:3, 3] = p_CG

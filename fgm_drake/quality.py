@@ -24,7 +24,8 @@ model, so a tilted camera is handled.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -46,13 +47,22 @@ class MaskWindow:
     """The object mask cropped to the part that matters, with its normals.
 
     ``origin_px`` (u, v) [px] is the top-left of the crop in the image. Pixels
-    outside the crop are background.
+    outside the crop are background. ``smooth`` (h, w) float32 is the
+    Gaussian-smoothed mask; its gradient (as ``np.gradient`` takes it) is
+    evaluated only at the pixels asked for.
     """
 
     mask: np.ndarray
-    normal_u: np.ndarray
-    normal_v: np.ndarray
+    smooth: np.ndarray
     origin_px: tuple[int, int]
+    # The mask with a background border one pixel wide, flattened, so a
+    # lookup clamps indices instead of testing them.
+    _padded: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        padded = np.zeros((self.mask.shape[0] + 2, self.mask.shape[1] + 2), bool)
+        padded[1:-1, 1:-1] = self.mask
+        object.__setattr__(self, "_padded", padded.ravel())
 
     @classmethod
     def from_crop(cls, crop: np.ndarray, origin_px: tuple[int, int], smoothing_px: float):
@@ -62,8 +72,7 @@ class MaskWindow:
         smooth = cv2.GaussianBlur(
             crop.astype(np.float32), (0, 0), sigmaX=smoothing_px, borderType=cv2.BORDER_CONSTANT
         )
-        grad_v, grad_u = np.gradient(smooth)
-        return cls(crop, -grad_u, -grad_v, origin_px)
+        return cls(crop, smooth, origin_px)
 
     def lookup(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Nearest crop indices of pixels ``uv`` (..., 2) and whether each lies
@@ -75,20 +84,52 @@ class MaskWindow:
 
     def is_object(self, uv: np.ndarray) -> np.ndarray:
         """Whether each pixel ``uv`` (..., 2) is an object pixel."""
-        index, inside = self.lookup(uv)
-        return inside & self.mask[index[..., 0], index[..., 1]]
+        return self.is_object_at(uv[..., 0], uv[..., 1])
+
+    def is_object_at(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Whether each pixel at columns ``u`` and rows ``v`` (same shapes) [px]
+        is an object pixel."""
+        height, width = self.mask.shape
+        # Column and row in the padded mask; as unsigned integers every
+        # index off the crop, before it too, clamps onto the border.
+        col = np.rint(u).astype(np.int64)
+        col -= self.origin_px[0] - 1
+        row = np.rint(v).astype(np.int64)
+        row -= self.origin_px[1] - 1
+        col = np.minimum(col.view(np.uint64), width + 1)
+        row = np.minimum(row.view(np.uint64), height + 1)
+        row *= width + 2
+        row += col
+        return self._padded[row]
 
     def normals(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Outward image normals (N, 2), unit length, at pixels ``uv`` (N, 2),
         and whether each is defined (the gradient there is not ~0)."""
-        index, inside = self.lookup(uv)
-        n = np.stack(
-            [self.normal_u[index[:, 0], index[:, 1]], self.normal_v[index[:, 0], index[:, 1]]],
-            axis=1,
-        )
-        length = np.linalg.norm(n, axis=1)
+        height, width = self.smooth.shape
+        index = np.rint(uv).astype(np.int64)
+        col = index[:, 0] - self.origin_px[0]
+        row = index[:, 1] - self.origin_px[1]
+        inside = (row >= 0) & (row < height) & (col >= 0) & (col < width)
+        col[~inside] = 0
+        row[~inside] = 0
+        flat = self.smooth.ravel()
+        # np.gradient: central differences inside, one-sided at the edges.
+        left, right = np.maximum(col - 1, 0), np.minimum(col + 1, width - 1)
+        up, down = np.maximum(row - 1, 0), np.minimum(row + 1, height - 1)
+        base = row * width
+        n = np.empty((uv.shape[0], 2), np.float32)
+        n[:, 0] = flat[base + left] - flat[base + right]
+        n[:, 0] /= (right - left).astype(np.float32)
+        n[:, 1] = flat[up * width + col] - flat[down * width + col]
+        n[:, 1] /= (down - up).astype(np.float32)
+        length = np.sqrt((n * n).sum(axis=1))
         defined = inside & (length > _MIN_GRADIENT)
         return n / np.where(defined, length, 1.0)[:, None], defined
+
+
+def _row_norms(x: np.ndarray) -> np.ndarray:
+    """Euclidean norms (N,) of the rows of ``x`` (N, d), as np.linalg.norm(axis=1)."""
+    return np.sqrt((x * x).sum(axis=1))
 
 
 @dataclass(frozen=True)
@@ -192,8 +233,8 @@ def batch_pair_scores(
     """
     n_rects, n_pairs = p1.shape[:2]
     if contact_model == "line":
-        s_p1, _ = rects.to_local(p1)
-        s_p2, _ = rects.to_local(p2)
+        s_p1 = rects.along(p1)
+        s_p2 = rects.along(p2)
         span = s_p2 - s_p1  # > 0: S3 lies a third of the width beyond S1
         half_w = (rects.widths_px / 2.0)[:, None]
         direction = p2 - p1
@@ -209,44 +250,49 @@ def batch_pair_scores(
     step_index = np.arange(longest, dtype=float)
     fraction = step_index[None, :] * (1.0 / (n_steps - 1.0))[:, None]
     fraction[np.arange(n_rects), n_steps - 1] = 1.0
-    samples = start[:, :, None, :] + fraction[:, None, :, None] * delta[:, :, None, :]
-    on_object = window.is_object(samples)  # (R, N, steps)
-    on_object &= (step_index[None, :] < n_steps[:, None])[:, None, :]
-    hit = on_object.any(axis=2)
-    first = np.argmax(on_object, axis=2)
-    last = longest - 1 - np.argmax(on_object[..., ::-1], axis=2)
-    c1 = np.take_along_axis(samples, first[..., None, None], axis=2)[:, :, 0]
-    c2 = np.take_along_axis(samples, last[..., None, None], axis=2)[:, :, 0]
-
     flat = n_rects * n_pairs
-    c1f, c2f = c1.reshape(flat, 2), c2.reshape(flat, 2)
-    n1, defined1 = window.normals(c1f)
-    n2, defined2 = window.normals(c2f)
+    # Sample pixels (R N, steps) along every line: start + fraction * delta.
+    fraction = fraction[:, None, :]
+    u = (start[..., 0, None] + fraction * delta[..., 0, None]).reshape(flat, longest)
+    v = (start[..., 1, None] + fraction * delta[..., 1, None]).reshape(flat, longest)
+    on_object = window.is_object_at(u, v)
+    if longest > n_steps.min():
+        on_object &= np.repeat(step_index[None, :] < n_steps[:, None], n_pairs, axis=0)
+    hit = on_object.any(axis=1)
+    first = np.argmax(on_object, axis=1)
+    last = longest - 1 - np.argmax(on_object[:, ::-1], axis=1)
+    pair = np.arange(flat)
+    c1 = np.stack([u[pair, first], v[pair, first]], axis=1)
+    c2 = np.stack([u[pair, last], v[pair, last]], axis=1)
+
+    normals, defined = window.normals(np.concatenate([c1, c2]))
+    n1, n2 = normals[:flat], normals[flat:]
+    defined1, defined2 = defined[:flat], defined[flat:]
     # 3-D contacts, and normals as the difference of mapped points one pixel
     # apart, all in the grasp plane; one intersection for all six kinds.
     heights = np.repeat(grasp_heights_m, n_pairs)
     mapped = plane.intersect(
-        np.concatenate([c1f, c2f, c1f + n1, c2f + n2, end.reshape(flat, 2),
+        np.concatenate([c1, c2, c1 + n1, c2 + n2, end.reshape(flat, 2),
                         start.reshape(flat, 2)]),
         np.tile(heights, 6), intrinsics).reshape(6, flat, 3)
     c1_3d, c2_3d = mapped[0], mapped[1]
     n1_3d, n2_3d = mapped[2] - c1_3d, mapped[3] - c2_3d
     closing = c2_3d - c1_3d
-    closing_length = np.linalg.norm(closing, axis=1)
+    closing_length = _row_norms(closing)
     # A pair touching the object at a single point closes along its sampled line.
     closing = np.where((closing_length > 1e-9)[:, None], closing, mapped[4] - mapped[5])
-    closing /= np.linalg.norm(closing, axis=1)[:, None]
+    closing /= _row_norms(closing)[:, None]
     cos1 = np.abs(np.sum(closing * n1_3d, axis=1)) / np.maximum(
-        np.linalg.norm(n1_3d, axis=1), 1e-12
+        _row_norms(n1_3d), 1e-12
     )
     cos2 = np.abs(np.sum(closing * n2_3d, axis=1)) / np.maximum(
-        np.linalg.norm(n2_3d, axis=1), 1e-12
+        _row_norms(n2_3d), 1e-12
     )
-    hit_flat = hit.reshape(flat)
-    scores = np.where(hit_flat & defined1 & defined2, cos1 * cos2, 0.0).reshape(n_rects, n_pairs)
-    contacts = np.stack([c1, c2], axis=2)
+    scores = np.where(hit & defined1 & defined2, cos1 * cos2, 0.0).reshape(n_rects, n_pairs)
+    contacts = np.stack([c1, c2], axis=1)
     contacts[~hit] = np.nan
-    return scores, contacts, ~hit
+    missed = ~hit.reshape(n_rects, n_pairs)
+    return scores, contacts.reshape(n_rects, n_pairs, 2, 2), missed
 
 
 def finger_strips_px(rect: GraspRectangle, finger_thickness_px: float) -> np.ndarray:
@@ -291,36 +337,39 @@ def points_in_convex_polygon(points: np.ndarray, corners: np.ndarray) -> np.ndar
     return (cross >= 0).all(axis=1) | (cross <= 0).all(axis=1)
 
 
-def batch_finger_strips(rects: RectangleBatch, finger_thickness_px: np.ndarray) -> np.ndarray:
+def batch_finger_strips(rects: RectangleBatch, finger_thickness_px: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
     """The corners (R, 2, 4, 2) [px] of every rectangle's two finger strips,
-    as :func:`finger_strips_px` gives them, with thicknesses (R,) [px]."""
+    as :func:`finger_strips_px` gives them, with thicknesses (R,) [px], and
+    the two strips' total area (R,) [px^2]."""
     half_w, half_h = rects.widths_px / 2.0, rects.heights_px / 2.0
-    outer = half_w + np.maximum(finger_thickness_px, 1.0)
-    s = np.stack([np.stack([half_w, outer, outer, half_w], axis=1),
-                  np.stack([-half_w, -outer, -outer, -half_w], axis=1)], axis=1)
-    t = np.stack([-half_h, -half_h, half_h, half_h], axis=1)
-    return rects.to_image(s, np.broadcast_to(t[:, None, :], s.shape))
-
-
-def batch_polygon_area(corners: np.ndarray) -> np.ndarray:
-    """Areas (...) of simple polygons (..., n, 2), in coordinate units squared."""
-    x, y = corners[..., 0], corners[..., 1]
-    rolled_x, rolled_y = np.roll(x, -1, axis=-1), np.roll(y, -1, axis=-1)
-    return 0.5 * np.abs((x * rolled_y).sum(axis=-1) - (y * rolled_x).sum(axis=-1))
+    thickness = np.maximum(finger_thickness_px, 1.0)
+    outer = half_w + thickness
+    s = np.empty((len(rects), 2, 4))
+    s[:, 0, 0] = s[:, 0, 3] = half_w
+    s[:, 0, 1] = s[:, 0, 2] = outer
+    s[:, 1] = -s[:, 0]
+    t = np.empty_like(s)
+    t[..., :2] = -half_h[:, None, None]
+    t[..., 2:] = half_h[:, None, None]
+    return rects.to_image(s, t), 2.0 * thickness * rects.heights_px
 
 
 def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
-                          eligible: np.ndarray) -> np.ndarray:
+                          eligible: Callable[[np.ndarray, np.ndarray], np.ndarray]
+                          ) -> np.ndarray:
     """How many of ``points`` (M, 2) lie in each convex quadrilateral
-    ``corners`` (Q, 4, 2), counting only the points ``eligible`` (Q, M) for
-    it -> (Q,) integers. A bounding-box test first keeps the exact
-    edge test (that of :func:`points_in_convex_polygon`) to the few points
-    near each quadrilateral."""
+    ``corners`` (Q, 4, 2), counting point ``m`` for quadrilateral ``q`` only
+    where ``eligible(q, m)`` (integer arrays in, bool array out) -> (Q,).
+    A bounding-box test first keeps the exact edge test (that of
+    :func:`points_in_convex_polygon`) to the few points near each one."""
     low, high = corners.min(axis=1), corners.max(axis=1)
     x, y = points[None, :, 0], points[None, :, 1]
-    near = (eligible & (x >= low[:, 0, None]) & (x <= high[:, 0, None])
+    near = ((x >= low[:, 0, None]) & (x <= high[:, 0, None])
             & (y >= low[:, 1, None]) & (y <= high[:, 1, None]))
     quad, index = np.nonzero(near)
+    keep = eligible(quad, index)
+    quad, index = quad[keep], index[keep]
     quad_corners = corners[quad]  # (P, 4, 2)
     edges = np.roll(quad_corners, -1, axis=1) - quad_corners
     offsets = points[index][:, None, :] - quad_corners

@@ -152,6 +152,12 @@ class RectangleBatch:
         cos, sin = self.cos[:, None], self.sin[:, None]
         return du * cos + dv * sin, du * -sin + dv * cos
 
+    def along(self, uv: np.ndarray) -> np.ndarray:
+        """Coordinate ``s`` (R, M) [px] along each closing axis of pixels
+        ``uv`` (R, M, 2), rectangle ``r`` for its own pixels ``uv[r]``."""
+        return ((uv[..., 0] - self.centers_px[:, 0, None]) * self.cos[:, None]
+                + (uv[..., 1] - self.centers_px[:, 1, None]) * self.sin[:, None])
+
     def take(self, index: np.ndarray) -> RectangleBatch:
         """The rectangles at ``index`` (an integer array), as a batch."""
         return RectangleBatch(self.centers_px[index], self.angles_rad[index], self.cos[index],
