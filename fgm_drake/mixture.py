@@ -14,8 +14,17 @@ counts compare fairly. The loop is the one of scikit-learn's
 ``GaussianMixture`` (E-step, M-step, then the test on the likelihood of the
 parameters the E-step used), so that normal EM matches it to rounding.
 
-Points are 2-D (image pixels), which lets every 2 x 2 inverse and
-determinant be written out in closed form, vectorised over components.
+Numerics follow scikit-learn's mixture module: a log-space E-step
+(weighted log-probabilities minus their logsumexp), each covariance through
+its Cholesky factor (the Mahalanobis distance by forward substitution, the
+log-determinant from the factor's diagonal), never an explicit inverse
+covariance; ``reg_covar`` on the diagonals and ``10 eps`` on the totals.
+Points are 2-D (image pixels), so the 2 x 2 factors are written out in
+closed form, vectorised over components. An iteration is a handful of array
+operations: the substitution for all components is one (2K, 3) x (3, n)
+product on homogeneous points, and the M-step's moments one (K, n) x (n, 6)
+product with the points' monomials (1, x, y, x^2, xy, y^2), on points
+centred about their mean so that the raw moments lose no digits.
 """
 
 from __future__ import annotations
@@ -24,10 +33,14 @@ import math
 import warnings
 
 import numpy as np
-from scipy.cluster.vq import kmeans2
 
 _LOG_2PI = math.log(2.0 * math.pi)
 _EPS = 10.0 * np.finfo(float).eps
+_NOT_POSITIVE_DEFINITE = (
+    "fitting the mixture failed: a component's covariance is not positive definite (it "
+    "collapsed onto too few points); decrease n_components, increase reg_covar, or give "
+    "more points"
+)
 
 
 class ConvergenceWarning(UserWarning):
@@ -43,16 +56,124 @@ def _check_points(X: object) -> np.ndarray:
     return X
 
 
+def _cholesky_factors(covariances: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Lower Cholesky factors ``L = [[l11, 0], [l21, l22]]`` of (K, 2, 2)
+    covariances, as three (K,) arrays; ValueError when one is not positive
+    definite."""
+    a, b, c = covariances[:, 0, 0], covariances[:, 1, 0], covariances[:, 1, 1]
+    l11 = np.sqrt(np.maximum(a, 0.0))
+    l21 = b / np.where(l11 > 0, l11, 1.0)
+    schur = c - l21 * l21
+    l22 = np.sqrt(np.maximum(schur, 0.0))
+    # NaN fails these tests too.
+    if not ((a > 0).all() and (schur > 0).all()):
+        raise ValueError(_NOT_POSITIVE_DEFINITE)
+    return l11, l21, l22
+
+
 def _log_gaussian_prob(X: np.ndarray, means: np.ndarray, covariances: np.ndarray) -> np.ndarray:
-    """``log N(x_t | mu_i, Sigma_i)`` for points (n, 2) and K components -> (K, n)."""
-    a = covariances[:, 0, 0][:, None]
-    b = covariances[:, 0, 1][:, None]
-    c = covariances[:, 1, 1][:, None]
-    det = a * c - b * b
-    dx = X[None, :, 0] - means[:, 0][:, None]
-    dy = X[None, :, 1] - means[:, 1][:, None]
-    mahalanobis = (c * dx * dx - 2.0 * b * dx * dy + a * dy * dy) / det
-    return -_LOG_2PI - 0.5 * np.log(det) - 0.5 * mahalanobis
+    """``log N(x_t | mu_i, Sigma_i)`` for points (n, 2) and K components -> (K, n).
+
+    ``L y = x - mu`` is solved by forward substitution; the Mahalanobis
+    distance is ``|y|^2`` and ``log det Sigma = 2 log(l11 l22)``.
+    """
+    l11, l21, l22 = _cholesky_factors(covariances)
+    y1 = (X[None, :, 0] - means[:, 0, None]) / l11[:, None]
+    y2 = (X[None, :, 1] - means[:, 1, None] - l21[:, None] * y1) / l22[:, None]
+    return (-_LOG_2PI - np.log(l11 * l22))[:, None] - 0.5 * (y1 * y1 + y2 * y2)
+
+
+def _component_terms(
+    weights: list[float], means: list[list[float]], covariances: list[list[list[float]]]
+) -> tuple[np.ndarray, np.ndarray]:
+    """What the E-step needs of K components, in plain floats (K is small,
+    so Python arithmetic beats many tiny array operations):
+
+    - maps (2K, 3): rows ``2i``, ``2i + 1`` take homogeneous points
+      ``[x, y, 1]`` to ``y = L_i^-1 (x - mu_i)``, the forward substitution
+      ``y1 = (x - mu_x) / l11``, ``y2 = (y - mu_y - l21 y1) / l22`` written
+      out as coefficients of the Cholesky factor ``L_i``;
+    - constants (K,): ``log w_i - log 2 pi - log(l11 l22)``, where
+      ``l11 l22 = sqrt(det Sigma_i)``.
+
+    Raises ValueError when a covariance is not positive definite.
+    """
+    maps, constants = [], []
+    for weight, (mx, my), ((a, b), (_, c)) in zip(weights, means, covariances, strict=True):
+        l11 = math.sqrt(a) if a > 0 else math.nan
+        l21 = b / l11
+        schur = c - l21 * l21
+        if not schur > 0:  # NaN fails too
+            raise ValueError(_NOT_POSITIVE_DEFINITE)
+        l22 = math.sqrt(schur)
+        inv11, inv22 = 1.0 / l11, 1.0 / l22
+        cross = -l21 * inv11 * inv22
+        maps.append((inv11, 0.0, -mx * inv11))
+        maps.append((cross, inv22, -my * inv22 - mx * cross))
+        constants.append(math.log(weight / (l11 * l22)) - _LOG_2PI if weight > 0 else -math.inf)
+    return np.array(maps), np.array(constants)
+
+
+def _e_step(points_h: np.ndarray, maps: np.ndarray, constants: np.ndarray, method: str,
+            fuzziness: float) -> tuple[float, np.ndarray]:
+    """Mean log-likelihood of homogeneous points ``points_h`` (3, n) and the
+    M-step's point weights (K, n), from :func:`_component_terms`.
+
+    The weighted log-probabilities are ``constants - |y|^2 / 2``, all
+    components' ``y`` from one (2K, 3) x (3, n) product. EM's weights are
+    the posteriors ``exp(wlp - logsumexp(wlp))``; fuzzy EM's are ``u^m``
+    with ``log u = s - logsumexp(s)``, ``s = wlp / (m - 1)``. Both shift by
+    the per-point maximum first (the maximum of ``s`` is that of ``wlp``
+    over ``m - 1``, i.e. 0 after the shift), so no exp overflows.
+    """
+    whitened = maps @ points_h  # (2K, n)
+    whitened *= whitened
+    squared = whitened.reshape(constants.shape[0], 2, -1)
+    weighted_log_prob = squared[:, 0] + squared[:, 1]
+    weighted_log_prob *= -0.5
+    weighted_log_prob += constants[:, None]
+    top = weighted_log_prob.max(axis=0)
+    weighted_log_prob -= top  # each column's maximum is now 0
+    exp_shifted = np.exp(weighted_log_prob)
+    total = exp_shifted.sum(axis=0)
+    log_likelihood = np.log(total)
+    log_likelihood += top
+    if method == "em":
+        exp_shifted /= total
+        point_weights = exp_shifted
+    else:
+        weighted_log_prob *= 1.0 / (fuzziness - 1.0)
+        weighted_log_prob -= np.log(np.exp(weighted_log_prob).sum(axis=0))
+        weighted_log_prob *= fuzziness
+        point_weights = np.exp(weighted_log_prob)
+    return float(log_likelihood.sum()) / log_likelihood.shape[0], point_weights
+
+
+def _m_step(sums: np.ndarray, reg_covar: float
+            ) -> tuple[list[float], list[list[float]], list[list[list[float]]]]:
+    """Totals (K), means (K x 2) and covariances (K x 2 x 2), as floats, from
+    the point weights' sums (K, 6) of the monomials (:func:`_monomials`):
+    ``mu = S_x / S_1``, ``Sigma = S_xx / S_1 - mu mu^T + reg_covar I`` (Eq.
+    11-12 and 17-18). ``10 eps`` on the totals keeps an empty component
+    from dividing by zero."""
+    totals, means, covariances = [], [], []
+    for s1, sx, sy, sxx, sxy, syy in sums.tolist():
+        total = s1 + _EPS
+        mx, my = sx / total, sy / total
+        cxy = sxy / total - mx * my
+        totals.append(total)
+        means.append([mx, my])
+        covariances.append([[sxx / total - mx * mx + reg_covar, cxy],
+                            [cxy, syy / total - my * my + reg_covar]])
+    return totals, means, covariances
+
+
+def _normalised(totals: list[float]) -> list[float]:
+    """Mixture weights: totals over their sum, summed in order as numpy does."""
+    grand = 0.0
+    for total in totals:
+        grand += total
+    return [total / grand for total in totals]
 
 
 def _logsumexp_rows(values: np.ndarray) -> np.ndarray:
@@ -61,25 +182,25 @@ def _logsumexp_rows(values: np.ndarray) -> np.ndarray:
     return top + np.log(np.exp(values - top).sum(axis=0))
 
 
+def _monomials(X: np.ndarray) -> np.ndarray:
+    """(n, 6) columns ``1, x, y, x^2, xy, y^2`` of points (n, 2)."""
+    features = np.empty((X.shape[0], 6))
+    features[:, 0] = 1.0
+    features[:, 1:3] = X
+    features[:, 3] = X[:, 0] * X[:, 0]
+    features[:, 4] = X[:, 0] * X[:, 1]
+    features[:, 5] = X[:, 1] * X[:, 1]
+    return features
+
+
 def _weighted_moments(
     X: np.ndarray, point_weights: np.ndarray, reg_covar: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """M-step moments: totals (K,), means (K, 2), covariances (K, 2, 2).
-
-    ``point_weights`` (K, n) is the posterior (EM, Eq. 11-12) or ``u^m``
-    (fuzzy EM, Eq. 17-18). ``10 eps`` on the totals keeps an empty component
-    from dividing by zero.
-    """
-    totals = point_weights.sum(axis=1) + _EPS
-    means = (point_weights @ X) / totals[:, None]
-    covariances = np.empty((means.shape[0], 2, 2))
-    dx = X[None, :, 0] - means[:, 0][:, None]
-    dy = X[None, :, 1] - means[:, 1][:, None]
-    wdx = point_weights * dx
-    covariances[:, 0, 0] = (wdx * dx).sum(axis=1) / totals + reg_covar
-    covariances[:, 0, 1] = covariances[:, 1, 0] = (wdx * dy).sum(axis=1) / totals
-    covariances[:, 1, 1] = (point_weights * dy * dy).sum(axis=1) / totals + reg_covar
-    return totals, means, covariances
+    """M-step moments as arrays: totals (K,), means (K, 2), covariances
+    (K, 2, 2), for point weights (K, n) on points ``X`` (n, 2), which should
+    be centred (see the module's note)."""
+    totals, means, covariances = _m_step(point_weights @ _monomials(X), reg_covar)
+    return np.array(totals), np.array(means), np.array(covariances)
 
 
 def single_gaussian(X: np.ndarray, reg_covar: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -92,12 +213,28 @@ def single_gaussian(X: np.ndarray, reg_covar: float = 0.0) -> tuple[np.ndarray, 
 
 
 def _kmeans_plus_plus_labels(X: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
-    """Hard labels (n,) from seeded k-means++ centres and one Lloyd step."""
-    with warnings.catch_warnings():
-        # An empty cluster is handled by the 10 eps on the totals.
-        warnings.simplefilter("ignore")
-        _, labels = kmeans2(X, k, iter=1, minit="++", seed=rng, check_finite=False)
-    return labels
+    """Hard labels (n,): each point's nearest of k seeded k-means++ centres.
+
+    The same draws and labels as ``scipy.cluster.vq.kmeans2(X, k, iter=1,
+    minit="++", seed=rng)`` (which labels by the centres before its one
+    update), without its per-call overhead: the first centre is
+    ``rng.integers(n)``, each next one is drawn with probability
+    proportional to the squared distance to the nearest centre so far, by
+    ``searchsorted`` of ``rng.uniform()`` in the cumulative probabilities.
+    Ties go to the lower centre index.
+    """
+    centres = np.empty((k, 2))
+    centres[0] = X[rng.integers(X.shape[0])]
+    nearest = None
+    for i in range(1, k):
+        diff = X - centres[i - 1]
+        distance = diff[:, 0] * diff[:, 0] + diff[:, 1] * diff[:, 1]
+        nearest = distance if nearest is None else np.minimum(nearest, distance)
+        cumulative = (nearest / nearest.sum()).cumsum()
+        centres[i] = X[int(np.searchsorted(cumulative, rng.uniform()))]
+    du = X[None, :, 0] - centres[:, 0, None]
+    dv = X[None, :, 1] - centres[:, 1, None]
+    return np.argmin(du * du + dv * dv, axis=0)
 
 
 def split_widest(
@@ -201,33 +338,23 @@ class FuzzyGaussianMixture:
         if any(given) and not all(given):
             raise ValueError("give all of weights_init, means_init, covariances_init or none")
 
-    def _initial_parameters(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _initial_parameters(self, X: np.ndarray, centre: np.ndarray
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Weights (K,), means (K, 2) about ``centre`` and covariances (K, 2, 2)
+        to start from: the ones given, or seeded k-means++ labels' moments."""
         k = self.n_components
         if self.means_init is not None:
             weights = np.asarray(self.weights_init, dtype=float).reshape(k)
             means = np.asarray(self.means_init, dtype=float).reshape(k, 2)
             covariances = np.asarray(self.covariances_init, dtype=float).reshape(k, 2, 2)
-            return weights / weights.sum(), means, covariances
+            return weights / weights.sum(), means - centre, covariances
         rng = np.random.default_rng(self.random_state)
         labels = _kmeans_plus_plus_labels(X, k, rng)
         responsibilities = np.zeros((k, X.shape[0]))
         responsibilities[labels, np.arange(X.shape[0])] = 1.0
-        totals, means, covariances = _weighted_moments(X, responsibilities, self.reg_covar)
+        totals, means, covariances = _weighted_moments(X - centre, responsibilities,
+                                                       self.reg_covar)
         return totals / X.shape[0], means, covariances
-
-    def _e_step(
-        self, X: np.ndarray, weights: np.ndarray, means: np.ndarray, covariances: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Mean log-likelihood and the M-step's point weights (K, n)."""
-        weighted_log_prob = _log_gaussian_prob(X, means, covariances) + np.log(weights)[:, None]
-        log_likelihood = _logsumexp_rows(weighted_log_prob)
-        if self.method == "em":
-            point_weights = np.exp(weighted_log_prob - log_likelihood)
-        else:
-            scaled = weighted_log_prob / (self.fuzziness - 1.0)
-            log_membership = scaled - _logsumexp_rows(scaled)
-            point_weights = np.exp(self.fuzziness * log_membership)
-        return float(log_likelihood.mean()), point_weights
 
     def fit(self, X: np.ndarray) -> FuzzyGaussianMixture:
         """Fits the mixture to points ``X`` (n, 2) [px]; returns ``self``."""
@@ -245,20 +372,25 @@ class FuzzyGaussianMixture:
 
         # Work about the data's centre: the moments lose no digits to
         # pixel coordinates in the hundreds.
-        centre = X.mean(axis=0)
+        centre = np.add.reduce(X, axis=0) / X.shape[0]
         Xc = X - centre
-        weights, means, covariances = self._initial_parameters(X)
-        means = means - centre
+        points_h = np.ones((3, X.shape[0]))
+        points_h[:2] = Xc.T
+        monomials = _monomials(Xc)
+        initial = self._initial_parameters(X, centre)
+        weights, means, covariances = (x.tolist() for x in initial)
         lower_bound = -np.inf
         self.converged_ = False
         n_iter = 0
         while n_iter < self.max_iter:
             n_iter += 1
             previous = lower_bound
-            lower_bound, point_weights = self._e_step(Xc, weights, means, covariances)
-            totals, means, covariances = _weighted_moments(Xc, point_weights, self.reg_covar)
+            maps, constants = _component_terms(weights, means, covariances)
+            lower_bound, point_weights = _e_step(points_h, maps, constants, self.method,
+                                                 self.fuzziness)
+            totals, means, covariances = _m_step(point_weights @ monomials, self.reg_covar)
             # Eq. 10 divides by n; Eq. 16 by the total of u^m. Both sum to 1.
-            weights = totals / totals.sum()
+            weights = _normalised(totals)
             if abs(lower_bound - previous) < self.tol:
                 self.converged_ = True
                 break
@@ -269,9 +401,9 @@ class FuzzyGaussianMixture:
                 ConvergenceWarning,
                 stacklevel=2,
             )
-        self.weights_ = weights
-        self.means_ = means + centre
-        self.covariances_ = covariances
+        self.weights_ = np.array(weights)
+        self.means_ = np.array(means) + centre
+        self.covariances_ = np.array(covariances)
         self.n_iter_ = n_iter
         self.lower_bound_ = lower_bound
         return self

@@ -150,3 +150,41 @@ def test_bad_arguments_are_named(kwargs, X, match):
 def test_unfitted_model_says_so():
     with pytest.raises(RuntimeError, match="not fitted"):
         FuzzyGaussianMixture(2).predict(np.zeros((3, 2)))
+
+
+@pytest.mark.parametrize("k", [2, 3, 5])
+@pytest.mark.parametrize("integer", [True, False])
+def test_kmeans_plus_plus_labels_equal_scipy_kmeans2(k, integer):
+    # The planner's seeding replaces scipy's kmeans2(iter=1, minit="++"):
+    # the same generator state must give the same labels.
+    from scipy.cluster.vq import kmeans2
+
+    from fgm_drake.mixture import _kmeans_plus_plus_labels
+
+    data_rng = np.random.default_rng(k)
+    X = data_rng.normal(0.0, 30.0, (500, 2)) + 300.0
+    if integer:  # pixel coordinates, with exact distance ties
+        X = np.rint(X)
+    ours = _kmeans_plus_plus_labels(X, k, np.random.default_rng([7, k]))
+    _, theirs = kmeans2(X, k, iter=1, minit="++", seed=np.random.default_rng([7, k]))
+    np.testing.assert_array_equal(ours, theirs)
+
+
+def test_log_density_equals_scipy_stats():
+    from scipy.stats import multivariate_normal
+
+    X = np.random.default_rng(3).normal(0.0, 20.0, (400, 2)) + [320.0, 240.0]
+    model = FuzzyGaussianMixture(3, method="em", random_state=0).fit(X)
+    expected = np.log(sum(
+        w * multivariate_normal(m, c).pdf(X)
+        for w, m, c in zip(model.weights_, model.means_, model.covariances_, strict=True)))
+    np.testing.assert_allclose(model.score_samples(X), expected, rtol=1e-10)
+
+
+def test_a_covariance_that_is_not_positive_definite_is_named():
+    X = np.random.default_rng(0).normal(size=(50, 2))
+    bad = np.array([[[1.0, 2.0], [2.0, 1.0]], [[1.0, 0.0], [0.0, 1.0]]])
+    model = FuzzyGaussianMixture(2, weights_init=[0.5, 0.5], means_init=[[0, 0], [1, 1]],
+                                 covariances_init=bad)
+    with pytest.raises(ValueError, match="not positive definite.*increase reg_covar"):
+        model.fit(X)
