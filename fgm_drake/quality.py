@@ -146,6 +146,24 @@ class QualityResult:
     missed: np.ndarray
 
 
+def _pair_coordinates(
+    rect: GraspRectangle, n_pairs: int, rng: np.random.Generator
+) -> np.ndarray:
+    """Rectangle coordinates (2, 2, N) [px] of N pairs: ``[[s1, t1], [s3, t3]]``,
+    ``(s1, t1)`` uniform in S1 and ``(s3, t3)`` in S3 (the nominal pair when
+    N = 1)."""
+    if n_pairs == 1:
+        s = rect.width_px / 3.0
+        return np.array([[[-s], [0.0]], [[s], [0.0]]])
+    third = rect.width_px / 3.0
+    half_w, half_h = rect.width_px / 2.0, rect.height_px / 2.0
+    s1 = rng.uniform(-half_w, -half_w + third, n_pairs)
+    s3 = rng.uniform(half_w - third, half_w, n_pairs)
+    t1 = rng.uniform(-half_h, half_h, n_pairs)
+    t3 = rng.uniform(-half_h, half_h, n_pairs)
+    return np.array([[s1, t1], [s3, t3]])
+
+
 def sample_contact_pairs(
     rect: GraspRectangle, n_pairs: int, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -154,16 +172,7 @@ def sample_contact_pairs(
     With N = 1 the one pair is the nominal one, the middles of S1 and S3 on
     the rectangle's centre line: S(R) without pose error.
     """
-    if n_pairs == 1:
-        s = rect.width_px / 3.0
-        return rect.to_image(np.array([-s]), np.zeros(1)), rect.to_image(np.array([s]),
-                                                                          np.zeros(1))
-    third = rect.width_px / 3.0
-    half_w, half_h = rect.width_px / 2.0, rect.height_px / 2.0
-    s1 = rng.uniform(-half_w, -half_w + third, n_pairs)
-    s3 = rng.uniform(half_w - third, half_w, n_pairs)
-    t1 = rng.uniform(-half_h, half_h, n_pairs)
-    t3 = rng.uniform(-half_h, half_h, n_pairs)
+    (s1, t1), (s3, t3) = _pair_coordinates(rect, n_pairs, rng)
     return rect.to_image(s1, t1), rect.to_image(s3, t3)
 
 
@@ -203,11 +212,11 @@ def batch_quality(
     """S(R) (R,) of R rectangles at once, rectangle ``r`` at height
     ``grasp_heights_m[r]`` [m] with its pairs drawn from ``rngs[r]``: the
     same numbers as :func:`grasp_quality` on each one."""
-    pairs = [sample_contact_pairs(rect, n_pairs, rng) for rect, rng in zip(rects, rngs,
-                                                                          strict=True)]
-    p1 = np.stack([p[0] for p in pairs])
-    p2 = np.stack([p[1] for p in pairs])
-    scores, _, _ = batch_pair_scores(RectangleBatch.of(rects), p1, p2, window, plane,
+    local = np.stack([_pair_coordinates(rect, n_pairs, rng)
+                      for rect, rng in zip(rects, rngs, strict=True)])  # (R, 2, 2, N)
+    batch = RectangleBatch.of(rects)
+    pairs = batch.to_image(local[:, :, 0], local[:, :, 1])  # (R, 2, N, 2)
+    scores, _, _ = batch_pair_scores(batch, pairs[:, 0], pairs[:, 1], window, plane,
                                      np.asarray(grasp_heights_m, dtype=float), intrinsics,
                                      contact_model)
     return scores.mean(axis=1)
@@ -371,7 +380,7 @@ def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
     keep = eligible(quad, index)
     quad, index = quad[keep], index[keep]
     quad_corners = corners[quad]  # (P, 4, 2)
-    edges = np.roll(quad_corners, -1, axis=1) - quad_corners
+    edges = quad_corners[:, [1, 2, 3, 0]] - quad_corners
     offsets = points[index][:, None, :] - quad_corners
     cross = edges[..., 0] * offsets[..., 1] - edges[..., 1] * offsets[..., 0]
     inside = (cross >= 0).all(axis=1) | (cross <= 0).all(axis=1)
