@@ -1,12 +1,25 @@
-"""Planner speed: mask in, grasp out, on synthetic shapes like the paper's objects.
+"""Planner speed before and after, fuzzy EM against EM, and scikit-learn, in one run.
 
-For each shape at several random poses it prints the K chosen, the median
-planning time with fuzzy EM and with normal EM (same seeded initialisation),
-the EM iterations of each summed over K >= 2, and the median time of
-scikit-learn's GaussianMixture fitted to the same points with the same K,
-all measured in one run, single-threaded. Usage::
+1. **Before / after.** On every view (the simulated Kinect views of the Table 1
+   objects stored in ``tests/data/sim_views.npz``, scenario ``table1``; the
+   bundled example; an 11 cm tape ring seen from 0.8 m straight down; the
+   synthetic shapes at random poses) the planner of the reference commit
+   (the one ``tests/data/reference_plans.json`` was recorded on, imported by
+   ``benchmarks/_legacy.py``) and today's plan alternately, mask in, grasp
+   out, single-threaded; medians, their ratio, and whether both gave the
+   same K, rectangle and S(R).
+2. **Fuzzy EM against EM** at fixed K = 2, 3, 4 on the planner's points of
+   every view, from the same seeded k-means++ start: iterations and time at
+   the planner's stopping rule, and the iterations each needs to come within
+   ``--quality-tol`` nats/point of EM's converged log-likelihood (equal fit
+   quality), where it gets there.
+3. **scikit-learn.** ``GaussianMixture`` (full covariances) fitted to the
+   same points from the same start with the same tol and reg_covar, beside
+   our EM (today's and the reference commit's).
 
-    python benchmarks/planner.py [--poses 5] [--repeats 15]
+Usage::
+
+    python benchmarks/planner.py [--repeats 15] [--poses 3] [--quality-tol 0.005]
 """
 
 from __future__ import annotations
@@ -24,147 +37,252 @@ from _report import header, markdown_table, save, single_threaded  # noqa: E402
 single_threaded()
 
 import numpy as np  # noqa: E402
+from _legacy import reference_commit, reference_module  # noqa: E402
 from sklearn.mixture import GaussianMixture  # noqa: E402
 
-from fgm_drake import FuzzyGaussianMixture, GripperSpec, PlannerConfig, plan_grasp, segment  # noqa: E402,E501
-from fgm_drake.planner import _Scene  # noqa: E402
-from fgm_drake.synthetic import render  # noqa: E402
+from fgm_drake import FuzzyGaussianMixture, GripperSpec, PlannerConfig, segment  # noqa: E402
+from fgm_drake import planner as new_planner  # noqa: E402
+from fgm_drake.synthetic import Footprint, _ellipse, _hole, render  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+import reference_cases  # noqa: E402
 
 # Shapes like the paper's Table 1 objects.
-SHAPES = {
-    "stick": "screwdriver",
-    "glue": "glue",
-    "mouse": "mouse",
-    "hammer": "hammer",
-    "pliers": "pliers",
-    "scissors": "scissors",
-    "ring": "tape",
-}
+SHAPES = {"stick": "screwdriver", "glue": "glue", "mouse": "mouse", "hammer": "hammer",
+          "pliers": "pliers", "scissors": "scissors", "ring": "tape"}
+# An 11 cm tape roll (outer diameter 11 cm, 2.7 cm wall, 3 cm tall).
+RING_11CM = Footprint("ring_11cm", (_ellipse(0, 0, 0.055, 0.055),
+                                    _hole(_ellipse(0, 0, 0.028, 0.028))), 0.03, (230, 200, 60))
+FUZZINESS = 1.2
 
 
-def _median_ms(fn, repeats: int) -> float:
-    fn()  # warm-up
+def _views(poses: int, seed: int) -> list[reference_cases.View]:
+    views = [*reference_cases.sim_views(), reference_cases.example_view()]
+    ring = render(RING_11CM, distance_m=0.8, depth_noise=True, seed=seed)
+    views.append(reference_cases.View(
+        "synthetic/ring 11 cm, 0.8 m, top-down",
+        segment(ring.color, ring.depth, ring.background_color, ring.background_depth),
+        ring.depth, ring.intrinsics, PlannerConfig(), GripperSpec()))
+    rng = np.random.default_rng(seed)
+    for shape, paper_name in SHAPES.items():
+        for pose in range(poses):
+            scene = render(
+                shape, x_m=rng.uniform(-0.05, 0.05), y_m=rng.uniform(-0.05, 0.05),
+                yaw_rad=rng.uniform(-np.pi, np.pi), tilt_rad=np.radians(rng.uniform(0, 20)),
+                depth_noise=True, seed=seed * 1000 + pose)
+            mask = segment(scene.color, scene.depth, scene.background_color,
+                           scene.background_depth)
+            views.append(reference_cases.View(f"synthetic/{shape} ({paper_name}) #{pose}", mask,
+                                              scene.depth, scene.intrinsics, PlannerConfig(),
+                                              GripperSpec()))
+    return views
+
+
+def _same_plan(old, new) -> bool:
+    if old.found != new.found or old.k != new.k:
+        return False
+    if not old.found:
+        return True
+    a, b = old.grasp.candidate, new.grasp.candidate
+    rect_a, rect_b = a.rectangle, b.rectangle
+    close = np.allclose([*rect_a.center_px, rect_a.angle_rad, rect_a.width_px],
+                        [*rect_b.center_px, rect_b.angle_rad, rect_b.width_px],
+                        rtol=0.0, atol=1e-6)
+    return bool(close and abs(a.quality - b.quality) <= 1e-9)
+
+
+def _timed(fn) -> tuple[float, object]:
+    start = time.perf_counter()
+    result = fn()
+    return (time.perf_counter() - start) * 1e3, result
+
+
+def before_after(views, old_planner, repeats: int, methods=("fuzzy", "em")) -> tuple[str, dict]:
+    """Alternating timed plans of the reference planner and today's."""
+    rows, medians = [], {"old": [], "new": [], "tags": []}
+    for view in views:
+        row = [view.name]
+        for method in methods:
+            config = view.config.replace(mixture=method)
+            args = (view.mask, view.depth, view.intrinsics, view.gripper, config)
+            old_plan, new_plan = old_planner.plan_grasp(*args), new_planner.plan_grasp(*args)
+            old_ms, new_ms = [], []
+            for _ in range(repeats):
+                ms, _ = _timed(lambda a=args: old_planner.plan_grasp(*a))
+                old_ms.append(ms)
+                ms, _ = _timed(lambda a=args: new_planner.plan_grasp(*a))
+                new_ms.append(ms)
+            old_median, new_median = statistics.median(old_ms), statistics.median(new_ms)
+            iters = sum(n for k, n in new_plan.iterations.items() if k >= 2)
+            row += [new_plan.k if new_plan.found else 0, iters, old_median, new_median,
+                    old_median / new_median, "yes" if _same_plan(old_plan, new_plan) else "NO"]
+            if method == "fuzzy":
+                medians["old"].append(old_median)
+                medians["new"].append(new_median)
+                medians["tags"].append(view.name)
+        rows.append(row)
+    columns = ["view"]
+    for method in methods:
+        columns += [f"K ({method})", f"iters K>=2 ({method})", f"before ms ({method})",
+                    f"after ms ({method})", f"speed-up ({method})", f"same plan ({method})"]
+    return markdown_table(columns, rows), medians
+
+
+def _fit_time(fn, repeats: int) -> tuple[float, object]:
+    result = fn()
     times = []
     for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times) * 1e3
+        ms, _ = _timed(fn)
+        times.append(ms)
+    return statistics.median(times), result
+
+
+def fuzzy_vs_em(point_sets, repeats: int, quality_tol: float, tol: float) -> str:
+    """Fixed K = 2-4, same start: iterations and time at ``tol``, and the
+    iterations to come within ``quality_tol`` of EM's converged fit."""
+    rows = []
+    for k in (2, 3, 4):
+        stats = {name: {"iters": [], "ms": [], "gap": [], "to_quality": [], "reached": 0}
+                 for name in ("em", "fuzzy")}
+        for points in point_sets:
+            def model(method, max_iter=5000, fit_tol=tol, p=points, kk=k):
+                return FuzzyGaussianMixture(kk, method=method, fuzziness=FUZZINESS,
+                                            tol=fit_tol, max_iter=max_iter,
+                                            random_state=np.random.default_rng([0, kk]))
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                best = model("em", fit_tol=1e-9).fit(points).score(points)
+                for method in ("em", "fuzzy"):
+                    ms, fitted = _fit_time(lambda m=method, p=points: model(m).fit(p), repeats)
+                    entry = stats[method]
+                    entry["iters"].append(fitted.n_iter_)
+                    entry["ms"].append(ms)
+                    entry["gap"].append(fitted.score(points) - best)
+                    # Iterations until the fit is within quality_tol of EM's best.
+                    for n in range(1, 201):
+                        if model(method, max_iter=n, fit_tol=0.0).fit(points).score(points) \
+                                >= best - quality_tol:
+                            entry["to_quality"].append(n)
+                            entry["reached"] += 1
+                            break
+        for method, entry in stats.items():
+            reached = entry["to_quality"]
+            median_iters = statistics.median(entry["iters"])
+            rows.append([k, method, median_iters, statistics.median(entry["ms"]),
+                         statistics.median(entry["ms"]) / max(median_iters, 1),
+                         statistics.median(entry["gap"]),
+                         f"{entry['reached']}/{len(point_sets)}",
+                         statistics.median(reached) if reached else "-"])
+    columns = ["K", "method", f"iters (tol {tol:g})", "fit ms", "ms / iter",
+               "log-lik gap to EM's best (nats/pt)", f"within {quality_tol:g} of EM's best",
+               f"iters to within {quality_tol:g}"]
+    return markdown_table(columns, rows)
+
+
+def sklearn_comparison(point_sets, old_mixture, repeats: int, tol: float, reg_covar: float) -> str:
+    """EM from the same k-means++ start: scikit-learn, ours today, ours before."""
+    rows = []
+    for k in (2, 3, 4):
+        ms = {"sklearn": [], "ours": [], "before": []}
+        iters = {"sklearn": [], "ours": []}
+        gaps = []
+        for points in point_sets:
+            # The k-means++ start our fits use.
+            centre = points.mean(axis=0)
+            weights, means, covs = FuzzyGaussianMixture(
+                k, reg_covar=reg_covar, random_state=np.random.default_rng([0, k])
+            )._initial_parameters(points, centre)
+            means = means + centre
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                sk = GaussianMixture(k, tol=tol, reg_covar=reg_covar, max_iter=5000,
+                                     weights_init=weights, means_init=means,
+                                     precisions_init=np.linalg.inv(covs))
+                t, fitted_sk = _fit_time(lambda g=sk, p=points: g.fit(p), repeats)
+                ms["sklearn"].append(t)
+                iters["sklearn"].append(fitted_sk.n_iter_)
+                ours = FuzzyGaussianMixture(k, method="em", tol=tol, reg_covar=reg_covar,
+                                            max_iter=5000,
+                                            weights_init=weights, means_init=means,
+                                            covariances_init=covs)
+                t, fitted = _fit_time(lambda g=ours, p=points: g.fit(p), repeats)
+                ms["ours"].append(t)
+                iters["ours"].append(fitted.n_iter_)
+                gaps.append(fitted.score(points) - fitted_sk.score(points))
+                before = old_mixture.FuzzyGaussianMixture(
+                    k, method="em", tol=tol, reg_covar=reg_covar, max_iter=5000,
+                    weights_init=weights, means_init=means, covariances_init=covs)
+                t, _ = _fit_time(lambda g=before, p=points: g.fit(p), repeats)
+                ms["before"].append(t)
+        rows.append([k, statistics.median(iters["sklearn"]), statistics.median(iters["ours"]),
+                     statistics.median(ms["sklearn"]), statistics.median(ms["before"]),
+                     statistics.median(ms["ours"]),
+                     statistics.median(ms["sklearn"]) / statistics.median(ms["ours"]),
+                     float(np.max(np.abs(gaps)))])
+    columns = ["K", "iters sklearn", "iters ours", "sklearn fit ms", "our EM before ms",
+               "our EM after ms", "sklearn / ours", "max |log-lik difference| (nats/pt)"]
+    return markdown_table(columns, rows)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--poses", type=int, default=5, help="random poses per shape")
-    parser.add_argument("--repeats", type=int, default=15, help="timed runs per pose")
+    parser.add_argument("--repeats", type=int, default=15, help="timed plans per view")
+    parser.add_argument("--poses", type=int, default=3, help="random poses per synthetic shape")
+    parser.add_argument("--quality-tol", type=float, default=0.005,
+                        help="equal fit quality: within this of EM's best [nats/point]")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 
-    rng = np.random.default_rng(args.seed)
-    fuzzy = PlannerConfig(mixture="fuzzy")
-    em = PlannerConfig(mixture="em")
-    rows = []
-    all_fuzzy_ms = []
-    sweep_points = []
-    for shape, paper_name in SHAPES.items():
-        ks, ks_em, t_fuzzy, t_em, it_fuzzy, it_em, t_sklearn = [], [], [], [], [], [], []
-        for pose in range(args.poses):
-            scene = render(
-                shape, x_m=rng.uniform(-0.05, 0.05), y_m=rng.uniform(-0.05, 0.05),
-                yaw_rad=rng.uniform(-np.pi, np.pi), tilt_rad=np.radians(rng.uniform(0, 20)),
-                depth_noise=True, seed=args.seed * 1000 + pose,
-            )
-            mask = segment(scene.color, scene.depth, scene.background_color,
-                           scene.background_depth)
-            plan_f = plan_grasp(mask, scene.depth, scene.intrinsics, config=fuzzy)
-            plan_e = plan_grasp(mask, scene.depth, scene.intrinsics, config=em)
-            ks.append(plan_f.k)
-            ks_em.append(plan_e.k)
-            it_fuzzy.append(sum(n for k, n in plan_f.iterations.items() if k >= 2))
-            it_em.append(sum(n for k, n in plan_e.iterations.items() if k >= 2))
-            t_fuzzy.append(_median_ms(
-                lambda m=mask, s=scene: plan_grasp(m, s.depth, s.intrinsics, config=fuzzy),
-                args.repeats))
-            t_em.append(_median_ms(
-                lambda m=mask, s=scene: plan_grasp(m, s.depth, s.intrinsics, config=em),
-                args.repeats))
-            points = _Scene(mask, scene.depth, scene.intrinsics, GripperSpec(),
-                            fuzzy, np.random.default_rng(fuzzy.seed)).points_px
-            sweep_points.append(points)
-            gm = GaussianMixture(plan_f.k, tol=fuzzy.tol, reg_covar=fuzzy.reg_covar,
-                                 max_iter=fuzzy.max_iter, random_state=0)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                t_sklearn.append(_median_ms(lambda g=gm, p=points: g.fit(p), args.repeats))
-        all_fuzzy_ms.extend(t_fuzzy)
-        rows.append([
-            f"{shape} ({paper_name})",
-            "/".join(str(k) for k in sorted(set(ks))),
-            statistics.median(t_fuzzy),
-            statistics.median(t_em),
-            statistics.median(t_em) / statistics.median(t_fuzzy),
-            statistics.median(it_fuzzy),
-            statistics.median(it_em),
-            statistics.median(t_sklearn),
-            "/".join(str(k) for k in sorted(set(ks_em))),
-        ])
-    columns = ["shape (paper object)", "K (fuzzy)", "plan ms fuzzy", "plan ms EM",
-               "EM/fuzzy time", "iters fuzzy (K>=2)", "iters EM (K>=2)",
-               "sklearn GMM fit ms", "K (EM)"]
-    text = header("Planner speed on synthetic shapes") + (
-        f"- {args.poses} random poses per shape (yaw, position, camera tilt 0-20 deg, Kinect "
-        f"noise), median of {args.repeats} timed plans per pose, then median over poses; "
-        "single-threaded.\n\n"
-    ) + markdown_table(columns, rows) + (
-        f"\nMedian planning time over all shapes and poses (fuzzy EM): "
-        f"{statistics.median(all_fuzzy_ms):.2f} ms\n"
+    commit = reference_commit()
+    old_planner = reference_module("planner", commit)
+    old_mixture = reference_module("mixture", commit)
+    views = _views(args.poses, args.seed)
+    table, medians = before_after(views, old_planner, args.repeats)
+    sim = [i for i, tag in enumerate(medians["tags"]) if tag.startswith("sim/")]
+    ring = [i for i, tag in enumerate(medians["tags"]) if "11 cm" in tag]
+    summary = [
+        ["all views", statistics.median(medians["old"]), statistics.median(medians["new"]),
+         max(medians["new"])],
+        ["simulated Table 1 views", statistics.median([medians["old"][i] for i in sim]),
+         statistics.median([medians["new"][i] for i in sim]),
+         max(medians["new"][i] for i in sim)],
+        ["11 cm ring", medians["old"][ring[0]], medians["new"][ring[0]], medians["new"][ring[0]]],
+    ]
+    config = PlannerConfig()
+    point_sets = [
+        new_planner._Scene(v.mask, v.depth, v.intrinsics, v.gripper, v.config,
+                           np.random.default_rng(v.config.seed)).points_px
+        for v in views
+    ]
+    text = header("Planner speed: before and after, fuzzy EM against EM, scikit-learn") + (
+        f"- before: commit {commit[:10]} (the reference plans' commit), imported beside "
+        "today's code by benchmarks/_legacy.py; after: this tree. Both plan every view "
+        f"alternately, {args.repeats} times each; medians [ms]; single-threaded. "
+        "'same plan': same K, chosen rectangle within 1e-6 and S(R) within 1e-9.\n"
+        "- views: simulated Kinect views of the Table 1 objects (scenario table1, stored in "
+        "tests/data/sim_views.npz), the bundled example, an 11 cm ring top-down at 0.8 m, "
+        f"and {args.poses} random poses of each synthetic shape (tilt 0-20 deg, Kinect "
+        "noise).\n\n"
+        "## Before and after, per view\n\n" + table + "\n"
+        "## Summary (fuzzy EM, the planner's default)\n\n"
+        + markdown_table(["views", "median before ms", "median after ms",
+                          "slowest view's median after ms"], summary) + "\n"
+        f"## Fuzzy EM (m = {FUZZINESS}) against EM, fixed K, same start, "
+        f"{len(point_sets)} point sets\n\n"
+        "Equal fit quality: the mean log-likelihood per point within the stated tolerance "
+        "of EM's converged optimum (EM run to tol 1e-9). Fuzzy EM converges to its own "
+        "fixed point, which may stay below that; the count says how often it gets "
+        "there within 200 iterations.\n\n"
+        + fuzzy_vs_em(point_sets, max(args.repeats // 3, 3), args.quality_tol, config.tol)
+        + "\n## scikit-learn GaussianMixture against our EM, same points and start, "
+        f"tol {config.tol:g}\n\n"
+        + sklearn_comparison(point_sets, old_mixture, max(args.repeats // 3, 3), config.tol,
+                             config.reg_covar)
     )
-    text += "\n" + fuzziness_sweep(sweep_points)
     print(text)
     print(f"saved {save('planner.md', text)}")
-
-
-FUZZINESS = (1.1, 1.2, 1.5, 2.0, 3.0)
-
-
-def fuzziness_sweep(point_sets: list[np.ndarray]) -> str:
-    """Iterations to converge at fixed K = 2, 3, 4 from the same seeded
-    k-means++ start, EM against fuzzy EM at several m, at the planner's tol
-    and a tight one; the fit quality is the mean log-likelihood per point
-    relative to EM's (negative: a worse fit)."""
-    rows = []
-    for tol in (1e-3, 1e-5):
-        results: dict[str, dict[str, list[float]]] = {}
-        for points in point_sets:
-            for k in (2, 3, 4):
-                def fit(method, m=2.0, p=points, kk=k, t=tol):
-                    start = time.perf_counter()
-                    model = FuzzyGaussianMixture(
-                        kk, method=method, fuzziness=m, tol=t, max_iter=5000,
-                        random_state=np.random.default_rng([0, kk])).fit(p)
-                    return model, (time.perf_counter() - start) * 1e3
-
-                reference, ms = fit("em")
-                base = reference.score(points)
-                entry = results.setdefault("EM", {"iters": [], "gap": [], "ms": []})
-                entry["iters"].append(reference.n_iter_)
-                entry["gap"].append(0.0)
-                entry["ms"].append(ms)
-                for m in FUZZINESS:
-                    model, ms = fit("fuzzy", m)
-                    entry = results.setdefault(f"fuzzy m={m}", {"iters": [], "gap": [], "ms": []})
-                    entry["iters"].append(model.n_iter_)
-                    entry["gap"].append(model.score(points) - base)
-                    entry["ms"].append(ms)
-        for name, entry in results.items():
-            rows.append([f"{tol:g}", name, statistics.median(entry["iters"]),
-                         float(np.mean(entry["iters"])), statistics.median(entry["ms"]),
-                         statistics.median(entry["gap"])])
-    columns = ["tol", "method", "median iters", "mean iters", "median fit ms",
-               "median log-lik gap to EM (nats/point)"]
-    return (
-        f"## Fuzziness sweep: fixed K = 2, 3, 4 on the same {len(point_sets)} point sets, "
-        "same k-means++ start\n\n" + markdown_table(columns, rows)
-    )
 
 
 if __name__ == "__main__":
