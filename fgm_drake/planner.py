@@ -23,7 +23,12 @@ from fgm_drake._validation import as_depth, as_mask, require_same_shape, require
 from fgm_drake.camera import CameraIntrinsics, back_project_pixels, valid_depth
 from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.geometry import SupportPlane, support_plane
-from fgm_drake.mixture import ConvergenceWarning, FuzzyGaussianMixture, split_widest
+from fgm_drake.mixture import (
+    ConvergenceWarning,
+    FuzzyGaussianMixture,
+    single_gaussian,
+    split_widest,
+)
 from fgm_drake.quality import (
     MaskWindow,
     batch_finger_strips,
@@ -267,8 +272,11 @@ class _Scene:
         mask_c = np.ascontiguousarray(mask[v0:v1, u0:u1])
         depth_c = depth[v0:v1, u0:u1]
         valid_c = valid_depth(depth_c)
-        object_valid = mask_c & valid_c
-        if not object_valid.any():
+        mask_rows, mask_cols = np.nonzero(mask_c)
+        # The mask's pixels with valid depth, in the same (row-major) order.
+        with_depth = valid_c[mask_rows, mask_cols]
+        n_with_depth = int(np.count_nonzero(with_depth))
+        if n_with_depth == 0:
             require_some_valid_depth(depth, "depth")
             raise ValueError(
                 "the mask covers no pixel with valid depth, so the grasp cannot be placed "
@@ -276,13 +284,12 @@ class _Scene:
             )
 
         # Shape points for the mixture: every mask pixel, subsampled.
-        mask_rows, mask_cols = np.nonzero(mask_c)
         pick = _subsample(mask_rows.size, config.max_points, rng)
         self.points_px = np.stack([mask_cols[pick] + u0, mask_rows[pick] + v0], axis=1).astype(
             float
         )
         # Object points with depth, for heights above the support.
-        obj_rows, obj_cols = np.nonzero(object_valid)
+        obj_rows, obj_cols = mask_rows[with_depth], mask_cols[with_depth]
         pick = _subsample(obj_rows.size, _MAX_OBJECT_POINTS, rng)
         obj_rows, obj_cols = obj_rows[pick], obj_cols[pick]
         self.object_uv = np.stack([obj_cols + u0, obj_rows + v0], axis=1).astype(float)
@@ -301,7 +308,11 @@ class _Scene:
         # how many object pixels each kept point stands for.
         self._plane_basis = _plane_basis(self.plane.normal_C)
         self.object_in_plane = object_points @ self._plane_basis
-        self.pixels_per_point = int(np.count_nonzero(object_valid)) / len(obj_rows)
+        # Sorted along the plane's first axis for the finger test's searches.
+        by_x = np.argsort(self.object_in_plane[:, 0])
+        self._in_plane_by_x = self.object_in_plane[by_x]
+        self._heights_by_x = self.object_heights[by_x]
+        self.pixels_per_point = n_with_depth / len(obj_rows)
         self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
         self.intrinsics = intrinsics
         self.gripper = gripper
@@ -352,12 +363,12 @@ class _Scene:
         corners = self.plane.intersect(strips.reshape(-1, 2), np.repeat(top_m, 8),
                                        self.intrinsics) @ self._plane_basis
         floor = fingertips_m - _FINGER_HEIGHT_MARGIN_M
-        heights = self.object_heights
+        heights = self._heights_by_x
 
         def above_fingertips(strip: np.ndarray, point: np.ndarray) -> np.ndarray:
             return heights[point] > floor[strip // 2]
 
-        hits = count_points_in_quads(self.object_in_plane, corners.reshape(-1, 4, 2),
+        hits = count_points_in_quads(self._in_plane_by_x, corners.reshape(-1, 4, 2),
                                      above_fingertips)
         hits = hits.reshape(-1, 2).sum(axis=1)
         return np.rint(hits * self.pixels_per_point).astype(np.int64), area
@@ -428,8 +439,13 @@ class _Scene:
 def _fit(
     points: np.ndarray, k: int, config: PlannerConfig, previous: MixtureFit | None
 ) -> MixtureFit:
+    if k == 1:
+        # Eq. 19-20 in closed form, as FuzzyGaussianMixture(1) fits it,
+        # without the estimator's log-likelihood the planner does not use.
+        mean, covariance = single_gaussian(points, config.reg_covar)
+        return MixtureFit(1, np.ones(1), mean[None], covariance[None], 0, True)
     init: dict = {}
-    if k > 1 and config.init == "split" and previous is not None and previous.k == k - 1:
+    if config.init == "split" and previous is not None and previous.k == k - 1:
         weights, means, covariances = split_widest(
             previous.weights, previous.means, previous.covariances
         )

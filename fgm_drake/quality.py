@@ -367,16 +367,24 @@ def batch_finger_strips(rects: RectangleBatch, finger_thickness_px: np.ndarray
 def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
                           eligible: Callable[[np.ndarray, np.ndarray], np.ndarray]
                           ) -> np.ndarray:
-    """How many of ``points`` (M, 2) lie in each convex quadrilateral
-    ``corners`` (Q, 4, 2), counting point ``m`` for quadrilateral ``q`` only
-    where ``eligible(q, m)`` (integer arrays in, bool array out) -> (Q,).
-    A bounding-box test first keeps the exact edge test (that of
-    :func:`points_in_convex_polygon`) to the few points near each one."""
+    """How many of ``points`` (M, 2), sorted by x, lie in each convex
+    quadrilateral ``corners`` (Q, 4, 2), counting point ``m`` for
+    quadrilateral ``q`` only where ``eligible(q, m)`` (integer arrays in,
+    bool array out) -> (Q,).
+
+    Each quadrilateral's x-range is a slice of the sorted points (two binary
+    searches for all); the y-range and ``eligible`` then keep the exact edge
+    test (that of :func:`points_in_convex_polygon`) to the few points near it.
+    """
     low, high = corners.min(axis=1), corners.max(axis=1)
-    x, y = points[None, :, 0], points[None, :, 1]
-    near = ((x >= low[:, 0, None]) & (x <= high[:, 0, None])
-            & (y >= low[:, 1, None]) & (y <= high[:, 1, None]))
-    quad, index = np.nonzero(near)
+    first = np.searchsorted(points[:, 0], low[:, 0], side="left")
+    counts = np.searchsorted(points[:, 0], high[:, 0], side="right") - first
+    quad = np.repeat(np.arange(corners.shape[0]), counts)
+    # Point indices first[q], first[q] + 1, ... of every quadrilateral q.
+    index = np.arange(quad.shape[0]) + np.repeat(first - (np.cumsum(counts) - counts), counts)
+    y = points[index, 1]
+    keep = (y >= low[quad, 1]) & (y <= high[quad, 1])
+    quad, index = quad[keep], index[keep]
     keep = eligible(quad, index)
     quad, index = quad[keep], index[keep]
     quad_corners = corners[quad]  # (P, 4, 2)
