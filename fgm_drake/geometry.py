@@ -13,6 +13,7 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack
 
 from fgm_drake.camera import CameraIntrinsics
 
@@ -75,24 +76,27 @@ def fit_plane(points_C: np.ndarray) -> tuple[np.ndarray, float] | None:
     points, for the cost of a 3 x 3 problem)."""
     if points_C.shape[0] < _MIN_PLANE_POINTS:
         return None
-    keep = np.ones(points_C.shape[0], dtype=bool)
+    chosen = points_C
+    keep: np.ndarray | None = None
     normal = np.zeros(3)
     offset = 0.0
     for _ in range(2):
-        chosen = points_C[keep]
         if chosen.shape[0] < _MIN_PLANE_POINTS:
             return None
         centroid = np.add.reduce(chosen, axis=0) / chosen.shape[0]
         centred = chosen - centroid
-        _, eigenvectors = np.linalg.eigh(centred.T @ centred)
+        # LAPACK's symmetric eigensolver straight, without numpy's wrapper.
+        _, eigenvectors, _ = lapack.dsyevd(centred.T @ centred)
         normal = eigenvectors[:, 0]
         # Face the camera (origin): the height of the origin is positive.
         if -normal @ centroid < 0:
             normal = -normal
         offset = float(-normal @ centroid)
         residual = np.abs(points_C @ normal + offset)
-        spread = 1.4826 * median(residual[keep]) + 1e-4
+        # The spread of the points fitted (all of them at first).
+        spread = 1.4826 * median(residual[keep] if keep is not None else residual) + 1e-4
         keep = residual < 3.0 * spread
+        chosen = points_C[keep]
     return normal, offset
 
 

@@ -220,7 +220,7 @@ def _ring_points(
     mask_u8 = mask.astype(np.uint8)
     near = cv2.dilate(mask_u8, np.ones((2 * _RING_INNER_PX + 1,) * 2, np.uint8))
     far = cv2.dilate(mask_u8, np.ones((2 * _RING_OUTER_PX + 1,) * 2, np.uint8))
-    rows, cols = np.nonzero((far > 0) & (near == 0) & valid)
+    rows, cols = np.nonzero((far > near) & valid)  # near lies inside far
     if rows.size > _MAX_RING_POINTS:
         pick = rng.choice(rows.size, _MAX_RING_POINTS, replace=False)
         rows, cols = rows[pick], cols[pick]
