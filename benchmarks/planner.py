@@ -16,6 +16,9 @@
 3. **scikit-learn.** ``GaussianMixture`` (full covariances) fitted to the
    same points from the same start with the same tol and reg_covar, beside
    our EM (today's and the reference commit's).
+4. **Fuzziness sweep** (the measurement behind ``PlannerConfig.fuzziness``):
+   iterations and fit quality of fuzzy EM at several m against EM, at the
+   planner's tol and a tight one.
 
 Usage::
 
@@ -139,14 +142,16 @@ def _fit_time(fn, repeats: int) -> tuple[float, object]:
 
 
 def fuzzy_vs_em(point_sets, repeats: int, quality_tol: float, tol: float) -> str:
-    """Fixed K = 2-4, same start: iterations and time at ``tol``, and the
-    iterations to come within ``quality_tol`` of EM's converged fit."""
+    """Fixed K = 2-4, same start: iterations and time at ``tol``, and, at
+    equal fit quality, the iterations and time each method needs to come
+    within ``quality_tol`` of EM's converged fit, paired over the point sets
+    where both get there."""
     rows = []
     for k in (2, 3, 4):
-        stats = {name: {"iters": [], "ms": [], "gap": [], "to_quality": [], "reached": 0}
+        stats = {name: {"iters": [], "ms": [], "gap": [], "to_quality": []}
                  for name in ("em", "fuzzy")}
         for points in point_sets:
-            def model(method, max_iter=5000, fit_tol=tol, p=points, kk=k):
+            def model(method, max_iter=5000, fit_tol=tol, kk=k):
                 return FuzzyGaussianMixture(kk, method=method, fuzziness=FUZZINESS,
                                             tol=fit_tol, max_iter=max_iter,
                                             random_state=np.random.default_rng([0, kk]))
@@ -161,23 +166,35 @@ def fuzzy_vs_em(point_sets, repeats: int, quality_tol: float, tol: float) -> str
                     entry["ms"].append(ms)
                     entry["gap"].append(fitted.score(points) - best)
                     # Iterations until the fit is within quality_tol of EM's best.
+                    reached = None
                     for n in range(1, 201):
                         if model(method, max_iter=n, fit_tol=0.0).fit(points).score(points) \
                                 >= best - quality_tol:
-                            entry["to_quality"].append(n)
-                            entry["reached"] += 1
+                            ms_n, _ = _fit_time(
+                                lambda m=method, nn=n, p=points: model(m, nn, 0.0).fit(p),
+                                repeats)
+                            reached = (n, ms_n)
                             break
+                    entry["to_quality"].append(reached)
+        both = [i for i, (a, b) in enumerate(zip(stats["em"]["to_quality"],
+                                                  stats["fuzzy"]["to_quality"], strict=True))
+                if a is not None and b is not None]
         for method, entry in stats.items():
-            reached = entry["to_quality"]
             median_iters = statistics.median(entry["iters"])
-            rows.append([k, method, median_iters, statistics.median(entry["ms"]),
-                         statistics.median(entry["ms"]) / max(median_iters, 1),
-                         statistics.median(entry["gap"]),
-                         f"{entry['reached']}/{len(point_sets)}",
-                         statistics.median(reached) if reached else "-"])
+            paired = [entry["to_quality"][i] for i in both]
+            rows.append([
+                k, method, median_iters, statistics.median(entry["ms"]),
+                statistics.median(entry["ms"]) / max(median_iters, 1),
+                statistics.median(entry["gap"]),
+                f"{sum(r is not None for r in entry['to_quality'])}/{len(point_sets)}",
+                len(both),
+                statistics.median(n for n, _ in paired) if paired else "-",
+                statistics.median(ms for _, ms in paired) if paired else "-",
+            ])
     columns = ["K", "method", f"iters (tol {tol:g})", "fit ms", "ms / iter",
-               "log-lik gap to EM's best (nats/pt)", f"within {quality_tol:g} of EM's best",
-               f"iters to within {quality_tol:g}"]
+               "log-lik gap to EM's best (nats/pt)", f"sets within {quality_tol:g} of EM's best",
+               "sets where both are", "iters to equal quality (those sets)",
+               "ms to equal quality (those sets)"]
     return markdown_table(columns, rows)
 
 
@@ -280,9 +297,54 @@ def main() -> None:
         f"tol {config.tol:g}\n\n"
         + sklearn_comparison(point_sets, old_mixture, max(args.repeats // 3, 3), config.tol,
                              config.reg_covar)
+        + "\n" + fuzziness_sweep(point_sets)
     )
     print(text)
     print(f"saved {save('planner.md', text)}")
+
+
+SWEEP_M = (1.1, 1.2, 1.5, 2.0, 3.0)
+
+
+def fuzziness_sweep(point_sets: list[np.ndarray]) -> str:
+    """Iterations to converge at fixed K = 2, 3, 4 from the same seeded
+    k-means++ start, EM against fuzzy EM at several m, at the planner's tol
+    and a tight one; the fit quality is the mean log-likelihood per point
+    relative to EM's (negative: a worse fit)."""
+    rows = []
+    for tol in (1e-3, 1e-5):
+        results: dict[str, dict[str, list[float]]] = {}
+        for points in point_sets:
+            for k in (2, 3, 4):
+                def fit(method, m=2.0, p=points, kk=k, t=tol):
+                    start = time.perf_counter()
+                    model = FuzzyGaussianMixture(
+                        kk, method=method, fuzziness=m, tol=t, max_iter=5000,
+                        random_state=np.random.default_rng([0, kk])).fit(p)
+                    return model, (time.perf_counter() - start) * 1e3
+
+                reference, ms = fit("em")
+                base = reference.score(points)
+                entry = results.setdefault("EM", {"iters": [], "gap": [], "ms": []})
+                entry["iters"].append(reference.n_iter_)
+                entry["gap"].append(0.0)
+                entry["ms"].append(ms)
+                for m in SWEEP_M:
+                    model, ms = fit("fuzzy", m)
+                    entry = results.setdefault(f"fuzzy m={m}", {"iters": [], "gap": [], "ms": []})
+                    entry["iters"].append(model.n_iter_)
+                    entry["gap"].append(model.score(points) - base)
+                    entry["ms"].append(ms)
+        for name, entry in results.items():
+            rows.append([f"{tol:g}", name, statistics.median(entry["iters"]),
+                         float(np.mean(entry["iters"])), statistics.median(entry["ms"]),
+                         statistics.median(entry["gap"])])
+    columns = ["tol", "method", "median iters", "mean iters", "median fit ms",
+               "median log-lik gap to EM (nats/point)"]
+    return (
+        f"## Fuzziness sweep: fixed K = 2, 3, 4 on the same {len(point_sets)} point sets, "
+        "same k-means++ start\n\n" + markdown_table(columns, rows)
+    )
 
 
 if __name__ == "__main__":

@@ -106,12 +106,8 @@ class MaskWindow:
         """Outward image normals (N, 2), unit length, at pixels ``uv`` (N, 2),
         and whether each is defined (the gradient there is not ~0)."""
         height, width = self.smooth.shape
-        index = np.rint(uv).astype(np.int64)
-        col = index[:, 0] - self.origin_px[0]
-        row = index[:, 1] - self.origin_px[1]
-        inside = (row >= 0) & (row < height) & (col >= 0) & (col < width)
-        col[~inside] = 0
-        row[~inside] = 0
+        index, inside = self.lookup(uv)
+        row, col = index[:, 0], index[:, 1]
         flat = self.smooth.ravel()
         # np.gradient: central differences inside, one-sided at the edges.
         left, right = np.maximum(col - 1, 0), np.minimum(col + 1, width - 1)
