@@ -6,6 +6,13 @@ component's rectangle is checked for (1) width within the gripper's opening,
 (2) fingers clear of the object, (3) ``S(R) > tau``; the first K with a
 feasible rectangle wins, with its best ``S(R)``. At ``k_max`` the plan says
 that no grasp was found and why each candidate failed.
+
+Speed: what every candidate shares is computed once per plan (``_Scene``:
+the crop, the shape points, the support plane, the object's points sorted by
+height and along the plane, the smoothed mask), and the rectangles of one K
+are judged together (``_judge``: one batched height, width and finger test,
+one S(R) over all rectangles and pairs), with the same numbers as judging
+them one by one (``tests/test_reference_plans.py``).
 """
 
 from __future__ import annotations
