@@ -102,21 +102,32 @@ def _timed(fn) -> tuple[float, object]:
 
 
 def before_after(views, old_planner, repeats: int, methods=("fuzzy", "em")) -> tuple[str, dict]:
-    """Alternating timed plans of the reference planner and today's."""
+    """Timed plans of the reference planner and today's, alternating, in
+    ``repeats`` rounds over all views: each view's samples are spread over
+    the whole run, so a burst of load from other jobs on the machine hits
+    a few samples of many views, not all samples of one."""
+    cases = [(view, method) for view in views for method in methods]
+    args = {}
+    plans = {}
+    for view, method in cases:
+        config = view.config.replace(mixture=method)
+        args[view.name, method] = (view.mask, view.depth, view.intrinsics, view.gripper, config)
+        plans[view.name, method] = (old_planner.plan_grasp(*args[view.name, method]),
+                                    new_planner.plan_grasp(*args[view.name, method]))
+    times = {key: ([], []) for key in args}
+    for _ in range(repeats):
+        for key, case_args in args.items():
+            ms, _ = _timed(lambda a=case_args: old_planner.plan_grasp(*a))
+            times[key][0].append(ms)
+            ms, _ = _timed(lambda a=case_args: new_planner.plan_grasp(*a))
+            times[key][1].append(ms)
     rows, medians = [], {"old": [], "new": [], "tags": []}
     for view in views:
         row = [view.name]
         for method in methods:
-            config = view.config.replace(mixture=method)
-            args = (view.mask, view.depth, view.intrinsics, view.gripper, config)
-            old_plan, new_plan = old_planner.plan_grasp(*args), new_planner.plan_grasp(*args)
-            old_ms, new_ms = [], []
-            for _ in range(repeats):
-                ms, _ = _timed(lambda a=args: old_planner.plan_grasp(*a))
-                old_ms.append(ms)
-                ms, _ = _timed(lambda a=args: new_planner.plan_grasp(*a))
-                new_ms.append(ms)
-            old_median, new_median = statistics.median(old_ms), statistics.median(new_ms)
+            old_plan, new_plan = plans[view.name, method]
+            old_median = statistics.median(times[view.name, method][0])
+            new_median = statistics.median(times[view.name, method][1])
             iters = sum(n for k, n in new_plan.iterations.items() if k >= 2)
             row += [new_plan.k if new_plan.found else 0, iters, old_median, new_median,
                     old_median / new_median, "yes" if _same_plan(old_plan, new_plan) else "NO"]
@@ -276,7 +287,8 @@ def main() -> None:
     text = header("Planner speed: before and after, fuzzy EM against EM, scikit-learn") + (
         f"- before: commit {commit[:10]} (the reference plans' commit), imported beside "
         "today's code by benchmarks/_legacy.py; after: this tree. Both plan every view "
-        f"alternately, {args.repeats} times each; medians [ms]; single-threaded. "
+        f"alternately, in {args.repeats} rounds over all views; medians [ms]; "
+        "single-threaded. "
         "'same plan': same K, chosen rectangle within 1e-6 and S(R) within 1e-9.\n"
         "- views: simulated Kinect views of the Table 1 objects (scenario table1, stored in "
         "tests/data/sim_views.npz), the bundled example, an 11 cm ring top-down at 0.8 m, "
