@@ -24,15 +24,15 @@ model, so a tilted camera is handled.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 
 from fgm_drake.camera import CameraIntrinsics
 from fgm_drake.geometry import SupportPlane
-from fgm_drake.rectangle import GraspRectangle
+from fgm_drake.rectangle import GraspRectangle, RectangleBatch
 
 # Contacts are searched at this spacing along the closing line [px].
 _STEP_PX = 1.0
@@ -47,13 +47,22 @@ class MaskWindow:
     """The object mask cropped to the part that matters, with its normals.
 
     ``origin_px`` (u, v) [px] is the top-left of the crop in the image. Pixels
-    outside the crop are background.
+    outside the crop are background. ``smooth`` (h, w) float32 is the
+    Gaussian-smoothed mask; its gradient (as ``np.gradient`` takes it) is
+    evaluated only at the pixels asked for.
     """
 
     mask: np.ndarray
-    normal_u: np.ndarray
-    normal_v: np.ndarray
+    smooth: np.ndarray
     origin_px: tuple[int, int]
+    # The mask with a background border one pixel wide, flattened, so a
+    # lookup clamps indices instead of testing them.
+    _padded: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        padded = np.zeros((self.mask.shape[0] + 2, self.mask.shape[1] + 2), bool)
+        padded[1:-1, 1:-1] = self.mask
+        object.__setattr__(self, "_padded", padded.ravel())
 
     @classmethod
     def from_crop(cls, crop: np.ndarray, origin_px: tuple[int, int], smoothing_px: float):
@@ -63,8 +72,7 @@ class MaskWindow:
         smooth = cv2.GaussianBlur(
             crop.astype(np.float32), (0, 0), sigmaX=smoothing_px, borderType=cv2.BORDER_CONSTANT
         )
-        grad_v, grad_u = np.gradient(smooth)
-        return cls(crop, -grad_u, -grad_v, origin_px)
+        return cls(crop, smooth, origin_px)
 
     def lookup(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Nearest crop indices of pixels ``uv`` (..., 2) and whether each lies
@@ -76,20 +84,48 @@ class MaskWindow:
 
     def is_object(self, uv: np.ndarray) -> np.ndarray:
         """Whether each pixel ``uv`` (..., 2) is an object pixel."""
-        index, inside = self.lookup(uv)
-        return inside & self.mask[index[..., 0], index[..., 1]]
+        return self.is_object_at(uv[..., 0], uv[..., 1])
+
+    def is_object_at(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Whether each pixel at columns ``u`` and rows ``v`` (same shapes) [px]
+        is an object pixel."""
+        height, width = self.mask.shape
+        # Column and row in the padded mask; as unsigned integers every
+        # index off the crop, before it too, clamps onto the border.
+        col = np.rint(u).astype(np.int64)
+        col -= self.origin_px[0] - 1
+        row = np.rint(v).astype(np.int64)
+        row -= self.origin_px[1] - 1
+        col = np.minimum(col.view(np.uint64), width + 1)
+        row = np.minimum(row.view(np.uint64), height + 1)
+        row *= width + 2
+        row += col
+        return self._padded[row]
 
     def normals(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Outward image normals (N, 2), unit length, at pixels ``uv`` (N, 2),
         and whether each is defined (the gradient there is not ~0)."""
+        height, width = self.smooth.shape
         index, inside = self.lookup(uv)
-        n = np.stack(
-            [self.normal_u[index[:, 0], index[:, 1]], self.normal_v[index[:, 0], index[:, 1]]],
-            axis=1,
-        )
-        length = np.linalg.norm(n, axis=1)
+        row, col = index[:, 0], index[:, 1]
+        flat = self.smooth.ravel()
+        # np.gradient: central differences inside, one-sided at the edges.
+        left, right = np.maximum(col - 1, 0), np.minimum(col + 1, width - 1)
+        up, down = np.maximum(row - 1, 0), np.minimum(row + 1, height - 1)
+        base = row * width
+        n = np.empty((uv.shape[0], 2), np.float32)
+        n[:, 0] = flat[base + left] - flat[base + right]
+        n[:, 0] /= (right - left).astype(np.float32)
+        n[:, 1] = flat[up * width + col] - flat[down * width + col]
+        n[:, 1] /= (down - up).astype(np.float32)
+        length = np.sqrt((n * n).sum(axis=1))
         defined = inside & (length > _MIN_GRADIENT)
         return n / np.where(defined, length, 1.0)[:, None], defined
+
+
+def _row_norms(x: np.ndarray) -> np.ndarray:
+    """Euclidean norms (N,) of the rows of ``x`` (N, d), as np.linalg.norm(axis=1)."""
+    return np.sqrt((x * x).sum(axis=1))
 
 
 @dataclass(frozen=True)
@@ -106,6 +142,24 @@ class QualityResult:
     missed: np.ndarray
 
 
+def _pair_coordinates(
+    rect: GraspRectangle, n_pairs: int, rng: np.random.Generator
+) -> np.ndarray:
+    """Rectangle coordinates (2, 2, N) [px] of N pairs: ``[[s1, t1], [s3, t3]]``,
+    ``(s1, t1)`` uniform in S1 and ``(s3, t3)`` in S3 (the nominal pair when
+    N = 1)."""
+    if n_pairs == 1:
+        s = rect.width_px / 3.0
+        return np.array([[[-s], [0.0]], [[s], [0.0]]])
+    third = rect.width_px / 3.0
+    half_w, half_h = rect.width_px / 2.0, rect.height_px / 2.0
+    s1 = rng.uniform(-half_w, -half_w + third, n_pairs)
+    s3 = rng.uniform(half_w - third, half_w, n_pairs)
+    t1 = rng.uniform(-half_h, half_h, n_pairs)
+    t3 = rng.uniform(-half_h, half_h, n_pairs)
+    return np.array([[s1, t1], [s3, t3]])
+
+
 def sample_contact_pairs(
     rect: GraspRectangle, n_pairs: int, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -114,16 +168,7 @@ def sample_contact_pairs(
     With N = 1 the one pair is the nominal one, the middles of S1 and S3 on
     the rectangle's centre line: S(R) without pose error.
     """
-    if n_pairs == 1:
-        s = rect.width_px / 3.0
-        return rect.to_image(np.array([-s]), np.zeros(1)), rect.to_image(np.array([s]),
-                                                                          np.zeros(1))
-    third = rect.width_px / 3.0
-    half_w, half_h = rect.width_px / 2.0, rect.height_px / 2.0
-    s1 = rng.uniform(-half_w, -half_w + third, n_pairs)
-    s3 = rng.uniform(half_w - third, half_w, n_pairs)
-    t1 = rng.uniform(-half_h, half_h, n_pairs)
-    t3 = rng.uniform(-half_h, half_h, n_pairs)
+    (s1, t1), (s3, t3) = _pair_coordinates(rect, n_pairs, rng)
     return rect.to_image(s1, t1), rect.to_image(s3, t3)
 
 
@@ -140,58 +185,119 @@ def grasp_quality(
     """Eq. 23-24: the mean antipodal score of ``n_pairs`` sampled contact pairs.
 
     ``grasp_height_m`` is the height above ``plane`` [m] at which the
-    contacts and normals are mapped into 3-D.
+    contacts and normals are mapped into 3-D. One rectangle of
+    :func:`batch_quality`.
     """
     p1, p2 = sample_contact_pairs(rect, n_pairs, rng)
+    scores, contacts, missed = batch_pair_scores(
+        RectangleBatch.of([rect]), p1[None], p2[None], window, plane,
+        np.array([grasp_height_m], dtype=float), intrinsics, contact_model)
+    return QualityResult(float(scores[0].mean()), scores[0], contacts[0], missed[0])
+
+
+def batch_quality(
+    rects: list[GraspRectangle],
+    window: MaskWindow,
+    plane: SupportPlane,
+    grasp_heights_m: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    n_pairs: int,
+    rngs: list[np.random.Generator],
+    contact_model: str = "line",
+) -> np.ndarray:
+    """S(R) (R,) of R rectangles at once, rectangle ``r`` at height
+    ``grasp_heights_m[r]`` [m] with its pairs drawn from ``rngs[r]``: the
+    same numbers as :func:`grasp_quality` on each one."""
+    local = np.stack([_pair_coordinates(rect, n_pairs, rng)
+                      for rect, rng in zip(rects, rngs, strict=True)])  # (R, 2, 2, N)
+    batch = RectangleBatch.of(rects)
+    pairs = batch.to_image(local[:, :, 0], local[:, :, 1])  # (R, 2, N, 2)
+    scores, _, _ = batch_pair_scores(batch, pairs[:, 0], pairs[:, 1], window, plane,
+                                     np.asarray(grasp_heights_m, dtype=float), intrinsics,
+                                     contact_model)
+    return scores.mean(axis=1)
+
+
+def batch_pair_scores(
+    rects: RectangleBatch,
+    p1: np.ndarray,
+    p2: np.ndarray,
+    window: MaskWindow,
+    plane: SupportPlane,
+    grasp_heights_m: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    contact_model: str = "line",
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. 23 for R rectangles and their N pairs ``p1``, ``p2`` (R, N, 2) [px].
+
+    Returns the scores (R, N), the contacts (R, N, 2, 2) [px] (NaN where the
+    pair missed) and which pairs missed (R, N). Each rectangle walks its
+    lines with its own number of steps (its longest line in pixels), padded
+    to the longest of all, so every rectangle gets the samples it would get
+    alone.
+    """
+    n_rects, n_pairs = p1.shape[:2]
     if contact_model == "line":
-        s_p1, _ = rect.to_local(p1)
-        s_p2, _ = rect.to_local(p2)
+        s_p1 = rects.along(p1)
+        s_p2 = rects.along(p2)
         span = s_p2 - s_p1  # > 0: S3 lies a third of the width beyond S1
-        half_w = rect.width_px / 2.0
+        half_w = (rects.widths_px / 2.0)[:, None]
         direction = p2 - p1
-        start = p1 - direction * ((s_p1 + half_w) / span)[:, None]
-        end = p2 + direction * ((half_w - s_p2) / span)[:, None]
+        start = p1 - direction * ((s_p1 + half_w) / span)[..., None]
+        end = p2 + direction * ((half_w - s_p2) / span)[..., None]
     else:
         start, end = p1, p2
-    length = np.linalg.norm(end - start, axis=1)
-    n_steps = max(int(math.ceil(length.max() / _STEP_PX)) + 1, 2)
-    fraction = np.linspace(0.0, 1.0, n_steps)
-    samples = start[:, None, :] + fraction[None, :, None] * (end - start)[:, None, :]
-    on_object = window.is_object(samples)  # (N, steps)
+    delta = end - start
+    length = np.sqrt((delta * delta).sum(axis=-1))
+    n_steps = np.maximum(np.ceil(length.max(axis=1) / _STEP_PX).astype(np.int64) + 1, 2)
+    longest = int(n_steps.max())
+    # np.linspace(0, 1, n) per rectangle: j * (1 / (n - 1)), the last exactly 1.
+    step_index = np.arange(longest, dtype=float)
+    fraction = step_index[None, :] * (1.0 / (n_steps - 1.0))[:, None]
+    fraction[np.arange(n_rects), n_steps - 1] = 1.0
+    flat = n_rects * n_pairs
+    # Sample pixels (R N, steps) along every line: start + fraction * delta.
+    fraction = fraction[:, None, :]
+    u = (start[..., 0, None] + fraction * delta[..., 0, None]).reshape(flat, longest)
+    v = (start[..., 1, None] + fraction * delta[..., 1, None]).reshape(flat, longest)
+    on_object = window.is_object_at(u, v)
+    if longest > n_steps.min():
+        on_object &= np.repeat(step_index[None, :] < n_steps[:, None], n_pairs, axis=0)
     hit = on_object.any(axis=1)
     first = np.argmax(on_object, axis=1)
-    last = n_steps - 1 - np.argmax(on_object[:, ::-1], axis=1)
-    rows = np.arange(n_pairs)
-    c1 = samples[rows, first]
-    c2 = samples[rows, last]
+    last = longest - 1 - np.argmax(on_object[:, ::-1], axis=1)
+    pair = np.arange(flat)
+    c1 = np.stack([u[pair, first], v[pair, first]], axis=1)
+    c2 = np.stack([u[pair, last], v[pair, last]], axis=1)
 
-    n1, defined1 = window.normals(c1)
-    n2, defined2 = window.normals(c2)
+    normals, defined = window.normals(np.concatenate([c1, c2]))
+    n1, n2 = normals[:flat], normals[flat:]
+    defined1, defined2 = defined[:flat], defined[flat:]
     # 3-D contacts, and normals as the difference of mapped points one pixel
-    # apart, all in the grasp plane.
-    c1_3d = plane.intersect(c1, grasp_height_m, intrinsics)
-    c2_3d = plane.intersect(c2, grasp_height_m, intrinsics)
-    n1_3d = plane.intersect(c1 + n1, grasp_height_m, intrinsics) - c1_3d
-    n2_3d = plane.intersect(c2 + n2, grasp_height_m, intrinsics) - c2_3d
+    # apart, all in the grasp plane; one intersection for all six kinds.
+    heights = np.repeat(grasp_heights_m, n_pairs)
+    mapped = plane.intersect(
+        np.concatenate([c1, c2, c1 + n1, c2 + n2, end.reshape(flat, 2),
+                        start.reshape(flat, 2)]),
+        np.tile(heights, 6), intrinsics).reshape(6, flat, 3)
+    c1_3d, c2_3d = mapped[0], mapped[1]
+    n1_3d, n2_3d = mapped[2] - c1_3d, mapped[3] - c2_3d
     closing = c2_3d - c1_3d
-    closing_length = np.linalg.norm(closing, axis=1)
+    closing_length = _row_norms(closing)
     # A pair touching the object at a single point closes along its sampled line.
-    fallback = (
-        plane.intersect(end, grasp_height_m, intrinsics)
-        - plane.intersect(start, grasp_height_m, intrinsics)
-    )
-    closing = np.where((closing_length > 1e-9)[:, None], closing, fallback)
-    closing /= np.linalg.norm(closing, axis=1)[:, None]
+    closing = np.where((closing_length > 1e-9)[:, None], closing, mapped[4] - mapped[5])
+    closing /= _row_norms(closing)[:, None]
     cos1 = np.abs(np.sum(closing * n1_3d, axis=1)) / np.maximum(
-        np.linalg.norm(n1_3d, axis=1), 1e-12
+        _row_norms(n1_3d), 1e-12
     )
     cos2 = np.abs(np.sum(closing * n2_3d, axis=1)) / np.maximum(
-        np.linalg.norm(n2_3d, axis=1), 1e-12
+        _row_norms(n2_3d), 1e-12
     )
-    scores = np.where(hit & defined1 & defined2, cos1 * cos2, 0.0)
+    scores = np.where(hit & defined1 & defined2, cos1 * cos2, 0.0).reshape(n_rects, n_pairs)
     contacts = np.stack([c1, c2], axis=1)
     contacts[~hit] = np.nan
-    return QualityResult(float(scores.mean()), scores, contacts, ~hit)
+    missed = ~hit.reshape(n_rects, n_pairs)
+    return scores, contacts.reshape(n_rects, n_pairs, 2, 2), missed
 
 
 def finger_strips_px(rect: GraspRectangle, finger_thickness_px: float) -> np.ndarray:
@@ -234,3 +340,52 @@ def points_in_convex_polygon(points: np.ndarray, corners: np.ndarray) -> np.ndar
     offsets = points[:, None, :] - corners[None, :, :]
     cross = edges[None, :, 0] * offsets[..., 1] - edges[None, :, 1] * offsets[..., 0]
     return (cross >= 0).all(axis=1) | (cross <= 0).all(axis=1)
+
+
+def batch_finger_strips(rects: RectangleBatch, finger_thickness_px: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """The corners (R, 2, 4, 2) [px] of every rectangle's two finger strips,
+    as :func:`finger_strips_px` gives them, with thicknesses (R,) [px], and
+    the two strips' total area (R,) [px^2]."""
+    half_w, half_h = rects.widths_px / 2.0, rects.heights_px / 2.0
+    thickness = np.maximum(finger_thickness_px, 1.0)
+    outer = half_w + thickness
+    s = np.empty((len(rects), 2, 4))
+    s[:, 0, 0] = s[:, 0, 3] = half_w
+    s[:, 0, 1] = s[:, 0, 2] = outer
+    s[:, 1] = -s[:, 0]
+    t = np.empty_like(s)
+    t[..., :2] = -half_h[:, None, None]
+    t[..., 2:] = half_h[:, None, None]
+    return rects.to_image(s, t), 2.0 * thickness * rects.heights_px
+
+
+def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
+                          eligible: Callable[[np.ndarray, np.ndarray], np.ndarray]
+                          ) -> np.ndarray:
+    """How many of ``points`` (M, 2), sorted by x, lie in each convex
+    quadrilateral ``corners`` (Q, 4, 2), counting point ``m`` for
+    quadrilateral ``q`` only where ``eligible(q, m)`` (integer arrays in,
+    bool array out) -> (Q,).
+
+    Each quadrilateral's x-range is a slice of the sorted points (two binary
+    searches for all); the y-range and ``eligible`` then keep the exact edge
+    test (that of :func:`points_in_convex_polygon`) to the few points near it.
+    """
+    low, high = corners.min(axis=1), corners.max(axis=1)
+    first = np.searchsorted(points[:, 0], low[:, 0], side="left")
+    counts = np.searchsorted(points[:, 0], high[:, 0], side="right") - first
+    quad = np.repeat(np.arange(corners.shape[0]), counts)
+    # Point indices first[q], first[q] + 1, ... of every quadrilateral q.
+    index = np.arange(quad.shape[0]) + np.repeat(first - (np.cumsum(counts) - counts), counts)
+    y = points[index, 1]
+    keep = (y >= low[quad, 1]) & (y <= high[quad, 1])
+    quad, index = quad[keep], index[keep]
+    keep = eligible(quad, index)
+    quad, index = quad[keep], index[keep]
+    quad_corners = corners[quad]  # (P, 4, 2)
+    edges = quad_corners[:, [1, 2, 3, 0]] - quad_corners
+    offsets = points[index][:, None, :] - quad_corners
+    cross = edges[..., 0] * offsets[..., 1] - edges[..., 1] * offsets[..., 0]
+    inside = (cross >= 0).all(axis=1) | (cross <= 0).all(axis=1)
+    return np.bincount(quad[inside], minlength=corners.shape[0])
