@@ -1,8 +1,8 @@
 # Scenarios of the paper's experiments, and the small default one that
 # `make demo` runs. Each top-level key is a scenario; keys starting with `_`
 # only hold shared settings. Every field is documented in
-# fgm_drake/systems/scenario.py (class Scenario); anything left out takes
-# the default written there. Load one with
+# systems/scenario.py (class Scenario, installed as fgm_drake.systems.scenario);
+# anything left out takes the default written there. Load one with
 #   fgm_drake.systems.scenario.load_scenario("scenarios/paper.yaml", "table2")
 
 # The paper's setup (Sect. 5.2): a Kinect near the Baxter's head looking
