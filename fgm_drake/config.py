@@ -141,7 +141,9 @@ class PlannerConfig:
 
     # How the fingers' landing is checked: "points" tests the object's 3-D
     # points under where the fingers descend (right for a tilted camera that
-    # sees a hole's inner wall), "pixels" the paper's test in the image.
+    # sees a hole's inner wall), "hidden" also the space the camera cannot
+    # see behind them (along its rays, down to the support), "pixels" the
+    # paper's test in the image.
     finger_check: str = "points"
     # Share of the finger strips' area that may lie on object pixels: the
     # paper allows none; one pixel of segmentation noise along a strip's
@@ -182,7 +184,8 @@ class PlannerConfig:
         _require_choice("PlannerConfig.mixture", self.mixture, ("fuzzy", "em"))
         _require_choice("PlannerConfig.init", self.init, ("kmeans++", "split"))
         _require_choice("PlannerConfig.contact_model", self.contact_model, ("line", "segment"))
-        _require_choice("PlannerConfig.finger_check", self.finger_check, ("points", "pixels"))
+        _require_choice("PlannerConfig.finger_check", self.finger_check,
+                        ("points", "hidden", "pixels"))
         _require_choice("PlannerConfig.search", self.search, ("mixture", "exhaustive"))
         for name in ("exhaustive_angle_step_deg", "exhaustive_width_step_m"):
             _require_positive(f"PlannerConfig.{name}", getattr(self, name))

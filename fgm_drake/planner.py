@@ -56,6 +56,9 @@ _MAX_RING_POINTS = 800
 _MAX_OBJECT_POINTS = 4000
 # Object points this far below the fingertips cannot be hit by them [m].
 _FINGER_HEIGHT_MARGIN_M = 0.002
+# The space hidden behind a visible point is sampled down its camera ray at
+# this height step [m] (finger_check="hidden").
+_HIDDEN_STEP_M = 0.003
 # Widths tried when the opening is widened beyond the rectangle.
 _OPENING_STEPS = 5
 # The exhaustive search judges this many rectangles at a time (memory: a
@@ -320,9 +323,34 @@ class _Scene:
         self._in_plane_by_x = self.object_in_plane[by_x]
         self._heights_by_x = self.object_heights[by_x]
         self.pixels_per_point = n_with_depth / len(obj_rows)
+        if config.finger_check == "hidden":
+            hidden_in_plane, hidden_heights = self._hidden_points(object_points)
+            in_plane = np.vstack([self.object_in_plane, hidden_in_plane])
+            heights = np.concatenate([self.object_heights, hidden_heights])
+            by_x = np.argsort(in_plane[:, 0])
+            self._in_plane_by_x, self._heights_by_x = in_plane[by_x], heights[by_x]
         self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
         self.intrinsics = intrinsics
         self.gripper = gripper
+
+    def _hidden_points(self, object_points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Samples of the space the camera cannot see: behind each visible
+        object point ``p_C`` (N, 3) [m], its camera ray goes on down to the
+        support, and whatever lies there may be object. Returns the samples
+        in the plane (M, 2) [m] and their heights (M,) [m], every
+        ``_HIDDEN_STEP_M`` of height below each point."""
+        heights = self.object_heights
+        # How fast the height falls per unit of ray parameter t, at p (1 + t).
+        fall = -(object_points @ self.plane.normal_C)
+        steps = np.floor(np.maximum(heights, 0.0) / _HIDDEN_STEP_M).astype(int)
+        keep = (fall > 1e-9) & (steps > 0)
+        point, k = np.nonzero(np.arange(1, max(int(steps.max(initial=0)), 1) + 1)[None]
+                              <= np.where(keep, steps, 0)[:, None])
+        k = k + 1
+        sample_heights = heights[point] - k * _HIDDEN_STEP_M
+        t = k * _HIDDEN_STEP_M / fall[point]
+        samples = object_points[point] * (1.0 + t)[:, None]
+        return samples @ self._plane_basis, sample_heights
 
     def heights(self, rects: RectangleBatch) -> tuple[np.ndarray, np.ndarray]:
         """``(top, fingertips)`` (R,) above the support plane [m] per rectangle.
@@ -356,8 +384,10 @@ class _Scene:
         strips to where the fingers will really descend (the strip corners
         on the object's top surface) and counts the object's 3-D points
         above the fingertips that lie in them, so a tilted camera's view of
-        a hole's inner wall is not mistaken for free space. Thicknesses,
-        tops and fingertips are (R,) [px, m, m].
+        a hole's inner wall is not mistaken for free space. ``"hidden"``
+        counts the samples of the space hidden behind those points too
+        (:meth:`_hidden_points`). Thicknesses, tops and fingertips are (R,)
+        [px, m, m].
         """
         strips, strip_area = batch_finger_strips(rects, finger_thickness_px)  # (R, 2, 4, 2)
         if method == "pixels":

@@ -229,3 +229,55 @@ def test_bad_inputs_are_named():
         PlannerConfig(fuzziness=1.0)
     with pytest.raises(ValueError, match="mixture must be one of"):
         PlannerConfig(mixture="kmeans")
+
+
+def test_hidden_check_sees_the_space_behind_the_object():
+    # A bar 3 cm tall far right of the image centre, seen straight down: the
+    # camera's rays graze past its right side, so the space there, down to
+    # the table, is hidden. A finger just right of the bar may land in it;
+    # one just left of it sees free table.
+    from fgm_drake.planner import _Scene
+    from fgm_drake.rectangle import GraspRectangle, RectangleBatch
+
+    mask = np.zeros((480, 640), bool)
+    mask[200:280, 560:580] = True
+    gripper = GripperSpec()
+    rect = RectangleBatch.of([GraspRectangle((570.0, 240.0), 0.0, 22.0, 13.0)])
+    finger_px = np.array([gripper.finger_thickness_m * KINECT.fx
+                          / (TABLE_DEPTH_M - OBJECT_HEIGHT_M)])
+    top = np.array([OBJECT_HEIGHT_M])
+    fingertips = top - gripper.grasp_depth_m
+    overlaps = {}
+    for check in ("points", "hidden"):
+        config = PlannerConfig(finger_check=check)
+        scene = _Scene(mask, _flat_scene(mask), KINECT, gripper, config,
+                       np.random.default_rng(0))
+        overlaps[check], area = scene.finger_overlaps(rect, finger_px, top, fingertips, check)
+    assert overlaps["points"][0] == 0
+    assert overlaps["hidden"][0] > 0.03 * area[0]
+
+
+def test_hidden_samples_lie_on_the_camera_rays_down_to_the_support():
+    from fgm_drake.planner import _HIDDEN_STEP_M, _Scene
+
+    mask = np.zeros((480, 640), bool)
+    mask[200:280, 560:580] = True
+    depth = _flat_scene(mask)
+    scene = _Scene(mask, depth, KINECT, GripperSpec(), PlannerConfig(finger_check="hidden"),
+                   np.random.default_rng(0))
+    u, v = scene.object_uv.T.astype(int)
+    points = back_project_pixels(scene.object_uv, depth[v, u], KINECT)
+    in_plane, heights = scene._hidden_points(points)
+    # Every 3 mm of height below each 3 cm top, down to the table (10 each).
+    per_point = int(round(OBJECT_HEIGHT_M / _HIDDEN_STEP_M))
+    assert len(heights) == per_point * len(points)
+    assert heights.min() == pytest.approx(0.0, abs=1e-6)
+    assert heights.max() == pytest.approx(OBJECT_HEIGHT_M - _HIDDEN_STEP_M, abs=1e-6)
+    # Each sample is its point pushed along the camera ray to that height.
+    first = points[0]
+    k = np.arange(1, per_point + 1)
+    t = k * _HIDDEN_STEP_M / -(first @ scene.plane.normal_C)
+    expected = (first[None] * (1 + t)[:, None]) @ scene._plane_basis
+    np.testing.assert_allclose(in_plane[:per_point], expected, atol=1e-9)
+    np.testing.assert_allclose(heights[:per_point],
+                               scene.object_heights[0] - k * _HIDDEN_STEP_M, atol=1e-9)
