@@ -533,6 +533,9 @@ def _judge(
         overlap[narrow], strip_area[narrow] = scene.finger_overlaps(
             sub, scene.gripper.finger_thickness_m * px_per_m, top[narrow], fingertips[narrow],
             config.finger_check)
+    if config.finger_check == "hidden" and narrow.size:
+        rects = _widen_to_clear(rects, width_m, narrow, overlap, strip_area, top, fingertips,
+                                scene, config)
     clear = narrow[overlap[narrow] <= config.max_finger_overlap * strip_area[narrow]]
     quality = np.full(len(rects), np.nan)
     if clear.size:
@@ -563,6 +566,38 @@ def _judge(
                                     int(overlap[i]), float(top[i]), float(fingertips[i]),
                                     rejected))
     return candidates
+
+
+def _widen_to_clear(rects, width_m, narrow, overlap, strip_area, top, fingertips,
+                    scene: _Scene, config: PlannerConfig) -> list[GraspRectangle]:
+    """Opens wider, by up to the gripper's ``opening_margin_m`` in
+    ``_OPENING_STEPS`` steps and within its maximum, the rectangles among
+    ``narrow`` whose fingers land (finger_check="hidden": the hidden space
+    beside an object is often only its unseen far side). The first width
+    that clears replaces the rectangle; ``width_m``, ``overlap`` and
+    ``strip_area`` (R,) are updated in place. Returns the rectangles."""
+    rects = list(rects)
+    gripper = scene.gripper
+    limit = config.max_finger_overlap
+    landed = narrow[overlap[narrow] > limit * strip_area[narrow]]
+    px_per_m = np.array([r.width_px for r in rects]) / np.where(width_m > 0, width_m, 1.0)
+    for extra_m in np.linspace(0.0, gripper.opening_margin_m, _OPENING_STEPS)[1:]:
+        landed = landed[width_m[landed] + extra_m <= gripper.max_opening_m]
+        if not landed.size:
+            break
+        wider = [GraspRectangle(rects[i].center_px, rects[i].angle_rad,
+                                rects[i].width_px + extra_m * px_per_m[i], rects[i].height_px)
+                 for i in landed]
+        new_overlap, new_area = scene.finger_overlaps(
+            RectangleBatch.of(wider), gripper.finger_thickness_m * px_per_m[landed],
+            top[landed], fingertips[landed], config.finger_check)
+        cleared = new_overlap <= limit * new_area
+        for j in np.flatnonzero(cleared):
+            i = landed[j]
+            rects[i], width_m[i] = wider[j], width_m[i] + extra_m
+            overlap[i], strip_area[i] = new_overlap[j], new_area[j]
+        landed = landed[~cleared]
+    return rects
 
 
 def _exhaustive_rectangles(scene: _Scene, config: PlannerConfig) -> list[GraspRectangle]:

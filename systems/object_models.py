@@ -29,6 +29,7 @@ A model that needs none of this is parsed from the user's file as it is.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import logging
 import os
@@ -162,8 +163,6 @@ def _replace_with_pieces(parent: ET.Element, holder: ET.Element, is_urdf: bool,
                          pieces: list[Path]) -> None:
     """Puts one copy of the collision element ``holder`` per piece file
     where ``holder`` stood, each named ``<name>_piece<i>``."""
-    import copy
-
     index = list(parent).index(holder)
     parent.remove(holder)
     base_name = holder.get("name") or "collision"

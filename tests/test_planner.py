@@ -281,3 +281,19 @@ def test_hidden_samples_lie_on_the_camera_rays_down_to_the_support():
     np.testing.assert_allclose(in_plane[:per_point], expected, atol=1e-9)
     np.testing.assert_allclose(heights[:per_point],
                                scene.object_heights[0] - k * _HIDDEN_STEP_M, atol=1e-9)
+
+
+def test_hidden_check_opens_wider_rather_than_give_up():
+    # The bar of the test above, planned whole: with the hidden space
+    # counted, the first rectangle's far finger would land in it, so the
+    # planner opens the rectangle wider until both fingers clear.
+    mask = np.zeros((480, 640), bool)
+    mask[200:280, 560:580] = True
+    plans = {check: plan_grasp(mask, _flat_scene(mask), KINECT, GripperSpec(),
+                               PlannerConfig(finger_check=check))
+             for check in ("points", "hidden")}
+    assert plans["points"].found and plans["hidden"].found
+    seen, hidden = (plans[c].grasp.candidate for c in ("points", "hidden"))
+    assert hidden.k == seen.k == 1
+    assert seen.width_m < hidden.width_m <= seen.width_m + GripperSpec().opening_margin_m
+    assert hidden.finger_overlap_px == 0
