@@ -13,6 +13,7 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack
 
 from fgm_drake.camera import CameraIntrinsics
 
@@ -43,10 +44,11 @@ class SupportPlane:
         return p_C @ self.normal_C + self.offset_m
 
     def intersect(
-        self, uv: np.ndarray, height_m: float, intrinsics: CameraIntrinsics
+        self, uv: np.ndarray, height_m: float | np.ndarray, intrinsics: CameraIntrinsics
     ) -> np.ndarray:
         """Camera-frame points (N, 3) [m] where the rays of pixels ``uv``
-        (N, 2) [px] meet the parallel plane ``height_m`` above this one."""
+        (N, 2) [px] meet the parallel plane ``height_m`` above this one
+        (a number, or (N,) [m], one height per pixel)."""
         rays = intrinsics.rays(uv)
         along = rays @ self.normal_C
         # Rays nearly parallel to the plane never meet it in front of the
@@ -55,28 +57,46 @@ class SupportPlane:
         return rays * ((height_m - self.offset_m) / along)[:, None]
 
 
+def median(values: np.ndarray) -> float:
+    """``np.median`` of a 1-D array (the same number), without its overhead."""
+    n = values.shape[0]
+    middle = n // 2
+    if n % 2:
+        return float(np.partition(values, middle)[middle])
+    low, high = np.partition(values, (middle - 1, middle))[middle - 1:middle + 1]
+    return float((low + high) / 2.0)
+
+
 def fit_plane(points_C: np.ndarray) -> tuple[np.ndarray, float] | None:
     """Least-squares plane through points (N, 3) [m], with one pass of
-    outlier rejection; ``(normal, offset)`` facing the camera, or None."""
+    outlier rejection; ``(normal, offset)`` facing the camera, or None.
+
+    The normal is the eigenvector of the smallest eigenvalue of the points'
+    3 x 3 scatter matrix (the last right-singular vector of the centred
+    points, for the cost of a 3 x 3 problem)."""
     if points_C.shape[0] < _MIN_PLANE_POINTS:
         return None
-    keep = np.ones(points_C.shape[0], dtype=bool)
+    chosen = points_C
+    keep: np.ndarray | None = None
     normal = np.zeros(3)
     offset = 0.0
     for _ in range(2):
-        chosen = points_C[keep]
         if chosen.shape[0] < _MIN_PLANE_POINTS:
             return None
-        centroid = chosen.mean(axis=0)
-        _, _, vt = np.linalg.svd(chosen - centroid, full_matrices=False)
-        normal = vt[2]
+        centroid = np.add.reduce(chosen, axis=0) / chosen.shape[0]
+        centred = chosen - centroid
+        # LAPACK's symmetric eigensolver straight, without numpy's wrapper.
+        _, eigenvectors, _ = lapack.dsyevd(centred.T @ centred)
+        normal = eigenvectors[:, 0]
         # Face the camera (origin): the height of the origin is positive.
         if -normal @ centroid < 0:
             normal = -normal
         offset = float(-normal @ centroid)
         residual = np.abs(points_C @ normal + offset)
-        spread = 1.4826 * np.median(residual[keep]) + 1e-4
+        # The spread of the points fitted (all of them at first).
+        spread = 1.4826 * median(residual[keep] if keep is not None else residual) + 1e-4
         keep = residual < 3.0 * spread
+        chosen = points_C[keep]
     return normal, offset
 
 
@@ -101,7 +121,7 @@ def support_plane(
         normal, offset = fit
         axis_cosine = float(-normal[2])
         object_heights = object_points_C @ normal + offset
-        if axis_cosine > _MIN_FACING_COSINE and np.median(object_heights) > 0:
+        if axis_cosine > _MIN_FACING_COSINE and median(object_heights) > 0:
             return SupportPlane(normal, offset, fitted=True)
         logger.info(
             "support plane rejected (normal . -z = %.2f, median object height %.4f m)",

@@ -222,16 +222,17 @@ def test_scaled_sdf_primitives(tmp_path, scenario):
     assert inspector.GetPoseInFrame(geometry).translation()[2] == pytest.approx(0.02)
 
 
-def test_stl_meshes_are_converted(tmp_path, scenario):
+@pytest.mark.parametrize("suffix", ["stl", "ply", "dae", "glb", "off"])
+def test_meshes_drake_cannot_read_are_converted(tmp_path, scenario, suffix):
     import trimesh
 
-    trimesh.creation.box((0.03, 0.02, 0.02)).export(tmp_path / "brick.stl")
+    trimesh.creation.box((0.03, 0.02, 0.02)).export(tmp_path / f"brick.{suffix}")
     urdf = tmp_path / "brick.urdf"
     urdf.write_text(BLOB.joinpath("blob.urdf").read_text()
                     .replace('filename="blob.obj" scale="0.01 0.01 0.01"',
-                             'filename="brick.stl"'))
+                             f'filename="brick.{suffix}"'))
     station = MakeGraspStation(scenario, str(urdf))
-    assert {"convert brick.stl"} <= set(station.object_model.changes)
+    assert {f"convert brick.{suffix}"} <= set(station.object_model.changes)
     context = station.create_context()
     station.set_object_pose(context, station.resting_pose(0.68, 0.2, 0.0))
     assert station.object_mask(station.capture(context)).sum() > 50
@@ -274,3 +275,16 @@ def test_scenario_rejects_duplicate_names_and_bad_scales():
         Scenario(objects=["a/blob.urdf", ObjectModel(file="b/blob.urdf")]).validate()
     with pytest.raises(ValueError, match="scale -1"):
         Scenario(objects=[ObjectModel(file="b/blob.urdf", scale=-1)]).validate()
+
+
+def test_an_origin_off_the_footprint_puts_the_footprint_at_the_sampled_place(blob, scenario):
+    text = blob.read_text().replace('<origin rpy="0 0 0" xyz="0 0 0"/>\n      <geometry>',
+                                    '<origin rpy="0 0 0" xyz="0.3 0 0"/>\n      <geometry>')
+    blob.write_text(text)  # geometry 30 cm beside the origin, as pybullet's teddy has it
+    station = MakeGraspStation(scenario, str(blob))
+    X_WO = station.resting_pose(0.7, 0.2, 0.0)
+    np.testing.assert_allclose(X_WO.translation()[:2], [0.4, 0.2], atol=1e-6)
+    # An origin over the footprint stays where it was sampled.
+    np.testing.assert_allclose(
+        MakeGraspStation(scenario, "hammer").resting_pose(0.7, 0.2, 1.0).translation()[:2],
+        [0.7, 0.2])
