@@ -138,6 +138,8 @@ def main() -> None:
     parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     parser.add_argument("--cache", type=Path, default=default_cache())
     parser.add_argument("--output", type=Path, default=ROOT / "trials_output" / "third_party")
+    parser.add_argument("--results", default="third_party.md",
+                        help="file name of the saved table under benchmarks/results/")
     parser.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "paper.yaml")
     parser.add_argument("--name", default="table2", help="the scenario whose setup is used")
     args = parser.parse_args()
@@ -162,11 +164,12 @@ def main() -> None:
         print(markdown_table(["variant", "success %", "trials", *OUTCOMES], rows[-1:]))
     text = header("Third-party objects (pybullet random_urdfs, development set)") + (
         f"- {args.count} objects drawn with seed {args.seed} from the ids not ending in 0, "
-        f"mesh scale {DEV_SCALE}, one trial each on the `{args.name}` setup, "
-        f"{args.workers} workers; records under {args.output}.\n\n"
+        f"mesh scale {DEV_SCALE}, one trial each on the `{args.name}` setup "
+        f"(planner finger_check: {base.planner.finger_check}), {args.workers} workers; "
+        f"records under {args.output}.\n\n"
     ) + markdown_table(["variant", "success %", "trials", *OUTCOMES], rows)
     print(text)
-    print(f"saved {save('third_party.md', text)}")
+    print(f"saved {save(args.results, text)}")
 
 
 if __name__ == "__main__":

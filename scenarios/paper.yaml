@@ -64,6 +64,12 @@ _setup: &setup
     quality_threshold: 0.7
     k_min: 1
     k_max: 6
+    # Beyond the paper: the fingers must also clear the space the camera
+    # cannot see behind the object (down its rays to the table), opening up
+    # to 2 cm wider to do so. Measured on the same draws: table2 92.7 %
+    # with no collision (points only: 90.9 %, 2 collisions), third-party
+    # development set 98.9 % (92.2 %).
+    finger_check: hidden
 
 # The main job's short batch: three objects, two trials each.
 default:
