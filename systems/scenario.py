@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
+from pydrake.common.schema import Transform
 from pydrake.common.yaml import yaml_load, yaml_load_typed
 from pydrake.geometry import SceneGraphConfig
 from pydrake.multibody.plant import MultibodyPlantConfig
@@ -41,6 +42,13 @@ def _kinect_camera() -> CameraConfig:
     config.rgb = config.depth = config.label = True
     config.renderer_class = "RenderEngineVtk"
     config.fps = 30.0
+    # Near the robot's head (x 0.12 m, 1.62 m above the floor), looking 57
+    # degrees down at the middle of the object region, 1.03 m away: the
+    # paper's setup (scenarios/paper.yaml), so a scenario that names only
+    # its objects sees them.
+    config.X_PB = Transform()
+    config.X_PB.translation = [0.12, 0.20, 1.62]
+    config.X_PB.set_rotation_rpy_deg([-146.93, 0.0, -90.0])
     return config
 
 
@@ -187,7 +195,11 @@ class Scenario:
     control: RobotControl = field(default_factory=RobotControl)
     # The planner (m = fuzziness, tau = quality_threshold, f = width_scale,
     # N = n_pairs, K_max = k_max, mixture = fuzzy or em).
-    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    # The fingers are checked against the space hidden behind the object
+    # too (finger_check "hidden"; the core's plan_grasp defaults to
+    # "points"): measured better on every trial set (scenarios/paper.yaml).
+    planner: PlannerConfig = field(
+        default_factory=lambda: PlannerConfig(finger_check="hidden"))
     # The MultibodyPlant (time step, contact model). 4 ms gave the same
     # outcomes as 2 ms on 30 trials of 11 objects, in half the wall time.
     plant_config: MultibodyPlantConfig = field(

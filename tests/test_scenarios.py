@@ -4,8 +4,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydrake.common.yaml import yaml_load_typed
 
-from fgm_drake.systems.scenario import load_scenario, scenario_names, with_changes
+from fgm_drake.systems.scenario import Scenario, load_scenario, scenario_names, with_changes
 from fgm_drake.systems.show import plan_view
 from fgm_drake.systems.station import MakeGraspStation
 
@@ -116,3 +117,16 @@ def test_with_changes_validates():
     scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", "default")
     with pytest.raises(ValueError, match="trials_per_object must be >= 1"):
         with_changes(scenario, trials_per_object=0)
+
+
+def test_a_scenario_that_names_only_its_objects_sees_them():
+    # The defaults are the paper's setup: the head camera looks at the table.
+    scenario = yaml_load_typed(schema=Scenario, data="objects: [glue]\n", defaults=Scenario())
+    paper = load_scenario(ROOT / "scenarios" / "paper.yaml", "table2")
+    assert scenario.camera.X_PB.GetDeterministicValue().IsNearlyEqualTo(
+        paper.camera.X_PB.GetDeterministicValue(), 1e-12)
+    assert scenario.planner.finger_check == paper.planner.finger_check == "hidden"
+    station = MakeGraspStation(scenario, "glue")
+    context = station.create_context()
+    station.set_object_pose(context, station.resting_pose(0.68, 0.2, 0.5))
+    assert station.object_mask(station.capture(context)).sum() > 200
