@@ -244,6 +244,27 @@ def _footprint_hits(
     return hit, t
 
 
+def _with_noise(rng: np.random.Generator, color_noise: float, depth_noise: bool):
+    """``(noisy_color, noisy_depth)``: functions adding per-pixel colour noise
+    of standard deviation ``color_noise`` (0-255 units) to uint8 images and,
+    when ``depth_noise``, Kinect-like axial noise to float32 depth [m], both
+    drawn from ``rng`` in call order."""
+
+    def noisy_color(image: np.ndarray) -> np.ndarray:
+        noise = rng.normal(0.0, color_noise, image.shape) if color_noise > 0 else 0.0
+        return np.clip(np.rint(image + noise), 0, 255).astype(np.uint8)
+
+    def noisy_depth(image: np.ndarray) -> np.ndarray:
+        image = image.astype(np.float32)
+        if not depth_noise:
+            return image
+        return (image + rng.normal(0.0, 1.0, image.shape) * kinect_depth_sigma(image)).astype(
+            np.float32
+        )
+
+    return noisy_color, noisy_depth
+
+
 def render(
     shape: str | Footprint,
     *,
@@ -293,17 +314,7 @@ def render(
         in_shadow, _ = footprint_at(0.0, shadow_offset_m)
         color = np.where((in_shadow & ~on_object)[..., None], color * shadow_darkening, color)
 
-    def noisy_color(image: np.ndarray) -> np.ndarray:
-        noise = rng.normal(0.0, color_noise, image.shape) if color_noise > 0 else 0.0
-        return np.clip(np.rint(image + noise), 0, 255).astype(np.uint8)
-
-    def noisy_depth(image: np.ndarray) -> np.ndarray:
-        if not depth_noise:
-            return image
-        return (image + rng.normal(0.0, 1.0, image.shape) * kinect_depth_sigma(image)).astype(
-            np.float32
-        )
-
+    noisy_color, noisy_depth = _with_noise(rng, color_noise, depth_noise)
     return SyntheticScene(
         color=noisy_color(color),
         depth=noisy_depth(depth),
@@ -388,18 +399,7 @@ def render_objects(
         labels[seen] = index + 1
         color[seen] = np.asarray(placement.color_rgb or fp.color_rgb, dtype=float)
 
-    def noisy_color(image: np.ndarray) -> np.ndarray:
-        noise = rng.normal(0.0, color_noise, image.shape) if color_noise > 0 else 0.0
-        return np.clip(np.rint(image + noise), 0, 255).astype(np.uint8)
-
-    def noisy_depth(image: np.ndarray) -> np.ndarray:
-        image = image.astype(np.float32)
-        if not depth_noise:
-            return image
-        return (image + rng.normal(0.0, 1.0, image.shape) * kinect_depth_sigma(image)).astype(
-            np.float32
-        )
-
+    noisy_color, noisy_depth = _with_noise(rng, color_noise, depth_noise)
     return SyntheticMultiScene(
         color=noisy_color(color),
         depth=noisy_depth(depth),
