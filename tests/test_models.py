@@ -837,21 +837,13 @@ def test_gripper_holds_object_against_gravity(name):
 # Reach: top-down tool poses 2.5 cm above the table are solvable.
 # --------------------------------------------------------------------------
 
-# The left arm's object region (x 0.55-0.8 m, y 0-0.4 m) and the corners of
-# the wider region of the facts sheet that the arm reaches (its corner
-# x 0.8, y -0.1 is out of reach at this table height: shoulder to wrist
-# pitch joint is at most 0.74 m).
-@pytest.mark.parametrize("xy", [(0.55, 0.0), (0.55, 0.4), (0.8, 0.0),
-                                (0.8, 0.4), (0.675, 0.2), (0.4, -0.1),
-                                (0.4, 0.5), (0.8, 0.5)])
-def test_top_down_grasp_poses_are_reachable(robot, xy):
+def _top_down_ik(plant, tool, target):
+    """Joint positions putting ``tool`` at ``target`` [m] (1 mm) pointing
+    straight down (0.02 rad), near the neutral pose; None when unsolved."""
     from pydrake.multibody.inverse_kinematics import InverseKinematics
     from pydrake.solvers import Solve
 
-    plant = robot.plant
     ik = InverseKinematics(plant)
-    tool = robot.frame("left_gripper_tool")
-    target = np.array([xy[0], xy[1], TABLE_TOP_Z + 0.025])
     ik.AddPositionConstraint(tool, np.zeros(3), plant.world_frame(),
                              target - 0.001, target + 0.001)
     ik.AddAngleBetweenVectorsConstraint(plant.world_frame(), [0, 0, -1],
@@ -860,8 +852,23 @@ def test_top_down_grasp_poses_are_reachable(robot, xy):
     ik.prog().AddQuadraticErrorCost(np.eye(9), q0, ik.q())
     ik.prog().SetInitialGuess(ik.q(), q0)
     result = Solve(ik.prog())
-    assert result.is_success(), xy
-    q = result.GetSolution(ik.q())
+    return result.GetSolution(ik.q()) if result.is_success() else None
+
+
+# The left arm's object region (x 0.55-0.8 m, y 0-0.4 m) and the corners of
+# the wider region of the facts sheet that the arm reaches (its corner
+# x 0.8, y -0.1 is out of reach at this table height: shoulder to wrist
+# pitch joint is at most 0.74 m).
+@pytest.mark.parametrize("xy", [(0.55, 0.0), (0.55, 0.4), (0.8, 0.0),
+                                (0.8, 0.4), (0.675, 0.2), (0.4, -0.1),
+                                (0.4, 0.5), (0.8, 0.5)])
+def test_top_down_grasp_poses_are_reachable(robot, xy):
+
+    plant = robot.plant
+    tool = robot.frame("left_gripper_tool")
+    target = np.array([xy[0], xy[1], TABLE_TOP_Z + 0.025])
+    q = _top_down_ik(plant, tool, target)
+    assert q is not None, xy
     lower = plant.GetPositionLowerLimits()
     upper = plant.GetPositionUpperLimits()
     assert np.all(q >= lower - 1e-6) and np.all(q <= upper + 1e-6)
@@ -967,25 +974,14 @@ def test_object_dropped_into_the_bin_stays_in_it(name):
 
 
 def test_bin_opening_is_reachable_from_above(robot):
-    from pydrake.multibody.inverse_kinematics import InverseKinematics
-    from pydrake.solvers import Solve
 
     plant = robot.plant
     tool = robot.frame("left_gripper_tool")
     # The fingertips 10 cm above the rim's centre, pointing down: where the
     # gripper would let an object go.
     target = X_W_BIN.translation() + [0, 0, BIN_OUTER[2] + 0.10]
-    ik = InverseKinematics(plant)
-    ik.AddPositionConstraint(tool, np.zeros(3), plant.world_frame(),
-                             target - 0.001, target + 0.001)
-    ik.AddAngleBetweenVectorsConstraint(plant.world_frame(), [0, 0, -1],
-                                        tool, [0, 0, 1], 0.0, 0.02)
-    q0 = np.array(NEUTRAL_Q + [0.02, 0.02])
-    ik.prog().AddQuadraticErrorCost(np.eye(9), q0, ik.q())
-    ik.prog().SetInitialGuess(ik.q(), q0)
-    result = Solve(ik.prog())
-    assert result.is_success()
-    q = result.GetSolution(ik.q())
+    q = _top_down_ik(plant, tool, target)
+    assert q is not None
     assert np.all(q >= plant.GetPositionLowerLimits() - 1e-6)
     assert np.all(q <= plant.GetPositionUpperLimits() + 1e-6)
     plant.SetPositions(robot.plant_context, q)

@@ -4,9 +4,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from drake_images import depth_image, rgba_image
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RollPitchYaw
-from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U
+from pydrake.systems.sensors import CameraInfo
 
 from fgm_drake import GraspPlan, intersection_over_union, plan_grasp, segment
 from fgm_drake.synthetic import render
@@ -23,19 +24,6 @@ from fgm_drake.systems.station import object_catalogue
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _rgba(color):
-    image = ImageRgba8U(color.shape[1], color.shape[0])
-    image.mutable_data[..., :3] = color
-    image.mutable_data[..., 3] = 255
-    return image
-
-
-def _depth(depth):
-    image = ImageDepth32F(depth.shape[1], depth.shape[0])
-    image.mutable_data[..., 0] = depth
-    return image
-
-
 @pytest.fixture(scope="module")
 def scene():
     return render("hammer", yaw_rad=0.8, depth_noise=True, seed=31)
@@ -44,10 +32,12 @@ def scene():
 def test_segmenter_outputs_the_core_mask(scene):
     system = RgbdSegmenter()
     context = system.CreateDefaultContext()
-    system.GetInputPort("color_image").FixValue(context, _rgba(scene.color))
-    system.GetInputPort("depth_image").FixValue(context, _depth(scene.depth))
-    system.GetInputPort("background_color_image").FixValue(context, _rgba(scene.background_color))
-    system.GetInputPort("background_depth_image").FixValue(context, _depth(scene.background_depth))
+    system.GetInputPort("color_image").FixValue(context, rgba_image(scene.color))
+    system.GetInputPort("depth_image").FixValue(context, depth_image(scene.depth))
+    system.GetInputPort("background_color_image").FixValue(
+        context, rgba_image(scene.background_color))
+    system.GetInputPort("background_depth_image").FixValue(
+        context, depth_image(scene.background_depth))
     mask = system.GetOutputPort("mask").Eval(context)
     expected = segment(scene.color, scene.depth, scene.background_color, scene.background_depth)
     np.testing.assert_array_equal(mask, expected)
@@ -57,8 +47,8 @@ def test_segmenter_outputs_the_core_mask(scene):
 def test_segmenter_without_background_says_what_is_missing(scene):
     system = RgbdSegmenter()
     context = system.CreateDefaultContext()
-    system.GetInputPort("color_image").FixValue(context, _rgba(scene.color))
-    system.GetInputPort("depth_image").FixValue(context, _depth(scene.depth))
+    system.GetInputPort("color_image").FixValue(context, rgba_image(scene.color))
+    system.GetInputPort("depth_image").FixValue(context, depth_image(scene.depth))
     with pytest.raises(RuntimeError, match="background_color_image' has no value; connect it"):
         system.GetOutputPort("mask").Eval(context)
 
@@ -68,7 +58,7 @@ def test_planner_system_outputs_the_core_plan_and_pose(scene):
     context = system.CreateDefaultContext()
     k = scene.intrinsics
     system.GetInputPort("mask").FixValue(context, AbstractValue.Make(scene.true_mask))
-    system.GetInputPort("depth_image").FixValue(context, _depth(scene.depth))
+    system.GetInputPort("depth_image").FixValue(context, depth_image(scene.depth))
     system.GetInputPort("camera_info").FixValue(
         context, AbstractValue.Make(CameraInfo(k.width, k.height, k.fx, k.fy, k.cx, k.cy)))
     plan = system.GetOutputPort("grasp_plan").Eval(context)
@@ -86,7 +76,7 @@ def test_planner_system_with_an_empty_mask_reports_no_object(scene):
     context = system.CreateDefaultContext()
     system.GetInputPort("mask").FixValue(
         context, AbstractValue.Make(np.zeros(scene.depth.shape, bool)))
-    system.GetInputPort("depth_image").FixValue(context, _depth(scene.depth))
+    system.GetInputPort("depth_image").FixValue(context, depth_image(scene.depth))
     system.GetInputPort("camera_info").FixValue(
         context, AbstractValue.Make(CameraInfo(640, 480, 525.0, 525.0, 319.5, 239.5)))
     plan = system.GetOutputPort("grasp_plan").Eval(context)
@@ -122,7 +112,7 @@ def test_depth_noise_matches_the_kinect_model_and_is_seeded():
     depth = np.full((200, 300), 1.0, np.float32)
     depth[:10] = 0.0  # too near: invalid
     depth[10:20] = np.inf  # too far: invalid
-    system.get_input_port().FixValue(context, _depth(depth))
+    system.get_input_port().FixValue(context, depth_image(depth))
     noisy = system.get_output_port().Eval(context).data[..., 0].copy()
     assert (noisy[:10] == 0).all() and np.isinf(noisy[10:20]).all()
     expected_sigma = 0.0012 + 0.0019 * (1.0 - 0.4) ** 2
@@ -137,7 +127,7 @@ def test_depth_noise_matches_the_kinect_model_and_is_seeded():
 def test_depth_noise_quantises_in_disparity_steps():
     system = KinectDepthNoise(sigma_base_m=0.0, sigma_quadratic_per_m=0.0)
     context = system.CreateDefaultContext()
-    system.get_input_port().FixValue(context, _depth(np.full((4, 4), 1.2345, np.float32)))
+    system.get_input_port().FixValue(context, depth_image(np.full((4, 4), 1.2345, np.float32)))
     out = float(system.get_output_port().Eval(context).data[0, 0, 0])
     step = 0.00307 * 1.2345**2
     assert out == pytest.approx(round(1.2345 / step) * step, abs=1e-6)

@@ -3,28 +3,16 @@ real Drake systems in a Diagram."""
 
 import numpy as np
 import pytest
+from drake_images import depth_image, rgba_image
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U
+from pydrake.systems.sensors import CameraInfo
 from scipy import ndimage
 
 from fgm_drake import plan_grasp, segment, segment_objects
 from fgm_drake.segmentation import object_ious
 from fgm_drake.synthetic import Placement, render_objects
 from fgm_drake.systems.perception import FuzzyGmmGraspPlanner, RgbdSegmenter
-
-
-def _rgba(color):
-    image = ImageRgba8U(color.shape[1], color.shape[0])
-    image.mutable_data[..., :3] = color
-    image.mutable_data[..., 3] = 255
-    return image
-
-
-def _depth(depth):
-    image = ImageDepth32F(depth.shape[1], depth.shape[0])
-    image.mutable_data[..., 0] = depth
-    return image
 
 
 @pytest.fixture(scope="module")
@@ -59,12 +47,12 @@ def _diagram(label: int = 0):
 
 def _fix_inputs(diagram, context, scene):
     k = scene.intrinsics
-    diagram.GetInputPort("color_image").FixValue(context, _rgba(scene.color))
-    diagram.GetInputPort("depth_image").FixValue(context, _depth(scene.depth))
+    diagram.GetInputPort("color_image").FixValue(context, rgba_image(scene.color))
+    diagram.GetInputPort("depth_image").FixValue(context, depth_image(scene.depth))
     diagram.GetInputPort("background_color_image").FixValue(
-        context, _rgba(scene.background_color))
+        context, rgba_image(scene.background_color))
     diagram.GetInputPort("background_depth_image").FixValue(
-        context, _depth(scene.background_depth))
+        context, depth_image(scene.background_depth))
     diagram.GetInputPort("camera_info").FixValue(
         context, AbstractValue.Make(CameraInfo(k.width, k.height, k.fx, k.fy, k.cx, k.cy)))
 
@@ -122,7 +110,7 @@ def test_planner_on_a_label_needs_no_mask_but_the_labels(scene):
     planner = FuzzyGmmGraspPlanner(label=2)
     context = planner.CreateDefaultContext()
     k = scene.intrinsics
-    planner.GetInputPort("depth_image").FixValue(context, _depth(scene.depth))
+    planner.GetInputPort("depth_image").FixValue(context, depth_image(scene.depth))
     planner.GetInputPort("camera_info").FixValue(
         context, AbstractValue.Make(CameraInfo(k.width, k.height, k.fx, k.fy, k.cx, k.cy)))
     with pytest.raises(RuntimeError, match="'labels' has no value.*label 2"):
