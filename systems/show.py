@@ -53,12 +53,14 @@ def plan_view(
     meshcat: Meshcat | None = None,
     station: GraspStation | None = None,
     before_capture: Callable[[Context], None] | None = None,
+    labels: bool = True,
 ) -> PlannedView:
     """Places the object at the trial's random pose, takes the background and
     the object views (each with its own noise seed), and plans.
 
     ``before_capture(context)`` runs after the object is placed, e.g. to let
-    it settle in a simulation of the context.
+    it settle in a simulation of the context. ``labels=False`` renders no
+    label images (the views' ``label`` is None): the planner never sees them.
     """
     station = station or MakeGraspStation(scenario, object_spec, meshcat=meshcat)
     rng = trial_rng(scenario, object_index, trial)
@@ -71,9 +73,9 @@ def plan_view(
     noise_seeds = rng.integers(0, 2**31, size=2)
     if before_capture is not None:
         before_capture(context)
-    background = station.capture_background(context, int(noise_seeds[0]))
+    background = station.capture_background(context, int(noise_seeds[0]), label=labels)
     station.set_noise_seed(context, int(noise_seeds[1]))
-    view = station.capture(context)
+    view = station.capture(context, label=labels)
     return PlannedView(station, context, background, view, station.plan(context))
 
 

@@ -37,15 +37,17 @@ from pydrake.multibody.tree import (
     RigidBody,
     SpatialInertia,
 )
+from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 from pydrake.systems.lcm import LcmBuses
-from pydrake.systems.primitives import ConstantValueSource
+from pydrake.systems.primitives import ConstantValueSource, TrajectorySource
 from pydrake.systems.sensors import ApplyCameraConfig, CameraInfo, RgbdSensor
+from pydrake.trajectories import PiecewisePolynomial
 from pydrake.visualization import ApplyVisualizationConfig
 
 from fgm_drake.models import PACKAGE_NAME, package_xml
 from fgm_drake.planner import GraspPlan
-from fgm_drake.systems.control import GravityCompensation, JointTrajectoryPlayer
+from fgm_drake.systems.control import GravityCompensation, JointTrajectoryPlayer, hold_trajectory
 from fgm_drake.systems.object_models import (  # noqa: F401 - object_catalogue re-exported
     PreparedModel,
     checked_inertia,
@@ -167,11 +169,12 @@ def _single_free_body(
 @dataclass
 class CapturedView:
     """One RGB-D capture: (H, W, 3) uint8 RGB, (H, W) float32 depth [m]
-    (noisy when the scenario says so), (H, W) int label image."""
+    (noisy when the scenario says so), (H, W) int label image (None when
+    the capture skipped it)."""
 
     color: np.ndarray
     depth: np.ndarray
-    label: np.ndarray
+    label: np.ndarray | None
 
 
 @dataclass
@@ -183,7 +186,9 @@ class GraspStation:
     plant: MultibodyPlant
     scene_graph: SceneGraph
     controller_plant: MultibodyPlant
-    player: JointTrajectoryPlayer
+    # The robot's desired state: Drake's TrajectorySource (the default) or,
+    # with ``python_controllers=True``, our JointTrajectoryPlayer.
+    player: TrajectorySource | JointTrajectoryPlayer
     robot: ModelInstanceIndex
     object_name: str
     object_instance: ModelInstanceIndex
@@ -201,7 +206,11 @@ class GraspStation:
     meshcat: Meshcat | None
 
     def create_context(self) -> Context:
-        """A default context with the arm at home and the gripper open."""
+        """A default context with the arm at home and the gripper open (and
+        its trajectory source holding home)."""
+        if isinstance(self.player, TrajectorySource):
+            # The source keeps its trajectory in the system, not the context.
+            self.player.UpdateTrajectory(hold_trajectory(home_positions()))
         context = self.diagram.CreateDefaultContext()
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
         self.plant.SetPositions(plant_context, self.robot, home_positions())
@@ -227,6 +236,35 @@ class GraspStation:
             shift = (lower[:2] + upper[:2]) / 2
         return X_W_object(x_m - shift[0], y_m - shift[1], yaw_rad, -lower[2], R_face)
 
+    def set_robot_trajectory(self, context: Context, trajectory: PiecewisePolynomial) -> None:
+        """Makes the robot's PD actuators follow ``trajectory`` (9 rows: arm
+        [rad], fingers [m]; time [s] on the context's clock) from now on,
+        holding its end points outside its time span."""
+        if isinstance(self.player, JointTrajectoryPlayer):
+            self.player.set_trajectory(self.player.GetMyMutableContextFromRoot(context),
+                                       trajectory)
+            return
+        if trajectory.rows() != len(home_positions()):
+            raise ValueError(f"the trajectory has {trajectory.rows()} rows; expected "
+                             f"{len(home_positions())}")
+        self.player.UpdateTrajectory(trajectory)
+        # The source's output is cached against the context's time, which the
+        # new trajectory does not change: setting the time anew discards it.
+        context.SetTime(context.get_time())
+
+    def remove_renderers(self, context: Context) -> None:
+        """Removes the render engines from ``context`` (not from the
+        diagram): no image can be rendered from it afterwards. SceneGraph
+        moves every render engine's geometry at each pose update, so a
+        simulation that renders nothing more runs faster without them; the
+        physics is the same."""
+        scene_graph_context = self.scene_graph.GetMyMutableContextFromRoot(context)
+        names = {self.sensor.default_color_render_camera().core().renderer_name(),
+                 self.sensor.default_depth_render_camera().core().renderer_name()}
+        for name in sorted(names):
+            if self.scene_graph.HasRenderer(scene_graph_context, name):
+                self.scene_graph.RemoveRenderer(scene_graph_context, name)
+
     def robot_positions(self, context: Context) -> np.ndarray:
         """The robot's 9 joint positions (7 arm [rad], 2 fingers [m])."""
         return self.plant.GetPositions(self.plant.GetMyContextFromRoot(context), self.robot)
@@ -245,21 +283,26 @@ class GraspStation:
         if self.depth_noise is not None:
             self.depth_noise.set_seed(self.depth_noise.GetMyMutableContextFromRoot(context), seed)
 
-    def capture(self, context: Context) -> CapturedView:
-        """Renders the camera's current view."""
+    def capture(self, context: Context, *, label: bool = True) -> CapturedView:
+        """Renders the camera's current view; ``label=False`` skips the
+        label image (a render of its own that only measurements need)."""
         color = color_array(self.diagram.GetOutputPort("color_image").Eval(context))
         depth = depth_array(self.diagram.GetOutputPort("depth_image").Eval(context))
-        label = np.array(self.diagram.GetOutputPort("label_image").Eval(context).data[..., 0])
-        return CapturedView(color, depth, label)
+        label_image = None
+        if label:
+            label_image = np.array(
+                self.diagram.GetOutputPort("label_image").Eval(context).data[..., 0])
+        return CapturedView(color, depth, label_image)
 
-    def capture_background(self, context: Context, seed: int) -> CapturedView:
+    def capture_background(self, context: Context, seed: int, *,
+                           label: bool = True) -> CapturedView:
         """Takes the background view with the object parked out of sight and
         fixes the segmenter's background inputs with it; the object returns
-        to where it was."""
+        to where it was. ``label=False`` skips the label image."""
         X_WO = self.object_pose(context)
         self.set_object_pose(context, X_W_PARKED)
         self.set_noise_seed(context, seed)
-        view = self.capture(context)
+        view = self.capture(context, label=label)
         self.diagram.GetInputPort("background_color_image").FixValue(
             context, self.diagram.GetOutputPort("color_image").Eval(context)
         )
@@ -295,10 +338,19 @@ def _object_render_label(plant: MultibodyPlant, scene_graph, body: RigidBody) ->
 
 
 def MakeGraspStation(
-    scenario: Scenario, object_spec: str | ObjectModel, *, meshcat: Meshcat | None = None
+    scenario: Scenario, object_spec: str | ObjectModel, *, meshcat: Meshcat | None = None,
+    python_controllers: bool = False,
 ) -> GraspStation:
     """Builds the station diagram for one object of a scenario (a catalogue
     name, a model file, or an :class:`ObjectModel` with a scale).
+
+    The robot's commands come from Drake's own C++ systems: a
+    ``TrajectorySource`` (positions and velocities) for the PD actuators'
+    desired state and ``InverseDynamics`` in gravity-compensation mode for
+    the actuation. They run at every time step; ``python_controllers=True``
+    uses our Python :class:`JointTrajectoryPlayer` and
+    :class:`GravityCompensation` instead (the same commands, slower; kept to
+    compare against).
 
     Raises ValueError for an unknown object, a missing or unreadable model
     or mesh file, a model with other than one body, or a placement off the
@@ -386,10 +438,23 @@ def MakeGraspStation(
     builder.Connect(sensor.GetOutputPort("body_pose_in_world"), to_pose.GetInputPort("X_WC"))
 
     controller_plant = make_robot_plant()
-    player = builder.AddNamedSystem("joint_trajectory_player",
-                                    JointTrajectoryPlayer(home_positions()))
-    gravity = builder.AddNamedSystem("gravity_compensation",
-                                     GravityCompensation(controller_plant))
+    if python_controllers:
+        player = builder.AddNamedSystem("joint_trajectory_player",
+                                        JointTrajectoryPlayer(home_positions()))
+        gravity = builder.AddNamedSystem("gravity_compensation",
+                                         GravityCompensation(controller_plant))
+    else:
+        # [q_d, v_d], the velocities zero outside the trajectory's span, as
+        # JointTrajectoryPlayer gives them.
+        player = builder.AddNamedSystem("joint_trajectory_player", TrajectorySource(
+            hold_trajectory(home_positions()), output_derivative_order=1,
+            zero_derivatives_beyond_limits=True))
+        if not np.array_equal(controller_plant.MakeActuationMatrix(),
+                              np.eye(controller_plant.num_velocities())):
+            raise ValueError("the robot's actuators must drive its joints one to one, in order")
+        # -tau_g, which with an identity actuation matrix is the actuation.
+        gravity = builder.AddNamedSystem("gravity_compensation", InverseDynamics(
+            controller_plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
     builder.Connect(player.get_output_port(), plant.get_desired_state_input_port(robot))
     builder.Connect(plant.get_state_output_port(robot), gravity.get_input_port())
     builder.Connect(gravity.get_output_port(), plant.get_actuation_input_port(robot))

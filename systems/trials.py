@@ -200,7 +200,10 @@ class TrialRunner:
     planner on first use and reusing it.
 
     ``overlay_dir`` receives a picture of each trial's plan; ``html_dir`` a
-    Meshcat replay of each trial (needs ``meshcat``).
+    Meshcat replay of each trial (needs ``meshcat``). ``python_controllers``
+    builds the stations with our Python trajectory player and gravity
+    compensation instead of Drake's C++ systems (the same commands, slower;
+    kept to compare against).
     """
 
     def __init__(
@@ -210,6 +213,7 @@ class TrialRunner:
         meshcat: Meshcat | None = None,
         overlay_dir: Path | None = None,
         html_dir: Path | None = None,
+        python_controllers: bool = False,
     ) -> None:
         scenario.validate()
         self.scenario = scenario
@@ -218,6 +222,7 @@ class TrialRunner:
         self.html_dir = html_dir
         if html_dir is not None and meshcat is None:
             raise ValueError("HTML replays need a Meshcat instance")
+        self.python_controllers = python_controllers
         self._stations: dict[tuple[str, str], GraspStation] = {}
 
     def station(self, spec: TrialSpec) -> GraspStation:
@@ -225,7 +230,8 @@ class TrialRunner:
         if key not in self._stations:
             scenario = planner_scenario(self.scenario, spec.planner)
             self._stations[key] = MakeGraspStation(
-                scenario, scenario.objects[spec.object_index], meshcat=self.meshcat)
+                scenario, scenario.objects[spec.object_index], meshcat=self.meshcat,
+                python_controllers=self.python_controllers)
         return self._stations[key]
 
     def run(self, spec: TrialSpec) -> dict:
@@ -274,7 +280,8 @@ class TrialRunner:
         scenario = station.scenario
         planned = plan_view(scenario, scenario.objects[spec.object_index],
                             object_index=spec.object_index,
-                            trial=spec.trial, station=station, before_capture=settle)
+                            trial=spec.trial, station=station, before_capture=settle,
+                            labels=False)
         simulator = simulator_box[0]
         context = planned.context
         X_WO_rest = station.object_pose(context)
@@ -315,6 +322,9 @@ class TrialRunner:
             return
         X_WG = station.diagram.GetOutputPort("X_WG").Eval(context)
         record["X_WG"] = _pose_record(X_WG)
+        # The trial renders nothing more: without render engines each time
+        # step skips moving their geometry (about a third of a step's cost).
+        station.remove_renderers(context)
         q_now = station.robot_positions(context)
         try:
             motion = plan_grasp_motion(station.controller_plant, q_now, X_WG,
@@ -326,8 +336,7 @@ class TrialRunner:
         t0 = context.get_time()
         trajectory = motion.trajectory
         trajectory.shiftRight(t0)
-        station.player.set_trajectory(station.player.GetMyMutableContextFromRoot(context),
-                                      trajectory)
+        station.set_robot_trajectory(context, trajectory)
         record["motion_s"] = motion.hold_end_s
 
         watch = _ContactWatch(station)

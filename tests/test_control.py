@@ -1,0 +1,115 @@
+"""Drake's C++ robot commands against our Python ones, and trials that skip
+what the judge does not need (label images, render engines)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.trajectories import PiecewisePolynomial
+
+from fgm_drake.systems.control import GravityCompensation, JointTrajectoryPlayer
+from fgm_drake.systems.scenario import load_scenario
+from fgm_drake.systems.station import MakeGraspStation, home_positions, make_robot_plant
+from fgm_drake.systems.trials import TrialRunner, TrialSpec
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper.yaml"
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario(PAPER, "default")
+
+
+@pytest.fixture(scope="module")
+def stations(scenario):
+    return (MakeGraspStation(scenario, "glue"),
+            MakeGraspStation(scenario, "glue", python_controllers=True))
+
+
+def _commands(station, context):
+    desired = station.plant.get_desired_state_input_port(station.robot).Eval(
+        station.plant.GetMyContextFromRoot(context))
+    actuation = station.plant.get_actuation_input_port(station.robot).Eval(
+        station.plant.GetMyContextFromRoot(context))
+    return np.asarray(desired), np.asarray(actuation)
+
+
+def test_drake_and_python_commands_agree_along_a_trajectory(stations):
+    drake_station, python_station = stations
+    assert not isinstance(drake_station.player, JointTrajectoryPlayer)
+    assert isinstance(python_station.player, JointTrajectoryPlayer)
+    rng = np.random.default_rng(3)
+    knots = home_positions()[:, None] + rng.uniform(-0.3, 0.3, (9, 4))
+    knots[7:] = np.clip(knots[7:], 0.0, 0.05)
+    trajectory = PiecewisePolynomial.CubicShapePreserving([1.0, 1.5, 2.5, 3.0], knots, True)
+    contexts = [station.create_context() for station in stations]
+    for station, context in zip(stations, contexts, strict=True):
+        # Evaluated once at t = 0 on the hold, so a stale cache would show.
+        _commands(station, context)
+        station.set_robot_trajectory(context, trajectory)
+    for t in (0.0, 1.0, 1.2, 2.0, 2.9, 3.0, 4.0):
+        q = home_positions() + np.r_[rng.uniform(-0.2, 0.2, 7), 0.0, 0.0]
+        results = []
+        for station, context in zip(stations, contexts, strict=True):
+            context.SetTime(t)
+            station.plant.SetPositions(station.plant.GetMyMutableContextFromRoot(context),
+                                       station.robot, q)
+            results.append(_commands(station, context))
+        (desired_a, actuation_a), (desired_b, actuation_b) = results
+        np.testing.assert_allclose(desired_a, desired_b, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(actuation_a, actuation_b, rtol=0, atol=1e-9)
+        # The hold's end points, with zero velocity outside the span.
+        expected_q = trajectory.value(min(max(t, 1.0), 3.0))[:, 0]
+        np.testing.assert_allclose(desired_a[:9], expected_q, atol=1e-12)
+        if not 1.0 < t < 3.0:
+            assert not np.any(desired_a[9:])
+    # Gravity compensation holds a real load: the shoulder carries the arm.
+    assert abs(actuation_a[1]) > 1.0
+
+
+def test_python_gravity_compensation_cancels_gravity():
+    plant = make_robot_plant()
+    system = GravityCompensation(plant)
+    context = system.CreateDefaultContext()
+    q = home_positions()
+    system.get_input_port().FixValue(context, np.concatenate([q, np.zeros(9)]))
+    plant_context = plant.CreateDefaultContext()
+    plant.SetPositions(plant_context, q)
+    np.testing.assert_allclose(system.get_output_port().Eval(context),
+                               -plant.CalcGravityGeneralizedForces(plant_context))
+
+
+def test_a_new_context_holds_home_after_a_trial_trajectory(stations):
+    station = stations[0]
+    context = station.create_context()
+    far = PiecewisePolynomial(np.zeros((9, 1)))
+    station.set_robot_trajectory(context, far)
+    np.testing.assert_array_equal(_commands(station, context)[0][:9], np.zeros(9))
+    fresh = station.create_context()
+    np.testing.assert_array_equal(_commands(station, fresh)[0][:9], home_positions())
+    with pytest.raises(ValueError, match="expected 9"):
+        station.set_robot_trajectory(fresh, PiecewisePolynomial(np.zeros((7, 1))))
+
+
+def test_without_renderers_a_context_cannot_render(stations):
+    station = stations[0]
+    context = station.create_context()
+    assert station.capture(context, label=False).label is None
+    station.remove_renderers(context)
+    # A new object pose makes the camera render again.
+    station.set_object_pose(context, station.object_pose(context))
+    with pytest.raises(RuntimeError, match="No renderer exists"):
+        station.diagram.GetOutputPort("color_image").Eval(context)
+    # The diagram keeps its renderer: a new context renders.
+    assert station.capture(station.create_context()).label is not None
+
+
+def test_trials_give_the_same_records_with_python_or_drake_commands(scenario):
+    spec = TrialSpec("glue", 0, 1)
+    fast = TrialRunner(scenario).run(spec)
+    slow = TrialRunner(scenario, python_controllers=True).run(spec)
+    assert fast["outcome"] == slow["outcome"] == "success"
+    for key in ("rise_at_lift_end_m", "rise_at_hold_end_m", "tool_error_at_grasp_m",
+                "sim_time_s", "settle_s", "motion_s", "X_WG", "object_pose", "fingers_holding"):
+        assert fast[key] == slow[key], key
