@@ -1,9 +1,15 @@
-"""Trial speed: median wall time per grasp trial and the simulation's real-time factor.
+"""Trial speed, before and after: wall time per grasp trial and the real-time factor.
 
-Runs a few trials per object in this process (one core), after one warm-up
-trial per object builds its station, and prints per object the median wall
-time, simulated time and real-time factor (simulated / wall), with the
-median planning time. Usage::
+Runs, in this process (one core), each object's trials twice, the way they
+ran before the speed-ups (``TrialRunner(reference=True)``: our Python
+trajectory player and gravity compensation at every time step, label images
+rendered, render engines kept through the simulation) and the way they run
+now (Drake's C++ ``TrajectorySource`` and ``InverseDynamics``, no label
+images, render engines removed once the plan is made), alternating trial by
+trial so both see the same machine load. One warm-up trial per object and
+path builds its station first. Prints per object the median wall time of
+each, the ratio, the simulated time and real-time factor, and whether the
+two records agree (outcome, rise, tool error, poses). Usage::
 
     python benchmarks/trials.py [--name table2] [--trials 3] [--objects glue tape]
 """
@@ -11,6 +17,7 @@ median planning time. Usage::
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 from pathlib import Path
@@ -26,6 +33,14 @@ from fgm_drake.systems.scenario import load_scenario  # noqa: E402
 from fgm_drake.systems.trials import TrialRunner, TrialSpec  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+# What must agree between the two paths' records of one trial.
+_SAME_KEYS = ("outcome", "rise_at_lift_end_m", "rise_at_hold_end_m", "tool_error_at_grasp_m",
+              "sim_time_s", "object_pose", "X_WG", "fingers_holding")
+
+
+def _load() -> str:
+    one, five, fifteen = os.getloadavg()
+    return f"{one:.2f} / {five:.2f} / {fifteen:.2f}"
 
 
 def main() -> None:
@@ -36,41 +51,59 @@ def main() -> None:
     parser.add_argument("--objects", nargs="*")
     args = parser.parse_args()
     scenario = load_scenario(args.scenario, args.name)
-    objects = args.objects or scenario.objects
-    runner = TrialRunner(scenario)
-    rows, walls, rtfs = [], [], []
-    bar = tqdm(total=len(objects) * (args.trials + 1), desc="trials", unit="trial")
+    objects = args.objects or scenario.object_labels()
+    runners = {"before": TrialRunner(scenario, reference=True), "after": TrialRunner(scenario)}
+    load_start = _load()
+    rows = []
+    walls: dict[str, list[float]] = {"before": [], "after": []}
+    rtfs: dict[str, list[float]] = {"before": [], "after": []}
+    same_total = 0
+    bar = tqdm(total=len(objects) * (args.trials + 1) * 2, desc="trials", unit="trial")
     for name in objects:
-        index = scenario.objects.index(name)
-        runner.run(TrialSpec(name, index, args.trials))  # warm-up: builds the station
-        bar.update()
-        records = []
-        for trial in range(args.trials):
-            records.append(runner.run(TrialSpec(name, index, trial)))
+        index = scenario.object_labels().index(name)
+        for runner in runners.values():  # warm-up: builds the station
+            runner.run(TrialSpec(name, index, args.trials))
             bar.update()
-        wall = [r["wall_time_s"] for r in records]
-        sim = [r["sim_time_s"] for r in records]
-        rtf = [s / w for s, w in zip(sim, wall, strict=True)]
-        walls += wall
-        rtfs += rtf
-        rows.append([name, statistics.median(wall), statistics.median(sim),
-                     statistics.median(rtf),
-                     statistics.median(r["planning_ms"] for r in records if r["planning_ms"]),
-                     " ".join(r["outcome"] for r in records)])
+        records: dict[str, list[dict]] = {"before": [], "after": []}
+        for trial in range(args.trials):
+            # Alternate which path goes first, so neither always follows the other.
+            order = ("before", "after") if trial % 2 == 0 else ("after", "before")
+            for path in order:
+                records[path].append(runners[path].run(TrialSpec(name, index, trial)))
+                bar.update()
+        wall = {p: [r["wall_time_s"] for r in records[p]] for p in records}
+        rtf = {p: [r["sim_time_s"] / r["wall_time_s"] for r in records[p]] for p in records}
+        for path in records:
+            walls[path] += wall[path]
+            rtfs[path] += rtf[path]
+        same = sum(all(a.get(k) == b.get(k) for k in _SAME_KEYS)
+                   for a, b in zip(records["before"], records["after"], strict=True))
+        same_total += same
+        before, after = statistics.median(wall["before"]), statistics.median(wall["after"])
+        rows.append([name, before, after, before / after,
+                     statistics.median(r["sim_time_s"] for r in records["after"]),
+                     statistics.median(rtf["before"]), statistics.median(rtf["after"]),
+                     f"{same}/{args.trials}",
+                     " ".join(r["outcome"] for r in records["after"])])
     bar.close()
-    columns = ["object", "wall s (median)", "simulated s", "real-time factor",
-               "planning ms", "outcomes"]
-    batch_min = statistics.median(walls) * len(scenario.objects) * scenario.trials_per_object
-    batch_min /= 2 * 60  # two workers, minutes
-    text = header(f"Trial speed ({args.name})") + (
-        f"- {args.trials} timed trials per object after a warm-up trial, one process; "
-        f"plant time step {scenario.plant_config.time_step * 1000:.0f} ms, "
-        f"{scenario.plant_config.discrete_contact_approximation} contact.\n\n"
+    columns = ["object", "before: wall s", "after: wall s", "before / after", "simulated s",
+               "RTF before", "RTF after", "same records", "outcomes"]
+    before, after = statistics.median(walls["before"]), statistics.median(walls["after"])
+    n = len(walls["after"])
+    text = header(f"Trial speed ({args.name}), before and after") + (
+        f"- {args.trials} timed trials per object after a warm-up trial per path, one "
+        "process, the two paths alternating trial by trial; plant time step "
+        f"{scenario.plant_config.time_step * 1000:.0f} ms, "
+        f"{scenario.plant_config.discrete_contact_approximation} contact.\n"
+        "- before: `TrialRunner(reference=True)` (Python LeafSystems for the robot's "
+        "commands, label images, render engines kept); after: `TrialRunner(scenario)`.\n"
+        f"- load average (1 / 5 / 15 min) at the start {load_start}, at the end {_load()} "
+        f"on {os.cpu_count()} cores.\n\n"
     ) + markdown_table(columns, rows) + (
-        f"\nMedian over all trials: {statistics.median(walls):.2f} s wall per trial, "
-        f"real-time factor {statistics.median(rtfs):.2f}; {len(scenario.objects)} objects x "
-        f"{scenario.trials_per_object} trials would take about {batch_min:.1f} min with 2 "
-        "workers if they scale.\n"
+        f"\nMedian over all {n} trials: before {before:.2f} s, after {after:.2f} s wall per "
+        f"trial ({before / after:.2f}x); real-time factor {statistics.median(rtfs['before']):.2f}"
+        f" before, {statistics.median(rtfs['after']):.2f} after. The two paths gave the same "
+        f"records on {same_total} of {n} trials.\n"
     )
     print(text)
     print(f"saved {save('trials.md', text)}")

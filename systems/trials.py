@@ -200,10 +200,11 @@ class TrialRunner:
     planner on first use and reusing it.
 
     ``overlay_dir`` receives a picture of each trial's plan; ``html_dir`` a
-    Meshcat replay of each trial (needs ``meshcat``). ``python_controllers``
-    builds the stations with our Python trajectory player and gravity
-    compensation instead of Drake's C++ systems (the same commands, slower;
-    kept to compare against).
+    Meshcat replay of each trial (needs ``meshcat``). ``reference=True`` runs
+    trials the slower way they ran before (our Python trajectory player and
+    gravity compensation, label images rendered, render engines kept through
+    the simulation): the same physics and records, kept to measure against
+    (``benchmarks/trials.py``).
     """
 
     def __init__(
@@ -213,7 +214,7 @@ class TrialRunner:
         meshcat: Meshcat | None = None,
         overlay_dir: Path | None = None,
         html_dir: Path | None = None,
-        python_controllers: bool = False,
+        reference: bool = False,
     ) -> None:
         scenario.validate()
         self.scenario = scenario
@@ -222,7 +223,7 @@ class TrialRunner:
         self.html_dir = html_dir
         if html_dir is not None and meshcat is None:
             raise ValueError("HTML replays need a Meshcat instance")
-        self.python_controllers = python_controllers
+        self.reference = reference
         self._stations: dict[tuple[str, str], GraspStation] = {}
 
     def station(self, spec: TrialSpec) -> GraspStation:
@@ -231,7 +232,7 @@ class TrialRunner:
             scenario = planner_scenario(self.scenario, spec.planner)
             self._stations[key] = MakeGraspStation(
                 scenario, scenario.objects[spec.object_index], meshcat=self.meshcat,
-                python_controllers=self.python_controllers)
+                python_controllers=self.reference)
         return self._stations[key]
 
     def run(self, spec: TrialSpec) -> dict:
@@ -281,7 +282,7 @@ class TrialRunner:
         planned = plan_view(scenario, scenario.objects[spec.object_index],
                             object_index=spec.object_index,
                             trial=spec.trial, station=station, before_capture=settle,
-                            labels=False)
+                            labels=self.reference)
         simulator = simulator_box[0]
         context = planned.context
         X_WO_rest = station.object_pose(context)
@@ -322,9 +323,10 @@ class TrialRunner:
             return
         X_WG = station.diagram.GetOutputPort("X_WG").Eval(context)
         record["X_WG"] = _pose_record(X_WG)
-        # The trial renders nothing more: without render engines each time
-        # step skips moving their geometry (about a third of a step's cost).
-        station.remove_renderers(context)
+        if not self.reference:
+            # The trial renders nothing more: without render engines each time
+            # step skips moving their geometry (about a quarter of its cost).
+            station.remove_renderers(context)
         q_now = station.robot_positions(context)
         try:
             motion = plan_grasp_motion(station.controller_plant, q_now, X_WG,

@@ -105,10 +105,10 @@ def test_without_renderers_a_context_cannot_render(stations):
     assert station.capture(station.create_context()).label is not None
 
 
-def test_trials_give_the_same_records_with_python_or_drake_commands(scenario):
+def test_trials_give_the_same_records_as_the_reference_path(scenario):
     spec = TrialSpec("glue", 0, 1)
     fast = TrialRunner(scenario).run(spec)
-    slow = TrialRunner(scenario, python_controllers=True).run(spec)
+    slow = TrialRunner(scenario, reference=True).run(spec)
     assert fast["outcome"] == slow["outcome"] == "success"
     for key in ("rise_at_lift_end_m", "rise_at_hold_end_m", "tool_error_at_grasp_m",
                 "sim_time_s", "settle_s", "motion_s", "X_WG", "object_pose", "fingers_holding"):
