@@ -314,40 +314,103 @@ def _crash_record(spec: TrialSpec, error: BaseException) -> dict:
             "reason": f"the worker running it died: {type(error).__name__}: {error}"}
 
 
+class WorkerQueues:
+    """Trials dealt to ``workers`` workers so that each runs few objects.
+
+    A worker builds a station for every object it runs (and renders its
+    first frames), so the trials, in their order (object by object), are
+    cut into one contiguous share per worker; a worker takes its share from
+    the front, and once it is empty takes from the back of the largest
+    share left, so no worker idles while trials wait.
+    """
+
+    def __init__(self, specs: list[TrialSpec], workers: int) -> None:
+        n = len(specs)
+        bounds = [round(i * n / workers) for i in range(workers + 1)]
+        self._shares = [list(specs[a:b]) for a, b in zip(bounds, bounds[1:], strict=False)]
+
+    def __len__(self) -> int:
+        return sum(len(share) for share in self._shares)
+
+    def take(self, worker: int) -> TrialSpec | None:
+        """The next trial for ``worker``, or None when none are left."""
+        if self._shares[worker]:
+            return self._shares[worker].pop(0)
+        largest = max(self._shares, key=len)
+        return largest.pop() if largest else None
+
+    def give_back(self, worker: int, spec: TrialSpec) -> None:
+        """Puts a trial that did not run back at the front of a share."""
+        self._shares[worker].insert(0, spec)
+
+
+# Trials each worker has queued at once: one running, one waiting, so a
+# worker never waits for the batch process between trials.
+_IN_FLIGHT_PER_WORKER = 2
+
+
 def _run_in_processes(scenario, pending, overlay_dir, workers, finished) -> None:
     scenario_yaml = yaml_dump_typed(scenario)
-    queue = list(pending)
+    overlay = str(overlay_dir) if overlay_dir else None
+    queues = WorkerQueues(list(pending), workers)
     # Fresh interpreters (spawn): pydrake must not be forked mid-flight.
     context = multiprocessing.get_context("spawn")
     others = set(multiprocessing.active_children())
-    while queue:
-        pool = concurrent.futures.ProcessPoolExecutor(
-            workers, mp_context=context, initializer=_init_worker, initargs=(os.getpid(),))
-        try:
-            futures = {pool.submit(run_remote_trial, scenario_yaml, spec,
-                                   str(overlay_dir) if overlay_dir else None): spec
-                       for spec in queue}
-            queue = []
-            broken = False
-            for future in concurrent.futures.as_completed(futures):
-                spec = futures[future]
+
+    def new_pool():
+        # One process per pool, so each worker runs the trials dealt to it.
+        return concurrent.futures.ProcessPoolExecutor(
+            1, mp_context=context, initializer=_init_worker, initargs=(os.getpid(),))
+
+    pools = [new_pool() for _ in range(workers)]
+    futures: dict[concurrent.futures.Future, tuple[int, TrialSpec]] = {}
+
+    def feed(worker: int) -> None:
+        while sum(1 for w, _ in futures.values() if w == worker) < _IN_FLIGHT_PER_WORKER:
+            spec = queues.take(worker)
+            if spec is None:
+                return
+            futures[pools[worker].submit(run_remote_trial, scenario_yaml, spec, overlay)] = (
+                worker, spec)
+
+    try:
+        for worker in range(workers):
+            feed(worker)
+        while futures:
+            done, _ = concurrent.futures.wait(
+                futures, return_when=concurrent.futures.FIRST_COMPLETED)
+            for future in done:
+                if future not in futures:  # given back with its broken pool below
+                    continue
+                worker, spec = futures[future]
                 try:
-                    finished(future.result())
+                    record = future.result()
                 except concurrent.futures.process.BrokenProcessPool as error:
-                    # A worker died (a crash below Python): that trial is
-                    # recorded as failed, the others in flight run again.
-                    if not broken:
-                        finished(_crash_record(spec, error))
-                        broken = True
-                    else:
-                        queue.append(spec)
-        except BaseException:
-            # Ctrl-C (or any error here): stop the workers now rather than
-            # wait for the trials in flight; their trials run on resume.
+                    # The worker died (a crash below Python): the trial it was
+                    # running (its first in flight) is recorded as failed, the
+                    # one waiting runs again in a new worker.
+                    mine = [f for f, (w, _) in futures.items() if w == worker]
+                    finished(_crash_record(futures.pop(mine[0])[1], error))
+                    for other in reversed(mine[1:]):
+                        queues.give_back(worker, futures.pop(other)[1])
+                    pools[worker].shutdown(wait=False, cancel_futures=True)
+                    pools[worker] = new_pool()
+                else:
+                    del futures[future]
+                    finished(record)
+                feed(worker)
+                # A worker whose share ran out may now take from another's.
+                for other in range(workers):
+                    feed(other)
+    except BaseException:
+        # Ctrl-C (or any error here): stop the workers now rather than
+        # wait for the trials in flight; their trials run on resume.
+        for pool in pools:
             pool.shutdown(wait=False, cancel_futures=True)
-            for child in set(multiprocessing.active_children()) - others:
-                child.terminate()
-            raise
+        for child in set(multiprocessing.active_children()) - others:
+            child.terminate()
+        raise
+    for pool in pools:
         pool.shutdown()
 
 

@@ -19,7 +19,14 @@ import pytest
 
 from fgm_drake.cli import main
 from fgm_drake.report_page import write_report_page
-from fgm_drake.systems.batch import LOCK_NAME, BatchInUse, batch_lock, load_results
+from fgm_drake.systems.batch import (
+    LOCK_NAME,
+    BatchInUse,
+    WorkerQueues,
+    batch_lock,
+    load_results,
+)
+from fgm_drake.systems.trials import TrialSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.yaml"
@@ -254,3 +261,31 @@ def test_an_interrupted_dask_batch_cancels_its_tasks(tmp_path):
                 "the cluster still holds the batch's trials"
     assert len(load_results(tmp_path / "trials.jsonl")) == 1
     assert not (tmp_path / LOCK_NAME).exists()
+
+
+def test_workers_get_contiguous_shares_and_take_from_others_when_done():
+    specs = [TrialSpec(name, index, trial)
+             for index, name in enumerate(["a", "b", "c", "d", "e"]) for trial in range(4)]
+    queues = WorkerQueues(specs, 2)
+    assert len(queues) == 20
+    taken = {0: [], 1: []}
+    # Worker 1 is three times as fast as worker 0.
+    while True:
+        got = [queues.take(1) for _ in range(3)] + [queues.take(0)]
+        for worker, spec in zip([1, 1, 1, 0], got, strict=True):
+            if spec is not None:
+                taken[worker].append(spec)
+        if all(spec is None for spec in got):
+            break
+    ids = [s.id for s in taken[0] + taken[1]]
+    assert sorted(ids) == sorted(s.id for s in specs), "every trial once"
+    # Each worker's own share comes first, in order: worker 0 starts at the
+    # front, worker 1 at the middle.
+    assert taken[0][0] == specs[0] and taken[1][0] == specs[10]
+    # Worker 1 ran out and took from the back of worker 0's share.
+    assert taken[1][-1].object in {"b", "c"} and len(taken[1]) > 10
+    # Few objects per worker: no object but the one cut by the split on both.
+    objects = [{s.object for s in taken[w]} for w in (0, 1)]
+    assert len(objects[0] & objects[1]) <= 2
+    queues.give_back(0, specs[0])
+    assert len(queues) == 1 and queues.take(1) == specs[0]
