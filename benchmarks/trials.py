@@ -8,8 +8,10 @@ now (Drake's C++ ``TrajectorySource`` and ``InverseDynamics``, no label
 images, render engines removed once the plan is made), alternating trial by
 trial so both see the same machine load. One warm-up trial per object and
 path builds its station first. Prints per object the median wall time of
-each, the ratio, the simulated time and real-time factor, and whether the
-two records agree (outcome, rise, tool error, poses). Usage::
+each, the ratio, the CPU time of this process per trial (what a trial costs
+with a core to itself: less sensitive to other jobs on the machine than the
+wall time), the simulated time and real-time factor, and whether the two
+records agree (outcome, rise, tool error, poses). Usage::
 
     python benchmarks/trials.py [--name table2] [--trials 3] [--objects glue tape]
 """
@@ -20,6 +22,7 @@ import argparse
 import os
 import statistics
 import sys
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -57,6 +60,7 @@ def main() -> None:
     rows = []
     walls: dict[str, list[float]] = {"before": [], "after": []}
     rtfs: dict[str, list[float]] = {"before": [], "after": []}
+    cpus: dict[str, list[float]] = {"before": [], "after": []}
     same_total = 0
     bar = tqdm(total=len(objects) * (args.trials + 1) * 2, desc="trials", unit="trial")
     for name in objects:
@@ -65,28 +69,34 @@ def main() -> None:
             runner.run(TrialSpec(name, index, args.trials))
             bar.update()
         records: dict[str, list[dict]] = {"before": [], "after": []}
+        cpu: dict[str, list[float]] = {"before": [], "after": []}
         for trial in range(args.trials):
             # Alternate which path goes first, so neither always follows the other.
             order = ("before", "after") if trial % 2 == 0 else ("after", "before")
             for path in order:
+                cpu_start = time.process_time()
                 records[path].append(runners[path].run(TrialSpec(name, index, trial)))
+                cpu[path].append(time.process_time() - cpu_start)
                 bar.update()
         wall = {p: [r["wall_time_s"] for r in records[p]] for p in records}
         rtf = {p: [r["sim_time_s"] / r["wall_time_s"] for r in records[p]] for p in records}
         for path in records:
             walls[path] += wall[path]
             rtfs[path] += rtf[path]
+            cpus[path] += cpu[path]
         same = sum(all(a.get(k) == b.get(k) for k in _SAME_KEYS)
                    for a, b in zip(records["before"], records["after"], strict=True))
         same_total += same
         before, after = statistics.median(wall["before"]), statistics.median(wall["after"])
-        rows.append([name, before, after, before / after,
+        rows.append([name, before, after, before / after, statistics.median(cpu["before"]),
+                     statistics.median(cpu["after"]),
                      statistics.median(r["sim_time_s"] for r in records["after"]),
                      statistics.median(rtf["before"]), statistics.median(rtf["after"]),
                      f"{same}/{args.trials}",
                      " ".join(r["outcome"] for r in records["after"])])
     bar.close()
-    columns = ["object", "before: wall s", "after: wall s", "before / after", "simulated s",
+    columns = ["object", "before: wall s", "after: wall s", "before / after",
+               "before: CPU s", "after: CPU s", "simulated s",
                "RTF before", "RTF after", "same records", "outcomes"]
     before, after = statistics.median(walls["before"]), statistics.median(walls["after"])
     n = len(walls["after"])
@@ -101,8 +111,9 @@ def main() -> None:
         f"on {os.cpu_count()} cores.\n\n"
     ) + markdown_table(columns, rows) + (
         f"\nMedian over all {n} trials: before {before:.2f} s, after {after:.2f} s wall per "
-        f"trial ({before / after:.2f}x); real-time factor {statistics.median(rtfs['before']):.2f}"
-        f" before, {statistics.median(rtfs['after']):.2f} after. The two paths gave the same "
+        f"trial ({before / after:.2f}x), CPU {statistics.median(cpus['before']):.2f} s before, "
+        f"{statistics.median(cpus['after']):.2f} s after; real-time factor "
+        f"{statistics.median(rtfs['before']):.2f} before, {statistics.median(rtfs['after']):.2f} after. The two paths gave the same "
         f"records on {same_total} of {n} trials.\n"
     )
     print(text)
