@@ -113,7 +113,8 @@ def main() -> None:
         f"\nMedian over all {n} trials: before {before:.2f} s, after {after:.2f} s wall per "
         f"trial ({before / after:.2f}x), CPU {statistics.median(cpus['before']):.2f} s before, "
         f"{statistics.median(cpus['after']):.2f} s after; real-time factor "
-        f"{statistics.median(rtfs['before']):.2f} before, {statistics.median(rtfs['after']):.2f} after. The two paths gave the same "
+        f"{statistics.median(rtfs['before']):.2f} before, "
+        f"{statistics.median(rtfs['after']):.2f} after. The two paths gave the same "
         f"records on {same_total} of {n} trials.\n"
     )
     print(text)
