@@ -5,6 +5,11 @@ The plant's arm and finger actuators carry PD gains (set in the station
 before ``Finalize``), so the plant itself tracks ``[q_d, v_d]`` on its
 desired-state port; :class:`GravityCompensation` feeds the actuation port
 with the torques that hold the robot up against gravity.
+
+The station uses Drake's C++ ``TrajectorySource`` and ``InverseDynamics``
+(gravity compensation) for the same commands by default: these Python
+systems run at every time step and cost about 9 % of a trial. They stay for
+``MakeGraspStation(..., python_controllers=True)``, to compare against.
 """
 
 from __future__ import annotations
