@@ -44,6 +44,8 @@ class GraspMotion:
     lift_end_s: float
     hold_end_s: float
     X_WG_target: RigidTransform
+    # End of the first move, home to the pre-grasp pose [s].
+    transfer_end_s: float = 0.0
 
 
 class Unreachable(Exception):
@@ -157,18 +159,30 @@ def _segment_time(a: np.ndarray, b: np.ndarray, limits: np.ndarray, minimum: flo
     return max(minimum, float(np.max(np.abs(b - a) / limits)) * _SPEED_PEAK)
 
 
-def _time_motion(q_start, pregrasp, descent, lift, open_each, plant, control, X_WG):
+def _speed_limits(plant: MultibodyPlant, control: RobotControl) -> tuple[np.ndarray, np.ndarray]:
+    """The joint speed limits of the first move (home to pre-grasp) and of
+    the rest [rad/s, m/s]."""
     limits = plant.GetVelocityUpperLimits() * control.velocity_fraction
     limits[7:9] = 0.1  # finger speed [m/s]
+    if control.transfer_velocity_fraction is None:
+        return limits, limits
+    transfer = plant.GetVelocityUpperLimits() * control.transfer_velocity_fraction
+    transfer[7:9] = 0.1
+    return transfer, limits
+
+
+def _time_motion(q_start, pregrasp, descent, lift, open_each, plant, control, X_WG):
+    transfer_limits, limits = _speed_limits(plant, control)
     times = [0.0]
     knots = [_with_fingers(q_start, open_each)]
 
-    def add(q, minimum=_MIN_SEGMENT_S, duration=None):
+    def add(q, minimum=_MIN_SEGMENT_S, duration=None, limits=limits):
         dt = duration if duration is not None else _segment_time(knots[-1], q, limits, minimum)
         times.append(times[-1] + dt)
         knots.append(q)
 
-    add(pregrasp, minimum=1.0)
+    add(pregrasp, minimum=1.0, limits=transfer_limits)
+    transfer_end = times[-1]
     descend_s = _segment_time(pregrasp, descent[-1], limits, 0.8)
     for q in descent:
         add(q, duration=descend_s / len(descent))
@@ -189,22 +203,28 @@ def _time_motion(q_start, pregrasp, descent, lift, open_each, plant, control, X_
     trajectory = PiecewisePolynomial.CubicShapePreserving(times, q, True)
     # Check the speed limit on the sampled trajectory; slow down if needed.
     samples = np.linspace(0.0, hold_end, 400)
-    speed = np.max(np.abs(np.column_stack([trajectory.EvalDerivative(t, 1) for t in samples])),
-                   axis=1)
-    ratio = float(np.max(speed / limits))
+    ratio = _speed_ratio(trajectory, samples, samples <= transfer_end, transfer_limits, limits)
     if ratio > 1.0:
         scaled = [t * ratio for t in times]
         trajectory = PiecewisePolynomial.CubicShapePreserving(scaled, q, True)
-        approach_end, close_end, lift_end, hold_end = (
-            x * ratio for x in (approach_end, close_end, lift_end, hold_end))
-    return GraspMotion(trajectory, approach_end, close_end, lift_end, hold_end, X_WG)
+        approach_end, close_end, lift_end, hold_end, transfer_end = (
+            x * ratio for x in (approach_end, close_end, lift_end, hold_end, transfer_end))
+    return GraspMotion(trajectory, approach_end, close_end, lift_end, hold_end, X_WG,
+                       transfer_end)
+
+
+def _speed_ratio(trajectory: PiecewisePolynomial, samples: np.ndarray, in_transfer: np.ndarray,
+                 transfer_limits: np.ndarray, limits: np.ndarray) -> float:
+    """The largest joint speed at ``samples`` [s] over its limit there."""
+    speed = np.abs(np.column_stack([trajectory.EvalDerivative(t, 1) for t in samples]))
+    allowed = np.where(in_transfer[None, :], transfer_limits[:, None], limits[:, None])
+    return float(np.max(speed / allowed))
 
 
 def max_joint_speed_ratio(motion: GraspMotion, plant: MultibodyPlant,
                           control: RobotControl) -> float:
     """The trajectory's largest joint speed over its allowed speed (<= 1 is within)."""
-    limits = plant.GetVelocityUpperLimits() * control.velocity_fraction
-    limits[7:9] = 0.1
+    transfer_limits, limits = _speed_limits(plant, control)
     t = np.linspace(motion.trajectory.start_time(), motion.trajectory.end_time(), 2000)
-    speed = np.abs(np.column_stack([motion.trajectory.EvalDerivative(x, 1) for x in t]))
-    return float(np.max(speed.max(axis=1) / limits))
+    in_transfer = t <= motion.trajectory.start_time() + motion.transfer_end_s
+    return _speed_ratio(motion.trajectory, t, in_transfer, transfer_limits, limits)

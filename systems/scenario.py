@@ -150,6 +150,11 @@ class RobotControl:
     finger_kd: float = 30.0
     # Share of each joint's velocity limit that the trajectory may use.
     velocity_fraction: float = 0.5
+    # The same share for the first move only, from home to the pre-grasp
+    # pose through free space (null: velocity_fraction). Faster there
+    # shortens the simulation; nothing is touched or judged on that move
+    # but contacts.
+    transfer_velocity_fraction: float | None = None
     # Height of the pre-grasp pose above the grasp, along the approach [m].
     pregrasp_height_m: float = 0.10
     # How far the lift raises the gripper [m].
@@ -266,6 +271,11 @@ class Scenario:
             raise ValueError(
                 f"scenario.control.velocity_fraction must be in (0, 1], got "
                 f"{control.velocity_fraction}")
+        transfer = control.transfer_velocity_fraction
+        if transfer is not None and not 0 < transfer <= 1:
+            raise ValueError(
+                f"scenario.control.transfer_velocity_fraction must be in (0, 1] or null, got "
+                f"{transfer}")
         self.gripper.validate()
         self.planner.validate()
 

@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -177,3 +178,23 @@ def test_an_unreachable_dask_scheduler_is_a_clear_error(tmp_path, scenario):
     small = with_changes(scenario, objects=["glue"], trials_per_object=1)
     with pytest.raises(ValueError, match="cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'"):
         run_batch(small, tmp_path, scheduler="tcp://127.0.0.1:9", progress=False)
+
+
+def test_a_faster_first_move_shortens_only_the_transfer(scenario):
+    plant = make_robot_plant()
+    down = RigidTransform(RotationMatrix(np.diag([1.0, -1.0, -1.0])), [0.68, 0.2, 0.78])
+    slow = plan_grasp_motion(plant, home_positions(), down, 0.05, scenario.control, 0.1)
+    fast_control = replace(scenario.control, transfer_velocity_fraction=1.0)
+    fast = plan_grasp_motion(plant, home_positions(), down, 0.05, fast_control, 0.1)
+    assert 0.0 < fast.transfer_end_s < slow.transfer_end_s < slow.approach_end_s
+    # The rest of the motion keeps its timing.
+    assert fast.approach_end_s - fast.transfer_end_s == pytest.approx(
+        slow.approach_end_s - slow.transfer_end_s)
+    assert fast.hold_end_s - fast.approach_end_s == pytest.approx(
+        slow.hold_end_s - slow.approach_end_s)
+    assert max_joint_speed_ratio(fast, plant, fast_control) <= 1.0
+    # Judged by the slower limits everywhere, the first move is too fast.
+    assert max_joint_speed_ratio(fast, plant, scenario.control) > 1.0
+    with pytest.raises(ValueError, match="transfer_velocity_fraction"):
+        with_changes(scenario, control=replace(scenario.control,
+                                               transfer_velocity_fraction=1.5)).validate()
