@@ -83,7 +83,8 @@ def main() -> None:
     if changed:
         text += "\n" + markdown_table(["trial", "stored", "now", "reason now"], changed)
     print(text)
-    print(f"saved {save(f'trial_batch_{args.name}.md', text)}")
+    stem = "" if args.scenario.name == "paper.yaml" else f"{args.scenario.stem}_"
+    print(f"saved {save(f'trial_batch_{stem}{args.name}.md', text)}")
 
 
 if __name__ == "__main__":
