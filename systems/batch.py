@@ -520,6 +520,22 @@ def timing_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
     return ["planner", "planning ms", "wall s per trial", "simulated s per trial"], rows
 
 
+def attempts_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
+    """First-attempt success (the paper's metric) beside success within the
+    trials' attempts, per planner; no rows when no trial tried again."""
+    rows = []
+    for planner in dict.fromkeys(r["planner"] for r in records):
+        chosen = [r for r in records if r["planner"] == planner]
+        if not any("attempts" in r for r in chosen):
+            continue
+        within = [r.get("success_within_attempts", r["outcome"] == "success") for r in chosen]
+        attempts = [len(r.get("attempts", [None])) for r in chosen]
+        rows.append([planner, round(_rate(chosen), 1), round(100.0 * sum(within) / len(chosen), 1),
+                     round(statistics.mean(attempts), 2), max(attempts)])
+    return ["planner", "first attempt success %", "success within the attempts %",
+            "attempts per trial (mean)", "most attempts"], rows
+
+
 def write_summary(records: list[dict], output: Path) -> tuple[Path, Path]:
     summary_md, summary_csv = output / "summary.md", output / "summary.csv"
     if not records:
@@ -541,6 +557,7 @@ def write_summary(records: list[dict], output: Path) -> tuple[Path, Path]:
         + markdown_table(columns, rows)
         + "\n## Outcomes\n\n"
         + markdown_table(outcome_columns, outcome_rows)
+        + _attempts_section(records)
         + "\n## Timing (medians)\n\n"
         + markdown_table(timing_columns, timing_rows)
         + "\n## Failures\n\n"
@@ -549,6 +566,15 @@ def write_summary(records: list[dict], output: Path) -> tuple[Path, Path]:
     )
     summary_md.write_text(text)
     return summary_md, summary_csv
+
+
+def _attempts_section(records: list[dict]) -> str:
+    columns, rows = attempts_table(records)
+    if not rows:
+        return ""
+    return ("\n## Trying again (scenario max_attempts)\n\n"
+            "After a failed lift the robot looks again, re-plans and tries again; the tables "
+            "above count the first attempt.\n\n" + markdown_table(columns, rows))
 
 
 def write_plots(records: list[dict], output: Path) -> list[Path]:

@@ -139,6 +139,21 @@ def plan_grasp_motion(
                         X_WG_used)
 
 
+def plan_return_home(plant: MultibodyPlant, q_start: np.ndarray, q_home: np.ndarray,
+                     control: RobotControl) -> tuple[PiecewisePolynomial, float]:
+    """The joint trajectory (9 rows) that opens the gripper where it is and
+    then takes the arm from ``q_start`` (9,) to ``q_home`` (9,), within the
+    motion's speed limits, and its duration [s]."""
+    _, limits = _speed_limits(plant, control)
+    opened = q_start.copy()
+    opened[7:9] = q_home[7:9]
+    times = [0.0, _segment_time(q_start, opened, limits, _MIN_SEGMENT_S)]
+    times.append(times[-1] + _segment_time(opened, q_home, limits, 1.0))
+    trajectory = PiecewisePolynomial.CubicShapePreserving(
+        times, np.column_stack([q_start, opened, q_home]), True)
+    return trajectory, times[-1]
+
+
 def _waypoints(plant, q_start, X_WG, open_each, control):
     X_WPre = X_WG @ RigidTransform([0.0, 0.0, -control.pregrasp_height_m])
     pregrasp = _solve_ik(plant, X_WPre, q_start, open_each)

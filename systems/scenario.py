@@ -184,6 +184,11 @@ class Scenario:
     objects: list[ObjectModel | str] = field(default_factory=lambda: ["glue", "tape"])
     # Trials per object.
     trials_per_object: int = 2
+    # Attempts per trial: after a failed lift (missed, slipped, dropped) the
+    # robot goes home, lets the object settle, looks again, re-plans and
+    # tries again, up to this many attempts in all. The trial's outcome is
+    # the first attempt's (the paper's metric); records keep every attempt.
+    max_attempts: int = 1
     # Seed of every random draw of the scenario (poses, noise, errors).
     random_seed: int = 0
     # Object pose distribution on the table.
@@ -251,6 +256,8 @@ class Scenario:
         if self.object_inertia not in ("checked", "file"):
             raise ValueError("scenario.object_inertia must be 'checked' or 'file', got "
                              f"{self.object_inertia!r}")
+        if self.max_attempts < 1:
+            raise ValueError(f"scenario.max_attempts must be >= 1, got {self.max_attempts}")
         if self.trials_per_object < 1:
             raise ValueError(
                 f"scenario.trials_per_object must be >= 1, got {self.trials_per_object}"

@@ -36,10 +36,20 @@ from pydrake.systems.framework import Context, EventStatus
 
 from fgm_drake.io import write_color
 from fgm_drake.overlay import draw_plan
-from fgm_drake.systems.motion import TOOL_FRAME, Unreachable, plan_grasp_motion
+from fgm_drake.systems.motion import (
+    TOOL_FRAME,
+    Unreachable,
+    plan_grasp_motion,
+    plan_return_home,
+)
 from fgm_drake.systems.scenario import Scenario, with_changes
 from fgm_drake.systems.show import PlannedView, plan_view
-from fgm_drake.systems.station import FINGER_JOINTS, GraspStation, MakeGraspStation
+from fgm_drake.systems.station import (
+    FINGER_JOINTS,
+    GraspStation,
+    MakeGraspStation,
+    home_positions,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -61,6 +71,11 @@ _SETTLE_CHECK_S = 0.1
 _STILL_CHECKS = 2
 # ... and the trial goes on regardless after this long [s].
 SETTLE_MAX_S = 2.0
+# The failed lifts after which a trial with max_attempts > 1 tries again.
+RETRY_OUTCOMES = ("missed", "slipped", "dropped")
+# What each attempt's record keeps.
+_ATTEMPT_KEYS = ("outcome", "reason", "object_pose", "found", "k", "quality", "opening_m",
+                 "planning_ms", "X_WG")
 # Contacts are checked this often during the approach [s].
 _CONTACT_CHECK_S = 0.01
 
@@ -302,8 +317,43 @@ class TrialRunner:
         self._write_overlay(spec, station, planned)
         try:
             self._execute(spec, station, planned, simulator, X_WO_rest, record)
+            if scenario.max_attempts > 1:
+                self._try_again(spec, station, planned, simulator, record)
         finally:
             record["sim_time_s"] = context.get_time()
+
+    def _try_again(self, spec, station, planned, simulator, record) -> None:
+        """After a failed lift: home, settle, look again, re-plan, try again,
+        up to ``max_attempts`` in all. ``record`` keeps the first attempt's
+        outcome and gains ``attempts`` (every attempt's outcome, reason,
+        plan and pose) and ``success_within_attempts``."""
+        scenario = station.scenario
+        context = planned.context
+        # The retries' noise seeds: a stream of their own, so the first
+        # attempt's draws are those of a single-attempt trial.
+        rng = np.random.default_rng([scenario.random_seed, spec.object_index, spec.trial, 1])
+        attempts = [{key: record.get(key) for key in _ATTEMPT_KEYS}]
+        while attempts[-1]["outcome"] in RETRY_OUTCOMES and len(attempts) < scenario.max_attempts:
+            trajectory, duration = plan_return_home(
+                station.controller_plant, station.robot_positions(context), home_positions(),
+                scenario.control)
+            trajectory.shiftRight(context.get_time())
+            station.set_robot_trajectory(context, trajectory)
+            simulator.AdvanceTo(context.get_time() + duration)
+            settle_object(station, simulator)
+            station.set_noise_seed(context, int(rng.integers(0, 2**31)))
+            view = station.capture(context, label=False)
+            plan = station.plan(context)
+            X_WO_rest = station.object_pose(context)
+            attempt = {"object_pose": _pose_record(X_WO_rest), "found": plan.found, "k": plan.k,
+                       "quality": plan.grasp.candidate.quality if plan.grasp else None,
+                       "opening_m": plan.grasp.opening_m if plan.grasp else None,
+                       "planning_ms": plan.timing_ms.get("total")}
+            again = PlannedView(station, context, planned.background, view, plan)
+            self._execute(spec, station, again, simulator, X_WO_rest, attempt)
+            attempts.append({key: attempt.get(key) for key in _ATTEMPT_KEYS})
+        record["attempts"] = attempts
+        record["success_within_attempts"] = attempts[-1]["outcome"] == "success"
 
     def _write_overlay(self, spec: TrialSpec, station: GraspStation,
                        planned: PlannedView) -> None:
@@ -323,7 +373,7 @@ class TrialRunner:
             return
         X_WG = station.diagram.GetOutputPort("X_WG").Eval(context)
         record["X_WG"] = _pose_record(X_WG)
-        if not self.reference:
+        if not self.reference and scenario.max_attempts == 1:
             # The trial renders nothing more: without render engines each time
             # step skips moving their geometry (about a quarter of its cost).
             station.remove_renderers(context)

@@ -13,11 +13,17 @@ import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
 from fgm_drake import GripperSpec
-from fgm_drake.systems.batch import load_results, run_batch
+from fgm_drake.systems.batch import attempts_table, load_results, run_batch
 from fgm_drake.systems.motion import Unreachable, max_joint_speed_ratio, plan_grasp_motion
-from fgm_drake.systems.scenario import CalibrationError, load_scenario, with_changes
+from fgm_drake.systems.scenario import CalibrationError, Scenario, load_scenario, with_changes
 from fgm_drake.systems.station import home_positions, make_robot_plant
-from fgm_drake.systems.trials import TrialRunner, TrialSpec, parse_trial_id, trial_specs
+from fgm_drake.systems.trials import (
+    OUTCOMES,
+    TrialRunner,
+    TrialSpec,
+    parse_trial_id,
+    trial_specs,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.yaml"
@@ -198,3 +204,27 @@ def test_a_faster_first_move_shortens_only_the_transfer(scenario):
     with pytest.raises(ValueError, match="transfer_velocity_fraction"):
         with_changes(scenario, control=replace(scenario.control,
                                                transfer_velocity_fraction=1.5)).validate()
+
+
+def test_a_failed_lift_is_tried_again_up_to_max_attempts(tmp_path):
+    # table2's scissors/000 drops on its first attempt (blade-heavy, held at
+    # the shanks): with two attempts the robot looks again and re-plans.
+    table2 = load_scenario(ROOT / "scenarios" / "paper.yaml", "table2")
+    twice = with_changes(table2, max_attempts=2)
+    spec = parse_trial_id(twice, "fgm/scissors/000")
+    record = TrialRunner(twice).run(spec)
+    once = TrialRunner(table2).run(spec)
+    assert "attempts" not in once  # one attempt: records as they always were
+    assert record["outcome"] == once["outcome"] == "dropped"  # the first attempt counts
+    first, second = record["attempts"]
+    assert first["outcome"] == "dropped" and first["X_WG"] == once["X_WG"]
+    assert second["found"] and second["outcome"] in OUTCOMES
+    assert second["object_pose"] != first["object_pose"]  # planned on the new view
+    assert record["success_within_attempts"] == (second["outcome"] == "success")
+    columns, rows = attempts_table([record, once | {"planner": "single_gaussian"}])
+    assert rows == [["fgm", 0.0, 100.0 if record["success_within_attempts"] else 0.0, 2, 2]]
+
+
+def test_max_attempts_must_be_positive():
+    with pytest.raises(ValueError, match="max_attempts must be >= 1"):
+        Scenario(max_attempts=0).validate()
