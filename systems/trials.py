@@ -328,32 +328,42 @@ class TrialRunner:
         outcome and gains ``attempts`` (every attempt's outcome, reason,
         plan and pose) and ``success_within_attempts``."""
         scenario = station.scenario
-        context = planned.context
         # The retries' noise seeds: a stream of their own, so the first
         # attempt's draws are those of a single-attempt trial.
         rng = np.random.default_rng([scenario.random_seed, spec.object_index, spec.trial, 1])
         attempts = [{key: record.get(key) for key in _ATTEMPT_KEYS}]
         while attempts[-1]["outcome"] in RETRY_OUTCOMES and len(attempts) < scenario.max_attempts:
-            trajectory, duration = plan_return_home(
-                station.controller_plant, station.robot_positions(context), home_positions(),
-                scenario.control)
-            trajectory.shiftRight(context.get_time())
-            station.set_robot_trajectory(context, trajectory)
-            simulator.AdvanceTo(context.get_time() + duration)
-            settle_object(station, simulator)
-            station.set_noise_seed(context, int(rng.integers(0, 2**31)))
-            view = station.capture(context, label=False)
-            plan = station.plan(context)
-            X_WO_rest = station.object_pose(context)
-            attempt = {"object_pose": _pose_record(X_WO_rest), "found": plan.found, "k": plan.k,
-                       "quality": plan.grasp.candidate.quality if plan.grasp else None,
-                       "opening_m": plan.grasp.opening_m if plan.grasp else None,
-                       "planning_ms": plan.timing_ms.get("total")}
-            again = PlannedView(station, context, planned.background, view, plan)
-            self._execute(spec, station, again, simulator, X_WO_rest, attempt)
+            attempt: dict = {}
+            try:
+                self._attempt(spec, station, planned, simulator, rng, attempt)
+            except Exception as error:  # noqa: BLE001 - a retry's crash leaves attempt 1 standing
+                logger.exception("trial %s: attempt %d failed", spec.id, len(attempts) + 1)
+                attempt.update(outcome="error", reason=f"{type(error).__name__}: {error}")
             attempts.append({key: attempt.get(key) for key in _ATTEMPT_KEYS})
         record["attempts"] = attempts
         record["success_within_attempts"] = attempts[-1]["outcome"] == "success"
+
+    def _attempt(self, spec, station, planned, simulator, rng, attempt) -> None:
+        """One more attempt into ``attempt``: home, settle, look, plan, grasp."""
+        scenario = station.scenario
+        context = planned.context
+        trajectory, duration = plan_return_home(
+            station.controller_plant, station.robot_positions(context), home_positions(),
+            scenario.control)
+        trajectory.shiftRight(context.get_time())
+        station.set_robot_trajectory(context, trajectory)
+        simulator.AdvanceTo(context.get_time() + duration)
+        settle_object(station, simulator)
+        station.set_noise_seed(context, int(rng.integers(0, 2**31)))
+        view = station.capture(context, label=False)
+        plan = station.plan(context)
+        X_WO_rest = station.object_pose(context)
+        attempt.update(object_pose=_pose_record(X_WO_rest), found=plan.found, k=plan.k,
+                       quality=plan.grasp.candidate.quality if plan.grasp else None,
+                       opening_m=plan.grasp.opening_m if plan.grasp else None,
+                       planning_ms=plan.timing_ms.get("total"))
+        again = PlannedView(station, context, planned.background, view, plan)
+        self._execute(spec, station, again, simulator, X_WO_rest, attempt)
 
     def _write_overlay(self, spec: TrialSpec, station: GraspStation,
                        planned: PlannedView) -> None:

@@ -228,3 +228,16 @@ def test_a_failed_lift_is_tried_again_up_to_max_attempts(tmp_path):
 def test_max_attempts_must_be_positive():
     with pytest.raises(ValueError, match="max_attempts must be >= 1"):
         Scenario(max_attempts=0).validate()
+
+
+def test_a_retry_that_crashes_leaves_the_first_attempt_standing():
+    # table2's scissors/007: dropped twice, and the third attempt's
+    # simulation blows up (non-finite poses) while the gripper holds them.
+    table2 = with_changes(load_scenario(ROOT / "scenarios" / "paper.yaml", "table2"),
+                          max_attempts=3)
+    record = TrialRunner(table2).run(parse_trial_id(table2, "fgm/scissors/007"))
+    assert record["outcome"] == "dropped"
+    outcomes = [a["outcome"] for a in record["attempts"]]
+    assert outcomes[:2] == ["dropped", "dropped"] and outcomes[2] == "error"
+    assert "non-finite" in record["attempts"][2]["reason"]
+    assert record["success_within_attempts"] is False
