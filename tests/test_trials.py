@@ -209,7 +209,7 @@ def test_a_faster_first_move_shortens_only_the_transfer(scenario):
 def test_a_failed_lift_is_tried_again_up_to_max_attempts(tmp_path):
     # table2's scissors/000 drops on its first attempt (blade-heavy, held at
     # the shanks): with two attempts the robot looks again and re-plans.
-    table2 = load_scenario(ROOT / "scenarios" / "paper.yaml", "table2")
+    table2 = load_scenario(PAPER, "table2")
     twice = with_changes(table2, max_attempts=2)
     spec = parse_trial_id(twice, "fgm/scissors/000")
     record = TrialRunner(twice).run(spec)
@@ -233,7 +233,7 @@ def test_max_attempts_must_be_positive():
 def test_a_retry_that_crashes_leaves_the_first_attempt_standing():
     # table2's scissors/007: dropped twice, and the third attempt's
     # simulation blows up (non-finite poses) while the gripper holds them.
-    table2 = with_changes(load_scenario(ROOT / "scenarios" / "paper.yaml", "table2"),
+    table2 = with_changes(load_scenario(PAPER, "table2"),
                           max_attempts=3)
     record = TrialRunner(table2).run(parse_trial_id(table2, "fgm/scissors/007"))
     assert record["outcome"] == "dropped"
