@@ -318,17 +318,17 @@ class _Scene:
         # how many object pixels each kept point stands for.
         self._plane_basis = _plane_basis(self.plane.normal_C)
         self.object_in_plane = object_points @ self._plane_basis
-        # Sorted along the plane's first axis for the finger test's searches.
-        by_x = np.argsort(self.object_in_plane[:, 0])
-        self._in_plane_by_x = self.object_in_plane[by_x]
-        self._heights_by_x = self.object_heights[by_x]
-        self.pixels_per_point = n_with_depth / len(obj_rows)
+        # What the finger test counts (with finger_check="hidden" also the
+        # space hidden behind the points), sorted along the plane's first
+        # axis for its searches.
+        in_plane, heights = self.object_in_plane, self.object_heights
         if config.finger_check == "hidden":
             hidden_in_plane, hidden_heights = self._hidden_points(object_points)
-            in_plane = np.vstack([self.object_in_plane, hidden_in_plane])
-            heights = np.concatenate([self.object_heights, hidden_heights])
-            by_x = np.argsort(in_plane[:, 0])
-            self._in_plane_by_x, self._heights_by_x = in_plane[by_x], heights[by_x]
+            in_plane = np.vstack([in_plane, hidden_in_plane])
+            heights = np.concatenate([heights, hidden_heights])
+        by_x = np.argsort(in_plane[:, 0])
+        self._in_plane_by_x, self._heights_by_x = in_plane[by_x], heights[by_x]
+        self.pixels_per_point = n_with_depth / len(obj_rows)
         self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
         self.intrinsics = intrinsics
         self.gripper = gripper
@@ -428,10 +428,7 @@ class _Scene:
         finger_px = gripper.finger_thickness_m * px_per_m
         limit = min(gripper.opening_margin_m, gripper.max_opening_m - candidate.width_m)
         extras_m = np.linspace(limit, 0.0, _OPENING_STEPS)
-        wider = RectangleBatch.of([
-            GraspRectangle(rect.center_px, rect.angle_rad, rect.width_px + extra_m * px_per_m,
-                           rect.height_px)
-            for extra_m in extras_m])
+        wider = RectangleBatch.of([rect.widened(extra_m * px_per_m) for extra_m in extras_m])
         overlap, area = self.finger_overlaps(
             wider, np.full(_OPENING_STEPS, finger_px),
             np.full(_OPENING_STEPS, candidate.top_height_m),
@@ -585,9 +582,7 @@ def _widen_to_clear(rects, width_m, narrow, overlap, strip_area, top, fingertips
         landed = landed[width_m[landed] + extra_m <= gripper.max_opening_m]
         if not landed.size:
             break
-        wider = [GraspRectangle(rects[i].center_px, rects[i].angle_rad,
-                                rects[i].width_px + extra_m * px_per_m[i], rects[i].height_px)
-                 for i in landed]
+        wider = [rects[i].widened(extra_m * px_per_m[i]) for i in landed]
         new_overlap, new_area = scene.finger_overlaps(
             RectangleBatch.of(wider), gripper.finger_thickness_m * px_per_m[landed],
             top[landed], fingertips[landed], config.finger_check)

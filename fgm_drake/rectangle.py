@@ -37,6 +37,11 @@ class GraspRectangle:
         """Unit vector (2,) along the height, the direction of the jaws."""
         return np.array([-math.sin(self.angle_rad), math.cos(self.angle_rad)])
 
+    def widened(self, extra_px: float) -> GraspRectangle:
+        """The same rectangle ``extra_px`` [px] wider (the jaws further apart)."""
+        return GraspRectangle(self.center_px, self.angle_rad, self.width_px + extra_px,
+                              self.height_px)
+
     def to_image(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Pixels (..., 2) of rectangle coordinates ``s`` along the closing
         axis and ``t`` along the jaws [px], both measured from the centre."""
