@@ -21,8 +21,8 @@ editing the user's files:
   mass kept);
 - an inertia that cannot be right is replaced by that of the collision
   geometry at the declared mass (:func:`checked_inertia`);
-- :func:`lowest_point_below_origin` lets the station put the lowest point of
-  the collision geometry, not the model's origin, on the table.
+- :func:`geometry_bounds` lets the station put the lowest point of the
+  collision geometry, not the model's origin, on the table.
 
 A model that needs none of this is parsed from the user's file as it is.
 """
@@ -209,8 +209,8 @@ def _needs_pieces(path: Path) -> bool:
 
 def _mesh_fix(path: Path, role: str) -> str | None:
     """What a mesh needs before Drake can use it in ``role``: None (nothing),
-    "normals", "weld" (close vertices merged) or "convert". Raises
-    ValueError for a file no one can read."""
+    "normals", "pieces" (one geometry per piece, close vertices welded) or
+    "convert". Raises ValueError for a file no one can read."""
     suffix = path.suffix.lower()
     if not path.is_file():
         raise ValueError(f"mesh file {path} does not exist")
@@ -286,10 +286,11 @@ def _write_collision_objs(source: Path, target: Path) -> list[Path]:
     """``source`` as one OBJ per piece (``target`` stem + index), each with
     close vertices welded (``WELD_TOLERANCE``) and degenerate faces dropped,
     so that contact sees the pieces, not their common hull."""
-    size = np.linalg.norm(np.ptp(_load_mesh(source).vertices, axis=0))
+    loaded = _load_pieces(source)
+    size = np.linalg.norm(np.ptp(np.vstack([piece.vertices for piece in loaded]), axis=0))
     digits = int(np.ceil(-np.log10(WELD_TOLERANCE * size)))
     pieces = []
-    for piece in _load_pieces(source):
+    for piece in loaded:
         piece = piece.copy()
         piece.merge_vertices(digits_vertex=digits)
         piece.update_faces(piece.nondegenerate_faces())
@@ -524,11 +525,3 @@ def geometry_bounds(plant: MultibodyPlant, inspector: SceneGraphInspector, body:
             upper[i] = max(upper[i], p_BoGo_W[i] + _support(shape, R_WG, axes[i]))
             lower[i] = min(lower[i], p_BoGo_W[i] - _support(shape, R_WG, -axes[i]))
     return lower, upper
-
-
-def lowest_point_below_origin(plant: MultibodyPlant, inspector: SceneGraphInspector,
-                              body: RigidBody, R_WB: RotationMatrix) -> float:
-    """How far the body's collision geometry reaches below the body origin
-    along world -z [m] when the body is turned by ``R_WB`` (negative: all
-    of it lies above the origin)."""
-    return float(-geometry_bounds(plant, inspector, body, R_WB)[0][2])

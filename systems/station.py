@@ -362,7 +362,6 @@ def MakeGraspStation(
     model = object_spec if isinstance(object_spec, ObjectModel) else ObjectModel(file=object_spec)
     prepared = prepare_model(model.file, model.scale, model.name or None)
     object_name = prepared.name
-    object_url = prepared.url or prepared.file_name
     if not scenario.camera.X_BC.GetDeterministicValue().IsExactlyIdentity():
         raise ValueError("scenario.camera.X_BC must be identity (the colour camera is the body)")
 
@@ -384,9 +383,9 @@ def MakeGraspStation(
     except RuntimeError as error:
         raise ValueError(f"cannot load object model {prepared.source}: {error}") from None
     if len(instances) != 1:
-        raise ValueError(f"{object_url} must hold one model, it has {len(instances)}")
+        raise ValueError(f"{prepared.source} must hold one model, it has {len(instances)}")
     object_instance = instances[0]
-    object_body = _single_free_body(plant, object_instance, object_url)
+    object_body = _single_free_body(plant, object_instance, prepared.source)
     _set_pd_gains(plant, robot, scenario)
     plant.Finalize()
     if not object_body.is_floating_base_body():

@@ -210,6 +210,14 @@ def _pose_record(X: RigidTransform) -> dict:
             "rpy_deg": np.degrees(RollPitchYaw(X.rotation()).vector()).tolist()}
 
 
+def _plan_record(plan, X_WO_rest: RigidTransform) -> dict:
+    """What a record keeps of one plan and the pose it was made on."""
+    return {"object_pose": _pose_record(X_WO_rest), "found": plan.found, "k": plan.k,
+            "quality": plan.grasp.candidate.quality if plan.grasp else None,
+            "opening_m": plan.grasp.opening_m if plan.grasp else None,
+            "planning_ms": plan.timing_ms.get("total")}
+
+
 class TrialRunner:
     """Runs trials of one scenario, building one station per object and
     planner on first use and reusing it.
@@ -306,14 +314,9 @@ class TrialRunner:
             self.meshcat.SetCameraPose(target + np.array([0.6, 0.5, 0.45]), target)
         plan = planned.plan
         record.update(
-            object_pose=_pose_record(X_WO_rest),
             calibration_error=_pose_record(station.to_gripper_pose.calibration_error(
                 station.to_gripper_pose.GetMyContextFromRoot(context))),
-            found=plan.found, k=plan.k,
-            quality=plan.grasp.candidate.quality if plan.grasp else None,
-            opening_m=plan.grasp.opening_m if plan.grasp else None,
-            planning_ms=plan.timing_ms.get("total"),
-        )
+            **_plan_record(plan, X_WO_rest))
         self._write_overlay(spec, station, planned)
         try:
             self._execute(spec, station, planned, simulator, X_WO_rest, record)
@@ -358,10 +361,7 @@ class TrialRunner:
         view = station.capture(context, label=False)
         plan = station.plan(context)
         X_WO_rest = station.object_pose(context)
-        attempt.update(object_pose=_pose_record(X_WO_rest), found=plan.found, k=plan.k,
-                       quality=plan.grasp.candidate.quality if plan.grasp else None,
-                       opening_m=plan.grasp.opening_m if plan.grasp else None,
-                       planning_ms=plan.timing_ms.get("total"))
+        attempt.update(_plan_record(plan, X_WO_rest))
         again = PlannedView(station, context, planned.background, view, plan)
         self._execute(spec, station, again, simulator, X_WO_rest, attempt)
 

@@ -15,7 +15,7 @@ from pydrake.math import RotationMatrix
 from pydrake.systems.analysis import Simulator
 
 from fgm_drake.systems.object_models import (
-    lowest_point_below_origin,
+    geometry_bounds,
     object_catalogue,
     prepare_model,
 )
@@ -171,8 +171,8 @@ def test_lowest_point_of_turned_geometry(blob, scenario):
     inspector = station.scene_graph.model_inspector()
     # On its end (x up) the 4 cm length stands: 2 cm below the centre.
     R_end = RotationMatrix.MakeYRotation(np.pi / 2)
-    assert lowest_point_below_origin(station.plant, inspector, station.object_body,
-                                     R_end) == pytest.approx(0.02)
+    lower, _ = geometry_bounds(station.plant, inspector, station.object_body, R_end)
+    assert -lower[2] == pytest.approx(0.02)
 
 
 def test_random_resting_faces(blob, scenario):
