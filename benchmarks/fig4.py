@@ -28,8 +28,8 @@ from tqdm import tqdm  # noqa: E402
 
 from fgm_drake import intersection_over_union, segment  # noqa: E402
 from fgm_drake.systems.scenario import load_scenario, with_changes  # noqa: E402
-from fgm_drake.systems.show import plan_view  # noqa: E402
 from fgm_drake.systems.station import MakeGraspStation, object_catalogue  # noqa: E402
+from fgm_drake.systems.trials import TrialSpec, setup_trial  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DEPTH_WEIGHTS = np.round(np.linspace(0.0, 1.0, 11), 2)
@@ -59,8 +59,8 @@ def main() -> None:
     for index, name in enumerate(tqdm(objects, desc="objects")):
         station = MakeGraspStation(scenario, name)
         for trial in range(args.poses):
-            planned = plan_view(scenario, name, object_index=index, trial=trial,
-                                station=station)
+            planned = setup_trial(station, TrialSpec(name, index, trial), simulate=False,
+                                  labels=True)
             views.append((name, planned.view, planned.background,
                           station.object_mask(planned.view)))
     _save_example(views)

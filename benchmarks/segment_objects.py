@@ -49,19 +49,15 @@ from pydrake.systems.lcm import LcmBuses  # noqa: E402
 from pydrake.systems.sensors import ApplyCameraConfig  # noqa: E402
 
 from fgm_drake import segment_objects  # noqa: E402
+from fgm_drake.models.dimensions import BIN_WELD_XYZ, TABLE_TOP_Z_M, TABLE_WELD_XYZ  # noqa: E402
 from fgm_drake.segmentation import object_ious  # noqa: E402
 from fgm_drake.systems.perception import KinectDepthNoise, color_array, depth_array  # noqa: E402
-from fgm_drake.systems.scenario import load_scenario  # noqa: E402
-from fgm_drake.systems.station import (  # noqa: E402
-    TABLE_TOP_Z_M,
-    X_W_TABLE,
-    ConfigureParser,
-    object_catalogue,
-)
+from fgm_drake.systems.scenario import BIN_URL, load_scenario  # noqa: E402
+from fgm_drake.systems.station import ConfigureParser, object_catalogue  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-BIN_URL = "package://fgm_drake_models/bin/bin.sdf"
-X_W_BIN = RigidTransform([0.66, 0.58, TABLE_TOP_Z_M])  # models/bin/bin.sdf
+X_W_TABLE = RigidTransform(list(TABLE_WELD_XYZ))
+X_W_BIN = RigidTransform(list(BIN_WELD_XYZ))
 # The middle of the scenario's object region [m].
 CENTRE_XY = np.array([0.68, 0.20])
 LAYOUTS = ("apart", "side_by_side", "one_behind_another")

@@ -25,8 +25,8 @@ from tqdm import tqdm  # noqa: E402
 
 from fgm_drake import PlannerConfig, intersection_over_union  # noqa: E402
 from fgm_drake.systems.scenario import load_scenario, with_changes  # noqa: E402
-from fgm_drake.systems.show import plan_view  # noqa: E402
 from fgm_drake.systems.station import MakeGraspStation, object_catalogue  # noqa: E402
+from fgm_drake.systems.trials import TrialSpec, setup_trial  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,13 +49,14 @@ def main() -> None:
             with_changes(scenario, planner=scenario.planner.replace(segmentation="color")), name)
         ious, color_ious, ks, qualities, times, found = [], [], [], [], [], 0
         for trial in range(args.poses):
-            planned = plan_view(scenario, name, object_index=index, trial=trial, station=station)
+            planned = setup_trial(station, TrialSpec(name, index, trial), simulate=False,
+                                  labels=True)
             truth = station.object_mask(planned.view)
-            mask = station.diagram.GetOutputPort("mask").Eval(planned.context)
+            mask = station.port("segmenter.mask").Eval(planned.context)
             ious.append(intersection_over_union(mask, truth))
-            other = plan_view(scenario, name, object_index=index, trial=trial, station=color_only)
+            other = setup_trial(color_only, TrialSpec(name, index, trial), simulate=False)
             color_ious.append(intersection_over_union(
-                color_only.diagram.GetOutputPort("mask").Eval(other.context), truth))
+                color_only.port("segmenter.mask").Eval(other.context), truth))
             plan = planned.plan
             if plan.found:
                 found += 1

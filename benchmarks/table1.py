@@ -30,8 +30,8 @@ from tqdm import tqdm  # noqa: E402
 from fgm_drake import GripperSpec, plan_grasp  # noqa: E402
 from fgm_drake.systems.perception import intrinsics_from_camera_info  # noqa: E402
 from fgm_drake.systems.scenario import load_scenario  # noqa: E402
-from fgm_drake.systems.show import plan_view  # noqa: E402
 from fgm_drake.systems.station import MakeGraspStation  # noqa: E402
+from fgm_drake.systems.trials import TrialSpec, setup_trial  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 # Table 1 of the paper: running time [s] with normal EM and fuzzy EM, and K.
@@ -88,8 +88,8 @@ def main() -> None:
             "k", "k_em", "ms_fuzzy", "ms_em", "it_fuzzy", "it_em", "q_fuzzy", "q_em",
             "single_found", "q_single", "ms_exhaustive", "q_exhaustive", "k_narrow")}
         for trial in range(args.poses):
-            planned = plan_view(scenario, name, object_index=index, trial=trial, station=station)
-            mask = station.diagram.GetOutputPort("mask").Eval(planned.context)
+            planned = setup_trial(station, TrialSpec(name, index, trial), simulate=False)
+            mask = station.port("segmenter.mask").Eval(planned.context)
             depth = planned.view.depth
             views.append((mask, depth, k))
 

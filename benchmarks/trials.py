@@ -75,7 +75,7 @@ def main() -> None:
             order = ("before", "after") if trial % 2 == 0 else ("after", "before")
             for path in order:
                 cpu_start = time.process_time()
-                records[path].append(runners[path].run(TrialSpec(name, index, trial)))
+                records[path].append(runners[path].run(TrialSpec(name, index, trial)).to_json())
                 cpu[path].append(time.process_time() - cpu_start)
                 bar.update()
         wall = {p: [r["wall_time_s"] for r in records[p]] for p in records}

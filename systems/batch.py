@@ -32,7 +32,14 @@ from tqdm import tqdm
 from fgm_drake.report import markdown_table
 from fgm_drake.report_page import write_report_page
 from fgm_drake.systems.scenario import Scenario
-from fgm_drake.systems.trials import OUTCOMES, PLANNERS, TrialRunner, TrialSpec, trial_specs
+from fgm_drake.systems.trials import (
+    OUTCOMES,
+    PLANNERS,
+    TrialRecord,
+    TrialRunner,
+    TrialSpec,
+    trial_specs,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -214,7 +221,7 @@ def _init_worker(parent_pid: int) -> None:
 
 def run_remote_trial(scenario_yaml: str, spec: TrialSpec, overlay_dir: str | None) -> dict:
     """Runs one trial in a worker; the scenario travels as YAML text."""
-    return _runner_for(scenario_yaml, overlay_dir).run(spec)
+    return _runner_for(scenario_yaml, overlay_dir).run(spec).to_json()
 
 
 @dataclass
@@ -291,7 +298,7 @@ def _run_locked(scenario, output, *, planners, workers, scheduler, runner, specs
         else:
             runner = runner or TrialRunner(scenario, overlay_dir=overlay_dir)
             for spec in pending:
-                finished(runner.run(spec))
+                finished(runner.run(spec).to_json())
     finally:
         bar.close()
 
@@ -308,10 +315,10 @@ def _run_locked(scenario, output, *, planners, workers, scheduler, runner, specs
                        len(pending), skipped, report)
 
 
-def _crash_record(spec: TrialSpec, error: BaseException) -> dict:
-    return {"id": spec.id, "object": spec.object, "trial": spec.trial,
-            "planner": spec.planner, "outcome": "error",
-            "reason": f"the worker running it died: {type(error).__name__}: {error}"}
+def _crash_record(scenario: Scenario, spec: TrialSpec, error: BaseException) -> dict:
+    record = TrialRecord.of(spec, scenario.random_seed)
+    record.first.judged("error", f"the worker running it died: {type(error).__name__}: {error}")
+    return record.to_json()
 
 
 class WorkerQueues:
@@ -390,7 +397,7 @@ def _run_in_processes(scenario, pending, overlay_dir, workers, finished) -> None
                     # running (its first in flight) is recorded as failed, the
                     # one waiting runs again in a new worker.
                     mine = [f for f, (w, _) in futures.items() if w == worker]
-                    finished(_crash_record(futures.pop(mine[0])[1], error))
+                    finished(_crash_record(scenario, futures.pop(mine[0])[1], error))
                     for other in reversed(mine[1:]):
                         queues.give_back(worker, futures.pop(other)[1])
                     pools[worker].shutdown(wait=False, cancel_futures=True)
@@ -440,7 +447,7 @@ def _run_on_dask(scenario, pending, overlay_dir, scheduler, finished) -> None:
             try:
                 finished(future.result())
             except Exception as error:  # noqa: BLE001 - a lost worker fails one trial only
-                finished(_crash_record(spec, error))
+                finished(_crash_record(scenario, spec, error))
     except BaseException:
         # Ctrl-C: the cluster must not go on computing trials nobody collects.
         client.cancel(list(futures), force=True)

@@ -12,6 +12,7 @@ from pydrake.math import RigidTransform
 from pydrake.perception import BaseField, Fields, PointCloud
 
 from fgm_drake.camera import back_project
+from fgm_drake.models.dimensions import PAD_SIZE_M
 from fgm_drake.planner import GraspPlan
 from fgm_drake.systems.perception import intrinsics_from_camera_info
 from fgm_drake.systems.station import CapturedView, GraspStation
@@ -119,11 +120,13 @@ def draw_gripper_target(meshcat: Meshcat, X_WG: RigidTransform, opening_m: float
     """Two finger pads and a palm at the target pose: G's +z approaches, +y closes."""
     path = f"{ROOT}/gripper_target"
     meshcat.SetTransform(path, X_WG)
-    finger = Box(0.0135, 0.010, 0.09)
+    finger = Box(*PAD_SIZE_M)
+    # The pads' inner faces at +-opening/2, their tips at the tool frame.
+    half_thickness, half_length = PAD_SIZE_M[1] / 2, PAD_SIZE_M[2] / 2
     for side, sign in (("left", 1.0), ("right", -1.0)):
         meshcat.SetObject(f"{path}/{side}_finger", finger, Rgba(0.1, 0.8, 0.1, 0.6))
-        meshcat.SetTransform(f"{path}/{side}_finger",
-                             RigidTransform([0.0, sign * (opening_m / 2 + 0.005), -0.045]))
+        meshcat.SetTransform(f"{path}/{side}_finger", RigidTransform(
+            [0.0, sign * (opening_m / 2 + half_thickness), -half_length]))
     meshcat.SetObject(f"{path}/palm", Box(0.03, opening_m + 0.03, 0.02),
                       Rgba(0.1, 0.8, 0.1, 0.6))
     meshcat.SetTransform(f"{path}/palm", RigidTransform([0.0, 0.0, -0.1]))
@@ -135,12 +138,12 @@ def show_view(meshcat: Meshcat, station: GraspStation, context, view: CapturedVi
     station.diagram.ForcedPublish(context)
     X_WC = station.X_WC(context)
     draw_frustum(meshcat, station, X_WC)
-    mask = station.diagram.GetOutputPort("mask").Eval(context)
+    mask = station.port("segmenter.mask").Eval(context)
     draw_point_cloud(meshcat, station, view, mask, X_WC)
     draw_plan(meshcat, station, plan, X_WC)
     meshcat.Delete(f"{ROOT}/gripper_target")
     if plan.grasp is not None:
-        X_WG = station.diagram.GetOutputPort("X_WG").Eval(context)
+        X_WG = station.X_WG(context)
         draw_gripper_target(meshcat, X_WG, plan.grasp.opening_m)
     target = station.object_pose(context).translation()
     # Look from across the table, front left of the robot.

@@ -27,8 +27,14 @@ _POSITION_TOLERANCE_M = 0.0005
 _ORIENTATION_TOLERANCE_RAD = math.radians(0.5)
 # Waypoints of the straight descent and lift.
 _STRAIGHT_STEPS = 4
-# Shortest time of any trajectory segment [s].
+# Shortest time of any trajectory segment [s] ...
 _MIN_SEGMENT_S = 0.3
+# ... and of the moves to the pre-grasp pose, down to the grasp, up in the
+# lift and back home (slow enough for the PD actuators to track) [s].
+_MIN_TRANSFER_S = 1.0
+_MIN_DESCENT_S = 0.8
+_MIN_LIFT_S = 1.0
+_MIN_RETURN_S = 1.0
 # A cubic between rest points peaks at 1.5x its mean speed; keep headroom.
 _SPEED_PEAK = 1.6
 
@@ -148,7 +154,7 @@ def plan_return_home(plant: MultibodyPlant, q_start: np.ndarray, q_home: np.ndar
     opened = q_start.copy()
     opened[7:9] = q_home[7:9]
     times = [0.0, _segment_time(q_start, opened, limits, _MIN_SEGMENT_S)]
-    times.append(times[-1] + _segment_time(opened, q_home, limits, 1.0))
+    times.append(times[-1] + _segment_time(opened, q_home, limits, _MIN_RETURN_S))
     trajectory = PiecewisePolynomial.CubicShapePreserving(
         times, np.column_stack([q_start, opened, q_home]), True)
     return trajectory, times[-1]
@@ -178,11 +184,11 @@ def _speed_limits(plant: MultibodyPlant, control: RobotControl) -> tuple[np.ndar
     """The joint speed limits of the first move (home to pre-grasp) and of
     the rest [rad/s, m/s]."""
     limits = plant.GetVelocityUpperLimits() * control.velocity_fraction
-    limits[7:9] = 0.1  # finger speed [m/s]
+    limits[7:9] = control.finger_speed_m_per_s
     if control.transfer_velocity_fraction is None:
         return limits, limits
     transfer = plant.GetVelocityUpperLimits() * control.transfer_velocity_fraction
-    transfer[7:9] = 0.1
+    transfer[7:9] = control.finger_speed_m_per_s
     return transfer, limits
 
 
@@ -196,16 +202,16 @@ def _time_motion(q_start, pregrasp, descent, lift, open_each, plant, control, X_
         times.append(times[-1] + dt)
         knots.append(q)
 
-    add(pregrasp, minimum=1.0, limits=transfer_limits)
+    add(pregrasp, minimum=_MIN_TRANSFER_S, limits=transfer_limits)
     transfer_end = times[-1]
-    descend_s = _segment_time(pregrasp, descent[-1], limits, 0.8)
+    descend_s = _segment_time(pregrasp, descent[-1], limits, _MIN_DESCENT_S)
     for q in descent:
         add(q, duration=descend_s / len(descent))
     approach_end = times[-1]
     # Close: the arm holds while the finger targets go to zero.
     add(_with_fingers(descent[-1], 0.0), duration=control.close_duration_s)
     close_end = times[-1]
-    lift_s = _segment_time(descent[-1], lift[-1], limits, 1.0)
+    lift_s = _segment_time(descent[-1], lift[-1], limits, _MIN_LIFT_S)
     for q in lift:
         add(_with_fingers(q, 0.0), duration=lift_s / len(lift))
     lift_end = times[-1]
@@ -243,3 +249,42 @@ def max_joint_speed_ratio(motion: GraspMotion, plant: MultibodyPlant,
     t = np.linspace(motion.trajectory.start_time(), motion.trajectory.end_time(), 2000)
     in_transfer = t <= motion.trajectory.start_time() + motion.transfer_end_s
     return _speed_ratio(motion.trajectory, t, in_transfer, transfer_limits, limits)
+
+
+@dataclass
+class CarryMotion:
+    """The joint trajectory (9 rows) that takes a held object from where
+    the lift left it to above the bin, opens the gripper there and returns
+    home, and its phase boundaries [s] after the trajectory start."""
+
+    trajectory: PiecewisePolynomial
+    over_bin_s: float
+    released_s: float
+    home_s: float
+
+
+def plan_carry(plant: MultibodyPlant, q_start: np.ndarray, X_WDrop: RigidTransform,
+               q_home: np.ndarray, control: RobotControl) -> CarryMotion:
+    """Carries what the closed gripper holds from ``q_start`` (9,) to the
+    tool pose ``X_WDrop`` (the gripper keeps its fingers' positions), opens
+    the fingers to ``q_home``'s there and goes to ``q_home`` (9,).
+
+    Raises
+    ------
+    Unreachable
+        When IK finds no configuration at ``X_WDrop``.
+    """
+    fingers = float(np.mean(q_start[7:9]))
+    q_drop = _solve_ik(plant, X_WDrop, q_start, fingers)
+    if q_drop is None:
+        raise Unreachable(f"no IK solution for the drop pose at {X_WDrop.translation()}")
+    transfer_limits, limits = _speed_limits(plant, control)
+    opened = _with_fingers(q_drop, float(q_home[7]))
+    times = [0.0, _segment_time(q_start, q_drop, transfer_limits, _MIN_TRANSFER_S)]
+    over_bin = times[-1]
+    times.append(times[-1] + _segment_time(q_drop, opened, limits, _MIN_SEGMENT_S))
+    released = times[-1]
+    times.append(times[-1] + _segment_time(opened, q_home, transfer_limits, _MIN_RETURN_S))
+    trajectory = PiecewisePolynomial.CubicShapePreserving(
+        times, np.column_stack([q_start, q_drop, opened, q_home]), True)
+    return CarryMotion(trajectory, over_bin, released, times[-1])

@@ -75,8 +75,8 @@ def run_trials_command(args: argparse.Namespace) -> int:
 
     if spec_one is not None:
         record = runner.run(spec_one)
-        print(json.dumps(record, indent=2))
-        return 0 if record["outcome"] != "error" else EXIT_TRIAL_ERRORS
+        print(json.dumps(record.to_json(), indent=2))
+        return 0 if record.outcome != "error" else EXIT_TRIAL_ERRORS
 
     previous_sigterm = signal.signal(signal.SIGTERM, _raise_terminated)
     try:

@@ -19,15 +19,46 @@ import yaml
 from pydrake.common.schema import Transform
 from pydrake.common.yaml import yaml_load, yaml_load_typed
 from pydrake.geometry import SceneGraphConfig
+from pydrake.multibody.parsing import AddModel, AddWeld, ModelDirective
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.sensors import CameraConfig
 from pydrake.visualization import VisualizationConfig
 
 from fgm_drake.config import GripperSpec, PlannerConfig
+from fgm_drake.models import PACKAGE_NAME
+from fgm_drake.models.dimensions import BIN_WELD_XYZ, FINGER_SPEED_LIMIT_M_PER_S, TABLE_WELD_XYZ
 
 # The scenario the demo runs when none is named.
 DEFAULT_SCENARIO = "default"
+
+# The robot's model instance: the station drives the instance of this name.
+ROBOT_MODEL = "baxter_like"
+ROBOT_URL = f"package://{PACKAGE_NAME}/baxter_like/baxter_like.sdf"
+TABLE_URL = f"package://{PACKAGE_NAME}/table/table.sdf"
+BIN_URL = f"package://{PACKAGE_NAME}/bin/bin.sdf"
+
+
+def _model(name: str, url: str, parent: str, child: str,
+           xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> list[ModelDirective]:
+    """Directives that add a model and weld its frame ``child`` to ``parent``."""
+    weld = AddWeld(parent=parent, child=f"{name}::{child}")
+    weld.X_PC = Transform()
+    weld.X_PC.translation = list(xyz)
+    return [ModelDirective(add_model=AddModel(name=name, file=url)),
+            ModelDirective(add_weld=weld)]
+
+
+def robot_and_table() -> list[ModelDirective]:
+    """The robot's base at the world origin and the table in front of it
+    (models/dimensions.py): every scenario's default world."""
+    return (_model(ROBOT_MODEL, ROBOT_URL, "world", "base")
+            + _model("table", TABLE_URL, "world", "table", TABLE_WELD_XYZ))
+
+
+def robot_table_and_bin() -> list[ModelDirective]:
+    """The default world and the bin cleared objects go into, on the table."""
+    return robot_and_table() + _model("bin", BIN_URL, "world", "bin", BIN_WELD_XYZ)
 
 
 def _kinect_camera() -> CameraConfig:
@@ -163,6 +194,8 @@ class RobotControl:
     # shortens the simulation; nothing is touched or judged on that move
     # but contacts.
     transfer_velocity_fraction: float | None = None
+    # The fingers' speed in every move [m/s] (their joints allow 0.2).
+    finger_speed_m_per_s: float = 0.1
     # Height of the pre-grasp pose above the grasp, along the approach [m].
     pregrasp_height_m: float = 0.10
     # How far the lift raises the gripper [m].
@@ -189,8 +222,18 @@ class Scenario:
     # tries again, up to this many attempts in all. The trial's outcome is
     # the first attempt's (the paper's metric); records keep every attempt.
     max_attempts: int = 1
+    # Objects on the table at once. With more than 1 each trial is a scene:
+    # this many objects drawn from `objects`, placed apart, picked one by
+    # one into the bin (systems/clutter.py; the directives must add the bin).
+    objects_per_scene: int = 1
+    # The scenes of a clutter scenario (objects_per_scene > 1).
+    scenes: int = 10
     # Seed of every random draw of the scenario (poses, noise, errors).
     random_seed: int = 0
+    # The fixed world, as Drake's model directives (add_model, add_weld):
+    # the robot (its instance named baxter_like), the table and, for
+    # clutter clearing, the bin. The objects are added by the station.
+    directives: list[ModelDirective] = field(default_factory=robot_and_table)
     # Object pose distribution on the table.
     placement: ObjectPlacement = field(default_factory=ObjectPlacement)
     # The RGB-D camera (Drake's CameraConfig; X_PB is its pose in world).
@@ -256,6 +299,20 @@ class Scenario:
         if self.object_inertia not in ("checked", "file"):
             raise ValueError("scenario.object_inertia must be 'checked' or 'file', got "
                              f"{self.object_inertia!r}")
+        if self.objects_per_scene < 1:
+            raise ValueError(
+                f"scenario.objects_per_scene must be >= 1, got {self.objects_per_scene}")
+        if self.objects_per_scene > len(self.objects):
+            raise ValueError(
+                f"scenario.objects_per_scene is {self.objects_per_scene} but objects names only "
+                f"{len(self.objects)}; a scene draws its objects without replacement")
+        if self.objects_per_scene > 1 and self.scenes < 1:
+            raise ValueError(f"scenario.scenes must be >= 1, got {self.scenes}")
+        if self.objects_per_scene > 1 and not any(
+                d.add_model is not None and d.add_model.name == "bin" for d in self.directives):
+            raise ValueError("scenario.objects_per_scene > 1 clears the table into a bin, but "
+                             "scenario.directives add no model named 'bin' (add "
+                             "package://fgm_drake_models/bin/bin.sdf, welded to the world)")
         if self.max_attempts < 1:
             raise ValueError(f"scenario.max_attempts must be >= 1, got {self.max_attempts}")
         if self.trials_per_object < 1:
@@ -295,6 +352,11 @@ class Scenario:
             raise ValueError(
                 f"scenario.control.transfer_velocity_fraction must be in (0, 1] or null, got "
                 f"{transfer}")
+        if not 0 < control.finger_speed_m_per_s <= FINGER_SPEED_LIMIT_M_PER_S:
+            raise ValueError(
+                f"scenario.control.finger_speed_m_per_s must be in (0, "
+                f"{FINGER_SPEED_LIMIT_M_PER_S}] (the finger joints' limit), got "
+                f"{control.finger_speed_m_per_s}")
         self.gripper.validate()
         self.planner.validate()
 

@@ -1,26 +1,33 @@
 """The grasp station: a scenario turned into a named Diagram.
 
-``MakeGraspStation(scenario, object_spec)`` builds the plant with the
-Baxter-like robot, the table and one object, the scene graph, a VTK
-``RgbdSensor`` from the scenario's ``CameraConfig`` (headless), Kinect-like
-depth noise, and the three planner systems connected::
+``MakeGraspStation(scenario, objects)`` builds the plant from the
+scenario's model directives (the Baxter-like robot, the table and, where a
+scenario asks for it, the bin), adds the free objects, the scene graph, a
+VTK ``RgbdSensor`` from the scenario's ``CameraConfig`` (headless),
+Kinect-like depth noise, and the three planner systems connected::
 
-    rgbd_sensor --color--> RgbdSegmenter --mask--> FuzzyGmmGraspPlanner
-         |       --depth--> KinectDepthNoise --^          |  grasp_plan
-         |                                                v
-         +--body_pose_in_world (X_WC)--------> GraspToGripperPose --> X_WG, opening
+    rgbd_sensor --color--> RgbdSegmenter --mask/labels--> FuzzyGmmGraspPlanner
+         |       --depth--> KinectDepthNoise --^                 |  grasp_plan
+         |                                                       v
+         +--body_pose_in_world (X_WC)---------------> GraspToGripperPose --> X_WG, opening
 
-Exported diagram ports: inputs ``background_color_image`` and
-``background_depth_image`` (fixed by :meth:`GraspStation.capture_background`);
-outputs ``color_image``, ``depth_image``, ``label_image``, ``mask``,
-``grasp_plan``, ``X_WC``, ``X_WG``, ``opening``, ``found`` and the plant's
-``<instance>.state`` ports.
+Exported ports are named ``"<system>.<port>"`` as ``MakeHardwareStation``
+names them (``<camera>`` is ``scenario.camera.name``, e.g. ``kinect``):
+inputs ``segmenter.background_color_image`` and
+``segmenter.background_depth_image`` (fixed by
+:meth:`GraspStation.capture_background`); outputs ``<camera>.color_image``,
+``<camera>.depth_image`` (noisy when the scenario says so),
+``<camera>.label_image``, ``<camera>.X_WC``, ``segmenter.mask``,
+``segmenter.labels``, ``planner.grasp_plan``, ``grasp_to_gripper_pose.X_WG``,
+``.opening`` and ``.found``, ``plant.contact_results`` and each moving model
+instance's ``<instance>.state``.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,7 +36,7 @@ from pydrake.geometry import Meshcat, SceneGraph
 from pydrake.lcm import DrakeLcm
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.math import SpatialVelocity
-from pydrake.multibody.parsing import Parser
+from pydrake.multibody.parsing import ModelDirectives, Parser, ProcessModelDirectives
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
 from pydrake.multibody.tree import (
     ModelInstanceIndex,
@@ -38,14 +45,21 @@ from pydrake.multibody.tree import (
     SpatialInertia,
 )
 from pydrake.systems.controllers import InverseDynamics
-from pydrake.systems.framework import Context, Diagram, DiagramBuilder
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.lcm import LcmBuses
 from pydrake.systems.primitives import ConstantValueSource, TrajectorySource
-from pydrake.systems.sensors import ApplyCameraConfig, CameraInfo, RgbdSensor
+from pydrake.systems.sensors import ApplyCameraConfig, CameraInfo
 from pydrake.trajectories import PiecewisePolynomial
 from pydrake.visualization import ApplyVisualizationConfig
 
-from fgm_drake.models import PACKAGE_NAME, package_xml
+from fgm_drake.models import package_xml
+from fgm_drake.models.dimensions import (
+    FINGER_STROKE_M,
+    TABLE_TOP_X_M,
+    TABLE_TOP_Y_M,
+    TABLE_TOP_Z_M,
+    TABLE_WELD_XYZ,
+)
 from fgm_drake.planner import GraspPlan
 from fgm_drake.systems.control import GravityCompensation, JointTrajectoryPlayer, hold_trajectory
 from fgm_drake.systems.object_models import (  # noqa: F401 - object_catalogue re-exported
@@ -65,25 +79,17 @@ from fgm_drake.systems.perception import (
     color_array,
     depth_array,
 )
-from fgm_drake.systems.scenario import ObjectModel, Scenario
+from fgm_drake.systems.scenario import ROBOT_MODEL, ObjectModel, Scenario
 
 logger = logging.getLogger(__name__)
 
-ROBOT_URL = f"package://{PACKAGE_NAME}/baxter_like/baxter_like.sdf"
-TABLE_URL = f"package://{PACKAGE_NAME}/table/table.sdf"
-# The table's weld (models/table/table.sdf): its top spans x 0.45-1.05 m and
-# y -0.40-0.80 m, 0.76 m above the floor; the robot's base is the world origin.
-X_W_TABLE = RigidTransform([0.75, 0.20, 0.0])
-TABLE_TOP_Z_M = 0.76
-TABLE_TOP_X_M = (0.45, 1.05)
-TABLE_TOP_Y_M = (-0.40, 0.80)
-# An object's footprint must stay this far inside the table's edges [m].
-TABLE_EDGE_MARGIN_M = 0.06
 # Where an object waits while the background view is taken: under the
 # middle of the table top, hidden from a camera above it. Not far away: the
 # renderer's shadow map spans the whole scene, and an object 10 m down made
 # the background's shadows coarser than the view's.
-X_W_PARKED = RigidTransform([0.75, 0.20, 0.35])
+X_W_PARKED = RigidTransform([TABLE_WELD_XYZ[0], TABLE_WELD_XYZ[1], 0.35])
+# An object's footprint must stay this far inside the table's edges [m].
+TABLE_EDGE_MARGIN_M = 0.06
 
 ARM_JOINTS = ("left_s0", "left_s1", "left_e0", "left_e1", "left_w0", "left_w1", "left_w2")
 FINGER_JOINTS = ("left_gripper_l_finger_joint", "left_gripper_r_finger_joint")
@@ -93,7 +99,7 @@ ARM_HOME_Q = (1.2, -1.2, 0.0, 2.0, 0.0, 0.8, 0.0)
 
 def home_positions() -> np.ndarray:
     """The robot's 9 joint positions at home: arm raised, gripper open."""
-    return np.array([*ARM_HOME_Q, 0.05, 0.05])
+    return np.array([*ARM_HOME_Q, FINGER_STROKE_M, FINGER_STROKE_M])
 
 
 def _set_pd_gains(plant: MultibodyPlant, robot: ModelInstanceIndex, scenario: Scenario) -> None:
@@ -105,16 +111,26 @@ def _set_pd_gains(plant: MultibodyPlant, robot: ModelInstanceIndex, scenario: Sc
         actuator.set_controller_gains(PdControllerGains(p=kp, d=kd))
 
 
-def make_robot_plant() -> MultibodyPlant:
-    """The robot alone, welded at the world origin (for IK and gravity
-    compensation): the same 9 joints in the same order as in the station."""
+def make_robot_plant(scenario: Scenario | None = None) -> MultibodyPlant:
+    """The robot alone, its base welded at the world origin (for IK and
+    gravity compensation): the same 9 joints in the same order as in the
+    station. The robot's file is the one the scenario's directives add."""
     plant = MultibodyPlant(time_step=0.0)
     parser = Parser(plant)
     ConfigureParser(parser)
-    (robot,) = parser.AddModels(url=ROBOT_URL)
+    (robot,) = parser.AddModels(url=robot_url(scenario or Scenario()))
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", robot))
     plant.Finalize()
     return plant
+
+
+def robot_url(scenario: Scenario) -> str:
+    """The file the scenario's directives add as the robot (``ROBOT_MODEL``)."""
+    for directive in scenario.directives:
+        if directive.add_model is not None and directive.add_model.name == ROBOT_MODEL:
+            return directive.add_model.file
+    raise ValueError(f"scenario.directives add no model named {ROBOT_MODEL!r}; the station "
+                     "drives the robot of that name (keep the default directives' robot)")
 
 
 def ConfigureParser(parser: Parser) -> None:
@@ -177,49 +193,101 @@ class CapturedView:
     label: np.ndarray | None
 
 
+@dataclass(frozen=True)
+class StationObject:
+    """One free object of a station."""
+
+    name: str
+    instance: ModelInstanceIndex
+    body: RigidBody
+    # The inertia as simulated (the file's, or its collision geometry's).
+    inertia: SpatialInertia
+    # Its render label in the camera's label image.
+    render_label: int
+    model: PreparedModel
+
+
 @dataclass
 class GraspStation:
-    """The built diagram and handles to its parts."""
+    """The station's Diagram and what scripts need to find in it: its
+    subsystems are named (``plant``, ``scene_graph``, ``segmenter``,
+    ``planner``, ``grasp_to_gripper_pose``, ``depth_noise``,
+    ``joint_trajectory_player``, ``rgbd_sensor_<camera>``), its ports are
+    exported as ``"<system>.<port>"`` (module docstring)."""
 
     scenario: Scenario
     diagram: Diagram
     plant: MultibodyPlant
     scene_graph: SceneGraph
-    controller_plant: MultibodyPlant
-    # The robot's desired state: Drake's TrajectorySource (the default) or,
-    # with ``python_controllers=True``, our JointTrajectoryPlayer.
-    player: TrajectorySource | JointTrajectoryPlayer
     robot: ModelInstanceIndex
-    object_name: str
-    object_instance: ModelInstanceIndex
-    object_body: RigidBody
-    object_label: int
-    # The object's inertia as simulated (the file's, or its geometry's).
-    object_inertia: SpatialInertia
-    object_model: PreparedModel
-    sensor: RgbdSensor
-    depth_noise: KinectDepthNoise | None
-    segmenter: RgbdSegmenter
-    planner: FuzzyGmmGraspPlanner
-    to_gripper_pose: GraspToGripperPose
+    objects: tuple[StationObject, ...]
+    # The robot alone, for IK and gravity compensation.
+    controller_plant: MultibodyPlant
     camera_info: CameraInfo
     meshcat: Meshcat | None
+
+    @property
+    def object(self) -> StationObject:
+        """The object of a one-object station (the first of several)."""
+        return self.objects[0]
+
+    @property
+    def camera(self) -> str:
+        return self.scenario.camera.name
+
+    def port(self, name: str) -> OutputPort:
+        """The exported output ``name``; a bare camera port name
+        (``color_image``, ``depth_image``, ``label_image``, ``X_WC``) is the
+        camera's."""
+        if "." not in name:
+            name = f"{self.camera}.{name}"
+        return self.diagram.GetOutputPort(name)
+
+    @property
+    def segmenter(self) -> RgbdSegmenter:
+        return self.diagram.GetSubsystemByName("segmenter")
+
+    @property
+    def planner(self) -> FuzzyGmmGraspPlanner:
+        return self.diagram.GetSubsystemByName("planner")
+
+    @property
+    def to_gripper_pose(self) -> GraspToGripperPose:
+        return self.diagram.GetSubsystemByName("grasp_to_gripper_pose")
+
+    @property
+    def depth_noise(self) -> KinectDepthNoise | None:
+        if not self.diagram.HasSubsystemNamed("depth_noise"):
+            return None
+        return self.diagram.GetSubsystemByName("depth_noise")
+
+    @property
+    def player(self) -> TrajectorySource | JointTrajectoryPlayer:
+        """The robot's desired state: Drake's TrajectorySource (the default)
+        or, built with ``python_controllers=True``, our JointTrajectoryPlayer."""
+        return self.diagram.GetSubsystemByName("joint_trajectory_player")
+
+    @property
+    def sensor(self):
+        return self.diagram.GetSubsystemByName(f"rgbd_sensor_{self.camera}")
 
     def create_context(self) -> Context:
         """A default context with the arm at home and the gripper open (and
         its trajectory source holding home)."""
-        if isinstance(self.player, TrajectorySource):
+        player = self.player
+        if isinstance(player, TrajectorySource):
             # The source keeps its trajectory in the system, not the context.
-            self.player.UpdateTrajectory(hold_trajectory(home_positions()))
+            player.UpdateTrajectory(hold_trajectory(home_positions()))
         context = self.diagram.CreateDefaultContext()
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
         self.plant.SetPositions(plant_context, self.robot, home_positions())
-        self.object_body.SetSpatialInertiaInBodyFrame(plant_context, self.object_inertia)
+        for item in self.objects:
+            item.body.SetSpatialInertiaInBodyFrame(plant_context, item.inertia)
         return context
 
     def resting_pose(self, x_m: float, y_m: float, yaw_rad: float,
-                     R_face: RotationMatrix | None = None) -> RigidTransform:
-        """The object's pose on the table, turned by ``yaw_rad`` after
+                     R_face: RotationMatrix | None = None, index: int = 0) -> RigidTransform:
+        """Object ``index``'s pose on the table, turned by ``yaw_rad`` after
         ``R_face``, with the lowest point of its collision geometry on the
         table top, wherever the model's origin is, and its origin at
         ``(x_m, y_m)`` [m] (or, for a model whose origin lies off its own
@@ -230,7 +298,7 @@ class GraspStation:
         R_WO = RotationMatrix(RollPitchYaw(0.0, 0.0, yaw_rad)).multiply(
             R_face if R_face is not None else RotationMatrix())
         lower, upper = geometry_bounds(self.plant, self.scene_graph.model_inspector(),
-                                       self.object_body, R_WO)
+                                       self.objects[index].body, R_WO)
         shift = np.zeros(2)
         if np.any(lower[:2] > 0) or np.any(upper[:2] < 0):
             shift = (lower[:2] + upper[:2]) / 2
@@ -240,14 +308,14 @@ class GraspStation:
         """Makes the robot's PD actuators follow ``trajectory`` (9 rows: arm
         [rad], fingers [m]; time [s] on the context's clock) from now on,
         holding its end points outside its time span."""
-        if isinstance(self.player, JointTrajectoryPlayer):
-            self.player.set_trajectory(self.player.GetMyMutableContextFromRoot(context),
-                                       trajectory)
+        player = self.player
+        if isinstance(player, JointTrajectoryPlayer):
+            player.set_trajectory(player.GetMyMutableContextFromRoot(context), trajectory)
             return
         if trajectory.rows() != len(home_positions()):
             raise ValueError(f"the trajectory has {trajectory.rows()} rows; expected "
                              f"{len(home_positions())}")
-        self.player.UpdateTrajectory(trajectory)
+        player.UpdateTrajectory(trajectory)
         # The source's output is cached against the context's time, which the
         # new trajectory does not change: setting the time anew discards it.
         context.SetTime(context.get_time())
@@ -259,8 +327,9 @@ class GraspStation:
         simulation that renders nothing more runs faster without them; the
         physics is the same."""
         scene_graph_context = self.scene_graph.GetMyMutableContextFromRoot(context)
-        names = {self.sensor.default_color_render_camera().core().renderer_name(),
-                 self.sensor.default_depth_render_camera().core().renderer_name()}
+        sensor = self.sensor
+        names = {sensor.default_color_render_camera().core().renderer_name(),
+                 sensor.default_depth_render_camera().core().renderer_name()}
         for name in sorted(names):
             if self.scene_graph.HasRenderer(scene_graph_context, name):
                 self.scene_graph.RemoveRenderer(scene_graph_context, name)
@@ -269,58 +338,64 @@ class GraspStation:
         """The robot's 9 joint positions (7 arm [rad], 2 fingers [m])."""
         return self.plant.GetPositions(self.plant.GetMyContextFromRoot(context), self.robot)
 
-    def set_object_pose(self, context: Context, X_WO: RigidTransform) -> None:
+    def set_object_pose(self, context: Context, X_WO: RigidTransform, index: int = 0) -> None:
+        """Puts object ``index`` at ``X_WO``, at rest."""
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
-        self.plant.SetFreeBodyPose(plant_context, self.object_body, X_WO)
-        self.plant.SetFreeBodySpatialVelocity(plant_context, self.object_body,
-                                              SpatialVelocity.Zero())
+        body = self.objects[index].body
+        self.plant.SetFreeBodyPose(plant_context, body, X_WO)
+        self.plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity.Zero())
 
-    def object_pose(self, context: Context) -> RigidTransform:
+    def object_pose(self, context: Context, index: int = 0) -> RigidTransform:
+        """Object ``index``'s pose in the world."""
         plant_context = self.plant.GetMyContextFromRoot(context)
-        return self.plant.EvalBodyPoseInWorld(plant_context, self.object_body)
+        return self.plant.EvalBodyPoseInWorld(plant_context, self.objects[index].body)
 
     def set_noise_seed(self, context: Context, seed: int) -> None:
-        if self.depth_noise is not None:
-            self.depth_noise.set_seed(self.depth_noise.GetMyMutableContextFromRoot(context), seed)
+        depth_noise = self.depth_noise
+        if depth_noise is not None:
+            depth_noise.set_seed(depth_noise.GetMyMutableContextFromRoot(context), seed)
 
     def capture(self, context: Context, *, label: bool = True) -> CapturedView:
         """Renders the camera's current view; ``label=False`` skips the
         label image (a render of its own that only measurements need)."""
-        color = color_array(self.diagram.GetOutputPort("color_image").Eval(context))
-        depth = depth_array(self.diagram.GetOutputPort("depth_image").Eval(context))
+        color = color_array(self.port("color_image").Eval(context))
+        depth = depth_array(self.port("depth_image").Eval(context))
         label_image = None
         if label:
-            label_image = np.array(
-                self.diagram.GetOutputPort("label_image").Eval(context).data[..., 0])
+            label_image = np.array(self.port("label_image").Eval(context).data[..., 0])
         return CapturedView(color, depth, label_image)
 
     def capture_background(self, context: Context, seed: int, *,
                            label: bool = True) -> CapturedView:
-        """Takes the background view with the object parked out of sight and
-        fixes the segmenter's background inputs with it; the object returns
-        to where it was. ``label=False`` skips the label image."""
-        X_WO = self.object_pose(context)
-        self.set_object_pose(context, X_W_PARKED)
+        """Takes the background view with every object parked out of sight
+        and fixes the segmenter's background inputs with it; the objects
+        return to where they were. ``label=False`` skips the label image."""
+        poses = [self.object_pose(context, index) for index in range(len(self.objects))]
+        for index in range(len(self.objects)):
+            self.set_object_pose(context, X_W_PARKED, index)
         self.set_noise_seed(context, seed)
         view = self.capture(context, label=label)
-        self.diagram.GetInputPort("background_color_image").FixValue(
-            context, self.diagram.GetOutputPort("color_image").Eval(context)
-        )
-        self.diagram.GetInputPort("background_depth_image").FixValue(
-            context, self.diagram.GetOutputPort("depth_image").Eval(context)
-        )
-        self.set_object_pose(context, X_WO)
+        self.diagram.GetInputPort("segmenter.background_color_image").FixValue(
+            context, self.port("color_image").Eval(context))
+        self.diagram.GetInputPort("segmenter.background_depth_image").FixValue(
+            context, self.port("depth_image").Eval(context))
+        for index, X_WO in enumerate(poses):
+            self.set_object_pose(context, X_WO, index)
         return view
 
-    def object_mask(self, view: CapturedView) -> np.ndarray:
-        """The true object mask of a view, from the label image."""
-        return view.label == self.object_label
+    def object_mask(self, view: CapturedView, index: int = 0) -> np.ndarray:
+        """Object ``index``'s true mask in a view, from the label image."""
+        return view.label == self.objects[index].render_label
 
     def plan(self, context: Context) -> GraspPlan:
-        return self.diagram.GetOutputPort("grasp_plan").Eval(context)
+        return self.port("planner.grasp_plan").Eval(context)
 
     def X_WC(self, context: Context) -> RigidTransform:
-        return self.diagram.GetOutputPort("X_WC").Eval(context)
+        return self.port("X_WC").Eval(context)
+
+    def X_WG(self, context: Context) -> RigidTransform:
+        """The planned gripper pose in the world, through the believed camera pose."""
+        return self.port("grasp_to_gripper_pose.X_WG").Eval(context)
 
 
 def _object_render_label(plant: MultibodyPlant, scene_graph, body: RigidBody) -> int:
@@ -337,12 +412,44 @@ def _object_render_label(plant: MultibodyPlant, scene_graph, body: RigidBody) ->
     return labels.pop()
 
 
+def _add_object(parser: Parser, model: ObjectModel) -> tuple[PreparedModel, ModelInstanceIndex,
+                                                             RigidBody]:
+    """Parses one object model (prepared first where Drake cannot use it)."""
+    prepared = prepare_model(model.file, model.scale, model.name or None)
+    try:
+        if prepared.url is not None:
+            instances = parser.AddModels(url=prepared.url)
+        else:
+            instances = parser.AddModels(file_name=prepared.file_name)
+    except RuntimeError as error:
+        raise ValueError(f"cannot load object model {prepared.source}: {error}") from None
+    if len(instances) != 1:
+        raise ValueError(f"{prepared.source} must hold one model, it has {len(instances)}")
+    body = _single_free_body(parser.plant(), instances[0], prepared.source)
+    return prepared, instances[0], body
+
+
+def _simulated_inertia(plant: MultibodyPlant, scene_graph: SceneGraph, scenario: Scenario,
+                       prepared: PreparedModel, body: RigidBody) -> SpatialInertia:
+    inertia = body.default_spatial_inertia()
+    if scenario.object_inertia != "checked":
+        return inertia
+    inertia, why = checked_inertia(plant, scene_graph.model_inspector(), body)
+    if why is not None:
+        warn_once(f"inertia {prepared.source}", (
+            f"object {prepared.name}: the inertia of body {body.name()} in "
+            f"{prepared.source} cannot be right ({why}); using its collision geometry's at "
+            f"{inertia.get_mass():.3g} kg (scenario.object_inertia: file keeps it)"))
+    return inertia
+
+
 def MakeGraspStation(
-    scenario: Scenario, object_spec: str | ObjectModel, *, meshcat: Meshcat | None = None,
-    python_controllers: bool = False,
+    scenario: Scenario, objects: str | ObjectModel | Sequence[str | ObjectModel], *,
+    meshcat: Meshcat | None = None, python_controllers: bool = False,
 ) -> GraspStation:
-    """Builds the station diagram for one object of a scenario (a catalogue
-    name, a model file, or an :class:`ObjectModel` with a scale).
+    """Builds the station diagram for a scenario's world and its objects
+    (each a catalogue name, a model file, or an :class:`ObjectModel` with a
+    scale; one or several).
 
     The robot's commands come from Drake's own C++ systems: a
     ``TrajectorySource`` (positions and velocities) for the PD actuators'
@@ -353,63 +460,56 @@ def MakeGraspStation(
     compare against).
 
     Raises ValueError for an unknown object, a missing or unreadable model
-    or mesh file, a model with other than one body, or a placement off the
-    table. Meshes Drake cannot use and scaled models are prepared first
+    or mesh file, a model with other than one body, directives without the
+    robot, or a placement off the table. Meshes Drake cannot use and scaled
+    models are prepared first
     (:func:`fgm_drake.systems.object_models.prepare_model`).
     """
     scenario.validate()
     check_placement_on_table(scenario)
-    model = object_spec if isinstance(object_spec, ObjectModel) else ObjectModel(file=object_spec)
-    prepared = prepare_model(model.file, model.scale, model.name or None)
-    object_name = prepared.name
+    specs = [objects] if isinstance(objects, str | ObjectModel) else list(objects)
+    if not specs:
+        raise ValueError("a station needs at least one object")
+    models = [spec if isinstance(spec, ObjectModel) else ObjectModel(file=spec)
+              for spec in specs]
     if not scenario.camera.X_BC.GetDeterministicValue().IsExactlyIdentity():
         raise ValueError("scenario.camera.X_BC must be identity (the colour camera is the body)")
+    controller_plant = make_robot_plant(scenario)
 
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, scenario.scene_graph_config,
                                            builder)
     parser = Parser(plant)
     ConfigureParser(parser)
-    (robot,) = parser.AddModels(url=ROBOT_URL)
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", robot))
-    (table,) = parser.AddModels(url=TABLE_URL)
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table", table), X_W_TABLE)
-    parser.SetAutoRenaming(True)
     try:
-        if prepared.url is not None:
-            instances = parser.AddModels(url=prepared.url)
-        else:
-            instances = parser.AddModels(file_name=prepared.file_name)
+        ProcessModelDirectives(ModelDirectives(directives=scenario.directives), plant, parser)
     except RuntimeError as error:
-        raise ValueError(f"cannot load object model {prepared.source}: {error}") from None
-    if len(instances) != 1:
-        raise ValueError(f"{prepared.source} must hold one model, it has {len(instances)}")
-    object_instance = instances[0]
-    object_body = _single_free_body(plant, object_instance, prepared.source)
+        raise ValueError(f"scenario.directives: {error}") from None
+    robot = plant.GetModelInstanceByName(ROBOT_MODEL)
+    parser.SetAutoRenaming(True)
+    added = [_add_object(parser, model) for model in models]
     _set_pd_gains(plant, robot, scenario)
     plant.Finalize()
-    if not object_body.is_floating_base_body():
-        raise ValueError(f"object {object_name} must be a free body (not welded)")
-    object_inertia = object_body.default_spatial_inertia()
-    if scenario.object_inertia == "checked":
-        object_inertia, why = checked_inertia(plant, scene_graph.model_inspector(), object_body)
-        if why is not None:
-            warn_once(f"inertia {prepared.source}", (
-                f"object {object_name}: the inertia of body {object_body.name()} in "
-                f"{prepared.source} cannot be right ({why}); using its collision geometry's at "
-                f"{object_inertia.get_mass():.3g} kg (scenario.object_inertia: file keeps it)"))
+    station_objects = []
+    for prepared, instance, body in added:
+        if not body.is_floating_base_body():
+            raise ValueError(f"object {prepared.name} must be a free body (not welded)")
+        station_objects.append(StationObject(
+            name=prepared.name, instance=instance, body=body,
+            inertia=_simulated_inertia(plant, scene_graph, scenario, prepared, body),
+            render_label=_object_render_label(plant, scene_graph, body), model=prepared))
 
     lcm_buses = LcmBuses()
     lcm_buses.Add("default", DrakeLcm("memq://null"))
     ApplyCameraConfig(config=scenario.camera, builder=builder, lcm_buses=lcm_buses,
                       plant=plant, scene_graph=scene_graph)
-    sensor: RgbdSensor = builder.GetSubsystemByName(f"rgbd_sensor_{scenario.camera.name}")
+    camera = scenario.camera.name
+    sensor = builder.GetSubsystemByName(f"rgbd_sensor_{camera}")
     intrinsics = sensor.default_color_render_camera().core().intrinsics()
     camera_info = CameraInfo(intrinsics.width(), intrinsics.height(), intrinsics.focal_x(),
                              intrinsics.focal_y(), intrinsics.center_x(), intrinsics.center_y())
 
     depth_port = sensor.GetOutputPort("depth_image_32f")
-    depth_noise = None
     if scenario.depth_noise.enabled:
         noise = scenario.depth_noise
         depth_noise = builder.AddNamedSystem("depth_noise", KinectDepthNoise(
@@ -431,12 +531,12 @@ def MakeGraspStation(
     builder.Connect(sensor.GetOutputPort("color_image"), segmenter.GetInputPort("color_image"))
     builder.Connect(depth_port, segmenter.GetInputPort("depth_image"))
     builder.Connect(segmenter.GetOutputPort("mask"), planner.GetInputPort("mask"))
+    builder.Connect(segmenter.GetOutputPort("labels"), planner.GetInputPort("labels"))
     builder.Connect(depth_port, planner.GetInputPort("depth_image"))
     builder.Connect(info_source.get_output_port(), planner.GetInputPort("camera_info"))
     builder.Connect(planner.GetOutputPort("grasp_plan"), to_pose.GetInputPort("grasp_plan"))
     builder.Connect(sensor.GetOutputPort("body_pose_in_world"), to_pose.GetInputPort("X_WC"))
 
-    controller_plant = make_robot_plant()
     if python_controllers:
         player = builder.AddNamedSystem("joint_trajectory_player",
                                         JointTrajectoryPlayer(home_positions()))
@@ -457,20 +557,19 @@ def MakeGraspStation(
     builder.Connect(player.get_output_port(), plant.get_desired_state_input_port(robot))
     builder.Connect(plant.get_state_output_port(robot), gravity.get_input_port())
     builder.Connect(gravity.get_output_port(), plant.get_actuation_input_port(robot))
-    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
 
-    builder.ExportInput(segmenter.GetInputPort("background_color_image"),
-                        "background_color_image")
-    builder.ExportInput(segmenter.GetInputPort("background_depth_image"),
-                        "background_depth_image")
-    builder.ExportOutput(sensor.GetOutputPort("color_image"), "color_image")
-    builder.ExportOutput(depth_port, "depth_image")
-    builder.ExportOutput(sensor.GetOutputPort("label_image"), "label_image")
-    builder.ExportOutput(sensor.GetOutputPort("body_pose_in_world"), "X_WC")
-    builder.ExportOutput(segmenter.GetOutputPort("mask"), "mask")
-    builder.ExportOutput(planner.GetOutputPort("grasp_plan"), "grasp_plan")
-    for name in ("X_WG", "opening", "found"):
-        builder.ExportOutput(to_pose.GetOutputPort(name), name)
+    builder.ExportOutput(plant.get_contact_results_output_port(), "plant.contact_results")
+    for port in ("background_color_image", "background_depth_image"):
+        builder.ExportInput(segmenter.GetInputPort(port), f"segmenter.{port}")
+    builder.ExportOutput(sensor.GetOutputPort("color_image"), f"{camera}.color_image")
+    builder.ExportOutput(depth_port, f"{camera}.depth_image")
+    builder.ExportOutput(sensor.GetOutputPort("label_image"), f"{camera}.label_image")
+    builder.ExportOutput(sensor.GetOutputPort("body_pose_in_world"), f"{camera}.X_WC")
+    for port in ("mask", "labels"):
+        builder.ExportOutput(segmenter.GetOutputPort(port), f"segmenter.{port}")
+    builder.ExportOutput(planner.GetOutputPort("grasp_plan"), "planner.grasp_plan")
+    for port in ("X_WG", "opening", "found"):
+        builder.ExportOutput(to_pose.GetOutputPort(port), f"grasp_to_gripper_pose.{port}")
     for index in range(plant.num_model_instances()):
         instance = ModelInstanceIndex(index)
         if plant.num_positions(instance) > 0:
@@ -482,33 +581,16 @@ def MakeGraspStation(
                                  lcm_buses=lcm_buses)
 
     diagram = builder.Build()
-    diagram.set_name(f"grasp_station_{object_name}")
-    return GraspStation(
-        scene_graph=scene_graph,
-        controller_plant=controller_plant,
-        player=player,
-        scenario=scenario,
-        diagram=diagram,
-        plant=plant,
-        robot=robot,
-        object_name=object_name,
-        object_instance=object_instance,
-        object_body=object_body,
-        object_label=_object_render_label(plant, scene_graph, object_body),
-        object_inertia=object_inertia,
-        object_model=prepared,
-        sensor=sensor,
-        depth_noise=depth_noise,
-        segmenter=segmenter,
-        planner=planner,
-        to_gripper_pose=to_pose,
-        camera_info=camera_info,
-        meshcat=meshcat,
-    )
+    diagram.set_name(f"grasp_station_{'_'.join(item.name for item in station_objects)}")
+    return GraspStation(scenario=scenario, diagram=diagram, plant=plant, scene_graph=scene_graph,
+                        robot=robot, objects=tuple(station_objects),
+                        controller_plant=controller_plant, camera_info=camera_info,
+                        meshcat=meshcat)
 
 
-def sample_object_pose(station: GraspStation, rng: np.random.Generator) -> RigidTransform:
-    """A resting pose of the station's object from its scenario's placement
+def sample_object_pose(station: GraspStation, rng: np.random.Generator,
+                       index: int = 0) -> RigidTransform:
+    """A resting pose of object ``index`` from the scenario's placement
     distribution: x, y, yaw, then (``resting_face: random``) the face down."""
     placement = station.scenario.placement
     x_m, y_m = rng.uniform(*placement.x_m), rng.uniform(*placement.y_m)
@@ -516,7 +598,7 @@ def sample_object_pose(station: GraspStation, rng: np.random.Generator) -> Rigid
     R_face = None
     if placement.resting_face == "random":
         R_face = RotationMatrix(_RESTING_FACES[rng.integers(len(_RESTING_FACES))])
-    return station.resting_pose(x_m, y_m, yaw_rad, R_face)
+    return station.resting_pose(x_m, y_m, yaw_rad, R_face, index)
 
 
 def sample_calibration_error(scenario: Scenario, rng: np.random.Generator) -> RigidTransform:

@@ -24,11 +24,13 @@ import logging
 import math
 import time
 import traceback
-from dataclasses import dataclass
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
@@ -36,6 +38,7 @@ from pydrake.systems.framework import Context, EventStatus
 
 from fgm_drake.io import write_color
 from fgm_drake.overlay import draw_plan
+from fgm_drake.planner import GraspPlan
 from fgm_drake.systems.motion import (
     TOOL_FRAME,
     Unreachable,
@@ -43,13 +46,18 @@ from fgm_drake.systems.motion import (
     plan_return_home,
 )
 from fgm_drake.systems.scenario import Scenario, with_changes
-from fgm_drake.systems.show import PlannedView, plan_view
 from fgm_drake.systems.station import (
     FINGER_JOINTS,
+    CapturedView,
     GraspStation,
     MakeGraspStation,
     home_positions,
+    sample_calibration_error,
+    sample_object_pose,
 )
+
+if TYPE_CHECKING:  # drawing code only where something is drawn
+    from pydrake.geometry import Meshcat
 
 logger = logging.getLogger(__name__)
 
@@ -73,9 +81,6 @@ _STILL_CHECKS = 2
 SETTLE_MAX_S = 2.0
 # The failed lifts after which a trial with max_attempts > 1 tries again.
 RETRY_OUTCOMES = ("missed", "slipped", "dropped")
-# What each attempt's record keeps.
-_ATTEMPT_KEYS = ("outcome", "reason", "object_pose", "found", "k", "quality", "opening_m",
-                 "planning_ms", "X_WG")
 # Contacts are checked this often during the approach [s].
 _CONTACT_CHECK_S = 0.01
 
@@ -139,25 +144,26 @@ def planner_scenario(scenario: Scenario, planner: str) -> Scenario:
     return scenario
 
 
-class _ContactWatch:
-    """Which robot bodies touch the object or the table."""
+class ContactWatch:
+    """Which robot bodies touch other bodies, and how many fingers hold the
+    object ``target`` (its index in the station)."""
 
-    def __init__(self, station: GraspStation) -> None:
+    def __init__(self, station: GraspStation, target: int = 0) -> None:
         plant = station.plant
         self._plant = plant
         self._inspector = station.scene_graph.model_inspector()
         self.robot_bodies = {int(i) for i in plant.GetBodyIndices(station.robot)}
         self.fingers = {int(plant.GetBodyByName(j.replace("_joint", ""), station.robot).index())
                         for j in FINGER_JOINTS}
-        self.object = int(station.object_body.index())
-        self._station = station
+        self.object = int(station.objects[target].body.index())
+        self._contacts = station.port("plant.contact_results")
 
     def _body_of_geometry(self, geometry_id) -> int:
         return int(self._plant.GetBodyFromFrameId(self._inspector.GetFrameId(geometry_id))
                    .index())
 
     def pairs(self, context: Context) -> set[tuple[int, int]]:
-        results = self._station.diagram.GetOutputPort("contact_results").Eval(context)
+        results = self._contacts.Eval(context)
         pairs = set()
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
@@ -185,37 +191,344 @@ class _ContactWatch:
                     if f in pair and self.object in pair})
 
 
-def settle_object(station: GraspStation, simulator: Simulator) -> float:
-    """Advances until the object lies still on the table (a pen may roll onto
-    its clip); returns the time it took [s]. Still means it moved less than
+def settle_objects(station: GraspStation, simulator: Simulator) -> float:
+    """Advances until every object lies still (a pen may roll onto its
+    clip); returns the time it took [s]. Still means each moved less than
     ``_STILL_MOVE_M`` and turned less than ``_STILL_TURN_RAD`` over a check
     interval: the contact solver's chatter makes instantaneous velocities
     useless for this."""
     context = simulator.get_context()
     start = context.get_time()
-    before = station.object_pose(context)
+    indices = range(len(station.objects))
+    before = [station.object_pose(context, i) for i in indices]
     still = 0
     while context.get_time() - start < SETTLE_MAX_S and still < _STILL_CHECKS:
         simulator.AdvanceTo(context.get_time() + _SETTLE_CHECK_S)
-        after = station.object_pose(context)
-        moved = np.linalg.norm(after.translation() - before.translation())
-        turned = before.rotation().inverse().multiply(after.rotation()).ToAngleAxis().angle()
+        after = [station.object_pose(context, i) for i in indices]
+        moved = max(np.linalg.norm(a.translation() - b.translation())
+                    for a, b in zip(after, before, strict=True))
+        turned = max(b.rotation().inverse().multiply(a.rotation()).ToAngleAxis().angle()
+                     for a, b in zip(after, before, strict=True))
         still = still + 1 if moved < _STILL_MOVE_M and turned < _STILL_TURN_RAD else 0
         before = after
     return context.get_time() - start
 
 
-def _pose_record(X: RigidTransform) -> dict:
-    return {"xyz": X.translation().tolist(),
-            "rpy_deg": np.degrees(RollPitchYaw(X.rotation()).vector()).tolist()}
+@dataclass(frozen=True)
+class PoseRecord:
+    """A pose as records keep it: position [m] and roll, pitch, yaw [deg]."""
+
+    xyz: list[float]
+    rpy_deg: list[float]
+
+    @classmethod
+    def of(cls, X: RigidTransform) -> PoseRecord:
+        return cls(X.translation().tolist(),
+                   np.degrees(RollPitchYaw(X.rotation()).vector()).tolist())
 
 
-def _plan_record(plan, X_WO_rest: RigidTransform) -> dict:
-    """What a record keeps of one plan and the pose it was made on."""
-    return {"object_pose": _pose_record(X_WO_rest), "found": plan.found, "k": plan.k,
-            "quality": plan.grasp.candidate.quality if plan.grasp else None,
-            "opening_m": plan.grasp.opening_m if plan.grasp else None,
-            "planning_ms": plan.timing_ms.get("total")}
+@dataclass
+class Attempt:
+    """One grasp attempt: the plan it was made on and what happened. Fields
+    stay None where the attempt did not get that far."""
+
+    outcome: str | None = None      # one of OUTCOMES
+    reason: str | None = None       # why, in words
+    object_pose: PoseRecord | None = None  # the object's pose when it was planned on
+    found: bool | None = None       # the planner found a feasible rectangle
+    k: int | None = None            # components of the chosen mixture
+    quality: float | None = None    # S(R) of the chosen rectangle
+    opening_m: float | None = None  # commanded opening [m]
+    planning_ms: float | None = None  # mask in, grasp out [ms]
+    X_WG: PoseRecord | None = None  # the gripper target, through the believed camera
+    motion_s: float | None = None   # the grasp trajectory's length [s]
+    tool_error_at_grasp_m: float | None = None  # tool frame from its target at the grasp [m]
+    rise_at_lift_end_m: float | None = None     # object's rise when the lift ended [m]
+    rise_at_hold_end_m: float | None = None     # ... and after the hold [m]
+    fingers_holding: int | None = None          # fingers touching it after the hold
+
+    @classmethod
+    def planned(cls, plan: GraspPlan, X_WO: RigidTransform) -> Attempt:
+        """An attempt on ``plan``, made with the object at ``X_WO``."""
+        return cls(object_pose=PoseRecord.of(X_WO), found=plan.found, k=plan.k,
+                   quality=plan.grasp.candidate.quality if plan.grasp else None,
+                   opening_m=plan.grasp.opening_m if plan.grasp else None,
+                   planning_ms=plan.timing_ms.get("total"))
+
+    def judged(self, outcome: str, reason: str) -> Attempt:
+        self.outcome, self.reason = outcome, reason
+        return self
+
+    def to_json(self) -> dict:
+        return _without_none(asdict(self))
+
+
+@dataclass
+class TrialRecord:
+    """What a trial leaves: one JSON line of ``trials.jsonl``. The outcome
+    and plan fields are the first attempt's (the paper's metric)."""
+
+    id: str                          # planner/object/NNN
+    object: str
+    trial: int
+    planner: str
+    seed: int                        # the scenario's random_seed
+    first: Attempt = field(default_factory=Attempt)
+    settle_s: float | None = None    # time the object took to come to rest [s]
+    calibration_error: PoseRecord | None = None  # X_CCb, the camera's error
+    attempts: list[Attempt] | None = None  # every attempt, with max_attempts > 1
+    success_within_attempts: bool | None = None
+    sim_time_s: float | None = None  # simulated time at the end [s]
+    wall_time_s: float | None = None  # the trial's wall time [s]
+    traceback: str | None = None     # for outcome error
+
+    @classmethod
+    def of(cls, spec: TrialSpec, seed: int) -> TrialRecord:
+        return cls(id=spec.id, object=spec.object, trial=spec.trial, planner=spec.planner,
+                   seed=seed)
+
+    @property
+    def outcome(self) -> str | None:
+        return self.first.outcome
+
+    @property
+    def reason(self) -> str | None:
+        return self.first.reason
+
+    def failed(self, error: BaseException) -> TrialRecord:
+        """The record of a trial that raised ``error`` (outcome ``error``)."""
+        self.first.judged("error", f"{type(error).__name__}: {error}")
+        self.traceback = "".join(traceback.format_exception(error))
+        return self
+
+    def to_json(self) -> dict:
+        """The record as a JSON-ready dict: header, the first attempt's
+        fields, then the rest; fields that are None are left out."""
+        record = {"id": self.id, "object": self.object, "trial": self.trial,
+                  "planner": self.planner, "seed": self.seed}
+        rest = {"settle_s": self.settle_s,
+                "calibration_error": (asdict(self.calibration_error)
+                                      if self.calibration_error else None)}
+        record.update(_without_none(rest))
+        record.update(self.first.to_json())
+        if self.attempts is not None:
+            record["attempts"] = [asdict(attempt) for attempt in self.attempts]
+        record.update(_without_none({
+            "success_within_attempts": self.success_within_attempts,
+            "sim_time_s": self.sim_time_s, "wall_time_s": self.wall_time_s,
+            "traceback": self.traceback}))
+        return record
+
+
+def _without_none(values: dict) -> dict:
+    return {key: value for key, value in values.items() if value is not None}
+
+
+def trial_rng(scenario: Scenario, object_index: int, trial: int) -> np.random.Generator:
+    """The random stream of one trial: the same for the same scenario seed,
+    object and trial number, whatever else runs."""
+    return np.random.default_rng([scenario.random_seed, object_index, trial])
+
+
+@dataclass
+class TrialSetup:
+    """A trial up to its plan: the object placed at its drawn pose (and
+    settled, when simulated), the camera's error set, both views taken and
+    the plan made. ``simulator`` is None for views taken without physics."""
+
+    spec: TrialSpec
+    station: GraspStation
+    context: Context
+    simulator: Simulator | None
+    background: CapturedView
+    view: CapturedView
+    plan: GraspPlan
+    X_WO_rest: RigidTransform       # the object's pose when the view was taken
+    X_CCb: RigidTransform           # the calibration error drawn
+    settle_s: float | None          # [s], None without physics
+
+    @property
+    def mask(self) -> np.ndarray:
+        """The segmenter's (H, W) bool object mask of the view."""
+        return self.station.port("segmenter.mask").Eval(self.context)
+
+
+def setup_trial(station: GraspStation, spec: TrialSpec, *, simulate: bool = True,
+                labels: bool = False) -> TrialSetup:
+    """Places the object at the trial's random pose, sets the camera's
+    calibration error, lets the object settle (``simulate``), takes the
+    background and the object views (each with its own noise seed), and
+    plans. ``labels=True`` also renders the label images (for measuring
+    the segmentation; the planner never sees them)."""
+    scenario = station.scenario
+    rng = trial_rng(scenario, spec.object_index, spec.trial)
+    context = station.create_context()
+    station.set_object_pose(context, sample_object_pose(station, rng))
+    X_CCb = sample_calibration_error(scenario, rng)
+    station.to_gripper_pose.set_calibration_error(
+        station.to_gripper_pose.GetMyMutableContextFromRoot(context), X_CCb)
+    noise_seeds = rng.integers(0, 2**31, size=2)
+    simulator, settle_s = None, None
+    if simulate:
+        simulator = Simulator(station.diagram, context)
+        ApplySimulatorConfig(scenario.simulator_config, simulator)
+        simulator.Initialize()
+        settle_s = settle_objects(station, simulator)
+    background = station.capture_background(context, int(noise_seeds[0]), label=labels)
+    station.set_noise_seed(context, int(noise_seeds[1]))
+    view = station.capture(context, label=labels)
+    return TrialSetup(spec, station, context, simulator, background, view, station.plan(context),
+                      station.object_pose(context), X_CCb, settle_s)
+
+
+def execute_grasp(setup: TrialSetup, plan: GraspPlan, attempt: Attempt, *,
+                  remove_renderers: bool = False) -> None:
+    """Plays the grasp of ``plan`` (planned with the object at
+    ``attempt.object_pose``) in the setup's simulation: IK, approach
+    (stopping at the first contact of the robot with anything), close,
+    lift, hold, and judges it into ``attempt``. ``remove_renderers`` drops
+    the render engines first when nothing more will be rendered (about a
+    quarter of each time step's cost)."""
+    station, context, simulator = setup.station, setup.context, setup.simulator
+    scenario = station.scenario
+    if not plan.found:
+        attempt.judged("no_grasp", plan.reason)
+        return
+    X_WG = station.X_WG(context)
+    attempt.X_WG = PoseRecord.of(X_WG)
+    if remove_renderers:
+        station.remove_renderers(context)
+    q_now = station.robot_positions(context)
+    try:
+        motion = plan_grasp_motion(station.controller_plant, q_now, X_WG, plan.grasp.opening_m,
+                                   scenario.control, scenario.gripper.max_opening_m)
+    except Unreachable as error:
+        attempt.judged("unreachable", str(error))
+        return
+    t0 = context.get_time()
+    trajectory = motion.trajectory
+    trajectory.shiftRight(t0)
+    station.set_robot_trajectory(context, trajectory)
+    attempt.motion_s = motion.hold_end_s
+
+    touched = approach(station, simulator, t0 + motion.approach_end_s)
+    if touched:
+        attempt.judged("collision", f"{touched} at t = {context.get_time():.2f} s on the approach")
+        return
+
+    X_WTool = station.plant.GetFrameByName(TOOL_FRAME, station.robot).CalcPoseInWorld(
+        station.plant.GetMyContextFromRoot(context))
+    attempt.tool_error_at_grasp_m = float(np.linalg.norm(
+        X_WTool.translation() - motion.X_WG_target.translation()))
+    z_rest = attempt.object_pose.xyz[2]
+    simulator.AdvanceTo(t0 + motion.lift_end_s)
+    rise_at_lift = station.object_pose(context).translation()[2] - z_rest
+    simulator.AdvanceTo(t0 + motion.hold_end_s)
+    rise = station.object_pose(context).translation()[2] - z_rest
+    fingers = ContactWatch(station).fingers_holding(context)
+    attempt.rise_at_lift_end_m, attempt.rise_at_hold_end_m = rise_at_lift, rise
+    attempt.fingers_holding = fingers
+    attempt.judged(*judge_lift(rise_at_lift, rise, fingers, scenario.control.hold_duration_s))
+
+
+def approach(station: GraspStation, simulator: Simulator, end_s: float,
+             target: int = 0) -> str | None:
+    """Advances to ``end_s`` [s] unless a robot body touches anything
+    first; returns the first contact's description, or None."""
+    watch = ContactWatch(station, target)
+    touched: list[str] = []
+    last_check = [-math.inf]
+
+    def monitor(context: Context):
+        if context.get_time() - last_check[0] >= _CONTACT_CHECK_S:
+            last_check[0] = context.get_time()
+            touches = watch.robot_touches(context)
+            if touches:
+                touched.extend(touches)
+                return EventStatus.ReachedTermination(station.diagram, touches[0])
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(monitor)
+    try:
+        status = simulator.AdvanceTo(end_s)
+    finally:
+        simulator.clear_monitor()
+    if touched:
+        return touched[0]
+    if status.reason() == status.ReturnReason.kReachedTerminationCondition:
+        return "a contact"
+    return None
+
+
+def judge_lift(rise_at_lift_m: float, rise_m: float, fingers: int,
+               hold_s: float) -> tuple[str, str]:
+    """The outcome and its reason from the object's rise at the lift's end
+    and after the hold [m], and the fingers on it after the hold."""
+    if rise_m >= LIFT_SUCCESS_M and fingers == 2:
+        return "success", f"lifted {rise_m * 100:.1f} cm and held for {hold_s:.0f} s"
+    if rise_at_lift_m < NOT_LIFTED_M:
+        return "missed", (f"the gripper rose without the object (it rose "
+                          f"{rise_at_lift_m * 100:.1f} cm)")
+    if rise_m < NOT_LIFTED_M:
+        return "dropped", (f"lifted {rise_at_lift_m * 100:.1f} cm, then fell during the "
+                           f"{hold_s:.0f} s hold")
+    return "slipped", (f"the object rose only {rise_m * 100:.1f} cm (of "
+                       f"{LIFT_SUCCESS_M * 100:.0f}) with {fingers} finger(s) on it")
+
+
+def run_trial(setup: TrialSetup, *, keep_renderers: bool = False) -> TrialRecord:
+    """Runs a set-up trial to its end: the grasp of its plan and, with the
+    scenario's ``max_attempts`` > 1, the retries after a failed lift.
+    Raises what the simulation raises (``TrialRunner.run`` records it)."""
+    station, context = setup.station, setup.context
+    scenario = station.scenario
+    record = TrialRecord.of(setup.spec, scenario.random_seed)
+    record.settle_s = setup.settle_s
+    record.calibration_error = PoseRecord.of(setup.X_CCb)
+    record.first = Attempt.planned(setup.plan, setup.X_WO_rest)
+    try:
+        # A single attempt renders nothing more after its views.
+        execute_grasp(setup, setup.plan, record.first,
+                      remove_renderers=not keep_renderers and scenario.max_attempts == 1)
+        if scenario.max_attempts > 1:
+            record.attempts = try_again(setup, record.first)
+            record.success_within_attempts = record.attempts[-1].outcome == "success"
+    finally:
+        record.sim_time_s = context.get_time()
+    return record
+
+
+def try_again(setup: TrialSetup, first: Attempt) -> list[Attempt]:
+    """After a failed lift: home, settle, look again, re-plan, try again, up
+    to ``max_attempts`` in all; every attempt, the first included. A retry
+    that raises is that attempt's ``error``; the first attempt stands."""
+    station, context, simulator = setup.station, setup.context, setup.simulator
+    scenario = station.scenario
+    spec = setup.spec
+    # The retries' noise seeds: a stream of their own, so the first
+    # attempt's draws are those of a single-attempt trial.
+    rng = np.random.default_rng([scenario.random_seed, spec.object_index, spec.trial, 1])
+    attempts = [first]
+    while attempts[-1].outcome in RETRY_OUTCOMES and len(attempts) < scenario.max_attempts:
+        attempt = Attempt()
+        try:
+            trajectory, duration = plan_return_home(
+                station.controller_plant, station.robot_positions(context), home_positions(),
+                scenario.control)
+            trajectory.shiftRight(context.get_time())
+            station.set_robot_trajectory(context, trajectory)
+            simulator.AdvanceTo(context.get_time() + duration)
+            settle_objects(station, simulator)
+            station.set_noise_seed(context, int(rng.integers(0, 2**31)))
+            station.capture(context, label=False)
+            plan = station.plan(context)
+            attempt = Attempt.planned(plan, station.object_pose(context))
+            execute_grasp(setup, plan, attempt)
+        except Exception as error:  # noqa: BLE001 - a retry's crash leaves attempt 1 standing
+            logger.exception("trial %s: attempt %d failed", spec.id, len(attempts) + 1)
+            attempt.judged("error", f"{type(error).__name__}: {error}")
+        attempts.append(attempt)
+    return attempts
 
 
 class TrialRunner:
@@ -258,193 +571,45 @@ class TrialRunner:
                 python_controllers=self.reference)
         return self._stations[key]
 
-    def run(self, spec: TrialSpec) -> dict:
+    def run(self, spec: TrialSpec) -> TrialRecord:
         """Runs one trial; never raises for the trial's own failures: an
         exception becomes outcome ``error`` with its traceback."""
         wall_start = time.perf_counter()
-        record: dict = {"id": spec.id, "object": spec.object, "trial": spec.trial,
-                        "planner": spec.planner, "seed": self.scenario.random_seed}
         try:
-            self._run(spec, record)
+            with self._replay(spec):
+                setup = setup_trial(self.station(spec), spec, labels=self.reference)
+                self._write_overlay(setup)
+                if self.meshcat is not None:
+                    target = setup.X_WO_rest.translation()
+                    self.meshcat.SetCameraPose(target + np.array([0.6, 0.5, 0.45]), target)
+                record = run_trial(setup, keep_renderers=self.reference)
         except Exception as error:  # noqa: BLE001 - a trial's crash must not end the batch
             logger.exception("trial %s failed", spec.id)
-            record.update(outcome="error", reason=f"{type(error).__name__}: {error}",
-                          traceback=traceback.format_exc())
-        record["wall_time_s"] = time.perf_counter() - wall_start
+            record = TrialRecord.of(spec, self.scenario.random_seed).failed(error)
+        record.wall_time_s = time.perf_counter() - wall_start
         return record
 
-    def _run(self, spec: TrialSpec, record: dict) -> None:
-        station = self.station(spec)
-        scenario = station.scenario
-        simulator_box: list[Simulator] = []
-
-        def settle(context: Context) -> None:
-            simulator = Simulator(station.diagram, context)
-            ApplySimulatorConfig(scenario.simulator_config, simulator)
-            simulator.Initialize()
-            record["settle_s"] = settle_object(station, simulator)
-            simulator_box.append(simulator)
-
-        recording = self.meshcat is not None and self.html_dir is not None
-        if recording:
-            self.meshcat.Delete("/fgm")
-            self.meshcat.StartRecording(frames_per_second=30.0)
+    @contextmanager
+    def _replay(self, spec: TrialSpec) -> Iterator[None]:
+        """Records the trial in Meshcat and writes its replay (with ``html_dir``)."""
+        if self.meshcat is None or self.html_dir is None:
+            yield
+            return
+        self.meshcat.Delete("/fgm")
+        self.meshcat.StartRecording(frames_per_second=30.0)
         try:
-            self._plan_and_execute(spec, station, settle, simulator_box, record)
+            yield
         finally:
-            if recording:
-                self.meshcat.StopRecording()
-                self.meshcat.PublishRecording()
-                self.html_dir.mkdir(parents=True, exist_ok=True)
-                (self.html_dir / f"{spec.id.replace('/', '_')}.html").write_text(
-                    self.meshcat.StaticHtml())
-                self.meshcat.DeleteRecording()
+            self.meshcat.StopRecording()
+            self.meshcat.PublishRecording()
+            self.html_dir.mkdir(parents=True, exist_ok=True)
+            (self.html_dir / f"{spec.id.replace('/', '_')}.html").write_text(
+                self.meshcat.StaticHtml())
+            self.meshcat.DeleteRecording()
 
-    def _plan_and_execute(self, spec, station, settle, simulator_box, record) -> None:
-        scenario = station.scenario
-        planned = plan_view(scenario, scenario.objects[spec.object_index],
-                            object_index=spec.object_index,
-                            trial=spec.trial, station=station, before_capture=settle,
-                            labels=self.reference)
-        simulator = simulator_box[0]
-        context = planned.context
-        X_WO_rest = station.object_pose(context)
-        if self.meshcat is not None:
-            target = X_WO_rest.translation()
-            self.meshcat.SetCameraPose(target + np.array([0.6, 0.5, 0.45]), target)
-        plan = planned.plan
-        record.update(
-            calibration_error=_pose_record(station.to_gripper_pose.calibration_error(
-                station.to_gripper_pose.GetMyContextFromRoot(context))),
-            **_plan_record(plan, X_WO_rest))
-        self._write_overlay(spec, station, planned)
-        try:
-            self._execute(spec, station, planned, simulator, X_WO_rest, record)
-            if scenario.max_attempts > 1:
-                self._try_again(spec, station, planned, simulator, record)
-        finally:
-            record["sim_time_s"] = context.get_time()
-
-    def _try_again(self, spec, station, planned, simulator, record) -> None:
-        """After a failed lift: home, settle, look again, re-plan, try again,
-        up to ``max_attempts`` in all. ``record`` keeps the first attempt's
-        outcome and gains ``attempts`` (every attempt's outcome, reason,
-        plan and pose) and ``success_within_attempts``."""
-        scenario = station.scenario
-        # The retries' noise seeds: a stream of their own, so the first
-        # attempt's draws are those of a single-attempt trial.
-        rng = np.random.default_rng([scenario.random_seed, spec.object_index, spec.trial, 1])
-        attempts = [{key: record.get(key) for key in _ATTEMPT_KEYS}]
-        while attempts[-1]["outcome"] in RETRY_OUTCOMES and len(attempts) < scenario.max_attempts:
-            attempt: dict = {}
-            try:
-                self._attempt(spec, station, planned, simulator, rng, attempt)
-            except Exception as error:  # noqa: BLE001 - a retry's crash leaves attempt 1 standing
-                logger.exception("trial %s: attempt %d failed", spec.id, len(attempts) + 1)
-                attempt.update(outcome="error", reason=f"{type(error).__name__}: {error}")
-            attempts.append({key: attempt.get(key) for key in _ATTEMPT_KEYS})
-        record["attempts"] = attempts
-        record["success_within_attempts"] = attempts[-1]["outcome"] == "success"
-
-    def _attempt(self, spec, station, planned, simulator, rng, attempt) -> None:
-        """One more attempt into ``attempt``: home, settle, look, plan, grasp."""
-        scenario = station.scenario
-        context = planned.context
-        trajectory, duration = plan_return_home(
-            station.controller_plant, station.robot_positions(context), home_positions(),
-            scenario.control)
-        trajectory.shiftRight(context.get_time())
-        station.set_robot_trajectory(context, trajectory)
-        simulator.AdvanceTo(context.get_time() + duration)
-        settle_object(station, simulator)
-        station.set_noise_seed(context, int(rng.integers(0, 2**31)))
-        view = station.capture(context, label=False)
-        plan = station.plan(context)
-        X_WO_rest = station.object_pose(context)
-        attempt.update(_plan_record(plan, X_WO_rest))
-        again = PlannedView(station, context, planned.background, view, plan)
-        self._execute(spec, station, again, simulator, X_WO_rest, attempt)
-
-    def _write_overlay(self, spec: TrialSpec, station: GraspStation,
-                       planned: PlannedView) -> None:
+    def _write_overlay(self, setup: TrialSetup) -> None:
         if self.overlay_dir is None:
             return
         self.overlay_dir.mkdir(parents=True, exist_ok=True)
-        mask = station.diagram.GetOutputPort("mask").Eval(planned.context)
-        write_color(self.overlay_dir / f"{spec.id.replace('/', '_')}.png",
-                    draw_plan(planned.plan, mask, planned.view.color))
-
-    def _execute(self, spec, station, planned, simulator, X_WO_rest, record) -> None:
-        scenario = station.scenario
-        context = planned.context
-        plan = planned.plan
-        if not plan.found:
-            record.update(outcome="no_grasp", reason=plan.reason)
-            return
-        X_WG = station.diagram.GetOutputPort("X_WG").Eval(context)
-        record["X_WG"] = _pose_record(X_WG)
-        if not self.reference and scenario.max_attempts == 1:
-            # The trial renders nothing more: without render engines each time
-            # step skips moving their geometry (about a quarter of its cost).
-            station.remove_renderers(context)
-        q_now = station.robot_positions(context)
-        try:
-            motion = plan_grasp_motion(station.controller_plant, q_now, X_WG,
-                                       plan.grasp.opening_m, scenario.control,
-                                       scenario.gripper.max_opening_m)
-        except Unreachable as error:
-            record.update(outcome="unreachable", reason=str(error))
-            return
-        t0 = context.get_time()
-        trajectory = motion.trajectory
-        trajectory.shiftRight(t0)
-        station.set_robot_trajectory(context, trajectory)
-        record["motion_s"] = motion.hold_end_s
-
-        watch = _ContactWatch(station)
-        touched: list[str] = []
-        last_check = [-math.inf]
-
-        def monitor(ctx: Context):
-            if ctx.get_time() - last_check[0] >= _CONTACT_CHECK_S:
-                last_check[0] = ctx.get_time()
-                touches = watch.robot_touches(ctx)
-                if touches:
-                    touched.extend(touches)
-                    return EventStatus.ReachedTermination(station.diagram, touches[0])
-            return EventStatus.Succeeded()
-
-        simulator.set_monitor(monitor)
-        status = simulator.AdvanceTo(t0 + motion.approach_end_s)
-        simulator.clear_monitor()
-        if touched or status.reason() == status.ReturnReason.kReachedTerminationCondition:
-            record.update(outcome="collision",
-                          reason=f"{touched[0]} at t = {context.get_time():.2f} s on the approach")
-            return
-
-        X_WTool = station.plant.GetFrameByName(TOOL_FRAME, station.robot).CalcPoseInWorld(
-            station.plant.GetMyContextFromRoot(context))
-        record["tool_error_at_grasp_m"] = float(np.linalg.norm(
-            X_WTool.translation() - motion.X_WG_target.translation()))
-        simulator.AdvanceTo(t0 + motion.lift_end_s)
-        rise_at_lift = station.object_pose(context).translation()[2] - X_WO_rest.translation()[2]
-        simulator.AdvanceTo(t0 + motion.hold_end_s)
-        rise = station.object_pose(context).translation()[2] - X_WO_rest.translation()[2]
-        fingers = watch.fingers_holding(context)
-        record.update(rise_at_lift_end_m=rise_at_lift, rise_at_hold_end_m=rise,
-                      fingers_holding=fingers)
-        held = fingers == 2
-        hold = scenario.control.hold_duration_s
-        if rise >= LIFT_SUCCESS_M and held:
-            record.update(outcome="success",
-                          reason=f"lifted {rise * 100:.1f} cm and held for {hold:.0f} s")
-        elif rise_at_lift < NOT_LIFTED_M:
-            record.update(outcome="missed", reason=(
-                f"the gripper rose without the object (it rose {rise_at_lift * 100:.1f} cm)"))
-        elif rise < NOT_LIFTED_M:
-            record.update(outcome="dropped", reason=(
-                f"lifted {rise_at_lift * 100:.1f} cm, then fell during the {hold:.0f} s hold"))
-        else:
-            record.update(outcome="slipped", reason=(
-                f"the object rose only {rise * 100:.1f} cm (of {LIFT_SUCCESS_M * 100:.0f}) with "
-                f"{fingers} finger(s) on it"))
+        write_color(self.overlay_dir / f"{setup.spec.id.replace('/', '_')}.png",
+                    draw_plan(setup.plan, setup.mask, setup.view.color))

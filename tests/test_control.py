@@ -100,15 +100,15 @@ def test_without_renderers_a_context_cannot_render(stations):
     # A new object pose makes the camera render again.
     station.set_object_pose(context, station.object_pose(context))
     with pytest.raises(RuntimeError, match="No renderer exists"):
-        station.diagram.GetOutputPort("color_image").Eval(context)
+        station.port("color_image").Eval(context)
     # The diagram keeps its renderer: a new context renders.
     assert station.capture(station.create_context()).label is not None
 
 
 def test_trials_give_the_same_records_as_the_reference_path(scenario):
     spec = TrialSpec("glue", 0, 1)
-    fast = TrialRunner(scenario).run(spec)
-    slow = TrialRunner(scenario, reference=True).run(spec)
+    fast = TrialRunner(scenario).run(spec).to_json()
+    slow = TrialRunner(scenario, reference=True).run(spec).to_json()
     assert fast["outcome"] == slow["outcome"] == "success"
     for key in ("rise_at_lift_end_m", "rise_at_hold_end_m", "tool_error_at_grasp_m",
                 "sim_time_s", "settle_s", "motion_s", "X_WG", "object_pose", "fingers_holding"):

@@ -11,7 +11,8 @@ from test_scenarios import ROOT
 
 from fgm_drake.systems.meshcat_view import make_meshcat, show_view
 from fgm_drake.systems.scenario import load_scenario
-from fgm_drake.systems.show import plan_view
+from fgm_drake.systems.station import MakeGraspStation
+from fgm_drake.systems.trials import TrialSpec, setup_trial
 
 BROWSER = next((b for b in ("chromium", "chromium-browser", "google-chrome")
                 if shutil.which(b)), None)
@@ -47,7 +48,8 @@ def drawn(image):
 def shown():
     scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", "default")
     meshcat = make_meshcat()
-    planned = plan_view(scenario, "glue", meshcat=meshcat)
+    planned = setup_trial(MakeGraspStation(scenario, "glue", meshcat=meshcat),
+                          TrialSpec("glue", 0, 0), simulate=False, labels=True)
     show_view(meshcat, planned.station, planned.context, planned.view, planned.plan)
     return meshcat, planned
 

@@ -45,11 +45,18 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
+from fgm_drake.models.dimensions import (
+    BIN_OUTER_SIZE_M,
+    BIN_WALL_M,
+    BIN_WELD_XYZ,
+    TABLE_TOP_Z_M,
+    TABLE_WELD_XYZ,
+)
+from fgm_drake.systems.scenario import BIN_URL, ROBOT_URL, TABLE_URL
+
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "models"
 PACKAGE_XML = MODELS / "package.xml"
-ROBOT_URL = "package://fgm_drake_models/baxter_like/baxter_like.sdf"
-TABLE_URL = "package://fgm_drake_models/table/table.sdf"
 OBJECTS = yaml.safe_load(
     (MODELS / "objects" / "objects.yaml").read_text())["objects"]
 OBJECT_NAMES = [o["name"] for o in OBJECTS]
@@ -89,9 +96,9 @@ LINK_MASSES = {
     "left_wrist": 0.35, "left_hand": 0.19,
 }
 NEUTRAL_Q = [0.0, -0.55, 0.0, 0.75, 0.0, 1.26, 0.0]
-TABLE_TOP_Z = 0.76
+TABLE_TOP_Z = TABLE_TOP_Z_M
 # The intended weld of the table (documented in table.sdf).
-X_W_TABLE = RigidTransform([0.75, 0.20, 0.0])
+X_W_TABLE = RigidTransform(list(TABLE_WELD_XYZ))
 
 
 def make_parser(plant):
@@ -881,14 +888,13 @@ def test_top_down_grasp_poses_are_reachable(robot, xy):
 # Bin.
 # --------------------------------------------------------------------------
 
-BIN_URL = "package://fgm_drake_models/bin/bin.sdf"
-# Facts of the bin, written down here independently of the generator: a box
-# open at the top, 0.30 x 0.25 x 0.10 m outside, 4 mm walls and floor.
-BIN_OUTER = np.array([0.30, 0.25, 0.10])
-BIN_WALL = 0.004
+# The facts of the bin (models/dimensions.py): a box open at the top,
+# 0.30 x 0.25 x 0.10 m outside, 4 mm walls and floor.
+BIN_OUTER = np.array(BIN_OUTER_SIZE_M)
+BIN_WALL = BIN_WALL_M
 # The intended weld (documented in bin.sdf): on the table beside the
 # object region.
-X_W_BIN = RigidTransform([0.66, 0.58, TABLE_TOP_Z])
+X_W_BIN = RigidTransform(list(BIN_WELD_XYZ))
 # The left arm's object region (x 0.55-0.8 m, y 0-0.4 m, facts sheet).
 OBJECT_REGION = ((0.55, 0.8), (0.0, 0.4))
 

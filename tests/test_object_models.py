@@ -14,13 +14,14 @@ from pydrake.geometry import Role
 from pydrake.math import RotationMatrix
 from pydrake.systems.analysis import Simulator
 
+from fgm_drake.models.dimensions import TABLE_TOP_Z_M
 from fgm_drake.systems.object_models import (
     geometry_bounds,
     object_catalogue,
     prepare_model,
 )
 from fgm_drake.systems.scenario import ObjectModel, Scenario, load_scenario, with_changes
-from fgm_drake.systems.station import TABLE_TOP_Z_M, MakeGraspStation, sample_object_pose
+from fgm_drake.systems.station import MakeGraspStation, sample_object_pose
 
 ROOT = Path(__file__).resolve().parents[1]
 BLOB = ROOT / "tests" / "data" / "third_party" / "blob"
@@ -67,7 +68,7 @@ def test_obj_without_normals_renders_and_user_files_stay(blob, scenario, model_c
     warnings = [r.getMessage() for r in caplog.records if "needed normals" in r.getMessage()]
     assert len(warnings) == 1 and str(blob) in warnings[0]
     assert _digest(blob.parent) == before
-    assert Path(station.object_model.file_name).is_relative_to(model_cache)
+    assert Path(station.object.model.file_name).is_relative_to(model_cache)
     context = station.create_context()
     station.set_object_pose(context, sample_object_pose(station, np.random.default_rng(0)))
     view = station.capture(context)
@@ -86,9 +87,9 @@ def test_our_own_models_are_parsed_as_they_are():
 
 def test_pieces_become_separate_collision_geometries(blob, scenario):
     station = MakeGraspStation(scenario, str(blob))
-    geometries = station.plant.GetCollisionGeometriesForBody(station.object_body)
+    geometries = station.plant.GetCollisionGeometriesForBody(station.object.body)
     assert len(geometries) == 2  # one per cube, not the hull of both
-    assert "pieces blob.obj" in station.object_model.changes
+    assert "pieces blob.obj" in station.object.model.changes
 
 
 def test_models_without_contact_properties_get_the_scenario_defaults(blob, scenario):
@@ -98,7 +99,7 @@ def test_models_without_contact_properties_get_the_scenario_defaults(blob, scena
     inspector = station.scene_graph.get_query_output_port().Eval(
         station.scene_graph.GetMyContextFromRoot(context)).inspector()
     defaults = scenario.scene_graph_config.default_proximity_properties
-    for geometry_id in station.plant.GetCollisionGeometriesForBody(station.object_body):
+    for geometry_id in station.plant.GetCollisionGeometriesForBody(station.object.body):
         properties = inspector.GetProximityProperties(geometry_id)
         # (Friction is not among them: Drake's parsers give mu = 1 to a
         # collision that declares none.)
@@ -107,7 +108,7 @@ def test_models_without_contact_properties_get_the_scenario_defaults(blob, scena
     # ... and rest on the table with a hydroelastic patch, not one point.
     station.set_object_pose(context, station.resting_pose(0.7, 0.2, 0.3))
     _settle(station, context, 0.5)
-    contacts = station.diagram.GetOutputPort("contact_results").Eval(context)
+    contacts = station.port("plant.contact_results").Eval(context)
     assert contacts.num_hydroelastic_contacts() >= 1
     assert contacts.num_point_pair_contacts() == 0
 
@@ -127,27 +128,27 @@ def test_absurd_inertia_is_replaced_with_a_warning(blob, scenario, caplog):
         station = MakeGraspStation(scenario, str(blob))
     assert any("blob_link" in r.getMessage() and "cannot be right" in r.getMessage()
                for r in caplog.records)
-    inertia = station.object_inertia
+    inertia = station.object.inertia
     assert inertia.get_mass() == pytest.approx(0.1)
     # A uniform 4 x 2 x 2 cm box of 0.1 kg (two cubes): I_xx = m (b^2 + c^2) / 12.
     expected = 0.1 / 12 * np.array([0.02**2 + 0.02**2, 0.04**2 + 0.02**2, 0.04**2 + 0.02**2])
     moments = np.diag(inertia.CalcRotationalInertia().CopyToFullMatrix3())
     np.testing.assert_allclose(moments, expected, rtol=1e-6)
     context = station.create_context()
-    simulated = station.object_body.CalcSpatialInertiaInBodyFrame(
+    simulated = station.object.body.CalcSpatialInertiaInBodyFrame(
         station.plant.GetMyContextFromRoot(context))
     np.testing.assert_allclose(simulated.CopyToFullMatrix6(), inertia.CopyToFullMatrix6())
     kept = MakeGraspStation(with_changes(scenario, object_inertia="file"), str(blob))
     np.testing.assert_allclose(
-        np.diag(kept.object_inertia.CalcRotationalInertia().CopyToFullMatrix3()), 1.0)
+        np.diag(kept.object.inertia.CalcRotationalInertia().CopyToFullMatrix3()), 1.0)
 
 
 def test_invalid_inertia_is_replaced(blob, scenario):
     text = blob.read_text().replace('izz="1"', 'izz="0"')  # as pybullet's ship
     blob.write_text(text)
     station = MakeGraspStation(scenario, str(blob))
-    assert station.object_inertia.IsPhysicallyValid()
-    assert station.object_inertia.CalcRotationalInertia().CopyToFullMatrix3()[2, 2] > 0
+    assert station.object.inertia.IsPhysicallyValid()
+    assert station.object.inertia.CalcRotationalInertia().CopyToFullMatrix3()[2, 2] > 0
 
 
 def test_centre_origin_rests_on_the_table_by_its_geometry(blob, scenario):
@@ -171,7 +172,7 @@ def test_lowest_point_of_turned_geometry(blob, scenario):
     inspector = station.scene_graph.model_inspector()
     # On its end (x up) the 4 cm length stands: 2 cm below the centre.
     R_end = RotationMatrix.MakeYRotation(np.pi / 2)
-    lower, _ = geometry_bounds(station.plant, inspector, station.object_body, R_end)
+    lower, _ = geometry_bounds(station.plant, inspector, station.object.body, R_end)
     assert -lower[2] == pytest.approx(0.02)
 
 
@@ -190,11 +191,11 @@ def test_scale_is_applied_without_editing_the_file(blob, scenario):
     before = _digest(blob.parent)
     station = MakeGraspStation(scenario, ObjectModel(file=str(blob), scale=0.5, name="half"))
     assert _digest(blob.parent) == before
-    assert station.object_name == "half"
+    assert station.object.name == "half"
     X_WO = station.resting_pose(0.7, 0.2, 0.0)
     assert X_WO.translation()[2] == pytest.approx(TABLE_TOP_Z_M + BLOB_HALF_HEIGHT_M / 2,
                                                   abs=1e-3)
-    assert station.object_inertia.get_mass() == pytest.approx(0.1)  # the declared mass
+    assert station.object.inertia.get_mass() == pytest.approx(0.1)  # the declared mass
 
 
 def test_scaled_sdf_primitives(tmp_path, scenario):
@@ -216,7 +217,7 @@ def test_scaled_sdf_primitives(tmp_path, scenario):
 """)
     station = MakeGraspStation(scenario, ObjectModel(file=str(sdf), scale=2.0))
     inspector = station.scene_graph.model_inspector()
-    (geometry,) = station.plant.GetCollisionGeometriesForBody(station.object_body)
+    (geometry,) = station.plant.GetCollisionGeometriesForBody(station.object.body)
     box = inspector.GetShape(geometry)
     assert (box.width(), box.depth(), box.height()) == pytest.approx((0.2, 0.04, 0.04))
     assert inspector.GetPoseInFrame(geometry).translation()[2] == pytest.approx(0.02)
@@ -232,7 +233,7 @@ def test_meshes_drake_cannot_read_are_converted(tmp_path, scenario, suffix):
                     .replace('filename="blob.obj" scale="0.01 0.01 0.01"',
                              f'filename="brick.{suffix}"'))
     station = MakeGraspStation(scenario, str(urdf))
-    assert {f"convert brick.{suffix}"} <= set(station.object_model.changes)
+    assert {f"convert brick.{suffix}"} <= set(station.object.model.changes)
     context = station.create_context()
     station.set_object_pose(context, station.resting_pose(0.68, 0.2, 0.0))
     assert station.object_mask(station.capture(context)).sum() > 50

@@ -7,8 +7,8 @@ import pytest
 from pydrake.common.yaml import yaml_load_typed
 
 from fgm_drake.systems.scenario import Scenario, load_scenario, scenario_names, with_changes
-from fgm_drake.systems.show import plan_view
 from fgm_drake.systems.station import MakeGraspStation
+from fgm_drake.systems.trials import TrialSpec, setup_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO_FILES = sorted((ROOT / "scenarios").glob("*.yaml"))
@@ -35,7 +35,7 @@ def test_every_scenario_loads_and_builds(filename, name):
     context = station.create_context()
     view = station.capture(context)
     assert view.color.shape == (scenario.camera.height, scenario.camera.width, 3)
-    assert station.diagram.get_name() == f"grasp_station_{station.object_name}"
+    assert station.diagram.get_name() == f"grasp_station_{station.object.name}"
 
 
 def _write(tmp_path, text):
@@ -90,8 +90,9 @@ def test_any_sdf_file_can_be_the_object(tmp_path):
   <size>0.08 0.03 0.03</size></box></geometry></collision>
 </link></model></sdf>""")
     scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", "default")
-    planned = plan_view(scenario, str(model))
-    assert planned.station.object_name == "block"
+    planned = setup_trial(MakeGraspStation(scenario, str(model)), TrialSpec("block", 0, 0),
+                          simulate=False)
+    assert planned.station.object.name == "block"
     assert planned.plan.found and planned.plan.k == 1
 
 
@@ -106,11 +107,12 @@ def test_camera_that_sees_no_object_gives_a_clean_no_grasp():
     scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", "default")
     # Turn the camera to look up at the sky.
     scenario.camera.X_PB.rotation.deg = np.array([0.0, 0.0, 0.0])
-    planned = plan_view(scenario, "glue")
+    planned = setup_trial(MakeGraspStation(scenario, "glue"), TrialSpec("glue", 0, 0),
+                          simulate=False)
     assert not planned.plan.found
     assert planned.plan.grasp is None
     assert "no object in view" in planned.plan.reason
-    assert planned.station.diagram.GetOutputPort("found").Eval(planned.context)[0] == 0.0
+    assert planned.station.port("grasp_to_gripper_pose.found").Eval(planned.context)[0] == 0.0
 
 
 def test_with_changes_validates():

@@ -18,8 +18,8 @@ from fgm_drake.systems.perception import (
     RgbdSegmenter,
 )
 from fgm_drake.systems.scenario import load_scenario
-from fgm_drake.systems.show import plan_view
-from fgm_drake.systems.station import object_catalogue
+from fgm_drake.systems.station import MakeGraspStation, object_catalogue
+from fgm_drake.systems.trials import TrialSpec, setup_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -139,10 +139,11 @@ SCENARIO = load_scenario(ROOT / "scenarios" / "paper.yaml", "table2")
 @pytest.mark.parametrize("name", sorted(object_catalogue()))
 def test_every_object_is_segmented_and_grasped_on_the_simulated_camera(name):
     index = sorted(object_catalogue()).index(name)
-    planned = plan_view(SCENARIO, name, object_index=index, trial=3)
+    planned = setup_trial(MakeGraspStation(SCENARIO, name), TrialSpec(name, index, 3),
+                          simulate=False, labels=True)
     station = planned.station
     truth = station.object_mask(planned.view)
-    mask = station.diagram.GetOutputPort("mask").Eval(planned.context)
+    mask = station.port("segmenter.mask").Eval(planned.context)
     assert truth.sum() > 200
     # The clip's wire handles (2.5 mm silver wire on the table) are below
     # the Kinect's resolution in colour and depth alike.
@@ -150,7 +151,7 @@ def test_every_object_is_segmented_and_grasped_on_the_simulated_camera(name):
     plan = planned.plan
     assert plan.found, plan.reason
     # The target lies on the object, approaching from above.
-    X_WG = station.diagram.GetOutputPort("X_WG").Eval(planned.context)
+    X_WG = station.X_WG(planned.context)
     X_WO = station.object_pose(planned.context)
     offset = X_WG.translation() - X_WO.translation()
     assert np.linalg.norm(offset[:2]) < 0.15

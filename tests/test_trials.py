@@ -35,7 +35,7 @@ def scenario():
 
 
 def test_an_easy_object_is_grasped_lifted_and_held(scenario):
-    record = TrialRunner(scenario).run(TrialSpec("glue", 0, 0))
+    record = TrialRunner(scenario).run(TrialSpec("glue", 0, 0)).to_json()
     assert record["outcome"] == "success", record["reason"]
     assert record["rise_at_hold_end_m"] >= 0.10
     assert record["fingers_holding"] == 2
@@ -45,7 +45,7 @@ def test_an_easy_object_is_grasped_lifted_and_held(scenario):
 
 def test_an_object_too_slippery_to_hold_is_judged_missed(scenario):
     soap = with_changes(scenario, objects=[str(ROOT / "tests" / "data" / "soap_bar.sdf")])
-    record = TrialRunner(soap).run(TrialSpec(soap.objects[0], 0, 0))
+    record = TrialRunner(soap).run(TrialSpec(soap.objects[0], 0, 0)).to_json()
     assert record["found"], "the planner finds the bar easy"
     assert record["outcome"] == "missed"
     assert "rose without the object" in record["reason"]
@@ -54,7 +54,7 @@ def test_an_object_too_slippery_to_hold_is_judged_missed(scenario):
 def test_calibration_error_makes_the_fingers_hit_the_object(scenario):
     # 3 cm of camera calibration error: the gripper comes down off target.
     off = with_changes(scenario, calibration_error=CalibrationError(translation_sigma_m=0.03))
-    record = TrialRunner(off).run(TrialSpec("glue", 0, 0))
+    record = TrialRunner(off).run(TrialSpec("glue", 0, 0)).to_json()
     assert record["outcome"] == "collision"
     assert "touched glue" in record["reason"] and "on the approach" in record["reason"]
     error = np.asarray(record["calibration_error"]["xyz"])
@@ -63,7 +63,7 @@ def test_calibration_error_makes_the_fingers_hit_the_object(scenario):
 
 def test_no_grasp_when_the_object_is_wider_than_the_gripper(scenario):
     narrow = with_changes(scenario, gripper=GripperSpec(max_opening_m=0.02))
-    record = TrialRunner(narrow).run(TrialSpec("tape", 1, 0))
+    record = TrialRunner(narrow).run(TrialSpec("tape", 1, 0)).to_json()
     assert record["outcome"] == "no_grasp"
     assert "no feasible grasp" in record["reason"]
 
@@ -144,7 +144,7 @@ def test_a_batch_runs_on_a_dask_local_cluster(tmp_path, scenario):
     assert sorted(r["id"] for r in result.records) == ["fgm/glue/000", "fgm/glue/001"], outcomes
     assert all(r["outcome"] == "success" for r in result.records), outcomes
     # The same trial run alone gives the same draw and the same outcome.
-    alone = TrialRunner(small).run(TrialSpec("glue", 0, 1))
+    alone = TrialRunner(small).run(TrialSpec("glue", 0, 1)).to_json()
     batch = next(r for r in result.records if r["id"] == "fgm/glue/001")
     assert alone["object_pose"] == batch["object_pose"]
     assert alone["outcome"] == batch["outcome"]
@@ -212,8 +212,8 @@ def test_a_failed_lift_is_tried_again_up_to_max_attempts(tmp_path):
     table2 = load_scenario(PAPER, "table2")
     twice = with_changes(table2, max_attempts=2)
     spec = parse_trial_id(twice, "fgm/scissors/000")
-    record = TrialRunner(twice).run(spec)
-    once = TrialRunner(table2).run(spec)
+    record = TrialRunner(twice).run(spec).to_json()
+    once = TrialRunner(table2).run(spec).to_json()
     assert "attempts" not in once  # one attempt: records as they always were
     assert record["outcome"] == once["outcome"] == "dropped"  # the first attempt counts
     first, second = record["attempts"]
@@ -235,7 +235,7 @@ def test_a_retry_that_crashes_leaves_the_first_attempt_standing():
     # simulation blows up (non-finite poses) while the gripper holds them.
     table2 = with_changes(load_scenario(PAPER, "table2"),
                           max_attempts=3)
-    record = TrialRunner(table2).run(parse_trial_id(table2, "fgm/scissors/007"))
+    record = TrialRunner(table2).run(parse_trial_id(table2, "fgm/scissors/007")).to_json()
     assert record["outcome"] == "dropped"
     outcomes = [a["outcome"] for a in record["attempts"]]
     assert outcomes[:2] == ["dropped", "dropped"] and outcomes[2] == "error"

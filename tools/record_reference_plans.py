@@ -36,8 +36,8 @@ SIM_TRIALS = (("screwdriver", 0), ("glue", 0), ("mouse", 0), ("hammer", 0), ("pl
 def render_sim_views() -> None:
     from fgm_drake.systems.perception import intrinsics_from_camera_info
     from fgm_drake.systems.scenario import load_scenario
-    from fgm_drake.systems.show import plan_view
     from fgm_drake.systems.station import MakeGraspStation
+    from fgm_drake.systems.trials import TrialSpec, setup_trial
 
     scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", "table1")
     margin = reference_cases.SIM_CROP_MARGIN_PX
@@ -47,8 +47,8 @@ def render_sim_views() -> None:
         index = scenario.objects.index(name)
         station = MakeGraspStation(scenario, name)
         k = intrinsics_from_camera_info(station.camera_info)
-        planned = plan_view(scenario, name, object_index=index, trial=trial, station=station)
-        mask = station.diagram.GetOutputPort("mask").Eval(planned.context)
+        planned = setup_trial(station, TrialSpec(name, index, trial), simulate=False)
+        mask = station.port("segmenter.mask").Eval(planned.context)
         depth = np.asarray(planned.view.depth, dtype=np.float32)
         rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
         v0, u0 = max(rows[0] - margin, 0), max(cols[0] - margin, 0)
