@@ -50,14 +50,12 @@ from fgm_drake.systems.station import (
     MakeGraspStation,
     home_positions,
 )
+from fgm_drake.systems.trial_header import PLANNERS, record_header
 
 logger = logging.getLogger(__name__)
 
 OUTCOMES = ("success", "no_grasp", "unreachable", "collision", "missed", "slipped", "dropped",
             "error")
-# The planners a batch can compare on the same trials: the paper's, the
-# single Gaussian (K = 1 always) and the exhaustive sliding-window search.
-PLANNERS = ("fgm", "single_gaussian", "exhaustive")
 # The paper's success rule.
 LIFT_SUCCESS_M = 0.10
 # Below this rise the object did not come up at all [m].
@@ -262,8 +260,7 @@ class TrialRunner:
         """Runs one trial; never raises for the trial's own failures: an
         exception becomes outcome ``error`` with its traceback."""
         wall_start = time.perf_counter()
-        record: dict = {"id": spec.id, "object": spec.object, "trial": spec.trial,
-                        "planner": spec.planner, "seed": self.scenario.random_seed}
+        record = record_header(spec, self.scenario.random_seed)
         try:
             self._run(spec, record)
         except Exception as error:  # noqa: BLE001 - a trial's crash must not end the batch
