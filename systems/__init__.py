@@ -15,7 +15,10 @@ The public names are handed on here, as ``pydrake.systems.sensors`` does::
   (``prepare_model``: meshes, scale; inertia and placement checks).
 - :mod:`~fgm_drake.systems.station`: the diagram builder ``MakeGraspStation``.
 - :mod:`~fgm_drake.systems.motion`, :mod:`~fgm_drake.systems.trials`,
-  :mod:`~fgm_drake.systems.batch`: grasp motions, trials and batches.
+  :mod:`~fgm_drake.systems.batch`: grasp motions, trials and batches; a batch
+  keeps its records with :mod:`~fgm_drake.systems.results`, runs trials with
+  :mod:`~fgm_drake.systems.executors` and reports with
+  :mod:`~fgm_drake.systems.batch_report`.
 
 Each name is imported on first use (PEP 562), so ``import fgm_drake.systems``
 costs nothing and loads no pydrake, and a submodule importing another
@@ -69,8 +72,8 @@ _EXPORTS = {
     "OUTCOMES": "trials",
     "run_batch": "batch",
     "BatchResult": "batch",
-    "BatchInUse": "batch",
-    "load_results": "batch",
+    "BatchInUse": "results",
+    "load_results": "results",
 }
 
 __all__ = sorted(_EXPORTS)
