@@ -1,8 +1,13 @@
 """The ``fgm-drake`` command line.
 
 ``fgm-drake plan`` plans a grasp from RGB-D image files; ``fgm-drake demo``
-plans one on the bundled example and says where the results are;
-``fgm-drake show`` plans on a simulated view and shows it in Meshcat.
+plans one on the bundled example and says where the results are. The
+simulation's commands (``fgm-drake show``: plan on a simulated view and show
+it in Meshcat; ``fgm-drake trials``: grasp trials) are declared by
+:mod:`fgm_drake.systems.commands`.
+
+Exit status: 0 done, 2 bad input (the message says what and where), 130
+Ctrl-C; ``trials`` also exits 1 when a trial ended in error.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.io import read_color, read_depth, write_color
 from fgm_drake.overlay import draw_plan
 from fgm_drake.planner import GraspPlan, plan_grasp
+from fgm_drake.scenarios import default_scenario_file  # noqa: F401 - callers import it here
 from fgm_drake.segmentation import segment
 
 logger = logging.getLogger("fgm_drake")
@@ -144,36 +150,13 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def default_scenario_file() -> Path:
-    """The embedded scenario file (scenarios/paper.yaml), which holds ``default``."""
-    return Path(str(resources.files("fgm_drake.scenarios") / "paper.yaml"))
+def _add_simulation_commands(commands: argparse._SubParsersAction) -> None:
+    """``show`` and ``trials``, declared by the simulation layer. Imported when
+    the parser is built, not with this module; it loads no pydrake (each
+    command does when it runs), so ``plan`` and ``demo`` stay Drake-free."""
+    from fgm_drake.systems.commands import register_commands
 
-
-def _cmd_show(args: argparse.Namespace) -> int:
-    # Drake is imported here, so that the core command line never needs it.
-    from fgm_drake.systems.show import run_show
-
-    return run_show(
-        scenario_file=args.scenario or default_scenario_file(),
-        name=args.name,
-        object_spec=args.object,
-        trial=args.trial,
-        html=args.html,
-        port=args.port,
-        wait=not args.no_wait,
-    )
-
-
-def _cmd_trials(args: argparse.Namespace) -> int:
-    from fgm_drake.systems.run_trials import run_trials_command
-
-    return run_trials_command(args)
-
-
-def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", type=Path, nargs="?",
-                        help="scenario YAML file (default: the embedded scenarios/paper.yaml)")
-    parser.add_argument("--name", default="default", help="scenario name in the file")
+    register_commands(commands)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -209,59 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="folder for plan.json and plan.png (default demo_output)")
     demo.set_defaults(handler=_cmd_demo)
 
-    show = commands.add_parser(
-        "show",
-        help="plan one simulated view and show it in Meshcat",
-        description="Build the scenario's scene, render one camera view, plan a grasp and "
-        "show robot, table, object, camera frustum, point cloud, ellipses, rectangles "
-        "and the gripper target in Meshcat (localhost only).",
-    )
-    _add_scenario_arguments(show)
-    show.add_argument("--object", help="object to show (default: the scenario's first)")
-    show.add_argument("--trial", type=int, default=0,
-                      help="which trial's random pose to show (default 0)")
-    show.add_argument("--html", type=Path,
-                      help="also save a self-contained HTML file of the scene")
-    show.add_argument("--port", type=int, help="Meshcat port (default: 7000 or the next free)")
-    show.add_argument("--no-wait", action="store_true",
-                      help="exit after drawing instead of waiting for Ctrl-C")
-    show.set_defaults(handler=_cmd_show)
-
-    trials = commands.add_parser(
-        "trials",
-        help="run a scenario's grasp trials and write success tables and plots",
-        description="Run every trial of a scenario (capture, plan, IK, move, close, lift, "
-        "hold 3 s, judge) with a progress bar, appending one JSON line per trial to "
-        "DIR/trials.jsonl; trials already there are skipped, so an interrupted batch "
-        "resumes. Writes summary.md, summary.csv, plots, per-trial overlays and the report "
-        "page index.html. The scenario and every object are checked before the first trial; "
-        "one batch at a time may use a results folder.",
-        epilog="exit status: 0 every trial ran; 1 some trial ended in error (all results "
-        "written); 2 bad input or the folder in use by another batch (nothing run); "
-        "130 Ctrl-C (finished trials saved; run again to resume)",
-    )
-    _add_scenario_arguments(trials)
-    trials.add_argument("--output", type=Path,
-                        help="results folder (default: trials_output/<name>)")
-    trials.add_argument("--workers", type=int, default=1,
-                        help="parallel worker processes on this machine (default 1)")
-    trials.add_argument("--scheduler",
-                        help="address of a Dask distributed scheduler to send trials to")
-    trials.add_argument("--baseline", action="store_true",
-                        help="also run the single-Gaussian planner (K = 1) on the same trials")
-    trials.add_argument("--planners", nargs="+",
-                        choices=("fgm", "single_gaussian", "exhaustive"),
-                        help="the planners to run on the same trials (default: fgm, plus "
-                        "single_gaussian with --baseline)")
-    trials.add_argument("--objects", nargs="+", help="only these objects of the scenario")
-    trials.add_argument("--trials", type=int, help="only the first N trials per object")
-    trials.add_argument("--trial-id", help="re-run one trial alone, e.g. fgm/tape/003")
-    trials.add_argument("--meshcat", action="store_true",
-                        help="show the running trial live in Meshcat (one worker)")
-    trials.add_argument("--html", action="store_true",
-                        help="save a Meshcat replay of each trial as HTML (one worker)")
-    trials.add_argument("--no-progress", action="store_true", help="no progress bar")
-    trials.set_defaults(handler=_cmd_trials)
+    _add_simulation_commands(commands)
     return parser
 
 

@@ -19,6 +19,8 @@ The public names are handed on here, as ``pydrake.systems.sensors`` does::
   keeps its records with :mod:`~fgm_drake.systems.results`, runs trials with
   :mod:`~fgm_drake.systems.executors` and reports with
   :mod:`~fgm_drake.systems.batch_report`.
+- :mod:`~fgm_drake.systems.commands`: the ``fgm-drake show`` and ``trials``
+  subcommands, which the core command line registers.
 
 Each name is imported on first use (PEP 562), so ``import fgm_drake.systems``
 costs nothing and loads no pydrake, and a submodule importing another

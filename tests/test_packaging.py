@@ -18,6 +18,40 @@ def test_core_never_imports_pydrake():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
+def test_the_core_commands_run_without_loading_drake(tmp_path):
+    # The parser holds the simulation's commands too; only running one loads Drake.
+    code = (
+        "import contextlib, io, sys\n"
+        "from fgm_drake.cli import main\n"
+        "for command in ('show', 'trials'):\n"
+        "    with contextlib.redirect_stdout(io.StringIO()) as help_text:\n"
+        "        try:\n"
+        "            main([command, '--help'])\n"
+        "        except SystemExit as exit_:\n"
+        "            assert exit_.code == 0\n"
+        "    assert help_text.getvalue().startswith(f'usage: fgm-drake {command}')\n"
+        f"assert main(['demo', '--output', {str(tmp_path)!r}]) == 0\n"
+        "assert not [m for m in sys.modules if m.startswith('pydrake')], 'pydrake imported'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+@pytest.mark.parametrize("command", ["show", "trials"])
+def test_without_drake_the_simulation_commands_say_what_they_need(command):
+    # sys.modules["pydrake"] = None is how Python marks a module as not importable.
+    code = (
+        "import sys\n"
+        "sys.modules['pydrake'] = None\n"
+        "from fgm_drake.cli import main\n"
+        f"sys.exit(main([{command!r}]))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 2
+    assert result.stderr.strip() == (
+        f"fgm-drake: error: fgm-drake {command} simulates in Drake, and pydrake is not "
+        "installed: pip install 'drake==1.58.*' (plan and demo need no Drake)")
+
+
 @pytest.mark.slow
 def test_plain_install_is_importable_from_any_directory(tmp_path):
     target = tmp_path / "site"
@@ -69,4 +103,4 @@ def test_the_systems_package_hands_on_its_public_names_without_loading_drake():
     )
     subprocess.run([sys.executable, "-c", code], check=True)
     # A submodule imported first (the command line's way in) meets no cycle.
-    subprocess.run([sys.executable, "-c", "import fgm_drake.systems.run_trials"], check=True)
+    subprocess.run([sys.executable, "-c", "import fgm_drake.systems.commands"], check=True)
