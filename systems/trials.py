@@ -45,6 +45,7 @@ from fgm_drake.systems.motion import (
     plan_grasp_motion,
     plan_return_home,
 )
+from fgm_drake.systems.planner_names import PLANNERS
 from fgm_drake.systems.scenario import Scenario, with_changes
 from fgm_drake.systems.station import (
     FINGER_JOINTS,
@@ -59,13 +60,14 @@ from fgm_drake.systems.station import (
 if TYPE_CHECKING:  # drawing code only where something is drawn
     from pydrake.geometry import Meshcat
 
+    from fgm_drake.systems.clutter import SceneRecord
+
 logger = logging.getLogger(__name__)
 
 OUTCOMES = ("success", "no_grasp", "unreachable", "collision", "missed", "slipped", "dropped",
             "error")
-# The planners a batch can compare on the same trials: the paper's, the
-# single Gaussian (K = 1 always) and the exhaustive sliding-window search.
-PLANNERS = ("fgm", "single_gaussian", "exhaustive")
+# The object name of a clutter scene's spec (scenario.objects_per_scene > 1).
+SCENE = "scene"
 # The paper's success rule.
 LIFT_SUCCESS_M = 0.10
 # Below this rise the object did not come up at all [m].
@@ -103,10 +105,14 @@ class TrialSpec:
 
 
 def trial_specs(scenario: Scenario, planners: tuple[str, ...] = ("fgm",)) -> list[TrialSpec]:
-    """Every trial of a scenario, for each planner."""
+    """Every trial of a scenario, for each planner; with ``objects_per_scene``
+    > 1, every scene (object ``scene``, ids ``planner/scene/NNN``)."""
     for planner in planners:
         if planner not in PLANNERS:
             raise ValueError(f"unknown planner {planner!r}; choose from {PLANNERS}")
+    if scenario.objects_per_scene > 1:
+        return [TrialSpec(SCENE, 0, scene, planner) for planner in planners
+                for scene in range(scenario.scenes)]
     return [
         TrialSpec(name, index, trial, planner)
         for planner in planners
@@ -122,12 +128,17 @@ def parse_trial_id(scenario: Scenario, trial_id: str) -> TrialSpec:
         raise ValueError(f"a trial id is planner/object/number, e.g. fgm/tape/003; got "
                          f"{trial_id!r}")
     planner, name, number = parts
+    if planner not in PLANNERS:
+        raise ValueError(f"unknown planner {planner!r}; choose from {PLANNERS}")
+    if scenario.objects_per_scene > 1:
+        if name != SCENE or int(number) >= scenario.scenes:
+            raise ValueError(f"the scenario's trials are scenes {planner}/{SCENE}/000 to "
+                             f"{planner}/{SCENE}/{scenario.scenes - 1:03d}; got {trial_id!r}")
+        return TrialSpec(SCENE, 0, int(number), planner)
     labels = scenario.object_labels()
     if name not in labels:
         raise ValueError(f"object {name!r} is not in the scenario ({', '.join(labels)})")
     spec = TrialSpec(name, labels.index(name), int(number), planner)
-    if planner not in PLANNERS:
-        raise ValueError(f"unknown planner {planner!r}; choose from {PLANNERS}")
     if spec.trial >= scenario.trials_per_object:
         raise ValueError(f"trial {spec.trial} is beyond the scenario's "
                          f"{scenario.trials_per_object} trials per object")
@@ -571,12 +582,19 @@ class TrialRunner:
                 python_controllers=self.reference)
         return self._stations[key]
 
-    def run(self, spec: TrialSpec) -> TrialRecord:
-        """Runs one trial; never raises for the trial's own failures: an
-        exception becomes outcome ``error`` with its traceback."""
+    def run(self, spec: TrialSpec) -> TrialRecord | SceneRecord:
+        """Runs one trial (or scene); never raises for the trial's own
+        failures: an exception becomes outcome ``error`` with its traceback."""
         wall_start = time.perf_counter()
         try:
             with self._replay(spec):
+                if self.scenario.objects_per_scene > 1:
+                    # A scene of several objects (systems/clutter.py, built on this module).
+                    from fgm_drake.systems.clutter import run_scene
+                    record = run_scene(planner_scenario(self.scenario, spec.planner), spec,
+                                       meshcat=self.meshcat, overlay_dir=self.overlay_dir)
+                    record.wall_time_s = time.perf_counter() - wall_start
+                    return record
                 setup = setup_trial(self.station(spec), spec, labels=self.reference)
                 self._write_overlay(setup)
                 if self.meshcat is not None:
