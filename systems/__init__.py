@@ -14,6 +14,9 @@ The public names are handed on here, as ``pydrake.systems.sensors`` does::
 - :mod:`~fgm_drake.systems.object_models`: object models as users bring them
   (``prepare_model``: meshes, scale; inertia and placement checks).
 - :mod:`~fgm_drake.systems.station`: the diagram builder ``MakeGraspStation``.
+- :mod:`~fgm_drake.systems.grasp_planners`: one interface for every grasp
+  planner (``make_grasp_planner``), ours and the peers
+  (:mod:`~fgm_drake.systems.antipodal`, :mod:`~fgm_drake.systems.contact_graspnet`).
 - :mod:`~fgm_drake.systems.motion`, :mod:`~fgm_drake.systems.trials`,
   :mod:`~fgm_drake.systems.batch`: grasp motions, trials and batches; a batch
   keeps its records with :mod:`~fgm_drake.systems.results`, runs trials with
@@ -80,6 +83,18 @@ _EXPORTS = {
     "BatchResult": "batch",
     "BatchInUse": "results",
     "load_results": "results",
+    "GraspObservation": "grasp_planners",
+    "GraspCandidate": "grasp_planners",
+    "RankedGrasps": "grasp_planners",
+    "GraspPlanner": "grasp_planners",
+    "FgmGraspPlanner": "grasp_planners",
+    "GRASP_PLANNERS": "grasp_planners",
+    "make_grasp_planner": "grasp_planners",
+    "observation_from_view": "grasp_planners",
+    "AntipodalGraspPlanner": "antipodal",
+    "AntipodalConfig": "antipodal",
+    "ContactGraspNetPlanner": "contact_graspnet",
+    "ContactGraspNetConfig": "contact_graspnet",
 }
 
 __all__ = sorted(_EXPORTS)
