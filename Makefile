@@ -11,7 +11,7 @@ PYTHON312 := $(shell for p in python3.12 $$(pyenv root 2>/dev/null)/versions/3.1
 	"$$p" -c 'import sys; assert sys.version_info[:2] == (3, 12)' >/dev/null 2>&1 && { echo "$$p"; break; }; \
 	done)
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench peers clean
 
 $(VENV)/bin/python:
 	@if [ -z "$(PYTHON312)" ]; then \
@@ -39,5 +39,30 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/planner.py
 
+# The peer planners' heavy environment (Contact-GraspNet: torch with its NVIDIA
+# runtime wheels, ~5 GB even on CPU), kept apart from .venv so that `make test`
+# never needs it. cgn-pytorch pins dozens of old exact versions, so it goes in
+# with --no-deps beside only what its inference imports; its point-cloud ops
+# (fps, radius, knn) come from our pure-torch versions at load time
+# (systems/contact_graspnet_worker.py), as pyg-lib is not on PyPI.
+PEERS_VENV := .venv-peers
+PEERS_STAMP := $(PEERS_VENV)/.installed-stamp
+
+$(PEERS_VENV)/bin/python:
+	@if [ -z "$(PYTHON312)" ]; then \
+		echo "error: Python 3.12 not found; install it (e.g. 'pyenv install 3.12')"; \
+		exit 1; fi
+	"$(PYTHON312)" -m venv $(PEERS_VENV)
+	$(PEERS_VENV)/bin/python -m pip install --quiet --upgrade pip
+
+$(PEERS_STAMP): | $(PEERS_VENV)/bin/python
+	$(PEERS_VENV)/bin/python -m pip install --quiet torch torch-geometric numpy scipy pyyaml \
+		trimesh tqdm importlib_resources meshcat
+	$(PEERS_VENV)/bin/python -m pip install --quiet --no-deps cgn-pytorch==0.4.3
+	@touch $(PEERS_STAMP)
+
+peers: $(PEERS_STAMP)
+	$(PEERS_VENV)/bin/python systems/contact_graspnet_worker.py --threads 1 --check
+
 clean:
-	rm -rf $(VENV) demo_output build *.egg-info
+	rm -rf $(VENV) $(PEERS_VENV) demo_output build *.egg-info
