@@ -12,7 +12,8 @@ returns the Panda grasps above the confidence threshold. Each becomes a
 pose of OUR tool frame: the Panda's contact lies on its fingertips'
 level, ``gripper_depth`` = 0.1034 m along its approach (z) from its origin,
 and it closes along its x, so ``X_PG`` puts G there with G's +y along the
-Panda's x and G's +z along its approach; the opening is the predicted width
+Panda's x and G's +z along its approach; the opening is the width the pose
+was built with (twice the contact's distance from the closing line's middle)
 plus our margin. A grasp is kept when its approach is within
 ``max_tilt_rad`` of straight down (the arm grasps from above), it can back
 off along its approach far enough to clear the table, and our pads and palm
@@ -84,8 +85,11 @@ class ContactGraspNetConfig:
     # Grasps need at least this confidence (the package's default).
     threshold: float = 0.5
     # The scene sent: valid points within this horizontal distance of the
-    # object's centre [m] (the bundled scenes are table tops about 1 m across).
-    scene_radius_m: float = 0.3
+    # object's centre [m]. The bundled scenes are table tops about 1 m
+    # across; 0.5 takes in our whole 0.6 m deep table. On Table 2's views
+    # (benchmarks/peers.py) it gave a grasp on 11 of 11 objects, 6 of them
+    # across the object, against 8 and 3 with 0.3.
+    scene_radius_m: float = 0.5
     # The approach is at most this far from straight down [rad].
     max_tilt_rad: float = 0.7
     # A grasp whose fingers reach below the table may back off along its

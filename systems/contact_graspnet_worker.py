@@ -15,7 +15,8 @@ little-endian length, then that many bytes of an ``.npz`` archive.
 - reply: ``poses`` (K, 4, 4) Panda grasp poses in the request's frame [m]
   (x the closing direction, z the approach, origin ``gripper_depth`` =
   0.1034 m behind the contact), ``confidences`` (K,), ``widths_m`` (K,) the
-  predicted opening [m], ``inference_ms`` (); or ``error`` (a string).
+  opening each pose was built with [m], twice its contact's distance from
+  the closing line's middle, ``inference_ms`` (); or ``error`` (a string).
 
 Everything the package prints goes to stderr, so that stdout carries frames
 only. ``--threads N`` sets torch's threads (one is several times faster
@@ -40,10 +41,13 @@ import numpy as np
 
 # The Panda gripper the network was trained for [m].
 GRIPPER_DEPTH_M = 0.1034
-# The forward pass clamps widths to half its ``gripper_width`` argument;
-# 0.16 (its default) keeps the Panda's full 0.08 m opening, where the
-# ``inference`` helper's 0.08 would cut every width at 0.04 m.
-FORWARD_GRIPPER_WIDTH_M = 0.16
+# The width the package's ``inference`` passes to the forward pass, which
+# clamps the predicted width to [-width, width / 2] (here [-0.08, 0.04] m) and
+# builds each pose with its contact half that width from the closing line's
+# middle. (The forward pass's own default, 0.16, lets the widths run to
+# +-0.16 m: on our views most then sit at a clamp, and the poses miss the
+# object by centimetres.)
+FORWARD_GRIPPER_WIDTH_M = 0.08
 # The network sees at most this many points, and grasps from this many.
 MAX_POINTS = 20000
 GRASP_POINTS = 2048
@@ -148,13 +152,19 @@ def infer(model, points: np.ndarray, object_mask: np.ndarray, seed: int,
     batch = torch.zeros(len(cloud), dtype=torch.long)
     with torch.no_grad():
         grasp_points = fps(cloud, batch, GRASP_POINTS / len(cloud))
-        _, poses, logits, widths, _, _ = model(
+        contacts, poses, logits, _, _, _ = model(
             cloud[:, 3:], pcd_poses=cloud, batch=batch, idxs=grasp_points,
             gripper_depth=GRIPPER_DEPTH_M, gripper_width=FORWARD_GRIPPER_WIDTH_M)
     confidences = torch.sigmoid(logits).reshape(-1).numpy()
     confidences = confidences * object_mask[grasp_points.numpy()]
     poses = poses.reshape(-1, 4, 4).numpy().astype(float)
-    widths = widths.reshape(-1).numpy().astype(float)
+    contacts = contacts.reshape(-1, 3).numpy().astype(float)
+    # The opening the pose was built with: its centre between the
+    # fingertips lies half of it from the contact along the closing axis.
+    # (The returned widths are cut at 0, while a pose may have been built
+    # with a negative width, the contact then on the other finger.)
+    fingertips = poses[:, :3, 3] + GRIPPER_DEPTH_M * poses[:, :3, 2]
+    widths = 2.0 * np.abs(np.einsum("ij,ij->i", fingertips - contacts, poses[:, :3, 0]))
     good = np.nonzero(confidences > threshold)[0]
     good = good[np.argsort(-confidences[good], kind="stable")]
     poses = poses[good]

@@ -264,3 +264,22 @@ def observation_from_view(station, context: Context, background, view) -> GraspO
         background_depth=background.depth, mask=np.asarray(mask, bool),
         camera_info=station.camera_info, X_WC=station.X_WC(context) @ X_CCb,
         table_top_z_m=TABLE_TOP_Z_M)
+
+
+def closing_line_depth_m(station, context: Context, X_WG: RigidTransform, opening_m: float,
+                         above_fingertips_m: float = 0.005) -> float:
+    """How deep [m] the line between the pads, ``above_fingertips_m`` above
+    the fingertips of a gripper at ``X_WG``, runs inside the station's object
+    (its true collision geometry at its pose in ``context``): > 0 when it
+    crosses the object, < 0 how far it passes from it (within 5 cm). A
+    measurement against the truth, for tests and benchmarks."""
+    query = station.scene_graph.get_query_output_port().Eval(
+        station.scene_graph.GetMyContextFromRoot(context))
+    object_geometries = set(station.plant.GetCollisionGeometriesForBody(station.object_body))
+    deepest = -math.inf
+    for y in np.linspace(-opening_m / 2, opening_m / 2, 41):
+        p_WQ = X_WG @ np.array([0.0, y, -above_fingertips_m])
+        for distance in query.ComputeSignedDistanceToPoint(p_WQ, threshold=0.05):
+            if distance.id_G in object_geometries:
+                deepest = max(deepest, -distance.distance)
+    return deepest

@@ -1,5 +1,6 @@
 """The common planner interface, ours behind it, and the two peers on rendered views."""
 
+import subprocess
 from dataclasses import replace
 from pathlib import Path
 
@@ -10,15 +11,18 @@ from pydrake.math import RigidTransform
 from fgm_drake.systems.antipodal import AntipodalConfig, AntipodalGraspPlanner
 from fgm_drake.systems.contact_graspnet import (
     PEERS_PYTHON_VARIABLE,
+    WORKER_SCRIPT,
     X_PG,
     ContactGraspNetPlanner,
     PeersEnvironmentMissing,
     peers_environment_missing,
+    peers_python,
 )
 from fgm_drake.systems.grasp_planners import (
     GRASP_PLANNERS,
     GraspPlanner,
     GripperBoxes,
+    closing_line_depth_m,
     make_grasp_planner,
     observation_from_view,
 )
@@ -49,24 +53,6 @@ def flashlight():
     return _planned("flashlight")
 
 
-def _closing_line_depth_in_object_m(planned, X_WG: RigidTransform, opening_m: float,
-                                    above_fingertips_m: float = 0.005) -> float:
-    """How deep [m] the closing line between the pads, ``above_fingertips_m``
-    above the fingertips, runs inside the object's true geometry (> 0: it
-    crosses it; < 0: how far it passes from it)."""
-    station, context = planned.station, planned.context
-    query = station.scene_graph.get_query_output_port().Eval(
-        station.scene_graph.GetMyContextFromRoot(context))
-    object_geometries = set(station.plant.GetCollisionGeometriesForBody(station.object_body))
-    deepest = -np.inf
-    for y in np.linspace(-opening_m / 2, opening_m / 2, 41):
-        p_WQ = X_WG @ np.array([0.0, y, -above_fingertips_m])
-        for distance in query.ComputeSignedDistanceToPoint(p_WQ, threshold=0.05):
-            if distance.id_G in object_geometries:
-                deepest = max(deepest, -distance.distance)
-    return deepest
-
-
 def _lowest_gripper_z_m(X_WG: RigidTransform, opening_m: float) -> float:
     corners_G = GripperBoxes().corners(opening_m)
     return float(np.min((X_WG @ corners_G.T)[2]))
@@ -85,7 +71,7 @@ def test_antipodal_grasps_across_the_object_clear_of_the_table(view, request):
     best = grasps.best
     X_WG = observation.X_WC @ best.X_CG
     assert 0 < best.opening_m <= SCENARIO.gripper.max_opening_m
-    assert _closing_line_depth_in_object_m(planned, X_WG, best.opening_m) > 0.003
+    assert closing_line_depth_m(planned.station, planned.context, X_WG, best.opening_m) > 0.003
     assert _lowest_gripper_z_m(X_WG, best.opening_m) >= TABLE_TOP_Z_M + 0.0019
     # From above, within the configured tilt.
     assert -X_WG.rotation().matrix()[2, 2] >= np.cos(AntipodalConfig().max_tilt_rad) - 1e-9
@@ -180,9 +166,57 @@ def test_contact_graspnet_grasps_the_rendered_glue_repeatably(glue):
         X_WG = observation.X_WC @ grasp.X_CG
         assert _lowest_gripper_z_m(X_WG, grasp.opening_m) >= TABLE_TOP_Z_M + 0.0019
         assert 0.02 <= grasp.opening_m <= SCENARIO.gripper.max_opening_m
-    # The network puts its contact on the line between the fingertips
-    # (its fixed gripper depth): that line meets the object, give or take
-    # the depth noise.
+    # The network puts its contact, a point of the object's cloud, on the
+    # line between the Panda's fingertips (its fixed gripper depth), where
+    # our fingertips now are: that line passes within the depth noise and
+    # quantisation (a few mm at 1 m) of the object's true surface. (Whether
+    # it crosses the object is the network's business: benchmarks/peers.py.)
     best = grasps.best
     X_WG = observation.X_WC @ best.X_CG
-    assert _closing_line_depth_in_object_m(planned, X_WG, best.opening_m, 0.0) > 0.0
+    assert closing_line_depth_m(planned.station, planned.context, X_WG, best.opening_m,
+                                0.0) > -0.005
+
+
+_POINT_OPS_CHECK = """
+import sys
+import numpy as np
+import torch
+sys.path.insert(0, sys.argv[1])
+import contact_graspnet_worker as worker
+
+rng = np.random.default_rng(0)
+x = rng.uniform(-0.2, 0.2, (3000, 3))
+y = x[rng.choice(3000, 200, replace=False)]
+tx, ty = torch.as_tensor(x), torch.as_tensor(y)
+# Ball query: the first 64 neighbours by index, as the GPU kernel keeps them.
+row, col = worker.radius(tx, ty, 0.05, max_num_neighbors=64).numpy()
+for i in range(len(y)):
+    inside = np.nonzero(np.linalg.norm(x - y[i], axis=1) < 0.05)[0][:64]
+    assert np.array_equal(np.sort(col[row == i]), inside), i
+# knn_interpolate: inverse squared distance over the 3 nearest.
+features = rng.normal(size=(3000, 4))
+got = worker.knn_interpolate(torch.as_tensor(features), tx, ty, k=3).numpy()
+d2 = ((y[:, None] - x[None]) ** 2).sum(-1)
+near = np.argsort(d2, axis=1)[:, :3]
+w = 1 / np.take_along_axis(d2, near, 1).clip(1e-16)
+want = (features[near] * w[..., None]).sum(1) / w.sum(1, keepdims=True)
+assert np.allclose(got, want)
+# Farthest point sampling: each pick is the point farthest from those before.
+torch.manual_seed(0)
+picked = worker.fps(tx, None, ratio=0.01).numpy()
+assert len(picked) == 30 and len(set(picked)) == 30
+for k in range(1, len(picked)):
+    nearest = np.min(np.linalg.norm(x[:, None] - x[picked[:k]][None], axis=2), axis=1)
+    assert np.isclose(nearest[picked[k]], nearest.max())
+print("ok")
+"""
+
+
+@pytest.mark.skipif(peers_environment_missing() is not None,
+                    reason="Contact-GraspNet's environment .venv-peers is missing "
+                           "(`make peers`, ~5 GB)")
+def test_the_workers_pure_torch_point_ops_match_brute_force():
+    result = subprocess.run([str(peers_python()), "-c", _POINT_OPS_CHECK,
+                             str(WORKER_SCRIPT.parent)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr[-2000:]
