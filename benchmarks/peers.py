@@ -1,8 +1,9 @@
 """Our planner and its peers on the same rendered views: found, score, planning time.
 
 For each object of the scenario (Table 2's by default) one view is rendered
-from the first trial's draw (``plan_view``: the trial's pose, depth noise
-and calibration error), and every planner plans on the same observation
+from the first trial's draw (``setup_trial``: the trial's pose, the object
+let settle, depth noise and calibration error, the view the trial plans
+on), and every planner plans on the same observation
 (:func:`fgm_drake.systems.grasp_planners.make_grasp_planner`): ``fgm``,
 ``antipodal`` and, where ``make peers`` built its environment,
 ``contact_graspnet``. Each plans ``--repeats`` times; the time is the median.
@@ -29,10 +30,11 @@ from fgm_drake.systems.contact_graspnet import peers_environment_missing  # noqa
 from fgm_drake.systems.grasp_planners import (  # noqa: E402
     closing_line_depth_m,
     make_grasp_planner,
-    observation_from_view,
+    observation_from_setup,
 )
 from fgm_drake.systems.scenario import load_scenario  # noqa: E402
-from fgm_drake.systems.show import plan_view  # noqa: E402
+from fgm_drake.systems.station import MakeGraspStation  # noqa: E402
+from fgm_drake.systems.trials import TrialSpec, setup_trial  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -67,10 +69,9 @@ def main() -> None:
     try:
         for name in objects:
             index = labels.index(name)
-            planned = plan_view(scenario, scenario.objects[index], object_index=index, trial=0,
-                                labels=False)
-            observation = observation_from_view(planned.station, planned.context,
-                                                planned.background, planned.view)
+            planned = setup_trial(MakeGraspStation(scenario, scenario.objects[index]),
+                                  TrialSpec(name, index, 0))
+            observation = observation_from_setup(planned)
             row = [name]
             for planner_name, planner in made.items():
                 answers = [planner.plan(observation) for _ in range(args.repeats)]
@@ -102,7 +103,8 @@ def main() -> None:
     for planner_name in planners:
         columns += [f"{planner_name} found", f"{planner_name} score", f"{planner_name} ms"]
     text = header(f"Peers on the same views ({args.name}, first trial's draw)") + (
-        "- one rendered view per object (Kinect depth noise on); every planner on the same "
+        "- one rendered view per object, the first trial's (settled, Kinect depth noise on); "
+        "every planner on the same "
         "observation (our segmenter's mask, the believed camera pose); planning ms the median "
         f"of {args.repeats} plans (Contact-GraspNet: the worker's round trip, model loaded "
         "beforehand; torch on 1 thread).\n"

@@ -91,6 +91,7 @@ _EXPORTS = {
     "GRASP_PLANNERS": "grasp_planners",
     "make_grasp_planner": "grasp_planners",
     "observation_from_view": "grasp_planners",
+    "observation_from_setup": "grasp_planners",
     "AntipodalGraspPlanner": "antipodal",
     "AntipodalConfig": "antipodal",
     "ContactGraspNetPlanner": "contact_graspnet",

@@ -35,13 +35,16 @@ from pydrake.systems.sensors import CameraInfo
 
 from fgm_drake.camera import back_project_pixels, valid_depth
 from fgm_drake.config import GripperSpec, PlannerConfig
-from fgm_drake.models.generate_models import PAD_SIZE, PAD_Z0, PALM_SIZE, TOOL_Z
+from fgm_drake.models.dimensions import PAD_SIZE_M, PAD_Z0_M, PALM_SIZE_M, TABLE_TOP_Z_M
 from fgm_drake.planner import GraspPlan, plan_grasp
 from fgm_drake.systems.perception import correct_with_support_plane, intrinsics_from_camera_info
+from fgm_drake.systems.planner_names import PLANNERS
 from fgm_drake.systems.scenario import Scenario
 
-# Every planner make_grasp_planner knows, ours first.
-GRASP_PLANNERS = ("fgm", "single_gaussian", "exhaustive", "antipodal", "contact_graspnet")
+# Every planner make_grasp_planner knows: ours (the trials' PLANNERS), then the peers.
+GRASP_PLANNERS = (*PLANNERS, "antipodal", "contact_graspnet")
+# The fingertips in the gripper base frame [m] (models/baxter_like: the tool frame G).
+_TOOL_Z_M = PAD_Z0_M + PAD_SIZE_M[2]
 
 
 @dataclass(frozen=True)
@@ -119,14 +122,14 @@ class GraspPlanner(Protocol):
 @dataclass(frozen=True)
 class GripperBoxes:
     """Our gripper's pads and palm as boxes in the tool frame G [m]
-    (``models/generate_models.py``): pads 9 cm long ending at the fingertips
+    (``models/dimensions.py``): pads 9 cm long ending at the fingertips
     (z = 0), the palm above them, at ``opening_m`` between the pads."""
 
-    pad_half_width_m: float = PAD_SIZE[0] / 2
-    pad_thickness_m: float = PAD_SIZE[1]
-    pad_top_z_m: float = PAD_Z0 - TOOL_Z
-    palm_half_size_m: tuple[float, float] = (PALM_SIZE[0] / 2, PALM_SIZE[1] / 2)
-    palm_z_m: tuple[float, float] = (-TOOL_Z, PALM_SIZE[2] - TOOL_Z)
+    pad_half_width_m: float = PAD_SIZE_M[0] / 2
+    pad_thickness_m: float = PAD_SIZE_M[1]
+    pad_top_z_m: float = PAD_Z0_M - _TOOL_Z_M
+    palm_half_size_m: tuple[float, float] = (PALM_SIZE_M[0] / 2, PALM_SIZE_M[1] / 2)
+    palm_z_m: tuple[float, float] = (-_TOOL_Z_M, PALM_SIZE_M[2] - _TOOL_Z_M)
 
     def boxes(self, opening_m: float) -> np.ndarray:
         """(3, 2, 3): lower and upper corners of the +y pad, the -y pad and
@@ -251,19 +254,23 @@ def make_grasp_planner(name: str, scenario: Scenario) -> GraspPlanner:
 
 def observation_from_view(station, context: Context, background, view) -> GraspObservation:
     """The observation of a station after ``capture_background`` and
-    ``capture`` (as :func:`fgm_drake.systems.show.plan_view` leaves it):
+    ``capture`` (as :func:`fgm_drake.systems.trials.setup_trial` leaves it):
     the station segmenter's mask, and the camera pose as the robot believes
     it (the true pose times the trial's calibration error)."""
-    from fgm_drake.systems.station import TABLE_TOP_Z_M
-
-    mask = station.diagram.GetOutputPort("mask").Eval(context)
     to_pose = station.to_gripper_pose
     X_CCb = to_pose.calibration_error(to_pose.GetMyContextFromRoot(context))
     return GraspObservation(
         color=view.color, depth=view.depth, background_color=background.color,
-        background_depth=background.depth, mask=np.asarray(mask, bool),
+        background_depth=background.depth,
+        mask=np.asarray(station.port("segmenter.mask").Eval(context), bool),
         camera_info=station.camera_info, X_WC=station.X_WC(context) @ X_CCb,
         table_top_z_m=TABLE_TOP_Z_M)
+
+
+def observation_from_setup(setup) -> GraspObservation:
+    """The observation of a :class:`fgm_drake.systems.trials.TrialSetup`:
+    the views every planner of that trial plans on."""
+    return observation_from_view(setup.station, setup.context, setup.background, setup.view)
 
 
 def closing_line_depth_m(station, context: Context, X_WG: RigidTransform, opening_m: float,
@@ -275,7 +282,7 @@ def closing_line_depth_m(station, context: Context, X_WG: RigidTransform, openin
     measurement against the truth, for tests and benchmarks."""
     query = station.scene_graph.get_query_output_port().Eval(
         station.scene_graph.GetMyContextFromRoot(context))
-    object_geometries = set(station.plant.GetCollisionGeometriesForBody(station.object_body))
+    object_geometries = set(station.plant.GetCollisionGeometriesForBody(station.object.body))
     deepest = -math.inf
     for y in np.linspace(-opening_m / 2, opening_m / 2, 41):
         p_WQ = X_WG @ np.array([0.0, y, -above_fingertips_m])

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform
 
+from fgm_drake.models.dimensions import TABLE_TOP_Z_M
 from fgm_drake.systems.antipodal import AntipodalConfig, AntipodalGraspPlanner
 from fgm_drake.systems.contact_graspnet import (
     PEERS_PYTHON_VARIABLE,
@@ -24,23 +25,23 @@ from fgm_drake.systems.grasp_planners import (
     GripperBoxes,
     closing_line_depth_m,
     make_grasp_planner,
-    observation_from_view,
+    observation_from_setup,
 )
 from fgm_drake.systems.scenario import load_scenario
-from fgm_drake.systems.show import plan_view
-from fgm_drake.systems.station import TABLE_TOP_Z_M
+from fgm_drake.systems.station import MakeGraspStation
+from fgm_drake.systems.trials import TrialSpec, setup_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = load_scenario(ROOT / "scenarios" / "paper.yaml", "table2")
 
 
 def _planned(name: str, trial: int = 0):
+    """The first trial's views of ``name`` (no physics: placed, not settled)
+    and their observation."""
     index = SCENARIO.object_labels().index(name)
-    planned = plan_view(SCENARIO, SCENARIO.objects[index], object_index=index, trial=trial,
-                        labels=False)
-    observation = observation_from_view(planned.station, planned.context, planned.background,
-                                        planned.view)
-    return planned, observation
+    setup = setup_trial(MakeGraspStation(SCENARIO, SCENARIO.objects[index]),
+                        TrialSpec(name, index, trial), simulate=False)
+    return setup, observation_from_setup(setup)
 
 
 @pytest.fixture(scope="module")
@@ -102,7 +103,7 @@ def test_fgm_behind_the_interface_gives_the_station_target(glue):
     assert grasps.found and grasps.details.grasp is not None
     assert grasps.best.score == pytest.approx(plan.grasp.candidate.quality)
     assert grasps.best.opening_m == pytest.approx(plan.grasp.opening_m)
-    X_WG = planned.station.diagram.GetOutputPort("X_WG").Eval(planned.context)
+    X_WG = planned.station.X_WG(planned.context)
     np.testing.assert_allclose((observation.X_WC @ grasps.best.X_CG).GetAsMatrix4(),
                                X_WG.GetAsMatrix4(), atol=1e-12)
     assert grasps.planning_ms == pytest.approx(grasps.details.timing_ms["total"])
