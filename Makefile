@@ -13,12 +13,13 @@ PYTHON312 := $(shell for p in python3.12 $$(pyenv root 2>/dev/null)/versions/3.1
 
 .PHONY: demo test lint bench peers clean
 
-$(VENV)/bin/python:
+# Both virtual environments (.venv and the peers' .venv-peers).
+%/bin/python:
 	@if [ -z "$(PYTHON312)" ]; then \
 		echo "error: Python 3.12 not found; install it (e.g. 'pyenv install 3.12') - drake 1.58 needs it"; \
 		exit 1; fi
-	"$(PYTHON312)" -m venv $(VENV)
-	$(VENV)/bin/python -m pip install --quiet --upgrade pip
+	"$(PYTHON312)" -m venv $*
+	$*/bin/python -m pip install --quiet --upgrade pip
 
 $(STAMP): pyproject.toml | $(VENV)/bin/python
 	$(VENV)/bin/python -m pip install --quiet -e '.[dev]'
@@ -44,19 +45,13 @@ bench: $(STAMP)
 # never needs it. cgn-pytorch pins dozens of old exact versions, so it goes in
 # with --no-deps beside only what its inference imports; its point-cloud ops
 # (fps, radius, knn) come from our pure-torch versions at load time
-# (systems/contact_graspnet_worker.py), as pyg-lib is not on PyPI.
+# (systems/contact_graspnet_worker.py), as pyg-lib is not on PyPI. torch and
+# torch-geometric are pinned to the versions the worker was measured with.
 PEERS_VENV := .venv-peers
 PEERS_STAMP := $(PEERS_VENV)/.installed-stamp
 
-$(PEERS_VENV)/bin/python:
-	@if [ -z "$(PYTHON312)" ]; then \
-		echo "error: Python 3.12 not found; install it (e.g. 'pyenv install 3.12')"; \
-		exit 1; fi
-	"$(PYTHON312)" -m venv $(PEERS_VENV)
-	$(PEERS_VENV)/bin/python -m pip install --quiet --upgrade pip
-
 $(PEERS_STAMP): | $(PEERS_VENV)/bin/python
-	$(PEERS_VENV)/bin/python -m pip install --quiet torch torch-geometric numpy scipy pyyaml \
+	$(PEERS_VENV)/bin/python -m pip install --quiet torch==2.14.1 torch-geometric==2.8.1 numpy scipy pyyaml \
 		trimesh tqdm importlib_resources meshcat
 	$(PEERS_VENV)/bin/python -m pip install --quiet --no-deps cgn-pytorch==0.4.3
 	@touch $(PEERS_STAMP)

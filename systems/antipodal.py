@@ -28,6 +28,7 @@ from fgm_drake.systems.grasp_planners import (
     GraspObservation,
     GripperBoxes,
     RankedGrasps,
+    no_object_in_view,
     object_points_C,
 )
 
@@ -103,11 +104,9 @@ class AntipodalGraspPlanner:
         self._boxes = GripperBoxes()
 
     def plan(self, observation: GraspObservation) -> RankedGrasps:
-        start = time.perf_counter()
-        config = self._config
-        if not observation.mask.any():
-            return RankedGrasps(planning_ms=(time.perf_counter() - start) * 1e3,
-                                reason="no object in view: the mask is empty")
+        start, config = time.perf_counter(), self._config
+        if (empty := no_object_in_view(observation, start)) is not None:
+            return empty
         cloud = object_cloud_W(observation, config)
         p_W, n_W = cloud.xyzs().T.copy(), cloud.normals().T.copy()
         if len(p_W) < config.normal_neighbours:

@@ -40,6 +40,7 @@ from fgm_drake.systems.grasp_planners import (
     GraspObservation,
     GripperBoxes,
     RankedGrasps,
+    no_object_in_view,
 )
 from fgm_drake.systems.perception import intrinsics_from_camera_info
 
@@ -245,11 +246,9 @@ class ContactGraspNetPlanner:
         self._worker: ContactGraspNetWorker | None = None
 
     def plan(self, observation: GraspObservation) -> RankedGrasps:
-        start = time.perf_counter()
-        config = self._config
-        if not observation.mask.any():
-            return RankedGrasps(planning_ms=(time.perf_counter() - start) * 1e3,
-                                reason="no object in view: the mask is empty")
+        start, config = time.perf_counter(), self._config
+        if (empty := no_object_in_view(observation, start)) is not None:
+            return empty
         if self._worker is None:
             self._worker = ContactGraspNetWorker(config)
             start = time.perf_counter()  # loading the model is not planning

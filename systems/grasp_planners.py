@@ -179,6 +179,17 @@ def object_points_C(observation: GraspObservation) -> np.ndarray:
     return back_project_pixels(uv, observation.depth[v, u], intrinsics)
 
 
+def no_object_in_view(observation: GraspObservation, start_s: float,
+                      min_pixels: int = 1) -> RankedGrasps | None:
+    """The empty answer when the mask has fewer than ``min_pixels`` pixels,
+    timed from ``start_s`` (``time.perf_counter()``); None when there is an
+    object to plan on."""
+    if np.count_nonzero(observation.mask) >= min_pixels:
+        return None
+    return RankedGrasps(planning_ms=(time.perf_counter() - start_s) * 1e3,
+                        reason="no object in view: the mask is empty")
+
+
 class FgmGraspPlanner:
     """Our planner behind the common interface: the core's ``plan_grasp`` on
     the observation's mask and depth, its grasp turned into ``X_CG`` as
@@ -199,11 +210,11 @@ class FgmGraspPlanner:
         self._correct_with_table = correct_with_table
 
     def plan(self, observation: GraspObservation) -> RankedGrasps:
-        start = time.perf_counter()
-        if np.count_nonzero(observation.mask) < self._config.min_object_area_px:
-            return RankedGrasps(planning_ms=(time.perf_counter() - start) * 1e3,
-                                reason="no object in view: the mask is empty",
-                                details=GraspPlan.nothing("no object in view: the mask is empty"))
+        empty = no_object_in_view(observation, time.perf_counter(),
+                                  self._config.min_object_area_px)
+        if empty is not None:
+            empty.details = GraspPlan.nothing(empty.reason)
+            return empty
         plan = plan_grasp(observation.mask, observation.depth,
                           intrinsics_from_camera_info(observation.camera_info),
                           self._gripper, self._config)
