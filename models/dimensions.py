@@ -23,7 +23,10 @@ TABLE_TOP_Y_M = (TABLE_WELD_XYZ[1] - TABLE_TOP_SIZE_M[1] / 2,
 # top beside the object region on the left arm's side (+y): outside x
 # 0.51-0.81 m, y 0.455-0.705 m, 5.5 cm from the object region's edge (y 0.4 m).
 BIN_OUTER_SIZE_M = (0.30, 0.25, 0.10)  # x, y, z outside
-BIN_WALL_M = 0.004                     # wall and floor thickness
+BIN_WALL_M = 0.01                      # wall thickness
+# A floor thick enough that a thin object dropped in cannot pass through it
+# in one 4 ms time step (a pen through a 4 mm floor was flung out).
+BIN_FLOOR_M = 0.02
 BIN_WELD_XYZ = (0.66, 0.58, TABLE_TOP_Z_M)
 
 # The parallel gripper (models/baxter_like/baxter_like.sdf), in its base frame.

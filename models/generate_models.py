@@ -8,6 +8,7 @@ Writes:
     models/baxter_like/baxter_like.sdf   Baxter-like robot (left arm + gripper)
     models/table/table.sdf               the table
     models/bin/bin.sdf                   the bin cleared objects go into
+    models/floor/floor.sdf               the floor under the table
     models/objects/<name>.sdf            the 13 objects of the paper
     models/objects/objects.yaml          object list (mass, size, colour, ...)
     models/README.md                     summary of the models
@@ -38,6 +39,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from dimensions import (  # noqa: E402
     BIN_OUTER_SIZE_M,
+    BIN_FLOOR_M,
     BIN_WALL_M,
     BIN_WELD_XYZ,
     FINGER_SPEED_LIMIT_M_PER_S,
@@ -768,7 +770,13 @@ def table_sdf():
 
 BIN_OUTER_SIZE = BIN_OUTER_SIZE_M
 BIN_WALL = BIN_WALL_M
+BIN_FLOOR = BIN_FLOOR_M
 BIN_COLOUR = (0.20, 0.42, 0.30, 1.0)  # dark green plastic
+# What objects land on when dropped: the bin and the floor are compliant.
+# Our objects are rigid, so against a rigid surface a falling 12 g pen had
+# only point contact (1e5 N/m, stiffer than a 4 ms step can follow) and
+# was flung out of the bin in 2 of 12 drops.
+SOFT_SURFACE_HYDRO = {"modulus": 1.0e7, "dissipation": 2.0}
 BIN_MASS = 0.6
 # The intended weld, BIN_WELD_XYZ (models/dimensions.py): 15 cm from the
 # largest object centre the scenarios draw (y 0.30 m), within the left arm's
@@ -776,17 +784,17 @@ BIN_MASS = 0.6
 
 def bin_pieces():
     sx, sy, sz = BIN_OUTER_SIZE
-    t = BIN_WALL
-    wall = {"rgba": BIN_COLOUR, "mu": 0.6, "hydro": "rigid",
+    t, f = BIN_WALL, BIN_FLOOR
+    wall = {"rgba": BIN_COLOUR, "mu": 0.6, "hydro": SOFT_SURFACE_HYDRO,
             "stiffness": POINT_STIFFNESS, "dissipation": POINT_DISSIPATION}
-    h = sz - t  # walls stand on the floor plate
+    h = sz - f  # walls stand on the floor plate
     return [
-        Piece("floor", ("box", (sx, sy, t)), (0, 0, t / 2), **wall),
-        Piece("wall_front", ("box", (t, sy, h)), (-(sx - t) / 2, 0, t + h / 2), **wall),
-        Piece("wall_back", ("box", (t, sy, h)), ((sx - t) / 2, 0, t + h / 2), **wall),
-        Piece("wall_right", ("box", (sx - 2 * t, t, h)), (0, -(sy - t) / 2, t + h / 2),
+        Piece("floor", ("box", (sx, sy, f)), (0, 0, f / 2), **wall),
+        Piece("wall_front", ("box", (t, sy, h)), (-(sx - t) / 2, 0, f + h / 2), **wall),
+        Piece("wall_back", ("box", (t, sy, h)), ((sx - t) / 2, 0, f + h / 2), **wall),
+        Piece("wall_right", ("box", (sx - 2 * t, t, h)), (0, -(sy - t) / 2, f + h / 2),
               **wall),
-        Piece("wall_left", ("box", (sx - 2 * t, t, h)), (0, (sy - t) / 2, t + h / 2),
+        Piece("wall_left", ("box", (sx - 2 * t, t, h)), (0, (sy - t) / 2, f + h / 2),
               **wall),
     ]
 
@@ -797,9 +805,10 @@ def bin_sdf():
     out = HEADER
     out += f"""<!--
   bin: a box open at the top that cleared objects are dropped into.
-  Outside {fmt(sx)} m (x) x {fmt(sy)} m (y) x {fmt(sz)} m (z), walls and floor
-  {fmt(t)} m thick (inside {fmt(sx - 2 * t)} x {fmt(sy - 2 * t)} x {fmt(sz - t)} m),
-  rigid hydroelastic collision, friction 0.6.
+  Outside {fmt(sx)} m (x) x {fmt(sy)} m (y) x {fmt(sz)} m (z), walls
+  {fmt(t)} m thick, floor {fmt(BIN_FLOOR)} m (inside {fmt(sx - 2 * t)} x {fmt(sy - 2 * t)} x
+  {fmt(sz - BIN_FLOOR)} m),
+  compliant hydroelastic collision ({SOFT_SURFACE_HYDRO['modulus']:.0e} Pa), friction 0.6.
 
   Model origin: centre of the bottom face. Frames `bin_floor_center`
   (centre of the inside floor, z up) and `bin_opening_center` (centre of
@@ -817,7 +826,7 @@ def bin_sdf():
     out += '  <model name="bin">\n'
     out += link_xml("bin", bin_pieces(), BIN_MASS)
     out += ('    <frame name="bin_floor_center" attached_to="bin">\n'
-            f'      <pose relative_to="bin">0 0 {fmt(t)} 0 0 0</pose>\n'
+            f'      <pose relative_to="bin">0 0 {fmt(BIN_FLOOR)} 0 0 0</pose>\n'
             "    </frame>\n"
             '    <frame name="bin_opening_center" attached_to="bin">\n'
             f'      <pose relative_to="bin">0 0 {fmt(sz)} 0 0 0</pose>\n'
@@ -1287,7 +1296,7 @@ translation(0.75, 0.20, 0)`, i.e. top x 0.45 .. 1.05 m, y -0.40 .. 0.80 m.
 ## bin/bin.sdf
 
 Model `bin`, link `bin`: a box open at the top, {fmt(BIN_OUTER_SIZE[0])} m (x) x
-{fmt(BIN_OUTER_SIZE[1])} m (y) x {fmt(BIN_OUTER_SIZE[2])} m outside, walls and floor {fmt(BIN_WALL)} m,
+{fmt(BIN_OUTER_SIZE[1])} m (y) x {fmt(BIN_OUTER_SIZE[2])} m outside, walls {fmt(BIN_WALL)} m, floor {fmt(BIN_FLOOR)} m,
 dark green {rgba_hex(BIN_COLOUR)}, rigid hydroelastic, friction 0.6. Origin at the centre of the
 bottom face; frames `bin_floor_center` and `bin_opening_center` (the open
 top, at the rim). Weld it; intended weld `X_W_bin = translation({fmts(BIN_WELD_XYZ).replace(" ", ", ")})`:
@@ -1312,11 +1321,41 @@ friction: take such objects near their centre of mass.
 """
 
 
+# ----------------------------------------------------------------------------
+# The floor, for scenes where objects may fall off the table.
+# ----------------------------------------------------------------------------
+
+FLOOR_SIZE = (4.0, 4.0, 0.10)
+FLOOR_COLOUR = (0.45, 0.45, 0.47, 1.0)
+
+
+def floor_sdf():
+    sx, sy, sz = FLOOR_SIZE
+    piece = Piece("floor", ("box", FLOOR_SIZE), (0, 0, -sz / 2), rgba=FLOOR_COLOUR, mu=0.8,
+                  hydro=SOFT_SURFACE_HYDRO, stiffness=POINT_STIFFNESS,
+                  dissipation=POINT_DISSIPATION)
+    out = HEADER
+    out += f"""<!--
+  floor: a grey slab {fmt(sx)} m x {fmt(sy)} m, its top at the model origin,
+  compliant hydroelastic collision ({SOFT_SURFACE_HYDRO['modulus']:.0e} Pa), friction 0.8. Weld it
+  (link `floor`) at the
+  world origin: an object knocked off the table lands on it instead of
+  falling without end.
+-->
+"""
+    out += '<sdf version="1.10" xmlns:drake="http://drake.mit.edu">\n'
+    out += '  <model name="floor">\n'
+    out += link_xml("floor", [piece], 100.0)
+    out += "  </model>\n</sdf>\n"
+    return out
+
+
 def build_all():
     files = {
         "baxter_like/baxter_like.sdf": robot_sdf(),
         "table/table.sdf": table_sdf(),
         "bin/bin.sdf": bin_sdf(),
+        "floor/floor.sdf": floor_sdf(),
     }
     objects, rows = build_objects()
     files.update(objects)

@@ -113,3 +113,36 @@ table2_calibration_error_corrected:
     translation_sigma_m: 0.005
     rotation_sigma_deg: 1.0
     correction: table_plane
+
+# Clearing a cluttered table (not in the paper): 25 scenes, each 4 Table 2
+# objects placed apart at once; the robot picks them one by one into the
+# bin beside the object region (systems/clutter.py).
+clutter:
+  <<: *setup
+  objects: [tape, screwdriver, glue, mouse, pliers, scissors, stapler, flashlight, clip, pen,
+            wrench]
+  objects_per_scene: 4
+  scenes: 25
+  placement:
+    # The left arm's whole object region, less the table's edge and the bin.
+    x_m: [0.56, 0.80]
+    y_m: [0.0, 0.32]
+    yaw_deg: [-180, 180]
+  control:
+    # Each pick is judged by where the object lands: no 3 s hold.
+    hold_duration_s: 0.5
+  directives:
+  - add_model: {name: baxter_like, file: package://fgm_drake_models/baxter_like/baxter_like.sdf}
+  - add_weld: {parent: world, child: baxter_like::base}
+  - add_model: {name: table, file: package://fgm_drake_models/table/table.sdf}
+  - add_weld:
+      parent: world
+      child: table::table
+      X_PC: {translation: [0.75, 0.20, 0.0]}
+  - add_model: {name: bin, file: package://fgm_drake_models/bin/bin.sdf}
+  - add_weld:
+      parent: world
+      child: bin::bin
+      X_PC: {translation: [0.66, 0.58, 0.76]}
+  - add_model: {name: floor, file: package://fgm_drake_models/floor/floor.sdf}
+  - add_weld: {parent: world, child: floor::floor}

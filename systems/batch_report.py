@@ -15,6 +15,12 @@ from pathlib import Path
 
 from fgm_drake.report import markdown_table
 from fgm_drake.report_page import write_report_page
+from fgm_drake.systems.clutter import (
+    clearing_summary,
+    clearing_table,
+    is_scene_record,
+    pick_outcome_table,
+)
 from fgm_drake.systems.planner_names import PLANNERS
 from fgm_drake.systems.trials import OUTCOMES
 
@@ -202,6 +208,8 @@ def write_report(records: list[dict], output: Path) -> tuple[Path, Path, list[Pa
     """Writes ``summary.md``, ``summary.csv``, the plots and the report page
     ``index.html`` into ``output``; returns their paths (summary.md,
     summary.csv, the plots, the page)."""
+    if records and all(is_scene_record(r) for r in records):
+        return _write_clearing_report(records, output)
     summary_md, summary_csv = write_summary(records, output)
     plots = write_plots(records, output)
     report = write_report_page(
@@ -212,3 +220,20 @@ def write_report(records: list[dict], output: Path) -> tuple[Path, Path, list[Pa
         plots=plots)
     return summary_md, summary_csv, plots, report
 
+
+def _write_clearing_report(records: list[dict], output: Path) -> tuple[Path, Path, list[Path],
+                                                                          Path]:
+    """The report of a clutter batch (scene records, systems/clutter.py)."""
+    summary_md, summary_csv = output / "summary.md", output / "summary.csv"
+    summary_md.write_text(clearing_summary(records))
+    columns, rows = clearing_table(records)
+    with summary_csv.open("w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(columns)
+        writer.writerows(rows)
+    report = write_report_page(
+        output, records, title=f"Clearing a cluttered table: {output.name}",
+        tables=[("Objects cleared", columns, rows), ("Picks by outcome",
+                                                      *pick_outcome_table(records))],
+        plots=[])
+    return summary_md, summary_csv, [], report

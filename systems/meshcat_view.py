@@ -45,8 +45,8 @@ def draw_frustum(meshcat: Meshcat, station: GraspStation, X_WC: RigidTransform) 
     info = station.camera_info
     corners = np.array([[0, 0], [info.width(), 0], [info.width(), info.height()],
                         [0, info.height()]], float)
-    k = intrinsics_from_camera_info(info)
-    far = k.rays(corners) * _FRUSTUM_DEPTH_M
+    intrinsics = intrinsics_from_camera_info(info)
+    far = intrinsics.rays(corners) * _FRUSTUM_DEPTH_M
     origin = np.repeat(X_WC.translation()[:, None], 4, axis=1)
     far_W = _to_world(X_WC, far)
     meshcat.SetLineSegments(f"{ROOT}/camera/rays", origin, far_W, 1.0, Rgba(0.2, 0.2, 0.2, 1))
@@ -58,8 +58,8 @@ def draw_point_cloud(meshcat: Meshcat, station: GraspStation, view: CapturedView
                      mask: np.ndarray, X_WC: RigidTransform) -> None:
     """The camera's points within ``_CLOUD_RADIUS_M`` of the segmented
     object, in their image colours; the object's own points all of them."""
-    k = intrinsics_from_camera_info(station.camera_info)
-    points, valid = back_project(view.depth, k)
+    intrinsics = intrinsics_from_camera_info(station.camera_info)
+    points, valid = back_project(view.depth, intrinsics)
     if mask.any() and (valid & mask).any():
         centre = np.median(points[valid & mask], axis=0)
         near = np.linalg.norm(np.where(valid[..., None], points, np.inf) - centre, axis=2)
@@ -77,8 +77,8 @@ def draw_point_cloud(meshcat: Meshcat, station: GraspStation, view: CapturedView
 
 def _pixels_to_world(plan: GraspPlan, station: GraspStation, uv: np.ndarray, height_m: float,
                      X_WC: RigidTransform) -> np.ndarray:
-    k = intrinsics_from_camera_info(station.camera_info)
-    p_C = plan.support_plane.intersect(uv, height_m, k)
+    intrinsics = intrinsics_from_camera_info(station.camera_info)
+    p_C = plan.support_plane.intersect(uv, height_m, intrinsics)
     return _to_world(X_WC, p_C)
 
 

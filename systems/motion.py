@@ -263,28 +263,45 @@ class CarryMotion:
     home_s: float
 
 
-def plan_carry(plant: MultibodyPlant, q_start: np.ndarray, X_WDrop: RigidTransform,
-               q_home: np.ndarray, control: RobotControl) -> CarryMotion:
-    """Carries what the closed gripper holds from ``q_start`` (9,) to the
-    tool pose ``X_WDrop`` (the gripper keeps its fingers' positions), opens
-    the fingers to ``q_home``'s there and goes to ``q_home`` (9,).
+def plan_carry(plant: MultibodyPlant, q_start: np.ndarray, X_WOver: RigidTransform,
+               X_WRelease: RigidTransform, q_home: np.ndarray,
+               control: RobotControl) -> CarryMotion:
+    """Carries what the closed gripper holds from ``q_start`` (9,) straight
+    up to the height of the tool pose ``X_WOver``, across to it, straight
+    down to ``X_WRelease``, opens the fingers to ``q_home``'s there and goes
+    to ``q_home`` (9,). The fingers are commanded closed (0) until the
+    release: the squeeze on the object is the PD actuators' pull towards a
+    closed gripper the object keeps open.
 
     Raises
     ------
     Unreachable
-        When IK finds no configuration at ``X_WDrop``.
+        Naming the pose IK could not reach.
     """
     fingers = float(np.mean(q_start[7:9]))
-    q_drop = _solve_ik(plant, X_WDrop, q_start, fingers)
-    if q_drop is None:
-        raise Unreachable(f"no IK solution for the drop pose at {X_WDrop.translation()}")
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q_start)
+    X_WStart = plant.GetFrameByName(TOOL_FRAME).CalcPoseInWorld(context)
+    p_up = X_WStart.translation().copy()
+    p_up[2] = max(p_up[2], X_WOver.translation()[2])
+    up = _straight_line(plant, X_WStart, RigidTransform(X_WStart.rotation(), p_up), q_start,
+                        fingers)
+    if up is None:
+        raise Unreachable(f"no IK solution on the way up to {p_up}")
+    q_over = _solve_ik(plant, X_WOver, up[-1], fingers)
+    if q_over is None:
+        raise Unreachable(f"no IK solution for the pose over the bin at {X_WOver.translation()}")
+    down = _straight_line(plant, X_WOver, X_WRelease, q_over, fingers)
+    if down is None:
+        raise Unreachable(f"no IK solution on the way down to {X_WRelease.translation()}")
+    q_start, q_up, q_over, q_release = (_with_fingers(q, 0.0)
+                                        for q in (q_start, up[-1], q_over, down[-1]))
     transfer_limits, limits = _speed_limits(plant, control)
-    opened = _with_fingers(q_drop, float(q_home[7]))
-    times = [0.0, _segment_time(q_start, q_drop, transfer_limits, _MIN_TRANSFER_S)]
-    over_bin = times[-1]
-    times.append(times[-1] + _segment_time(q_drop, opened, limits, _MIN_SEGMENT_S))
-    released = times[-1]
-    times.append(times[-1] + _segment_time(opened, q_home, transfer_limits, _MIN_RETURN_S))
-    trajectory = PiecewisePolynomial.CubicShapePreserving(
-        times, np.column_stack([q_start, q_drop, opened, q_home]), True)
-    return CarryMotion(trajectory, over_bin, released, times[-1])
+    opened = _with_fingers(q_release, float(q_home[7]))
+    knots = [q_start, q_up, q_over, q_release, opened, q_home]
+    minimums = [_MIN_LIFT_S, _MIN_TRANSFER_S, _MIN_DESCENT_S, _MIN_SEGMENT_S, _MIN_RETURN_S]
+    times = [0.0]
+    for a, b, minimum in zip(knots[:-1], knots[1:], minimums, strict=True):
+        times.append(times[-1] + _segment_time(a, b, limits, minimum))
+    trajectory = PiecewisePolynomial.CubicShapePreserving(times, np.column_stack(knots), True)
+    return CarryMotion(trajectory, over_bin_s=times[3], released_s=times[4], home_s=times[5])

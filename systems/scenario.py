@@ -37,6 +37,7 @@ ROBOT_MODEL = "baxter_like"
 ROBOT_URL = f"package://{PACKAGE_NAME}/baxter_like/baxter_like.sdf"
 TABLE_URL = f"package://{PACKAGE_NAME}/table/table.sdf"
 BIN_URL = f"package://{PACKAGE_NAME}/bin/bin.sdf"
+FLOOR_URL = f"package://{PACKAGE_NAME}/floor/floor.sdf"
 
 
 def _model(name: str, url: str, parent: str, child: str,
@@ -56,9 +57,11 @@ def robot_and_table() -> list[ModelDirective]:
             + _model("table", TABLE_URL, "world", "table", TABLE_WELD_XYZ))
 
 
-def robot_table_and_bin() -> list[ModelDirective]:
-    """The default world and the bin cleared objects go into, on the table."""
-    return robot_and_table() + _model("bin", BIN_URL, "world", "bin", BIN_WELD_XYZ)
+def clearing_world() -> list[ModelDirective]:
+    """The default world, the bin cleared objects go into (on the table)
+    and the floor (objects knocked off the table land on it)."""
+    return (robot_and_table() + _model("bin", BIN_URL, "world", "bin", BIN_WELD_XYZ)
+            + _model("floor", FLOOR_URL, "world", "floor"))
 
 
 def _kinect_camera() -> CameraConfig:

@@ -46,6 +46,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from fgm_drake.models.dimensions import (
+    BIN_FLOOR_M,
     BIN_OUTER_SIZE_M,
     BIN_WALL_M,
     BIN_WELD_XYZ,
@@ -889,9 +890,10 @@ def test_top_down_grasp_poses_are_reachable(robot, xy):
 # --------------------------------------------------------------------------
 
 # The facts of the bin (models/dimensions.py): a box open at the top,
-# 0.30 x 0.25 x 0.10 m outside, 4 mm walls and floor.
+# 0.30 x 0.25 x 0.10 m outside, 1 cm walls, a 2 cm floor.
 BIN_OUTER = np.array(BIN_OUTER_SIZE_M)
 BIN_WALL = BIN_WALL_M
+BIN_FLOOR = BIN_FLOOR_M
 # The intended weld (documented in bin.sdf): on the table beside the
 # object region.
 X_W_BIN = RigidTransform(list(BIN_WELD_XYZ))
@@ -928,7 +930,7 @@ def test_bin_is_a_welded_open_box_beside_the_object_region():
     X_WF = plant.GetFrameByName("bin_floor_center", bin_model).CalcPoseInWorld(context)
     X_WO = plant.GetFrameByName("bin_opening_center", bin_model).CalcPoseInWorld(context)
     np.testing.assert_allclose(X_WF.translation(),
-                               X_W_BIN.translation() + [0, 0, BIN_WALL], atol=1e-12)
+                               X_W_BIN.translation() + [0, 0, BIN_FLOOR], atol=1e-12)
     np.testing.assert_allclose(X_WO.translation(),
                                X_W_BIN.translation() + [0, 0, BIN_OUTER[2]], atol=1e-12)
     # Open at the top: nothing of the bin lies over its inside.
@@ -937,15 +939,15 @@ def test_bin_is_a_welded_open_box_beside_the_object_region():
     inside_top = X_WO.translation() - [0, 0, 0.01]
     distances = query.ComputeSignedDistanceToPoint(inside_top)
     assert min(d.distance for d in distances) > 0.05
-    # Every collision geometry is rigid hydroelastic.
+    # Every collision geometry is compliant hydroelastic: our objects are
+    # rigid, and against a rigid bin a dropped pen had only stiff point contact.
     inspector = scene_graph.model_inspector()
     geometries = plant.GetCollisionGeometriesForBody(body)
     assert len(geometries) == 5  # floor and four walls
     for gid in geometries:
         props = inspector.GetProximityProperties(gid)
-        # Declared hydroelastic, with no modulus: rigid (a compliant one has one).
         assert props.HasProperty("hydroelastic", "compliance_type")
-        assert not props.HasProperty("hydroelastic", "hydroelastic_modulus")
+        assert props.GetProperty("hydroelastic", "hydroelastic_modulus") == pytest.approx(1e7)
     # On the table top, clear of the object region.
     (x_lo, x_hi), (y_lo, y_hi) = OBJECT_REGION
     bin_lo = X_W_BIN.translation()[:2] - BIN_OUTER[:2] / 2
@@ -955,7 +957,7 @@ def test_bin_is_a_welded_open_box_beside_the_object_region():
     assert x_lo - 0.1 < X_W_BIN.translation()[0] < x_hi + 0.1
 
 
-@pytest.mark.parametrize("name", ["mouse", "glue"])
+@pytest.mark.parametrize("name", ["mouse", "glue", "pen"])
 def test_object_dropped_into_the_bin_stays_in_it(name):
     diagram, plant, _, bin_model, objects = bin_plant([name])
     simulator = Simulator(diagram)
@@ -973,7 +975,7 @@ def test_object_dropped_into_the_bin_stays_in_it(name):
     inner_half = (BIN_OUTER[:2] - 2 * BIN_WALL) / 2
     offset = p - X_W_BIN.translation()
     assert np.all(np.abs(offset[:2]) < inner_half), (name, offset)
-    assert BIN_WALL - 1e-3 < offset[2] < BIN_OUTER[2], (name, offset)
+    assert BIN_FLOOR - 1e-3 < offset[2] < BIN_OUTER[2], (name, offset)
     speed = np.linalg.norm(
         plant.EvalBodySpatialVelocityInWorld(plant_context, body).translational())
     assert speed < 0.05, (name, speed)

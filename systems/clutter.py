@@ -1,0 +1,585 @@
+"""Clearing a cluttered table: several objects per scene, picked one by one
+into the bin (a scenario with ``objects_per_scene`` > 1).
+
+A scene draws its objects from the scenario's ``objects`` (seeded, without
+replacement), places them apart (their collision geometries at least
+``PLACEMENT_CLEARANCE_M`` from each other, resampled otherwise), lets them
+settle and takes one background view with all of them parked. Then, until
+the table is empty, each remaining object has failed twice, or 2N picks
+were made: look (a new view), split the mask into objects
+(:func:`fgm_drake.segment_objects`), plan on every object in view, skip the
+grasps whose fingers or palm would come down on a neighbour (its 3-D
+points and the space hidden behind them), take the best reachable one,
+lift, carry to the bin, release, go home.
+
+Which object a segment is, and whether it reached the bin, is judged from
+the simulator's truth (the label image and the poses); the robot knows
+only what its camera saw.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import Meshcat
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+from fgm_drake.camera import back_project_pixels, valid_depth
+from fgm_drake.geometry import SupportPlane
+from fgm_drake.io import write_color
+from fgm_drake.models.dimensions import (
+    BIN_OUTER_SIZE_M,
+    BIN_WELD_XYZ,
+    PAD_SIZE_M,
+    PAD_Z0_M,
+    PALM_SIZE_M,
+    TABLE_TOP_X_M,
+    TABLE_TOP_Y_M,
+    TABLE_TOP_Z_M,
+)
+from fgm_drake.overlay import draw_plan
+from fgm_drake.planner import GraspPlan
+from fgm_drake.report import markdown_table
+from fgm_drake.systems.motion import (
+    TOOL_FRAME,
+    Unreachable,
+    plan_carry,
+    plan_grasp_motion,
+    plan_return_home,
+)
+from fgm_drake.systems.perception import intrinsics_from_camera_info
+from fgm_drake.systems.scenario import Scenario
+from fgm_drake.systems.station import (
+    GraspStation,
+    MakeGraspStation,
+    home_positions,
+    sample_calibration_error,
+    sample_object_pose,
+)
+from fgm_drake.systems.trials import (
+    NOT_LIFTED_M,
+    SCENE,
+    ContactWatch,
+    TrialSpec,
+    approach,
+    judge_lift,
+    settle_objects,
+)
+
+logger = logging.getLogger(__name__)
+
+# Objects are placed at least this far apart (collision geometry) [m].
+PLACEMENT_CLEARANCE_M = 0.01
+# Placement draws per object before the scene gives up on a free spot.
+_PLACEMENT_TRIES = 200
+# A remaining object is given up after this many failed picks.
+MAX_FAILURES_PER_OBJECT = 2
+# The tool carries objects this far above the bin's rim (the longest Table
+# 2 object held at one end clears it) and opens this far above it (a short
+# fall: a fast object can pass through a wall in one time step) [m].
+CARRY_HEIGHT_ABOVE_RIM_M = 0.25
+RELEASE_HEIGHT_ABOVE_RIM_M = 0.08
+# The neighbour check: the gripper's boxes grow by this much each way [m] ...
+NEIGHBOUR_CLEARANCE_M = 0.005
+# ... and more than this many occupied points inside them block a grasp
+# (a few are depth noise).
+NEIGHBOUR_POINTS_ALLOWED = 3
+# The hidden space behind a visible point is sampled this finely [m].
+_HIDDEN_STEP_M = 0.005
+# Segments this close to the bin (or in it) are not planned on [m].
+BIN_SKIP_MARGIN_M = 0.03
+# Segments smaller than this many pixels are not planned on.
+_MIN_SEGMENT_PX = 150
+
+
+def scene_objects(scenario: Scenario, scene: int) -> tuple[list[int], np.random.Generator]:
+    """The indices (into ``scenario.objects``) of a scene's objects and the
+    scene's random stream, which goes on to place them. The same for the
+    same scenario seed and scene number, whatever else runs."""
+    rng = np.random.default_rng([scenario.random_seed, 7, scene])
+    chosen = rng.choice(len(scenario.objects), size=scenario.objects_per_scene, replace=False)
+    return sorted(int(i) for i in chosen), rng
+
+
+@dataclass
+class Pick:
+    """One pick of a scene: which object (by the simulator's truth), what
+    happened and the plan it was made on."""
+
+    object: str
+    outcome: str           # success (in the bin), no_grasp, blocked, unreachable,
+    reason: str            # collision, missed, slipped, dropped, error
+    k: int | None = None
+    quality: float | None = None   # S(R)
+    planning_ms: float | None = None  # this object's plan [ms]
+
+    @property
+    def executed(self) -> bool:
+        """The robot moved for it (a grasp was tried)."""
+        return self.outcome not in ("no_grasp", "blocked", "unreachable")
+
+
+@dataclass
+class SceneRecord:
+    """What a scene leaves: one JSON line of ``trials.jsonl``."""
+
+    id: str
+    trial: int
+    planner: str
+    seed: int
+    objects_placed: list[str] = field(default_factory=list)
+    objects_cleared: list[str] = field(default_factory=list)
+    picks: list[Pick] = field(default_factory=list)
+    outcome: str = "error"          # success: the table cleared; not_cleared; error
+    reason: str = ""
+    sim_time_s: float | None = None
+    wall_time_s: float | None = None
+
+    def to_json(self) -> dict:
+        record = asdict(self)
+        record["object"] = SCENE
+        return {key: value for key, value in record.items() if value is not None}
+
+
+def _distance_ok(station: GraspStation, context, placed: list[int], index: int) -> bool:
+    """Object ``index``'s collision geometry keeps the clearance from every
+    object in ``placed``."""
+    query = station.scene_graph.get_query_output_port().Eval(
+        station.scene_graph.GetMyContextFromRoot(context))
+    inspector = station.scene_graph.model_inspector()
+    frame_of = {station.plant.GetBodyFrameIdOrThrow(station.objects[i].body.index()): i
+                for i in [*placed, index]}
+    for pair in query.ComputeSignedDistancePairwiseClosestPoints(PLACEMENT_CLEARANCE_M):
+        a = frame_of.get(inspector.GetFrameId(pair.id_A))
+        b = frame_of.get(inspector.GetFrameId(pair.id_B))
+        if a is not None and b is not None and a != b and index in (a, b):
+            return False
+    return True
+
+
+def place_apart(station: GraspStation, context, rng: np.random.Generator) -> None:
+    """Puts each of the station's objects at a pose drawn from the
+    placement distribution, at least ``PLACEMENT_CLEARANCE_M`` from those
+    placed before it (drawn again otherwise). Raises ValueError when an
+    object finds no free spot: the placement region is too small."""
+    placed: list[int] = []
+    for index, item in enumerate(station.objects):
+        for _ in range(_PLACEMENT_TRIES):
+            station.set_object_pose(context, sample_object_pose(station, rng, index), index)
+            if _distance_ok(station, context, placed, index):
+                break
+        else:
+            raise ValueError(
+                f"no free spot for {item.name} after {_PLACEMENT_TRIES} draws: scenario."
+                "placement's x_m and y_m leave too little room for objects_per_scene objects")
+        placed.append(index)
+    # The objects not yet placed wait where none can touch another.
+
+
+def _in_bin(p_WO: np.ndarray) -> bool:
+    half = np.array(BIN_OUTER_SIZE_M[:2]) / 2
+    return bool(np.all(np.abs(p_WO[:2] - np.array(BIN_WELD_XYZ[:2])) < half)
+                and p_WO[2] < BIN_WELD_XYZ[2] + BIN_OUTER_SIZE_M[2])
+
+
+def _over_table(p_W: np.ndarray) -> bool:
+    """A point [m, world] the robot would clear: above the table top (not
+    below it, on the floor), inside its edges, away from the bin."""
+    margin = BIN_SKIP_MARGIN_M
+    near_bin = np.all(np.abs(p_W[:2] - np.array(BIN_WELD_XYZ[:2]))
+                      < np.array(BIN_OUTER_SIZE_M[:2]) / 2 + margin)
+    return bool(TABLE_TOP_X_M[0] <= p_W[0] <= TABLE_TOP_X_M[1]
+                and TABLE_TOP_Y_M[0] <= p_W[1] <= TABLE_TOP_Y_M[1]
+                and p_W[2] > TABLE_TOP_Z_M - 0.02 and not near_bin)
+
+
+def _on_table(p_WO: np.ndarray) -> bool:
+    return bool(TABLE_TOP_X_M[0] <= p_WO[0] <= TABLE_TOP_X_M[1]
+                and TABLE_TOP_Y_M[0] <= p_WO[1] <= TABLE_TOP_Y_M[1]
+                and p_WO[2] > TABLE_TOP_Z_M - 0.02 and not _in_bin(p_WO))
+
+
+def occupied_points_C(depth: np.ndarray, mask: np.ndarray, intrinsics,
+                      support: SupportPlane | None) -> np.ndarray:
+    """(N, 3) points [m, camera frame] that the camera shows as occupied in
+    ``mask`` ((H, W) bool over the (H, W) depth [m]): each visible point and
+    the space hidden behind it along its camera ray, down to the support
+    plane the planner fitted, every ``_HIDDEN_STEP_M`` (the visible points
+    alone without a fitted plane)."""
+    rows, cols = np.nonzero(mask & valid_depth(depth))
+    if rows.size == 0:
+        return np.zeros((0, 3))
+    p_C = back_project_pixels(np.column_stack([cols, rows]).astype(float), depth[rows, cols],
+                              intrinsics)
+    if support is None or not support.fitted:
+        return p_C
+    ray_C = p_C / np.linalg.norm(p_C, axis=1, keepdims=True)
+    # Along its ray, each point reaches the plane n.p + offset = 0 after s:
+    # n.(p + s r) + offset = 0.
+    normal = np.asarray(support.normal_C, dtype=float)
+    towards = ray_C @ normal
+    height = p_C @ normal + support.offset_m
+    along = np.where(towards < -1e-3, height / np.maximum(-towards, 1e-3), 0.0)
+    along = np.clip(along, 0.0, 0.5)
+    steps = np.arange(0.0, float(along.max()) + _HIDDEN_STEP_M, _HIDDEN_STEP_M)
+    samples = p_C[:, None, :] + steps[None, :, None] * ray_C[:, None, :]
+    return samples[steps[None, :] <= along[:, None]]
+
+
+def gripper_boxes_G(opening_m: float, descent_m: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The boxes (lower, upper corners [m] in the tool frame G: +z the
+    approach, +y the closing axis, origin between the fingertips) that the
+    two pads and the palm sweep on the straight descent of ``descent_m``
+    to the grasp, the opening ``opening_m`` wide, with the clearance."""
+    pad_x, pad_y, pad_z = PAD_SIZE_M
+    margin = NEIGHBOUR_CLEARANCE_M
+    half = opening_m / 2
+    z_low = -pad_z - descent_m
+    boxes = [(np.array([-pad_x / 2, side_low, z_low]) - margin,
+              np.array([pad_x / 2, side_high, 0.0]) + margin)
+             for side_low, side_high in ((half, half + pad_y), (-half - pad_y, -half))]
+    palm_top = -pad_z - PAD_Z0_M
+    boxes.append((np.array([-PALM_SIZE_M[0] / 2, -PALM_SIZE_M[1] / 2,
+                            palm_top - PALM_SIZE_M[2] - descent_m]) - margin,
+                  np.array([PALM_SIZE_M[0] / 2, PALM_SIZE_M[1] / 2, palm_top]) + margin))
+    return boxes
+
+
+def points_in_gripper(p_C: np.ndarray, X_CG: np.ndarray, opening_m: float,
+                      descent_m: float) -> int:
+    """How many of the (N, 3) camera-frame points [m] the gripper's descent
+    to the (4, 4) tool pose ``X_CG`` would sweep through."""
+    if len(p_C) == 0:
+        return 0
+    R_CG, p_CG = X_CG[:3, :3], X_CG[:3, 3]
+    p_G = (p_C - p_CG) @ R_CG
+    inside = np.zeros(len(p_G), bool)
+    for lower, upper in gripper_boxes_G(opening_m, descent_m):
+        inside |= np.all((p_G >= lower) & (p_G <= upper), axis=1)
+    return int(inside.sum())
+
+
+@dataclass
+class _Candidate:
+    label: int
+    object_index: int | None  # which object the segment is (truth), None: none
+    plan: GraspPlan
+    X_WG: RigidTransform | None
+
+
+def run_scene(scenario: Scenario, spec: TrialSpec, *, meshcat: Meshcat | None = None,
+              overlay_dir: Path | None = None) -> SceneRecord:
+    """Runs one scene of a clutter scenario (``objects_per_scene`` > 1) and
+    returns its record; never raises for the scene's own failures (an
+    exception is outcome ``error``, the picks so far kept). ``overlay_dir``
+    receives a picture of the first look with each object's plan."""
+    record = SceneRecord(id=spec.id, trial=spec.trial, planner=spec.planner,
+                         seed=scenario.random_seed)
+    try:
+        _Scene(scenario, spec, meshcat, overlay_dir).clear(record)
+    except Exception as error:  # noqa: BLE001 - a scene's crash must not end the batch
+        logger.exception("scene %s failed", spec.id)
+        record.outcome, record.reason = "error", f"{type(error).__name__}: {error}"
+    return record
+
+
+class _Scene:
+    """One scene's station, simulation and clearing loop."""
+
+    def __init__(self, scenario: Scenario, spec: TrialSpec, meshcat: Meshcat | None,
+                 overlay_dir: Path | None) -> None:
+        if scenario.objects_per_scene < 2:
+            raise ValueError("a clutter scene needs scenario.objects_per_scene >= 2")
+        self.spec = spec
+        self.overlay_dir = overlay_dir
+        indices, self.rng = scene_objects(scenario, spec.trial)
+        self.station = MakeGraspStation(scenario, [scenario.objects[i] for i in indices],
+                                        meshcat=meshcat)
+        self.names = [item.name for item in self.station.objects]
+
+    def clear(self, record: SceneRecord) -> None:
+        station, rng, names = self.station, self.rng, self.names
+        scenario = station.scenario
+        record.objects_placed = names
+        context = station.create_context()
+        place_apart(station, context, rng)
+        X_CCb = sample_calibration_error(scenario, rng)
+        station.to_gripper_pose.set_calibration_error(
+            station.to_gripper_pose.GetMyMutableContextFromRoot(context), X_CCb)
+        simulator = Simulator(station.diagram, context)
+        ApplySimulatorConfig(scenario.simulator_config, simulator)
+        simulator.Initialize()
+        settle_objects(station, simulator)
+        station.capture_background(context, int(rng.integers(0, 2**31)), label=False)
+
+        failures: Counter[int] = Counter()
+        picks_made = 0
+        try:
+            while picks_made < 2 * len(names):
+                remaining = [i for i in range(len(names))
+                             if _on_table(station.object_pose(context, i).translation())]
+                active = [i for i in remaining if failures[i] < MAX_FAILURES_PER_OBJECT]
+                if not active:
+                    break
+                station.set_noise_seed(context, int(rng.integers(0, 2**31)))
+                pick, executed = self._pick_once(simulator, active, first=not record.picks)
+                record.picks.append(pick)
+                picks_made += executed
+                if pick.outcome != "success":
+                    failed = names.index(pick.object) if pick.object in names else None
+                    # A round with nothing to pick counts against every object left.
+                    for i in ([failed] if failed is not None else active):
+                        failures[i] += 1
+        finally:
+            record.sim_time_s = context.get_time()
+            record.objects_cleared = [names[i] for i in range(len(names))
+                                      if _in_bin(station.object_pose(context, i).translation())]
+        left = len(names) - len(record.objects_cleared)
+        record.outcome = "success" if left == 0 else "not_cleared"
+        record.reason = (f"cleared {len(record.objects_cleared)} of {len(names)} objects in "
+                         f"{sum(p.executed for p in record.picks)} picks")
+
+    def _candidates(self, context) -> list[_Candidate]:
+        """A plan on every object segment in view that lies off the bin."""
+        station = self.station
+        view = station.capture(context, label=True)
+        labels = np.asarray(station.port("segmenter.labels").Eval(context))
+        # Where the robot believes the camera is (the calibration error's).
+        X_WCb = station.X_WC(context) @ station.to_gripper_pose.calibration_error(
+            station.to_gripper_pose.GetMyContextFromRoot(context))
+        intrinsics = intrinsics_from_camera_info(station.camera_info)
+        candidates = []
+        planner_context = station.planner.GetMyMutableContextFromRoot(context)
+        for label in range(1, int(labels.max(initial=0)) + 1):
+            segment = labels == label
+            if segment.sum() < _MIN_SEGMENT_PX:
+                continue
+            # Segments in the bin are objects already cleared.
+            rows, cols = np.nonzero(segment & valid_depth(view.depth))
+            if rows.size == 0:
+                continue
+            p_C = back_project_pixels(np.column_stack([cols, rows]).astype(float),
+                                      view.depth[rows, cols], intrinsics)
+            # Only what lies on the table top, off the bin, is to be cleared
+            # (the floor's depth noise and the bin's contents are not).
+            if not _over_table(X_WCb.multiply(np.median(p_C, axis=0))):
+                continue
+            truth = Counter(view.label[segment].tolist()).most_common()
+            object_index = next((i for value, _ in truth for i, item in enumerate(station.objects)
+                                 if item.render_label == value), None)
+            station.planner.set_label(planner_context, label)
+            plan = station.plan(context)
+            # A copy: Eval returns the cache entry, which the next label's plan overwrites.
+            X_WG = RigidTransform(station.X_WG(context)) if plan.found else None
+            candidates.append(_Candidate(label, object_index, plan, X_WG))
+        station.planner.set_label(planner_context, 0)
+        return candidates
+
+    def _pick_once(self, simulator: Simulator, active: list[int],
+                   first: bool) -> tuple[Pick, bool]:
+        """Looks, chooses and tries one pick; returns it and whether the
+        robot moved for it. The ``first`` look's plans go to the overlay."""
+        station, names = self.station, self.names
+        context = simulator.get_context()
+        scenario = station.scenario
+        candidates = self._candidates(context)
+        if first:
+            self._write_overlay(context, candidates)
+        candidates = [c for c in candidates if c.object_index is None or c.object_index in active]
+        if not candidates:
+            return Pick("-", "no_grasp", "no object segment in view"), False
+        labels = np.asarray(station.port("segmenter.labels").Eval(context))
+        depth = station.capture(context, label=False).depth
+        intrinsics = intrinsics_from_camera_info(station.camera_info)
+        descent = scenario.control.pregrasp_height_m
+        blocked: list[Pick] = []
+        choices = []
+        for c in candidates:
+            name = names[c.object_index] if c.object_index is not None else "-"
+            if not c.plan.found:
+                blocked.append(Pick(name, "no_grasp", c.plan.reason))
+                continue
+            neighbours = (labels != 0) & (labels != c.label)
+            occupied = occupied_points_C(depth, neighbours, intrinsics, c.plan.support_plane)
+            hits = points_in_gripper(occupied, c.plan.grasp.X_CG, c.plan.grasp.opening_m,
+                                     descent)
+            if hits > NEIGHBOUR_POINTS_ALLOWED:
+                blocked.append(Pick(name, "blocked", f"the fingers or palm would land on a "
+                                    f"neighbour ({hits} occupied points in their way)",
+                                    c.plan.k, c.plan.grasp.candidate.quality,
+                                    c.plan.timing_ms.get("total")))
+                continue
+            choices.append(c)
+        choices.sort(key=lambda c: -c.plan.grasp.candidate.quality)
+        q_now = station.robot_positions(context)
+        for c in choices:
+            name = names[c.object_index] if c.object_index is not None else "-"
+            plan = c.plan
+            pick = Pick(name, "", "", plan.k, plan.grasp.candidate.quality,
+                        plan.timing_ms.get("total"))
+            try:
+                motion = plan_grasp_motion(station.controller_plant, q_now, c.X_WG,
+                                           plan.grasp.opening_m, scenario.control,
+                                           scenario.gripper.max_opening_m)
+            except Unreachable as error:
+                blocked.append(Pick(name, "unreachable", str(error), plan.k,
+                                    plan.grasp.candidate.quality, plan.timing_ms.get("total")))
+                continue
+            target = c.object_index if c.object_index is not None else 0
+            self._execute(simulator, motion, target, pick)
+            return pick, True
+        if blocked:
+            # Nothing pickable: the first reason stands for the round.
+            first = blocked[0]
+            if len({p.object for p in blocked}) > 1:
+                first = Pick("-", first.outcome, "; ".join(
+                    f"{p.object}: {p.outcome}" for p in blocked))
+            return first, False
+        return Pick("-", "no_grasp", "no feasible grasp on any object"), False
+
+    def _execute(self, simulator: Simulator, motion, target: int, pick: Pick) -> None:
+        station = self.station
+        context = simulator.get_context()
+        scenario = station.scenario
+        z_rest = station.object_pose(context, target).translation()[2]
+        t0 = context.get_time()
+        trajectory = motion.trajectory
+        trajectory.shiftRight(t0)
+        station.set_robot_trajectory(context, trajectory)
+        touched = approach(station, simulator, t0 + motion.approach_end_s, target)
+        if touched:
+            pick.outcome = "collision"
+            pick.reason = f"{touched} at t = {context.get_time():.2f} s on the approach"
+            self._go_home(station, simulator)
+            return
+        simulator.AdvanceTo(t0 + motion.hold_end_s)
+        rise = station.object_pose(context, target).translation()[2] - z_rest
+        fingers = ContactWatch(station, target).fingers_holding(context)
+        logger.debug("lifted %s by %.3f m with %d fingers", station.objects[target].name, rise,
+                     fingers)
+        if rise < NOT_LIFTED_M or fingers < 2:
+            pick.outcome, pick.reason = judge_lift(rise, rise, fingers,
+                                                   scenario.control.hold_duration_s)
+            self._go_home(station, simulator)
+            return
+        X_WTool = station.plant.GetFrameByName(TOOL_FRAME, station.robot).CalcPoseInWorld(
+            station.plant.GetMyContextFromRoot(context))
+        rim = np.array([*BIN_WELD_XYZ[:2], BIN_WELD_XYZ[2] + BIN_OUTER_SIZE_M[2]])
+        X_WOver = RigidTransform(X_WTool.rotation(), rim + [0, 0, CARRY_HEIGHT_ABOVE_RIM_M])
+        X_WRelease = RigidTransform(X_WTool.rotation(), rim + [0, 0, RELEASE_HEIGHT_ABOVE_RIM_M])
+        try:
+            carry = plan_carry(station.controller_plant, station.robot_positions(context),
+                               X_WOver, X_WRelease, home_positions(), scenario.control)
+        except Unreachable as error:
+            pick.outcome, pick.reason = "unreachable", f"cannot carry to the bin: {error}"
+            self._go_home(station, simulator)
+            return
+        t1 = context.get_time()
+        carry.trajectory.shiftRight(t1)
+        station.set_robot_trajectory(context, carry.trajectory)
+        simulator.AdvanceTo(t1 + carry.home_s)
+        settle_objects(station, simulator)
+        p_WO = station.object_pose(context, target).translation()
+        if _in_bin(p_WO):
+            pick.outcome, pick.reason = "success", "lifted, carried and dropped into the bin"
+        else:
+            pick.outcome = "dropped"
+            pick.reason = (f"lifted, then lost on the way to the bin (it lies at "
+                           f"({p_WO[0]:.2f}, {p_WO[1]:.2f}, {p_WO[2]:.2f}) m)")
+
+    def _write_overlay(self, context, candidates: list[_Candidate]) -> None:
+        if self.overlay_dir is None:
+            return
+        station = self.station
+        labels = np.asarray(station.port("segmenter.labels").Eval(context))
+        image = station.capture(context, label=False).color
+        for c in candidates:
+            image = draw_plan(c.plan, labels == c.label, image, zoom=False)
+        self.overlay_dir.mkdir(parents=True, exist_ok=True)
+        write_color(self.overlay_dir / f"{self.spec.id.replace('/', '_')}.png", image)
+
+    @staticmethod
+    def _go_home(station: GraspStation, simulator: Simulator) -> None:
+        context = simulator.get_context()
+        trajectory, duration = plan_return_home(
+            station.controller_plant, station.robot_positions(context), home_positions(),
+            station.scenario.control)
+        trajectory.shiftRight(context.get_time())
+        station.set_robot_trajectory(context, trajectory)
+        simulator.AdvanceTo(context.get_time() + duration)
+        settle_objects(station, simulator)
+
+
+def is_scene_record(record: dict) -> bool:
+    return record.get("object") == SCENE
+
+
+def clearing_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
+    """Per planner: scenes, objects placed and cleared (%), picks (the
+    grasps the robot moved for) per object cleared, and the share of
+    objects cleared at the first pick the robot made on them."""
+    columns = ["planner", "scenes", "objects placed", "objects cleared", "cleared %",
+               "picks per object cleared", "first-pick success %", "tables cleared"]
+    rows = []
+    for planner in dict.fromkeys(r["planner"] for r in records):
+        chosen = [r for r in records if r["planner"] == planner]
+        placed = sum(len(r.get("objects_placed", [])) for r in chosen)
+        cleared = sum(len(r.get("objects_cleared", [])) for r in chosen)
+        executed = [p for r in chosen for p in r.get("picks", [])
+                    if Pick(**p).executed]
+        first_picks: dict[tuple[str, str], str] = {}
+        for r in chosen:
+            for p in r.get("picks", []):
+                if Pick(**p).executed:
+                    first_picks.setdefault((r["id"], p["object"]), p["outcome"])
+        first_success = sum(o == "success" for o in first_picks.values())
+        rows.append([planner, len(chosen), placed, cleared,
+                     round(100.0 * cleared / placed, 1) if placed else "-",
+                     round(len(executed) / cleared, 2) if cleared else "-",
+                     round(100.0 * first_success / len(first_picks), 1) if first_picks else "-",
+                     sum(r["outcome"] == "success" for r in chosen)])
+    return columns, rows
+
+
+def pick_outcome_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
+    """Per planner, how many picks (and rounds with nothing to pick) ended each way."""
+    kinds = ("success", "no_grasp", "blocked", "unreachable", "collision", "missed", "slipped",
+             "dropped", "error")
+    rows = []
+    for planner in dict.fromkeys(r["planner"] for r in records):
+        counts = Counter(p["outcome"] for r in records if r["planner"] == planner
+                         for p in r.get("picks", []))
+        counts["error"] += sum(r["outcome"] == "error" for r in records
+                               if r["planner"] == planner)
+        rows.append([planner, *(counts.get(kind, 0) for kind in kinds)])
+    return ["planner", *kinds], rows
+
+
+def clearing_summary(records: list[dict]) -> str:
+    """The markdown of a clutter batch's summary.md."""
+    columns, rows = clearing_table(records)
+    pick_columns, pick_rows = pick_outcome_table(records)
+    failures = [(r["id"], p) for r in records for p in r.get("picks", [])
+                if p["outcome"] != "success"]
+    errors = [r for r in records if r["outcome"] == "error"]
+    return (
+        "# Clearing a cluttered table\n\n"
+        "Each scene places its objects apart on the table; the robot picks them one by one "
+        "into the bin until the table is empty, each remaining object has failed twice, or "
+        "2 N picks were made. Cleared: the object lies in the bin at the end. A pick is a "
+        "grasp the robot moved for; no_grasp and blocked (every grasp's fingers or palm "
+        "would land on a neighbour) are looks with nothing to pick.\n\n"
+        + markdown_table(columns, rows)
+        + "\n## Picks by outcome\n\n" + markdown_table(pick_columns, pick_rows)
+        + "\n## Picks that failed\n\n"
+        + ("".join(f"- `{scene}`: {p['object']}: {p['outcome']}: {p['reason']}\n"
+                   for scene, p in failures) or "None.\n")
+        + ("\n## Scenes that raised\n\n"
+           + "".join(f"- `{r['id']}`: {r.get('reason', '')}\n" for r in errors)
+           if errors else "")
+    )
