@@ -101,10 +101,26 @@ table2_calibration_error:
     translation_sigma_m: 0.005
     rotation_sigma_deg: 1.0
 
-# The same error, corrected by the robot's knowledge that the table is level
-# at 0.76 m: the believed camera pose is turned and lifted until the table
-# the planner fitted lies there (not in the paper).
+# The same error, corrected (not in the paper): before the views the camera
+# sees the robot's own arm at a known pose; its depth, registered onto the
+# arm's expected view and the table top onto the known level plane at
+# 0.76 m, estimates the error, which the robot takes out of its belief.
+# Measured on the same draws: 81.8 % with table_plane alone
+# (benchmarks/results/self_calibration.md).
 table2_calibration_error_corrected:
+  <<: *setup
+  objects: [tape, screwdriver, glue, mouse, pliers, scissors, stapler, flashlight, clip, pen,
+            wrench]
+  trials_per_object: 10
+  calibration_error:
+    translation_sigma_m: 0.005
+    rotation_sigma_deg: 1.0
+    correction: self_calibration
+
+# The table plane alone: the believed camera pose is turned and lifted until
+# the table the planner fitted lies at 0.76 m; a turn about the vertical and
+# a horizontal shift stay.
+table2_calibration_error_table_plane:
   <<: *setup
   objects: [tape, screwdriver, glue, mouse, pliers, scissors, stapler, flashlight, clip, pen,
             wrench]

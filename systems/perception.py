@@ -233,7 +233,10 @@ class GraspToGripperPose(LeafSystem):
     The robot knows the camera only through its calibration, so the target
     is ``X_WG = X_WC_believed * X_CG`` with ``X_WC_believed = X_WC * X_CCb``,
     where ``X_CCb`` is the calibration error (a parameter, identity by
-    default; set it per trial with :meth:`set_calibration_error`).
+    default; set it per trial with :meth:`set_calibration_error`). When the
+    robot has estimated the error (self-calibration, a parameter set with
+    :meth:`set_estimated_calibration_error`, identity by default), it
+    believes ``X_WC * X_CCb * X_CCb_estimated^-1`` instead.
 
     With ``known_support_height_m`` (a horizontal support surface at that
     world height, such as a table the robot knows), the believed camera pose
@@ -261,6 +264,8 @@ class GraspToGripperPose(LeafSystem):
             "X_WC", AbstractValue.Make(RigidTransform())
         )
         self._error_index = self.DeclareAbstractParameter(AbstractValue.Make(RigidTransform()))
+        self._estimate_index = self.DeclareAbstractParameter(
+            AbstractValue.Make(RigidTransform()))
         self.DeclareAbstractOutputPort(
             "X_WG", lambda: AbstractValue.Make(RigidTransform()), self._calc_X_WG
         )
@@ -274,6 +279,15 @@ class GraspToGripperPose(LeafSystem):
     def calibration_error(self, context: Context) -> RigidTransform:
         return context.get_abstract_parameter(self._error_index).get_value()
 
+    def set_estimated_calibration_error(self, context: Context,
+                                        X_CCb_estimated: RigidTransform) -> None:
+        """Sets the robot's own estimate of the calibration error, which it
+        takes out of its believed camera pose."""
+        context.get_mutable_abstract_parameter(self._estimate_index).set_value(X_CCb_estimated)
+
+    def estimated_calibration_error(self, context: Context) -> RigidTransform:
+        return context.get_abstract_parameter(self._estimate_index).get_value()
+
     def _plan(self, context: Context) -> GraspPlan:
         return _input_value(self._plan_port, context, "the planner's grasp_plan")
 
@@ -283,7 +297,8 @@ class GraspToGripperPose(LeafSystem):
             output.set_value(RigidTransform())
             return
         X_WC = _input_value(self._X_WC_port, context, "the camera pose")
-        X_WCb = X_WC @ self.calibration_error(context)
+        X_WCb = (X_WC @ self.calibration_error(context)
+                 @ self.estimated_calibration_error(context).inverse())
         if self._known_support_height_m is not None and plan.support_plane.fitted:
             X_WCb = correct_with_support_plane(
                 X_WCb, plan.support_plane.normal_C, plan.support_plane.offset_m,

@@ -127,6 +127,10 @@ class DepthNoise:
     quantization_per_m: float = 0.00307
 
 
+# How a scenario's robot may correct its camera's calibration error.
+CALIBRATION_CORRECTIONS = ("none", "table_plane", "self_calibration")
+
+
 @dataclass
 class CalibrationError:
     """Camera-to-robot calibration error, drawn per trial (standard deviations)."""
@@ -137,7 +141,11 @@ class CalibrationError:
     rotation_sigma_deg: float = 0.0
     # How the robot corrects it: "none" (the paper), or "table_plane": the
     # robot knows the table is level at its height, and turns and lifts its
-    # believed camera pose so the table the planner fitted lies there.
+    # believed camera pose so the table the planner fitted lies there; or
+    # "self_calibration": before the views the camera sees the robot's own
+    # arm at a known pose, and its depth, registered onto the arm's expected
+    # view and the table top onto the known plane, estimates the error
+    # (fgm_drake.systems.self_calibration).
     correction: str = "none"
 
 
@@ -269,9 +277,10 @@ class Scenario:
                 raise ValueError(
                     f"scenario.placement.{name} must be [min, max] with min <= max, got {bounds}"
                 )
-        if self.calibration_error.correction not in ("none", "table_plane"):
-            raise ValueError("scenario.calibration_error.correction must be 'none' or "
-                             f"'table_plane', got {self.calibration_error.correction!r}")
+        if self.calibration_error.correction not in CALIBRATION_CORRECTIONS:
+            raise ValueError("scenario.calibration_error.correction must be one of "
+                             f"{', '.join(map(repr, CALIBRATION_CORRECTIONS))}, got "
+                             f"{self.calibration_error.correction!r}")
         for name in ("translation_sigma_m", "rotation_sigma_deg"):
             value = getattr(self.calibration_error, name)
             if not (math.isfinite(value) and value >= 0):

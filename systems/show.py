@@ -15,6 +15,7 @@ from pydrake.systems.framework import Context
 from fgm_drake.planner import GraspPlan
 from fgm_drake.systems.meshcat_view import make_meshcat, show_view
 from fgm_drake.systems.scenario import ObjectModel, Scenario, load_scenario
+from fgm_drake.systems.self_calibration import self_calibrate
 from fgm_drake.systems.station import (
     CapturedView,
     GraspStation,
@@ -59,7 +60,9 @@ def plan_view(
     the object views (each with its own noise seed), and plans.
 
     ``before_capture(context)`` runs after the object is placed, e.g. to let
-    it settle in a simulation of the context. ``labels=False`` renders no
+    it settle in a simulation of the context. With ``correction:
+    self_calibration`` the camera then looks at the robot's arm once
+    (:func:`~fgm_drake.systems.self_calibration.self_calibrate`). ``labels=False`` renders no
     label images (the views' ``label`` is None): the planner never sees them.
     """
     station = station or MakeGraspStation(scenario, object_spec, meshcat=meshcat)
@@ -73,6 +76,8 @@ def plan_view(
     noise_seeds = rng.integers(0, 2**31, size=2)
     if before_capture is not None:
         before_capture(context)
+    if scenario.calibration_error.correction == "self_calibration":
+        self_calibrate(station, context, noise_seed=int(rng.integers(0, 2**31)))
     background = station.capture_background(context, int(noise_seeds[0]), label=labels)
     station.set_noise_seed(context, int(noise_seeds[1]))
     view = station.capture(context, label=labels)

@@ -313,10 +313,14 @@ class TrialRunner:
             target = X_WO_rest.translation()
             self.meshcat.SetCameraPose(target + np.array([0.6, 0.5, 0.45]), target)
         plan = planned.plan
+        to_pose_context = station.to_gripper_pose.GetMyContextFromRoot(context)
         record.update(
-            calibration_error=_pose_record(station.to_gripper_pose.calibration_error(
-                station.to_gripper_pose.GetMyContextFromRoot(context))),
+            calibration_error=_pose_record(
+                station.to_gripper_pose.calibration_error(to_pose_context)),
             **_plan_record(plan, X_WO_rest))
+        if scenario.calibration_error.correction == "self_calibration":
+            record["calibration_estimate"] = _pose_record(
+                station.to_gripper_pose.estimated_calibration_error(to_pose_context))
         self._write_overlay(spec, station, planned)
         try:
             self._execute(spec, station, planned, simulator, X_WO_rest, record)
