@@ -62,6 +62,20 @@ def test_bad_planner_value_is_named(tmp_path):
         load_scenario(path, "mine")
 
 
+def test_calibration_correction_is_checked(tmp_path):
+    path = _write(tmp_path, "mine:\n  calibration_error: {correction: icp}\n")
+    with pytest.raises(ValueError, match="correction must be one of 'none', 'table_plane', "
+                                         "'self_calibration', got 'icp'"):
+        load_scenario(path, "mine")
+    path = _write(tmp_path, "mine:\n  calibration_error: {correction: self_calibration}\n")
+    assert load_scenario(path, "mine").calibration_error.correction == "self_calibration"
+    corrected = load_scenario(ROOT / "scenarios" / "paper.yaml",
+                              "table2_calibration_error_corrected")
+    assert corrected.calibration_error.correction == "self_calibration"
+    paper = load_scenario(ROOT / "scenarios" / "paper.yaml", "table2_calibration_error")
+    assert paper.calibration_error.correction == "none"
+
+
 def test_unknown_scenario_and_missing_file(tmp_path):
     path = _write(tmp_path, "mine:\n  objects: [glue]\n")
     with pytest.raises(ValueError, match="no scenario 'yours'; it has mine"):
