@@ -207,7 +207,7 @@ def _rotation_from_vector(turn: np.ndarray) -> np.ndarray:
 
 
 def estimate_calibration_error(
-    station: GraspStation, context: Context, noise_seed: int
+    station: GraspStation, context: Context, noise_seed: int, *, use_table_plane: bool = True
 ) -> SelfCalibration:
     """Poses the arm at :data:`CALIBRATION_ARM_Q`, compares the camera's depth
     image (noisy, from ``noise_seed``) with the view expected from the
@@ -221,9 +221,10 @@ def estimate_calibration_error(
     interchangeable with a shift (every arm point is about as far away);
     the table top, which spans a wide range of distances, tells them apart.
 
-    The robot's joint positions in ``context`` are restored before it
-    returns; the depth noise seed stays ``noise_seed``. Raises ValueError
-    when the arm is not in view.
+    ``use_table_plane=False`` registers the arm alone (measured:
+    ``benchmarks/results/self_calibration.md``). The robot's joint positions
+    in ``context`` are restored before it returns; the depth noise seed
+    stays ``noise_seed``. Raises ValueError when the arm is not in view.
     """
     plant = station.plant
     plant_context = plant.GetMyMutableContextFromRoot(context)
@@ -246,7 +247,7 @@ def estimate_calibration_error(
     return _register_views(
         measured_depth, expected_depth,
         np.isin(expected_labels, robot_render_labels(station)),
-        expected_labels == _table_render_label(station), table_plane_Cb,
+        (expected_labels == _table_render_label(station)) & use_table_plane, table_plane_Cb,
         intrinsics_from_camera_info(station.camera_info))
 
 
