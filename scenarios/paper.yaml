@@ -105,8 +105,8 @@ table2_calibration_error:
 # sees the robot's own arm at a known pose; its depth, registered onto the
 # arm's expected view and the table top onto the known level plane at
 # 0.76 m, estimates the error, which the robot takes out of its belief.
-# Measured on the same draws: 81.8 % with table_plane alone
-# (benchmarks/results/self_calibration.md).
+# Measured on the same draws: 94.5 %, no collision (table_plane alone:
+# 81.8 %, 13 collisions; benchmarks/results/self_calibration.md).
 table2_calibration_error_corrected:
   <<: *setup
   objects: [tape, screwdriver, glue, mouse, pliers, scissors, stapler, flashlight, clip, pen,
