@@ -42,9 +42,11 @@ logger = logging.getLogger(__name__)
 
 # The left arm reaching over the table towards the camera, its gripper open
 # 0.26 m above the table top near the middle of the object region (IK for
-# the tool at (0.60, 0.25, 1.02) m, turned 0.5 rad about two axes so the
-# camera sees the palm's side and top and the forearm along its length):
-# 7 arm joints [rad], then the 2 fingers [m].
+# the tool at (0.60, 0.25, 1.02) m, turned 0.5 rad about two axes from
+# straight down so the camera sees the forearm along its length, the wrist
+# and the gripper from the side):
+# 7 arm joints [rad], then the 2 fingers [m] (open 8 cm, so the camera
+# sees both pads apart).
 CALIBRATION_ARM_Q = (0.383, -0.823, -1.149, 2.063, 0.368, 0.581, 0.972, 0.04, 0.04)
 # How far the believed view may be off the true one, in pixels: measured
 # pixels this far outside the expected robot silhouette are not the robot.
@@ -59,7 +61,8 @@ _MAX_ITERATIONS = 60
 # Converged when an iteration turns less than this [rad] and moves less [m].
 _CONVERGED_TURN_RAD = 1e-6
 _CONVERGED_MOVE_M = 1e-6
-# At most this many measured points take part (evenly spaced pixels).
+# At most this many measured points near the arm take part (evenly spaced
+# pixels: the cost of ICP, not its accuracy, grows with them).
 _MAX_MEASURED_POINTS = 12000
 # At most this many measured table-top points take part.
 _MAX_TABLE_POINTS = 4000
