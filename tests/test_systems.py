@@ -99,6 +99,11 @@ def test_grasp_to_gripper_pose_applies_the_calibration_error(scene):
     np.testing.assert_allclose(believed, (X_WC @ X_CCb @ RigidTransform(plan.grasp.X_CG))
                                .GetAsMatrix4(), atol=1e-12)
     assert 0.002 < np.linalg.norm(believed[:3, 3] - truth[:3, 3]) < 0.1
+    # An exact estimate of the error takes it out again.
+    system.set_estimated_calibration_error(context, X_CCb)
+    np.testing.assert_allclose(system.GetOutputPort("X_WG").Eval(context).GetAsMatrix4(), truth,
+                               atol=1e-12)
+    system.set_estimated_calibration_error(context, RigidTransform())
     assert system.GetOutputPort("found").Eval(context)[0] == 1.0
     assert system.GetOutputPort("opening").Eval(context)[0] == pytest.approx(plan.grasp.opening_m)
     system.GetInputPort("grasp_plan").FixValue(
