@@ -47,6 +47,7 @@ from fgm_drake.systems.motion import (
 )
 from fgm_drake.systems.planner_names import PLANNERS
 from fgm_drake.systems.scenario import Scenario, with_changes
+from fgm_drake.systems.self_calibration import self_calibrate
 from fgm_drake.systems.station import (
     FINGER_JOINTS,
     CapturedView,
@@ -287,6 +288,7 @@ class TrialRecord:
     first: Attempt = field(default_factory=Attempt)
     settle_s: float | None = None    # time the object took to come to rest [s]
     calibration_error: PoseRecord | None = None  # X_CCb, the camera's error
+    calibration_estimate: PoseRecord | None = None  # the robot's estimate of it
     attempts: list[Attempt] | None = None  # every attempt, with max_attempts > 1
     success_within_attempts: bool | None = None
     sim_time_s: float | None = None  # simulated time at the end [s]
@@ -319,7 +321,9 @@ class TrialRecord:
                   "planner": self.planner, "seed": self.seed}
         rest = {"settle_s": self.settle_s,
                 "calibration_error": (asdict(self.calibration_error)
-                                      if self.calibration_error else None)}
+                                      if self.calibration_error else None),
+                "calibration_estimate": (asdict(self.calibration_estimate)
+                                         if self.calibration_estimate else None)}
         record.update(_without_none(rest))
         record.update(self.first.to_json())
         if self.attempts is not None:
@@ -357,6 +361,8 @@ class TrialSetup:
     X_WO_rest: RigidTransform       # the object's pose when the view was taken
     X_CCb: RigidTransform           # the calibration error drawn
     settle_s: float | None          # [s], None without physics
+    # The robot's own estimate of X_CCb (correction: self_calibration).
+    X_CCb_estimate: RigidTransform | None = None
 
     @property
     def mask(self) -> np.ndarray:
@@ -385,11 +391,16 @@ def setup_trial(station: GraspStation, spec: TrialSpec, *, simulate: bool = True
         ApplySimulatorConfig(scenario.simulator_config, simulator)
         simulator.Initialize()
         settle_s = settle_objects(station, simulator)
+    X_CCb_estimate = None
+    if scenario.calibration_error.correction == "self_calibration":
+        # After every other draw of the trial, so those stay as they were.
+        X_CCb_estimate = self_calibrate(station, context,
+                                        noise_seed=int(rng.integers(0, 2**31))).X_CCb
     background = station.capture_background(context, int(noise_seeds[0]), label=labels)
     station.set_noise_seed(context, int(noise_seeds[1]))
     view = station.capture(context, label=labels)
     return TrialSetup(spec, station, context, simulator, background, view, station.plan(context),
-                      station.object_pose(context), X_CCb, settle_s)
+                      station.object_pose(context), X_CCb, settle_s, X_CCb_estimate)
 
 
 def execute_grasp(setup: TrialSetup, plan: GraspPlan, attempt: Attempt, *,
@@ -496,6 +507,8 @@ def run_trial(setup: TrialSetup, *, keep_renderers: bool = False) -> TrialRecord
     record = TrialRecord.of(setup.spec, scenario.random_seed)
     record.settle_s = setup.settle_s
     record.calibration_error = PoseRecord.of(setup.X_CCb)
+    if setup.X_CCb_estimate is not None:
+        record.calibration_estimate = PoseRecord.of(setup.X_CCb_estimate)
     record.first = Attempt.planned(setup.plan, setup.X_WO_rest)
     try:
         # A single attempt renders nothing more after its views.
