@@ -43,7 +43,13 @@ import numpy as np  # noqa: E402
 from _legacy import reference_commit, reference_module  # noqa: E402
 from sklearn.mixture import GaussianMixture  # noqa: E402
 
-from fgm_drake import FuzzyGaussianMixture, GripperSpec, PlannerConfig, segment  # noqa: E402
+from fgm_drake import (  # noqa: E402
+    FuzzyGaussianMixture,
+    GripperSpec,
+    ObjectScene,
+    PlannerConfig,
+    segment,
+)
 from fgm_drake import planner as new_planner  # noqa: E402
 from fgm_drake.synthetic import Footprint, _ellipse, _hole, render  # noqa: E402
 
@@ -280,8 +286,7 @@ def main() -> None:
     ]
     config = PlannerConfig()
     point_sets = [
-        new_planner._Scene(v.mask, v.depth, v.intrinsics, v.gripper, v.config,
-                           np.random.default_rng(v.config.seed)).points_px
+        ObjectScene.from_mask(v.mask, v.depth, v.intrinsics, v.gripper, v.config).points_px
         for v in views
     ]
     text = header("Planner speed: before and after, fuzzy EM against EM, scikit-learn") + (

@@ -20,7 +20,7 @@ import math
 import cv2
 import numpy as np
 
-from fgm_drake.planner import GraspPlan
+from fgm_drake.results import GraspPlan
 
 # Colours in RGB.
 _OUTLINE = (0, 255, 255)

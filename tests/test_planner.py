@@ -111,7 +111,7 @@ def test_opening_margin_stops_where_the_fingers_would_land():
     # A bar to grasp (20 px tall, along u) and a second bar 14 px above it:
     # across the first, the upper finger may open only until it would land
     # on the second; with the second bar gone it opens by the full margin.
-    from fgm_drake.planner import Candidate, _Scene
+    from fgm_drake.planner import Candidate, ObjectScene
     from fgm_drake.rectangle import GraspRectangle
 
     mask = np.zeros((480, 640), bool)
@@ -126,8 +126,8 @@ def test_opening_margin_stops_where_the_fingers_would_land():
                           OBJECT_HEIGHT_M - gripper.grasp_depth_m, None)
     openings = []
     for scene_mask in (mask | obstacle, mask):
-        scene = _Scene(scene_mask, _flat_scene(scene_mask), KINECT, gripper, config,
-                       np.random.default_rng(0))
+        scene = ObjectScene.from_mask(scene_mask, _flat_scene(scene_mask), KINECT, gripper,
+                                      config)
         openings.append(scene.free_opening(candidate, config))
     limited, free = openings
     assert free == pytest.approx(width_m + gripper.opening_margin_m)
@@ -236,7 +236,7 @@ def test_hidden_check_sees_the_space_behind_the_object():
     # camera's rays graze past its right side, so the space there, down to
     # the table, is hidden. A finger just right of the bar may land in it;
     # one just left of it sees free table.
-    from fgm_drake.planner import _Scene
+    from fgm_drake.planner import ObjectScene
     from fgm_drake.rectangle import GraspRectangle, RectangleBatch
 
     mask = np.zeros((480, 640), bool)
@@ -250,37 +250,36 @@ def test_hidden_check_sees_the_space_behind_the_object():
     overlaps = {}
     for check in ("points", "hidden"):
         config = PlannerConfig(finger_check=check)
-        scene = _Scene(mask, _flat_scene(mask), KINECT, gripper, config,
-                       np.random.default_rng(0))
+        scene = ObjectScene.from_mask(mask, _flat_scene(mask), KINECT, gripper, config)
         overlaps[check], area = scene.finger_overlaps(rect, finger_px, top, fingertips, check)
     assert overlaps["points"][0] == 0
     assert overlaps["hidden"][0] > 0.03 * area[0]
 
 
 def test_hidden_samples_lie_on_the_camera_rays_down_to_the_support():
-    from fgm_drake.planner import _HIDDEN_STEP_M, _Scene
+    from fgm_drake.scene import HIDDEN_STEP_M, ObjectScene
 
     mask = np.zeros((480, 640), bool)
     mask[200:280, 560:580] = True
     depth = _flat_scene(mask)
-    scene = _Scene(mask, depth, KINECT, GripperSpec(), PlannerConfig(finger_check="hidden"),
-                   np.random.default_rng(0))
+    scene = ObjectScene.from_mask(mask, depth, KINECT, GripperSpec(),
+                                  PlannerConfig(finger_check="hidden"))
     u, v = scene.object_uv.T.astype(int)
     points = back_project_pixels(scene.object_uv, depth[v, u], KINECT)
-    in_plane, heights = scene._hidden_points(points)
+    in_plane, heights = scene.hidden_points(points)
     # Every 3 mm of height below each 3 cm top, down to the table (10 each).
-    per_point = int(round(OBJECT_HEIGHT_M / _HIDDEN_STEP_M))
+    per_point = int(round(OBJECT_HEIGHT_M / HIDDEN_STEP_M))
     assert len(heights) == per_point * len(points)
     assert heights.min() == pytest.approx(0.0, abs=1e-6)
-    assert heights.max() == pytest.approx(OBJECT_HEIGHT_M - _HIDDEN_STEP_M, abs=1e-6)
+    assert heights.max() == pytest.approx(OBJECT_HEIGHT_M - HIDDEN_STEP_M, abs=1e-6)
     # Each sample is its point pushed along the camera ray to that height.
     first = points[0]
     k = np.arange(1, per_point + 1)
-    t = k * _HIDDEN_STEP_M / -(first @ scene.plane.normal_C)
-    expected = (first[None] * (1 + t)[:, None]) @ scene._plane_basis
+    t = k * HIDDEN_STEP_M / -(first @ scene.plane.normal_C)
+    expected = (first[None] * (1 + t)[:, None]) @ scene.plane_basis
     np.testing.assert_allclose(in_plane[:per_point], expected, atol=1e-9)
     np.testing.assert_allclose(heights[:per_point],
-                               scene.object_heights[0] - k * _HIDDEN_STEP_M, atol=1e-9)
+                               scene.object_heights[0] - k * HIDDEN_STEP_M, atol=1e-9)
 
 
 def test_hidden_check_opens_wider_rather_than_give_up():

@@ -1,0 +1,361 @@
+"""The measurements every candidate of one plan shares (paper Sect. 4.3).
+
+:class:`ObjectScene` turns an object mask and its depth into what the
+grasp search judges rectangles on: the shape points for the mixture, the
+object's 3-D points and their heights above the support plane fitted
+around the mask, and the smoothed mask window for the contact normals.
+It then measures rectangles on them, in batches: heights (top and
+fingertips), widths in metres, the fingers' overlap with the object, the
+opening to command and the gripper pose ``X_CG``.
+
+Everything is computed once per plan on a crop around the mask.
+``ObjectScene.from_mask`` is the public seam, mask in, points out, that
+:func:`fgm_drake.plan_grasp`, tests and benchmarks share.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from fgm_drake._validation import as_depth, as_mask, require_same_shape, require_some_valid_depth
+from fgm_drake.camera import CameraIntrinsics, back_project_pixels, valid_depth
+from fgm_drake.config import GripperSpec, PlannerConfig
+from fgm_drake.geometry import support_plane
+from fgm_drake.quality import (
+    MaskWindow,
+    batch_finger_strips,
+    count_points_in_quads,
+    finger_overlap_px,
+)
+from fgm_drake.rectangle import GraspRectangle, RectangleBatch
+from fgm_drake.results import Candidate, Grasp
+
+# The support plane is fitted to valid depth this far outside the mask [px].
+_RING_INNER_PX = 4
+_RING_OUTER_PX = 16
+# At most this many ring pixels go into the plane fit.
+_MAX_RING_POINTS = 800
+# At most this many object pixels give the object's heights.
+_MAX_OBJECT_POINTS = 4000
+# Object points this far below the fingertips cannot be hit by them [m].
+_FINGER_HEIGHT_MARGIN_M = 0.002
+# The space hidden behind a visible point is sampled down its camera ray at
+# this height step [m] (finger_check="hidden").
+HIDDEN_STEP_M = 0.003
+# Widths tried when the opening is widened beyond the rectangle.
+OPENING_STEPS = 5
+
+
+def _ring_points(
+    mask: np.ndarray,
+    valid: np.ndarray,
+    depth: np.ndarray,
+    origin_px: tuple[int, int],
+    intrinsics: CameraIntrinsics,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """Valid camera-frame points (N, 3) [m] in a ring just outside the mask.
+
+    All images are the same crop, whose top-left pixel is ``origin_px``.
+    """
+    mask_u8 = mask.astype(np.uint8)
+    near = cv2.dilate(mask_u8, np.ones((2 * _RING_INNER_PX + 1,) * 2, np.uint8))
+    far = cv2.dilate(mask_u8, np.ones((2 * _RING_OUTER_PX + 1,) * 2, np.uint8))
+    rows, cols = np.nonzero((far > near) & valid)  # near lies inside far
+    if rows.size > _MAX_RING_POINTS:
+        pick = rng.choice(rows.size, _MAX_RING_POINTS, replace=False)
+        rows, cols = rows[pick], cols[pick]
+    uv = np.stack([cols + origin_px[0], rows + origin_px[1]], axis=1).astype(float)
+    return back_project_pixels(uv, depth[rows, cols], intrinsics)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of two 3-vectors, without its per-call overhead."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+def _plane_basis(normal: np.ndarray) -> np.ndarray:
+    """Two orthonormal axes (3, 2) spanning the plane with this normal."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = _cross(normal, helper)
+    e1 /= np.linalg.norm(e1)
+    return np.column_stack([e1, _cross(normal, e1)])
+
+
+def _subsample(count: int, limit: int, rng: np.random.Generator) -> np.ndarray | slice:
+    """Indices of at most ``limit`` of ``count`` items, chosen without replacement."""
+    if count <= limit:
+        return slice(None)
+    return rng.choice(count, limit, replace=False)
+
+
+class ObjectScene:
+    """What every candidate of one plan shares: the mask window with its
+    normals, the shape points, the object's 3-D heights and the support
+    plane. Everything is computed on a crop around the mask.
+
+    Attributes
+    ----------
+    points_px : (P, 2) shape points for the mixture, ``(u, v)`` [px]: the
+        mask's pixels, at most ``config.max_points`` of them.
+    object_uv : (N, 2) object pixels with valid depth, ``(u, v)`` [px].
+    object_heights : (N,) their heights above the support plane [m].
+    object_depths_m : (N,) their depths [m].
+    plane : the support plane, camera frame.
+    plane_basis : (3, 2) two orthonormal axes spanning the plane.
+    window : the smoothed mask around the object, for contact normals.
+
+    Build it with :meth:`from_mask`, which checks its inputs; the
+    constructor takes them checked, with the random generator that picks
+    the subsamples.
+    """
+
+    @classmethod
+    def from_mask(
+        cls,
+        mask: np.ndarray,
+        depth: np.ndarray,
+        intrinsics: CameraIntrinsics,
+        gripper: GripperSpec | None = None,
+        config: PlannerConfig | None = None,
+    ) -> ObjectScene:
+        """The scene of one object, as :func:`fgm_drake.plan_grasp` measures it.
+
+        Parameters
+        ----------
+        mask : (H, W) bool object mask.
+        depth : (H, W) float depth image [m]; 0, NaN or inf where invalid.
+        intrinsics : the camera that took ``depth``.
+        gripper : opening, finger thickness, grasp depth [m].
+        config : planner parameters; the subsamples are drawn from
+            ``config.seed``.
+
+        Raises
+        ------
+        ValueError
+            For inputs of the wrong type or shape, a mask under
+            ``config.min_object_area_px`` pixels, or no valid depth on it.
+        """
+        gripper = gripper or GripperSpec()
+        config = config or PlannerConfig()
+        mask = as_mask(mask)
+        depth = as_depth(depth, "depth")
+        require_same_shape({"mask": mask, "depth": depth})
+        intrinsics.check_image_shape(mask.shape, "mask")
+        n_object = int(np.count_nonzero(mask))
+        if n_object < config.min_object_area_px:
+            raise ValueError(
+                f"the mask has {n_object} object pixels, fewer than min_object_area_px = "
+                f"{config.min_object_area_px}; segmentation found no object (check the "
+                "background images and thresholds)"
+            )
+        return cls(mask, depth, intrinsics, gripper, config, np.random.default_rng(config.seed))
+
+    def __init__(
+        self,
+        mask: np.ndarray,
+        depth: np.ndarray,
+        intrinsics: CameraIntrinsics,
+        gripper: GripperSpec,
+        config: PlannerConfig,
+        rng: np.random.Generator,
+    ) -> None:
+        # The mask's bounding box: columns u_min.., rows v_min.. [px].
+        u_min, v_min, box_w, box_h = cv2.boundingRect(mask.view(np.uint8))
+        margin = max(_RING_OUTER_PX, int(math.ceil(3 * config.normal_smoothing_px)) + 2)
+        v0, v1 = max(v_min - margin, 0), min(v_min + box_h + margin, mask.shape[0])
+        u0, u1 = max(u_min - margin, 0), min(u_min + box_w + margin, mask.shape[1])
+        origin = (int(u0), int(v0))
+        mask_c = np.ascontiguousarray(mask[v0:v1, u0:u1])
+        depth_c = depth[v0:v1, u0:u1]
+        valid_c = valid_depth(depth_c)
+        mask_rows, mask_cols = np.nonzero(mask_c)
+        # The mask's pixels with valid depth, in the same (row-major) order.
+        with_depth = valid_c[mask_rows, mask_cols]
+        n_with_depth = int(np.count_nonzero(with_depth))
+        if n_with_depth == 0:
+            require_some_valid_depth(depth, "depth")
+            raise ValueError(
+                "the mask covers no pixel with valid depth, so the grasp cannot be placed "
+                "in 3-D; check that the mask and the depth image are registered"
+            )
+
+        # Shape points for the mixture: every mask pixel, subsampled.
+        pick = _subsample(mask_rows.size, config.max_points, rng)
+        self.points_px = np.stack([mask_cols[pick] + u0, mask_rows[pick] + v0], axis=1).astype(
+            float
+        )
+        # Object points with depth, for heights above the support.
+        obj_rows, obj_cols = mask_rows[with_depth], mask_cols[with_depth]
+        pick = _subsample(obj_rows.size, _MAX_OBJECT_POINTS, rng)
+        obj_rows, obj_cols = obj_rows[pick], obj_cols[pick]
+        self.object_uv = np.stack([obj_cols + u0, obj_rows + v0], axis=1).astype(float)
+        object_points = back_project_pixels(
+            self.object_uv, depth_c[obj_rows, obj_cols], intrinsics
+        )
+        self.plane = support_plane(
+            _ring_points(mask_c, valid_c, depth_c, origin, intrinsics, rng), object_points
+        )
+        self.object_heights = self.plane.height(object_points)
+        by_height = np.argsort(self.object_heights)
+        self._heights_sorted = self.object_heights[by_height]
+        self._uv_by_height = self.object_uv[by_height]
+        self.object_depths_m = object_points[:, 2]
+        # Object points in the support plane (for the 3-D finger test), and
+        # how many object pixels each kept point stands for.
+        self.plane_basis = _plane_basis(self.plane.normal_C)
+        self.object_in_plane = object_points @ self.plane_basis
+        # What the finger test counts (with finger_check="hidden" also the
+        # space hidden behind the points), sorted along the plane's first
+        # axis for its searches.
+        in_plane, heights = self.object_in_plane, self.object_heights
+        if config.finger_check == "hidden":
+            hidden_in_plane, hidden_heights = self.hidden_points(object_points)
+            in_plane = np.vstack([in_plane, hidden_in_plane])
+            heights = np.concatenate([heights, hidden_heights])
+        by_x = np.argsort(in_plane[:, 0])
+        self._in_plane_by_x, self._heights_by_x = in_plane[by_x], heights[by_x]
+        self.pixels_per_point = n_with_depth / len(obj_rows)
+        self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
+        self.intrinsics = intrinsics
+        self.gripper = gripper
+
+    def hidden_points(self, object_points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Samples of the space the camera cannot see: behind each visible
+        object point ``p_C`` (N, 3) [m], its camera ray goes on down to the
+        support, and whatever lies there may be object. Returns the samples
+        in the plane (M, 2) [m] and their heights (M,) [m], every
+        ``HIDDEN_STEP_M`` of height below each point."""
+        heights = self.object_heights
+        # How fast the height falls per unit of ray parameter t, at p (1 + t).
+        fall = -(object_points @ self.plane.normal_C)
+        steps = np.floor(np.maximum(heights, 0.0) / HIDDEN_STEP_M).astype(int)
+        keep = (fall > 1e-9) & (steps > 0)
+        point, k = np.nonzero(np.arange(1, max(int(steps.max(initial=0)), 1) + 1)[None]
+                              <= np.where(keep, steps, 0)[:, None])
+        k = k + 1
+        sample_heights = heights[point] - k * HIDDEN_STEP_M
+        t = k * HIDDEN_STEP_M / fall[point]
+        samples = object_points[point] * (1.0 + t)[:, None]
+        return samples @ self.plane_basis, sample_heights
+
+    def heights(self, rects: RectangleBatch) -> tuple[np.ndarray, np.ndarray]:
+        """``(top, fingertips)`` (R,) above the support plane [m] per rectangle.
+
+        ``top`` is the object's median height inside the rectangle (all of
+        the object when none lies inside): the silhouette seen by the camera
+        is that surface, so pixels map into 3-D there. The fingertips go the
+        grasp depth below it, never closer than the clearance to the support.
+        The object's points are sorted by height once per plan, so each
+        median is read off at its rank among the points inside.
+        """
+        s, t = rects.to_local(self._uv_by_height)
+        inside = ((np.abs(s) <= (rects.widths_px / 2)[:, None])
+                  & (np.abs(t) <= (rects.heights_px / 2)[:, None]))
+        inside[~inside.any(axis=1)] = True
+        count = inside.sum(axis=1)
+        rank = np.cumsum(inside, axis=1)
+        lower = np.argmax(rank > ((count - 1) // 2)[:, None], axis=1)
+        upper = np.argmax(rank > (count // 2)[:, None], axis=1)
+        median = (self._heights_sorted[lower] + self._heights_sorted[upper]) / 2
+        top = np.maximum(median, 0.0)
+        fingertips = np.maximum(top - self.gripper.grasp_depth_m, self.gripper.min_clearance_m)
+        return top, fingertips
+
+    def finger_overlaps(self, rects: RectangleBatch, finger_thickness_px: np.ndarray,
+                        top_m: np.ndarray, fingertips_m: np.ndarray,
+                        method: str) -> tuple[np.ndarray, np.ndarray]:
+        """Object under the finger strips and the strips' area, (R,) each, in pixels.
+
+        ``"pixels"`` is the paper's test in the image. ``"points"`` maps the
+        strips to where the fingers will really descend (the strip corners
+        on the object's top surface) and counts the object's 3-D points
+        above the fingertips that lie in them, so a tilted camera's view of
+        a hole's inner wall is not mistaken for free space. ``"hidden"``
+        counts the samples of the space hidden behind those points too
+        (:meth:`hidden_points`). Thicknesses, tops and fingertips are (R,)
+        [px, m, m].
+        """
+        strips, strip_area = batch_finger_strips(rects, finger_thickness_px)  # (R, 2, 4, 2)
+        if method == "pixels":
+            counted = [finger_overlap_px(rects.rectangle(i), self.window,
+                                         float(finger_thickness_px[i]))
+                       for i in range(len(rects))]
+            return (np.array([c[0] for c in counted], dtype=np.int64),
+                    np.array([c[1] for c in counted], dtype=np.int64))
+        area = np.rint(strip_area).astype(np.int64)
+        corners = self.plane.intersect(strips.reshape(-1, 2), np.repeat(top_m, 8),
+                                       self.intrinsics) @ self.plane_basis
+        floor = fingertips_m - _FINGER_HEIGHT_MARGIN_M
+        heights = self._heights_by_x
+
+        def above_fingertips(strip: np.ndarray, point: np.ndarray) -> np.ndarray:
+            return heights[point] > floor[strip // 2]
+
+        hits = count_points_in_quads(self._in_plane_by_x, corners.reshape(-1, 4, 2),
+                                     above_fingertips)
+        hits = hits.reshape(-1, 2).sum(axis=1)
+        return np.rint(hits * self.pixels_per_point).astype(np.int64), area
+
+    def grasp(self, candidate: Candidate, config: PlannerConfig) -> Grasp:
+        """The chosen candidate as a gripper configuration: pose and opening."""
+        X_CG = self.pose(candidate.rectangle, candidate.top_height_m,
+                         candidate.fingertip_height_m)
+        return Grasp(candidate, X_CG, self.free_opening(candidate, config))
+
+    def free_opening(self, candidate: Candidate, config: PlannerConfig) -> float:
+        """The opening to command [m]: the rectangle's width plus as much of
+        the gripper's ``opening_margin_m`` as keeps both widened finger
+        strips clear (the rectangle's own width was checked already), within
+        the gripper's maximum. Clearance absorbs pose error; a finger inside
+        a tape roll's hole gets only what the hole allows. The widths tried
+        are judged together; the widest clear one wins."""
+        rect, gripper = candidate.rectangle, self.gripper
+        px_per_m = rect.width_px / candidate.width_m if candidate.width_m > 0 else 0.0
+        finger_px = gripper.finger_thickness_m * px_per_m
+        limit = min(gripper.opening_margin_m, gripper.max_opening_m - candidate.width_m)
+        extras_m = np.linspace(limit, 0.0, OPENING_STEPS)
+        wider = RectangleBatch.of([rect.widened(extra_m * px_per_m) for extra_m in extras_m])
+        overlap, area = self.finger_overlaps(
+            wider, np.full(OPENING_STEPS, finger_px),
+            np.full(OPENING_STEPS, candidate.top_height_m),
+            np.full(OPENING_STEPS, candidate.fingertip_height_m), config.finger_check)
+        clear = np.flatnonzero(overlap <= config.max_finger_overlap * area)
+        if clear.size:
+            return candidate.width_m + float(extras_m[clear[0]])
+        return candidate.width_m
+
+    def widths_m(self, rects: RectangleBatch, heights_m: np.ndarray) -> np.ndarray:
+        """The rectangles' widths (R,) [m] in the planes ``heights_m`` (R,)
+        above the support."""
+        half = (rects.widths_px / 2)[:, None]
+        ends = rects.to_image(np.hstack([-half, half]), np.zeros((len(rects), 2)))
+        p = self.plane.intersect(ends.reshape(-1, 2), np.repeat(heights_m, 2),
+                                 self.intrinsics).reshape(-1, 2, 3)
+        delta = p[:, 1] - p[:, 0]
+        return np.sqrt((delta * delta).sum(axis=1))
+
+    def pose(self, rect: GraspRectangle, top_m: float, fingertips_m: float) -> np.ndarray:
+        """``X_CG`` (4, 4): origin on the support normal through the point of
+        the top surface under the rectangle centre, at the fingertip height;
+        +z along the support normal into the surface, +y along the
+        rectangle's closing axis."""
+        center = np.asarray(rect.center_px, dtype=float)[None]
+        ends = np.vstack([center - rect.closing_axis, center + rect.closing_axis])
+        normal = self.plane.normal_C
+        p_top = self.plane.intersect(center, top_m, self.intrinsics)[0]
+        p_CG = p_top - (top_m - fingertips_m) * normal
+        p_ends = self.plane.intersect(ends, top_m, self.intrinsics)
+        z = -normal
+        y = p_ends[1] - p_ends[0]
+        y -= (y @ z) * z
+        y /= np.linalg.norm(y)
+        x = _cross(y, z)
+        X_CG = np.eye(4)
+        X_CG[:3, :3] = np.column_stack([x, y, z])
+        X_CG[:3, 3] = p_CG
+        return X_CG

@@ -1,0 +1,357 @@
+"""The grasp search (paper Sect. 4.3 and Eq. 25): mask and depth in, the
+best grasping rectangle and its 7-D gripper configuration out.
+
+:func:`plan_grasp` measures the object once (:class:`ObjectScene`,
+``fgm_drake/scene.py``), then searches:
+
+- ``search="mixture"`` (the paper's): K starts at ``k_min``; each
+  component's rectangle is checked for (1) width within the gripper's
+  opening, (2) fingers clear of the object, (3) ``S(R) > tau``; the first
+  K with a feasible rectangle wins, with its best ``S(R)``. At ``k_max``
+  the plan says that no grasp was found and why each candidate failed.
+- ``search="exhaustive"``: the sliding-window baseline, every rectangle of
+  a grid judged by the same rules and S(R).
+
+Both judge rectangles in batches with :func:`_judge` (one height, width
+and finger test, one S(R) over all rectangles and pairs, with the same
+numbers as judging them one by one, ``tests/test_reference_plans.py``),
+pick the best feasible one with :func:`_best`, time the stages with
+:class:`_StageClock` and assemble the plan with :func:`_assemble`.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from fgm_drake.camera import CameraIntrinsics
+from fgm_drake.config import GripperSpec, PlannerConfig
+from fgm_drake.mixture import (
+    ConvergenceWarning,
+    FuzzyGaussianMixture,
+    single_gaussian,
+    split_widest,
+)
+from fgm_drake.quality import batch_quality
+from fgm_drake.rectangle import GraspRectangle, RectangleBatch, rectangle_from_gaussian
+from fgm_drake.results import Candidate, GraspPlan, MixtureFit
+from fgm_drake.scene import OPENING_STEPS, ObjectScene
+
+logger = logging.getLogger(__name__)
+
+# The exhaustive search judges this many rectangles at a time (memory: a
+# few (batch, object points) arrays).
+_EXHAUSTIVE_BATCH = 128
+
+
+@dataclass
+class _StageClock:
+    """Times of a plan's stages, from ``time.perf_counter()`` [s]: the plan
+    started at ``start`` and its scene was measured at ``prepared``; ``fit_s``
+    and ``score_s`` add up the mixture fits and the judging."""
+
+    start: float
+    prepared: float
+    fit_s: float = 0.0
+    score_s: float = 0.0
+
+    def timing_ms(self) -> dict[str, float]:
+        """``GraspPlan.timing_ms``: each stage and the total up to now [ms]."""
+        return {
+            "prepare": (self.prepared - self.start) * 1e3,
+            "fit": self.fit_s * 1e3,
+            "score": self.score_s * 1e3,
+            "total": (time.perf_counter() - self.start) * 1e3,
+        }
+
+
+def _best(candidates: list[Candidate]) -> Candidate | None:
+    """The feasible candidate with the highest S(R) (the first of equals),
+    None when none is feasible."""
+    feasible = [c for c in candidates if c.feasible]
+    return max(feasible, key=lambda c: c.quality or 0.0) if feasible else None
+
+
+def _assemble(
+    scene: ObjectScene,
+    config: PlannerConfig,
+    clock: _StageClock,
+    best: Candidate | None,
+    *,
+    k: int,
+    candidates: list[Candidate],
+    fits: list[MixtureFit],
+    reason: str,
+) -> GraspPlan:
+    """The plan: ``best`` (None: no grasp) turned into a gripper pose and
+    opening, with what was tried and the stage times up to now."""
+    grasp = None if best is None else scene.grasp(best, config)
+    return GraspPlan(
+        found=best is not None,
+        k=k,
+        grasp=grasp,
+        candidates=candidates,
+        fits=fits,
+        support_plane=scene.plane,
+        n_points=int(scene.points_px.shape[0]),
+        reason=reason,
+        timing_ms=clock.timing_ms(),
+    )
+
+
+def _fit(
+    points: np.ndarray, k: int, config: PlannerConfig, previous: MixtureFit | None
+) -> MixtureFit:
+    if k == 1:
+        # Eq. 19-20 in closed form, as FuzzyGaussianMixture(1) fits it,
+        # without the estimator's log-likelihood the planner does not use.
+        mean, covariance = single_gaussian(points, config.reg_covar)
+        return MixtureFit(1, np.ones(1), mean[None], covariance[None], 0, True)
+    init: dict = {}
+    if config.init == "split" and previous is not None and previous.k == k - 1:
+        weights, means, covariances = split_widest(
+            previous.weights, previous.means, previous.covariances
+        )
+        init = {"weights_init": weights, "means_init": means, "covariances_init": covariances}
+    model = FuzzyGaussianMixture(
+        k,
+        method=config.mixture,
+        fuzziness=config.fuzziness,
+        tol=config.tol,
+        max_iter=config.max_iter,
+        reg_covar=config.reg_covar,
+        random_state=np.random.default_rng([config.seed, k]),
+        **init,
+    )
+    with warnings.catch_warnings():
+        # Non-convergence is reported in the plan, per K.
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        model.fit(points)
+    return MixtureFit(
+        k, model.weights_, model.means_, model.covariances_, model.n_iter_, model.converged_
+    )
+
+
+def _judge(
+    k: int,
+    rects: list[GraspRectangle],
+    scene: ObjectScene,
+    config: PlannerConfig,
+    rngs: list[np.random.Generator],
+    first_component: int = 0,
+) -> list[Candidate]:
+    """Every rule of Eq. 25 on rectangles ``rects`` (component
+    ``first_component + i`` of K = ``k``)
+    at once: the widths, one finger test for those narrow enough, one S(R)
+    for those whose fingers are clear (pairs drawn from ``rngs[i]``)."""
+    batch = RectangleBatch.of(rects)
+    top, fingertips = scene.heights(batch)
+    width_m = scene.widths_m(batch, top)
+    max_opening = scene.gripper.max_opening_m
+    narrow = np.flatnonzero(width_m <= max_opening)
+    overlap = np.zeros(len(rects), dtype=np.int64)
+    strip_area = np.zeros(len(rects), dtype=np.int64)
+    if narrow.size:
+        sub = batch.take(narrow)
+        px_per_m = np.where(width_m[narrow] > 0,
+                            sub.widths_px / np.where(width_m[narrow] > 0, width_m[narrow], 1.0),
+                            0.0)
+        overlap[narrow], strip_area[narrow] = scene.finger_overlaps(
+            sub, scene.gripper.finger_thickness_m * px_per_m, top[narrow], fingertips[narrow],
+            config.finger_check)
+    if config.finger_check == "hidden" and narrow.size:
+        rects = _widen_to_clear(rects, width_m, narrow, overlap, strip_area, top, fingertips,
+                                scene, config)
+    clear = narrow[overlap[narrow] <= config.max_finger_overlap * strip_area[narrow]]
+    quality = np.full(len(rects), np.nan)
+    if clear.size:
+        quality[clear] = batch_quality(
+            [rects[i] for i in clear], scene.window, scene.plane, top[clear], scene.intrinsics,
+            config.n_pairs, [rngs[i] for i in clear], config.contact_model)
+    candidates = []
+    for i, rect in enumerate(rects):
+        q: float | None = None
+        if width_m[i] > max_opening:
+            rejected = (
+                f"too wide: {width_m[i] * 1000:.1f} mm > gripper opening "
+                f"{max_opening * 1000:.1f} mm"
+            )
+        elif overlap[i] > config.max_finger_overlap * strip_area[i]:
+            rejected = (
+                f"finger lands on the object ({overlap[i]} of {strip_area[i]} px under the "
+                "finger strips)"
+            )
+        else:
+            q = float(quality[i])
+            rejected = (
+                None
+                if q > config.quality_threshold
+                else f"quality S(R) = {q:.3f} <= {config.quality_threshold:.2f}"
+            )
+        candidates.append(Candidate(k, first_component + i, rect, float(width_m[i]), q,
+                                    int(overlap[i]), float(top[i]), float(fingertips[i]),
+                                    rejected))
+    return candidates
+
+
+def _widen_to_clear(rects, width_m, narrow, overlap, strip_area, top, fingertips,
+                    scene: ObjectScene, config: PlannerConfig) -> list[GraspRectangle]:
+    """Opens wider, by up to the gripper's ``opening_margin_m`` in
+    ``OPENING_STEPS`` steps and within its maximum, the rectangles among
+    ``narrow`` whose fingers land (finger_check="hidden": the hidden space
+    beside an object is often only its unseen far side). The first width
+    that clears replaces the rectangle; ``width_m``, ``overlap`` and
+    ``strip_area`` (R,) are updated in place. Returns the rectangles."""
+    rects = list(rects)
+    gripper = scene.gripper
+    limit = config.max_finger_overlap
+    landed = narrow[overlap[narrow] > limit * strip_area[narrow]]
+    px_per_m = np.array([r.width_px for r in rects]) / np.where(width_m > 0, width_m, 1.0)
+    for extra_m in np.linspace(0.0, gripper.opening_margin_m, OPENING_STEPS)[1:]:
+        landed = landed[width_m[landed] + extra_m <= gripper.max_opening_m]
+        if not landed.size:
+            break
+        wider = [rects[i].widened(extra_m * px_per_m[i]) for i in landed]
+        new_overlap, new_area = scene.finger_overlaps(
+            RectangleBatch.of(wider), gripper.finger_thickness_m * px_per_m[landed],
+            top[landed], fingertips[landed], config.finger_check)
+        cleared = new_overlap <= limit * new_area
+        for j in np.flatnonzero(cleared):
+            i = landed[j]
+            rects[i], width_m[i] = wider[j], width_m[i] + extra_m
+            overlap[i], strip_area[i] = new_overlap[j], new_area[j]
+        landed = landed[~cleared]
+    return rects
+
+
+def _exhaustive_rectangles(scene: ObjectScene, config: PlannerConfig) -> list[GraspRectangle]:
+    """Rectangles slid over the object: centres on a grid of object pixels,
+    closing angles every ``exhaustive_angle_step_deg``, widths from 1 cm to
+    the gripper's opening every ``exhaustive_width_step_m``; height = width / 2
+    as for the mixture's rectangles."""
+    stride = config.exhaustive_stride_px
+    centres = scene.points_px[
+        (np.rint(scene.points_px[:, 0]).astype(int) % stride == 0)
+        & (np.rint(scene.points_px[:, 1]).astype(int) % stride == 0)
+    ]
+    if centres.shape[0] == 0:
+        centres = scene.points_px[:1]
+    # Pixels per metre at the object, from its median depth.
+    px_per_m = scene.intrinsics.fx / float(np.median(scene.object_depths_m))
+    widths_m = np.arange(0.01, scene.gripper.max_opening_m + 1e-9, config.exhaustive_width_step_m)
+    angles = np.radians(np.arange(-90.0, 90.0, config.exhaustive_angle_step_deg))
+    return [
+        GraspRectangle((float(u), float(v)), float(angle), float(w * px_per_m),
+                       float(w * px_per_m * config.height_ratio))
+        for u, v in centres for angle in angles for w in widths_m
+    ]
+
+
+def _search_exhaustive(scene: ObjectScene, config: PlannerConfig,
+                       clock: _StageClock) -> GraspPlan:
+    """The sliding-window baseline in the style of Jiang et al. and Lenz et
+    al.: every rectangle of :func:`_exhaustive_rectangles` is judged by the
+    same rules and S(R); the best feasible one wins. Not the paper's method:
+    it measures what the shape approximation saves."""
+    rectangles = _exhaustive_rectangles(scene, config)
+    judged: list[Candidate] = []
+    for first in range(0, len(rectangles), _EXHAUSTIVE_BATCH):
+        chunk = rectangles[first:first + _EXHAUSTIVE_BATCH]
+        rngs = [np.random.default_rng([config.seed, 0, first + i]) for i in range(len(chunk))]
+        judged += _judge(0, chunk, scene, config, rngs, first_component=first)
+    clock.score_s = time.perf_counter() - clock.prepared
+    best = _best(judged)
+    feasible = [c for c in judged if c.feasible]
+    if best is not None:
+        reason = (f"exhaustive search: best of {len(feasible)} feasible rectangles "
+                  f"(of {len(judged)}) has S(R) = {best.quality:.3f}")
+    else:
+        reason = f"exhaustive search: none of {len(judged)} rectangles is feasible"
+    # Keep the plan small: the best few and a count, not every rectangle.
+    kept = sorted(feasible, key=lambda c: -(c.quality or 0.0))[:20]
+    plan = _assemble(scene, config, clock, best, k=0, candidates=kept, fits=[], reason=reason)
+    plan.timing_ms["rectangles"] = float(len(judged))
+    return plan
+
+
+def _search_mixture(scene: ObjectScene, config: PlannerConfig,
+                    clock: _StageClock) -> GraspPlan:
+    """The paper's search: K from ``k_min`` up, until some component's
+    rectangle is feasible; the best of that K wins."""
+    candidates: list[Candidate] = []
+    fits: list[MixtureFit] = []
+    best: Candidate | None = None
+    previous: MixtureFit | None = None
+    k = config.k_min
+    for k in range(config.k_min, config.k_max + 1):
+        tick = time.perf_counter()
+        fit = _fit(scene.points_px, k, config, previous)
+        fits.append(fit)
+        previous = fit
+        tock = time.perf_counter()
+        clock.fit_s += tock - tick
+        rects = [
+            rectangle_from_gaussian(
+                fit.means[i], fit.covariances[i], config.width_scale, config.height_ratio
+            )
+            for i in range(k)
+        ]
+        judged = _judge(k, rects, scene, config,
+                        [np.random.default_rng([config.seed, k, i]) for i in range(k)])
+        candidates.extend(judged)
+        clock.score_s += time.perf_counter() - tock
+        best = _best(judged)
+        if best is not None:
+            break
+
+    if best is None:
+        reason = (
+            f"no feasible grasp for K = {config.k_min}..{config.k_max}: "
+            + "; ".join(f"K={c.k}#{c.component}: {c.rejected}" for c in candidates)
+        )
+        logger.info(reason)
+    else:
+        reason = f"feasible grasp at K = {k} with S(R) = {best.quality:.3f}"
+    return _assemble(scene, config, clock, best, k=k, candidates=candidates, fits=fits,
+                     reason=reason)
+
+
+def plan_grasp(
+    mask: np.ndarray,
+    depth: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    gripper: GripperSpec | None = None,
+    config: PlannerConfig | None = None,
+) -> GraspPlan:
+    """Plans a parallel-jaw grasp on a segmented object.
+
+    Parameters
+    ----------
+    mask : (H, W) bool object mask (from :func:`fgm_drake.segment`).
+    depth : (H, W) float depth image [m]; 0, NaN or inf where invalid.
+    intrinsics : the camera that took ``depth``.
+    gripper : opening, finger thickness, grasp depth [m].
+    config : planner parameters; the defaults are the paper's.
+
+    Returns
+    -------
+    A :class:`GraspPlan`. ``found`` is False, with every candidate's reason,
+    when no K up to ``config.k_max`` gives a feasible rectangle.
+
+    Raises
+    ------
+    ValueError
+        For inputs of the wrong type or shape, an empty mask, or no valid
+        depth on the object.
+    """
+    start = time.perf_counter()
+    config = config or PlannerConfig()
+    scene = ObjectScene.from_mask(mask, depth, intrinsics, gripper, config)
+    clock = _StageClock(start, prepared=time.perf_counter())
+    if config.search == "exhaustive":
+        return _search_exhaustive(scene, config, clock)
+    return _search_mixture(scene, config, clock)
