@@ -13,17 +13,11 @@ import statistics
 from collections import Counter
 from pathlib import Path
 
+from fgm_drake.paper import PAPER_TABLE2
 from fgm_drake.report import markdown_table
 from fgm_drake.report_page import write_report_page
 from fgm_drake.systems.planner_names import PLANNERS
 from fgm_drake.systems.trials import OUTCOMES
-
-# The paper's Table 2 (success %, 10 trials per object).
-PAPER_TABLE2 = {
-    "tape": (80, 90), "screwdriver": (90, 90), "glue": (100, 100), "mouse": (100, 90),
-    "pliers": (80, 90), "scissors": (70, 80), "stapler": (70, 80), "flashlight": (90, 100),
-    "clip": (80, 80), "pen": (100, 100), "wrench": (90, 90),
-}
 
 
 def _rate(records: list[dict]) -> float:
@@ -46,8 +40,8 @@ def summarise(records: list[dict]) -> tuple[list[str], list[list[object]]]:
             row.append(round(_rate(chosen), 1) if chosen else "-")
         row.append(max(sum(r["object"] == name and r["planner"] == p for r in records)
                        for p in planners))
-        lenz, ours = PAPER_TABLE2.get(name, ("-", "-"))
-        row += [ours, lenz]
+        paper = PAPER_TABLE2.get(name)
+        row += [paper.paper_pct, paper.lenz_pct] if paper else ["-", "-"]
         rows.append(row)
     average: list[object] = ["average"]
     for planner in planners:
@@ -56,8 +50,8 @@ def summarise(records: list[dict]) -> tuple[list[str], list[list[object]]]:
     average.append(len(records) // max(len(planners), 1))
     paper_objects = [o for o in objects if o in PAPER_TABLE2]
     if paper_objects:
-        average += [round(statistics.mean(PAPER_TABLE2[o][1] for o in paper_objects), 2),
-                    round(statistics.mean(PAPER_TABLE2[o][0] for o in paper_objects), 2)]
+        average += [round(statistics.mean(PAPER_TABLE2[o].paper_pct for o in paper_objects), 2),
+                    round(statistics.mean(PAPER_TABLE2[o].lenz_pct for o in paper_objects), 2)]
     else:
         average += ["-", "-"]
     rows.append(average)
@@ -171,7 +165,7 @@ def write_plots(records: list[dict], output: Path) -> list[Path]:
         rates = [_rate([r for r in records if r["object"] == o and r["planner"] == planner]
                        or [{"outcome": "-"}]) for o in objects]
         ax.bar(x + i * width, rates, width, label=planner)
-    paper = [PAPER_TABLE2.get(o, (np.nan, np.nan))[1] for o in objects]
+    paper = [PAPER_TABLE2[o].paper_pct if o in PAPER_TABLE2 else np.nan for o in objects]
     ax.plot(x + 0.4 - width / 2, paper, "k_", markersize=18, label="paper (ours)")
     ax.set_xticks(x + 0.4 - width / 2, objects, rotation=30, ha="right")
     ax.set_ylabel("success %")
