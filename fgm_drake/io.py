@@ -12,6 +12,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from fgm_drake.camera import valid_depth
+
 
 def read_color(path: str | Path) -> np.ndarray:
     """An 8-bit colour image as (H, W, 3) uint8 RGB."""
@@ -82,7 +84,7 @@ def write_depth(path: str | Path, depth_m: np.ndarray, depth_scale: float = 0.00
     if path.suffix.lower() == ".npy":
         np.save(path, np.asarray(depth_m, dtype=np.float32))
         return
-    valid = np.isfinite(depth_m) & (depth_m > 0)
+    valid = valid_depth(depth_m)
     units = np.where(valid, np.rint(np.where(valid, depth_m, 0) / depth_scale), 0)
     if units.max(initial=0) > np.iinfo(np.uint16).max:
         raise ValueError(

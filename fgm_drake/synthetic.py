@@ -21,18 +21,15 @@ import cv2
 import numpy as np
 
 from fgm_drake.camera import CameraIntrinsics
+from fgm_drake.kinect import KINECT_V1_INTRINSICS, KINECT_V1_NOISE
 
 # Footprints are drawn on a metric grid of this resolution [m per cell] ...
 _GRID_RESOLUTION_M = 0.00025
 # ... covering this half-extent around the object's origin [m].
 _GRID_HALF_EXTENT_M = 0.16
 
-KINECT = CameraIntrinsics(525.0, 525.0, 319.5, 239.5, 640, 480)
-
-
-def kinect_depth_sigma(z_m: np.ndarray) -> np.ndarray:
-    """Kinect v1 axial depth noise [m] at depth ``z_m`` [m] (Nguyen et al. 2012)."""
-    return 0.0012 + 0.0019 * (np.asarray(z_m) - 0.4) ** 2
+# The paper's camera (the name tests and benchmarks import).
+KINECT = KINECT_V1_INTRINSICS
 
 
 # A footprint draws itself into a uint8 grid given a metres -> cells mapping.
@@ -258,9 +255,8 @@ def _with_noise(rng: np.random.Generator, color_noise: float, depth_noise: bool)
         image = image.astype(np.float32)
         if not depth_noise:
             return image
-        return (image + rng.normal(0.0, 1.0, image.shape) * kinect_depth_sigma(image)).astype(
-            np.float32
-        )
+        noise = rng.normal(0.0, 1.0, image.shape) * KINECT_V1_NOISE.sigma_m(image)
+        return (image + noise).astype(np.float32)
 
     return noisy_color, noisy_depth
 

@@ -16,12 +16,9 @@ _setup: &setup
     yaw_deg: [-180, 180]
   camera:
     name: kinect
-    # Kinect v1: 640 x 480, fx = fy = 525 px, registered colour and depth.
-    width: 640
-    height: 480
-    focal: !FocalLength {x: 525.0, y: 525.0}
-    center_x: 319.5
-    center_y: 239.5
+    # Kinect v1, registered colour and depth; its size and intrinsics
+    # (640 x 480, fx = fy = 525 px) are the schema's defaults, from
+    # fgm_drake/kinect.py (KINECT_V1_INTRINSICS).
     z_near: 0.5
     z_far: 5.0
     clipping_near: 0.05
@@ -36,12 +33,9 @@ _setup: &setup
       translation: [0.12, 0.20, 1.62]
       rotation: !Rpy {deg: [-146.93, 0.0, -90.0]}
   depth_noise:
-    # Kinect v1 axial noise (Nguyen, Izadi & Lovell 2012) and quantisation.
+    # Kinect v1 axial noise (Nguyen, Izadi & Lovell 2012) and quantisation:
+    # the schema's defaults, from fgm_drake/kinect.py (KINECT_V1_NOISE).
     enabled: true
-    sigma_base_m: 0.0012
-    sigma_quadratic_per_m: 0.0019
-    sigma_offset_m: 0.4
-    quantization_per_m: 0.00307
   calibration_error:
     translation_sigma_m: 0.0
     rotation_sigma_deg: 0.0

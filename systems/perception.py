@@ -19,6 +19,7 @@ from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U
 
 from fgm_drake.camera import CameraIntrinsics, valid_depth
 from fgm_drake.config import GripperSpec, PlannerConfig
+from fgm_drake.kinect import KINECT_V1_NOISE, KinectDepthNoiseModel
 from fgm_drake.planner import GraspPlan, plan_grasp
 from fgm_drake.segmentation import segment, segment_objects
 
@@ -344,15 +345,15 @@ class KinectDepthNoise(LeafSystem):
     def __init__(
         self,
         *,
-        sigma_base_m: float = 0.0012,
-        sigma_quadratic_per_m: float = 0.0019,
-        sigma_offset_m: float = 0.4,
-        quantization_per_m: float = 0.00307,
+        sigma_base_m: float = KINECT_V1_NOISE.sigma_base_m,
+        sigma_quadratic_per_m: float = KINECT_V1_NOISE.sigma_quadratic_per_m,
+        sigma_offset_m: float = KINECT_V1_NOISE.sigma_offset_m,
+        quantization_per_m: float = KINECT_V1_NOISE.quantization_per_m,
         seed: int = 0,
     ) -> None:
         super().__init__()
-        self._sigma = (sigma_base_m, sigma_quadratic_per_m, sigma_offset_m)
-        self._quantization = quantization_per_m
+        self._noise = KinectDepthNoiseModel(sigma_base_m, sigma_quadratic_per_m, sigma_offset_m,
+                                            quantization_per_m)
         self._depth_port = self.DeclareAbstractInputPort(
             "depth_image", AbstractValue.Make(ImageDepth32F())
         )
@@ -369,12 +370,12 @@ class KinectDepthNoise(LeafSystem):
         depth = image.data[..., 0].astype(np.float64)
         seed = context.get_abstract_parameter(self._seed_index).get_value()
         rng = np.random.default_rng([seed, int(round(context.get_time() * 1e6))])
-        valid = np.isfinite(depth) & (depth > 0)
-        base, quadratic, offset = self._sigma
-        sigma = base + quadratic * (np.where(valid, depth, offset) - offset) ** 2
+        valid = valid_depth(depth)
+        noise = self._noise
+        sigma = noise.sigma_m(np.where(valid, depth, noise.sigma_offset_m))
         noisy = depth + rng.standard_normal(depth.shape) * sigma
-        if self._quantization > 0:
-            step = self._quantization * np.where(valid, depth, 1.0) ** 2
+        if noise.quantization_per_m > 0:
+            step = noise.quantization_per_m * np.where(valid, depth, 1.0) ** 2
             noisy = np.round(noisy / step) * step
         result = ImageDepth32F(image.width(), image.height())
         result.mutable_data[..., 0] = np.where(valid, noisy, depth).astype(np.float32)

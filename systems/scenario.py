@@ -26,6 +26,7 @@ from pydrake.systems.sensors import CameraConfig
 from pydrake.visualization import VisualizationConfig
 
 from fgm_drake.config import GripperSpec, PlannerConfig
+from fgm_drake.kinect import KINECT_V1_INTRINSICS, KINECT_V1_NOISE
 from fgm_drake.models import PACKAGE_NAME
 from fgm_drake.models.dimensions import BIN_WELD_XYZ, FINGER_SPEED_LIMIT_M_PER_S, TABLE_WELD_XYZ
 
@@ -65,9 +66,10 @@ def _kinect_camera() -> CameraConfig:
     """A Kinect v1 near the robot's head, 55 degrees down at the table."""
     config = CameraConfig()
     config.name = "kinect"
-    config.width, config.height = 640, 480
-    config.focal = CameraConfig.FocalLength(x=525.0, y=525.0)
-    config.center_x, config.center_y = 319.5, 239.5
+    kinect = KINECT_V1_INTRINSICS
+    config.width, config.height = kinect.width, kinect.height
+    config.focal = CameraConfig.FocalLength(x=kinect.fx, y=kinect.fy)
+    config.center_x, config.center_y = kinect.cx, kinect.cy
     config.z_near, config.z_far = 0.5, 5.0
     config.clipping_near, config.clipping_far = 0.05, 10.0
     config.rgb = config.depth = config.label = True
@@ -144,18 +146,19 @@ class ObjectPlacement:
 @dataclass
 class DepthNoise:
     """Kinect v1 axial noise: sigma = base + quadratic (z - offset)^2, then
-    disparity quantisation in steps of quantization z^2 (all metres)."""
+    disparity quantisation in steps of quantization z^2 (all metres). The
+    defaults are the core's ``fgm_drake.kinect.KINECT_V1_NOISE``."""
 
     # Whether to add noise at all.
     enabled: bool = True
     # sigma at the offset distance [m].
-    sigma_base_m: float = 0.0012
+    sigma_base_m: float = KINECT_V1_NOISE.sigma_base_m
     # Growth of sigma with the square of distance [1/m].
-    sigma_quadratic_per_m: float = 0.0019
+    sigma_quadratic_per_m: float = KINECT_V1_NOISE.sigma_quadratic_per_m
     # Distance where sigma is smallest [m].
-    sigma_offset_m: float = 0.4
+    sigma_offset_m: float = KINECT_V1_NOISE.sigma_offset_m
     # Quantisation step per squared metre [1/m]; 0 = off.
-    quantization_per_m: float = 0.00307
+    quantization_per_m: float = KINECT_V1_NOISE.quantization_per_m
 
 
 @dataclass
