@@ -61,11 +61,6 @@ class CameraIntrinsics:
             ) from None
         return cls(fx, fy, cx, cy)
 
-    @property
-    def matrix(self) -> np.ndarray:
-        """The 3 x 3 camera matrix K."""
-        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
-
     def check_image_shape(self, shape: tuple[int, ...], what: str) -> None:
         """Raises ValueError when an image does not have this camera's size."""
         if self.width is not None and self.height is not None:

@@ -34,8 +34,6 @@ from fgm_drake.config import PlannerConfig
 
 logger = logging.getLogger(__name__)
 
-RegionOfInterest = tuple[int, int, int, int]
-
 
 def foreground_distance(
     color: np.ndarray,
@@ -82,9 +80,7 @@ def foreground_distance(
     return np.sqrt(weighted_sq)
 
 
-def clean_mask(
-    raw: np.ndarray, config: PlannerConfig, roi: RegionOfInterest | None = None
-) -> np.ndarray:
+def clean_mask(raw: np.ndarray, config: PlannerConfig) -> np.ndarray:
     """Opening, small-hole filling, and the object's connected component.
 
     Parameters
@@ -92,8 +88,6 @@ def clean_mask(
     raw : (H, W) bool, thresholded foreground.
     config : ``opening_radius_px``, ``max_hole_area_px`` and
         ``min_object_area_px`` are used.
-    roi : optional ``(u0, v0, u1, v1)`` [px, exclusive ends]: keep the largest
-        component that overlaps it instead of the largest overall.
 
     Returns
     -------
@@ -106,12 +100,6 @@ def clean_mask(
     if count <= 1:
         return np.zeros(raw.shape, dtype=bool)
     areas = stats[1:, cv2.CC_STAT_AREA].astype(np.int64)
-    if roi is not None:
-        u0, v0, u1, v1 = roi
-        in_roi = np.unique(labels[max(v0, 0) : v1, max(u0, 0) : u1])
-        overlapping = np.zeros(count, dtype=bool)
-        overlapping[in_roi] = True
-        areas = np.where(overlapping[1:], areas, 0)
     best = int(np.argmax(areas))
     if areas[best] < config.min_object_area_px:
         logger.info(
@@ -157,8 +145,6 @@ def segment(
     background_color: np.ndarray,
     background_depth: np.ndarray | None,
     config: PlannerConfig | None = None,
-    *,
-    roi: RegionOfInterest | None = None,
 ) -> np.ndarray:
     """Segments the object from a background image pair.
 
@@ -170,7 +156,6 @@ def segment(
         where the sensor has no reading); may be None with
         ``config.segmentation == "color"``.
     config : thresholds, weights and clean-up sizes.
-    roi : optional ``(u0, v0, u1, v1)`` [px]: prefer the object overlapping it.
 
     Returns
     -------
@@ -179,7 +164,7 @@ def segment(
     config = config or PlannerConfig()
     distance = foreground_distance(color, depth, background_color, background_depth, config)
     threshold = config.color_threshold if config.segmentation == "color" else config.rgbd_threshold
-    return clean_mask(distance > threshold, config, roi)
+    return clean_mask(distance > threshold, config)
 
 
 def depth_jump_edges(

@@ -52,14 +52,12 @@ def test_tape_hole_stays_open_while_speckle_holes_are_filled():
     assert not cleaned[50, 50]
 
 
-def test_largest_component_or_the_one_in_the_roi():
+def test_the_largest_component_is_kept():
     raw = np.zeros((60, 60), bool)
     raw[5:25, 5:25] = True  # 400 px
     raw[40:50, 40:50] = True  # 100 px
     config = PlannerConfig()
     assert clean_mask(raw, config)[10, 10] and not clean_mask(raw, config)[45, 45]
-    chosen = clean_mask(raw, config, roi=(35, 35, 55, 55))
-    assert chosen[45, 45] and not chosen[10, 10]
 
 
 def test_empty_scene_gives_an_empty_mask(scene_cache):
