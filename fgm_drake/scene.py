@@ -123,22 +123,13 @@ class ObjectScene:
         gripper: GripperSpec | None = None,
         config: PlannerConfig | None = None,
     ) -> ObjectScene:
-        """The scene of one object, as :func:`fgm_drake.plan_grasp` measures it.
+        """The scene of one object, as :func:`fgm_drake.plan_grasp` measures it
+        from the same arguments (mask (H, W) bool, depth (H, W) [m]), with
+        the subsamples drawn from ``config.seed``.
 
-        Parameters
-        ----------
-        mask : (H, W) bool object mask.
-        depth : (H, W) float depth image [m]; 0, NaN or inf where invalid.
-        intrinsics : the camera that took ``depth``.
-        gripper : opening, finger thickness, grasp depth [m].
-        config : planner parameters; the subsamples are drawn from
-            ``config.seed``.
-
-        Raises
-        ------
-        ValueError
-            For inputs of the wrong type or shape, a mask under
-            ``config.min_object_area_px`` pixels, or no valid depth on it.
+        Raises ValueError, as ``plan_grasp`` does, for inputs of the wrong
+        type or shape, a mask under ``config.min_object_area_px`` pixels, or
+        no valid depth on it.
         """
         gripper = gripper or GripperSpec()
         config = config or PlannerConfig()
