@@ -149,7 +149,10 @@ class PlannerConfig:
     # Added to covariance diagonals [px^2].
     reg_covar: float = 1e-3
     # "kmeans++" seeds every K afresh; "split" warm-starts K from the K - 1
-    # fit by splitting its widest component.
+    # fit by splitting its widest component. On the 20 reference views
+    # (benchmarks/paper_readings.py) "split" finds the same K and grasps
+    # as often, at a lower median S(R) (0.911 against 0.929), and saves no
+    # time (fewer EM iterations with the 10 cm gripper, more with a 5 cm one).
     init: str = "kmeans++"
     # Mask pixels are subsampled to at most this many points.
     max_points: int = 600
@@ -166,7 +169,8 @@ class PlannerConfig:
     # points under where the fingers descend (right for a tilted camera that
     # sees a hole's inner wall), "hidden" also the space the camera cannot
     # see behind them (along its rays, down to the support), "pixels" the
-    # paper's test in the image.
+    # paper's test in the image (the same grasp as "points" or the views'
+    # "hidden" on all 20 reference views, benchmarks/paper_readings.py).
     finger_check: str = "points"
     # Share of the finger strips' area that may lie on object pixels: the
     # paper allows none; one pixel of segmentation noise along a strip's
@@ -179,7 +183,9 @@ class PlannerConfig:
     # tau of Eq. 25: a feasible rectangle has S(R) > quality_threshold.
     quality_threshold: float = 0.7
     # "line": the jaws close along the line through p1 and p2 from outside
-    # the rectangle (see fgm_drake.quality); "segment": from p1 and p2.
+    # the rectangle (see fgm_drake.quality); "segment": from p1 and p2, the
+    # paper's reading (a different grasp on 5 of the 20 reference views,
+    # median S(R) 0.911 against 0.929; benchmarks/paper_readings.py).
     contact_model: str = "line"
     # Standard deviation of the Gaussian that smooths the mask before its
     # gradient gives contact normals [px].
