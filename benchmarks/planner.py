@@ -51,7 +51,7 @@ from fgm_drake import (  # noqa: E402
     segment,
 )
 from fgm_drake import planner as new_planner  # noqa: E402
-from fgm_drake.synthetic import Footprint, _ellipse, _hole, render  # noqa: E402
+from fgm_drake.synthetic import Footprint, ellipse, hole, render  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
@@ -61,8 +61,8 @@ import reference_cases  # noqa: E402
 SHAPES = {"stick": "screwdriver", "glue": "glue", "mouse": "mouse", "hammer": "hammer",
           "pliers": "pliers", "scissors": "scissors", "ring": "tape"}
 # An 11 cm tape roll (outer diameter 11 cm, 2.7 cm wall, 3 cm tall).
-RING_11CM = Footprint("ring_11cm", (_ellipse(0, 0, 0.055, 0.055),
-                                    _hole(_ellipse(0, 0, 0.028, 0.028))), 0.03, (230, 200, 60))
+RING_11CM = Footprint("ring_11cm", (ellipse(0, 0, 0.055, 0.055),
+                                    hole(ellipse(0, 0, 0.028, 0.028))), 0.03, (230, 200, 60))
 FUZZINESS = 1.2
 
 

@@ -36,7 +36,9 @@ KINECT = KINECT_V1_INTRINSICS
 Drawer = Callable[[np.ndarray, Callable[[np.ndarray], np.ndarray]], None]
 
 
-def _poly(points_m: list[tuple[float, float]]) -> Drawer:
+def polygon(points_m: list[tuple[float, float]]) -> Drawer:
+    """The polygon with corners ``points_m`` [(x, y) in m on the table]."""
+
     def draw(grid: np.ndarray, to_cells: Callable[[np.ndarray], np.ndarray]) -> None:
         cells = np.rint(to_cells(np.asarray(points_m, dtype=float))).astype(np.int32)
         cv2.fillPoly(grid, [cells], 1)
@@ -44,27 +46,33 @@ def _poly(points_m: list[tuple[float, float]]) -> Drawer:
     return draw
 
 
-def _box(cx: float, cy: float, length: float, width: float, yaw: float = 0.0) -> Drawer:
+def box(cx: float, cy: float, length: float, width: float, yaw: float = 0.0) -> Drawer:
+    """A rectangle centred at ``(cx, cy)`` [m], ``length`` along x and ``width``
+    along y [m] before turning by ``yaw`` [rad]."""
     c, s = math.cos(yaw), math.sin(yaw)
     corners = []
     for dx, dy in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
         x, y = dx * length / 2, dy * width / 2
         corners.append((cx + c * x - s * y, cy + s * x + c * y))
-    return _poly(corners)
+    return polygon(corners)
 
 
-def _ellipse(cx: float, cy: float, a: float, b: float, yaw: float = 0.0) -> Drawer:
+def ellipse(cx: float, cy: float, a: float, b: float, yaw: float = 0.0) -> Drawer:
+    """An ellipse centred at ``(cx, cy)`` [m] with half-axes ``a`` along x and
+    ``b`` along y [m] before turning by ``yaw`` [rad]."""
     t = np.linspace(0, 2 * math.pi, 180, endpoint=False)
     c, s = math.cos(yaw), math.sin(yaw)
     x, y = a * np.cos(t), b * np.sin(t)
-    return _poly(list(zip(cx + c * x - s * y, cy + s * x + c * y, strict=True)))
+    return polygon(list(zip(cx + c * x - s * y, cy + s * x + c * y, strict=True)))
 
 
-def _hole(drawer: Drawer) -> Drawer:
+def hole(drawer: Drawer) -> Drawer:
+    """What ``drawer`` draws, cut out of the parts drawn before it."""
+
     def draw(grid: np.ndarray, to_cells: Callable[[np.ndarray], np.ndarray]) -> None:
-        hole = np.zeros_like(grid)
-        drawer(hole, to_cells)
-        grid[hole > 0] = 0
+        cut = np.zeros_like(grid)
+        drawer(cut, to_cells)
+        grid[cut > 0] = 0
 
     return draw
 
@@ -88,33 +96,33 @@ def footprint(name: str) -> Footprint:
     ``wide_disc`` (wider than the gripper everywhere).
     """
     shapes: dict[str, Footprint] = {
-        "ellipse": Footprint("ellipse", (_ellipse(0, 0, 0.06, 0.02),), 0.03, (200, 40, 40)),
+        "ellipse": Footprint("ellipse", (ellipse(0, 0, 0.06, 0.02),), 0.03, (200, 40, 40)),
         "ring": Footprint(
             "ring",
-            (_ellipse(0, 0, 0.05, 0.05), _hole(_ellipse(0, 0, 0.037, 0.037))),
+            (ellipse(0, 0, 0.05, 0.05), hole(ellipse(0, 0, 0.037, 0.037))),
             0.03,
             (230, 200, 60),
         ),
         "stick": Footprint(
             "stick",
-            (_box(-0.05, 0, 0.09, 0.028), _box(0.05, 0, 0.11, 0.007)),
+            (box(-0.05, 0, 0.09, 0.028), box(0.05, 0, 0.11, 0.007)),
             0.028,
             (220, 60, 30),
         ),
-        "glue": Footprint("glue", (_box(0, 0, 0.10, 0.026),), 0.026, (40, 90, 200)),
-        "mouse": Footprint("mouse", (_ellipse(0, 0, 0.055, 0.030),), 0.035, (50, 50, 55)),
+        "glue": Footprint("glue", (box(0, 0, 0.10, 0.026),), 0.026, (40, 90, 200)),
+        "mouse": Footprint("mouse", (ellipse(0, 0, 0.055, 0.030),), 0.035, (50, 50, 55)),
         "hammer": Footprint(
             "hammer",
-            (_box(0.0, 0, 0.26, 0.025), _box(0.125, 0, 0.03, 0.11)),
+            (box(0.0, 0, 0.26, 0.025), box(0.125, 0, 0.03, 0.11)),
             0.03,
             (120, 70, 40),
         ),
         "pliers": Footprint(
             "pliers",
             (
-                _box(-0.035, 0.016, 0.11, 0.016, yaw=-0.25),
-                _box(-0.035, -0.016, 0.11, 0.016, yaw=0.25),
-                _box(0.045, 0, 0.06, 0.022),
+                box(-0.035, 0.016, 0.11, 0.016, yaw=-0.25),
+                box(-0.035, -0.016, 0.11, 0.016, yaw=0.25),
+                box(0.045, 0, 0.06, 0.022),
             ),
             0.015,
             (200, 30, 30),
@@ -122,31 +130,31 @@ def footprint(name: str) -> Footprint:
         "scissors": Footprint(
             "scissors",
             (
-                _ellipse(-0.06, 0.025, 0.026, 0.02),
-                _hole(_ellipse(-0.06, 0.025, 0.016, 0.011)),
-                _ellipse(-0.06, -0.025, 0.026, 0.02),
-                _hole(_ellipse(-0.06, -0.025, 0.016, 0.011)),
-                _box(-0.02, 0.012, 0.04, 0.01, yaw=-0.3),
-                _box(-0.02, -0.012, 0.04, 0.01, yaw=0.3),
-                _box(0.05, 0, 0.10, 0.016),
+                ellipse(-0.06, 0.025, 0.026, 0.02),
+                hole(ellipse(-0.06, 0.025, 0.016, 0.011)),
+                ellipse(-0.06, -0.025, 0.026, 0.02),
+                hole(ellipse(-0.06, -0.025, 0.016, 0.011)),
+                box(-0.02, 0.012, 0.04, 0.01, yaw=-0.3),
+                box(-0.02, -0.012, 0.04, 0.01, yaw=0.3),
+                box(0.05, 0, 0.10, 0.016),
             ),
             0.012,
             (30, 120, 200),
         ),
         "L": Footprint(
             "L",
-            (_box(0, 0, 0.16, 0.03), _box(-0.065, 0.065, 0.03, 0.16)),
+            (box(0, 0, 0.16, 0.03), box(-0.065, 0.065, 0.03, 0.16)),
             0.03,
             (60, 160, 60),
         ),
         "T": Footprint(
             "T",
-            (_box(0, 0, 0.18, 0.03), _box(0, -0.08, 0.03, 0.16)),
+            (box(0, 0, 0.18, 0.03), box(0, -0.08, 0.03, 0.16)),
             0.03,
             (160, 60, 160),
         ),
         "wide_disc": Footprint(
-            "wide_disc", (_ellipse(0, 0, 0.11, 0.11),), 0.03, (90, 90, 200)
+            "wide_disc", (ellipse(0, 0, 0.11, 0.11),), 0.03, (90, 90, 200)
         ),
     }
     if name not in shapes:

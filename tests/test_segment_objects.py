@@ -12,7 +12,7 @@ from fgm_drake.segmentation import (
     object_split_edges,
     split_touching_objects,
 )
-from fgm_drake.synthetic import Footprint, Placement, _box, render_objects
+from fgm_drake.synthetic import Footprint, Placement, box, render_objects
 
 # A 3.5 cm mouse and a glue stick 1.5 cm tall touching its side, both the
 # same colour, so only depth can tell them apart. The mouse is nearer the
@@ -87,7 +87,7 @@ def test_one_object_gives_one_label_equal_to_segment(scene_cache, shape, kwargs)
 
 def test_specks_below_the_minimum_area_are_dropped():
     # A 9 mm square seen about 0.78 m away covers about 6 x 6 px.
-    small = Footprint("small", (_box(0, 0, 0.009, 0.009),), 0.02, (200, 40, 40))
+    small = Footprint("small", (box(0, 0, 0.009, 0.009),), 0.02, (200, 40, 40))
     scene = render_objects(
         [Placement("mouse", x_m=-0.05), Placement(small, x_m=0.1, y_m=0.05)], seed=9
     )
