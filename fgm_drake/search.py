@@ -106,6 +106,8 @@ def _assemble(
 def _fit(
     points: np.ndarray, k: int, config: PlannerConfig, previous: MixtureFit | None
 ) -> MixtureFit:
+    """The K-component mixture of the shape points (P, 2) [px]; with
+    ``init="split"`` the K - 1 fit ``previous`` seeds it."""
     if k == 1:
         # Eq. 19-20 in closed form, as FuzzyGaussianMixture(1) fits it,
         # without the estimator's log-likelihood the planner does not use.
@@ -264,8 +266,8 @@ def _search_exhaustive(scene: ObjectScene, config: PlannerConfig,
         rngs = [np.random.default_rng([config.seed, 0, first + i]) for i in range(len(chunk))]
         judged += _judge(0, chunk, scene, config, rngs, first_component=first)
     clock.score_s = time.perf_counter() - clock.prepared
-    best = _best(judged)
     feasible = [c for c in judged if c.feasible]
+    best = _best(feasible)
     if best is not None:
         reason = (f"exhaustive search: best of {len(feasible)} feasible rectangles "
                   f"(of {len(judged)}) has S(R) = {best.quality:.3f}")
