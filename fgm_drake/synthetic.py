@@ -206,9 +206,15 @@ def _footprint_grid(fp: Footprint) -> np.ndarray:
     return grid.T
 
 
+def _image_size(intrinsics: CameraIntrinsics) -> tuple[int, int]:
+    """``(width, height)`` [px] of the image: the camera's, or the Kinect's
+    when the intrinsics give none."""
+    return intrinsics.width or KINECT.width, intrinsics.height or KINECT.height
+
+
 def _rays_W(intrinsics: CameraIntrinsics, X_WC: np.ndarray) -> np.ndarray:
     """Each pixel's ray direction in the table frame (z_C = 1), (H, W, 3)."""
-    width, height = intrinsics.width or 640, intrinsics.height or 480
+    width, height = _image_size(intrinsics)
     u, v = np.meshgrid(np.arange(width, dtype=float), np.arange(height, dtype=float))
     rays_C = np.stack(
         [
@@ -296,7 +302,7 @@ def render(
     fp = footprint(shape) if isinstance(shape, str) else shape
     rng = np.random.default_rng(seed)
     grid = _footprint_grid(fp)
-    width, height = intrinsics.width or 640, intrinsics.height or 480
+    width, height = _image_size(intrinsics)
     X_WC = camera_pose(distance_m, tilt_rad)
     rays_W = _rays_W(intrinsics, X_WC)
 
@@ -381,7 +387,7 @@ def render_objects(
     :func:`render`; noise parameters are those of :func:`render`.
     """
     rng = np.random.default_rng(seed)
-    width, height = intrinsics.width or 640, intrinsics.height or 480
+    width, height = _image_size(intrinsics)
     X_WC = camera_pose(distance_m, tilt_rad)
     rays_W = _rays_W(intrinsics, X_WC)
     _, t_table = _footprint_hits(
