@@ -28,6 +28,7 @@ for K >= 2 and plan time (medians). Usage::
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -125,7 +126,9 @@ def main() -> None:
         "stored simulated Kinect views; tests/reference_cases.py), each with its own "
         "planner settings as the default; the option changes one field.\n"
         f"- {args.repeats} timed plans per view and setting, alternating; medians per view, "
-        "then the median over views [ms]; single-threaded.\n\n"
+        "then the median over views [ms]; single-threaded; load average "
+        f"{os.getloadavg()[0]:.1f} at the end (other jobs share the cores, so compare "
+        "times within a row).\n\n"
         + markdown_table(columns, rows)
     )
     print(text)
