@@ -20,7 +20,7 @@ import math
 import cv2
 import numpy as np
 
-from fgm_drake.results import GraspPlan
+from fgm_drake.grasp_plan import GraspPlan
 
 # Colours in RGB.
 _OUTLINE = (0, 255, 255)

@@ -1,6 +1,6 @@
 """The adaptive-K grasp planner (paper Sect. 4.3 and Eq. 25), by job:
 
-- ``fgm_drake/results.py``: what a plan holds (:class:`Candidate`,
+- ``fgm_drake/grasp_plan.py``: what a plan holds (:class:`Candidate`,
   :class:`Grasp`, :class:`MixtureFit`, :class:`GraspPlan`);
 - ``fgm_drake/scene.py``: the measurements every candidate shares
   (:class:`ObjectScene`: mask in, object points, support plane, heights,
@@ -11,7 +11,7 @@
 This module hands on their public names, as it held them before the split.
 """
 
-from fgm_drake.results import Candidate, Grasp, GraspPlan, MixtureFit
+from fgm_drake.grasp_plan import Candidate, Grasp, GraspPlan, MixtureFit
 from fgm_drake.scene import ObjectScene
 from fgm_drake.search import plan_grasp
 

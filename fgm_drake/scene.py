@@ -24,6 +24,7 @@ from fgm_drake._validation import as_depth, as_mask, require_same_shape, require
 from fgm_drake.camera import CameraIntrinsics, back_project_pixels, valid_depth
 from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.geometry import support_plane
+from fgm_drake.grasp_plan import Candidate, Grasp
 from fgm_drake.quality import (
     MaskWindow,
     batch_finger_strips,
@@ -31,7 +32,6 @@ from fgm_drake.quality import (
     finger_overlap_px,
 )
 from fgm_drake.rectangle import GraspRectangle, RectangleBatch
-from fgm_drake.results import Candidate, Grasp
 
 # The support plane is fitted to valid depth this far outside the mask [px].
 _RING_INNER_PX = 4

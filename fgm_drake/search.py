@@ -30,6 +30,7 @@ import numpy as np
 
 from fgm_drake.camera import CameraIntrinsics
 from fgm_drake.config import GripperSpec, PlannerConfig
+from fgm_drake.grasp_plan import Candidate, GraspPlan, MixtureFit
 from fgm_drake.mixture import (
     ConvergenceWarning,
     FuzzyGaussianMixture,
@@ -38,7 +39,6 @@ from fgm_drake.mixture import (
 )
 from fgm_drake.quality import batch_quality
 from fgm_drake.rectangle import GraspRectangle, RectangleBatch, rectangle_from_gaussian
-from fgm_drake.results import Candidate, GraspPlan, MixtureFit
 from fgm_drake.scene import OPENING_STEPS, ObjectScene
 
 logger = logging.getLogger(__name__)
