@@ -43,9 +43,15 @@ import numpy as np  # noqa: E402
 from _legacy import reference_commit, reference_module  # noqa: E402
 from sklearn.mixture import GaussianMixture  # noqa: E402
 
-from fgm_drake import FuzzyGaussianMixture, GripperSpec, PlannerConfig, segment  # noqa: E402
+from fgm_drake import (  # noqa: E402
+    FuzzyGaussianMixture,
+    GripperSpec,
+    ObjectScene,
+    PlannerConfig,
+    segment,
+)
 from fgm_drake import planner as new_planner  # noqa: E402
-from fgm_drake.synthetic import Footprint, _ellipse, _hole, render  # noqa: E402
+from fgm_drake.synthetic import Footprint, ellipse, hole, render  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
@@ -55,8 +61,8 @@ import reference_cases  # noqa: E402
 SHAPES = {"stick": "screwdriver", "glue": "glue", "mouse": "mouse", "hammer": "hammer",
           "pliers": "pliers", "scissors": "scissors", "ring": "tape"}
 # An 11 cm tape roll (outer diameter 11 cm, 2.7 cm wall, 3 cm tall).
-RING_11CM = Footprint("ring_11cm", (_ellipse(0, 0, 0.055, 0.055),
-                                    _hole(_ellipse(0, 0, 0.028, 0.028))), 0.03, (230, 200, 60))
+RING_11CM = Footprint("ring_11cm", (ellipse(0, 0, 0.055, 0.055),
+                                    hole(ellipse(0, 0, 0.028, 0.028))), 0.03, (230, 200, 60))
 FUZZINESS = 1.2
 
 
@@ -280,8 +286,7 @@ def main() -> None:
     ]
     config = PlannerConfig()
     point_sets = [
-        new_planner._Scene(v.mask, v.depth, v.intrinsics, v.gripper, v.config,
-                           np.random.default_rng(v.config.seed)).points_px
+        ObjectScene.from_mask(v.mask, v.depth, v.intrinsics, v.gripper, v.config).points_px
         for v in views
     ]
     text = header("Planner speed: before and after, fuzzy EM against EM, scikit-learn") + (
