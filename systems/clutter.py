@@ -24,6 +24,7 @@ from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform
@@ -34,6 +35,7 @@ from fgm_drake.geometry import SupportPlane
 from fgm_drake.io import write_color
 from fgm_drake.models.dimensions import (
     BIN_OUTER_SIZE_M,
+    BIN_WALL_M,
     BIN_WELD_XYZ,
     PAD_SIZE_M,
     PAD_Z0_M,
@@ -93,6 +95,8 @@ NEIGHBOUR_POINTS_ALLOWED = 3
 _HIDDEN_STEP_M = 0.005
 # Segments this close to the bin (or in it) are not planned on [m].
 BIN_SKIP_MARGIN_M = 0.03
+# Segments within this many pixels of each other touch.
+_TOUCH_KERNEL = np.ones((5, 5), np.uint8)
 # Segments smaller than this many pixels are not planned on.
 _MIN_SEGMENT_PX = 150
 
@@ -231,6 +235,37 @@ def occupied_points_C(depth: np.ndarray, mask: np.ndarray, intrinsics,
     return samples[steps[None, :] <= along[:, None]]
 
 
+def _believed_X_WC(station: GraspStation, context) -> RigidTransform:
+    """Where the robot believes the camera is: the true pose through the
+    calibration error, less the robot's own estimate of it."""
+    to_pose = station.to_gripper_pose
+    to_pose_context = to_pose.GetMyContextFromRoot(context)
+    return (station.X_WC(context) @ to_pose.calibration_error(to_pose_context)
+            @ to_pose.estimated_calibration_error(to_pose_context).inverse())
+
+
+def _transform(X_AB: RigidTransform, p_B: np.ndarray) -> np.ndarray:
+    """(N, 3) points [m] in B to A."""
+    return p_B @ X_AB.rotation().matrix().T + X_AB.translation()
+
+
+def bin_wall_points_W() -> np.ndarray:
+    """(N, 3) points [m, world] through the bin's four walls (models/
+    dimensions.py), every ``_HIDDEN_STEP_M`` along them and up them."""
+    half = np.array(BIN_OUTER_SIZE_M[:2]) / 2 - BIN_WALL_M / 2
+    x0, y0, z0 = BIN_WELD_XYZ
+    heights = np.arange(z0, z0 + BIN_OUTER_SIZE_M[2] + 1e-9, _HIDDEN_STEP_M)
+    xs = np.arange(-half[0], half[0] + 1e-9, _HIDDEN_STEP_M)
+    ys = np.arange(-half[1], half[1] + 1e-9, _HIDDEN_STEP_M)
+    outline = np.vstack([np.column_stack([xs, np.full_like(xs, side * half[1])])
+                         for side in (-1, 1)]
+                        + [np.column_stack([np.full_like(ys, side * half[0]), ys])
+                           for side in (-1, 1)])
+    points = np.column_stack([np.repeat(outline, len(heights), axis=0),
+                              np.tile(heights, len(outline))])
+    return points + [x0, y0, 0.0]
+
+
 def gripper_boxes_G(opening_m: float, descent_m: float) -> list[tuple[np.ndarray, np.ndarray]]:
     """The boxes (lower, upper corners [m] in the tool frame G: +z the
     approach, +y the closing axis, origin between the fingertips) that the
@@ -281,14 +316,14 @@ def run_scene(scenario: Scenario, spec: TrialSpec, *, meshcat: Meshcat | None = 
     record = SceneRecord(id=spec.id, trial=spec.trial, planner=spec.planner,
                          seed=scenario.random_seed)
     try:
-        _Scene(scenario, spec, meshcat, overlay_dir).clear(record)
+        _ClearingRun(scenario, spec, meshcat, overlay_dir).clear(record)
     except Exception as error:  # noqa: BLE001 - a scene's crash must not end the batch
         logger.exception("scene %s failed", spec.id)
         record.outcome, record.reason = "error", f"{type(error).__name__}: {error}"
     return record
 
 
-class _Scene:
+class _ClearingRun:
     """One scene's station, simulation and clearing loop."""
 
     def __init__(self, scenario: Scenario, spec: TrialSpec, meshcat: Meshcat | None,
@@ -345,13 +380,11 @@ class _Scene:
                          f"{sum(p.executed for p in record.picks)} picks")
 
     def _candidates(self, context) -> list[_Candidate]:
-        """A plan on every object segment in view that lies off the bin."""
+        """A plan on every object segment in view that lies over the table."""
         station = self.station
         view = station.capture(context, label=True)
         labels = np.asarray(station.port("segmenter.labels").Eval(context))
-        # Where the robot believes the camera is (the calibration error's).
-        X_WCb = station.X_WC(context) @ station.to_gripper_pose.calibration_error(
-            station.to_gripper_pose.GetMyContextFromRoot(context))
+        X_WCb = _believed_X_WC(station, context)
         intrinsics = intrinsics_from_camera_info(station.camera_info)
         candidates = []
         planner_context = station.planner.GetMyMutableContextFromRoot(context)
@@ -397,6 +430,8 @@ class _Scene:
         depth = station.capture(context, label=False).depth
         intrinsics = intrinsics_from_camera_info(station.camera_info)
         descent = scenario.control.pregrasp_height_m
+        # The bin is a fixture the robot knows: its walls, where it believes them.
+        bin_C = _transform(_believed_X_WC(station, context).inverse(), bin_wall_points_W())
         blocked: list[Pick] = []
         choices = []
         for c in candidates:
@@ -404,8 +439,15 @@ class _Scene:
             if not c.plan.found:
                 blocked.append(Pick(name, "no_grasp", c.plan.reason))
                 continue
-            neighbours = (labels != 0) & (labels != c.label)
-            occupied = occupied_points_C(depth, neighbours, intrinsics, c.plan.support_plane)
+            # Segments touching this one may be parts of the same object
+            # (a binder clip's handles split from its body at their depth
+            # step): only those apart from it count as neighbours.
+            near = cv2.dilate((labels == c.label).view(np.uint8), _TOUCH_KERNEL).astype(bool)
+            others = [o.label for o in candidates
+                      if o.label != c.label and not np.any(near & (labels == o.label))]
+            neighbours = np.isin(labels, others)
+            occupied = np.vstack([
+                occupied_points_C(depth, neighbours, intrinsics, c.plan.support_plane), bin_C])
             hits = points_in_gripper(occupied, c.plan.grasp.X_CG, c.plan.grasp.opening_m,
                                      descent)
             if hits > NEIGHBOUR_POINTS_ALLOWED:

@@ -296,7 +296,9 @@ def plan_carry(plant: MultibodyPlant, q_start: np.ndarray, X_WOver: RigidTransfo
         raise Unreachable(f"no IK solution on the way down to {X_WRelease.translation()}")
     q_start, q_up, q_over, q_release = (_with_fingers(q, 0.0)
                                         for q in (q_start, up[-1], q_over, down[-1]))
-    transfer_limits, limits = _speed_limits(plant, control)
+    limits = plant.GetVelocityUpperLimits() * (control.carry_velocity_fraction
+                                                or control.velocity_fraction)
+    limits[7:9] = control.finger_speed_m_per_s
     opened = _with_fingers(q_release, float(q_home[7]))
     knots = [q_start, q_up, q_over, q_release, opened, q_home]
     minimums = [_MIN_LIFT_S, _MIN_TRANSFER_S, _MIN_DESCENT_S, _MIN_SEGMENT_S, _MIN_RETURN_S]

@@ -208,6 +208,9 @@ class RobotControl:
     # shortens the simulation; nothing is touched or judged on that move
     # but contacts.
     transfer_velocity_fraction: float | None = None
+    # Joint speeds while carrying an object to the bin, as a fraction of
+    # their limits (null: velocity_fraction).
+    carry_velocity_fraction: float | None = None
     # The fingers' speed in every move [m/s] (their joints allow 0.2).
     finger_speed_m_per_s: float = 0.1
     # Height of the pre-grasp pose above the grasp, along the approach [m].
@@ -362,11 +365,11 @@ class Scenario:
             raise ValueError(
                 f"scenario.control.velocity_fraction must be in (0, 1], got "
                 f"{control.velocity_fraction}")
-        transfer = control.transfer_velocity_fraction
-        if transfer is not None and not 0 < transfer <= 1:
-            raise ValueError(
-                f"scenario.control.transfer_velocity_fraction must be in (0, 1] or null, got "
-                f"{transfer}")
+        for name in ("transfer_velocity_fraction", "carry_velocity_fraction"):
+            fraction = getattr(control, name)
+            if fraction is not None and not 0 < fraction <= 1:
+                raise ValueError(
+                    f"scenario.control.{name} must be in (0, 1] or null, got {fraction}")
         if not 0 < control.finger_speed_m_per_s <= FINGER_SPEED_LIMIT_M_PER_S:
             raise ValueError(
                 f"scenario.control.finger_speed_m_per_s must be in (0, "
