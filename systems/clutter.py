@@ -236,12 +236,8 @@ def occupied_points_C(depth: np.ndarray, mask: np.ndarray, intrinsics,
 
 
 def _believed_X_WC(station: GraspStation, context) -> RigidTransform:
-    """Where the robot believes the camera is: the true pose through the
-    calibration error, less the robot's own estimate of it."""
     to_pose = station.to_gripper_pose
-    to_pose_context = to_pose.GetMyContextFromRoot(context)
-    return (station.X_WC(context) @ to_pose.calibration_error(to_pose_context)
-            @ to_pose.estimated_calibration_error(to_pose_context).inverse())
+    return to_pose.believed_X_WC(to_pose.GetMyContextFromRoot(context), station.X_WC(context))
 
 
 def _transform(X_AB: RigidTransform, p_B: np.ndarray) -> np.ndarray:

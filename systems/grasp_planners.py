@@ -267,14 +267,15 @@ def observation_from_view(station, context: Context, background, view) -> GraspO
     """The observation of a station after ``capture_background`` and
     ``capture`` (as :func:`fgm_drake.systems.trials.setup_trial` leaves it):
     the station segmenter's mask, and the camera pose as the robot believes
-    it (the true pose times the trial's calibration error)."""
+    it (the true pose times the trial's calibration error, less the robot's
+    own estimate of it with ``correction: self_calibration``)."""
     to_pose = station.to_gripper_pose
-    X_CCb = to_pose.calibration_error(to_pose.GetMyContextFromRoot(context))
+    X_WCb = to_pose.believed_X_WC(to_pose.GetMyContextFromRoot(context), station.X_WC(context))
     return GraspObservation(
         color=view.color, depth=view.depth, background_color=background.color,
         background_depth=background.depth,
         mask=np.asarray(station.port("segmenter.mask").Eval(context), bool),
-        camera_info=station.camera_info, X_WC=station.X_WC(context) @ X_CCb,
+        camera_info=station.camera_info, X_WC=X_WCb,
         table_top_z_m=TABLE_TOP_Z_M)
 
 

@@ -289,6 +289,13 @@ class GraspToGripperPose(LeafSystem):
     def estimated_calibration_error(self, context: Context) -> RigidTransform:
         return context.get_abstract_parameter(self._estimate_index).get_value()
 
+    def believed_X_WC(self, context: Context, X_WC: RigidTransform) -> RigidTransform:
+        """Where the robot believes a camera at ``X_WC`` is: through the
+        calibration error, less the robot's own estimate of it (before any
+        support-plane correction)."""
+        return (X_WC @ self.calibration_error(context)
+                @ self.estimated_calibration_error(context).inverse())
+
     def _plan(self, context: Context) -> GraspPlan:
         return _input_value(self._plan_port, context, "the planner's grasp_plan")
 
@@ -297,9 +304,8 @@ class GraspToGripperPose(LeafSystem):
         if plan.grasp is None:
             output.set_value(RigidTransform())
             return
-        X_WC = _input_value(self._X_WC_port, context, "the camera pose")
-        X_WCb = (X_WC @ self.calibration_error(context)
-                 @ self.estimated_calibration_error(context).inverse())
+        X_WCb = self.believed_X_WC(context, _input_value(self._X_WC_port, context,
+                                                          "the camera pose"))
         if self._known_support_height_m is not None and plan.support_plane.fitted:
             X_WCb = correct_with_support_plane(
                 X_WCb, plan.support_plane.normal_C, plan.support_plane.offset_m,
