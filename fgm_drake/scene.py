@@ -122,10 +122,12 @@ class ObjectScene:
         intrinsics: CameraIntrinsics,
         gripper: GripperSpec | None = None,
         config: PlannerConfig | None = None,
+        obstacles: np.ndarray | None = None,
     ) -> ObjectScene:
         """The scene of one object, as :func:`fgm_drake.plan_grasp` measures it
-        from the same arguments (mask (H, W) bool, depth (H, W) [m]), with
-        the subsamples drawn from ``config.seed``.
+        from the same arguments (mask (H, W) bool, depth (H, W) [m], and
+        ``obstacles`` (H, W) bool, the pixels of other objects), with the
+        subsamples drawn from ``config.seed``.
 
         Raises ValueError, as ``plan_grasp`` does, for inputs of the wrong
         type or shape, a mask under ``config.min_object_area_px`` pixels, or
@@ -144,7 +146,11 @@ class ObjectScene:
                 f"{config.min_object_area_px}; segmentation found no object (check the "
                 "background images and thresholds)"
             )
-        return cls(mask, depth, intrinsics, gripper, config, np.random.default_rng(config.seed))
+        if obstacles is not None:
+            obstacles = as_mask(obstacles, "obstacles")
+            require_same_shape({"mask": mask, "obstacles": obstacles})
+        return cls(mask, depth, intrinsics, gripper, config, np.random.default_rng(config.seed),
+                   obstacles)
 
     def __init__(
         self,
@@ -154,7 +160,10 @@ class ObjectScene:
         gripper: GripperSpec,
         config: PlannerConfig,
         rng: np.random.Generator,
+        obstacles: np.ndarray | None = None,
     ) -> None:
+        self.intrinsics = intrinsics
+        self.gripper = gripper
         # The mask's bounding box: columns u_min.., rows v_min.. [px].
         u_min, v_min, box_w, box_h = cv2.boundingRect(mask.view(np.uint8))
         margin = max(_RING_OUTER_PX, int(math.ceil(3 * config.normal_smoothing_px)) + 2)
@@ -208,20 +217,48 @@ class ObjectScene:
             hidden_in_plane, hidden_heights = self.hidden_points(object_points)
             in_plane = np.vstack([in_plane, hidden_in_plane])
             heights = np.concatenate([heights, hidden_heights])
+        if obstacles is not None:
+            # Other objects within the fingers' reach are occupied too, and
+            # so is the space hidden behind them.
+            near = self._obstacle_points(obstacles, depth, (u0, v0, u1, v1), intrinsics, rng)
+            near_heights = self.plane.height(near)
+            in_plane = np.vstack([in_plane, near @ self.plane_basis])
+            heights = np.concatenate([heights, near_heights])
+            if config.finger_check == "hidden":
+                hidden_in_plane, hidden_heights = self.hidden_points(near, near_heights)
+                in_plane = np.vstack([in_plane, hidden_in_plane])
+                heights = np.concatenate([heights, hidden_heights])
         by_x = np.argsort(in_plane[:, 0])
         self._in_plane_by_x, self._heights_by_x = in_plane[by_x], heights[by_x]
         self.pixels_per_point = n_with_depth / len(obj_rows)
         self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
-        self.intrinsics = intrinsics
-        self.gripper = gripper
 
-    def hidden_points(self, object_points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _obstacle_points(self, obstacles: np.ndarray, depth: np.ndarray,
+                         crop: tuple[int, int, int, int], intrinsics: CameraIntrinsics,
+                         rng: np.random.Generator) -> np.ndarray:
+        """Camera-frame points (N, 3) [m] of the ``obstacles`` pixels with
+        valid depth near the object: in its crop ``(u0, v0, u1, v1)`` [px]
+        widened by the gripper's opening, at most ``_MAX_OBJECT_POINTS``."""
+        u0, v0, u1, v1 = crop
+        z = float(np.median(self.object_depths_m))
+        reach = int(math.ceil(self.gripper.max_opening_m * max(intrinsics.fx, intrinsics.fy) / z))
+        v0, v1 = max(v0 - reach, 0), min(v1 + reach, obstacles.shape[0])
+        u0, u1 = max(u0 - reach, 0), min(u1 + reach, obstacles.shape[1])
+        rows, cols = np.nonzero(obstacles[v0:v1, u0:u1] & valid_depth(depth[v0:v1, u0:u1]))
+        pick = _subsample(rows.size, _MAX_OBJECT_POINTS, rng)
+        rows, cols = rows[pick] + v0, cols[pick] + u0
+        uv = np.stack([cols, rows], axis=1).astype(float)
+        return back_project_pixels(uv, depth[rows, cols], intrinsics).reshape(-1, 3)
+
+    def hidden_points(self, object_points: np.ndarray,
+                      heights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Samples of the space the camera cannot see: behind each visible
-        object point ``p_C`` (N, 3) [m], its camera ray goes on down to the
-        support, and whatever lies there may be object. Returns the samples
-        in the plane (M, 2) [m] and their heights (M,) [m], every
-        ``HIDDEN_STEP_M`` of height below each point."""
-        heights = self.object_heights
+        point ``p_C`` (N, 3) [m] (the object's, whose ``heights`` (N,) [m]
+        above the support are the object's by default), its camera ray goes
+        on down to the support, and whatever lies there may be object.
+        Returns the samples in the plane (M, 2) [m] and their heights (M,)
+        [m], every ``HIDDEN_STEP_M`` of height below each point."""
+        heights = self.object_heights if heights is None else heights
         # How fast the height falls per unit of ray parameter t, at p (1 + t).
         fall = -(object_points @ self.plane.normal_C)
         steps = np.floor(np.maximum(heights, 0.0) / HIDDEN_STEP_M).astype(int)

@@ -328,6 +328,8 @@ def plan_grasp(
     intrinsics: CameraIntrinsics,
     gripper: GripperSpec | None = None,
     config: PlannerConfig | None = None,
+    *,
+    obstacles: np.ndarray | None = None,
 ) -> GraspPlan:
     """Plans a parallel-jaw grasp on a segmented object.
 
@@ -338,6 +340,9 @@ def plan_grasp(
     intrinsics : the camera that took ``depth``.
     gripper : opening, finger thickness, grasp depth [m].
     config : planner parameters; the defaults are the paper's.
+    obstacles : optional (H, W) bool pixels of other objects (a neighbour in
+        clutter): where their 3-D points, and with ``finger_check="hidden"``
+        the space hidden behind them, lie under a finger, it lands there too.
 
     Returns
     -------
@@ -352,7 +357,7 @@ def plan_grasp(
     """
     start = time.perf_counter()
     config = config or PlannerConfig()
-    scene = ObjectScene.from_mask(mask, depth, intrinsics, gripper, config)
+    scene = ObjectScene.from_mask(mask, depth, intrinsics, gripper, config, obstacles)
     clock = _StageClock(start, prepared=time.perf_counter())
     if config.search == "exhaustive":
         return _search_exhaustive(scene, config, clock)

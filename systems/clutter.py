@@ -24,7 +24,6 @@ from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import cv2
 import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform
@@ -95,8 +94,6 @@ NEIGHBOUR_POINTS_ALLOWED = 3
 _HIDDEN_STEP_M = 0.005
 # Segments this close to the bin (or in it) are not planned on [m].
 BIN_SKIP_MARGIN_M = 0.03
-# Segments within this many pixels of each other touch.
-_TOUCH_KERNEL = np.ones((5, 5), np.uint8)
 # Segments smaller than this many pixels are not planned on.
 _MIN_SEGMENT_PX = 150
 
@@ -435,13 +432,9 @@ class _ClearingRun:
             if not c.plan.found:
                 blocked.append(Pick(name, "no_grasp", c.plan.reason))
                 continue
-            # Segments touching this one may be parts of the same object
-            # (a binder clip's handles split from its body at their depth
-            # step): only those apart from it count as neighbours.
-            near = cv2.dilate((labels == c.label).view(np.uint8), _TOUCH_KERNEL).astype(bool)
-            others = [o.label for o in candidates
-                      if o.label != c.label and not np.any(near & (labels == o.label))]
-            neighbours = np.isin(labels, others)
+            # The planner kept its fingers off the other objects' points;
+            # this checks the palm too, and the bin.
+            neighbours = np.isin(labels, [o.label for o in candidates if o.label != c.label])
             occupied = np.vstack([
                 occupied_points_C(depth, neighbours, intrinsics, c.plan.support_plane), bin_C])
             hits = points_in_gripper(occupied, c.plan.grasp.X_CG, c.plan.grasp.opening_m,

@@ -136,9 +136,11 @@ class FuzzyGmmGraspPlanner(LeafSystem):
     Which object: with the ``label`` parameter 0 (the default) the planner
     plans on ``mask``, as it always has, and ``labels`` is not read. With
     ``label`` = k >= 1 (the constructor's ``label`` or
-    :meth:`set_label` per context) it plans on ``labels == k`` and ``mask``
-    may stay unconnected; a label not in the image plans on an empty mask
-    (``found`` False, "no object in view").
+    :meth:`set_label` per context) it plans on ``labels == k``, with the
+    other labels' pixels as obstacles no finger may land on (their points
+    and the space hidden behind them; :func:`fgm_drake.plan_grasp`), and
+    ``mask`` may stay unconnected; a label not in the image plans on an
+    empty mask (``found`` False, "no object in view").
 
     Output ports:
       - ``grasp_plan`` (abstract :class:`fgm_drake.GraspPlan`; ``found`` False
@@ -195,20 +197,24 @@ class FuzzyGmmGraspPlanner(LeafSystem):
 
     def _calc_plan(self, context: Context, output: AbstractValue) -> None:
         label = self.label(context)
+        obstacles = None
         if label == 0:
             mask = _input_value(self._mask_port, context, "the segmenter's mask")
         else:
-            labels = _input_value(
+            labels = np.asarray(_input_value(
                 self._labels_port, context, f"the segmenter's labels, to plan on label {label}"
-            )
-            mask = np.asarray(labels) == label
+            ))
+            mask = labels == label
+            # The other objects: no finger may land on them.
+            obstacles = (labels != 0) & ~mask
         depth = depth_array(_input_value(self._depth_port, context, "the camera's depth"))
         info = _input_value(self._camera_info_port, context, "the camera's CameraInfo")
         if np.count_nonzero(mask) < self._config.min_object_area_px:
             output.set_value(GraspPlan.nothing("no object in view: the mask is empty"))
             return
         intrinsics = intrinsics_from_camera_info(info)
-        output.set_value(plan_grasp(mask, depth, intrinsics, self._gripper, self._config))
+        output.set_value(plan_grasp(mask, depth, intrinsics, self._gripper, self._config,
+                                    obstacles=obstacles))
 
     def _calc_X_CG(self, context: Context, output: AbstractValue) -> None:
         plan: GraspPlan = self._plan_port.Eval(context)

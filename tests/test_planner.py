@@ -7,7 +7,7 @@ from conftest import filled_ellipse_mask
 
 from fgm_drake import CameraIntrinsics, GripperSpec, PlannerConfig, plan_grasp, segment
 from fgm_drake.camera import back_project_pixels
-from fgm_drake.synthetic import KINECT
+from fgm_drake.synthetic import KINECT, Footprint, Placement, box, render_objects
 
 TABLE_DEPTH_M = 0.8
 OBJECT_HEIGHT_M = 0.03
@@ -296,3 +296,26 @@ def test_hidden_check_opens_wider_rather_than_give_up():
     assert hidden.k == seen.k == 1
     assert seen.width_m < hidden.width_m <= seen.width_m + GripperSpec().opening_margin_m
     assert hidden.finger_overlap_px == 0
+
+
+@pytest.mark.parametrize(("gap_m", "clear"), [(0.004, False), (0.03, True)])
+def test_a_neighbour_under_a_finger_makes_the_grasp_infeasible(gap_m, clear):
+    # A 3 cm wide bar and a taller wall beside it, along the bar's closing
+    # direction: 4 mm apart a finger would come down on the wall.
+    bar = Footprint("bar", (box(0.0, 0.0, 0.08, 0.03),), 0.04, (200, 60, 60))
+    wall = Footprint("wall", (box(0.0, 0.0, 0.12, 0.03),), 0.10, (60, 60, 200))
+    scene = render_objects([Placement(bar), Placement(wall, y_m=0.03 + gap_m)],
+                           tilt_rad=0.3, distance_m=0.8)
+    labels = scene.true_labels
+    config = PlannerConfig(finger_check="hidden")
+    alone = plan_grasp(labels == 1, scene.depth, scene.intrinsics, config=config)
+    beside = plan_grasp(labels == 1, scene.depth, scene.intrinsics, config=config,
+                        obstacles=labels == 2)
+    assert alone.found
+    assert beside.found == clear
+    if clear:
+        np.testing.assert_allclose(beside.grasp.X_CG, alone.grasp.X_CG)
+    else:
+        assert "finger lands" in beside.reason
+    with pytest.raises(ValueError, match="obstacles must be bool"):
+        plan_grasp(labels == 1, scene.depth, scene.intrinsics, obstacles=labels)

@@ -92,8 +92,10 @@ def test_planner_plans_on_each_label_and_on_the_mask_by_default(scene):
         assert planner.label(planner_context) == label
         plan = diagram.GetOutputPort("grasp_plan").Eval(context)
         assert plan.found, plan.reason
-        # The same plan as the core's on that object's mask ...
-        expected = plan_grasp(labels == label, scene.depth, scene.intrinsics)
+        # The same plan as the core's on that object's mask, the others
+        # its obstacles ...
+        expected = plan_grasp(labels == label, scene.depth, scene.intrinsics,
+                              obstacles=(labels != 0) & (labels != label))
         np.testing.assert_allclose(plan.grasp.X_CG, expected.grasp.X_CG)
         # ... and its centre is nearer that object than any other (on a
         # ring's band or over its hole).
@@ -118,7 +120,8 @@ def test_planner_on_a_label_needs_no_mask_but_the_labels(scene):
     planner.GetInputPort("labels").FixValue(
         context, AbstractValue.Make(scene.true_labels.astype(np.int32)))
     plan = planner.GetOutputPort("grasp_plan").Eval(context)
-    expected = plan_grasp(scene.true_labels == 2, scene.depth, k)
+    expected = plan_grasp(scene.true_labels == 2, scene.depth, k,
+                          obstacles=(scene.true_labels != 0) & (scene.true_labels != 2))
     assert plan.found
     np.testing.assert_allclose(plan.grasp.X_CG, expected.grasp.X_CG)
     with pytest.raises(ValueError, match="label must be an integer >= 0"):
