@@ -195,6 +195,17 @@ class PlannerConfig:
     k_min: int = 1
     k_max: int = 6
 
+    # --- Which feasible grasp wins -------------------------------------------
+    # "paper": the first K with a feasible rectangle, its best S(R) (Eq. 25).
+    # "hold" (ours): among the feasible rectangles of that K and the next
+    # hold_extra_k, those whose commanded opening is at the gripper's
+    # maximum (a grasp across the widest part) come last, the rest in the
+    # paper's order; "hold_centroid": the rest by their closing line's
+    # distance from the visible centroid (fgm_drake/search.py, _best_holding).
+    selection: str = "paper"
+    # How many K beyond the first feasible one "hold" fits and judges.
+    hold_extra_k: int = 2
+
     # --- Search ------------------------------------------------------------------
     # "mixture": the paper's planner; "exhaustive": the sliding-window
     # baseline (Jiang et al., Lenz et al.) judged by the same rules and S(R).
@@ -216,6 +227,8 @@ class PlannerConfig:
         _require_choice("PlannerConfig.finger_check", self.finger_check,
                         ("points", "hidden", "pixels"))
         _require_choice("PlannerConfig.search", self.search, ("mixture", "exhaustive"))
+        _require_choice("PlannerConfig.selection", self.selection,
+                        ("paper", "hold", "hold_centroid"))
         _require_choice("PlannerConfig.split_edges", self.split_edges, ("hysteresis", "jumps"))
         for name in ("exhaustive_angle_step_deg", "exhaustive_width_step_m"):
             _require_positive(f"PlannerConfig.{name}", getattr(self, name))
@@ -240,7 +253,8 @@ class PlannerConfig:
             0.0 <= self.quality_threshold < 1.0,
             f"PlannerConfig.quality_threshold must be in [0, 1), got {self.quality_threshold!r}",
         )
-        for name in ("opening_radius_px", "max_hole_area_px", "min_object_area_px"):
+        for name in ("opening_radius_px", "max_hole_area_px", "min_object_area_px",
+                     "hold_extra_k"):
             value = getattr(self, name)
             _require(
                 isinstance(value, int) and value >= 0,

@@ -200,6 +200,10 @@ class ObjectScene:
         # how many object pixels each kept point stands for.
         self.plane_basis = _plane_basis(self.plane.normal_C)
         self.object_in_plane = object_points @ self.plane_basis
+        # The visible surface's centroid in the plane: each pixel covers an
+        # area growing with its depth squared, so far parts are not underweighted.
+        area = self.object_depths_m ** 2
+        self.centroid_in_plane = (area @ self.object_in_plane) / area.sum()
         # What the finger test counts (with finger_check="hidden" also the
         # space hidden behind the points), sorted along the plane's first
         # axis for its searches.
@@ -320,15 +324,32 @@ class ObjectScene:
             return candidate.width_m + float(extras_m[clear[0]])
         return candidate.width_m
 
+    def centroid_offsets_m(self, rects: RectangleBatch, heights_m: np.ndarray) -> np.ndarray:
+        """Distances (R,) [m], in the support plane, from each rectangle's
+        closing line (through its centre along its closing axis, in the plane
+        ``heights_m`` (R,) above the support) to the visible surface's
+        centroid: the lever arm of gravity about the line the pads hold,
+        for an object of even density."""
+        p = self._closing_ends(rects, heights_m) @ self.plane_basis
+        along = p[:, 1] - p[:, 0]
+        along /= np.linalg.norm(along, axis=1, keepdims=True)
+        offset = self.centroid_in_plane - p[:, 0]
+        return np.abs(offset[:, 0] * along[:, 1] - offset[:, 1] * along[:, 0])
+
     def widths_m(self, rects: RectangleBatch, heights_m: np.ndarray) -> np.ndarray:
         """The rectangles' widths (R,) [m] in the planes ``heights_m`` (R,)
         above the support."""
-        half = (rects.widths_px / 2)[:, None]
-        ends = rects.to_image(np.hstack([-half, half]), np.zeros((len(rects), 2)))
-        p = self.plane.intersect(ends.reshape(-1, 2), np.repeat(heights_m, 2),
-                                 self.intrinsics).reshape(-1, 2, 3)
+        p = self._closing_ends(rects, heights_m)
         delta = p[:, 1] - p[:, 0]
         return np.sqrt((delta * delta).sum(axis=1))
+
+    def _closing_ends(self, rects: RectangleBatch, heights_m: np.ndarray) -> np.ndarray:
+        """Camera-frame points (R, 2, 3) [m] of both ends of each rectangle's
+        width, in the planes ``heights_m`` (R,) above the support."""
+        half = (rects.widths_px / 2)[:, None]
+        ends = rects.to_image(np.hstack([-half, half]), np.zeros((len(rects), 2)))
+        return self.plane.intersect(ends.reshape(-1, 2), np.repeat(heights_m, 2),
+                                    self.intrinsics).reshape(-1, 2, 3)
 
     def pose(self, rect: GraspRectangle, top_m: float, fingertips_m: float) -> np.ndarray:
         """``X_CG`` (4, 4): origin on the support normal through the point of

@@ -43,6 +43,8 @@ from fgm_drake.scene import OPENING_STEPS, ObjectScene
 
 logger = logging.getLogger(__name__)
 
+# A commanded opening this close to the gripper's maximum is at full opening [m].
+_FULL_OPENING_TOL_M = 0.0005
 # The exhaustive search judges this many rectangles at a time (memory: a
 # few (batch, object points) arrays).
 _EXHAUSTIVE_BATCH = 128
@@ -74,6 +76,44 @@ def _best(candidates: list[Candidate]) -> Candidate | None:
     None when none is feasible."""
     feasible = [c for c in candidates if c.feasible]
     return max(feasible, key=lambda c: c.quality or 0.0) if feasible else None
+
+
+def _best_holding(scene: ObjectScene, config: PlannerConfig,
+                  feasible: list[Candidate]) -> Candidate:
+    """The feasible candidate (of several K) most likely to hold once lifted.
+
+    A commanded opening at the gripper's maximum (within
+    ``_FULL_OPENING_TOL_M``) is the sign of a grasp across an object's
+    widest part: the scissors' finger loops, with the heavy blades free to
+    swing out, the pliers' spread handles. Such grasps come last. Among
+    the others, ``selection="hold"`` keeps the paper's order (lowest K,
+    then best S(R)); ``"hold_centroid"`` takes the closing line nearest
+    the visible centroid (best S(R) among equals).
+    """
+    offsets_m, margins_m = hold_measures(scene, config, feasible)
+    pool = np.flatnonzero(margins_m > _FULL_OPENING_TOL_M)
+    if not pool.size:
+        pool = np.arange(len(feasible))
+    if config.selection == "hold_centroid":
+        order = sorted(pool, key=lambda i: (offsets_m[i], -feasible[i].quality))
+        return feasible[order[0]]
+    lowest_k = min(feasible[i].k for i in pool)
+    return _best([feasible[i] for i in pool if feasible[i].k == lowest_k])
+
+
+def hold_measures(scene: ObjectScene, config: PlannerConfig,
+                  candidates: list[Candidate]) -> tuple[np.ndarray, np.ndarray]:
+    """What makes a grasp hold, per candidate (R,) [m]: the distance from
+    its closing line to the visible centroid (gravity's lever about the
+    line the pads hold) and the commanded opening's margin from the
+    gripper's maximum (an opening at the maximum is a grasp across an
+    object's widest part)."""
+    offsets_m = scene.centroid_offsets_m(
+        RectangleBatch.of([c.rectangle for c in candidates]),
+        np.array([c.top_height_m for c in candidates]))
+    margins_m = np.array([scene.gripper.max_opening_m - scene.free_opening(c, config)
+                          for c in candidates])
+    return offsets_m, margins_m
 
 
 def _assemble(
@@ -288,6 +328,9 @@ def _search_mixture(scene: ObjectScene, config: PlannerConfig,
     fits: list[MixtureFit] = []
     best: Candidate | None = None
     previous: MixtureFit | None = None
+    # "hold" looks this many K beyond the first with a feasible rectangle.
+    extra_k = 0 if config.selection == "paper" else config.hold_extra_k
+    first_feasible_k: int | None = None
     k = config.k_min
     for k in range(config.k_min, config.k_max + 1):
         tick = time.perf_counter()
@@ -306,20 +349,30 @@ def _search_mixture(scene: ObjectScene, config: PlannerConfig,
                         [np.random.default_rng([config.seed, k, i]) for i in range(k)])
         candidates.extend(judged)
         clock.score_s += time.perf_counter() - tock
-        best = _best(judged)
-        if best is not None:
+        if first_feasible_k is None and _best(judged) is not None:
+            first_feasible_k = k
+        if first_feasible_k is not None and k >= first_feasible_k + extra_k:
             break
 
+    if first_feasible_k is not None:
+        if config.selection != "paper":
+            best = _best_holding(scene, config, [c for c in candidates if c.feasible])
+        else:
+            best = _best([c for c in candidates if c.k == first_feasible_k])
     if best is None:
         reason = (
             f"no feasible grasp for K = {config.k_min}..{config.k_max}: "
             + "; ".join(f"K={c.k}#{c.component}: {c.rejected}" for c in candidates)
         )
         logger.info(reason)
+    elif config.selection != "paper":
+        reason = (f"holding grasp at K = {best.k} (#{best.component}) with S(R) = "
+                  f"{best.quality:.3f}, of the feasible rectangles of K = "
+                  f"{first_feasible_k}..{k}")
     else:
         reason = f"feasible grasp at K = {k} with S(R) = {best.quality:.3f}"
-    return _assemble(scene, config, clock, best, k=k, candidates=candidates, fits=fits,
-                     reason=reason)
+    return _assemble(scene, config, clock, best, k=k if best is None else best.k,
+                     candidates=candidates, fits=fits, reason=reason)
 
 
 def plan_grasp(

@@ -229,6 +229,8 @@ def test_bad_inputs_are_named():
         PlannerConfig(fuzziness=1.0)
     with pytest.raises(ValueError, match="mixture must be one of"):
         PlannerConfig(mixture="kmeans")
+    with pytest.raises(ValueError, match="selection must be one of"):
+        PlannerConfig(selection="best")
 
 
 def test_hidden_check_sees_the_space_behind_the_object():
@@ -296,3 +298,52 @@ def test_hidden_check_opens_wider_rather_than_give_up():
     assert hidden.k == seen.k == 1
     assert seen.width_m < hidden.width_m <= seen.width_m + GripperSpec().opening_margin_m
     assert hidden.finger_overlap_px == 0
+
+
+def test_hold_selection_passes_over_a_grasp_at_full_opening(scene_cache):
+    # The synthetic pliers: K = 1 closes across the spread handles at the
+    # gripper's full opening; "hold" looks two K further and takes a
+    # narrower grasp, while the default stays the paper's.
+    scene = scene_cache("pliers", seed=0, depth_noise=True)
+    mask = segment(scene.color, scene.depth, scene.background_color, scene.background_depth)
+    gripper = GripperSpec()
+    plans = {selection: plan_grasp(mask, scene.depth, scene.intrinsics, gripper,
+                                   PlannerConfig(finger_check="hidden", selection=selection))
+             for selection in ("paper", "hold")}
+    default = plan_grasp(mask, scene.depth, scene.intrinsics, gripper,
+                         PlannerConfig(finger_check="hidden"))
+    assert default.to_dict()["grasp"] == plans["paper"].to_dict()["grasp"]
+    paper, hold = plans["paper"], plans["hold"]
+    assert paper.k == 1 and paper.grasp.opening_m == pytest.approx(gripper.max_opening_m)
+    assert hold.found and hold.k == hold.grasp.candidate.k >= 2
+    assert hold.grasp.opening_m < gripper.max_opening_m - 0.01
+    assert max(c.k for c in hold.candidates) == 1 + PlannerConfig().hold_extra_k
+    assert hold.reason.startswith("holding grasp at K = ")
+
+
+@pytest.mark.parametrize("selection", ["hold", "hold_centroid"])
+def test_hold_selection_keeps_a_single_components_grasp(selection):
+    # An ellipse well within the gripper: every K's rectangles leave a
+    # margin, K = 1 closes through the centroid, so both rules keep it.
+    mask = filled_ellipse_mask((480, 640), (300.0, 250.0), 45.0, 14.0, 0.3)
+    paper = plan_grasp(mask, _flat_scene(mask), KINECT)
+    hold = plan_grasp(mask, _flat_scene(mask), KINECT,
+                      config=PlannerConfig(selection=selection))
+    assert hold.grasp.candidate.k == paper.grasp.candidate.k == 1
+    assert hold.to_dict()["grasp"] == paper.to_dict()["grasp"]
+
+
+def test_centroid_offset_is_the_closing_lines_distance_from_the_centroid():
+    from fgm_drake.planner import ObjectScene
+    from fgm_drake.rectangle import GraspRectangle, RectangleBatch
+
+    mask = filled_ellipse_mask((480, 640), (300.0, 250.0), 45.0, 14.0, 0.0)
+    config = PlannerConfig(max_points=mask.size)
+    scene = ObjectScene.from_mask(mask, _flat_scene(mask), KINECT, GripperSpec(), config)
+    # Closing along v (angle 90 deg) through the centre, and 20 px along u off it.
+    rects = RectangleBatch.of([GraspRectangle((300.0, 250.0), math.pi / 2, 40.0, 20.0),
+                               GraspRectangle((320.0, 250.0), math.pi / 2, 40.0, 20.0)])
+    offsets = scene.centroid_offsets_m(rects, np.full(2, OBJECT_HEIGHT_M))
+    metres_per_px = (TABLE_DEPTH_M - OBJECT_HEIGHT_M) / KINECT.fx
+    assert offsets[0] == pytest.approx(0.0, abs=0.3 * metres_per_px)
+    assert offsets[1] == pytest.approx(20 * metres_per_px, rel=0.02)
