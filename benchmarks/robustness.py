@@ -5,11 +5,13 @@ rotation 0, 1, 2 degrees, standard deviations per axis) and runs the Table 2
 objects' trials for: the paper's planner (S(R) over N = 100 sampled contact
 pairs), the same planner scoring only the nominal contact pair (N = 1), the
 single-Gaussian planner (K = 1), and the paper's planner with the table-plane
-correction of the believed camera pose (ours). The trials of every cell are
-the same draws (poses, noise, errors) for every planner. Results are batches
-under benchmarks/results/robustness/ (resumable), a table and a plot. Usage::
+correction of the believed camera pose or with self-calibration from the
+robot's own arm (both ours). The trials of every cell are the same draws
+(poses, noise, errors) for every planner. Results are batches under
+benchmarks/results/robustness/ (resumable: a folder's records are reused,
+so delete it after changing the planner), a table and a plot. Usage::
 
-    python benchmarks/robustness.py [--trials 2] [--workers 2]
+    python benchmarks/robustness.py [--trials 2] [--workers 2] [--variants "N=100" ...]
 """
 
 from __future__ import annotations
@@ -29,13 +31,17 @@ from fgm_drake.systems.trials import TrialSpec  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 TRANSLATIONS_MM = (0, 2, 5, 10)
 ROTATIONS_DEG = (0, 1, 2)
-VARIANTS = ("N=100", "N=1", "K=1", "N=100 + table plane")
+# Each variant with the correction of the believed camera pose it uses.
+CORRECTIONS = {"N=100": "none", "N=1": "none", "K=1": "none",
+               "N=100 + table plane": "table_plane",
+               "N=100 + self-calibration": "self_calibration"}
+VARIANTS = tuple(CORRECTIONS)
 
 
 def variant_scenario(base, variant, translation_mm, rotation_deg):
     error = CalibrationError(translation_sigma_m=translation_mm / 1000.0,
                              rotation_sigma_deg=float(rotation_deg),
-                             correction="table_plane" if "table" in variant else "none")
+                             correction=CORRECTIONS[variant])
     planner = base.planner
     if variant == "N=1":
         planner = planner.replace(n_pairs=1)
@@ -48,35 +54,37 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=2, help="trials per object per cell")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
     args = parser.parse_args()
+    variants = tuple(args.variants)
     base = load_scenario(ROOT / "scenarios" / "paper.yaml", "table2")
     base = with_changes(base, trials_per_object=args.trials)
     rows, results = [], {}
     cells = list(itertools.product(TRANSLATIONS_MM, ROTATIONS_DEG))
-    for number, ((t_mm, r_deg), variant) in enumerate(itertools.product(cells, VARIANTS)):
+    for number, ((t_mm, r_deg), variant) in enumerate(itertools.product(cells, variants)):
         scenario = variant_scenario(base, variant, t_mm, r_deg)
         folder = RESULTS / "robustness" / f"t{t_mm}mm_r{r_deg}deg" / variant.replace(
-            " ", "").replace("=", "").replace("+", "_")
+            " ", "").replace("=", "").replace("+", "_").replace("-", "_")
         specs = [TrialSpec(name, index, trial)
                  for index, name in enumerate(scenario.objects) for trial in range(args.trials)]
-        print(f"[{number + 1}/{len(cells) * len(VARIANTS)}] {t_mm} mm, {r_deg} deg, {variant}",
+        print(f"[{number + 1}/{len(cells) * len(variants)}] {t_mm} mm, {r_deg} deg, {variant}",
               flush=True)
         batch = run_batch(scenario, folder, workers=args.workers, specs=specs, progress=False,
                           overlays=False)
         wins = sum(r["outcome"] == "success" for r in batch.records)
         results[(t_mm, r_deg, variant)] = 100.0 * wins / len(batch.records)
     for t_mm, r_deg in cells:
-        rows.append([t_mm, r_deg, *(results[(t_mm, r_deg, v)] for v in VARIANTS)])
+        rows.append([t_mm, r_deg, *(results[(t_mm, r_deg, v)] for v in variants)])
     text = header("Grasp success against calibration error") + (
         f"- Table 2 objects, {args.trials} trials each per cell (the same draws for every "
         "planner); error standard deviations per axis; success % (the paper's rule).\n\n"
-    ) + markdown_table(["translation mm", "rotation deg", *VARIANTS], rows)
+    ) + markdown_table(["translation mm", "rotation deg", *variants], rows)
     print(text)
     print(f"saved {save('robustness.md', text)}")
-    _plot(results)
+    _plot(results, variants)
 
 
-def _plot(results) -> None:
+def _plot(results, variants) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -84,7 +92,7 @@ def _plot(results) -> None:
 
     fig, axes = plt.subplots(1, len(ROTATIONS_DEG), figsize=(12, 4), sharey=True)
     for ax, r_deg in zip(axes, ROTATIONS_DEG, strict=True):
-        for variant in VARIANTS:
+        for variant in variants:
             ax.plot(TRANSLATIONS_MM, [results[(t, r_deg, variant)] for t in TRANSLATIONS_MM],
                     "o-", label=variant)
         ax.set_title(f"rotation error {r_deg} deg")

@@ -165,7 +165,8 @@ def main() -> None:
     text = header("Third-party objects (pybullet random_urdfs, development set)") + (
         f"- {args.count} objects drawn with seed {args.seed} from the ids not ending in 0, "
         f"mesh scale {DEV_SCALE}, one trial each on the `{args.name}` setup "
-        f"(planner finger_check: {base.planner.finger_check}), {args.workers} workers; "
+        f"(planner finger_check: {base.planner.finger_check}, selection: "
+        f"{base.planner.selection}), {args.workers} workers; "
         f"records under {args.output}.\n\n"
     ) + markdown_table(["variant", "success %", "trials", *OUTCOMES], rows)
     print(text)

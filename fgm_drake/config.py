@@ -205,6 +205,11 @@ class PlannerConfig:
     selection: str = "paper"
     # How many K beyond the first feasible one "hold" fits and judges.
     hold_extra_k: int = 2
+    # "hold": a commanded opening this close to the gripper's maximum counts
+    # as full [m]. One of the opening's widening steps (opening_margin_m / 4).
+    # On table2 0.5 mm let clip/007 trade its K = 1 grasp (held) for one
+    # 1.7 mm short of the maximum across the same wide part, which slipped.
+    full_opening_tolerance_m: float = 0.005
 
     # --- Search ------------------------------------------------------------------
     # "mixture": the paper's planner; "exhaustive": the sliding-window
@@ -233,7 +238,8 @@ class PlannerConfig:
         for name in ("exhaustive_angle_step_deg", "exhaustive_width_step_m"):
             _require_positive(f"PlannerConfig.{name}", getattr(self, name))
         for name in ("color_weight", "depth_weight", "reg_covar", "tol", "max_finger_overlap",
-                     "split_depth_step_m", "split_crease_curvature_m_per_px2"):
+                     "split_depth_step_m", "split_crease_curvature_m_per_px2",
+                     "full_opening_tolerance_m"):
             _require_nonnegative(f"PlannerConfig.{name}", getattr(self, name))
         for name in (
             "rgbd_threshold",

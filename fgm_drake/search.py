@@ -43,8 +43,6 @@ from fgm_drake.scene import OPENING_STEPS, ObjectScene
 
 logger = logging.getLogger(__name__)
 
-# A commanded opening this close to the gripper's maximum is at full opening [m].
-_FULL_OPENING_TOL_M = 0.0005
 # The exhaustive search judges this many rectangles at a time (memory: a
 # few (batch, object points) arrays).
 _EXHAUSTIVE_BATCH = 128
@@ -83,7 +81,7 @@ def _best_holding(scene: ObjectScene, config: PlannerConfig,
     """The feasible candidate (of several K) most likely to hold once lifted.
 
     A commanded opening at the gripper's maximum (within
-    ``_FULL_OPENING_TOL_M``) is the sign of a grasp across an object's
+    ``config.full_opening_tolerance_m``) is the sign of a grasp across an object's
     widest part: the scissors' finger loops, with the heavy blades free to
     swing out, the pliers' spread handles. Such grasps come last. Among
     the others, ``selection="hold"`` keeps the paper's order (lowest K,
@@ -91,7 +89,7 @@ def _best_holding(scene: ObjectScene, config: PlannerConfig,
     the visible centroid (best S(R) among equals).
     """
     offsets_m, margins_m = hold_measures(scene, config, feasible)
-    pool = np.flatnonzero(margins_m > _FULL_OPENING_TOL_M)
+    pool = np.flatnonzero(margins_m > config.full_opening_tolerance_m)
     if not pool.size:
         pool = np.arange(len(feasible))
     if config.selection == "hold_centroid":
