@@ -292,6 +292,14 @@ def points_in_gripper(p_C: np.ndarray, X_CG: np.ndarray, opening_m: float,
     return int(inside.sum())
 
 
+class _SimulationFailed(RuntimeError):
+    """The simulation failed during ``pick``."""
+
+    def __init__(self, pick: Pick) -> None:
+        super().__init__(pick.reason)
+        self.pick = pick
+
+
 @dataclass
 class _Candidate:
     label: int
@@ -355,9 +363,15 @@ class _ClearingRun:
                 if not active:
                     break
                 station.set_noise_seed(context, int(rng.integers(0, 2**31)))
-                pick, executed = self._pick_once(simulator, active, first=not record.picks)
+                try:
+                    pick, executed = self._pick_once(simulator, active, first=not record.picks)
+                except _SimulationFailed as failure:
+                    # The simulation cannot go on: the scene ends with what it cleared.
+                    record.picks.append(failure.pick)
+                    raise
                 record.picks.append(pick)
                 picks_made += executed
+                record.objects_cleared = self._in_bin_now(context)
                 if pick.outcome != "success":
                     failed = names.index(pick.object) if pick.object in names else None
                     # A round with nothing to pick counts against every object left.
@@ -365,12 +379,16 @@ class _ClearingRun:
                         failures[i] += 1
         finally:
             record.sim_time_s = context.get_time()
-            record.objects_cleared = [names[i] for i in range(len(names))
-                                      if _in_bin(station.object_pose(context, i).translation())]
+        record.objects_cleared = self._in_bin_now(context)
         left = len(names) - len(record.objects_cleared)
         record.outcome = "success" if left == 0 else "not_cleared"
         record.reason = (f"cleared {len(record.objects_cleared)} of {len(names)} objects in "
                          f"{sum(p.executed for p in record.picks)} picks")
+
+    def _in_bin_now(self, context) -> list[str]:
+        """The objects lying in the bin (by the simulator's truth)."""
+        return [item.name for i, item in enumerate(self.station.objects)
+                if _in_bin(self.station.object_pose(context, i).translation())]
 
     def _candidates(self, context) -> list[_Candidate]:
         """A plan on every object segment in view that lies over the table."""
@@ -474,6 +492,15 @@ class _ClearingRun:
         return Pick("-", "no_grasp", "no feasible grasp on any object"), False
 
     def _execute(self, simulator: Simulator, motion, target: int, pick: Pick) -> None:
+        """Plays the pick into ``pick``; a simulation that fails on the way
+        (non-finite poses) is the pick's ``error``, raised as _SimulationFailed."""
+        try:
+            self._play(simulator, motion, target, pick)
+        except RuntimeError as error:
+            pick.outcome, pick.reason = "error", f"{type(error).__name__}: {error}"
+            raise _SimulationFailed(pick) from error
+
+    def _play(self, simulator: Simulator, motion, target: int, pick: Pick) -> None:
         station = self.station
         context = simulator.get_context()
         scenario = station.scenario
