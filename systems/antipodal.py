@@ -112,7 +112,7 @@ class AntipodalGraspPlanner:
         if len(p_W) < config.normal_neighbours:
             return RankedGrasps(planning_ms=(time.perf_counter() - start) * 1e3,
                                 reason=f"too few object points with normals ({len(p_W)})")
-        rng = np.random.default_rng(config.seed)
+        rng = np.random.default_rng(observation.seed_or(config.seed))
         samples = rng.choice(len(p_W), size=min(config.n_samples, len(p_W)), replace=False)
         found = []
         for index in samples:

@@ -88,7 +88,7 @@ def _add_trials_command(commands: argparse._SubParsersAction) -> None:
                         help="also run the single-Gaussian planner (K = 1) on the same trials")
     trials.add_argument("--planners", nargs="+", choices=PLANNERS,
                         help="the planners to run on the same trials (default: fgm, plus "
-                        "single_gaussian with --baseline)")
+                        "single_gaussian with --baseline); contact_graspnet needs `make peers`")
     trials.add_argument("--objects", nargs="+", help="only these objects of the scenario")
     trials.add_argument("--trials", type=int, help="only the first N trials per object")
     trials.add_argument("--trial-id", help="re-run one trial alone, e.g. fgm/tape/003")
@@ -135,7 +135,6 @@ def run_trials_command(args: argparse.Namespace) -> int:
     runs one trial (``--trial-id``) or the batch; returns the exit status."""
     _require_drake("trials")
     # Drake loads here, when trials run, not when the parser is built.
-    from fgm_drake.systems.batch import run_batch
     from fgm_drake.systems.executors import run_one
     from fgm_drake.systems.meshcat_view import make_meshcat
     from fgm_drake.systems.scenario import load_scenario, with_changes
@@ -171,6 +170,11 @@ def run_trials_command(args: argparse.Namespace) -> int:
     validate_scenario(scenario, source=f"{scenario_file}, scenario {args.name!r}",
                       objects=[scenario.objects[i]
                                for i in dict.fromkeys(s.object_index for s in specs)])
+    if any(s.planner == "contact_graspnet" for s in specs):
+        from fgm_drake.systems.contact_graspnet import peers_environment_missing
+
+        if (missing := peers_environment_missing()) is not None:
+            raise ValueError(missing)
 
     meshcat = make_meshcat() if viewing else None
     if meshcat is not None:
@@ -180,10 +184,19 @@ def run_trials_command(args: argparse.Namespace) -> int:
     runner = TrialRunner(scenario, meshcat=meshcat, overlay_dir=output / "overlays",
                          html_dir=output / "replays" if args.html else None)
 
-    if spec_one is not None:
-        record = run_one(runner, spec_one)
-        print(json.dumps(record, indent=2))
-        return 0 if record["outcome"] != "error" else EXIT_TRIAL_ERRORS
+    with runner:
+        if spec_one is not None:
+            record = run_one(runner, spec_one)
+            print(json.dumps(record, indent=2))
+            return 0 if record["outcome"] != "error" else EXIT_TRIAL_ERRORS
+        return _run_batch_command(args, scenario, output, planners, specs, runner)
+
+
+def _run_batch_command(args: argparse.Namespace, scenario, output: Path,
+                       planners: tuple[str, ...], specs: list, runner) -> int:
+    """The batch of ``trials``: runs it, prints where everything went, and
+    returns the exit status."""
+    from fgm_drake.systems.batch import run_batch
 
     previous_sigterm = signal.signal(signal.SIGTERM, _raise_terminated)
     try:

@@ -253,7 +253,8 @@ class ContactGraspNetPlanner:
             self._worker = ContactGraspNetWorker(config)
             start = time.perf_counter()  # loading the model is not planning
         p_W, on_object = scene_points_W(observation, config.scene_radius_m)
-        reply = self._worker.infer(p_W, on_object, config.seed, config.threshold)
+        reply = self._worker.infer(p_W, on_object, observation.seed_or(config.seed),
+                                   config.threshold)
         X_CW = observation.X_WC.inverse()
         candidates = []
         for X_WP, confidence, width in zip(reply["poses"], reply["confidences"],

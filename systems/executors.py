@@ -13,6 +13,7 @@ from __future__ import annotations
 import concurrent.futures
 import logging
 import multiprocessing
+import multiprocessing.util
 import os
 import sys
 from collections.abc import Callable, Iterable
@@ -65,9 +66,14 @@ def run_in_this_process(scenario: Scenario, pending: Iterable[TrialSpec],
                         overlay_dir: Path | None, runner: TrialRunner | None,
                         finished: Finished) -> None:
     """Runs the trials one after another here; ``runner`` may carry a Meshcat."""
+    made = runner is None  # a runner given is the caller's to close
     runner = runner or TrialRunner(scenario, overlay_dir=overlay_dir)
-    for spec in pending:
-        finished(run_one(runner, spec))
+    try:
+        for spec in pending:
+            finished(run_one(runner, spec))
+    finally:
+        if made:
+            runner.close()
 
 
 # --- Worker side --------------------------------------------------------------
@@ -82,8 +88,11 @@ def _runner_for(scenario_yaml: str, overlay_dir: str | None) -> TrialRunner:
         # when it validated the scenario; the workers need not say it again.
         logging.getLogger("fgm_drake.systems.object_models").setLevel(logging.ERROR)
         scenario = yaml_load_typed(schema=Scenario, data=scenario_yaml)
-        _RUNNERS[key] = TrialRunner(
-            scenario, overlay_dir=Path(overlay_dir) if overlay_dir else None)
+        runner = TrialRunner(scenario, overlay_dir=Path(overlay_dir) if overlay_dir else None)
+        # The runner's peers (Contact-GraspNet's worker process) live as long
+        # as this worker and close when it exits.
+        multiprocessing.util.Finalize(runner, runner.close, exitpriority=10)
+        _RUNNERS[key] = runner
     return _RUNNERS[key]
 
 

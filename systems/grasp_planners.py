@@ -41,8 +41,8 @@ from fgm_drake.systems.perception import correct_with_support_plane, intrinsics_
 from fgm_drake.systems.planner_names import PLANNERS
 from fgm_drake.systems.scenario import Scenario
 
-# Every planner make_grasp_planner knows: ours (the trials' PLANNERS), then the peers.
-GRASP_PLANNERS = (*PLANNERS, "antipodal", "contact_graspnet")
+# Every planner make_grasp_planner knows: ours, then the peers (as the trials run them).
+GRASP_PLANNERS = PLANNERS
 # The fingertips in the gripper base frame [m] (models/baxter_like: the tool frame G).
 _TOOL_Z_M = PAD_Z0_M + PAD_SIZE_M[2]
 
@@ -57,7 +57,9 @@ class GraspObservation:
     (our ``RgbdSegmenter``'s, so that every planner grasps the same object);
     ``camera_info`` the camera's intrinsics [px]; ``X_WC`` the camera's
     pose in world as the robot believes it (calibration error included);
-    ``table_top_z_m`` the table top's height in world [m].
+    ``table_top_z_m`` the table top's height in world [m]; ``seed`` the
+    seed of a planner's random draws for this look (a trial's own, so that
+    the trial is repeatable), or None for the planner's configured seed.
     """
 
     color: np.ndarray
@@ -68,6 +70,11 @@ class GraspObservation:
     camera_info: CameraInfo
     X_WC: RigidTransform
     table_top_z_m: float
+    seed: int | None = None
+
+    def seed_or(self, default: int) -> int:
+        """The observation's seed, else ``default`` (the planner's own)."""
+        return default if self.seed is None else self.seed
 
 
 @dataclass(frozen=True)
@@ -263,11 +270,13 @@ def make_grasp_planner(name: str, scenario: Scenario) -> GraspPlanner:
     raise ValueError(f"unknown grasp planner {name!r}; choose from {', '.join(GRASP_PLANNERS)}")
 
 
-def observation_from_view(station, context: Context, background, view) -> GraspObservation:
+def observation_from_view(station, context: Context, background, view, *,
+                          seed: int | None = None) -> GraspObservation:
     """The observation of a station after ``capture_background`` and
     ``capture`` (as :func:`fgm_drake.systems.trials.setup_trial` leaves it):
     the station segmenter's mask, and the camera pose as the robot believes
-    it (the true pose times the trial's calibration error)."""
+    it (the true pose times the trial's calibration error); ``seed`` as
+    :class:`GraspObservation` has it."""
     to_pose = station.to_gripper_pose
     X_CCb = to_pose.calibration_error(to_pose.GetMyContextFromRoot(context))
     return GraspObservation(
@@ -275,13 +284,15 @@ def observation_from_view(station, context: Context, background, view) -> GraspO
         background_depth=background.depth,
         mask=np.asarray(station.port("segmenter.mask").Eval(context), bool),
         camera_info=station.camera_info, X_WC=station.X_WC(context) @ X_CCb,
-        table_top_z_m=TABLE_TOP_Z_M)
+        table_top_z_m=TABLE_TOP_Z_M, seed=seed)
 
 
 def observation_from_setup(setup) -> GraspObservation:
     """The observation of a :class:`fgm_drake.systems.trials.TrialSetup`:
-    the views every planner of that trial plans on."""
-    return observation_from_view(setup.station, setup.context, setup.background, setup.view)
+    the views every planner of that trial plans on, with the trial's
+    planner seed."""
+    return observation_from_view(setup.station, setup.context, setup.background, setup.view,
+                                 seed=setup.planner_seed)
 
 
 def closing_line_depth_m(station, context: Context, X_WG: RigidTransform, opening_m: float,

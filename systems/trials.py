@@ -8,14 +8,21 @@ the gripper, lifts, holds for 3 s and judges:
 
 - ``success``: lifted at least 10 cm above where it rested and still between
   both fingers 3 s after the lift ended;
-- ``no_grasp``: the planner found no feasible rectangle;
-- ``unreachable``: IK found no joint configuration;
+- ``no_grasp``: the planner found no feasible rectangle (a peer: no grasp);
+- ``unreachable``: IK found no joint configuration (a peer: for none of its
+  ranked grasps);
 - ``collision``: the arm or gripper touched the object or the table on the
   way down;
 - ``missed``: the gripper rose without the object;
 - ``slipped``: the object came up but not 10 cm, or not between the fingers;
 - ``dropped``: the object was lifted and then fell during the hold;
 - ``error``: the trial raised an exception (recorded, the batch goes on).
+
+Our planners (``fgm``, ``single_gaussian``, ``exhaustive``) plan through the
+station's own planner ports. A peer (``antipodal``, ``contact_graspnet``)
+plans on the same views through the common interface
+(:mod:`fgm_drake.systems.grasp_planners`): its ranked grasps are tried in
+order until IK reaches one, and that one is played.
 """
 
 from __future__ import annotations
@@ -45,7 +52,7 @@ from fgm_drake.systems.motion import (
     plan_grasp_motion,
     plan_return_home,
 )
-from fgm_drake.systems.planner_names import PLANNERS
+from fgm_drake.systems.planner_names import PEER_PLANNERS, PLANNERS
 from fgm_drake.systems.scenario import Scenario, with_changes
 from fgm_drake.systems.station import (
     FINGER_JOINTS,
@@ -61,6 +68,7 @@ if TYPE_CHECKING:  # drawing code only where something is drawn
     from pydrake.geometry import Meshcat
 
     from fgm_drake.systems.clutter import SceneRecord
+    from fgm_drake.systems.grasp_planners import GraspObservation, GraspPlanner, RankedGrasps
 
 logger = logging.getLogger(__name__)
 
@@ -111,6 +119,9 @@ def trial_specs(scenario: Scenario, planners: tuple[str, ...] = ("fgm",)) -> lis
         if planner not in PLANNERS:
             raise ValueError(f"unknown planner {planner!r}; choose from {PLANNERS}")
     if scenario.objects_per_scene > 1:
+        peers = [p for p in planners if p in PEER_PLANNERS]
+        if peers:
+            raise ValueError(f"scenes of several objects run our planners only; drop {peers}")
         return [TrialSpec(SCENE, 0, scene, planner) for planner in planners
                 for scene in range(scenario.scenes)]
     return [
@@ -246,9 +257,11 @@ class Attempt:
     outcome: str | None = None      # one of OUTCOMES
     reason: str | None = None       # why, in words
     object_pose: PoseRecord | None = None  # the object's pose when it was planned on
-    found: bool | None = None       # the planner found a feasible rectangle
+    found: bool | None = None       # the planner found a feasible rectangle (a peer: a grasp)
     k: int | None = None            # components of the chosen mixture
-    quality: float | None = None    # S(R) of the chosen rectangle
+    quality: float | None = None    # S(R) of the chosen rectangle; a peer's own score
+    candidates: int | None = None   # a peer's ranked grasps
+    candidates_tried: int | None = None  # ... tried by IK, the last one played if reachable
     opening_m: float | None = None  # commanded opening [m]
     planning_ms: float | None = None  # mask in, grasp out [ms]
     X_WG: PoseRecord | None = None  # the gripper target, through the believed camera
@@ -265,6 +278,16 @@ class Attempt:
                    quality=plan.grasp.candidate.quality if plan.grasp else None,
                    opening_m=plan.grasp.opening_m if plan.grasp else None,
                    planning_ms=plan.timing_ms.get("total"))
+
+    @classmethod
+    def ranked(cls, grasps: RankedGrasps, X_WO: RigidTransform) -> Attempt:
+        """An attempt on a peer's ``grasps``, made with the object at
+        ``X_WO``; the best grasp's score and opening until another is played."""
+        best = grasps.best
+        return cls(object_pose=PoseRecord.of(X_WO), found=grasps.found,
+                   quality=best.score if best else None,
+                   opening_m=best.opening_m if best else None,
+                   planning_ms=grasps.planning_ms, candidates=len(grasps))
 
     def judged(self, outcome: str, reason: str) -> Attempt:
         self.outcome, self.reason = outcome, reason
@@ -341,6 +364,15 @@ def trial_rng(scenario: Scenario, object_index: int, trial: int) -> np.random.Ge
     return np.random.default_rng([scenario.random_seed, object_index, trial])
 
 
+def trial_planner_seed(scenario: Scenario, object_index: int, trial: int,
+                       attempt: int = 0) -> int:
+    """The seed of a peer's random draws on one trial's ``attempt`` (0 the
+    first): from the scenario seed, the object and the trial number, on a
+    stream of its own so that the trial's other draws stay as they were."""
+    rng = np.random.default_rng([scenario.random_seed, object_index, trial, 2, attempt])
+    return int(rng.integers(0, 2**31))
+
+
 @dataclass
 class TrialSetup:
     """A trial up to its plan: the object placed at its drawn pose (and
@@ -357,6 +389,12 @@ class TrialSetup:
     X_WO_rest: RigidTransform       # the object's pose when the view was taken
     X_CCb: RigidTransform           # the calibration error drawn
     settle_s: float | None          # [s], None without physics
+
+    @property
+    def planner_seed(self) -> int:
+        """The seed of a peer's random draws on this trial's first look."""
+        return trial_planner_seed(self.station.scenario, self.spec.object_index,
+                                  self.spec.trial)
 
     @property
     def mask(self) -> np.ndarray:
@@ -400,7 +438,7 @@ def execute_grasp(setup: TrialSetup, plan: GraspPlan, attempt: Attempt, *,
     lift, hold, and judges it into ``attempt``. ``remove_renderers`` drops
     the render engines first when nothing more will be rendered (about a
     quarter of each time step's cost)."""
-    station, context, simulator = setup.station, setup.context, setup.simulator
+    station, context = setup.station, setup.context
     scenario = station.scenario
     if not plan.found:
         attempt.judged("no_grasp", plan.reason)
@@ -416,6 +454,50 @@ def execute_grasp(setup: TrialSetup, plan: GraspPlan, attempt: Attempt, *,
     except Unreachable as error:
         attempt.judged("unreachable", str(error))
         return
+    play_grasp(setup, motion, attempt)
+
+
+def execute_ranked_grasps(setup: TrialSetup, grasps: RankedGrasps, X_WC: RigidTransform,
+                          attempt: Attempt, *, remove_renderers: bool = False) -> None:
+    """Plays a peer's grasp as :func:`execute_grasp` plays ours: its ranked
+    ``grasps`` (``X_CG`` through the believed camera pose ``X_WC``) are tried
+    in order until IK reaches one, which is played; ``attempt`` records how
+    many were tried and the played grasp's target, opening and score (the
+    best's when none is reachable)."""
+    station, context = setup.station, setup.context
+    scenario = station.scenario
+    if not grasps.found:
+        attempt.judged("no_grasp", grasps.reason)
+        return
+    attempt.X_WG = PoseRecord.of(X_WC @ grasps.best.X_CG)
+    q_now = station.robot_positions(context)
+    for tried, candidate in enumerate(grasps, start=1):
+        X_WG = X_WC @ candidate.X_CG
+        try:
+            motion = plan_grasp_motion(station.controller_plant, q_now, X_WG,
+                                       candidate.opening_m, scenario.control,
+                                       scenario.gripper.max_opening_m)
+        except Unreachable as error:
+            unreachable = error
+            continue
+        attempt.candidates_tried = tried
+        attempt.X_WG = PoseRecord.of(X_WG)
+        attempt.opening_m, attempt.quality = candidate.opening_m, candidate.score
+        if remove_renderers:
+            station.remove_renderers(context)
+        play_grasp(setup, motion, attempt)
+        return
+    attempt.candidates_tried = len(grasps)
+    attempt.judged("unreachable", f"none of the {len(grasps)} grasps is reachable; the "
+                   f"last: {unreachable}")
+
+
+def play_grasp(setup: TrialSetup, motion, attempt: Attempt) -> None:
+    """Plays a grasp motion (:func:`~fgm_drake.systems.motion.plan_grasp_motion`'s)
+    from now: approach (stopping at the first contact of the robot with
+    anything), close, lift, hold, and judges it into ``attempt``."""
+    station, context, simulator = setup.station, setup.context, setup.simulator
+    scenario = station.scenario
     t0 = context.get_time()
     trajectory = motion.trajectory
     trajectory.shiftRight(t0)
@@ -487,32 +569,53 @@ def judge_lift(rise_at_lift_m: float, rise_m: float, fingers: int,
                        f"{LIFT_SUCCESS_M * 100:.0f}) with {fingers} finger(s) on it")
 
 
-def run_trial(setup: TrialSetup, *, keep_renderers: bool = False) -> TrialRecord:
-    """Runs a set-up trial to its end: the grasp of its plan and, with the
-    scenario's ``max_attempts`` > 1, the retries after a failed lift.
-    Raises what the simulation raises (``TrialRunner.run`` records it)."""
+def run_trial(setup: TrialSetup, *, keep_renderers: bool = False,
+              peer: GraspPlanner | None = None) -> TrialRecord:
+    """Runs a set-up trial to its end: the grasp of its plan (with ``peer``,
+    the peer's grasps on the same views instead of the station's plan) and,
+    with the scenario's ``max_attempts`` > 1, the retries after a failed
+    lift. Raises what the simulation raises (``TrialRunner.run`` records it)."""
     station, context = setup.station, setup.context
     scenario = station.scenario
     record = TrialRecord.of(setup.spec, scenario.random_seed)
     record.settle_s = setup.settle_s
     record.calibration_error = PoseRecord.of(setup.X_CCb)
-    record.first = Attempt.planned(setup.plan, setup.X_WO_rest)
+    # A single attempt renders nothing more after its views.
+    remove_renderers = not keep_renderers and scenario.max_attempts == 1
     try:
-        # A single attempt renders nothing more after its views.
-        execute_grasp(setup, setup.plan, record.first,
-                      remove_renderers=not keep_renderers and scenario.max_attempts == 1)
+        if peer is None:
+            record.first = Attempt.planned(setup.plan, setup.X_WO_rest)
+            execute_grasp(setup, setup.plan, record.first, remove_renderers=remove_renderers)
+        else:
+            from fgm_drake.systems.grasp_planners import observation_from_setup
+
+            record.first = peer_attempt(setup, peer, observation_from_setup(setup),
+                                        setup.X_WO_rest, remove_renderers=remove_renderers)
         if scenario.max_attempts > 1:
-            record.attempts = try_again(setup, record.first)
+            record.attempts = try_again(setup, record.first, peer)
             record.success_within_attempts = record.attempts[-1].outcome == "success"
     finally:
         record.sim_time_s = context.get_time()
     return record
 
 
-def try_again(setup: TrialSetup, first: Attempt) -> list[Attempt]:
-    """After a failed lift: home, settle, look again, re-plan, try again, up
-    to ``max_attempts`` in all; every attempt, the first included. A retry
-    that raises is that attempt's ``error``; the first attempt stands."""
+def peer_attempt(setup: TrialSetup, peer: GraspPlanner, observation: GraspObservation,
+                 X_WO: RigidTransform, *, remove_renderers: bool = False) -> Attempt:
+    """A peer's attempt: its plan on ``observation`` (made with the object
+    at ``X_WO``) and its ranked grasps played (:func:`execute_ranked_grasps`)."""
+    grasps = peer.plan(observation)
+    attempt = Attempt.ranked(grasps, X_WO)
+    execute_ranked_grasps(setup, grasps, observation.X_WC, attempt,
+                          remove_renderers=remove_renderers)
+    return attempt
+
+
+def try_again(setup: TrialSetup, first: Attempt,
+              peer: GraspPlanner | None = None) -> list[Attempt]:
+    """After a failed lift: home, settle, look again, re-plan (with ``peer``
+    when the trial is a peer's), try again, up to ``max_attempts`` in all;
+    every attempt, the first included. A retry that raises is that
+    attempt's ``error``; the first attempt stands."""
     station, context, simulator = setup.station, setup.context, setup.simulator
     scenario = station.scenario
     spec = setup.spec
@@ -531,10 +634,18 @@ def try_again(setup: TrialSetup, first: Attempt) -> list[Attempt]:
             simulator.AdvanceTo(context.get_time() + duration)
             settle_objects(station, simulator)
             station.set_noise_seed(context, int(rng.integers(0, 2**31)))
-            station.capture(context, label=False)
-            plan = station.plan(context)
-            attempt = Attempt.planned(plan, station.object_pose(context))
-            execute_grasp(setup, plan, attempt)
+            view = station.capture(context, label=False)
+            if peer is None:
+                plan = station.plan(context)
+                attempt = Attempt.planned(plan, station.object_pose(context))
+                execute_grasp(setup, plan, attempt)
+            else:
+                from fgm_drake.systems.grasp_planners import observation_from_view
+
+                seed = trial_planner_seed(scenario, spec.object_index, spec.trial, len(attempts))
+                observation = observation_from_view(station, context, setup.background, view,
+                                                    seed=seed)
+                attempt = peer_attempt(setup, peer, observation, station.object_pose(context))
         except Exception as error:  # noqa: BLE001 - a retry's crash leaves attempt 1 standing
             logger.exception("trial %s: attempt %d failed", spec.id, len(attempts) + 1)
             attempt.judged("error", f"{type(error).__name__}: {error}")
@@ -545,6 +656,11 @@ def try_again(setup: TrialSetup, first: Attempt) -> list[Attempt]:
 class TrialRunner:
     """Runs trials of one scenario, building one station per object and
     planner on first use and reusing it.
+
+    A peer planner (``antipodal``, ``contact_graspnet``) is made on its first
+    trial and kept (Contact-GraspNet's worker process starts once) until
+    :meth:`close`; its trials share the ``fgm`` stations, whose scenario is
+    the peers' too.
 
     ``overlay_dir`` receives a picture of each trial's plan; ``html_dir`` a
     Meshcat replay of each trial (needs ``meshcat``). ``reference=True`` runs
@@ -572,15 +688,38 @@ class TrialRunner:
             raise ValueError("HTML replays need a Meshcat instance")
         self.reference = reference
         self._stations: dict[tuple[str, str], GraspStation] = {}
+        self._peers: dict[str, GraspPlanner] = {}
 
     def station(self, spec: TrialSpec) -> GraspStation:
-        key = (spec.object, spec.planner)
+        key = (spec.object, "fgm" if spec.planner in PEER_PLANNERS else spec.planner)
         if key not in self._stations:
             scenario = planner_scenario(self.scenario, spec.planner)
             self._stations[key] = MakeGraspStation(
                 scenario, scenario.objects[spec.object_index], meshcat=self.meshcat,
                 python_controllers=self.reference)
         return self._stations[key]
+
+    def peer(self, planner: str) -> GraspPlanner | None:
+        """The peer planner called ``planner``, made on first use; None for ours."""
+        if planner not in PEER_PLANNERS:
+            return None
+        if planner not in self._peers:
+            from fgm_drake.systems.grasp_planners import make_grasp_planner
+
+            self._peers[planner] = make_grasp_planner(planner, self.scenario)
+        return self._peers[planner]
+
+    def close(self) -> None:
+        """Closes the peers made (Contact-GraspNet's worker process); idempotent."""
+        for peer in self._peers.values():
+            peer.close()
+        self._peers.clear()
+
+    def __enter__(self) -> TrialRunner:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def run(self, spec: TrialSpec) -> TrialRecord | SceneRecord:
         """Runs one trial (or scene); never raises for the trial's own
@@ -600,7 +739,8 @@ class TrialRunner:
                 if self.meshcat is not None:
                     target = setup.X_WO_rest.translation()
                     self.meshcat.SetCameraPose(target + np.array([0.6, 0.5, 0.45]), target)
-                record = run_trial(setup, keep_renderers=self.reference)
+                record = run_trial(setup, keep_renderers=self.reference,
+                                   peer=self.peer(spec.planner))
         except Exception as error:  # noqa: BLE001 - a trial's crash must not end the batch
             logger.exception("trial %s failed", spec.id)
             record = TrialRecord.of(spec, self.scenario.random_seed).failed(error)
@@ -629,5 +769,9 @@ class TrialRunner:
         if self.overlay_dir is None:
             return
         self.overlay_dir.mkdir(parents=True, exist_ok=True)
+        # A peer's grasp is a 6-DoF pose, not one of our rectangles: its
+        # picture shows the view and the mask it planned on.
+        plan = (GraspPlan.nothing(f"{setup.spec.planner} plans in 3-D")
+                if setup.spec.planner in PEER_PLANNERS else setup.plan)
         write_color(self.overlay_dir / f"{setup.spec.id.replace('/', '_')}.png",
-                    draw_plan(setup.plan, setup.mask, setup.view.color))
+                    draw_plan(plan, setup.mask, setup.view.color))
