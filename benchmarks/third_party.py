@@ -22,9 +22,13 @@ for a 10 cm gripper) and nothing else changed. One trial per object on the
 - ``all_rigid``: every fix, with rigid instead of compliant hydroelastic
   contact defaults (as our own objects are rigid).
 
+``--planners`` runs other planners on the same trials (the peers: ``antipodal``,
+``contact_graspnet``, which needs ``make peers``).
+
 Usage::
 
     python benchmarks/third_party.py [--count 90] [--workers 2] [--variants file all]
+        [--planners fgm antipodal contact_graspnet single_gaussian exhaustive]
 """
 
 from __future__ import annotations
@@ -142,6 +146,8 @@ def main() -> None:
                         help="file name of the saved table under benchmarks/results/")
     parser.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "paper.yaml")
     parser.add_argument("--name", default="table2", help="the scenario whose setup is used")
+    parser.add_argument("--planners", nargs="+", default=["fgm"],
+                        help="the planners run on the same trials (default: fgm)")
     args = parser.parse_args()
 
     from fgm_drake.systems.batch import run_batch
@@ -156,18 +162,20 @@ def main() -> None:
     for variant in args.variants:
         scenario = variant_scenario(base, variant)
         result = run_batch(scenario, args.output / variant, workers=args.workers,
-                           overlays=True)
-        counts = Counter(r["outcome"] for r in result.records)
-        total = sum(counts.values())
-        rows.append([variant, f"{100.0 * counts['success'] / total:.1f}", total,
-                     *(counts.get(o, 0) for o in OUTCOMES)])
-        print(markdown_table(["variant", "success %", "trials", *OUTCOMES], rows[-1:]))
+                           planners=tuple(args.planners), overlays=True)
+        for planner in args.planners:
+            counts = Counter(r["outcome"] for r in result.records if r["planner"] == planner)
+            total = sum(counts.values())
+            rows.append([variant, planner, f"{100.0 * counts['success'] / total:.1f}", total,
+                         *(counts.get(o, 0) for o in OUTCOMES)])
+        print(markdown_table(["variant", "planner", "success %", "trials", *OUTCOMES],
+                             rows[-len(args.planners):]))
     text = header("Third-party objects (pybullet random_urdfs, development set)") + (
         f"- {args.count} objects drawn with seed {args.seed} from the ids not ending in 0, "
         f"mesh scale {DEV_SCALE}, one trial each on the `{args.name}` setup "
         f"(planner finger_check: {base.planner.finger_check}), {args.workers} workers; "
         f"records under {args.output}.\n\n"
-    ) + markdown_table(["variant", "success %", "trials", *OUTCOMES], rows)
+    ) + markdown_table(["variant", "planner", "success %", "trials", *OUTCOMES], rows)
     print(text)
     print(f"saved {save(args.results, text)}")
 

@@ -1,0 +1,119 @@
+"""Planners side by side on the same trials: one batch's records, per planner.
+
+Reads a results folder that ``fgm-drake trials --planners ...`` (or
+``third_party.py --planners ...``) wrote and saves, under
+``benchmarks/results/``: success %, outcome counts and the median planning
+time per planner; success per object (with ``--per-object``); the trials
+one planner won and ``fgm`` lost, and the reverse; and every planner's
+failures grouped by outcome with their reasons.
+
+Usage::
+
+    python benchmarks/peer_trials.py trials_output/peers_table2 --results peers_table2.md \\
+        --title "Peers on Table 2" --per-object
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections import Counter, defaultdict
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import header, markdown_table, save  # noqa: E402
+
+from fgm_drake.systems.batch_report import outcome_table, summarise, timing_table
+from fgm_drake.systems.results import RESULTS_NAME, load_results
+
+# The planner the others are measured against.
+OURS = "fgm"
+
+
+def planner_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
+    """One row per planner: success %, trials, the outcome counts, the
+    median planning time [ms] and how many times ours that is."""
+    outcome_columns, outcome_rows = outcome_table(records)
+    timings = {row[0]: row[1] for row in timing_table(records)[1]}
+    ours_ms = timings.get(OURS)
+    rows = []
+    for planner, *counts in outcome_rows:
+        total = sum(counts)
+        success = counts[outcome_columns.index("success") - 1]
+        ms = timings[planner]
+        rows.append([planner, f"{100.0 * success / total:.1f}", total, *counts,
+                     f"{ms:.1f}" if ms != "-" else "-",
+                     f"{ms / ours_ms:.0f}x" if ms != "-" and ours_ms not in (None, "-") else "-"])
+    return (["planner", "success %", "trials", *outcome_columns[1:], "planning ms (median)",
+             f"planning time / {OURS}'s"], rows)
+
+
+def head_to_head(records: list[dict]) -> list[str]:
+    """Per planner: the trials it won that ours lost, and the reverse."""
+    by_trial = {(r["planner"], r["object"], r["trial"]): r for r in records}
+    lines = []
+    for planner in dict.fromkeys(r["planner"] for r in records):
+        if planner == OURS:
+            continue
+        won, lost = [], []
+        for (name, obj, trial), record in by_trial.items():
+            ours = by_trial.get((OURS, obj, trial))
+            if name != planner or ours is None:
+                continue
+            if record["outcome"] == "success" and ours["outcome"] != "success":
+                won.append(f"{obj}/{trial:03d} (ours: {ours['outcome']})")
+            elif ours["outcome"] == "success" and record["outcome"] != "success":
+                lost.append(f"{obj}/{trial:03d} ({record['outcome']})")
+        lines.append(f"- **{planner}** succeeded where {OURS} failed on {len(won)} trials"
+                     f"{': ' + ', '.join(won) if won else ''}; failed where {OURS} succeeded "
+                     f"on {len(lost)}{': ' + ', '.join(lost) if lost else ''}.")
+    return lines
+
+
+def failures(records: list[dict], examples: int = 3) -> list[str]:
+    """Per planner and failed outcome: how many, on which objects, and a
+    few of the reasons recorded."""
+    grouped: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    for record in records:
+        if record["outcome"] != "success":
+            grouped[(record["planner"], record["outcome"])].append(record)
+    lines = []
+    for (planner, outcome), chosen in sorted(grouped.items(), key=lambda kv: (kv[0][0],
+                                                                              -len(kv[1]))):
+        objects = Counter(r["object"] for r in chosen)
+        reasons = list(dict.fromkeys(r.get("reason", "") for r in chosen))[:examples]
+        lines.append(f"- {planner}, {outcome} ({len(chosen)}): "
+                     + ", ".join(f"{o} {n}" for o, n in objects.most_common())
+                     + "; e.g. " + " | ".join(f"\"{reason}\"" for reason in reasons))
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folder", type=Path, help="a batch's results folder")
+    parser.add_argument("--results", required=True,
+                        help="file name of the saved table under benchmarks/results/")
+    parser.add_argument("--title", default="Planners on the same trials")
+    parser.add_argument("--per-object", action="store_true",
+                        help="also the success per object (Table 2 layout)")
+    parser.add_argument("--note", default="", help="a line on how the batch was run")
+    args = parser.parse_args()
+
+    records = load_results(args.folder / RESULTS_NAME)
+    if not records:
+        raise SystemExit(f"no records in {args.folder / RESULTS_NAME}")
+    text = header(args.title)
+    if args.note:
+        text += f"- {args.note}\n"
+    text += f"- records: {args.folder / RESULTS_NAME} ({len(records)} trials)\n\n"
+    text += markdown_table(*planner_table(records)) + "\n"
+    if args.per_object:
+        text += "\n## Success per object\n\n" + markdown_table(*summarise(records)) + "\n"
+    text += f"\n## Against {OURS}, trial by trial\n\n" + "\n".join(head_to_head(records)) + "\n"
+    text += "\n## Failures and their reasons\n\n" + "\n".join(failures(records)) + "\n"
+    print(text)
+    print(f"saved {save(args.results, text)}")
+
+
+if __name__ == "__main__":
+    main()
