@@ -37,7 +37,8 @@ from fgm_drake.systems.grasp_planners import (
 class AntipodalConfig:
     """Parameters of the antipodal sampler (metres, radians)."""
 
-    # Seed of the surface points drawn.
+    # Seed of the surface points drawn, where the observation brings none
+    # (a trial brings its own: GraspObservation.seed).
     seed: int = 0
     # Surface points tried, each giving at most one grasp (the course: 100).
     n_samples: int = 100

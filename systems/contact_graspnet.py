@@ -81,7 +81,8 @@ def peers_environment_missing() -> str | None:
 class ContactGraspNetConfig:
     """Parameters of the Contact-GraspNet peer (metres, radians)."""
 
-    # Seed of torch and of the point subsampling: a plan is repeatable.
+    # Seed of torch and of the point subsampling, where the observation
+    # brings none (a trial brings its own): a plan is repeatable.
     seed: int = 0
     # Grasps need at least this confidence (the package's default).
     threshold: float = 0.5
