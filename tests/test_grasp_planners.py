@@ -79,7 +79,8 @@ def test_antipodal_grasps_across_the_object_clear_of_the_table(view, request):
 
 
 def test_antipodal_is_repeatable_for_a_seed_and_changes_with_it(glue):
-    _, observation = glue
+    _, trial_observation = glue
+    observation = replace(trial_observation, seed=None)  # the configured seed draws
     first = AntipodalGraspPlanner(SCENARIO.gripper, AntipodalConfig(seed=3)).plan(observation)
     again = AntipodalGraspPlanner(SCENARIO.gripper, AntipodalConfig(seed=3)).plan(observation)
     other = AntipodalGraspPlanner(SCENARIO.gripper, AntipodalConfig(seed=4)).plan(observation)
@@ -87,6 +88,11 @@ def test_antipodal_is_repeatable_for_a_seed_and_changes_with_it(glue):
     np.testing.assert_array_equal(first.best.X_CG.GetAsMatrix4(),
                                   again.best.X_CG.GetAsMatrix4())
     assert [g.score for g in first] != [g.score for g in other]
+    # A trial's own seed, on its observation, wins over the configured one.
+    assert trial_observation.seed is not None
+    seeded = AntipodalGraspPlanner(SCENARIO.gripper, AntipodalConfig(seed=4)).plan(
+        replace(observation, seed=3))
+    assert [g.score for g in seeded] == [g.score for g in first]
 
 
 def test_antipodal_with_an_empty_mask_reports_no_object(glue):
