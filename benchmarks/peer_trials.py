@@ -63,10 +63,11 @@ def head_to_head(records: list[dict]) -> list[str]:
             if record["outcome"] == "success" and ours["outcome"] != "success":
                 won.append(f"{obj}/{trial:03d} (ours: {ours['outcome']})")
             elif ours["outcome"] == "success" and record["outcome"] != "success":
-                lost.append(f"{obj}/{trial:03d} ({record['outcome']})")
+                lost.append(record["outcome"])
+        lost_by_outcome = ", ".join(f"{o} {n}" for o, n in Counter(lost).most_common())
         lines.append(f"- **{planner}** succeeded where {OURS} failed on {len(won)} trials"
                      f"{': ' + ', '.join(won) if won else ''}; failed where {OURS} succeeded "
-                     f"on {len(lost)}{': ' + ', '.join(lost) if lost else ''}.")
+                     f"on {len(lost)}{' (' + lost_by_outcome + ')' if lost else ''}.")
     return lines
 
 
@@ -81,11 +82,16 @@ def failures(records: list[dict], examples: int = 3) -> list[str]:
     for (planner, outcome), chosen in sorted(grouped.items(), key=lambda kv: (kv[0][0],
                                                                               -len(kv[1]))):
         objects = Counter(r["object"] for r in chosen)
-        reasons = list(dict.fromkeys(r.get("reason", "") for r in chosen))[:examples]
+        reasons = list(dict.fromkeys(_shortened(r.get("reason", "")) for r in chosen))
+        reasons = reasons[:examples]
         lines.append(f"- {planner}, {outcome} ({len(chosen)}): "
                      + ", ".join(f"{o} {n}" for o, n in objects.most_common())
                      + "; e.g. " + " | ".join(f"\"{reason}\"" for reason in reasons))
     return lines
+
+
+def _shortened(reason: str, limit: int = 160) -> str:
+    return reason if len(reason) <= limit else reason[:limit] + " ..."
 
 
 def main() -> None:
