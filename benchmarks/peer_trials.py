@@ -90,6 +90,39 @@ def failures(records: list[dict], examples: int = 3) -> list[str]:
     return lines
 
 
+def closing_lines(records: list[dict], scenario_file: Path, name: str, planner: str,
+                  count: int, heights_m: tuple[float, ...] = (0.002, 0.005, 0.010)) -> list[str]:
+    """For the first ``count`` ``missed`` trials of ``planner``: the trial
+    set up again (the same draws, settled) and how deep [mm] the line
+    between the pads of its recorded target runs inside the object's true
+    geometry at ``heights_m`` above the fingertips (< 0: how far above or
+    beside it the line passes)."""
+    import numpy as np
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    from fgm_drake.systems.grasp_planners import closing_line_depth_m
+    from fgm_drake.systems.scenario import load_scenario
+    from fgm_drake.systems.trials import TrialRunner, TrialSpec, setup_trial
+
+    scenario = load_scenario(scenario_file, name)
+    labels = scenario.object_labels()
+    missed = [r for r in records if r["planner"] == planner and r["outcome"] == "missed"]
+    lines = []
+    with TrialRunner(scenario) as runner:
+        for record in missed[:count]:
+            spec = TrialSpec(record["object"], labels.index(record["object"]), record["trial"],
+                             planner)
+            setup = setup_trial(runner.station(spec), spec)
+            X_WG = RigidTransform(RollPitchYaw(np.radians(record["X_WG"]["rpy_deg"])),
+                                  record["X_WG"]["xyz"])
+            depths = [closing_line_depth_m(setup.station, setup.context, X_WG,
+                                           record["opening_m"], h) * 1e3 for h in heights_m]
+            lines.append(f"- {record['id']}: " + ", ".join(
+                f"{d:+.1f} mm at {h * 1e3:.0f} mm" for d, h in zip(depths, heights_m,
+                                                                   strict=True)))
+    return lines
+
+
 def _shortened(reason: str, limit: int = 160) -> str:
     return reason if len(reason) <= limit else reason[:limit] + " ..."
 
@@ -103,6 +136,12 @@ def main() -> None:
     parser.add_argument("--per-object", action="store_true",
                         help="also the success per object (Table 2 layout)")
     parser.add_argument("--note", default="", help="a line on how the batch was run")
+    parser.add_argument("--closing-lines", nargs=2, metavar=("PLANNER", "COUNT"),
+                        help="measure the closing line of PLANNER's first COUNT missed trials "
+                        "against the object's true geometry (sets the trials up again)")
+    parser.add_argument("--scenario", type=Path, default=Path(__file__).resolve().parents[1]
+                        / "scenarios" / "paper.yaml", help="for --closing-lines")
+    parser.add_argument("--name", default="table2", help="scenario name, for --closing-lines")
     args = parser.parse_args()
 
     records = load_results(args.folder / RESULTS_NAME)
@@ -117,6 +156,14 @@ def main() -> None:
         text += "\n## Success per object\n\n" + markdown_table(*summarise(records)) + "\n"
     text += f"\n## Against {OURS}, trial by trial\n\n" + "\n".join(head_to_head(records)) + "\n"
     text += "\n## Failures and their reasons\n\n" + "\n".join(failures(records)) + "\n"
+    if args.closing_lines:
+        planner, count = args.closing_lines[0], int(args.closing_lines[1])
+        text += (f"\n## Where {planner}'s missed grasps closed\n\n"
+                 "How deep the line between the pads runs inside the object's true geometry "
+                 "(`closing_line_depth_m`; negative: how far above or beside it the line "
+                 "passes), at heights above the fingertips, on the trial set up again:\n\n"
+                 + "\n".join(closing_lines(records, args.scenario, args.name, planner, count))
+                 + "\n")
     print(text)
     print(f"saved {save(args.results, text)}")
 
