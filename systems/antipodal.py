@@ -37,7 +37,8 @@ from fgm_drake.systems.grasp_planners import (
 class AntipodalConfig:
     """Parameters of the antipodal sampler (metres, radians)."""
 
-    # Seed of the surface points drawn.
+    # Seed of the surface points drawn, where the observation brings none
+    # (a trial brings its own: GraspObservation.seed).
     seed: int = 0
     # Surface points tried, each giving at most one grasp (the course: 100).
     n_samples: int = 100
@@ -112,7 +113,7 @@ class AntipodalGraspPlanner:
         if len(p_W) < config.normal_neighbours:
             return RankedGrasps(planning_ms=(time.perf_counter() - start) * 1e3,
                                 reason=f"too few object points with normals ({len(p_W)})")
-        rng = np.random.default_rng(config.seed)
+        rng = np.random.default_rng(observation.seed_or(config.seed))
         samples = rng.choice(len(p_W), size=min(config.n_samples, len(p_W)), replace=False)
         found = []
         for index in samples:

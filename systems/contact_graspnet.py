@@ -81,7 +81,8 @@ def peers_environment_missing() -> str | None:
 class ContactGraspNetConfig:
     """Parameters of the Contact-GraspNet peer (metres, radians)."""
 
-    # Seed of torch and of the point subsampling: a plan is repeatable.
+    # Seed of torch and of the point subsampling, where the observation
+    # brings none (a trial brings its own): a plan is repeatable.
     seed: int = 0
     # Grasps need at least this confidence (the package's default).
     threshold: float = 0.5
@@ -253,7 +254,8 @@ class ContactGraspNetPlanner:
             self._worker = ContactGraspNetWorker(config)
             start = time.perf_counter()  # loading the model is not planning
         p_W, on_object = scene_points_W(observation, config.scene_radius_m)
-        reply = self._worker.infer(p_W, on_object, config.seed, config.threshold)
+        reply = self._worker.infer(p_W, on_object, observation.seed_or(config.seed),
+                                   config.threshold)
         X_CW = observation.X_WC.inverse()
         candidates = []
         for X_WP, confidence, width in zip(reply["poses"], reply["confidences"],
