@@ -202,6 +202,7 @@ class PlannerConfig:
     # maximum (a grasp across the widest part) come last, the rest in the
     # paper's order; "hold_centroid": the rest by their closing line's
     # distance from the visible centroid (fgm_drake/search.py, _best_holding).
+    # Only search="mixture" has several K to choose among.
     selection: str = "paper"
     # How many K beyond the first feasible one "hold" fits and judges.
     hold_extra_k: int = 2

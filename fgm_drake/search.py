@@ -9,6 +9,8 @@ best grasping rectangle and its 7-D gripper configuration out.
   opening, (2) fingers clear of the object, (3) ``S(R) > tau``; the first
   K with a feasible rectangle wins, with its best ``S(R)``. At ``k_max``
   the plan says that no grasp was found and why each candidate failed.
+  With ``selection="hold"`` (ours) the search goes ``hold_extra_k`` K
+  further and :func:`_best_holding` picks among all feasible rectangles.
 - ``search="exhaustive"``: the sliding-window baseline, every rectangle of
   a grid judged by the same rules and S(R).
 

@@ -64,6 +64,13 @@ _setup: &setup
     # with no collision (points only: 90.9 %, 2 collisions), third-party
     # development set 98.9 % (92.2 %).
     finger_check: hidden
+    # Beyond the paper: the feasible rectangles of the first feasible K and
+    # the next two are ranked, grasps at the gripper's full opening (across
+    # the widest part: the scissors' loops, the pliers' handles) last, the
+    # rest in the paper's order. Measured on the same draws: table2 98.2 %
+    # (paper's selection 92.7 %), table2_calibration_error_corrected 97.3 %
+    # (94.5 %); benchmarks/results/table2_selection.md.
+    selection: hold
 
 # The main job's short batch: three objects, two trials each.
 default:

@@ -267,9 +267,11 @@ class Scenario:
     # N = n_pairs, K_max = k_max, mixture = fuzzy or em).
     # The fingers are checked against the space hidden behind the object
     # too (finger_check "hidden"; the core's plan_grasp defaults to
-    # "points"): measured better on every trial set (scenarios/paper.yaml).
+    # "points"), and grasps at the gripper's full opening are passed over
+    # (selection "hold"; the core's default is the paper's): each measured
+    # better on every trial set (scenarios/paper.yaml).
     planner: PlannerConfig = field(
-        default_factory=lambda: PlannerConfig(finger_check="hidden"))
+        default_factory=lambda: PlannerConfig(finger_check="hidden", selection="hold"))
     # The MultibodyPlant (time step, contact model). 4 ms gave the same
     # outcomes as 2 ms on 30 trials of 11 objects, in half the wall time.
     plant_config: MultibodyPlantConfig = field(

@@ -142,6 +142,7 @@ def test_a_scenario_that_names_only_its_objects_sees_them():
     assert scenario.camera.X_PB.GetDeterministicValue().IsNearlyEqualTo(
         paper.camera.X_PB.GetDeterministicValue(), 1e-12)
     assert scenario.planner.finger_check == paper.planner.finger_check == "hidden"
+    assert scenario.planner.selection == paper.planner.selection == "hold"
     station = MakeGraspStation(scenario, "glue")
     context = station.create_context()
     station.set_object_pose(context, station.resting_pose(0.68, 0.2, 0.5))
