@@ -113,7 +113,7 @@ def test_fgm_folds_the_table_plane_correction_into_X_CG(glue):
     planned, observation = glue
     corrected = make_grasp_planner(
         "fgm", load_scenario(ROOT / "scenarios" / "paper.yaml",
-                             "table2_calibration_error_corrected"))
+                             "table2_calibration_error_table_plane"))
     X_WCb_tilted = observation.X_WC @ RigidTransform([0.0, 0.004, 0.006])
     tilted = replace(observation, X_WC=X_WCb_tilted)
     grasps = corrected.plan(tilted)

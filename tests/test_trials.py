@@ -206,10 +206,17 @@ def test_a_faster_first_move_shortens_only_the_transfer(scenario):
                                                transfer_velocity_fraction=1.5)).validate()
 
 
+def _paper_selection(scenario):
+    """The scenario with the paper's grasp selection, under which table2's
+    scissors fail (the scenarios' "hold" grasps them on the blades)."""
+    return with_changes(scenario, planner=scenario.planner.replace(selection="paper"))
+
+
 def test_a_failed_lift_is_tried_again_up_to_max_attempts(tmp_path):
-    # table2's scissors/000 drops on its first attempt (blade-heavy, held at
-    # the shanks): with two attempts the robot looks again and re-plans.
-    table2 = load_scenario(PAPER, "table2")
+    # table2's scissors/000 drops on its first attempt with the paper's
+    # selection (blade-heavy, held across the loops at full opening): with
+    # two attempts the robot looks again and re-plans.
+    table2 = _paper_selection(load_scenario(PAPER, "table2"))
     twice = with_changes(table2, max_attempts=2)
     spec = parse_trial_id(twice, "fgm/scissors/000")
     record = TrialRunner(twice).run(spec).to_json()
@@ -231,9 +238,10 @@ def test_max_attempts_must_be_positive():
 
 
 def test_a_retry_that_crashes_leaves_the_first_attempt_standing():
-    # table2's scissors/007: dropped twice, and the third attempt's
-    # simulation blows up (non-finite poses) while the gripper holds them.
-    table2 = with_changes(load_scenario(PAPER, "table2"),
+    # table2's scissors/007 with the paper's selection: dropped twice, and
+    # the third attempt's simulation blows up (non-finite poses) while the
+    # gripper holds them.
+    table2 = with_changes(_paper_selection(load_scenario(PAPER, "table2")),
                           max_attempts=3)
     record = TrialRunner(table2).run(parse_trial_id(table2, "fgm/scissors/007")).to_json()
     assert record["outcome"] == "dropped"
