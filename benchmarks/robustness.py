@@ -11,7 +11,8 @@ robot's own arm (both ours). The trials of every cell are the same draws
 benchmarks/results/robustness/ (resumable: a folder's records are reused,
 so delete it after changing the planner), a table and a plot. Usage::
 
-    python benchmarks/robustness.py [--trials 2] [--workers 2] [--variants "N=100" ...]
+    python benchmarks/robustness.py [--trials 2] [--workers 2] [--variants "N=100" ...] \
+        [--results robustness.md]
 """
 
 from __future__ import annotations
@@ -55,6 +56,9 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=2, help="trials per object per cell")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
+    parser.add_argument("--results", default="robustness.md",
+                        help="file name of the saved table under benchmarks/results/ (the "
+                             "plot takes its stem)")
     args = parser.parse_args()
     variants = tuple(args.variants)
     base = load_scenario(ROOT / "scenarios" / "paper.yaml", "table2")
@@ -80,11 +84,11 @@ def main() -> None:
         "planner); error standard deviations per axis; success % (the paper's rule).\n\n"
     ) + markdown_table(["translation mm", "rotation deg", *variants], rows)
     print(text)
-    print(f"saved {save('robustness.md', text)}")
-    _plot(results, variants)
+    print(f"saved {save(args.results, text)}")
+    _plot(results, variants, RESULTS / f"{Path(args.results).stem}.png")
 
 
-def _plot(results, variants) -> None:
+def _plot(results, variants, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -101,7 +105,7 @@ def _plot(results, variants) -> None:
     axes[0].set_ylabel("grasp success %")
     axes[-1].legend()
     fig.tight_layout()
-    fig.savefig(RESULTS / "robustness.png", dpi=120)
+    fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
