@@ -150,21 +150,10 @@ clutter:
     hold_duration_s: 0.5
   plant_config:
     # Objects land on objects in the bin, rigid on rigid (point contact):
-    # at 4 ms a scene's simulation blew up (non-finite poses), at 2 ms not.
+    # at 4 ms scene 000's simulation blew up (non-finite poses) and at 2 ms
+    # it cleared; one scene of 25 (017) still blows up at 2 ms.
     time_step: 0.002
     discrete_contact_approximation: lagged
-  planner:
-    # The _setup planner, choosing the grasp that holds (selection: hold):
-    # carried to the bin, a grasp must hold through the motion.
-    mixture: fuzzy
-    fuzziness: 1.2
-    width_scale: 2.5
-    n_pairs: 100
-    quality_threshold: 0.7
-    k_min: 1
-    k_max: 6
-    finger_check: hidden
-    selection: hold
   directives:
   - add_model: {name: baxter_like, file: package://fgm_drake_models/baxter_like/baxter_like.sdf}
   - add_weld: {parent: world, child: baxter_like::base}
