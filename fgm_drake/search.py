@@ -101,6 +101,16 @@ def _best_holding(scene: ObjectScene, config: PlannerConfig,
     return _best([feasible[i] for i in pool if feasible[i].k == lowest_k])
 
 
+def _holds_short_of_full(scene: ObjectScene, config: PlannerConfig,
+                         candidates: list[Candidate]) -> bool:
+    """Whether some feasible candidate's commanded opening stays short of the
+    gripper's maximum (by more than ``config.full_opening_tolerance_m``):
+    then ``selection="hold"`` takes one of the lowest feasible K, the best
+    of those short of full, and more K cannot change that."""
+    return any(scene.gripper.max_opening_m - scene.free_opening(c, config)
+               > config.full_opening_tolerance_m for c in candidates if c.feasible)
+
+
 def hold_measures(scene: ObjectScene, config: PlannerConfig,
                   candidates: list[Candidate]) -> tuple[np.ndarray, np.ndarray]:
     """What makes a grasp hold, per candidate (R,) [m]: the distance from
@@ -351,6 +361,9 @@ def _search_mixture(scene: ObjectScene, config: PlannerConfig,
         clock.score_s += time.perf_counter() - tock
         if first_feasible_k is None and _best(judged) is not None:
             first_feasible_k = k
+            if config.selection == "hold" and _holds_short_of_full(scene, config, judged):
+                # A K further only adds candidates after these in hold's order.
+                break
         if first_feasible_k is not None and k >= first_feasible_k + extra_k:
             break
 
