@@ -139,6 +139,15 @@ def _fill_small_holes(mask: np.ndarray, max_hole_area_px: int) -> np.ndarray:
     return mask
 
 
+def _foreground(color, depth, background_color, background_depth,
+                config: PlannerConfig) -> np.ndarray:
+    """(H, W) bool pixels whose distance from the background (Eq. 2 or 3)
+    exceeds the segmentation's threshold, before any clean-up."""
+    distance = foreground_distance(color, depth, background_color, background_depth, config)
+    threshold = config.color_threshold if config.segmentation == "color" else config.rgbd_threshold
+    return distance > threshold
+
+
 def segment(
     color: np.ndarray,
     depth: np.ndarray | None,
@@ -162,9 +171,8 @@ def segment(
     (H, W) bool mask of the object; all False when no object is found.
     """
     config = config or PlannerConfig()
-    distance = foreground_distance(color, depth, background_color, background_depth, config)
-    threshold = config.color_threshold if config.segmentation == "color" else config.rgbd_threshold
-    return clean_mask(distance > threshold, config)
+    return clean_mask(_foreground(color, depth, background_color, background_depth, config),
+                      config)
 
 
 def depth_jump_edges(
@@ -385,9 +393,8 @@ def segment_objects(
     mask.
     """
     config = config or PlannerConfig()
-    distance = foreground_distance(color, depth, background_color, background_depth, config)
-    threshold = config.color_threshold if config.segmentation == "color" else config.rgbd_threshold
-    raw = _open((distance > threshold).astype(np.uint8), config.opening_radius_px)
+    raw = _open(_foreground(color, depth, background_color, background_depth, config)
+                .astype(np.uint8), config.opening_radius_px)
     count, components, stats, _ = cv2.connectedComponentsWithStats(raw, connectivity=8)
     keep = stats[:, cv2.CC_STAT_AREA] >= config.min_object_area_px
     keep[0] = False
