@@ -56,6 +56,7 @@ from fgm_drake.systems.motion import (
 from fgm_drake.systems.perception import intrinsics_from_camera_info
 from fgm_drake.systems.scenario import Scenario
 from fgm_drake.systems.station import (
+    CapturedView,
     GraspStation,
     MakeGraspStation,
     home_positions,
@@ -232,17 +233,7 @@ def occupied_points_C(depth: np.ndarray, mask: np.ndarray, intrinsics,
     return samples[steps[None, :] <= along[:, None]]
 
 
-def _believed_X_WC(station: GraspStation, context) -> RigidTransform:
-    to_pose = station.to_gripper_pose
-    return to_pose.believed_X_WC(to_pose.GetMyContextFromRoot(context), station.X_WC(context))
-
-
-def _transform(X_AB: RigidTransform, p_B: np.ndarray) -> np.ndarray:
-    """(N, 3) points [m] in B to A."""
-    return p_B @ X_AB.rotation().matrix().T + X_AB.translation()
-
-
-def bin_wall_points_W() -> np.ndarray:
+def _bin_wall_points_W() -> np.ndarray:
     """(N, 3) points [m, world] through the bin's four walls (models/
     dimensions.py), every ``_HIDDEN_STEP_M`` along them and up them."""
     half = np.array(BIN_OUTER_SIZE_M[:2]) / 2 - BIN_WALL_M / 2
@@ -257,6 +248,10 @@ def bin_wall_points_W() -> np.ndarray:
     points = np.column_stack([np.repeat(outline, len(heights), axis=0),
                               np.tile(heights, len(outline))])
     return points + [x0, y0, 0.0]
+
+
+# The bin's walls as points, for the pick check (they never move).
+BIN_WALL_POINTS_W = _bin_wall_points_W()
 
 
 def gripper_boxes_G(opening_m: float, descent_m: float) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -390,13 +385,12 @@ class _ClearingRun:
         return [item.name for i, item in enumerate(self.station.objects)
                 if _in_bin(self.station.object_pose(context, i).translation())]
 
-    def _candidates(self, context) -> list[_Candidate]:
-        """A plan on every object segment in view that lies over the table."""
+    def _candidates(self, context, view: CapturedView, labels: np.ndarray,
+                    intrinsics) -> list[_Candidate]:
+        """A plan on every object segment of ``view`` ((H, W) int ``labels``)
+        that lies over the table."""
         station = self.station
-        view = station.capture(context, label=True)
-        labels = np.asarray(station.port("segmenter.labels").Eval(context))
-        X_WCb = _believed_X_WC(station, context)
-        intrinsics = intrinsics_from_camera_info(station.camera_info)
+        X_WCb = station.X_WC_believed(context)
         candidates = []
         planner_context = station.planner.GetMyMutableContextFromRoot(context)
         for label in range(1, int(labels.max(initial=0)) + 1):
@@ -431,18 +425,20 @@ class _ClearingRun:
         station, names = self.station, self.names
         context = simulator.get_context()
         scenario = station.scenario
-        candidates = self._candidates(context)
+        # One look: the view, its segments and every plan on them.
+        view = station.capture(context, label=True)
+        labels = np.asarray(station.port("segmenter.labels").Eval(context))
+        intrinsics = intrinsics_from_camera_info(station.camera_info)
+        candidates = self._candidates(context, view, labels, intrinsics)
         if first:
-            self._write_overlay(context, candidates)
+            self._write_overlay(view, labels, candidates)
         candidates = [c for c in candidates if c.object_index is None or c.object_index in active]
         if not candidates:
             return Pick("-", "no_grasp", "no object segment in view"), False
-        labels = np.asarray(station.port("segmenter.labels").Eval(context))
-        depth = station.capture(context, label=False).depth
-        intrinsics = intrinsics_from_camera_info(station.camera_info)
+        depth = view.depth
         descent = scenario.control.pregrasp_height_m
         # The bin is a fixture the robot knows: its walls, where it believes them.
-        bin_C = _transform(_believed_X_WC(station, context).inverse(), bin_wall_points_W())
+        bin_C = station.X_WC_believed(context).inverse().multiply(BIN_WALL_POINTS_W.T).T
         blocked: list[Pick] = []
         choices = []
         for c in candidates:
@@ -531,16 +527,16 @@ class _ClearingRun:
         X_WOver = RigidTransform(X_WTool.rotation(), rim + [0, 0, CARRY_HEIGHT_ABOVE_RIM_M])
         X_WRelease = RigidTransform(X_WTool.rotation(), rim + [0, 0, RELEASE_HEIGHT_ABOVE_RIM_M])
         try:
-            carry = plan_carry(station.controller_plant, station.robot_positions(context),
-                               X_WOver, X_WRelease, home_positions(), scenario.control)
+            carry, carry_s = plan_carry(station.controller_plant, station.robot_positions(context),
+                                        X_WOver, X_WRelease, home_positions(), scenario.control)
         except Unreachable as error:
             pick.outcome, pick.reason = "unreachable", f"cannot carry to the bin: {error}"
             self._go_home(station, simulator)
             return
         t1 = context.get_time()
-        carry.trajectory.shiftRight(t1)
-        station.set_robot_trajectory(context, carry.trajectory)
-        simulator.AdvanceTo(t1 + carry.home_s)
+        carry.shiftRight(t1)
+        station.set_robot_trajectory(context, carry)
+        simulator.AdvanceTo(t1 + carry_s)
         settle_objects(station, simulator)
         p_WO = station.object_pose(context, target).translation()
         if _in_bin(p_WO):
@@ -550,12 +546,11 @@ class _ClearingRun:
             pick.reason = (f"lifted, then lost on the way to the bin (it lies at "
                            f"({p_WO[0]:.2f}, {p_WO[1]:.2f}, {p_WO[2]:.2f}) m)")
 
-    def _write_overlay(self, context, candidates: list[_Candidate]) -> None:
+    def _write_overlay(self, view: CapturedView, labels: np.ndarray,
+                       candidates: list[_Candidate]) -> None:
         if self.overlay_dir is None:
             return
-        station = self.station
-        labels = np.asarray(station.port("segmenter.labels").Eval(context))
-        image = station.capture(context, label=False).color
+        image = view.color
         for c in candidates:
             image = draw_plan(c.plan, labels == c.label, image, zoom=False)
         self.overlay_dir.mkdir(parents=True, exist_ok=True)

@@ -278,8 +278,7 @@ def observation_from_view(station, context: Context, background, view, *,
     it (the true pose times the trial's calibration error, less the robot's
     own estimate of it with ``correction: self_calibration``); ``seed`` as
     :class:`GraspObservation` has it."""
-    to_pose = station.to_gripper_pose
-    X_WCb = to_pose.believed_X_WC(to_pose.GetMyContextFromRoot(context), station.X_WC(context))
+    X_WCb = station.X_WC_believed(context)
     return GraspObservation(
         color=view.color, depth=view.depth, background_color=background.color,
         background_depth=background.depth,

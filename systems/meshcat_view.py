@@ -36,11 +36,6 @@ def make_meshcat(port: int | None = None) -> Meshcat:
     return Meshcat(MeshcatParams(host="localhost", port=port))
 
 
-def _to_world(X_WC: RigidTransform, p_C: np.ndarray) -> np.ndarray:
-    """(N, 3) camera-frame points -> (3, N) world-frame points, as Meshcat wants."""
-    return X_WC.rotation().matrix() @ p_C.T + X_WC.translation()[:, None]
-
-
 def draw_frustum(meshcat: Meshcat, station: GraspStation, X_WC: RigidTransform) -> None:
     info = station.camera_info
     corners = np.array([[0, 0], [info.width(), 0], [info.width(), info.height()],
@@ -48,7 +43,7 @@ def draw_frustum(meshcat: Meshcat, station: GraspStation, X_WC: RigidTransform) 
     intrinsics = intrinsics_from_camera_info(info)
     far = intrinsics.rays(corners) * _FRUSTUM_DEPTH_M
     origin = np.repeat(X_WC.translation()[:, None], 4, axis=1)
-    far_W = _to_world(X_WC, far)
+    far_W = X_WC.multiply(far.T)
     meshcat.SetLineSegments(f"{ROOT}/camera/rays", origin, far_W, 1.0, Rgba(0.2, 0.2, 0.2, 1))
     loop = np.hstack([far_W, far_W[:, :1]])
     meshcat.SetLine(f"{ROOT}/camera/far", loop, 1.0, Rgba(0.2, 0.2, 0.2, 1))
@@ -70,7 +65,7 @@ def draw_point_cloud(meshcat: Meshcat, station: GraspStation, view: CapturedView
     step[::_CLOUD_STRIDE, ::_CLOUD_STRIDE] = True
     chosen = valid & (step | mask)
     cloud = PointCloud(int(chosen.sum()), Fields(BaseField.kXYZs | BaseField.kRGBs))
-    cloud.mutable_xyzs()[:] = _to_world(X_WC, points[chosen])
+    cloud.mutable_xyzs()[:] = X_WC.multiply(points[chosen].T)
     cloud.mutable_rgbs()[:] = view.color[chosen].T
     meshcat.SetObject(f"{ROOT}/point_cloud", cloud, point_size=0.003)
 
@@ -79,7 +74,7 @@ def _pixels_to_world(plan: GraspPlan, station: GraspStation, uv: np.ndarray, hei
                      X_WC: RigidTransform) -> np.ndarray:
     intrinsics = intrinsics_from_camera_info(station.camera_info)
     p_C = plan.support_plane.intersect(uv, height_m, intrinsics)
-    return _to_world(X_WC, p_C)
+    return X_WC.multiply(p_C.T)
 
 
 def draw_plan(meshcat: Meshcat, station: GraspStation, plan: GraspPlan,

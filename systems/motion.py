@@ -251,26 +251,15 @@ def max_joint_speed_ratio(motion: GraspMotion, plant: MultibodyPlant,
     return _speed_ratio(motion.trajectory, t, in_transfer, transfer_limits, limits)
 
 
-@dataclass
-class CarryMotion:
-    """The joint trajectory (9 rows) that takes a held object from where
-    the lift left it to above the bin, opens the gripper there and returns
-    home, and its phase boundaries [s] after the trajectory start."""
-
-    trajectory: PiecewisePolynomial
-    over_bin_s: float
-    released_s: float
-    home_s: float
-
-
 def plan_carry(plant: MultibodyPlant, q_start: np.ndarray, X_WOver: RigidTransform,
                X_WRelease: RigidTransform, q_home: np.ndarray,
-               control: RobotControl) -> CarryMotion:
+               control: RobotControl) -> tuple[PiecewisePolynomial, float]:
     """Carries what the closed gripper holds from ``q_start`` (9,) straight
     up to the height of the tool pose ``X_WOver``, across to it, straight
     down to ``X_WRelease``, opens the fingers to ``q_home``'s there and goes
-    to ``q_home`` (9,). The fingers are commanded closed (0) until the
-    release: the squeeze on the object is the PD actuators' pull towards a
+    to ``q_home`` (9,); returns the trajectory (9 rows) and its duration
+    [s], as :func:`plan_return_home` does. The fingers are commanded closed
+    (0) until the release: the squeeze on the object is the PD actuators' pull towards a
     closed gripper the object keeps open.
 
     Raises
@@ -306,4 +295,4 @@ def plan_carry(plant: MultibodyPlant, q_start: np.ndarray, X_WOver: RigidTransfo
     for a, b, minimum in zip(knots[:-1], knots[1:], minimums, strict=True):
         times.append(times[-1] + _segment_time(a, b, limits, minimum))
     trajectory = PiecewisePolynomial.CubicShapePreserving(times, np.column_stack(knots), True)
-    return CarryMotion(trajectory, over_bin_s=times[3], released_s=times[4], home_s=times[5])
+    return trajectory, times[-1]

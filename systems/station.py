@@ -393,6 +393,12 @@ class GraspStation:
     def X_WC(self, context: Context) -> RigidTransform:
         return self.port("X_WC").Eval(context)
 
+    def X_WC_believed(self, context: Context) -> RigidTransform:
+        """Where the robot believes the camera is
+        (:meth:`GraspToGripperPose.believed_X_WC`)."""
+        to_pose = self.to_gripper_pose
+        return to_pose.believed_X_WC(to_pose.GetMyContextFromRoot(context), self.X_WC(context))
+
     def X_WG(self, context: Context) -> RigidTransform:
         """The planned gripper pose in the world, through the believed camera pose."""
         return self.port("grasp_to_gripper_pose.X_WG").Eval(context)
