@@ -16,3 +16,13 @@ def depth_image(depth):
     image = ImageDepth32F(depth.shape[1], depth.shape[0])
     image.mutable_data[..., 0] = depth
     return image
+
+
+def fix_segmenter_images(system, context, scene):
+    """Fixes a system's colour, depth and background image inputs (an
+    RgbdSegmenter's names) to a synthetic scene's images."""
+    for port, image in (("color_image", rgba_image(scene.color)),
+                        ("depth_image", depth_image(scene.depth)),
+                        ("background_color_image", rgba_image(scene.background_color)),
+                        ("background_depth_image", depth_image(scene.background_depth))):
+        system.GetInputPort(port).FixValue(context, image)

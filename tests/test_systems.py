@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from drake_images import depth_image, rgba_image
+from drake_images import depth_image, fix_segmenter_images, rgba_image
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.sensors import CameraInfo
@@ -32,12 +32,7 @@ def scene():
 def test_segmenter_outputs_the_core_mask(scene):
     system = RgbdSegmenter()
     context = system.CreateDefaultContext()
-    system.GetInputPort("color_image").FixValue(context, rgba_image(scene.color))
-    system.GetInputPort("depth_image").FixValue(context, depth_image(scene.depth))
-    system.GetInputPort("background_color_image").FixValue(
-        context, rgba_image(scene.background_color))
-    system.GetInputPort("background_depth_image").FixValue(
-        context, depth_image(scene.background_depth))
+    fix_segmenter_images(system, context, scene)
     mask = system.GetOutputPort("mask").Eval(context)
     expected = segment(scene.color, scene.depth, scene.background_color, scene.background_depth)
     np.testing.assert_array_equal(mask, expected)

@@ -3,7 +3,7 @@ real Drake systems in a Diagram."""
 
 import numpy as np
 import pytest
-from drake_images import depth_image, rgba_image
+from drake_images import depth_image, fix_segmenter_images
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import CameraInfo
@@ -47,12 +47,7 @@ def _diagram(label: int = 0):
 
 def _fix_inputs(diagram, context, scene):
     k = scene.intrinsics
-    diagram.GetInputPort("color_image").FixValue(context, rgba_image(scene.color))
-    diagram.GetInputPort("depth_image").FixValue(context, depth_image(scene.depth))
-    diagram.GetInputPort("background_color_image").FixValue(
-        context, rgba_image(scene.background_color))
-    diagram.GetInputPort("background_depth_image").FixValue(
-        context, depth_image(scene.background_depth))
+    fix_segmenter_images(diagram, context, scene)
     diagram.GetInputPort("camera_info").FixValue(
         context, AbstractValue.Make(CameraInfo(k.width, k.height, k.fx, k.fy, k.cx, k.cy)))
 
