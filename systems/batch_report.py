@@ -109,6 +109,13 @@ def attempts_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
             "attempts per trial (mean)", "most attempts"], rows
 
 
+def _write_csv(path: Path, columns: list[str], rows: list[list[object]]) -> None:
+    with path.open("w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(columns)
+        writer.writerows(rows)
+
+
 def write_summary(records: list[dict], output: Path) -> tuple[Path, Path]:
     """Writes ``summary.md`` (every table and the failures) and ``summary.csv``
     (the Table 2 layout) into ``output``; returns their paths."""
@@ -118,10 +125,7 @@ def write_summary(records: list[dict], output: Path) -> tuple[Path, Path]:
         summary_csv.write_text("")
         return summary_md, summary_csv
     columns, rows = summarise(records)
-    with summary_csv.open("w", newline="") as stream:
-        writer = csv.writer(stream)
-        writer.writerow(columns)
-        writer.writerows(rows)
+    _write_csv(summary_csv, columns, rows)
     outcome_columns, outcome_rows = outcome_table(records)
     timing_columns, timing_rows = timing_table(records)
     failures = [r for r in records if r["outcome"] != "success"]
@@ -221,10 +225,7 @@ def _write_clearing_report(records: list[dict], output: Path) -> tuple[Path, Pat
     summary_md, summary_csv = output / "summary.md", output / "summary.csv"
     summary_md.write_text(clearing_summary(records))
     columns, rows = clearing_table(records)
-    with summary_csv.open("w", newline="") as stream:
-        writer = csv.writer(stream)
-        writer.writerow(columns)
-        writer.writerows(rows)
+    _write_csv(summary_csv, columns, rows)
     report = write_report_page(
         output, records, title=f"Clearing a cluttered table: {output.name}",
         tables=[("Objects cleared", columns, rows), ("Picks by outcome",
