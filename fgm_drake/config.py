@@ -165,6 +165,14 @@ class PlannerConfig:
     # height = height_ratio * width.
     height_ratio: float = 0.5
 
+    # Beyond the paper: a Gaussian whose axis ratio sqrt(lambda_2 / lambda_1)
+    # is at least round_axis_ratio has no meaningful minor axis (a binder
+    # clip's near-square outline); its rectangle is also judged turned by
+    # every 180 / round_turns deg, each as wide as Eq. 21 makes it along
+    # its own closing axis. round_turns = 1 is the paper (the minor axis only).
+    round_turns: int = 1
+    round_axis_ratio: float = 0.9
+
     # How the fingers' landing is checked: "points" tests the object's 3-D
     # points under where the fingers descend (right for a tilted camera that
     # sees a hole's inner wall), "hidden" also the space the camera cannot
@@ -257,6 +265,10 @@ class PlannerConfig:
             f"got {self.fuzziness!r}",
         )
         _require(
+            0.0 <= self.round_axis_ratio <= 1.0,
+            f"PlannerConfig.round_axis_ratio must be in [0, 1], got {self.round_axis_ratio!r}",
+        )
+        _require(
             0.0 <= self.quality_threshold < 1.0,
             f"PlannerConfig.quality_threshold must be in [0, 1), got {self.quality_threshold!r}",
         )
@@ -268,7 +280,7 @@ class PlannerConfig:
                 f"PlannerConfig.{name} must be an integer >= 0, got {value!r}",
             )
         for name in ("max_iter", "max_points", "n_pairs", "k_min", "k_max",
-                     "exhaustive_stride_px"):
+                     "exhaustive_stride_px", "round_turns"):
             value = getattr(self, name)
             _require(
                 isinstance(value, int) and value >= 1,

@@ -104,6 +104,36 @@ def rectangle_from_gaussian(
     )
 
 
+def axis_ratio(covariance: np.ndarray) -> float:
+    """sqrt(lambda_2 / lambda_1) of a (2, 2) covariance: 1 for a round
+    Gaussian, whose minor axis is only noise, towards 0 for a long one."""
+    eigenvalues = np.linalg.eigvalsh(covariance)
+    major = float(eigenvalues[1])
+    return math.sqrt(max(float(eigenvalues[0]), 0.0) / major) if major > 0 else 1.0
+
+
+def turned_rectangles(
+    rectangle: GraspRectangle,
+    covariance: np.ndarray,
+    turns: int,
+    width_scale: float = 2.5,
+    height_ratio: float = 0.5,
+) -> list[GraspRectangle]:
+    """The ``turns - 1`` rectangles of a Gaussian beside its Eq. 21-22
+    ``rectangle``, about the same centre, their closing axes turned by
+    ``j * pi / turns`` (j = 1..turns-1) [rad], each as wide as Eq. 21 makes
+    it along its own axis: ``f * 2 * sqrt(a^T Sigma a)`` [px]. For a round
+    Gaussian (a binder clip seen from above) the minor axis says nothing
+    about the shape, so the closing direction is left to the rules and
+    S(R) (paper Eq. 25) instead."""
+    out = []
+    for j in range(1, turns):
+        angle = normalize_axis_angle(rectangle.angle_rad + j * math.pi / turns)
+        axis = np.array([math.cos(angle), math.sin(angle)])
+        width = width_scale * 2.0 * math.sqrt(max(float(axis @ covariance @ axis), 0.0))
+        out.append(GraspRectangle(rectangle.center_px, angle, width, height_ratio * width))
+    return out
+
 @dataclass(frozen=True)
 class RectangleBatch:
     """R grasping rectangles as arrays, to judge them together.

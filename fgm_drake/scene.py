@@ -197,8 +197,18 @@ class ObjectScene:
         object_points = back_project_pixels(
             self.object_uv, depth_c[obj_rows, obj_cols], intrinsics
         )
+        # The support is fitted to the table around the object, not to its
+        # neighbours: a neighbour in the ring tilts the plane, and the
+        # approach with it (a finger met the table 2 cm from a flashlight
+        # with a stapler and a clip beside it, clutter scene 016).
+        ring_valid = valid_c
+        if obstacles is not None:
+            near_obstacle = cv2.dilate(
+                np.ascontiguousarray(obstacles[v0:v1, u0:u1]).view(np.uint8),
+                np.ones((2 * _RING_INNER_PX + 1,) * 2, np.uint8))
+            ring_valid = valid_c & (near_obstacle == 0)
         self.plane = support_plane(
-            _ring_points(mask_c, valid_c, depth_c, origin, intrinsics, rng), object_points
+            _ring_points(mask_c, ring_valid, depth_c, origin, intrinsics, rng), object_points
         )
         self.object_heights = self.plane.height(object_points)
         by_height = np.argsort(self.object_heights)

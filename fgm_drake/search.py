@@ -40,7 +40,13 @@ from fgm_drake.mixture import (
     split_widest,
 )
 from fgm_drake.quality import batch_quality
-from fgm_drake.rectangle import GraspRectangle, RectangleBatch, rectangle_from_gaussian
+from fgm_drake.rectangle import (
+    GraspRectangle,
+    RectangleBatch,
+    axis_ratio,
+    rectangle_from_gaussian,
+    turned_rectangles,
+)
 from fgm_drake.scene import OPENING_STEPS, ObjectScene
 
 logger = logging.getLogger(__name__)
@@ -195,9 +201,10 @@ def _judge(
     config: PlannerConfig,
     rngs: list[np.random.Generator],
     first_component: int = 0,
+    components: list[int] | None = None,
 ) -> list[Candidate]:
     """Every rule of Eq. 25 on rectangles ``rects`` (component
-    ``first_component + i`` of K = ``k``)
+    ``components[i]``, else ``first_component + i``, of K = ``k``)
     at once: the widths, one finger test for those narrow enough, one S(R)
     for those whose fingers are clear (pairs drawn from ``rngs[i]``)."""
     batch = RectangleBatch.of(rects)
@@ -244,7 +251,8 @@ def _judge(
                 if q > config.quality_threshold
                 else f"quality S(R) = {q:.3f} <= {config.quality_threshold:.2f}"
             )
-        candidates.append(Candidate(k, first_component + i, rect, float(width_m[i]), q,
+        component = components[i] if components is not None else first_component + i
+        candidates.append(Candidate(k, component, rect, float(width_m[i]), q,
                                     int(overlap[i]), float(top[i]), float(fingertips[i]),
                                     rejected))
     return candidates
@@ -330,6 +338,32 @@ def _search_exhaustive(scene: ObjectScene, config: PlannerConfig,
     return plan
 
 
+def _mixture_rectangles(fit: MixtureFit, config: PlannerConfig
+                        ) -> tuple[list[GraspRectangle], list[int], list[np.random.Generator]]:
+    """Each component's Eq. 21-22 rectangle and, for a round one
+    (``config.round_axis_ratio``), its ``round_turns - 1`` turned rectangles
+    (:func:`~fgm_drake.rectangle.turned_rectangles`); with the component of
+    each and the generator of its S(R) pairs (the paper's rectangle keeps
+    the draws it has without the turns)."""
+    rects: list[GraspRectangle] = []
+    components: list[int] = []
+    rngs: list[np.random.Generator] = []
+    for i in range(fit.k):
+        rect = rectangle_from_gaussian(fit.means[i], fit.covariances[i], config.width_scale,
+                                       config.height_ratio)
+        rects.append(rect)
+        components.append(i)
+        rngs.append(np.random.default_rng([config.seed, fit.k, i]))
+        if config.round_turns > 1 and axis_ratio(fit.covariances[i]) >= config.round_axis_ratio:
+            turned = turned_rectangles(rect, fit.covariances[i], config.round_turns,
+                                       config.width_scale, config.height_ratio)
+            rects.extend(turned)
+            components.extend([i] * len(turned))
+            rngs.extend(np.random.default_rng([config.seed, fit.k, i, j])
+                        for j in range(1, len(turned) + 1))
+    return rects, components, rngs
+
+
 def _search_mixture(scene: ObjectScene, config: PlannerConfig,
                     clock: _StageClock) -> GraspPlan:
     """The paper's search: K from ``k_min`` up, until some component's
@@ -349,14 +383,8 @@ def _search_mixture(scene: ObjectScene, config: PlannerConfig,
         previous = fit
         tock = time.perf_counter()
         clock.fit_s += tock - tick
-        rects = [
-            rectangle_from_gaussian(
-                fit.means[i], fit.covariances[i], config.width_scale, config.height_ratio
-            )
-            for i in range(k)
-        ]
-        judged = _judge(k, rects, scene, config,
-                        [np.random.default_rng([config.seed, k, i]) for i in range(k)])
+        rects, components, rngs = _mixture_rectangles(fit, config)
+        judged = _judge(k, rects, scene, config, rngs, components=components)
         candidates.extend(judged)
         clock.score_s += time.perf_counter() - tock
         if first_feasible_k is None and _best(judged) is not None:

@@ -71,6 +71,11 @@ _setup: &setup
     # (paper's selection 92.7 %), table2_calibration_error_corrected 97.3 %
     # (94.5 %); benchmarks/results/table2_selection.md.
     selection: hold
+    # Beyond the paper: a round Gaussian (axis ratio >= 0.9) has no minor
+    # axis to close along; its rectangle is also judged at every 15 deg.
+    # Measured on the same draws: see benchmarks/results/table2_round.md.
+    round_turns: 12
+    round_axis_ratio: 0.9
 
 # The main job's short batch: three objects, two trials each.
 default:

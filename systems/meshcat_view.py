@@ -96,11 +96,11 @@ def draw_plan(meshcat: Meshcat, station: GraspStation, plan: GraspPlan,
             meshcat.SetLine(f"{ROOT}/plan/K{fit.k}/ellipse{i}",
                             _pixels_to_world(plan, station, uv, height, X_WC), 2.0, _ELLIPSE)
     chosen = plan.grasp.candidate if plan.grasp else None
-    for c in plan.candidates:
+    for n, c in enumerate(plan.candidates):
         corners = c.rectangle.corners()
         loop = np.vstack([corners, corners[:1]])
         color = _CHOSEN if c is chosen else (_FEASIBLE if c.feasible else _REJECTED)
-        meshcat.SetLine(f"{ROOT}/plan/K{c.k}/rectangle{c.component}",
+        meshcat.SetLine(f"{ROOT}/plan/K{c.k}/rectangle{n}",
                         _pixels_to_world(plan, station, loop, c.top_height_m, X_WC),
                         4.0 if c is chosen else 2.0, color)
     if chosen is not None:

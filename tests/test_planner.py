@@ -370,3 +370,90 @@ def test_centroid_offset_is_the_closing_lines_distance_from_the_centroid():
     metres_per_px = (TABLE_DEPTH_M - OBJECT_HEIGHT_M) / KINECT.fx
     assert offsets[0] == pytest.approx(0.0, abs=0.3 * metres_per_px)
     assert offsets[1] == pytest.approx(20 * metres_per_px, rel=0.02)
+
+
+def test_turned_rectangles_are_as_wide_as_eq21_along_their_own_axes():
+    from fgm_drake.rectangle import axis_ratio, rectangle_from_gaussian, turned_rectangles
+
+    sigma_minor, sigma_major = 10.0, 12.0
+    covariance = np.diag([sigma_major ** 2, sigma_minor ** 2])
+    rect = rectangle_from_gaussian(np.array([300.0, 200.0]), covariance)
+    assert axis_ratio(covariance) == pytest.approx(sigma_minor / sigma_major)
+    assert axis_ratio(np.diag([4.0, 0.0])) == 0.0
+    turned = turned_rectangles(rect, covariance, 4)
+    assert len(turned) == 3
+    assert [t.center_px for t in turned] == [rect.center_px] * 3
+    for j, t in enumerate(turned, start=1):
+        assert _axis_angle_deg(t.angle_rad, rect.angle_rad) == pytest.approx(
+            min(45.0 * j, 180.0 - 45.0 * j))
+        axis = t.closing_axis
+        assert t.width_px == pytest.approx(2.5 * 2 * math.sqrt(axis @ covariance @ axis))
+        assert t.height_px == pytest.approx(0.5 * t.width_px)
+    # Turned by 90 deg, it closes along the major axis.
+    assert turned[1].width_px == pytest.approx(2.5 * 2 * sigma_major)
+    assert turned_rectangles(rect, covariance, 1) == []
+
+
+def test_a_round_outline_is_grasped_along_a_turned_axis_when_its_own_lands():
+    # A 5 x 5.4 cm block with a taller neighbour 1 cm off each side: the
+    # block's Gaussian is round (axis ratio 0.93), and a rectangle along a
+    # side lands a finger on a neighbour at every K. Turned rectangles
+    # find the diagonal.
+    block = Footprint("block", (box(0.0, 0.0, 0.05, 0.054),), 0.03, (200, 60, 60))
+    post = Footprint("post", (box(0.0, 0.0, 0.03, 0.03),), 0.06, (60, 60, 200))
+    scene = render_objects(
+        [Placement(block)]
+        + [Placement(post, x_m=dx, y_m=dy) for dx, dy in
+           ((0.05, 0.0), (-0.05, 0.0), (0.0, 0.052), (0.0, -0.052))],
+        distance_m=0.8)
+    labels = scene.true_labels
+    plans = {turns: plan_grasp(labels == 1, scene.depth, scene.intrinsics,
+                               config=PlannerConfig(finger_check="hidden", round_turns=turns),
+                               obstacles=labels > 1)
+             for turns in (1, 12)}
+    assert not plans[1].found
+    assert "finger lands" in plans[1].reason
+    turned = plans[12]
+    assert turned.found and turned.k == 1
+    # Twelve rectangles of the one round component at K = 1, the paper's first.
+    k1 = [c for c in turned.candidates if c.k == 1]
+    assert len(k1) == 12 and {c.component for c in k1} == {0}
+    assert k1[0].rectangle == plans[1].candidates[0].rectangle
+    # The block's sides lie along the image axes: the grasp is diagonal.
+    angle = turned.grasp.candidate.rectangle.angle_rad
+    assert min(_axis_angle_deg(angle, math.pi / 4), _axis_angle_deg(angle, -math.pi / 4)) < 16.0
+
+
+def test_round_turns_and_ratio_are_checked():
+    with pytest.raises(ValueError, match="round_turns"):
+        PlannerConfig(round_turns=0)
+    with pytest.raises(ValueError, match="round_axis_ratio"):
+        PlannerConfig(round_axis_ratio=1.5)
+
+
+def test_the_support_plane_is_fitted_around_the_neighbours_not_on_them():
+    # A block with two low neighbours 1 cm off a side and an end, seen
+    # straight down (low enough for the fingers to pass over): a plane
+    # fitted to the ring of pixels around the block takes in their tops and
+    # tilts by 5 deg, and the approach with it. Given as obstacles, they are
+    # left out.
+    from fgm_drake.scene import ObjectScene
+
+    block = Footprint("block", (box(0.0, 0.0, 0.08, 0.03),), 0.03, (200, 60, 60))
+    slab = Footprint("slab", (box(0.0, 0.0, 0.08, 0.04),), 0.012, (60, 60, 200))
+    scene = render_objects([Placement(block), Placement(slab, y_m=0.045),
+                            Placement(slab, x_m=0.10)], distance_m=0.9)
+    labels = scene.true_labels
+    table_normal_C = scene.X_WC[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+
+    def plane_error_deg(obstacles):
+        measured = ObjectScene.from_mask(labels == 1, scene.depth, scene.intrinsics,
+                                         obstacles=obstacles)
+        return math.degrees(math.acos(min(1.0, abs(measured.plane.normal_C @ table_normal_C))))
+
+    assert plane_error_deg(None) > 4.0
+    assert plane_error_deg(labels > 1) < 0.5
+    plan = plan_grasp(labels == 1, scene.depth, scene.intrinsics, obstacles=labels > 1)
+    assert plan.found
+    approach_C = plan.grasp.X_CG[:3, 2]
+    assert math.degrees(math.acos(-approach_C @ table_normal_C)) < 0.5
