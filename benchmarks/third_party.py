@@ -174,7 +174,8 @@ def main() -> None:
         f"- {args.count} objects drawn with seed {args.seed} from the ids not ending in 0, "
         f"mesh scale {DEV_SCALE}, one trial each on the `{args.name}` setup "
         f"(planner finger_check: {base.planner.finger_check}, selection: "
-        f"{base.planner.selection}), {args.workers} workers; "
+        f"{base.planner.selection}, round_turns: {base.planner.round_turns}), "
+        f"{args.workers} workers; "
         f"records under {args.output}.\n\n"
     ) + markdown_table(["variant", "planner", "success %", "trials", *OUTCOMES], rows)
     print(text)
