@@ -24,7 +24,8 @@ model, so a tilted camera is handled.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import functools
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import cv2
@@ -89,6 +90,18 @@ class MaskWindow:
     def is_object_at(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Whether each pixel at columns ``u`` and rows ``v`` (same shapes) [px]
         is an object pixel."""
+        return self._padded[self.padded_index(u, v)]
+
+    @property
+    def padded_mask(self) -> np.ndarray:
+        """The mask with a background border one pixel wide, flattened
+        ((h + 2) (w + 2),), as :meth:`padded_index` indexes it."""
+        return self._padded
+
+    def padded_index(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Indices into :attr:`padded_mask` of the pixels nearest columns ``u``
+        and rows ``v`` (same shapes) [px]; every pixel off the crop maps onto
+        its background border."""
         height, width = self.mask.shape
         # Column and row in the padded mask; as unsigned integers every
         # index off the crop, before it too, clamps onto the border.
@@ -100,20 +113,37 @@ class MaskWindow:
         row = np.minimum(row.view(np.uint64), height + 1)
         row *= width + 2
         row += col
-        return self._padded[row]
+        return row
 
     def normals(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Outward image normals (N, 2), unit length, at pixels ``uv`` (N, 2),
         and whether each is defined (the gradient there is not ~0)."""
-        height, width = self.smooth.shape
         index, inside = self.lookup(uv)
-        row, col = index[:, 0], index[:, 1]
+        return self._normals(index[:, 0], index[:, 1], inside)
+
+    def normals_at(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`normals` at the pixels of :meth:`padded_index` ``index`` (N,)."""
+        height, width = self.mask.shape
+        row, col = np.divmod(index.view(np.int64), width + 2)
+        row -= 1
+        col -= 1
+        # Off the crop (the border) as unsigned is beyond its far side.
+        inside = (row.view(np.uint64) < height) & (col.view(np.uint64) < width)
+        if not inside.all():
+            row, col = np.where(inside, row, 0), np.where(inside, col, 0)
+        return self._normals(row, col, inside)
+
+    def _normals(self, row: np.ndarray, col: np.ndarray, inside: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """Normals and whether each is defined at crop pixels ``row``,
+        ``col`` (N,) (0 where not ``inside``)."""
+        height, width = self.smooth.shape
         flat = self.smooth.ravel()
         # np.gradient: central differences inside, one-sided at the edges.
         left, right = np.maximum(col - 1, 0), np.minimum(col + 1, width - 1)
         up, down = np.maximum(row - 1, 0), np.minimum(row + 1, height - 1)
         base = row * width
-        n = np.empty((uv.shape[0], 2), np.float32)
+        n = np.empty((row.shape[0], 2), np.float32)
         n[:, 0] = flat[base + left] - flat[base + right]
         n[:, 0] /= (right - left).astype(np.float32)
         n[:, 1] = flat[up * width + col] - flat[down * width + col]
@@ -160,6 +190,49 @@ def _pair_coordinates(
     return np.array([[s1, t1], [s3, t3]])
 
 
+@functools.lru_cache(maxsize=512)
+def _seeded_draws(seed: tuple[int, ...], n_pairs: int) -> np.ndarray:
+    """The 4 N standard uniforms (4, N) a fresh ``np.random.default_rng(seed)``
+    gives first, read-only and kept: a plan's pairs are drawn from generators
+    seeded ``(config.seed, K, component)``, the same numbers for every plan."""
+    draws = np.random.default_rng(list(seed)).random(4 * n_pairs).reshape(4, n_pairs)
+    draws.flags.writeable = False
+    return draws
+
+
+def _batch_pair_coordinates(rects: RectangleBatch, n_pairs: int,
+                            rngs: Sequence[np.random.Generator | tuple[int, ...]]
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_pair_coordinates` of R rectangles at once: ``s`` and ``t``
+    (R, 2, N) [px], row 0 in S1 and row 1 in S3. Rectangle ``r`` draws from
+    ``rngs[r]``, a generator or the seed of a fresh one (whose draws are
+    kept, :func:`_seeded_draws`). ``Generator.uniform(low, high)`` is
+    ``low + (high - low) * random()``, so the numbers are the same to the
+    last bit as one rectangle's."""
+    widths, heights = rects.widths_px, rects.heights_px
+    if n_pairs == 1:
+        s = np.empty((len(rects), 2, 1))
+        s[:, 1, 0] = widths / 3.0
+        s[:, 0, 0] = -s[:, 1, 0]
+        return s, np.zeros_like(s)
+    draws = np.stack([_seeded_draws(rng, n_pairs) if isinstance(rng, tuple)
+                      else rng.random(4 * n_pairs).reshape(4, n_pairs) for rng in rngs])
+    third = widths / 3.0
+    half_w, half_h = widths / 2.0, heights / 2.0
+    # Rows s1, s3, t1, t3, in the order _pair_coordinates draws them.
+    low = np.empty((len(rects), 4, 1))
+    high = np.empty_like(low)
+    low[:, 0, 0] = -half_w
+    high[:, 0, 0] = low[:, 0, 0] + third
+    low[:, 1, 0] = half_w - third
+    high[:, 1, 0] = half_w
+    low[:, 2:, 0] = (-half_h)[:, None]
+    high[:, 2:, 0] = half_h[:, None]
+    local = (high - low) * draws
+    local += low
+    return local[:, :2], local[:, 2:]
+
+
 def sample_contact_pairs(
     rect: GraspRectangle, n_pairs: int, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -196,25 +269,25 @@ def grasp_quality(
 
 
 def batch_quality(
-    rects: list[GraspRectangle],
+    rects: list[GraspRectangle] | RectangleBatch,
     window: MaskWindow,
     plane: SupportPlane,
     grasp_heights_m: np.ndarray,
     intrinsics: CameraIntrinsics,
     n_pairs: int,
-    rngs: list[np.random.Generator],
+    rngs: Sequence[np.random.Generator | tuple[int, ...]],
     contact_model: str = "line",
 ) -> np.ndarray:
     """S(R) (R,) of R rectangles at once, rectangle ``r`` at height
-    ``grasp_heights_m[r]`` [m] with its pairs drawn from ``rngs[r]``: the
-    same numbers as :func:`grasp_quality` on each one."""
-    local = np.stack([_pair_coordinates(rect, n_pairs, rng)
-                      for rect, rng in zip(rects, rngs, strict=True)])  # (R, 2, 2, N)
-    batch = RectangleBatch.of(rects)
-    pairs = batch.to_image(local[:, :, 0], local[:, :, 1])  # (R, 2, N, 2)
+    ``grasp_heights_m[r]`` [m] with its pairs drawn from ``rngs[r]`` (a
+    generator, or the seed of a fresh one): the same numbers as
+    :func:`grasp_quality` on each one."""
+    batch = rects if isinstance(rects, RectangleBatch) else RectangleBatch.of(rects)
+    s, t = _batch_pair_coordinates(batch, n_pairs, rngs)
+    pairs = batch.to_image(s, t)  # (R, 2, N, 2)
     scores, _, _ = batch_pair_scores(batch, pairs[:, 0], pairs[:, 1], window, plane,
                                      np.asarray(grasp_heights_m, dtype=float), intrinsics,
-                                     contact_model)
+                                     contact_model, with_contacts=False)
     return scores.mean(axis=1)
 
 
@@ -227,14 +300,15 @@ def batch_pair_scores(
     grasp_heights_m: np.ndarray,
     intrinsics: CameraIntrinsics,
     contact_model: str = "line",
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    with_contacts: bool = True,
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Eq. 23 for R rectangles and their N pairs ``p1``, ``p2`` (R, N, 2) [px].
 
     Returns the scores (R, N), the contacts (R, N, 2, 2) [px] (NaN where the
-    pair missed) and which pairs missed (R, N). Each rectangle walks its
-    lines with its own number of steps (its longest line in pixels), padded
-    to the longest of all, so every rectangle gets the samples it would get
-    alone.
+    pair missed; None unless ``with_contacts``) and which pairs missed (R, N).
+    Each rectangle walks its lines with its own number of steps (its longest
+    line in pixels), padded to the longest of all, so every rectangle gets
+    the samples it would get alone.
     """
     n_rects, n_pairs = p1.shape[:2]
     if contact_model == "line":
@@ -248,55 +322,63 @@ def batch_pair_scores(
     else:
         start, end = p1, p2
     delta = end - start
-    length = np.sqrt((delta * delta).sum(axis=-1))
-    n_steps = np.maximum(np.ceil(length.max(axis=1) / _STEP_PX).astype(np.int64) + 1, 2)
+    squared = delta * delta
+    length = np.sqrt(squared[..., 0] + squared[..., 1])
+    n_steps = np.ceil(length.max(axis=1) / _STEP_PX).astype(np.int64)
+    n_steps += 1
+    np.maximum(n_steps, 2, out=n_steps)
     longest = int(n_steps.max())
     # np.linspace(0, 1, n) per rectangle: j * (1 / (n - 1)), the last exactly 1.
     step_index = np.arange(longest, dtype=float)
-    fraction = step_index[None, :] * (1.0 / (n_steps - 1.0))[:, None]
+    fraction = step_index * (1.0 / (n_steps - 1.0))[:, None]
     fraction[np.arange(n_rects), n_steps - 1] = 1.0
     flat = n_rects * n_pairs
-    # Sample pixels (R N, steps) along every line: start + fraction * delta.
-    fraction = fraction[:, None, :]
-    u = (start[..., 0, None] + fraction * delta[..., 0, None]).reshape(flat, longest)
-    v = (start[..., 1, None] + fraction * delta[..., 1, None]).reshape(flat, longest)
-    on_object = window.is_object_at(u, v)
+    # Sample pixels (R, N, steps, 2) along every line: start + fraction * delta.
+    uv = fraction[:, None, :, None] * delta[:, :, None, :]
+    uv += start[:, :, None, :]
+    uv = uv.reshape(flat, longest, 2)
+    index = window.padded_index(uv[..., 0], uv[..., 1])
+    on_object = window.padded_mask[index]
     if longest > n_steps.min():
-        on_object &= np.repeat(step_index[None, :] < n_steps[:, None], n_pairs, axis=0)
+        on_object.reshape(n_rects, n_pairs, longest)[...] &= (
+            step_index < n_steps[:, None])[:, None, :]
     hit = on_object.any(axis=1)
     first = np.argmax(on_object, axis=1)
     last = longest - 1 - np.argmax(on_object[:, ::-1], axis=1)
     pair = np.arange(flat)
-    c1 = np.stack([u[pair, first], v[pair, first]], axis=1)
-    c2 = np.stack([u[pair, last], v[pair, last]], axis=1)
-
-    normals, defined = window.normals(np.concatenate([c1, c2]))
-    n1, n2 = normals[:flat], normals[flat:]
-    defined1, defined2 = defined[:flat], defined[flat:]
+    # Contacts c1 (rows :flat) and c2 (rows flat:) [px], and their pixels.
+    ends = np.concatenate([pair, pair]), np.concatenate([first, last])
+    contacts = uv[ends]
+    normals, defined = window.normals_at(index[ends])
+    defined &= np.concatenate([hit, hit])
     # 3-D contacts, and normals as the difference of mapped points one pixel
-    # apart, all in the grasp plane; one intersection for all six kinds.
-    heights = np.repeat(grasp_heights_m, n_pairs)
-    mapped = plane.intersect(
-        np.concatenate([c1, c2, c1 + n1, c2 + n2, end.reshape(flat, 2),
-                        start.reshape(flat, 2)]),
-        np.tile(heights, 6), intrinsics).reshape(6, flat, 3)
+    # apart, all in the grasp plane; one intersection for all four kinds.
+    mapped = plane.intersect(np.concatenate([contacts, contacts + normals]),
+                             np.tile(np.repeat(grasp_heights_m, n_pairs), 4),
+                             intrinsics).reshape(4, flat, 3)
     c1_3d, c2_3d = mapped[0], mapped[1]
     n1_3d, n2_3d = mapped[2] - c1_3d, mapped[3] - c2_3d
     closing = c2_3d - c1_3d
     closing_length = _row_norms(closing)
-    # A pair touching the object at a single point closes along its sampled line.
-    closing = np.where((closing_length > 1e-9)[:, None], closing, mapped[4] - mapped[5])
-    closing /= _row_norms(closing)[:, None]
-    cos1 = np.abs(np.sum(closing * n1_3d, axis=1)) / np.maximum(
-        _row_norms(n1_3d), 1e-12
-    )
-    cos2 = np.abs(np.sum(closing * n2_3d, axis=1)) / np.maximum(
-        _row_norms(n2_3d), 1e-12
-    )
-    scores = np.where(hit & defined1 & defined2, cos1 * cos2, 0.0).reshape(n_rects, n_pairs)
-    contacts = np.stack([c1, c2], axis=1)
-    contacts[~hit] = np.nan
+    single = closing_length <= 1e-9
+    if single.any():
+        # A pair touching the object at a single point closes along its sampled line.
+        heights = np.repeat(grasp_heights_m, n_pairs)[single]
+        lines = plane.intersect(np.concatenate([end.reshape(flat, 2)[single],
+                                                start.reshape(flat, 2)[single]]),
+                                np.concatenate([heights, heights]), intrinsics)
+        closing[single] = lines[:heights.shape[0]] - lines[heights.shape[0]:]
+        closing_length = _row_norms(closing)
+    closing /= closing_length[:, None]
+    cos1 = np.abs(np.sum(closing * n1_3d, axis=1)) / np.maximum(_row_norms(n1_3d), 1e-12)
+    cos2 = np.abs(np.sum(closing * n2_3d, axis=1)) / np.maximum(_row_norms(n2_3d), 1e-12)
+    cos1 *= cos2
+    scores = np.where(defined[:flat] & defined[flat:], cos1, 0.0).reshape(n_rects, n_pairs)
     missed = ~hit.reshape(n_rects, n_pairs)
+    if not with_contacts:
+        return scores, None, missed
+    contacts = np.stack([contacts[:flat], contacts[flat:]], axis=1)
+    contacts[~hit] = np.nan
     return scores, contacts.reshape(n_rects, n_pairs, 2, 2), missed
 
 
@@ -361,31 +443,37 @@ def batch_finger_strips(rects: RectangleBatch, finger_thickness_px: np.ndarray
 
 
 def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
-                          eligible: Callable[[np.ndarray, np.ndarray], np.ndarray]
-                          ) -> np.ndarray:
+                          eligible: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                          xs: np.ndarray | None = None) -> np.ndarray:
     """How many of ``points`` (M, 2), sorted by x, lie in each convex
     quadrilateral ``corners`` (Q, 4, 2), counting point ``m`` for
     quadrilateral ``q`` only where ``eligible(q, m)`` (integer arrays in,
-    bool array out) -> (Q,).
+    bool array out) -> (Q,). ``xs`` (M,) may give the points' x, contiguous.
 
     Each quadrilateral's x-range is a slice of the sorted points (two binary
     searches for all); the y-range and ``eligible`` then keep the exact edge
     test (that of :func:`points_in_convex_polygon`) to the few points near it.
     """
+    xs = np.ascontiguousarray(points[:, 0]) if xs is None else xs
     low, high = corners.min(axis=1), corners.max(axis=1)
-    first = np.searchsorted(points[:, 0], low[:, 0], side="left")
-    counts = np.searchsorted(points[:, 0], high[:, 0], side="right") - first
+    first = np.searchsorted(xs, low[:, 0], side="left")
+    counts = np.searchsorted(xs, high[:, 0], side="right")
+    counts -= first
     quad = np.repeat(np.arange(corners.shape[0]), counts)
     # Point indices first[q], first[q] + 1, ... of every quadrilateral q.
-    index = np.arange(quad.shape[0]) + np.repeat(first - (np.cumsum(counts) - counts), counts)
+    skip = np.cumsum(counts)
+    skip -= counts
+    skip -= first
+    index = np.arange(quad.shape[0])
+    index -= np.repeat(skip, counts)
     y = points[index, 1]
     keep = (y >= low[quad, 1]) & (y <= high[quad, 1])
+    keep &= eligible(quad, index)
     quad, index = quad[keep], index[keep]
-    keep = eligible(quad, index)
-    quad, index = quad[keep], index[keep]
+    edges = corners[:, [1, 2, 3, 0]] - corners  # (Q, 4, 2)
     quad_corners = corners[quad]  # (P, 4, 2)
-    edges = quad_corners[:, [1, 2, 3, 0]] - quad_corners
+    quad_edges = edges[quad]
     offsets = points[index][:, None, :] - quad_corners
-    cross = edges[..., 0] * offsets[..., 1] - edges[..., 1] * offsets[..., 0]
+    cross = quad_edges[..., 0] * offsets[..., 1] - quad_edges[..., 1] * offsets[..., 0]
     inside = (cross >= 0).all(axis=1) | (cross <= 0).all(axis=1)
     return np.bincount(quad[inside], minlength=corners.shape[0])

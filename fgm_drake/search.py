@@ -193,13 +193,14 @@ def _judge(
     rects: list[GraspRectangle],
     scene: ObjectScene,
     config: PlannerConfig,
-    rngs: list[np.random.Generator],
+    rngs: list[np.random.Generator | tuple[int, ...]],
     first_component: int = 0,
 ) -> list[Candidate]:
     """Every rule of Eq. 25 on rectangles ``rects`` (component
     ``first_component + i`` of K = ``k``)
     at once: the widths, one finger test for those narrow enough, one S(R)
-    for those whose fingers are clear (pairs drawn from ``rngs[i]``)."""
+    for those whose fingers are clear (pairs drawn from ``rngs[i]``, a
+    generator or the seed of a fresh one)."""
     batch = RectangleBatch.of(rects)
     top, fingertips = scene.heights(batch)
     width_m = scene.widths_m(batch, top)
@@ -355,8 +356,8 @@ def _search_mixture(scene: ObjectScene, config: PlannerConfig,
             )
             for i in range(k)
         ]
-        judged = _judge(k, rects, scene, config,
-                        [np.random.default_rng([config.seed, k, i]) for i in range(k)])
+        # Pairs drawn as from np.random.default_rng([seed, K, component]).
+        judged = _judge(k, rects, scene, config, [(config.seed, k, i) for i in range(k)])
         candidates.extend(judged)
         clock.score_s += time.perf_counter() - tock
         if first_feasible_k is None and _best(judged) is not None:
