@@ -132,6 +132,16 @@ class RectangleBatch:
             np.array([r.height_px for r in rectangles], dtype=float),
         )
 
+    @classmethod
+    def widths_of(cls, rect: GraspRectangle, widths_px: np.ndarray) -> RectangleBatch:
+        """``rect`` at each width ``widths_px`` (R,) [px], its height kept (as
+        :meth:`GraspRectangle.widened` gives them)."""
+        n = widths_px.shape[0]
+        return cls(np.tile(np.array(rect.center_px, dtype=float), (n, 1)),
+                   np.full(n, rect.angle_rad), np.full(n, math.cos(rect.angle_rad)),
+                   np.full(n, math.sin(rect.angle_rad)), np.asarray(widths_px, dtype=float),
+                   np.full(n, rect.height_px))
+
     def __len__(self) -> int:
         return self.widths_px.shape[0]
 

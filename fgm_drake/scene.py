@@ -234,8 +234,11 @@ class ObjectScene:
                 heights = np.concatenate([heights, hidden_heights])
         by_x = np.argsort(in_plane[:, 0])
         self._in_plane_by_x, self._heights_by_x = in_plane[by_x], heights[by_x]
+        self._x_sorted = np.ascontiguousarray(self._in_plane_by_x[:, 0])
         self.pixels_per_point = n_with_depth / len(obj_rows)
         self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
+        # free_opening's answers, per candidate and finger rule.
+        self._free_openings: dict[tuple, float] = {}
 
     def _obstacle_points(self, obstacles: np.ndarray, depth: np.ndarray,
                          crop: tuple[int, int, int, int], intrinsics: CameraIntrinsics,
@@ -286,13 +289,23 @@ class ObjectScene:
         median is read off at its rank among the points inside.
         """
         s, t = rects.to_local(self._uv_by_height)
-        inside = ((np.abs(s) <= (rects.widths_px / 2)[:, None])
-                  & (np.abs(t) <= (rects.heights_px / 2)[:, None]))
-        inside[~inside.any(axis=1)] = True
-        count = inside.sum(axis=1)
-        rank = np.cumsum(inside, axis=1)
-        lower = np.argmax(rank > ((count - 1) // 2)[:, None], axis=1)
-        upper = np.argmax(rank > (count // 2)[:, None], axis=1)
+        np.abs(s, out=s)
+        np.abs(t, out=t)
+        inside = s <= (rects.widths_px / 2)[:, None]
+        inside &= t <= (rects.heights_px / 2)[:, None]
+        count = np.count_nonzero(inside, axis=1)
+        n_points = inside.shape[1]
+        if not count.all():
+            inside[count == 0] = True
+            count[count == 0] = n_points
+        # The points inside, rectangle after rectangle, each in height order:
+        # the median's ranks are read off at each rectangle's offset.
+        inside_at = np.flatnonzero(inside)
+        first = np.cumsum(count)
+        first -= count
+        row_start = np.arange(0, len(rects) * n_points, n_points)
+        lower = inside_at[first + (count - 1) // 2] - row_start
+        upper = inside_at[first + count // 2] - row_start
         median = (self._heights_sorted[lower] + self._heights_sorted[upper]) / 2
         top = np.maximum(median, 0.0)
         fingertips = np.maximum(top - self.gripper.grasp_depth_m, self.gripper.min_clearance_m)
@@ -329,7 +342,7 @@ class ObjectScene:
             return heights[point] > floor[strip // 2]
 
         hits = count_points_in_quads(self._in_plane_by_x, corners.reshape(-1, 4, 2),
-                                     above_fingertips)
+                                     above_fingertips, self._x_sorted)
         hits = hits.reshape(-1, 2).sum(axis=1)
         return np.rint(hits * self.pixels_per_point).astype(np.int64), area
 
@@ -346,12 +359,21 @@ class ObjectScene:
         the gripper's maximum. Clearance absorbs pose error; a finger inside
         a tape roll's hole gets only what the hole allows. The widths tried
         are judged together; the widest clear one wins."""
+        key = (candidate.rectangle, candidate.width_m, candidate.top_height_m,
+               candidate.fingertip_height_m, config.finger_check, config.max_finger_overlap)
+        opening = self._free_openings.get(key)
+        if opening is None:
+            opening = self._free_openings[key] = self._free_opening(candidate, config)
+        return opening
+
+    def _free_opening(self, candidate: Candidate, config: PlannerConfig) -> float:
+        """:meth:`free_opening`, measured (it keeps what it measured)."""
         rect, gripper = candidate.rectangle, self.gripper
         px_per_m = rect.width_px / candidate.width_m if candidate.width_m > 0 else 0.0
         finger_px = gripper.finger_thickness_m * px_per_m
         limit = min(gripper.opening_margin_m, gripper.max_opening_m - candidate.width_m)
         extras_m = np.linspace(limit, 0.0, OPENING_STEPS)
-        wider = RectangleBatch.of([rect.widened(extra_m * px_per_m) for extra_m in extras_m])
+        wider = RectangleBatch.widths_of(rect, rect.width_px + extras_m * px_per_m)
         overlap, area = self.finger_overlaps(
             wider, np.full(OPENING_STEPS, finger_px),
             np.full(OPENING_STEPS, candidate.top_height_m),
