@@ -132,10 +132,10 @@ def _e_step(points_h: np.ndarray, maps: np.ndarray, constants: np.ndarray, metho
     weighted_log_prob = squared[:, 0] + squared[:, 1]
     weighted_log_prob *= -0.5
     weighted_log_prob += constants[:, None]
-    top = weighted_log_prob.max(axis=0)
+    top = _column_reduce(np.maximum, weighted_log_prob)
     weighted_log_prob -= top  # each column's maximum is now 0
     exp_shifted = np.exp(weighted_log_prob)
-    total = exp_shifted.sum(axis=0)
+    total = _column_reduce(np.add, exp_shifted)
     log_likelihood = np.log(total)
     log_likelihood += top
     if method == "em":
@@ -143,10 +143,22 @@ def _e_step(points_h: np.ndarray, maps: np.ndarray, constants: np.ndarray, metho
         point_weights = exp_shifted
     else:
         weighted_log_prob *= 1.0 / (fuzziness - 1.0)
-        weighted_log_prob -= np.log(np.exp(weighted_log_prob).sum(axis=0))
+        log_total = _column_reduce(np.add, np.exp(weighted_log_prob))
+        np.log(log_total, out=log_total)
+        weighted_log_prob -= log_total
         weighted_log_prob *= fuzziness
-        point_weights = np.exp(weighted_log_prob)
+        point_weights = np.exp(weighted_log_prob, out=weighted_log_prob)
     return float(log_likelihood.sum()) / log_likelihood.shape[0], point_weights
+
+
+def _column_reduce(op: np.ufunc, values: np.ndarray) -> np.ndarray:
+    """``op.reduce(values, axis=0)`` of a (K, n) array -> (n,), row after row
+    as numpy reduces over a non-contiguous axis (the same numbers), without
+    the reduction's overhead for the few rows of a mixture."""
+    out = op(values[0], values[1]) if values.shape[0] > 1 else values[0].copy()
+    for row in values[2:]:
+        op(out, row, out=out)
+    return out
 
 
 def _m_step(sums: np.ndarray, reg_covar: float
@@ -191,16 +203,6 @@ def _monomials(X: np.ndarray) -> np.ndarray:
     features[:, 4] = X[:, 0] * X[:, 1]
     features[:, 5] = X[:, 1] * X[:, 1]
     return features
-
-
-def _weighted_moments(
-    X: np.ndarray, point_weights: np.ndarray, reg_covar: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """M-step moments as arrays: totals (K,), means (K, 2), covariances
-    (K, 2, 2), for point weights (K, n) on points ``X`` (n, 2), which should
-    be centred (see the module's note)."""
-    totals, means, covariances = _m_step(point_weights @ _monomials(X), reg_covar)
-    return np.array(totals), np.array(means), np.array(covariances)
 
 
 def single_gaussian(X: np.ndarray, reg_covar: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -338,10 +340,12 @@ class FuzzyGaussianMixture:
         if any(given) and not all(given):
             raise ValueError("give all of weights_init, means_init, covariances_init or none")
 
-    def _initial_parameters(self, X: np.ndarray, centre: np.ndarray
+    def _initial_parameters(self, X: np.ndarray, centre: np.ndarray,
+                            monomials: np.ndarray | None = None
                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Weights (K,), means (K, 2) about ``centre`` and covariances (K, 2, 2)
-        to start from: the ones given, or seeded k-means++ labels' moments."""
+        to start from: the ones given, or seeded k-means++ labels' moments
+        (``monomials``: :func:`_monomials` of ``X - centre``, when at hand)."""
         k = self.n_components
         if self.means_init is not None:
             weights = np.asarray(self.weights_init, dtype=float).reshape(k)
@@ -352,8 +356,10 @@ class FuzzyGaussianMixture:
         labels = _kmeans_plus_plus_labels(X, k, rng)
         responsibilities = np.zeros((k, X.shape[0]))
         responsibilities[labels, np.arange(X.shape[0])] = 1.0
-        totals, means, covariances = _weighted_moments(X - centre, responsibilities,
-                                                       self.reg_covar)
+        if monomials is None:
+            monomials = _monomials(X - centre)
+        totals, means, covariances = (
+            np.array(x) for x in _m_step(responsibilities @ monomials, self.reg_covar))
         return totals / X.shape[0], means, covariances
 
     def fit(self, X: np.ndarray) -> FuzzyGaussianMixture:
@@ -377,7 +383,7 @@ class FuzzyGaussianMixture:
         points_h = np.ones((3, X.shape[0]))
         points_h[:2] = Xc.T
         monomials = _monomials(Xc)
-        initial = self._initial_parameters(X, centre)
+        initial = self._initial_parameters(X, centre, monomials)
         weights, means, covariances = (x.tolist() for x in initial)
         lower_bound = -np.inf
         self.converged_ = False
