@@ -91,17 +91,32 @@ def rectangle_from_gaussian(
     width_scale : f of Eq. 21.
     height_ratio : height / width (Eq. 22 uses 1/2).
     """
-    eigenvalues, eigenvectors = np.linalg.eigh(covariance)
-    minor_variance = max(float(eigenvalues[0]), 0.0)
-    minor_axis = eigenvectors[:, 0]
-    width = width_scale * 2.0 * math.sqrt(minor_variance)
-    angle = normalize_axis_angle(math.atan2(minor_axis[1], minor_axis[0]))
-    return GraspRectangle(
-        center_px=(float(mean[0]), float(mean[1])),
-        angle_rad=angle,
-        width_px=width,
-        height_px=height_ratio * width,
-    )
+    return rectangles_from_gaussians(np.asarray(mean, dtype=float)[None],
+                                     np.asarray(covariance, dtype=float)[None],
+                                     width_scale, height_ratio)[0]
+
+
+def rectangles_from_gaussians(
+    means: np.ndarray,
+    covariances: np.ndarray,
+    width_scale: float = 2.5,
+    height_ratio: float = 0.5,
+) -> list[GraspRectangle]:
+    """:func:`rectangle_from_gaussian` of K Gaussians, means (K, 2) [px] and
+    covariances (K, 2, 2) [px^2], with one eigendecomposition call (numpy
+    decomposes each matrix as it would alone)."""
+    eigenvalues, eigenvectors = np.linalg.eigh(covariances)
+    rectangles = []
+    for (mx, my), (minor_variance, _), ((ax, _), (ay, _)) in zip(
+            means.tolist(), eigenvalues.tolist(), eigenvectors.tolist(), strict=True):
+        width = width_scale * 2.0 * math.sqrt(max(minor_variance, 0.0))
+        rectangles.append(GraspRectangle(
+            center_px=(mx, my),
+            angle_rad=normalize_axis_angle(math.atan2(ay, ax)),
+            width_px=width,
+            height_px=height_ratio * width,
+        ))
+    return rectangles
 
 
 @dataclass(frozen=True)

@@ -40,7 +40,7 @@ from fgm_drake.mixture import (
     split_widest,
 )
 from fgm_drake.quality import batch_quality
-from fgm_drake.rectangle import GraspRectangle, RectangleBatch, rectangle_from_gaussian
+from fgm_drake.rectangle import GraspRectangle, RectangleBatch, rectangles_from_gaussians
 from fgm_drake.scene import OPENING_STEPS, ObjectScene
 
 logger = logging.getLogger(__name__)
@@ -205,26 +205,31 @@ def _judge(
     top, fingertips = scene.heights(batch)
     width_m = scene.widths_m(batch, top)
     max_opening = scene.gripper.max_opening_m
-    narrow = np.flatnonzero(width_m <= max_opening)
+    is_narrow = width_m <= max_opening
+    narrow = np.flatnonzero(is_narrow)
     overlap = np.zeros(len(rects), dtype=np.int64)
     strip_area = np.zeros(len(rects), dtype=np.int64)
     if narrow.size:
-        sub = batch.take(narrow)
-        px_per_m = np.where(width_m[narrow] > 0,
-                            sub.widths_px / np.where(width_m[narrow] > 0, width_m[narrow], 1.0),
+        every = narrow.size == len(rects)
+        sub = batch if every else batch.take(narrow)
+        narrow_m = width_m if every else width_m[narrow]
+        px_per_m = np.where(narrow_m > 0, sub.widths_px / np.where(narrow_m > 0, narrow_m, 1.0),
                             0.0)
         overlap[narrow], strip_area[narrow] = scene.finger_overlaps(
             sub, scene.gripper.finger_thickness_m * px_per_m, top[narrow], fingertips[narrow],
             config.finger_check)
     if config.finger_check == "hidden" and narrow.size:
-        rects = _widen_to_clear(rects, width_m, narrow, overlap, strip_area, top, fingertips,
-                                scene, config)
+        widened = _widen_to_clear(rects, width_m, narrow, overlap, strip_area, top, fingertips,
+                                  scene, config)
+        if any(a is not b for a, b in zip(widened, rects, strict=True)):
+            rects, batch = widened, RectangleBatch.of(widened)
     clear = narrow[overlap[narrow] <= config.max_finger_overlap * strip_area[narrow]]
     quality = np.full(len(rects), np.nan)
     if clear.size:
         quality[clear] = batch_quality(
-            [rects[i] for i in clear], scene.window, scene.plane, top[clear], scene.intrinsics,
-            config.n_pairs, [rngs[i] for i in clear], config.contact_model)
+            batch if clear.size == len(rects) else batch.take(clear), scene.window,
+            scene.plane, top[clear], scene.intrinsics, config.n_pairs,
+            [rngs[i] for i in clear], config.contact_model)
     candidates = []
     for i, rect in enumerate(rects):
         q: float | None = None
@@ -263,21 +268,28 @@ def _widen_to_clear(rects, width_m, narrow, overlap, strip_area, top, fingertips
     gripper = scene.gripper
     limit = config.max_finger_overlap
     landed = narrow[overlap[narrow] > limit * strip_area[narrow]]
+    if not landed.size:
+        return rects
     px_per_m = np.array([r.width_px for r in rects]) / np.where(width_m > 0, width_m, 1.0)
-    for extra_m in np.linspace(0.0, gripper.opening_margin_m, OPENING_STEPS)[1:]:
-        landed = landed[width_m[landed] + extra_m <= gripper.max_opening_m]
-        if not landed.size:
-            break
-        wider = [rects[i].widened(extra_m * px_per_m[i]) for i in landed]
-        new_overlap, new_area = scene.finger_overlaps(
-            RectangleBatch.of(wider), gripper.finger_thickness_m * px_per_m[landed],
-            top[landed], fingertips[landed], config.finger_check)
-        cleared = new_overlap <= limit * new_area
-        for j in np.flatnonzero(cleared):
-            i = landed[j]
-            rects[i], width_m[i] = wider[j], width_m[i] + extra_m
+    # Every landed rectangle at every wider width within the gripper's
+    # maximum, judged together; the narrowest that clears wins.
+    extras_m = np.linspace(0.0, gripper.opening_margin_m, OPENING_STEPS)[1:]
+    tried = [(i, extra_m) for i in landed for extra_m in extras_m
+             if width_m[i] + extra_m <= gripper.max_opening_m]
+    if not tried:
+        return rects
+    which = np.array([i for i, _ in tried])
+    wider = [rects[i].widened(extra_m * px_per_m[i]) for i, extra_m in tried]
+    new_overlap, new_area = scene.finger_overlaps(
+        RectangleBatch.of(wider), gripper.finger_thickness_m * px_per_m[which],
+        top[which], fingertips[which], config.finger_check)
+    done: set[int] = set()
+    for j in np.flatnonzero(new_overlap <= limit * new_area):
+        i = int(which[j])
+        if i not in done:
+            done.add(i)
+            rects[i], width_m[i] = wider[j], width_m[i] + tried[j][1]
             overlap[i], strip_area[i] = new_overlap[j], new_area[j]
-        landed = landed[~cleared]
     return rects
 
 
@@ -350,12 +362,8 @@ def _search_mixture(scene: ObjectScene, config: PlannerConfig,
         previous = fit
         tock = time.perf_counter()
         clock.fit_s += tock - tick
-        rects = [
-            rectangle_from_gaussian(
-                fit.means[i], fit.covariances[i], config.width_scale, config.height_ratio
-            )
-            for i in range(k)
-        ]
+        rects = rectangles_from_gaussians(fit.means, fit.covariances, config.width_scale,
+                                          config.height_ratio)
         # Pairs drawn as from np.random.default_rng([seed, K, component]).
         judged = _judge(k, rects, scene, config, [(config.seed, k, i) for i in range(k)])
         candidates.extend(judged)
