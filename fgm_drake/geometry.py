@@ -116,18 +116,35 @@ def support_plane(
     behind the object; otherwise a plane facing the camera through the
     farthest object points (the object's own base).
     """
+    return support_plane_and_heights(ring_points_C, object_points_C)[0]
+
+
+def support_plane_and_heights(
+    ring_points_C: np.ndarray, object_points_C: np.ndarray
+) -> tuple[SupportPlane, np.ndarray, np.ndarray]:
+    """:func:`support_plane`, with the object points' heights (M,) above it
+    [m] and the order that sorts them (``np.argsort``), which it needs
+    for their median."""
     fit = fit_plane(ring_points_C)
     if fit is not None:
         normal, offset = fit
         axis_cosine = float(-normal[2])
         object_heights = object_points_C @ normal + offset
-        if axis_cosine > _MIN_FACING_COSINE and median(object_heights) > 0:
-            return SupportPlane(normal, offset, fitted=True)
+        order = np.argsort(object_heights)
+        # np.median, read off the sorted heights.
+        n = order.shape[0]
+        middle = object_heights[order[n // 2]]
+        median_height = float(middle if n % 2 else
+                              (object_heights[order[n // 2 - 1]] + middle) / 2.0)
+        if axis_cosine > _MIN_FACING_COSINE and median_height > 0:
+            return SupportPlane(normal, offset, fitted=True), object_heights, order
         logger.info(
             "support plane rejected (normal . -z = %.2f, median object height %.4f m)",
             axis_cosine,
-            float(np.median(object_heights)),
+            median_height,
         )
     normal = np.array([0.0, 0.0, -1.0])
     base_depth = float(np.percentile(object_points_C[:, 2], 95))
-    return SupportPlane(normal, base_depth, fitted=False)
+    plane = SupportPlane(normal, base_depth, fitted=False)
+    object_heights = plane.height(object_points_C)
+    return plane, object_heights, np.argsort(object_heights)

@@ -23,7 +23,7 @@ import numpy as np
 from fgm_drake._validation import as_depth, as_mask, require_same_shape, require_some_valid_depth
 from fgm_drake.camera import CameraIntrinsics, back_project_pixels, valid_depth
 from fgm_drake.config import GripperSpec, PlannerConfig
-from fgm_drake.geometry import support_plane
+from fgm_drake.geometry import support_plane_and_heights
 from fgm_drake.grasp_plan import Candidate, Grasp
 from fgm_drake.quality import (
     MaskWindow,
@@ -49,6 +49,13 @@ HIDDEN_STEP_M = 0.003
 OPENING_STEPS = 5
 
 
+def _mask_pixels(mask: np.ndarray) -> np.ndarray:
+    """The object pixels (M, 2) int32 ``(u, v)`` [px] of a bool mask, row
+    after row (np.nonzero's order), in one pass over the image."""
+    found = cv2.findNonZero(mask.view(np.uint8))
+    return np.empty((0, 2), np.int32) if found is None else found.reshape(-1, 2)
+
+
 def _ring_points(
     mask: np.ndarray,
     valid: np.ndarray,
@@ -61,10 +68,13 @@ def _ring_points(
 
     All images are the same crop, whose top-left pixel is ``origin_px``.
     """
-    mask_u8 = mask.astype(np.uint8)
-    near = cv2.dilate(mask_u8, np.ones((2 * _RING_INNER_PX + 1,) * 2, np.uint8))
-    far = cv2.dilate(mask_u8, np.ones((2 * _RING_OUTER_PX + 1,) * 2, np.uint8))
-    rows, cols = np.nonzero((far > near) & valid)  # near lies inside far
+    # The chessboard distance to the mask: within r of it is the mask
+    # dilated by a (2 r + 1)-square, so the ring is one transform.
+    distance = cv2.distanceTransform(np.logical_not(mask).view(np.uint8), cv2.DIST_C, 3)
+    ring = distance > _RING_INNER_PX
+    ring &= distance <= _RING_OUTER_PX
+    ring &= valid
+    rows, cols = np.nonzero(ring)
     if rows.size > _MAX_RING_POINTS:
         pick = rng.choice(rows.size, _MAX_RING_POINTS, replace=False)
         rows, cols = rows[pick], cols[pick]
@@ -82,8 +92,11 @@ def _plane_basis(normal: np.ndarray) -> np.ndarray:
     """Two orthonormal axes (3, 2) spanning the plane with this normal."""
     helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     e1 = _cross(normal, helper)
-    e1 /= np.linalg.norm(e1)
-    return np.column_stack([e1, _cross(normal, e1)])
+    e1 /= math.sqrt(float(e1 @ e1))  # np.linalg.norm's sum of squares
+    basis = np.empty((3, 2))
+    basis[:, 0] = e1
+    basis[:, 1] = _cross(normal, e1)
+    return basis
 
 
 def _subsample(count: int, limit: int, rng: np.random.Generator) -> np.ndarray | slice:
@@ -139,7 +152,8 @@ class ObjectScene:
         depth = as_depth(depth, "depth")
         require_same_shape({"mask": mask, "depth": depth})
         intrinsics.check_image_shape(mask.shape, "mask")
-        n_object = int(np.count_nonzero(mask))
+        mask_px = _mask_pixels(mask)
+        n_object = mask_px.shape[0]
         if n_object < config.min_object_area_px:
             raise ValueError(
                 f"the mask has {n_object} object pixels, fewer than min_object_area_px = "
@@ -150,7 +164,7 @@ class ObjectScene:
             obstacles = as_mask(obstacles, "obstacles")
             require_same_shape({"mask": mask, "obstacles": obstacles})
         return cls(mask, depth, intrinsics, gripper, config, np.random.default_rng(config.seed),
-                   obstacles)
+                   obstacles, mask_px)
 
     def __init__(
         self,
@@ -161,11 +175,14 @@ class ObjectScene:
         config: PlannerConfig,
         rng: np.random.Generator,
         obstacles: np.ndarray | None = None,
+        mask_px: np.ndarray | None = None,
     ) -> None:
         self.intrinsics = intrinsics
         self.gripper = gripper
+        # The mask's pixels (M, 2) (u, v) in row-major order, unless given.
+        mask_px = _mask_pixels(mask) if mask_px is None else mask_px
         # The mask's bounding box: columns u_min.., rows v_min.. [px].
-        u_min, v_min, box_w, box_h = cv2.boundingRect(mask.view(np.uint8))
+        u_min, v_min, box_w, box_h = cv2.boundingRect(mask_px)
         margin = max(_RING_OUTER_PX, int(math.ceil(3 * config.normal_smoothing_px)) + 2)
         v0, v1 = max(v_min - margin, 0), min(v_min + box_h + margin, mask.shape[0])
         u0, u1 = max(u_min - margin, 0), min(u_min + box_w + margin, mask.shape[1])
@@ -173,7 +190,8 @@ class ObjectScene:
         mask_c = np.ascontiguousarray(mask[v0:v1, u0:u1])
         depth_c = depth[v0:v1, u0:u1]
         valid_c = valid_depth(depth_c)
-        mask_rows, mask_cols = np.nonzero(mask_c)
+        # The crop's mask pixels, as np.nonzero(mask_c) orders them.
+        mask_rows, mask_cols = mask_px[:, 1] - v0, mask_px[:, 0] - u0
         # The mask's pixels with valid depth, in the same (row-major) order.
         with_depth = valid_c[mask_rows, mask_cols]
         n_with_depth = int(np.count_nonzero(with_depth))
@@ -197,11 +215,9 @@ class ObjectScene:
         object_points = back_project_pixels(
             self.object_uv, depth_c[obj_rows, obj_cols], intrinsics
         )
-        self.plane = support_plane(
+        self.plane, self.object_heights, by_height = support_plane_and_heights(
             _ring_points(mask_c, valid_c, depth_c, origin, intrinsics, rng), object_points
         )
-        self.object_heights = self.plane.height(object_points)
-        by_height = np.argsort(self.object_heights)
         self._heights_sorted = self.object_heights[by_height]
         self._uv_by_height = self.object_uv[by_height]
         self.object_depths_m = object_points[:, 2]
