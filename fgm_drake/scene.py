@@ -20,6 +20,7 @@ import math
 import cv2
 import numpy as np
 
+from fgm_drake._seeded import fresh_rng
 from fgm_drake._validation import as_depth, as_mask, require_same_shape, require_some_valid_depth
 from fgm_drake.camera import CameraIntrinsics, back_project_pixels, valid_depth
 from fgm_drake.config import GripperSpec, PlannerConfig
@@ -163,7 +164,7 @@ class ObjectScene:
         if obstacles is not None:
             obstacles = as_mask(obstacles, "obstacles")
             require_same_shape({"mask": mask, "obstacles": obstacles})
-        return cls(mask, depth, intrinsics, gripper, config, np.random.default_rng(config.seed),
+        return cls(mask, depth, intrinsics, gripper, config, fresh_rng(config.seed),
                    obstacles, mask_px)
 
     def __init__(

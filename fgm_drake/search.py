@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fgm_drake._seeded import fresh_rng
 from fgm_drake.camera import CameraIntrinsics
 from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.grasp_plan import Candidate, GraspPlan, MixtureFit
@@ -176,7 +177,7 @@ def _fit(
         tol=config.tol,
         max_iter=config.max_iter,
         reg_covar=config.reg_covar,
-        random_state=np.random.default_rng([config.seed, k]),
+        random_state=fresh_rng((config.seed, k)),
         **init,
     )
     with warnings.catch_warnings():
