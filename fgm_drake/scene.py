@@ -432,18 +432,23 @@ class ObjectScene:
         the top surface under the rectangle centre, at the fingertip height;
         +z along the support normal into the surface, +y along the
         rectangle's closing axis."""
-        center = np.asarray(rect.center_px, dtype=float)[None]
-        ends = np.vstack([center - rect.closing_axis, center + rect.closing_axis])
+        center = np.asarray(rect.center_px, dtype=float)
+        axis = rect.closing_axis
+        # The centre and both ends of the closing axis, mapped together.
+        uv = np.empty((3, 2))
+        uv[0] = center
+        uv[1] = center - axis
+        uv[2] = center + axis
+        p_top, p_minus, p_plus = self.plane.intersect(uv, top_m, self.intrinsics)
         normal = self.plane.normal_C
-        p_top = self.plane.intersect(center, top_m, self.intrinsics)[0]
         p_CG = p_top - (top_m - fingertips_m) * normal
-        p_ends = self.plane.intersect(ends, top_m, self.intrinsics)
         z = -normal
-        y = p_ends[1] - p_ends[0]
+        y = p_plus - p_minus
         y -= (y @ z) * z
-        y /= np.linalg.norm(y)
-        x = _cross(y, z)
+        y /= math.sqrt(float(y @ y))  # np.linalg.norm's sum of squares
         X_CG = np.eye(4)
-        X_CG[:3, :3] = np.column_stack([x, y, z])
+        X_CG[:3, 0] = _cross(y, z)
+        X_CG[:3, 1] = y
+        X_CG[:3, 2] = z
         X_CG[:3, 3] = p_CG
         return X_CG
