@@ -364,7 +364,12 @@ class FuzzyGaussianMixture:
 
     def fit(self, X: np.ndarray) -> FuzzyGaussianMixture:
         """Fits the mixture to points ``X`` (n, 2) [px]; returns ``self``."""
-        X = _check_points(X)
+        return self._fit(_check_points(X), warn=True)
+
+    def _fit(self, X: np.ndarray, warn: bool) -> FuzzyGaussianMixture:
+        """:meth:`fit` on points already checked (finite float (n, 2)), with a
+        ``ConvergenceWarning`` at ``max_iter`` only when ``warn`` (the planner
+        reports convergence per K instead)."""
         self._check_parameters(X.shape[0])
         if self.n_components == 1 and self.means_init is None:
             mean, covariance = single_gaussian(X, self.reg_covar)
@@ -400,7 +405,7 @@ class FuzzyGaussianMixture:
             if abs(lower_bound - previous) < self.tol:
                 self.converged_ = True
                 break
-        if not self.converged_:
+        if warn and not self.converged_:
             warnings.warn(
                 f"{self.method} EM with K={self.n_components} did not converge in "
                 f"{self.max_iter} iterations; increase max_iter or tol",

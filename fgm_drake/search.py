@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import logging
 import time
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +34,6 @@ from fgm_drake.camera import CameraIntrinsics
 from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.grasp_plan import Candidate, GraspPlan, MixtureFit
 from fgm_drake.mixture import (
-    ConvergenceWarning,
     FuzzyGaussianMixture,
     single_gaussian,
     split_widest,
@@ -180,10 +178,9 @@ def _fit(
         random_state=fresh_rng((config.seed, k)),
         **init,
     )
-    with warnings.catch_warnings():
-        # Non-convergence is reported in the plan, per K.
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        model.fit(points)
+    # The scene's points are checked; non-convergence is reported in the
+    # plan, per K, not warned about.
+    model._fit(points, warn=False)
     return MixtureFit(
         k, model.weights_, model.means_, model.covariances_, model.n_iter_, model.converged_
     )
