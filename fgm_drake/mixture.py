@@ -354,8 +354,8 @@ class FuzzyGaussianMixture:
             return weights / weights.sum(), means - centre, covariances
         rng = np.random.default_rng(self.random_state)
         labels = _kmeans_plus_plus_labels(X, k, rng)
-        responsibilities = np.zeros((k, X.shape[0]))
-        responsibilities[labels, np.arange(X.shape[0])] = 1.0
+        # One-hot labels (K, n), 1.0 where the point's label is the row's.
+        responsibilities = (labels == np.arange(k)[:, None]).astype(float)
         if monomials is None:
             monomials = _monomials(X - centre)
         totals, means, covariances = (

@@ -331,25 +331,32 @@ def batch_pair_scores(
     # np.linspace(0, 1, n) per rectangle: j * (1 / (n - 1)), the last exactly 1.
     step_index = np.arange(longest, dtype=float)
     fraction = step_index * (1.0 / (n_steps - 1.0))[:, None]
-    fraction[np.arange(n_rects), n_steps - 1] = 1.0
+    fraction.reshape(-1)[np.arange(0, n_rects * longest, longest) + (n_steps - 1)] = 1.0
     flat = n_rects * n_pairs
-    # Sample pixels (R, N, steps, 2) along every line: start + fraction * delta.
-    uv = fraction[:, None, :, None] * delta[:, :, None, :]
-    uv += start[:, :, None, :]
-    uv = uv.reshape(flat, longest, 2)
-    index = window.padded_index(uv[..., 0], uv[..., 1])
+    # Sample pixels (R N, steps) along every line: start + fraction * delta.
+    fraction = fraction[:, None, :]
+    u = fraction * delta[..., 0, None]
+    u += start[..., 0, None]
+    u = u.reshape(flat, longest)
+    v = fraction * delta[..., 1, None]
+    v += start[..., 1, None]
+    v = v.reshape(flat, longest)
+    index = window.padded_index(u, v)
     on_object = window.padded_mask[index]
     if longest > n_steps.min():
         on_object.reshape(n_rects, n_pairs, longest)[...] &= (
-            step_index < n_steps[:, None])[:, None, :]
+            np.arange(longest) < n_steps[:, None])[:, None, :]
     hit = on_object.any(axis=1)
     first = np.argmax(on_object, axis=1)
     last = longest - 1 - np.argmax(on_object[:, ::-1], axis=1)
-    pair = np.arange(flat)
-    # Contacts c1 (rows :flat) and c2 (rows flat:) [px], and their pixels.
-    ends = np.concatenate([pair, pair]), np.concatenate([first, last])
-    contacts = uv[ends]
-    normals, defined = window.normals_at(index[ends])
+    # Contacts c1 (rows :flat) and c2 (rows flat:) [px], and their pixels,
+    # through flat indices (numpy's fast one-index path).
+    row_start = np.arange(0, flat * longest, longest)
+    ends = np.concatenate([row_start + first, row_start + last])
+    contacts = np.empty((2 * flat, 2))
+    contacts[:, 0] = u.reshape(-1)[ends]
+    contacts[:, 1] = v.reshape(-1)[ends]
+    normals, defined = window.normals_at(index.reshape(-1)[ends])
     defined &= np.concatenate([hit, hit])
     # 3-D contacts, and normals as the difference of mapped points one pixel
     # apart, all in the grasp plane; one intersection for all four kinds.
@@ -466,14 +473,20 @@ def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
     skip -= first
     index = np.arange(quad.shape[0])
     index -= np.repeat(skip, counts)
-    y = points[index, 1]
-    keep = (y >= low[quad, 1]) & (y <= high[quad, 1])
+    ys = points[:, 1]
+    y = ys[index]
+    keep = y >= low[:, 1][quad]
+    keep &= y <= high[:, 1][quad]
     keep &= eligible(quad, index)
     quad, index = quad[keep], index[keep]
-    edges = corners[:, [1, 2, 3, 0]] - corners  # (Q, 4, 2)
-    quad_corners = corners[quad]  # (P, 4, 2)
-    quad_edges = edges[quad]
-    offsets = points[index][:, None, :] - quad_corners
-    cross = quad_edges[..., 0] * offsets[..., 1] - quad_edges[..., 1] * offsets[..., 0]
-    inside = (cross >= 0).all(axis=1) | (cross <= 0).all(axis=1)
+    # The edge test, corner by corner: (4, P) arrays, the points' x and y
+    # gathered once.
+    x, y = xs[index], ys[index]
+    corner_x = np.ascontiguousarray(corners[:, :, 0].T)  # (4, Q)
+    corner_y = np.ascontiguousarray(corners[:, :, 1].T)
+    edge_x = np.roll(corner_x, -1, axis=0) - corner_x
+    edge_y = np.roll(corner_y, -1, axis=0) - corner_y
+    cross = np.take(edge_x, quad, axis=1) * (y - np.take(corner_y, quad, axis=1))
+    cross -= np.take(edge_y, quad, axis=1) * (x - np.take(corner_x, quad, axis=1))
+    inside = (cross >= 0).all(axis=0) | (cross <= 0).all(axis=0)
     return np.bincount(quad[inside], minlength=corners.shape[0])

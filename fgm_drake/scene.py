@@ -191,10 +191,15 @@ class ObjectScene:
         mask_c = np.ascontiguousarray(mask[v0:v1, u0:u1])
         depth_c = depth[v0:v1, u0:u1]
         valid_c = valid_depth(depth_c)
-        # The crop's mask pixels, as np.nonzero(mask_c) orders them.
-        mask_rows, mask_cols = mask_px[:, 1] - v0, mask_px[:, 0] - u0
-        # The mask's pixels with valid depth, in the same (row-major) order.
-        with_depth = valid_c[mask_rows, mask_cols]
+        # The mask's pixels and their depths (np.nonzero's row-major order),
+        # read through flat indices (numpy's fast one-index path).
+        mask_uv = mask_px.astype(np.int64)
+        flat = mask_uv[:, 1] * depth.shape[1]
+        flat += mask_uv[:, 0]
+        mask_depth = (depth.reshape(-1)[flat] if depth.flags.c_contiguous
+                      else depth[mask_uv[:, 1], mask_uv[:, 0]])
+        # The mask's pixels with valid depth, in the same order.
+        with_depth = valid_depth(mask_depth)
         n_with_depth = int(np.count_nonzero(with_depth))
         if n_with_depth == 0:
             require_some_valid_depth(depth, "depth")
@@ -204,23 +209,20 @@ class ObjectScene:
             )
 
         # Shape points for the mixture: every mask pixel, subsampled.
-        pick = _subsample(mask_rows.size, config.max_points, rng)
-        self.points_px = np.stack([mask_cols[pick] + u0, mask_rows[pick] + v0], axis=1).astype(
-            float
-        )
+        mask_uv = mask_uv.astype(float)
+        pick = _subsample(mask_uv.shape[0], config.max_points, rng)
+        self.points_px = mask_uv if isinstance(pick, slice) else np.take(mask_uv, pick, axis=0)
         # Object points with depth, for heights above the support.
-        obj_rows, obj_cols = mask_rows[with_depth], mask_cols[with_depth]
-        pick = _subsample(obj_rows.size, _MAX_OBJECT_POINTS, rng)
-        obj_rows, obj_cols = obj_rows[pick], obj_cols[pick]
-        self.object_uv = np.stack([obj_cols + u0, obj_rows + v0], axis=1).astype(float)
-        object_points = back_project_pixels(
-            self.object_uv, depth_c[obj_rows, obj_cols], intrinsics
-        )
+        obj_index = np.flatnonzero(with_depth)
+        pick = _subsample(obj_index.size, _MAX_OBJECT_POINTS, rng)
+        obj_index = obj_index[pick]
+        self.object_uv = np.take(mask_uv, obj_index, axis=0)
+        object_points = back_project_pixels(self.object_uv, mask_depth[obj_index], intrinsics)
         self.plane, self.object_heights, by_height = support_plane_and_heights(
             _ring_points(mask_c, valid_c, depth_c, origin, intrinsics, rng), object_points
         )
         self._heights_sorted = self.object_heights[by_height]
-        self._uv_by_height = self.object_uv[by_height]
+        self._uv_by_height = np.take(self.object_uv, by_height, axis=0)
         self.object_depths_m = object_points[:, 2]
         # Object points in the support plane (for the 3-D finger test), and
         # how many object pixels each kept point stands for.
@@ -250,9 +252,9 @@ class ObjectScene:
                 in_plane = np.vstack([in_plane, hidden_in_plane])
                 heights = np.concatenate([heights, hidden_heights])
         by_x = np.argsort(in_plane[:, 0])
-        self._in_plane_by_x, self._heights_by_x = in_plane[by_x], heights[by_x]
+        self._in_plane_by_x, self._heights_by_x = np.take(in_plane, by_x, axis=0), heights[by_x]
         self._x_sorted = np.ascontiguousarray(self._in_plane_by_x[:, 0])
-        self.pixels_per_point = n_with_depth / len(obj_rows)
+        self.pixels_per_point = n_with_depth / len(obj_index)
         self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
         # free_opening's answers, per candidate and finger rule.
         self._free_openings: dict[tuple, float] = {}
