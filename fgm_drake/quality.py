@@ -451,28 +451,46 @@ def batch_finger_strips(rects: RectangleBatch, finger_thickness_px: np.ndarray
 
 def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
                           eligible: Callable[[np.ndarray, np.ndarray], np.ndarray],
-                          xs: np.ndarray | None = None) -> np.ndarray:
+                          xs: np.ndarray | None = None,
+                          by_y: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """How many of ``points`` (M, 2), sorted by x, lie in each convex
     quadrilateral ``corners`` (Q, 4, 2), counting point ``m`` for
     quadrilateral ``q`` only where ``eligible(q, m)`` (integer arrays in,
-    bool array out) -> (Q,). ``xs`` (M,) may give the points' x, contiguous.
+    bool array out) -> (Q,). ``xs`` (M,) may give the points' x, contiguous;
+    ``by_y`` the order (M,) that sorts the points by y and their y so sorted.
 
     Each quadrilateral's x-range is a slice of the sorted points (two binary
-    searches for all); the y-range and ``eligible`` then keep the exact edge
-    test (that of :func:`points_in_convex_polygon`) to the few points near it.
+    searches for all), or with ``by_y`` its y-range, whichever holds fewer
+    points; the other range and ``eligible`` then keep the exact edge test
+    (that of :func:`points_in_convex_polygon`) to the few points near it.
     """
     xs = np.ascontiguousarray(points[:, 0]) if xs is None else xs
     low, high = corners.min(axis=1), corners.max(axis=1)
     first = np.searchsorted(xs, low[:, 0], side="left")
     counts = np.searchsorted(xs, high[:, 0], side="right")
     counts -= first
+    use_y = None
+    if by_y is not None:
+        y_order, y_sorted = by_y
+        first_y = np.searchsorted(y_sorted, low[:, 1], side="left")
+        counts_y = np.searchsorted(y_sorted, high[:, 1], side="right")
+        counts_y -= first_y
+        use_y = counts_y < counts
+        if use_y.any():
+            first = np.where(use_y, first_y, first)
+            counts = np.where(use_y, counts_y, counts)
+        else:
+            use_y = None
     quad = np.repeat(np.arange(corners.shape[0]), counts)
-    # Point indices first[q], first[q] + 1, ... of every quadrilateral q.
+    # Positions first[q], first[q] + 1, ... of every quadrilateral q, in the
+    # order of its range's axis; as indices of the points.
     skip = np.cumsum(counts)
     skip -= counts
     skip -= first
     index = np.arange(quad.shape[0])
     index -= np.repeat(skip, counts)
+    if use_y is not None:
+        index = np.where(use_y[quad], y_order[index], index)
     ys = points[:, 1]
     y = ys[index]
     keep = y >= low[:, 1][quad]

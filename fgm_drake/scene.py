@@ -254,6 +254,9 @@ class ObjectScene:
         by_x = np.argsort(in_plane[:, 0])
         self._in_plane_by_x, self._heights_by_x = np.take(in_plane, by_x, axis=0), heights[by_x]
         self._x_sorted = np.ascontiguousarray(self._in_plane_by_x[:, 0])
+        # And by the second axis, for the strips that span less of it.
+        y_order = np.argsort(self._in_plane_by_x[:, 1])
+        self._by_y = y_order, self._in_plane_by_x[:, 1][y_order]
         self.pixels_per_point = n_with_depth / len(obj_index)
         self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
         # free_opening's answers, per candidate and finger rule.
@@ -361,7 +364,7 @@ class ObjectScene:
             return heights[point] > floor[strip // 2]
 
         hits = count_points_in_quads(self._in_plane_by_x, corners.reshape(-1, 4, 2),
-                                     above_fingertips, self._x_sorted)
+                                     above_fingertips, self._x_sorted, self._by_y)
         hits = hits.reshape(-1, 2).sum(axis=1)
         return np.rint(hits * self.pixels_per_point).astype(np.int64), area
 
