@@ -157,6 +157,14 @@ class RectangleBatch:
                    np.full(n, math.sin(rect.angle_rad)), np.asarray(widths_px, dtype=float),
                    np.full(n, rect.height_px))
 
+    def repeated(self, times: int, widths_px: np.ndarray) -> RectangleBatch:
+        """Each rectangle ``times`` times in a row, at widths ``widths_px``
+        (R times,) [px], its height kept."""
+        return RectangleBatch(np.repeat(self.centers_px, times, axis=0),
+                              np.repeat(self.angles_rad, times), np.repeat(self.cos, times),
+                              np.repeat(self.sin, times), widths_px,
+                              np.repeat(self.heights_px, times))
+
     def __len__(self) -> int:
         return self.widths_px.shape[0]
 

@@ -374,6 +374,48 @@ class ObjectScene:
                          candidate.fingertip_height_m)
         return Grasp(candidate, X_CG, self.free_opening(candidate, config))
 
+    def fingers_and_openings(self, rects: RectangleBatch, width_m: np.ndarray,
+                             top_m: np.ndarray, fingertips_m: np.ndarray,
+                             config: PlannerConfig
+                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`finger_overlaps` of rectangles (R,) at their widths ``width_m``
+        [m] (with the fingers ``config.finger_check`` asks for), and the
+        opening :meth:`free_opening` would give each as a candidate [m], from
+        one finger test of all the widths. Returns overlap, strip area (R,)
+        [px] and openings (R,) [m]."""
+        gripper = self.gripper
+        px_per_m = np.where(width_m > 0, rects.widths_px / np.where(width_m > 0, width_m, 1.0),
+                            0.0)
+        finger_px = gripper.finger_thickness_m * px_per_m
+        # np.linspace(limit, 0, OPENING_STEPS) per rectangle, the last 0: its own width.
+        limit = np.minimum(gripper.opening_margin_m, gripper.max_opening_m - width_m)
+        extras_m = np.arange(float(OPENING_STEPS)) * ((0.0 - limit) / (OPENING_STEPS - 1))[:, None]
+        extras_m += limit[:, None]
+        extras_m[:, -1] = 0.0
+        widths_px = extras_m * px_per_m[:, None]
+        widths_px += rects.widths_px[:, None]
+        wider = rects.repeated(OPENING_STEPS, widths_px.reshape(-1))
+        overlap, area = self.finger_overlaps(
+            wider, np.repeat(finger_px, OPENING_STEPS), np.repeat(top_m, OPENING_STEPS),
+            np.repeat(fingertips_m, OPENING_STEPS), config.finger_check)
+        overlap, area = overlap.reshape(-1, OPENING_STEPS), area.reshape(-1, OPENING_STEPS)
+        clear = overlap <= config.max_finger_overlap * area
+        widest = np.argmax(clear, axis=1)
+        openings = width_m + np.where(clear.any(axis=1),
+                                      extras_m[np.arange(len(rects)), widest], 0.0)
+        return overlap[:, -1].copy(), area[:, -1].copy(), openings
+
+    def remember_free_opening(self, candidate: Candidate, config: PlannerConfig,
+                              opening_m: float) -> None:
+        """Keeps ``opening_m``, from :meth:`fingers_and_openings`, as the
+        candidate's :meth:`free_opening`."""
+        self._free_openings[self._opening_key(candidate, config)] = opening_m
+
+    @staticmethod
+    def _opening_key(candidate: Candidate, config: PlannerConfig) -> tuple:
+        return (candidate.rectangle, candidate.width_m, candidate.top_height_m,
+                candidate.fingertip_height_m, config.finger_check, config.max_finger_overlap)
+
     def free_opening(self, candidate: Candidate, config: PlannerConfig) -> float:
         """The opening to command [m]: the rectangle's width plus as much of
         the gripper's ``opening_margin_m`` as keeps both widened finger
@@ -381,8 +423,7 @@ class ObjectScene:
         the gripper's maximum. Clearance absorbs pose error; a finger inside
         a tape roll's hole gets only what the hole allows. The widths tried
         are judged together; the widest clear one wins."""
-        key = (candidate.rectangle, candidate.width_m, candidate.top_height_m,
-               candidate.fingertip_height_m, config.finger_check, config.max_finger_overlap)
+        key = self._opening_key(candidate, config)
         opening = self._free_openings.get(key)
         if opening is None:
             opening = self._free_openings[key] = self._free_opening(candidate, config)

@@ -207,15 +207,24 @@ def _judge(
     narrow = np.flatnonzero(is_narrow)
     overlap = np.zeros(len(rects), dtype=np.int64)
     strip_area = np.zeros(len(rects), dtype=np.int64)
+    # The opening each narrow rectangle would command as the grasp, found by
+    # the same finger test (kept for ObjectScene.free_opening).
+    openings = np.full(len(rects), np.nan)
     if narrow.size:
         every = narrow.size == len(rects)
         sub = batch if every else batch.take(narrow)
         narrow_m = width_m if every else width_m[narrow]
-        px_per_m = np.where(narrow_m > 0, sub.widths_px / np.where(narrow_m > 0, narrow_m, 1.0),
-                            0.0)
-        overlap[narrow], strip_area[narrow] = scene.finger_overlaps(
-            sub, scene.gripper.finger_thickness_m * px_per_m, top[narrow], fingertips[narrow],
-            config.finger_check)
+        if config.finger_check == "pixels":
+            # The image test draws each strip: no wider widths in advance.
+            px_per_m = np.where(narrow_m > 0,
+                                sub.widths_px / np.where(narrow_m > 0, narrow_m, 1.0), 0.0)
+            overlap[narrow], strip_area[narrow] = scene.finger_overlaps(
+                sub, scene.gripper.finger_thickness_m * px_per_m, top[narrow],
+                fingertips[narrow], config.finger_check)
+        else:
+            overlap[narrow], strip_area[narrow], openings[narrow] = scene.fingers_and_openings(
+                sub, narrow_m, top[narrow], fingertips[narrow], config)
+    given = rects
     if config.finger_check == "hidden" and narrow.size:
         widened = _widen_to_clear(rects, width_m, narrow, overlap, strip_area, top, fingertips,
                                   scene, config)
@@ -248,9 +257,11 @@ def _judge(
                 if q > config.quality_threshold
                 else f"quality S(R) = {q:.3f} <= {config.quality_threshold:.2f}"
             )
-        candidates.append(Candidate(k, first_component + i, rect, float(width_m[i]), q,
-                                    int(overlap[i]), float(top[i]), float(fingertips[i]),
-                                    rejected))
+        candidate = Candidate(k, first_component + i, rect, float(width_m[i]), q,
+                              int(overlap[i]), float(top[i]), float(fingertips[i]), rejected)
+        if rejected is None and rect is given[i] and not np.isnan(openings[i]):
+            scene.remember_free_opening(candidate, config, float(openings[i]))
+        candidates.append(candidate)
     return candidates
 
 
