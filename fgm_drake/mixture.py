@@ -134,6 +134,8 @@ def _e_step(points_h: np.ndarray, maps: np.ndarray, constants: np.ndarray, metho
     weighted_log_prob += constants[:, None]
     top = _column_reduce(np.maximum, weighted_log_prob)
     weighted_log_prob -= top  # each column's maximum is now 0
+    if constants.shape[0] == 2:
+        return _e_step_two(weighted_log_prob, top, method, fuzziness)
     exp_shifted = np.exp(weighted_log_prob)
     total = _column_reduce(np.add, exp_shifted)
     log_likelihood = np.log(total)
@@ -148,6 +150,34 @@ def _e_step(points_h: np.ndarray, maps: np.ndarray, constants: np.ndarray, metho
         weighted_log_prob -= log_total
         weighted_log_prob *= fuzziness
         point_weights = np.exp(weighted_log_prob, out=weighted_log_prob)
+    return float(log_likelihood.sum()) / log_likelihood.shape[0], point_weights
+
+
+def _e_step_two(shifted: np.ndarray, top: np.ndarray, method: str, fuzziness: float
+                ) -> tuple[float, np.ndarray]:
+    """:func:`_e_step`'s rest for K = 2, from the weighted log-probabilities
+    (2, n) shifted by their column maxima ``top`` (n,), with half the
+    exponentials: in each column one entry is the maximum, exactly 0 after
+    the shift (exp 1), the other is the column's minimum, so each column
+    sum is ``exp(minimum) + 1`` (the same numbers, in either order)."""
+    other = np.minimum(shifted[0], shifted[1])
+    exp_other = np.exp(other)
+    total = exp_other + 1.0
+    log_likelihood = np.log(total)
+    log_likelihood += top
+    if method == "em":
+        point_weights = np.where(shifted == 0.0, 1.0, exp_other)
+        point_weights /= total
+    else:
+        scale = 1.0 / (fuzziness - 1.0)
+        shifted *= scale
+        other *= scale
+        log_total = np.exp(other, out=other)
+        log_total += 1.0
+        np.log(log_total, out=log_total)
+        shifted -= log_total
+        shifted *= fuzziness
+        point_weights = np.exp(shifted, out=shifted)
     return float(log_likelihood.sum()) / log_likelihood.shape[0], point_weights
 
 

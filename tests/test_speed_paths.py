@@ -85,3 +85,22 @@ def test_openings_from_the_judge_equal_free_opening(finger_check, selection):
             assert plan.grasp.opening_m == scene.free_opening(plan.grasp.candidate, config)
             checked += 1
     assert checked > 10
+
+
+@pytest.mark.parametrize("method", ["em", "fuzzy"])
+def test_two_component_e_step_equals_the_general_one(method):
+    from fgm_drake.mixture import _e_step
+
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        points_h = np.ones((3, 500))
+        points_h[:2] = rng.normal(size=(2, 500)) * rng.uniform(1, 50)
+        maps = rng.normal(size=(4, 3)) * rng.uniform(0.01, 2)
+        constants = rng.normal(size=2) * 5
+        # A third component of weight 0 adds nothing, and takes the general path.
+        maps3 = np.vstack([maps, np.zeros((2, 3))])
+        constants3 = np.append(constants, -np.inf)
+        likelihood, weights = _e_step(points_h, maps, constants, method, 1.2)
+        likelihood3, weights3 = _e_step(points_h, maps3, constants3, method, 1.2)
+        assert likelihood == likelihood3
+        assert np.array_equal(weights, weights3[:2])
