@@ -98,7 +98,9 @@ def _component_terms(
 
     Raises ValueError when a covariance is not positive definite.
     """
-    maps, constants = [], []
+    # One flat list, one array: the maps' 6 K numbers, then the K constants.
+    terms: list[float] = []
+    constants = []
     for weight, (mx, my), ((a, b), (_, c)) in zip(weights, means, covariances, strict=True):
         l11 = math.sqrt(a) if a > 0 else math.nan
         l21 = b / l11
@@ -108,10 +110,12 @@ def _component_terms(
         l22 = math.sqrt(schur)
         inv11, inv22 = 1.0 / l11, 1.0 / l22
         cross = -l21 * inv11 * inv22
-        maps.append((inv11, 0.0, -mx * inv11))
-        maps.append((cross, inv22, -my * inv22 - mx * cross))
+        terms += (inv11, 0.0, -mx * inv11, cross, inv22, -my * inv22 - mx * cross)
         constants.append(math.log(weight / (l11 * l22)) - _LOG_2PI if weight > 0 else -math.inf)
-    return np.array(maps), np.array(constants)
+    k = len(constants)
+    terms += constants
+    flat = np.array(terms)
+    return flat[:6 * k].reshape(2 * k, 3), flat[6 * k:]
 
 
 def _e_step(points_h: np.ndarray, maps: np.ndarray, constants: np.ndarray, method: str,
@@ -132,10 +136,12 @@ def _e_step(points_h: np.ndarray, maps: np.ndarray, constants: np.ndarray, metho
     weighted_log_prob = squared[:, 0] + squared[:, 1]
     weighted_log_prob *= -0.5
     weighted_log_prob += constants[:, None]
-    top = _column_reduce(np.maximum, weighted_log_prob)
-    weighted_log_prob -= top  # each column's maximum is now 0
     if constants.shape[0] == 2:
+        top = np.maximum(weighted_log_prob[0], weighted_log_prob[1])
+        weighted_log_prob -= top  # each column's maximum is now 0
         return _e_step_two(weighted_log_prob, top, method, fuzziness)
+    top = _column_reduce(np.maximum, weighted_log_prob)
+    weighted_log_prob -= top
     exp_shifted = np.exp(weighted_log_prob)
     total = _column_reduce(np.add, exp_shifted)
     log_likelihood = np.log(total)
