@@ -28,6 +28,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -64,6 +65,9 @@ SHAPES = {"stick": "screwdriver", "glue": "glue", "mouse": "mouse", "hammer": "h
 RING_11CM = Footprint("ring_11cm", (ellipse(0, 0, 0.055, 0.055),
                                     hole(ellipse(0, 0, 0.028, 0.028))), 0.03, (230, 200, 60))
 FUZZINESS = 1.2
+# Main before the speed work of issue 10's second round: the "before" of
+# the scenarios' planner (selection hold), which the reference commit lacks.
+HOLD_BASE = "68b035b4246e73dab461ed8fa0be3c096701df49"
 
 
 def _views(poses: int, seed: int) -> list[reference_cases.View]:
@@ -121,13 +125,16 @@ def before_after(views, old_planner, repeats: int, methods=("fuzzy", "em")) -> t
         plans[view.name, method] = (old_planner.plan_grasp(*args[view.name, method]),
                                     new_planner.plan_grasp(*args[view.name, method]))
     times = {key: ([], []) for key in args}
+    stages = {key: ([], []) for key in args}
     for _ in range(repeats):
         for key, case_args in args.items():
-            ms, _ = _timed(lambda a=case_args: old_planner.plan_grasp(*a))
+            ms, plan = _timed(lambda a=case_args: old_planner.plan_grasp(*a))
             times[key][0].append(ms)
-            ms, _ = _timed(lambda a=case_args: new_planner.plan_grasp(*a))
+            stages[key][0].append(plan.timing_ms)
+            ms, plan = _timed(lambda a=case_args: new_planner.plan_grasp(*a))
             times[key][1].append(ms)
-    rows, medians = [], {"old": [], "new": [], "tags": []}
+            stages[key][1].append(plan.timing_ms)
+    rows, medians = [], {"old": [], "new": [], "tags": [], "stages": {}}
     for view in views:
         row = [view.name]
         for method in methods:
@@ -141,12 +148,102 @@ def before_after(views, old_planner, repeats: int, methods=("fuzzy", "em")) -> t
                 medians["old"].append(old_median)
                 medians["new"].append(new_median)
                 medians["tags"].append(view.name)
+                medians["stages"][view.name] = stages[view.name, method]
         rows.append(row)
     columns = ["view"]
     for method in methods:
         columns += [f"K ({method})", f"iters K>=2 ({method})", f"before ms ({method})",
                     f"after ms ({method})", f"speed-up ({method})", f"same plan ({method})"]
     return markdown_table(columns, rows), medians
+
+
+def hold_before_after(views, base_planner, repeats: int) -> tuple[str, dict]:
+    """The scenarios' planner (``finger_check="hidden"``, ``selection="hold"``,
+    the schema's default) on every view: main before the speed work of
+    issue 10 (``HOLD_BASE``; the reference commit has no ``selection``) and
+    today's, alternating as in :func:`before_after`."""
+    args = {}
+    plans = {}
+    for view in views:
+        config = view.config.replace(finger_check="hidden", selection="hold")
+        args[view.name] = (view.mask, view.depth, view.intrinsics, view.gripper, config)
+        plans[view.name] = (base_planner.plan_grasp(*args[view.name]),
+                            new_planner.plan_grasp(*args[view.name]))
+    times = {key: ([], []) for key in args}
+    stages = {key: ([], []) for key in args}
+    for _ in range(repeats):
+        for key, case_args in args.items():
+            ms, plan = _timed(lambda a=case_args: base_planner.plan_grasp(*a))
+            times[key][0].append(ms)
+            stages[key][0].append(plan.timing_ms)
+            ms, plan = _timed(lambda a=case_args: new_planner.plan_grasp(*a))
+            times[key][1].append(ms)
+            stages[key][1].append(plan.timing_ms)
+    rows, medians = [], {"old": [], "new": [], "tags": [], "stages": {}}
+    for view in views:
+        old_plan, new_plan = plans[view.name]
+        old_median = statistics.median(times[view.name][0])
+        new_median = statistics.median(times[view.name][1])
+        rows.append([view.name, new_plan.k if new_plan.found else 0,
+                     ",".join(str(k) for k in new_plan.iterations), old_median, new_median,
+                     old_median / new_median, "yes" if _same_plan(old_plan, new_plan) else "NO"])
+        medians["old"].append(old_median)
+        medians["new"].append(new_median)
+        medians["tags"].append(view.name)
+        medians["stages"][view.name] = stages[view.name]
+    columns = ["view", "K chosen", "K fitted", "before ms", "after ms", "speed-up", "same plan"]
+    return markdown_table(columns, rows), medians
+
+
+def _view_classes(tags: list[str]) -> dict[str, list[int]]:
+    """Indices of the views of each class the planner goal names."""
+    return {
+        "simulated Table 1 views, K = 1 objects": [
+            i for i, t in enumerate(tags) if t.startswith("sim/") and "tape" not in t],
+        "simulated Table 1 views, tape (K = 2)": [
+            i for i, t in enumerate(tags) if t.startswith("sim/tape")],
+        "11 cm ring": [i for i, t in enumerate(tags) if "11 cm" in t],
+        "bundled example (tape)": [i for i, t in enumerate(tags) if t == "example/tape"],
+        "synthetic shapes": [i for i, t in enumerate(tags) if t.startswith("synthetic/")
+                             and "11 cm" not in t],
+    }
+
+
+def class_summary(medians: dict) -> str:
+    """Per view class: the median of the views' medians and the slowest
+    view's median, before and after [ms]."""
+    rows = []
+    for name, index in _view_classes(medians["tags"]).items():
+        if not index:
+            continue
+        old = [medians["old"][i] for i in index]
+        new = [medians["new"][i] for i in index]
+        rows.append([name, len(index), statistics.median(old), statistics.median(new),
+                     max(old), max(new)])
+    return markdown_table(["views", "n", "median before ms", "median after ms",
+                           "slowest view before ms", "slowest view after ms"], rows)
+
+
+def stage_table(medians: dict) -> str:
+    """Where a plan's time goes, per view class: the medians over the timed
+    plans of each stage (``GraspPlan.timing_ms``: prepare = the scene,
+    fit = the mixtures, score = rectangles and their judging, rest = the
+    pose, the opening and the plan), before and after [ms]."""
+    rows = []
+    for name, index in _view_classes(medians["tags"]).items():
+        if not index:
+            continue
+        for label, side in (("before", 0), ("after", 1)):
+            plans = [t for i in index for t in medians["stages"][medians["tags"][i]][side]]
+            row = [name, label]
+            for stage in ("prepare", "fit", "score"):
+                row.append(statistics.median(t[stage] for t in plans))
+            row.append(statistics.median(
+                t["total"] - t["prepare"] - t["fit"] - t["score"] for t in plans))
+            row.append(statistics.median(t["total"] for t in plans))
+            rows.append(row)
+    return markdown_table(["views", "", "prepare ms", "fit ms", "score ms", "rest ms",
+                           "total ms"], rows)
 
 
 def _fit_time(fn, repeats: int) -> tuple[float, object]:
@@ -267,13 +364,20 @@ def main() -> None:
     parser.add_argument("--quality-tol", type=float, default=0.005,
                         help="equal fit quality: within this of EM's best [nats/point]")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--plans-only", action="store_true",
+                        help="time the plans only (section 1 and the hold table), not the "
+                             "fits of sections 2-4, which take long on a loaded machine")
     args = parser.parse_args()
 
     commit = reference_commit()
     old_planner = reference_module("planner", commit)
     old_mixture = reference_module("mixture", commit)
+    base_planner = reference_module("planner", HOLD_BASE)
     views = _views(args.poses, args.seed)
+    load_before = os.getloadavg()
     table, medians = before_after(views, old_planner, args.repeats)
+    hold_table, hold_medians = hold_before_after(views, base_planner, args.repeats)
+    load_after = os.getloadavg()
     sim = [i for i, tag in enumerate(medians["tags"]) if tag.startswith("sim/")]
     ring = [i for i, tag in enumerate(medians["tags"]) if "11 cm" in tag]
     summary = [
@@ -299,10 +403,29 @@ def main() -> None:
         "tests/data/sim_views.npz), the bundled example, an 11 cm ring top-down at 0.8 m, "
         f"and {args.poses} random poses of each synthetic shape (tilt 0-20 deg, Kinect "
         "noise).\n\n"
+        f"- load average (1, 5, 15 min) when the timing started: "
+        f"{', '.join(f'{x:.2f}' for x in load_before)}; when it ended: "
+        f"{', '.join(f'{x:.2f}' for x in load_after)} (the machine is shared; "
+        "the before and after plans alternate, so load hits both alike).\n\n"
         "## Before and after, per view\n\n" + table + "\n"
         "## Summary (fuzzy EM, the planner's default)\n\n"
         + markdown_table(["views", "median before ms", "median after ms",
                           "slowest view's median after ms"], summary) + "\n"
+        "Per view class (the goal: <= 2 ms on every Table 1 object and the 11 cm "
+        "ring):\n\n" + class_summary(medians) + "\n"
+        "Where the time goes (medians over the timed plans of each class):\n\n"
+        + stage_table(medians) + "\n"
+        "## The scenarios' planner: finger_check hidden, selection hold\n\n"
+        f"Before: main at {HOLD_BASE} (before the speed work of issue 10); after: this "
+        "tree; fuzzy EM; 'K fitted' lists the K hold fitted.\n\n" + hold_table + "\n"
+        + class_summary(hold_medians) + "\n" + stage_table(hold_medians) + "\n"
+    )
+    if args.plans_only:
+        text += "Sections 2-4 (the fits) were not run (--plans-only).\n"
+        print(text)
+        print(f"saved {save('planner.md', text)}")
+        return
+    text += (
         f"## Fuzzy EM (m = {FUZZINESS}) against EM, fixed K, same start, "
         f"{len(point_sets)} point sets\n\n"
         "Equal fit quality: the mean log-likelihood per point within the stated tolerance "
