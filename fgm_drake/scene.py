@@ -75,12 +75,13 @@ def _ring_points(
     ring = distance > _RING_INNER_PX
     ring &= distance <= _RING_OUTER_PX
     ring &= valid
-    rows, cols = np.nonzero(ring)
-    if rows.size > _MAX_RING_POINTS:
-        pick = rng.choice(rows.size, _MAX_RING_POINTS, replace=False)
-        rows, cols = rows[pick], cols[pick]
-    uv = np.stack([cols + origin_px[0], rows + origin_px[1]], axis=1).astype(float)
-    return back_project_pixels(uv, depth[rows, cols], intrinsics)
+    # Its pixels (u, v) in the crop, in np.nonzero's row-major order.
+    px = _mask_pixels(ring).astype(np.int64)
+    if px.shape[0] > _MAX_RING_POINTS:
+        px = np.take(px, rng.choice(px.shape[0], _MAX_RING_POINTS, replace=False), axis=0)
+    depth_m = depth[px[:, 1], px[:, 0]]
+    px += origin_px
+    return back_project_pixels(px.astype(float), depth_m, intrinsics)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
