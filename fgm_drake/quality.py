@@ -41,6 +41,9 @@ _STEP_PX = 1.0
 _MIN_GRADIENT = 1e-3
 # Sub-pixel bits of the polygon corners given to OpenCV.
 _SHIFT_BITS = 4
+# count_points_in_quads sorts by y too only when the x-ranges hold more
+# points than this in all.
+_FEW_CANDIDATES = 1024
 
 
 @dataclass(frozen=True)
@@ -452,12 +455,16 @@ def batch_finger_strips(rects: RectangleBatch, finger_thickness_px: np.ndarray
 def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
                           eligible: Callable[[np.ndarray, np.ndarray], np.ndarray],
                           xs: np.ndarray | None = None,
-                          by_y: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+                          by_y: tuple[np.ndarray, np.ndarray]
+                          | Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
+                          ) -> np.ndarray:
     """How many of ``points`` (M, 2), sorted by x, lie in each convex
     quadrilateral ``corners`` (Q, 4, 2), counting point ``m`` for
     quadrilateral ``q`` only where ``eligible(q, m)`` (integer arrays in,
     bool array out) -> (Q,). ``xs`` (M,) may give the points' x, contiguous;
-    ``by_y`` the order (M,) that sorts the points by y and their y so sorted.
+    ``by_y`` the order (M,) that sorts the points by y and their y so sorted
+    (or a function giving them, called only when the x-ranges hold more
+    than ``_FEW_CANDIDATES`` points in all).
 
     Each quadrilateral's x-range is a slice of the sorted points (two binary
     searches for all), or with ``by_y`` its y-range, whichever holds fewer
@@ -470,6 +477,8 @@ def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
     counts = np.searchsorted(xs, high[:, 0], side="right")
     counts -= first
     use_y = None
+    if callable(by_y):
+        by_y = by_y() if counts.sum() > _FEW_CANDIDATES else None
     if by_y is not None:
         y_order, y_sorted = by_y
         first_y = np.searchsorted(y_sorted, low[:, 1], side="left")

@@ -255,9 +255,9 @@ class ObjectScene:
         by_x = np.argsort(in_plane[:, 0])
         self._in_plane_by_x, self._heights_by_x = np.take(in_plane, by_x, axis=0), heights[by_x]
         self._x_sorted = np.ascontiguousarray(self._in_plane_by_x[:, 0])
-        # And by the second axis, for the strips that span less of it.
-        y_order = np.argsort(self._in_plane_by_x[:, 1])
-        self._by_y = y_order, self._in_plane_by_x[:, 1][y_order]
+        # And by the second axis, for the strips that span less of it
+        # (sorted when first needed, _points_by_y).
+        self._by_y: tuple[np.ndarray, np.ndarray] | None = None
         self.pixels_per_point = n_with_depth / len(obj_index)
         self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
         # free_opening's answers, per candidate and finger rule.
@@ -365,9 +365,18 @@ class ObjectScene:
             return heights[point] > floor[strip // 2]
 
         hits = count_points_in_quads(self._in_plane_by_x, corners.reshape(-1, 4, 2),
-                                     above_fingertips, self._x_sorted, self._by_y)
+                                     above_fingertips, self._x_sorted, self._points_by_y)
         hits = hits.reshape(-1, 2).sum(axis=1)
         return np.rint(hits * self.pixels_per_point).astype(np.int64), area
+
+    def _points_by_y(self) -> tuple[np.ndarray, np.ndarray]:
+        """The order (M,) that sorts the finger test's points along the
+        plane's second axis, and their coordinates so sorted (kept)."""
+        if self._by_y is None:
+            y = self._in_plane_by_x[:, 1]
+            order = np.argsort(y)
+            self._by_y = order, y[order]
+        return self._by_y
 
     def grasp(self, candidate: Candidate, config: PlannerConfig) -> Grasp:
         """The chosen candidate as a gripper configuration: pose and opening."""
