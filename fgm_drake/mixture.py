@@ -98,7 +98,9 @@ def _component_terms(
 
     Raises ValueError when a covariance is not positive definite.
     """
-    maps, constants = [], []
+    # One flat list, one array: the maps' 6 K numbers, then the K constants.
+    terms: list[float] = []
+    constants = []
     for weight, (mx, my), ((a, b), (_, c)) in zip(weights, means, covariances, strict=True):
         l11 = math.sqrt(a) if a > 0 else math.nan
         l21 = b / l11
@@ -108,10 +110,12 @@ def _component_terms(
         l22 = math.sqrt(schur)
         inv11, inv22 = 1.0 / l11, 1.0 / l22
         cross = -l21 * inv11 * inv22
-        maps.append((inv11, 0.0, -mx * inv11))
-        maps.append((cross, inv22, -my * inv22 - mx * cross))
+        terms += (inv11, 0.0, -mx * inv11, cross, inv22, -my * inv22 - mx * cross)
         constants.append(math.log(weight / (l11 * l22)) - _LOG_2PI if weight > 0 else -math.inf)
-    return np.array(maps), np.array(constants)
+    k = len(constants)
+    terms += constants
+    flat = np.array(terms)
+    return flat[:6 * k].reshape(2 * k, 3), flat[6 * k:]
 
 
 def _e_step(points_h: np.ndarray, maps: np.ndarray, constants: np.ndarray, method: str,
@@ -132,10 +136,14 @@ def _e_step(points_h: np.ndarray, maps: np.ndarray, constants: np.ndarray, metho
     weighted_log_prob = squared[:, 0] + squared[:, 1]
     weighted_log_prob *= -0.5
     weighted_log_prob += constants[:, None]
-    top = weighted_log_prob.max(axis=0)
-    weighted_log_prob -= top  # each column's maximum is now 0
+    if constants.shape[0] == 2:
+        top = np.maximum(weighted_log_prob[0], weighted_log_prob[1])
+        weighted_log_prob -= top  # each column's maximum is now 0
+        return _e_step_two(weighted_log_prob, top, method, fuzziness)
+    top = _column_reduce(np.maximum, weighted_log_prob)
+    weighted_log_prob -= top
     exp_shifted = np.exp(weighted_log_prob)
-    total = exp_shifted.sum(axis=0)
+    total = _column_reduce(np.add, exp_shifted)
     log_likelihood = np.log(total)
     log_likelihood += top
     if method == "em":
@@ -143,10 +151,50 @@ def _e_step(points_h: np.ndarray, maps: np.ndarray, constants: np.ndarray, metho
         point_weights = exp_shifted
     else:
         weighted_log_prob *= 1.0 / (fuzziness - 1.0)
-        weighted_log_prob -= np.log(np.exp(weighted_log_prob).sum(axis=0))
+        log_total = _column_reduce(np.add, np.exp(weighted_log_prob))
+        np.log(log_total, out=log_total)
+        weighted_log_prob -= log_total
         weighted_log_prob *= fuzziness
-        point_weights = np.exp(weighted_log_prob)
+        point_weights = np.exp(weighted_log_prob, out=weighted_log_prob)
     return float(log_likelihood.sum()) / log_likelihood.shape[0], point_weights
+
+
+def _e_step_two(shifted: np.ndarray, top: np.ndarray, method: str, fuzziness: float
+                ) -> tuple[float, np.ndarray]:
+    """:func:`_e_step`'s rest for K = 2, from the weighted log-probabilities
+    (2, n) shifted by their column maxima ``top`` (n,), with half the
+    exponentials: in each column one entry is the maximum, exactly 0 after
+    the shift (exp 1), the other is the column's minimum, so each column
+    sum is ``exp(minimum) + 1`` (the same numbers, in either order)."""
+    other = np.minimum(shifted[0], shifted[1])
+    exp_other = np.exp(other)
+    total = exp_other + 1.0
+    log_likelihood = np.log(total)
+    log_likelihood += top
+    if method == "em":
+        point_weights = np.where(shifted == 0.0, 1.0, exp_other)
+        point_weights /= total
+    else:
+        scale = 1.0 / (fuzziness - 1.0)
+        shifted *= scale
+        other *= scale
+        log_total = np.exp(other, out=other)
+        log_total += 1.0
+        np.log(log_total, out=log_total)
+        shifted -= log_total
+        shifted *= fuzziness
+        point_weights = np.exp(shifted, out=shifted)
+    return float(log_likelihood.sum()) / log_likelihood.shape[0], point_weights
+
+
+def _column_reduce(op: np.ufunc, values: np.ndarray) -> np.ndarray:
+    """``op.reduce(values, axis=0)`` of a (K, n) array -> (n,), row after row
+    as numpy reduces over a non-contiguous axis (the same numbers), without
+    the reduction's overhead for the few rows of a mixture."""
+    out = op(values[0], values[1]) if values.shape[0] > 1 else values[0].copy()
+    for row in values[2:]:
+        op(out, row, out=out)
+    return out
 
 
 def _m_step(sums: np.ndarray, reg_covar: float
@@ -191,16 +239,6 @@ def _monomials(X: np.ndarray) -> np.ndarray:
     features[:, 4] = X[:, 0] * X[:, 1]
     features[:, 5] = X[:, 1] * X[:, 1]
     return features
-
-
-def _weighted_moments(
-    X: np.ndarray, point_weights: np.ndarray, reg_covar: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """M-step moments as arrays: totals (K,), means (K, 2), covariances
-    (K, 2, 2), for point weights (K, n) on points ``X`` (n, 2), which should
-    be centred (see the module's note)."""
-    totals, means, covariances = _m_step(point_weights @ _monomials(X), reg_covar)
-    return np.array(totals), np.array(means), np.array(covariances)
 
 
 def single_gaussian(X: np.ndarray, reg_covar: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -338,10 +376,12 @@ class FuzzyGaussianMixture:
         if any(given) and not all(given):
             raise ValueError("give all of weights_init, means_init, covariances_init or none")
 
-    def _initial_parameters(self, X: np.ndarray, centre: np.ndarray
+    def _initial_parameters(self, X: np.ndarray, centre: np.ndarray,
+                            monomials: np.ndarray | None = None
                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Weights (K,), means (K, 2) about ``centre`` and covariances (K, 2, 2)
-        to start from: the ones given, or seeded k-means++ labels' moments."""
+        to start from: the ones given, or seeded k-means++ labels' moments
+        (``monomials``: :func:`_monomials` of ``X - centre``, when at hand)."""
         k = self.n_components
         if self.means_init is not None:
             weights = np.asarray(self.weights_init, dtype=float).reshape(k)
@@ -350,15 +390,22 @@ class FuzzyGaussianMixture:
             return weights / weights.sum(), means - centre, covariances
         rng = np.random.default_rng(self.random_state)
         labels = _kmeans_plus_plus_labels(X, k, rng)
-        responsibilities = np.zeros((k, X.shape[0]))
-        responsibilities[labels, np.arange(X.shape[0])] = 1.0
-        totals, means, covariances = _weighted_moments(X - centre, responsibilities,
-                                                       self.reg_covar)
+        # One-hot labels (K, n), 1.0 where the point's label is the row's.
+        responsibilities = (labels == np.arange(k)[:, None]).astype(float)
+        if monomials is None:
+            monomials = _monomials(X - centre)
+        totals, means, covariances = (
+            np.array(x) for x in _m_step(responsibilities @ monomials, self.reg_covar))
         return totals / X.shape[0], means, covariances
 
     def fit(self, X: np.ndarray) -> FuzzyGaussianMixture:
         """Fits the mixture to points ``X`` (n, 2) [px]; returns ``self``."""
-        X = _check_points(X)
+        return self._fit(_check_points(X), warn=True)
+
+    def _fit(self, X: np.ndarray, warn: bool) -> FuzzyGaussianMixture:
+        """:meth:`fit` on points already checked (finite float (n, 2)), with a
+        ``ConvergenceWarning`` at ``max_iter`` only when ``warn`` (the planner
+        reports convergence per K instead)."""
         self._check_parameters(X.shape[0])
         if self.n_components == 1 and self.means_init is None:
             mean, covariance = single_gaussian(X, self.reg_covar)
@@ -377,7 +424,7 @@ class FuzzyGaussianMixture:
         points_h = np.ones((3, X.shape[0]))
         points_h[:2] = Xc.T
         monomials = _monomials(Xc)
-        initial = self._initial_parameters(X, centre)
+        initial = self._initial_parameters(X, centre, monomials)
         weights, means, covariances = (x.tolist() for x in initial)
         lower_bound = -np.inf
         self.converged_ = False
@@ -394,7 +441,7 @@ class FuzzyGaussianMixture:
             if abs(lower_bound - previous) < self.tol:
                 self.converged_ = True
                 break
-        if not self.converged_:
+        if warn and not self.converged_:
             warnings.warn(
                 f"{self.method} EM with K={self.n_components} did not converge in "
                 f"{self.max_iter} iterations; increase max_iter or tol",

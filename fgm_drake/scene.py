@@ -20,10 +20,11 @@ import math
 import cv2
 import numpy as np
 
+from fgm_drake._seeded import fresh_rng
 from fgm_drake._validation import as_depth, as_mask, require_same_shape, require_some_valid_depth
 from fgm_drake.camera import CameraIntrinsics, back_project_pixels, valid_depth
 from fgm_drake.config import GripperSpec, PlannerConfig
-from fgm_drake.geometry import support_plane
+from fgm_drake.geometry import support_plane_and_heights
 from fgm_drake.grasp_plan import Candidate, Grasp
 from fgm_drake.quality import (
     MaskWindow,
@@ -49,6 +50,13 @@ HIDDEN_STEP_M = 0.003
 OPENING_STEPS = 5
 
 
+def _mask_pixels(mask: np.ndarray) -> np.ndarray:
+    """The object pixels (M, 2) int32 ``(u, v)`` [px] of a bool mask, row
+    after row (np.nonzero's order), in one pass over the image."""
+    found = cv2.findNonZero(mask.view(np.uint8))
+    return np.empty((0, 2), np.int32) if found is None else found.reshape(-1, 2)
+
+
 def _ring_points(
     mask: np.ndarray,
     valid: np.ndarray,
@@ -61,15 +69,19 @@ def _ring_points(
 
     All images are the same crop, whose top-left pixel is ``origin_px``.
     """
-    mask_u8 = mask.astype(np.uint8)
-    near = cv2.dilate(mask_u8, np.ones((2 * _RING_INNER_PX + 1,) * 2, np.uint8))
-    far = cv2.dilate(mask_u8, np.ones((2 * _RING_OUTER_PX + 1,) * 2, np.uint8))
-    rows, cols = np.nonzero((far > near) & valid)  # near lies inside far
-    if rows.size > _MAX_RING_POINTS:
-        pick = rng.choice(rows.size, _MAX_RING_POINTS, replace=False)
-        rows, cols = rows[pick], cols[pick]
-    uv = np.stack([cols + origin_px[0], rows + origin_px[1]], axis=1).astype(float)
-    return back_project_pixels(uv, depth[rows, cols], intrinsics)
+    # The chessboard distance to the mask: within r of it is the mask
+    # dilated by a (2 r + 1)-square, so the ring is one transform.
+    distance = cv2.distanceTransform(np.logical_not(mask).view(np.uint8), cv2.DIST_C, 3)
+    ring = distance > _RING_INNER_PX
+    ring &= distance <= _RING_OUTER_PX
+    ring &= valid
+    # Its pixels (u, v) in the crop, in np.nonzero's row-major order.
+    px = _mask_pixels(ring).astype(np.int64)
+    if px.shape[0] > _MAX_RING_POINTS:
+        px = np.take(px, rng.choice(px.shape[0], _MAX_RING_POINTS, replace=False), axis=0)
+    depth_m = depth[px[:, 1], px[:, 0]]
+    px += origin_px
+    return back_project_pixels(px.astype(float), depth_m, intrinsics)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -82,8 +94,11 @@ def _plane_basis(normal: np.ndarray) -> np.ndarray:
     """Two orthonormal axes (3, 2) spanning the plane with this normal."""
     helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     e1 = _cross(normal, helper)
-    e1 /= np.linalg.norm(e1)
-    return np.column_stack([e1, _cross(normal, e1)])
+    e1 /= math.sqrt(float(e1 @ e1))  # np.linalg.norm's sum of squares
+    basis = np.empty((3, 2))
+    basis[:, 0] = e1
+    basis[:, 1] = _cross(normal, e1)
+    return basis
 
 
 def _subsample(count: int, limit: int, rng: np.random.Generator) -> np.ndarray | slice:
@@ -139,7 +154,8 @@ class ObjectScene:
         depth = as_depth(depth, "depth")
         require_same_shape({"mask": mask, "depth": depth})
         intrinsics.check_image_shape(mask.shape, "mask")
-        n_object = int(np.count_nonzero(mask))
+        mask_px = _mask_pixels(mask)
+        n_object = mask_px.shape[0]
         if n_object < config.min_object_area_px:
             raise ValueError(
                 f"the mask has {n_object} object pixels, fewer than min_object_area_px = "
@@ -149,8 +165,8 @@ class ObjectScene:
         if obstacles is not None:
             obstacles = as_mask(obstacles, "obstacles")
             require_same_shape({"mask": mask, "obstacles": obstacles})
-        return cls(mask, depth, intrinsics, gripper, config, np.random.default_rng(config.seed),
-                   obstacles)
+        return cls(mask, depth, intrinsics, gripper, config, fresh_rng(config.seed),
+                   obstacles, mask_px)
 
     def __init__(
         self,
@@ -161,11 +177,14 @@ class ObjectScene:
         config: PlannerConfig,
         rng: np.random.Generator,
         obstacles: np.ndarray | None = None,
+        mask_px: np.ndarray | None = None,
     ) -> None:
         self.intrinsics = intrinsics
         self.gripper = gripper
+        # The mask's pixels (M, 2) (u, v) in row-major order, unless given.
+        mask_px = _mask_pixels(mask) if mask_px is None else mask_px
         # The mask's bounding box: columns u_min.., rows v_min.. [px].
-        u_min, v_min, box_w, box_h = cv2.boundingRect(mask.view(np.uint8))
+        u_min, v_min, box_w, box_h = cv2.boundingRect(mask_px)
         margin = max(_RING_OUTER_PX, int(math.ceil(3 * config.normal_smoothing_px)) + 2)
         v0, v1 = max(v_min - margin, 0), min(v_min + box_h + margin, mask.shape[0])
         u0, u1 = max(u_min - margin, 0), min(u_min + box_w + margin, mask.shape[1])
@@ -173,9 +192,15 @@ class ObjectScene:
         mask_c = np.ascontiguousarray(mask[v0:v1, u0:u1])
         depth_c = depth[v0:v1, u0:u1]
         valid_c = valid_depth(depth_c)
-        mask_rows, mask_cols = np.nonzero(mask_c)
-        # The mask's pixels with valid depth, in the same (row-major) order.
-        with_depth = valid_c[mask_rows, mask_cols]
+        # The mask's pixels and their depths (np.nonzero's row-major order),
+        # read through flat indices (numpy's fast one-index path).
+        mask_uv = mask_px.astype(np.int64)
+        flat = mask_uv[:, 1] * depth.shape[1]
+        flat += mask_uv[:, 0]
+        mask_depth = (depth.reshape(-1)[flat] if depth.flags.c_contiguous
+                      else depth[mask_uv[:, 1], mask_uv[:, 0]])
+        # The mask's pixels with valid depth, in the same order.
+        with_depth = valid_depth(mask_depth)
         n_with_depth = int(np.count_nonzero(with_depth))
         if n_with_depth == 0:
             require_some_valid_depth(depth, "depth")
@@ -185,18 +210,15 @@ class ObjectScene:
             )
 
         # Shape points for the mixture: every mask pixel, subsampled.
-        pick = _subsample(mask_rows.size, config.max_points, rng)
-        self.points_px = np.stack([mask_cols[pick] + u0, mask_rows[pick] + v0], axis=1).astype(
-            float
-        )
+        mask_uv = mask_uv.astype(float)
+        pick = _subsample(mask_uv.shape[0], config.max_points, rng)
+        self.points_px = mask_uv if isinstance(pick, slice) else np.take(mask_uv, pick, axis=0)
         # Object points with depth, for heights above the support.
-        obj_rows, obj_cols = mask_rows[with_depth], mask_cols[with_depth]
-        pick = _subsample(obj_rows.size, _MAX_OBJECT_POINTS, rng)
-        obj_rows, obj_cols = obj_rows[pick], obj_cols[pick]
-        self.object_uv = np.stack([obj_cols + u0, obj_rows + v0], axis=1).astype(float)
-        object_points = back_project_pixels(
-            self.object_uv, depth_c[obj_rows, obj_cols], intrinsics
-        )
+        obj_index = np.flatnonzero(with_depth)
+        pick = _subsample(obj_index.size, _MAX_OBJECT_POINTS, rng)
+        obj_index = obj_index[pick]
+        self.object_uv = np.take(mask_uv, obj_index, axis=0)
+        object_points = back_project_pixels(self.object_uv, mask_depth[obj_index], intrinsics)
         # The support is fitted to the table around the object, not to its
         # neighbours: a neighbour in the ring tilts the plane, and the
         # approach with it (a finger met the table 2 cm from a flashlight
@@ -207,13 +229,11 @@ class ObjectScene:
                 np.ascontiguousarray(obstacles[v0:v1, u0:u1]).view(np.uint8),
                 np.ones((2 * _RING_INNER_PX + 1,) * 2, np.uint8))
             ring_valid = valid_c & (near_obstacle == 0)
-        self.plane = support_plane(
+        self.plane, self.object_heights, by_height = support_plane_and_heights(
             _ring_points(mask_c, ring_valid, depth_c, origin, intrinsics, rng), object_points
         )
-        self.object_heights = self.plane.height(object_points)
-        by_height = np.argsort(self.object_heights)
         self._heights_sorted = self.object_heights[by_height]
-        self._uv_by_height = self.object_uv[by_height]
+        self._uv_by_height = np.take(self.object_uv, by_height, axis=0)
         self.object_depths_m = object_points[:, 2]
         # Object points in the support plane (for the 3-D finger test), and
         # how many object pixels each kept point stands for.
@@ -243,9 +263,15 @@ class ObjectScene:
                 in_plane = np.vstack([in_plane, hidden_in_plane])
                 heights = np.concatenate([heights, hidden_heights])
         by_x = np.argsort(in_plane[:, 0])
-        self._in_plane_by_x, self._heights_by_x = in_plane[by_x], heights[by_x]
-        self.pixels_per_point = n_with_depth / len(obj_rows)
+        self._in_plane_by_x, self._heights_by_x = np.take(in_plane, by_x, axis=0), heights[by_x]
+        self._x_sorted = np.ascontiguousarray(self._in_plane_by_x[:, 0])
+        # And by the second axis, for the strips that span less of it
+        # (sorted when first needed, _points_by_y).
+        self._by_y: tuple[np.ndarray, np.ndarray] | None = None
+        self.pixels_per_point = n_with_depth / len(obj_index)
         self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
+        # free_opening's answers, per candidate and finger rule.
+        self._free_openings: dict[tuple, float] = {}
 
     def _obstacle_points(self, obstacles: np.ndarray, depth: np.ndarray,
                          crop: tuple[int, int, int, int], intrinsics: CameraIntrinsics,
@@ -296,13 +322,23 @@ class ObjectScene:
         median is read off at its rank among the points inside.
         """
         s, t = rects.to_local(self._uv_by_height)
-        inside = ((np.abs(s) <= (rects.widths_px / 2)[:, None])
-                  & (np.abs(t) <= (rects.heights_px / 2)[:, None]))
-        inside[~inside.any(axis=1)] = True
-        count = inside.sum(axis=1)
-        rank = np.cumsum(inside, axis=1)
-        lower = np.argmax(rank > ((count - 1) // 2)[:, None], axis=1)
-        upper = np.argmax(rank > (count // 2)[:, None], axis=1)
+        np.abs(s, out=s)
+        np.abs(t, out=t)
+        inside = s <= (rects.widths_px / 2)[:, None]
+        inside &= t <= (rects.heights_px / 2)[:, None]
+        count = np.count_nonzero(inside, axis=1)
+        n_points = inside.shape[1]
+        if not count.all():
+            inside[count == 0] = True
+            count[count == 0] = n_points
+        # The points inside, rectangle after rectangle, each in height order:
+        # the median's ranks are read off at each rectangle's offset.
+        inside_at = np.flatnonzero(inside)
+        first = np.cumsum(count)
+        first -= count
+        row_start = np.arange(0, len(rects) * n_points, n_points)
+        lower = inside_at[first + (count - 1) // 2] - row_start
+        upper = inside_at[first + count // 2] - row_start
         median = (self._heights_sorted[lower] + self._heights_sorted[upper]) / 2
         top = np.maximum(median, 0.0)
         fingertips = np.maximum(top - self.gripper.grasp_depth_m, self.gripper.min_clearance_m)
@@ -339,15 +375,66 @@ class ObjectScene:
             return heights[point] > floor[strip // 2]
 
         hits = count_points_in_quads(self._in_plane_by_x, corners.reshape(-1, 4, 2),
-                                     above_fingertips)
+                                     above_fingertips, self._x_sorted, self._points_by_y)
         hits = hits.reshape(-1, 2).sum(axis=1)
         return np.rint(hits * self.pixels_per_point).astype(np.int64), area
+
+    def _points_by_y(self) -> tuple[np.ndarray, np.ndarray]:
+        """The order (M,) that sorts the finger test's points along the
+        plane's second axis, and their coordinates so sorted (kept)."""
+        if self._by_y is None:
+            y = self._in_plane_by_x[:, 1]
+            order = np.argsort(y)
+            self._by_y = order, y[order]
+        return self._by_y
 
     def grasp(self, candidate: Candidate, config: PlannerConfig) -> Grasp:
         """The chosen candidate as a gripper configuration: pose and opening."""
         X_CG = self.pose(candidate.rectangle, candidate.top_height_m,
                          candidate.fingertip_height_m)
         return Grasp(candidate, X_CG, self.free_opening(candidate, config))
+
+    def fingers_and_openings(self, rects: RectangleBatch, width_m: np.ndarray,
+                             top_m: np.ndarray, fingertips_m: np.ndarray,
+                             config: PlannerConfig
+                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`finger_overlaps` of rectangles (R,) at their widths ``width_m``
+        [m] (with the fingers ``config.finger_check`` asks for), and the
+        opening :meth:`free_opening` would give each as a candidate [m], from
+        one finger test of all the widths. Returns overlap, strip area (R,)
+        [px] and openings (R,) [m]."""
+        gripper = self.gripper
+        px_per_m = np.where(width_m > 0, rects.widths_px / np.where(width_m > 0, width_m, 1.0),
+                            0.0)
+        finger_px = gripper.finger_thickness_m * px_per_m
+        # np.linspace(limit, 0, OPENING_STEPS) per rectangle, the last 0: its own width.
+        limit = np.minimum(gripper.opening_margin_m, gripper.max_opening_m - width_m)
+        extras_m = np.arange(float(OPENING_STEPS)) * ((0.0 - limit) / (OPENING_STEPS - 1))[:, None]
+        extras_m += limit[:, None]
+        extras_m[:, -1] = 0.0
+        widths_px = extras_m * px_per_m[:, None]
+        widths_px += rects.widths_px[:, None]
+        wider = rects.repeated(OPENING_STEPS, widths_px.reshape(-1))
+        overlap, area = self.finger_overlaps(
+            wider, np.repeat(finger_px, OPENING_STEPS), np.repeat(top_m, OPENING_STEPS),
+            np.repeat(fingertips_m, OPENING_STEPS), config.finger_check)
+        overlap, area = overlap.reshape(-1, OPENING_STEPS), area.reshape(-1, OPENING_STEPS)
+        clear = overlap <= config.max_finger_overlap * area
+        widest = np.argmax(clear, axis=1)
+        openings = width_m + np.where(clear.any(axis=1),
+                                      extras_m[np.arange(len(rects)), widest], 0.0)
+        return overlap[:, -1].copy(), area[:, -1].copy(), openings
+
+    def remember_free_opening(self, candidate: Candidate, config: PlannerConfig,
+                              opening_m: float) -> None:
+        """Keeps ``opening_m``, from :meth:`fingers_and_openings`, as the
+        candidate's :meth:`free_opening`."""
+        self._free_openings[self._opening_key(candidate, config)] = opening_m
+
+    @staticmethod
+    def _opening_key(candidate: Candidate, config: PlannerConfig) -> tuple:
+        return (candidate.rectangle, candidate.width_m, candidate.top_height_m,
+                candidate.fingertip_height_m, config.finger_check, config.max_finger_overlap)
 
     def free_opening(self, candidate: Candidate, config: PlannerConfig) -> float:
         """The opening to command [m]: the rectangle's width plus as much of
@@ -356,12 +443,20 @@ class ObjectScene:
         the gripper's maximum. Clearance absorbs pose error; a finger inside
         a tape roll's hole gets only what the hole allows. The widths tried
         are judged together; the widest clear one wins."""
+        key = self._opening_key(candidate, config)
+        opening = self._free_openings.get(key)
+        if opening is None:
+            opening = self._free_openings[key] = self._free_opening(candidate, config)
+        return opening
+
+    def _free_opening(self, candidate: Candidate, config: PlannerConfig) -> float:
+        """:meth:`free_opening`, measured (it keeps what it measured)."""
         rect, gripper = candidate.rectangle, self.gripper
         px_per_m = rect.width_px / candidate.width_m if candidate.width_m > 0 else 0.0
         finger_px = gripper.finger_thickness_m * px_per_m
         limit = min(gripper.opening_margin_m, gripper.max_opening_m - candidate.width_m)
         extras_m = np.linspace(limit, 0.0, OPENING_STEPS)
-        wider = RectangleBatch.of([rect.widened(extra_m * px_per_m) for extra_m in extras_m])
+        wider = RectangleBatch.widths_of(rect, rect.width_px + extras_m * px_per_m)
         overlap, area = self.finger_overlaps(
             wider, np.full(OPENING_STEPS, finger_px),
             np.full(OPENING_STEPS, candidate.top_height_m),
@@ -403,18 +498,23 @@ class ObjectScene:
         the top surface under the rectangle centre, at the fingertip height;
         +z along the support normal into the surface, +y along the
         rectangle's closing axis."""
-        center = np.asarray(rect.center_px, dtype=float)[None]
-        ends = np.vstack([center - rect.closing_axis, center + rect.closing_axis])
+        center = np.asarray(rect.center_px, dtype=float)
+        axis = rect.closing_axis
+        # The centre and both ends of the closing axis, mapped together.
+        uv = np.empty((3, 2))
+        uv[0] = center
+        uv[1] = center - axis
+        uv[2] = center + axis
+        p_top, p_minus, p_plus = self.plane.intersect(uv, top_m, self.intrinsics)
         normal = self.plane.normal_C
-        p_top = self.plane.intersect(center, top_m, self.intrinsics)[0]
         p_CG = p_top - (top_m - fingertips_m) * normal
-        p_ends = self.plane.intersect(ends, top_m, self.intrinsics)
         z = -normal
-        y = p_ends[1] - p_ends[0]
+        y = p_plus - p_minus
         y -= (y @ z) * z
-        y /= np.linalg.norm(y)
-        x = _cross(y, z)
+        y /= math.sqrt(float(y @ y))  # np.linalg.norm's sum of squares
         X_CG = np.eye(4)
-        X_CG[:3, :3] = np.column_stack([x, y, z])
+        X_CG[:3, 0] = _cross(y, z)
+        X_CG[:3, 1] = y
+        X_CG[:3, 2] = z
         X_CG[:3, 3] = p_CG
         return X_CG

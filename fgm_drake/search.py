@@ -25,16 +25,15 @@ from __future__ import annotations
 
 import logging
 import time
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
+from fgm_drake._seeded import fresh_rng
 from fgm_drake.camera import CameraIntrinsics
 from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.grasp_plan import Candidate, GraspPlan, MixtureFit
 from fgm_drake.mixture import (
-    ConvergenceWarning,
     FuzzyGaussianMixture,
     single_gaussian,
     split_widest,
@@ -44,7 +43,7 @@ from fgm_drake.rectangle import (
     GraspRectangle,
     RectangleBatch,
     axis_ratio,
-    rectangle_from_gaussian,
+    rectangles_from_gaussians,
     turned_rectangles,
 )
 from fgm_drake.scene import OPENING_STEPS, ObjectScene
@@ -182,13 +181,12 @@ def _fit(
         tol=config.tol,
         max_iter=config.max_iter,
         reg_covar=config.reg_covar,
-        random_state=np.random.default_rng([config.seed, k]),
+        random_state=fresh_rng((config.seed, k)),
         **init,
     )
-    with warnings.catch_warnings():
-        # Non-convergence is reported in the plan, per K.
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        model.fit(points)
+    # The scene's points are checked; non-convergence is reported in the
+    # plan, per K, not warned about.
+    model._fit(points, warn=False)
     return MixtureFit(
         k, model.weights_, model.means_, model.covariances_, model.n_iter_, model.converged_
     )
@@ -199,38 +197,53 @@ def _judge(
     rects: list[GraspRectangle],
     scene: ObjectScene,
     config: PlannerConfig,
-    rngs: list[np.random.Generator],
+    rngs: list[np.random.Generator | tuple[int, ...]],
     first_component: int = 0,
     components: list[int] | None = None,
 ) -> list[Candidate]:
     """Every rule of Eq. 25 on rectangles ``rects`` (component
     ``components[i]``, else ``first_component + i``, of K = ``k``)
     at once: the widths, one finger test for those narrow enough, one S(R)
-    for those whose fingers are clear (pairs drawn from ``rngs[i]``)."""
+    for those whose fingers are clear (pairs drawn from ``rngs[i]``, a
+    generator or the seed of a fresh one)."""
     batch = RectangleBatch.of(rects)
     top, fingertips = scene.heights(batch)
     width_m = scene.widths_m(batch, top)
     max_opening = scene.gripper.max_opening_m
-    narrow = np.flatnonzero(width_m <= max_opening)
+    is_narrow = width_m <= max_opening
+    narrow = np.flatnonzero(is_narrow)
     overlap = np.zeros(len(rects), dtype=np.int64)
     strip_area = np.zeros(len(rects), dtype=np.int64)
+    # The opening each narrow rectangle would command as the grasp, found by
+    # the same finger test (kept for ObjectScene.free_opening).
+    openings = np.full(len(rects), np.nan)
     if narrow.size:
-        sub = batch.take(narrow)
-        px_per_m = np.where(width_m[narrow] > 0,
-                            sub.widths_px / np.where(width_m[narrow] > 0, width_m[narrow], 1.0),
-                            0.0)
-        overlap[narrow], strip_area[narrow] = scene.finger_overlaps(
-            sub, scene.gripper.finger_thickness_m * px_per_m, top[narrow], fingertips[narrow],
-            config.finger_check)
+        every = narrow.size == len(rects)
+        sub = batch if every else batch.take(narrow)
+        narrow_m = width_m if every else width_m[narrow]
+        if config.finger_check == "pixels":
+            # The image test draws each strip: no wider widths in advance.
+            px_per_m = np.where(narrow_m > 0,
+                                sub.widths_px / np.where(narrow_m > 0, narrow_m, 1.0), 0.0)
+            overlap[narrow], strip_area[narrow] = scene.finger_overlaps(
+                sub, scene.gripper.finger_thickness_m * px_per_m, top[narrow],
+                fingertips[narrow], config.finger_check)
+        else:
+            overlap[narrow], strip_area[narrow], openings[narrow] = scene.fingers_and_openings(
+                sub, narrow_m, top[narrow], fingertips[narrow], config)
+    given = rects
     if config.finger_check == "hidden" and narrow.size:
-        rects = _widen_to_clear(rects, width_m, narrow, overlap, strip_area, top, fingertips,
-                                scene, config)
+        widened = _widen_to_clear(rects, width_m, narrow, overlap, strip_area, top, fingertips,
+                                  scene, config)
+        if any(a is not b for a, b in zip(widened, rects, strict=True)):
+            rects, batch = widened, RectangleBatch.of(widened)
     clear = narrow[overlap[narrow] <= config.max_finger_overlap * strip_area[narrow]]
     quality = np.full(len(rects), np.nan)
     if clear.size:
         quality[clear] = batch_quality(
-            [rects[i] for i in clear], scene.window, scene.plane, top[clear], scene.intrinsics,
-            config.n_pairs, [rngs[i] for i in clear], config.contact_model)
+            batch if clear.size == len(rects) else batch.take(clear), scene.window,
+            scene.plane, top[clear], scene.intrinsics, config.n_pairs,
+            [rngs[i] for i in clear], config.contact_model)
     candidates = []
     for i, rect in enumerate(rects):
         q: float | None = None
@@ -252,9 +265,11 @@ def _judge(
                 else f"quality S(R) = {q:.3f} <= {config.quality_threshold:.2f}"
             )
         component = components[i] if components is not None else first_component + i
-        candidates.append(Candidate(k, component, rect, float(width_m[i]), q,
-                                    int(overlap[i]), float(top[i]), float(fingertips[i]),
-                                    rejected))
+        candidate = Candidate(k, component, rect, float(width_m[i]), q,
+                              int(overlap[i]), float(top[i]), float(fingertips[i]), rejected)
+        if rejected is None and rect is given[i] and not np.isnan(openings[i]):
+            scene.remember_free_opening(candidate, config, float(openings[i]))
+        candidates.append(candidate)
     return candidates
 
 
@@ -270,21 +285,28 @@ def _widen_to_clear(rects, width_m, narrow, overlap, strip_area, top, fingertips
     gripper = scene.gripper
     limit = config.max_finger_overlap
     landed = narrow[overlap[narrow] > limit * strip_area[narrow]]
+    if not landed.size:
+        return rects
     px_per_m = np.array([r.width_px for r in rects]) / np.where(width_m > 0, width_m, 1.0)
-    for extra_m in np.linspace(0.0, gripper.opening_margin_m, OPENING_STEPS)[1:]:
-        landed = landed[width_m[landed] + extra_m <= gripper.max_opening_m]
-        if not landed.size:
-            break
-        wider = [rects[i].widened(extra_m * px_per_m[i]) for i in landed]
-        new_overlap, new_area = scene.finger_overlaps(
-            RectangleBatch.of(wider), gripper.finger_thickness_m * px_per_m[landed],
-            top[landed], fingertips[landed], config.finger_check)
-        cleared = new_overlap <= limit * new_area
-        for j in np.flatnonzero(cleared):
-            i = landed[j]
-            rects[i], width_m[i] = wider[j], width_m[i] + extra_m
+    # Every landed rectangle at every wider width within the gripper's
+    # maximum, judged together; the narrowest that clears wins.
+    extras_m = np.linspace(0.0, gripper.opening_margin_m, OPENING_STEPS)[1:]
+    tried = [(i, extra_m) for i in landed for extra_m in extras_m
+             if width_m[i] + extra_m <= gripper.max_opening_m]
+    if not tried:
+        return rects
+    which = np.array([i for i, _ in tried])
+    wider = [rects[i].widened(extra_m * px_per_m[i]) for i, extra_m in tried]
+    new_overlap, new_area = scene.finger_overlaps(
+        RectangleBatch.of(wider), gripper.finger_thickness_m * px_per_m[which],
+        top[which], fingertips[which], config.finger_check)
+    done: set[int] = set()
+    for j in np.flatnonzero(new_overlap <= limit * new_area):
+        i = int(which[j])
+        if i not in done:
+            done.add(i)
+            rects[i], width_m[i] = wider[j], width_m[i] + tried[j][1]
             overlap[i], strip_area[i] = new_overlap[j], new_area[j]
-        landed = landed[~cleared]
     return rects
 
 
@@ -339,29 +361,29 @@ def _search_exhaustive(scene: ObjectScene, config: PlannerConfig,
 
 
 def _mixture_rectangles(fit: MixtureFit, config: PlannerConfig
-                        ) -> tuple[list[GraspRectangle], list[int], list[np.random.Generator]]:
+                        ) -> tuple[list[GraspRectangle], list[int], list[tuple[int, ...]]]:
     """Each component's Eq. 21-22 rectangle and, for a round one
     (``config.round_axis_ratio``), its ``round_turns - 1`` turned rectangles
     (:func:`~fgm_drake.rectangle.turned_rectangles`); with the component of
-    each and the generator of its S(R) pairs (the paper's rectangle keeps
-    the draws it has without the turns)."""
+    each and the seed of its S(R) pairs (the paper's rectangle keeps the
+    draws of ``np.random.default_rng([seed, K, component])``, as without
+    the turns)."""
+    paper = rectangles_from_gaussians(fit.means, fit.covariances, config.width_scale,
+                                      config.height_ratio)
     rects: list[GraspRectangle] = []
     components: list[int] = []
-    rngs: list[np.random.Generator] = []
-    for i in range(fit.k):
-        rect = rectangle_from_gaussian(fit.means[i], fit.covariances[i], config.width_scale,
-                                       config.height_ratio)
+    seeds: list[tuple[int, ...]] = []
+    for i, rect in enumerate(paper):
         rects.append(rect)
         components.append(i)
-        rngs.append(np.random.default_rng([config.seed, fit.k, i]))
+        seeds.append((config.seed, fit.k, i))
         if config.round_turns > 1 and axis_ratio(fit.covariances[i]) >= config.round_axis_ratio:
             turned = turned_rectangles(rect, fit.covariances[i], config.round_turns,
                                        config.width_scale, config.height_ratio)
             rects.extend(turned)
             components.extend([i] * len(turned))
-            rngs.extend(np.random.default_rng([config.seed, fit.k, i, j])
-                        for j in range(1, len(turned) + 1))
-    return rects, components, rngs
+            seeds.extend((config.seed, fit.k, i, j) for j in range(1, len(turned) + 1))
+    return rects, components, seeds
 
 
 def _search_mixture(scene: ObjectScene, config: PlannerConfig,
