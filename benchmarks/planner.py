@@ -124,16 +124,7 @@ def before_after(views, old_planner, repeats: int, methods=("fuzzy", "em")) -> t
         args[view.name, method] = (view.mask, view.depth, view.intrinsics, view.gripper, config)
         plans[view.name, method] = (old_planner.plan_grasp(*args[view.name, method]),
                                     new_planner.plan_grasp(*args[view.name, method]))
-    times = {key: ([], []) for key in args}
-    stages = {key: ([], []) for key in args}
-    for _ in range(repeats):
-        for key, case_args in args.items():
-            ms, plan = _timed(lambda a=case_args: old_planner.plan_grasp(*a))
-            times[key][0].append(ms)
-            stages[key][0].append(plan.timing_ms)
-            ms, plan = _timed(lambda a=case_args: new_planner.plan_grasp(*a))
-            times[key][1].append(ms)
-            stages[key][1].append(plan.timing_ms)
+    times, stages = _alternate(old_planner, new_planner, args, repeats)
     rows, medians = [], {"old": [], "new": [], "tags": [], "stages": {}}
     for view in views:
         row = [view.name]
@@ -157,6 +148,22 @@ def before_after(views, old_planner, repeats: int, methods=("fuzzy", "em")) -> t
     return markdown_table(columns, rows), medians
 
 
+def _alternate(old, new, args: dict, repeats: int) -> tuple[dict, dict]:
+    """Times ``old.plan_grasp`` and ``new.plan_grasp`` on every case of
+    ``args`` (key -> arguments) alternately, ``repeats`` rounds over all
+    cases: per key, the (old, new) lists of times [ms] and of the plans'
+    ``timing_ms`` stages."""
+    times = {key: ([], []) for key in args}
+    stages = {key: ([], []) for key in args}
+    for _ in range(repeats):
+        for key, case_args in args.items():
+            for side, planner in enumerate((old, new)):
+                ms, plan = _timed(lambda a=case_args, p=planner: p.plan_grasp(*a))
+                times[key][side].append(ms)
+                stages[key][side].append(plan.timing_ms)
+    return times, stages
+
+
 def hold_before_after(views, base_planner, repeats: int) -> tuple[str, dict]:
     """The scenarios' planner (``finger_check="hidden"``, ``selection="hold"``,
     the schema's default) on every view: main before the speed work of
@@ -169,16 +176,7 @@ def hold_before_after(views, base_planner, repeats: int) -> tuple[str, dict]:
         args[view.name] = (view.mask, view.depth, view.intrinsics, view.gripper, config)
         plans[view.name] = (base_planner.plan_grasp(*args[view.name]),
                             new_planner.plan_grasp(*args[view.name]))
-    times = {key: ([], []) for key in args}
-    stages = {key: ([], []) for key in args}
-    for _ in range(repeats):
-        for key, case_args in args.items():
-            ms, plan = _timed(lambda a=case_args: base_planner.plan_grasp(*a))
-            times[key][0].append(ms)
-            stages[key][0].append(plan.timing_ms)
-            ms, plan = _timed(lambda a=case_args: new_planner.plan_grasp(*a))
-            times[key][1].append(ms)
-            stages[key][1].append(plan.timing_ms)
+    times, stages = _alternate(base_planner, new_planner, args, repeats)
     rows, medians = [], {"old": [], "new": [], "tags": [], "stages": {}}
     for view in views:
         old_plan, new_plan = plans[view.name]
