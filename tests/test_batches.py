@@ -169,8 +169,11 @@ def test_a_second_batch_on_the_same_folder_refuses_and_the_report_page_draws(
 
 def test_ctrl_c_saves_the_finished_trials_stops_the_workers_and_says_how_to_resume(tmp_path):
     output = tmp_path / "batch"
+    # 8 trials, so that on a loaded machine the batch cannot finish all of
+    # them between its first record and the signal (with 4 it once did).
     process = subprocess.Popen(
-        _trials_command(output, "--objects", "glue", "mouse", "--trials", "2", "--workers", "2"),
+        _trials_command(output, "--name", "table2", "--objects", "glue", "mouse", "--trials", "4",
+                        "--workers", "2"),
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     results = output / "trials.jsonl"
     assert _wait_for(lambda: results.exists() and results.read_text().count("\n") >= 1)
@@ -186,7 +189,7 @@ def test_ctrl_c_saves_the_finished_trials_stops_the_workers_and_says_how_to_resu
                       r"to resume", err)
     assert match, err
     saved = load_results(results)
-    assert int(match.group(1)) == len(saved) and 1 <= len(saved) < 4
+    assert int(match.group(1)) == len(saved) and 1 <= len(saved) < 8
     assert match.group(2) == str(output)
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert not (output / LOCK_NAME).exists()
