@@ -11,12 +11,18 @@ little-endian length, then that many bytes of an ``.npz`` archive.
 
 - request: ``points`` (N, 3) float32 [m], a scene in a z-up frame;
   ``object_mask`` (N,) bool, the points grasps may be on; ``seed`` ();
-  ``threshold`` () the confidence a grasp needs.
+  ``threshold`` () the confidence a grasp needs; optionally
+  ``forward_width`` () [m], the width limit of the forward pass (default
+  ``FORWARD_GRIPPER_WIDTH_M``).
 - reply: ``poses`` (K, 4, 4) Panda grasp poses in the request's frame [m]
-  (x the closing direction, z the approach, origin ``gripper_depth`` =
-  0.1034 m behind the contact), ``confidences`` (K,), ``widths_m`` (K,) the
-  opening each pose was built with [m], twice its contact's distance from
-  the closing line's middle, ``inference_ms`` (); or ``error`` (a string).
+  (x the closing direction, from the contact towards the fingers' middle,
+  z the approach, origin ``gripper_depth`` = 0.1034 m behind the fingertip
+  line, on which the contact lies), ``confidences`` (K,), ``widths_m`` (K,)
+  the opening each pose was built with [m], twice its contact's distance
+  from the closing line's middle, ``contacts`` (K, 3) the contact points
+  [m] (points of the cloud), ``network_widths_m`` (K,) the widths the
+  forward pass returns (cut at 0), ``inference_ms`` (); or ``error`` (a
+  string).
 
 Everything the package prints goes to stderr, so that stdout carries frames
 only. ``--threads N`` sets torch's threads (one is several times faster
@@ -132,7 +138,8 @@ def load_model():
 
 
 def infer(model, points: np.ndarray, object_mask: np.ndarray, seed: int,
-          threshold: float) -> dict[str, np.ndarray]:
+          threshold: float, forward_width: float = FORWARD_GRIPPER_WIDTH_M
+          ) -> dict[str, np.ndarray]:
     """One forward pass (the package's ``inference``, with widths kept):
     mean-centred points, as the bundled scenes are; poses back in the
     points' frame. Repeatable for one seed."""
@@ -152,9 +159,9 @@ def infer(model, points: np.ndarray, object_mask: np.ndarray, seed: int,
     batch = torch.zeros(len(cloud), dtype=torch.long)
     with torch.no_grad():
         grasp_points = fps(cloud, batch, GRASP_POINTS / len(cloud))
-        contacts, poses, logits, _, _, _ = model(
+        contacts, poses, logits, relu_widths, _, _ = model(
             cloud[:, 3:], pcd_poses=cloud, batch=batch, idxs=grasp_points,
-            gripper_depth=GRIPPER_DEPTH_M, gripper_width=FORWARD_GRIPPER_WIDTH_M)
+            gripper_depth=GRIPPER_DEPTH_M, gripper_width=forward_width)
     confidences = torch.sigmoid(logits).reshape(-1).numpy()
     confidences = confidences * object_mask[grasp_points.numpy()]
     poses = poses.reshape(-1, 4, 4).numpy().astype(float)
@@ -170,7 +177,8 @@ def infer(model, points: np.ndarray, object_mask: np.ndarray, seed: int,
     poses = poses[good]
     poses[:, :3, 3] += mean
     return {"poses": poses, "confidences": confidences[good].astype(float),
-            "widths_m": widths[good],
+            "widths_m": widths[good], "contacts": contacts[good] + mean,
+            "network_widths_m": relu_widths.reshape(-1).numpy().astype(float)[good],
             "inference_ms": np.array((time.perf_counter() - start) * 1e3)}
 
 
@@ -221,7 +229,9 @@ def main() -> int:
             request = np.load(io.BytesIO(frame))
             reply = infer(model, np.asarray(request["points"], np.float32),
                           np.asarray(request["object_mask"], bool), int(request["seed"]),
-                          float(request["threshold"]))
+                          float(request["threshold"]),
+                          float(request["forward_width"]) if "forward_width" in request.files
+                          else FORWARD_GRIPPER_WIDTH_M)
         except Exception as error:  # the caller raises it, with its type
             reply = {"error": np.array(f"{type(error).__name__}: {error}")}
         write_frame(frames_out, reply)
