@@ -8,16 +8,28 @@ pipes and keeps alive across plans. ``make test`` never needs it.
 
 Each plan sends the scene's points around the object (world frame, z up)
 with the object's mask; the worker mean-centres them, seeds torch and
-returns the Panda grasps above the confidence threshold. Each becomes a
-pose of OUR tool frame: the Panda's contact lies on its fingertips'
-level, ``gripper_depth`` = 0.1034 m along its approach (z) from its origin,
-and it closes along its x, so ``X_PG`` puts G there with G's +y along the
-Panda's x and G's +z along its approach; the opening is the width the pose
-was built with (twice the contact's distance from the closing line's middle)
-plus our margin. A grasp is kept when its approach is within
-``max_tilt_rad`` of straight down (the arm grasps from above), it can back
-off along its approach far enough to clear the table, and our pads and palm
-hold no object point; best confidence first.
+returns the Panda grasps above the confidence threshold, each with its
+contact (a point of the cloud) and the width its pose was built with.
+Contact-GraspNet builds a grasp from its contact c, approach a (the Panda's
+z), closing direction b (its x, from the contact towards the other finger)
+and width w as the pose with origin c - 0.1034 a + w / 2 b: the contact on
+the Panda's fingertip line. Each becomes a pose of OUR tool frame
+(:func:`panda_to_tool_frame`): G's +y along b, +z along a, and the origin,
+our fingertips' middle, ``contact_depth_m`` beyond that line's middle
+along the approach, so the contact sits part-way up our 9 cm pads rather
+than at their tips. (With the contact at our fingertips, as first mapped,
+the pads closed over the objects' tops: the head camera sees mostly tops,
+and the network's contacts lie there; 78 of 110 Table 2 trials missed.)
+The network's width is no use here: on our views it sits at the forward
+pass's clamp (0 or the limit) whatever the object, so with
+``centre_on_points`` the pads are centred on the object's points between
+them at our full opening, and opened to their extent plus our margin (the
+course's ``adjust_X_G``, as the antipodal peer does); else the opening is
+the pose's width plus our margin. A grasp is kept when its approach is
+within ``max_tilt_rad`` of straight down (the arm grasps from above), it
+can back off along its approach far enough to clear the table with the
+contact still on the pads, and our pads and palm hold no object point;
+best confidence first.
 """
 
 from __future__ import annotations
@@ -46,10 +58,21 @@ from fgm_drake.systems.perception import intrinsics_from_camera_info
 
 # The Panda's fingertips (and its predicted contacts) along its approach [m].
 PANDA_GRIPPER_DEPTH_M = 0.1034
-# Our tool frame G in the Panda grasp frame P: G's x = -y_P, y = x_P, z = z_P.
-X_PG = RigidTransform(
-    RotationMatrix(np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])),
-    [0.0, 0.0, PANDA_GRIPPER_DEPTH_M])
+# Our tool frame G's axes in the Panda grasp frame P: G's x = -y_P, y = x_P, z = z_P.
+R_PG = RotationMatrix(np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]))
+# G at the Panda's fingertip line (the contact's level), as first mapped.
+X_PG = RigidTransform(R_PG, [0.0, 0.0, PANDA_GRIPPER_DEPTH_M])
+
+
+def panda_to_tool_frame(X_WP: RigidTransform, contact_depth_m: float) -> RigidTransform:
+    """Our tool frame G for a Panda grasp ``X_WP`` as Contact-GraspNet
+    builds it (origin ``PANDA_GRIPPER_DEPTH_M`` behind the middle of the
+    fingertip line, on which its contact lies; x the closing direction, from
+    the contact towards that middle; z the approach): G's y along the
+    Panda's x, its z along the approach, and its origin (our fingertips'
+    middle) ``contact_depth_m`` beyond that middle along the approach, so
+    that the contact sits that far up our pads."""
+    return X_WP @ RigidTransform(R_PG, [0.0, 0.0, PANDA_GRIPPER_DEPTH_M + contact_depth_m])
 WORKER_SCRIPT = Path(__file__).with_name("contact_graspnet_worker.py")
 # The environment ``make peers`` builds, beside the project's .venv.
 DEFAULT_PEERS_PYTHON = Path(__file__).resolve().parents[1] / ".venv-peers" / "bin" / "python"
@@ -95,7 +118,7 @@ class ContactGraspNetConfig:
     # The approach is at most this far from straight down [rad].
     max_tilt_rad: float = 0.7
     # A grasp whose fingers reach below the table may back off along its
-    # approach by at most this much [m] (the contact stays on our pads).
+    # approach by at most ``contact_depth_m`` plus this much [m].
     max_back_off_m: float = 0.015
     # torch threads in the worker: 1, as trials run one per core.
     torch_threads: int = 1
@@ -103,6 +126,18 @@ class ContactGraspNetConfig:
     timeout_s: float = 300.0
     # At most this many grasps are returned, best first.
     max_candidates: int = 10
+    # The network's contact is put this far up our pads from the fingertips
+    # [m] (0: our fingertips at the Panda's, on the contact's level, as
+    # first mapped). On the first trial of each Table 2 object, 2 cm took
+    # 4 of 11 where 0 took none (benchmarks/results/peers_table2.md).
+    contact_depth_m: float = 0.02
+    # The width limit the forward pass gets: it clamps the network's width
+    # (the full opening) to [-this, this / 2] [m].
+    forward_width_m: float = 0.08
+    # Centre the pads on the object's points between them, the opening
+    # their extent plus our margin (else the pose's width plus margin: on
+    # our views the network's width sits at the clamp, 0 or the limit).
+    centre_on_points: bool = True
 
 
 class ContactGraspNetWorker:
@@ -126,13 +161,14 @@ class ContactGraspNetWorker:
         self._read()  # the "ready" frame, after the model has loaded
 
     def infer(self, points_W: np.ndarray, object_mask: np.ndarray, seed: int,
-              threshold: float) -> dict[str, np.ndarray]:
+              threshold: float, forward_width: float | None = None) -> dict[str, np.ndarray]:
         """Panda grasps (K, 4, 4) in the points' frame, their confidences
         (K,), widths (K,) [m] and the worker's inference time [ms]."""
         buffer = io.BytesIO()
         np.savez(buffer, points=np.asarray(points_W, np.float32),
                  object_mask=np.asarray(object_mask, bool), seed=np.array(seed),
-                 threshold=np.array(threshold))
+                 threshold=np.array(threshold),
+                 **({} if forward_width is None else {"forward_width": np.array(forward_width)}))
         data = buffer.getvalue()
         try:
             self._process.stdin.write(struct.pack("<Q", len(data)) + data)
@@ -254,8 +290,9 @@ class ContactGraspNetPlanner:
             self._worker = ContactGraspNetWorker(config)
             start = time.perf_counter()  # loading the model is not planning
         p_W, on_object = scene_points_W(observation, config.scene_radius_m)
-        reply = self._worker.infer(p_W, on_object, observation.seed_or(config.seed),
-                                   config.threshold)
+        seed = observation.seed_or(config.seed)
+        reply = self._worker.infer(p_W, on_object, seed, config.threshold,
+                                   config.forward_width_m)
         X_CW = observation.X_WC.inverse()
         candidates = []
         for X_WP, confidence, width in zip(reply["poses"], reply["confidences"],
@@ -290,16 +327,29 @@ class ContactGraspNetPlanner:
         """Our tool-frame target and opening for one Panda grasp, or None
         when our gripper cannot take it from above."""
         config, gripper, boxes = self._config, self._gripper, self._boxes
-        X_WG = X_WP @ X_PG
+        X_WG = panda_to_tool_frame(X_WP, config.contact_depth_m)
         R_WG = X_WG.rotation()
         if -float(R_WG.col(2)[2]) < np.cos(config.max_tilt_rad):
             return None
-        opening = min(gripper.max_opening_m, width_m + gripper.opening_margin_m)
-        back_off = boxes.back_off_above(R_WG, X_WG.translation(), opening,
-                                        table_z_m + gripper.min_clearance_m)
-        if back_off > config.max_back_off_m:
+        p_WG = X_WG.translation()
+        if config.centre_on_points:
+            p_G = (object_W - p_WG) @ R_WG.matrix()
+            between = ((np.abs(p_G[:, 0]) <= boxes.pad_half_width_m)
+                       & (p_G[:, 2] >= boxes.pad_top_z_m) & (p_G[:, 2] <= 0.0)
+                       & (np.abs(p_G[:, 1]) <= gripper.max_opening_m / 2))
+            if not between.any():
+                return None
+            y_min, y_max = float(p_G[between, 1].min()), float(p_G[between, 1].max())
+            opening = min(gripper.max_opening_m, y_max - y_min + gripper.opening_margin_m)
+            if y_max - y_min >= opening:
+                return None
+            p_WG = p_WG + R_WG @ np.array([0.0, (y_min + y_max) / 2, 0.0])
+        else:
+            opening = min(gripper.max_opening_m, width_m + gripper.opening_margin_m)
+        back_off = boxes.back_off_above(R_WG, p_WG, opening, table_z_m + gripper.min_clearance_m)
+        if back_off > config.contact_depth_m + config.max_back_off_m:
             return None
-        X_WG = X_WG @ RigidTransform([0.0, 0.0, -back_off])
+        X_WG = RigidTransform(R_WG, p_WG) @ RigidTransform([0.0, 0.0, -back_off])
         p_G = (X_WG.inverse() @ object_W.T).T
         if boxes.hits(p_G, opening):
             return None

@@ -11,11 +11,15 @@ from pydrake.math import RigidTransform
 from fgm_drake.models.dimensions import TABLE_TOP_Z_M
 from fgm_drake.systems.antipodal import AntipodalConfig, AntipodalGraspPlanner
 from fgm_drake.systems.contact_graspnet import (
+    PANDA_GRIPPER_DEPTH_M,
     PEERS_PYTHON_VARIABLE,
     WORKER_SCRIPT,
     X_PG,
+    ContactGraspNetConfig,
     ContactGraspNetPlanner,
+    ContactGraspNetWorker,
     PeersEnvironmentMissing,
+    panda_to_tool_frame,
     peers_environment_missing,
     peers_python,
 )
@@ -149,6 +153,83 @@ def test_panda_grasp_frame_maps_to_our_tool_frame():
     assert np.linalg.det(R_PG) == pytest.approx(1.0)
 
 
+def _panda_grasp(contact_W, approach_W, closing_W, width_m) -> RigidTransform:
+    """A Panda grasp as Contact-GraspNet builds it (``build_6d_grasps``):
+    x the closing direction, z the approach, origin = contact
+    - 0.1034 approach + width / 2 closing."""
+    x = np.asarray(closing_W, float) / np.linalg.norm(closing_W)
+    z = np.asarray(approach_W, float) - (np.asarray(approach_W, float) @ x) * x
+    z /= np.linalg.norm(z)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2] = x, np.cross(z, x), z
+    T[:3, 3] = np.asarray(contact_W) - PANDA_GRIPPER_DEPTH_M * z + width_m / 2 * x
+    return RigidTransform(T)
+
+
+def test_a_known_panda_grasp_puts_its_contact_on_our_pad_part_way_up():
+    contact = np.array([0.6, 0.3, TABLE_TOP_Z_M + 0.03])
+    approach = np.array([0.3, 0.0, -1.0])  # 17 degrees from straight down
+    X_WP = _panda_grasp(contact, approach, [0.0, 1.0, 0.0], 0.05)
+    X_WG = panda_to_tool_frame(X_WP, 0.02)
+    R_WG = X_WG.rotation().matrix()
+    np.testing.assert_allclose(R_WG[:, 1], [0, 1, 0], atol=1e-12)  # we close along y
+    np.testing.assert_allclose(R_WG[:, 2], approach / np.linalg.norm(approach), atol=1e-12)
+    assert np.linalg.det(R_WG) == pytest.approx(1.0)
+    # The contact on our -y pad's line (the Panda's finger at -width/2 along
+    # its x), 2 cm up from the fingertips: the grasp's middle is 2.5 cm
+    # beyond it along the closing direction.
+    np.testing.assert_allclose(X_WG.inverse() @ contact, [0.0, -0.025, -0.02], atol=1e-12)
+    # With no depth, our fingertips at the Panda's, as X_PG has them.
+    np.testing.assert_allclose(panda_to_tool_frame(X_WP, 0.0).GetAsMatrix4(),
+                               (X_WP @ X_PG).GetAsMatrix4(), atol=1e-12)
+
+
+def _box_points(centre_xy, size, n=25):
+    """The visible points of a box on the table: its top and its +x side."""
+    sx, sy, sz = size
+    u, v = np.meshgrid(np.linspace(-0.5, 0.5, n), np.linspace(-0.5, 0.5, n))
+    top = np.column_stack([centre_xy[0] + sx * u.ravel(), centre_xy[1] + sy * v.ravel(),
+                           np.full(u.size, TABLE_TOP_Z_M + sz)])
+    side = np.column_stack([np.full(u.size, centre_xy[0] + sx / 2), centre_xy[1] + sy * u.ravel(),
+                            TABLE_TOP_Z_M + sz * (v.ravel() + 0.5)])
+    return np.concatenate([top, side])
+
+
+def test_a_top_edge_contact_becomes_a_grasp_across_the_box_below_its_top():
+    # A 4 cm wide, 3 cm tall box; the network's contact on its top edge
+    # (as on our views: the head camera sees the tops), closing across it,
+    # its width at the clamp (on our views the width head sits at its limits).
+    box = _box_points((0.6, 0.3), (0.10, 0.04, 0.03))
+    contact = np.array([0.6, 0.28, TABLE_TOP_Z_M + 0.03])
+    X_WP = _panda_grasp(contact, [0.0, 0.0, -1.0], [0.0, 1.0, 0.0], 0.08)
+    planner = ContactGraspNetPlanner(SCENARIO.gripper, ContactGraspNetConfig())
+    X_WG, opening = planner._our_grasp(X_WP, 0.08, box, TABLE_TOP_Z_M)
+    p_WG = X_WG.translation()
+    # Centred on the box's points between the pads, opened by the margin.
+    assert p_WG[1] == pytest.approx(0.3, abs=1e-9)
+    assert opening == pytest.approx(0.04 + SCENARIO.gripper.opening_margin_m)
+    # The fingertips below the top, the contact up the pads, clear of the table.
+    assert TABLE_TOP_Z_M + SCENARIO.gripper.min_clearance_m <= p_WG[2] < TABLE_TOP_Z_M + 0.02
+    assert _lowest_gripper_z_m(X_WG, opening) >= TABLE_TOP_Z_M + 0.0019
+    # The old mapping put our fingertips on the contact's level: on the top.
+    old = ContactGraspNetPlanner(SCENARIO.gripper, ContactGraspNetConfig(
+        contact_depth_m=0.0, centre_on_points=False))
+    X_WG_old, _ = old._our_grasp(X_WP, 0.04, box, TABLE_TOP_Z_M)
+    assert X_WG_old.translation()[2] == pytest.approx(TABLE_TOP_Z_M + 0.03)
+
+
+def test_a_grasp_wider_than_our_opening_or_from_below_is_refused():
+    planner = ContactGraspNetPlanner(SCENARIO.gripper, ContactGraspNetConfig())
+    wide = _box_points((0.6, 0.3), (0.15, 0.15, 0.03))
+    contact = np.array([0.6, 0.225, TABLE_TOP_Z_M + 0.03])
+    X_WP = _panda_grasp(contact, [0.0, 0.0, -1.0], [0.0, 1.0, 0.0], 0.08)
+    assert planner._our_grasp(X_WP, 0.08, wide, TABLE_TOP_Z_M) is None
+    box = _box_points((0.6, 0.3), (0.10, 0.04, 0.03))
+    sideways = _panda_grasp(np.array([0.6, 0.28, TABLE_TOP_Z_M + 0.03]), [1.0, 0.0, -0.2],
+                            [0.0, 1.0, 0.0], 0.04)
+    assert planner._our_grasp(sideways, 0.04, box, TABLE_TOP_Z_M) is None
+
+
 def test_contact_graspnet_without_its_environment_says_run_make_peers(glue, monkeypatch):
     _, observation = glue
     monkeypatch.setenv(PEERS_PYTHON_VARIABLE, str(ROOT / "no-such-venv" / "bin" / "python"))
@@ -173,15 +254,57 @@ def test_contact_graspnet_grasps_the_rendered_glue_repeatably(glue):
         X_WG = observation.X_WC @ grasp.X_CG
         assert _lowest_gripper_z_m(X_WG, grasp.opening_m) >= TABLE_TOP_Z_M + 0.0019
         assert 0.02 <= grasp.opening_m <= SCENARIO.gripper.max_opening_m
-    # The network puts its contact, a point of the object's cloud, on the
-    # line between the Panda's fingertips (its fixed gripper depth), where
-    # our fingertips now are: that line passes within the depth noise and
-    # quantisation (a few mm at 1 m) of the object's true surface. (Whether
-    # it crosses the object is the network's business: benchmarks/peers.py.)
+    # The network's contact (a point of the object's cloud, mostly on its
+    # top) sits part-way up our pads, and the pads are centred on the
+    # object's points: the line between them, 5 mm above the fingertips,
+    # crosses the glue's true geometry.
     best = grasps.best
     X_WG = observation.X_WC @ best.X_CG
     assert closing_line_depth_m(planned.station, planned.context, X_WG, best.opening_m,
-                                0.0) > -0.005
+                                0.005) > 0.0
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(peers_environment_missing() is not None,
+                    reason="Contact-GraspNet's environment .venv-peers is missing "
+                           "(`make peers`, ~5 GB)")
+def test_the_networks_grasps_follow_the_convention_our_mapping_assumes():
+    # A synthetic scene: a 6 x 4 x 3 cm box on a table, in a z-up frame off
+    # the origin (the worker mean-centres it and moves the poses back).
+    rng = np.random.default_rng(0)
+    table = np.column_stack([rng.uniform(0.3, 0.9, 4000), rng.uniform(0.0, 0.6, 4000),
+                             np.full(4000, TABLE_TOP_Z_M)])
+    box = _box_points((0.6, 0.3), (0.06, 0.04, 0.03), n=30)
+    points = np.concatenate([table, box])
+    on_box = np.arange(len(points)) >= len(table)
+    worker = ContactGraspNetWorker(ContactGraspNetConfig())
+    try:
+        reply = worker.infer(points, on_box, seed=0, threshold=0.0)
+    finally:
+        worker.close()
+    poses, contacts, widths = reply["poses"], reply["contacts"], reply["widths_m"]
+    assert len(poses) > 0
+    # Each contact is a point of the box's cloud (float32 sent).
+    nearest = np.min(np.linalg.norm(contacts[:, None] - box[None], axis=2), axis=1)
+    assert nearest.max() < 1e-5
+    for T, contact, width in zip(poses, contacts, widths, strict=True):
+        R = T[:3, :3]
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-5)
+        assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-5)
+        # The contact on the fingertip line (z the approach), half the width
+        # from its middle along the closing direction x: against x for a
+        # width >= 0, along it where the forward pass built the pose with
+        # a negative one (it clamps to [-limit, limit / 2]).
+        offset = T[:3, 3] + PANDA_GRIPPER_DEPTH_M * T[:3, 2] - contact
+        along = float(offset @ T[:3, 0])
+        np.testing.assert_allclose(offset, along * T[:3, 0], atol=1e-5)
+        assert abs(along) == pytest.approx(width / 2, abs=1e-5)
+        # Ours: the contact on a pad's line (y = -along), 2 cm up from our
+        # fingertips.
+        X_WG = panda_to_tool_frame(RigidTransform(T), 0.02)
+        np.testing.assert_allclose(X_WG.inverse() @ contact, [0.0, -along, -0.02], atol=1e-5)
+    # The widths it returns are cut at 0 and at half the forward limit.
+    assert np.all((reply["network_widths_m"] >= 0) & (reply["network_widths_m"] <= 0.04 + 1e-6))
 
 
 _POINT_OPS_CHECK = """
