@@ -90,6 +90,41 @@ def failures(records: list[dict], examples: int = 3) -> list[str]:
     return lines
 
 
+def _axial_spread_deg(angles_deg: list[float]) -> float:
+    """The circular spread [deg] of line directions (angles mod 180): 0 when
+    all alike, about 52 for directions drawn uniformly."""
+    import numpy as np
+
+    doubled = np.radians(np.asarray(angles_deg, float)) * 2
+    length = float(np.hypot(np.mean(np.cos(doubled)), np.mean(np.sin(doubled))))
+    return float(np.degrees(np.sqrt(-2 * np.log(max(length, 1e-12))))) / 2
+
+
+def closing_yaw(records: list[dict]) -> tuple[list[str], list[list[object]]]:
+    """Per planner: whether its closing direction turns with the object.
+    The yaw of the line between the pads (G's y, mod 180) of every played
+    grasp: its spread over all trials (the objects lie at any yaw), and the
+    median over objects of the spread of that yaw less the object's."""
+    import numpy as np
+    from pydrake.math import RollPitchYaw, RotationMatrix
+
+    rows = []
+    for planner in dict.fromkeys(r["planner"] for r in records):
+        yaws, relative = [], defaultdict(list)
+        for record in records:
+            if record["planner"] != planner or "X_WG" not in record:
+                continue
+            y_W = RotationMatrix(RollPitchYaw(np.radians(record["X_WG"]["rpy_deg"]))).col(1)
+            yaw = float(np.degrees(np.arctan2(y_W[1], y_W[0]))) % 180
+            yaws.append(yaw)
+            relative[record["object"]].append((yaw - record["object_pose"]["rpy_deg"][2]) % 180)
+        per_object = [_axial_spread_deg(v) for v in relative.values() if len(v) >= 3]
+        rows.append([planner, len(yaws), f"{_axial_spread_deg(yaws):.1f}" if yaws else "-",
+                     f"{np.median(per_object):.1f}" if per_object else "-"])
+    return (["planner", "grasps played", "closing yaw spread, all trials (deg)",
+             "spread of closing yaw less object yaw, median per object (deg)"], rows)
+
+
 def closing_lines(records: list[dict], scenario_file: Path, name: str, planner: str,
                   count: int, heights_m: tuple[float, ...] = (0.002, 0.005, 0.010)) -> list[str]:
     """For the first ``count`` ``missed`` trials of ``planner``: the trial
@@ -156,6 +191,12 @@ def main() -> None:
         text += "\n## Success per object\n\n" + markdown_table(*summarise(records)) + "\n"
     text += f"\n## Against {OURS}, trial by trial\n\n" + "\n".join(head_to_head(records)) + "\n"
     text += "\n## Failures and their reasons\n\n" + "\n".join(failures(records)) + "\n"
+    text += ("\n## Does the closing direction turn with the object?\n\n"
+             "The yaw of the line between the pads (mod 180 deg) of each played grasp; "
+             "uniformly spread directions give about 52 deg. A planner that reads the "
+             "object's shape spreads widely over all trials (the objects lie at any yaw) "
+             "and little against each object's own yaw.\n\n"
+             + markdown_table(*closing_yaw(records)) + "\n")
     if args.closing_lines:
         planner, count = args.closing_lines[0], int(args.closing_lines[1])
         text += (f"\n## Where {planner}'s missed grasps closed\n\n"
