@@ -27,9 +27,9 @@ them at our full opening, and opened to their extent plus our margin (the
 course's ``adjust_X_G``, as the antipodal peer does); else the opening is
 the pose's width plus our margin. A grasp is kept when its approach is
 within ``max_tilt_rad`` of straight down (the arm grasps from above), it
-can back off along its approach far enough to clear the table with the
-contact still on the pads, and our pads and palm hold no object point;
-best confidence first.
+clears the table after backing off along its approach by at most
+``contact_depth_m + max_back_off_m``, and our pads and palm hold no object
+point; best confidence first.
 """
 
 from __future__ import annotations
@@ -73,6 +73,8 @@ def panda_to_tool_frame(X_WP: RigidTransform, contact_depth_m: float) -> RigidTr
     middle) ``contact_depth_m`` beyond that middle along the approach, so
     that the contact sits that far up our pads."""
     return X_WP @ RigidTransform(R_PG, [0.0, 0.0, PANDA_GRIPPER_DEPTH_M + contact_depth_m])
+
+
 WORKER_SCRIPT = Path(__file__).with_name("contact_graspnet_worker.py")
 # The environment ``make peers`` builds, beside the project's .venv.
 DEFAULT_PEERS_PYTHON = Path(__file__).resolve().parents[1] / ".venv-peers" / "bin" / "python"
@@ -129,7 +131,7 @@ class ContactGraspNetConfig:
     # The network's contact is put this far up our pads from the fingertips
     # [m] (0: our fingertips at the Panda's, on the contact's level, as
     # first mapped). On the first trial of each Table 2 object, 2 cm took
-    # 4 of 11 where 0 took none (benchmarks/results/peers_table2.md).
+    # 4 of 11 where 0 took none (README, Peers).
     contact_depth_m: float = 0.02
     # The width limit the forward pass gets: it clamps the network's width
     # (the full opening) to [-this, this / 2] [m].
