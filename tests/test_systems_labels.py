@@ -14,6 +14,9 @@ from fgm_drake.segmentation import object_ious
 from fgm_drake.synthetic import Placement, render_objects
 from fgm_drake.systems.perception import FuzzyGmmGraspPlanner, RgbdSegmenter
 
+# The scene's objects' true labels.
+MOUSE, GLUE, RING = 1, 2, 3
+
 
 @pytest.fixture(scope="module")
 def scene():
@@ -86,16 +89,23 @@ def test_planner_plans_on_each_label_and_on_the_mask_by_default(scene):
         planner.set_label(planner_context, label)
         assert planner.label(planner_context) == label
         plan = diagram.GetOutputPort("grasp_plan").Eval(context)
-        assert plan.found, plan.reason
         # The same plan as the core's on that object's mask, the others
         # its obstacles ...
         expected = plan_grasp(labels == label, scene.depth, scene.intrinsics,
                               obstacles=(labels != 0) & (labels != label))
+        assert plan.to_dict()["candidates"] == expected.to_dict()["candidates"]
+        truth = np.bincount(scene.true_labels[labels == label]).argmax()
+        if truth == GLUE:
+            # The glue lies against the mouse: across it, one finger would
+            # land on the mouse (the support fitted around both, not on the
+            # mouse, which tilted it 20 deg and hid that).
+            assert not plan.found and "finger lands" in plan.reason
+            continue
+        assert plan.found, plan.reason
         np.testing.assert_allclose(plan.grasp.X_CG, expected.grasp.X_CG)
         # ... and its centre is nearer that object than any other (on a
         # ring's band or over its hole).
         u, v = np.rint(plan.grasp.candidate.rectangle.center_px).astype(int)
-        truth = np.bincount(scene.true_labels[labels == label]).argmax()
         assert nearest_true_label[v, u] == truth
 
     planner.set_label(planner_context, 9)  # not in the image
@@ -104,19 +114,19 @@ def test_planner_plans_on_each_label_and_on_the_mask_by_default(scene):
 
 
 def test_planner_on_a_label_needs_no_mask_but_the_labels(scene):
-    planner = FuzzyGmmGraspPlanner(label=2)
+    planner = FuzzyGmmGraspPlanner(label=RING)
     context = planner.CreateDefaultContext()
     k = scene.intrinsics
     planner.GetInputPort("depth_image").FixValue(context, depth_image(scene.depth))
     planner.GetInputPort("camera_info").FixValue(
         context, AbstractValue.Make(CameraInfo(k.width, k.height, k.fx, k.fy, k.cx, k.cy)))
-    with pytest.raises(RuntimeError, match="'labels' has no value.*label 2"):
+    with pytest.raises(RuntimeError, match="'labels' has no value.*label 3"):
         planner.GetOutputPort("grasp_plan").Eval(context)
     planner.GetInputPort("labels").FixValue(
         context, AbstractValue.Make(scene.true_labels.astype(np.int32)))
     plan = planner.GetOutputPort("grasp_plan").Eval(context)
-    expected = plan_grasp(scene.true_labels == 2, scene.depth, k,
-                          obstacles=(scene.true_labels != 0) & (scene.true_labels != 2))
+    expected = plan_grasp(scene.true_labels == RING, scene.depth, k,
+                          obstacles=(scene.true_labels != 0) & (scene.true_labels != RING))
     assert plan.found
     np.testing.assert_allclose(plan.grasp.X_CG, expected.grasp.X_CG)
     with pytest.raises(ValueError, match="label must be an integer >= 0"):
