@@ -119,12 +119,13 @@ def rectangles_from_gaussians(
     return rectangles
 
 
-def axis_ratio(covariance: np.ndarray) -> float:
-    """sqrt(lambda_2 / lambda_1) of a (2, 2) covariance: 1 for a round
-    Gaussian, whose minor axis is only noise, towards 0 for a long one."""
-    eigenvalues = np.linalg.eigvalsh(covariance)
-    major = float(eigenvalues[1])
-    return math.sqrt(max(float(eigenvalues[0]), 0.0) / major) if major > 0 else 1.0
+def axis_ratios(covariances: np.ndarray) -> np.ndarray:
+    """sqrt(lambda_2 / lambda_1) (K,) of K covariances (K, 2, 2), with one
+    eigenvalue call: 1 for a round Gaussian, whose minor axis is only
+    noise, towards 0 for a long one."""
+    eigenvalues = np.linalg.eigvalsh(covariances)
+    minor, major = np.maximum(eigenvalues[:, 0], 0.0), eigenvalues[:, 1]
+    return np.sqrt(np.divide(minor, major, out=np.ones_like(major), where=major > 0))
 
 
 def turned_rectangles(

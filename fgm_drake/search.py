@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,7 +43,7 @@ from fgm_drake.quality import batch_quality
 from fgm_drake.rectangle import (
     GraspRectangle,
     RectangleBatch,
-    axis_ratio,
+    axis_ratios,
     rectangles_from_gaussians,
     turned_rectangles,
 )
@@ -198,11 +199,10 @@ def _judge(
     scene: ObjectScene,
     config: PlannerConfig,
     rngs: list[np.random.Generator | tuple[int, ...]],
-    first_component: int = 0,
-    components: list[int] | None = None,
+    components: Sequence[int],
 ) -> list[Candidate]:
     """Every rule of Eq. 25 on rectangles ``rects`` (component
-    ``components[i]``, else ``first_component + i``, of K = ``k``)
+    ``components[i]`` of K = ``k``)
     at once: the widths, one finger test for those narrow enough, one S(R)
     for those whose fingers are clear (pairs drawn from ``rngs[i]``, a
     generator or the seed of a fresh one)."""
@@ -210,8 +210,7 @@ def _judge(
     top, fingertips = scene.heights(batch)
     width_m = scene.widths_m(batch, top)
     max_opening = scene.gripper.max_opening_m
-    is_narrow = width_m <= max_opening
-    narrow = np.flatnonzero(is_narrow)
+    narrow = np.flatnonzero(width_m <= max_opening)
     overlap = np.zeros(len(rects), dtype=np.int64)
     strip_area = np.zeros(len(rects), dtype=np.int64)
     # The opening each narrow rectangle would command as the grasp, found by
@@ -264,8 +263,7 @@ def _judge(
                 if q > config.quality_threshold
                 else f"quality S(R) = {q:.3f} <= {config.quality_threshold:.2f}"
             )
-        component = components[i] if components is not None else first_component + i
-        candidate = Candidate(k, component, rect, float(width_m[i]), q,
+        candidate = Candidate(k, components[i], rect, float(width_m[i]), q,
                               int(overlap[i]), float(top[i]), float(fingertips[i]), rejected)
         if rejected is None and rect is given[i] and not np.isnan(openings[i]):
             scene.remember_free_opening(candidate, config, float(openings[i]))
@@ -344,7 +342,7 @@ def _search_exhaustive(scene: ObjectScene, config: PlannerConfig,
     for first in range(0, len(rectangles), _EXHAUSTIVE_BATCH):
         chunk = rectangles[first:first + _EXHAUSTIVE_BATCH]
         rngs = [np.random.default_rng([config.seed, 0, first + i]) for i in range(len(chunk))]
-        judged += _judge(0, chunk, scene, config, rngs, first_component=first)
+        judged += _judge(0, chunk, scene, config, rngs, range(first, first + len(chunk)))
     clock.score_s = time.perf_counter() - clock.prepared
     feasible = [c for c in judged if c.feasible]
     best = _best(feasible)
@@ -373,11 +371,13 @@ def _mixture_rectangles(fit: MixtureFit, config: PlannerConfig
     rects: list[GraspRectangle] = []
     components: list[int] = []
     seeds: list[tuple[int, ...]] = []
+    round_ = (axis_ratios(fit.covariances) >= config.round_axis_ratio if config.round_turns > 1
+              else np.zeros(fit.k, dtype=bool))
     for i, rect in enumerate(paper):
         rects.append(rect)
         components.append(i)
         seeds.append((config.seed, fit.k, i))
-        if config.round_turns > 1 and axis_ratio(fit.covariances[i]) >= config.round_axis_ratio:
+        if round_[i]:
             turned = turned_rectangles(rect, fit.covariances[i], config.round_turns,
                                        config.width_scale, config.height_ratio)
             rects.extend(turned)
@@ -406,7 +406,7 @@ def _search_mixture(scene: ObjectScene, config: PlannerConfig,
         tock = time.perf_counter()
         clock.fit_s += tock - tick
         rects, components, rngs = _mixture_rectangles(fit, config)
-        judged = _judge(k, rects, scene, config, rngs, components=components)
+        judged = _judge(k, rects, scene, config, rngs, components)
         candidates.extend(judged)
         clock.score_s += time.perf_counter() - tock
         if first_feasible_k is None and _best(judged) is not None:

@@ -373,13 +373,13 @@ def test_centroid_offset_is_the_closing_lines_distance_from_the_centroid():
 
 
 def test_turned_rectangles_are_as_wide_as_eq21_along_their_own_axes():
-    from fgm_drake.rectangle import axis_ratio, rectangle_from_gaussian, turned_rectangles
+    from fgm_drake.rectangle import axis_ratios, rectangle_from_gaussian, turned_rectangles
 
     sigma_minor, sigma_major = 10.0, 12.0
     covariance = np.diag([sigma_major ** 2, sigma_minor ** 2])
     rect = rectangle_from_gaussian(np.array([300.0, 200.0]), covariance)
-    assert axis_ratio(covariance) == pytest.approx(sigma_minor / sigma_major)
-    assert axis_ratio(np.diag([4.0, 0.0])) == 0.0
+    np.testing.assert_allclose(axis_ratios(np.stack([covariance, np.diag([4.0, 0.0])])),
+                               [sigma_minor / sigma_major, 0.0])
     turned = turned_rectangles(rect, covariance, 4)
     assert len(turned) == 3
     assert [t.center_px for t in turned] == [rect.center_px] * 3
