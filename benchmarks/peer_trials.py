@@ -30,6 +30,11 @@ from fgm_drake.systems.results import RESULTS_NAME, load_results
 OURS = "fgm"
 
 
+def _ratio(ratio: float) -> str:
+    """A time ratio as ``712x``, or ``0.46x`` under 10 (so faster is not "0x")."""
+    return f"{ratio:.0f}x" if ratio >= 10 else f"{ratio:.2g}x"
+
+
 def planner_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
     """One row per planner: success %, trials, the outcome counts, the
     median planning time [ms] and how many times ours that is."""
@@ -43,7 +48,7 @@ def planner_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
         ms = timings[planner]
         rows.append([planner, f"{100.0 * success / total:.1f}", total, *counts,
                      f"{ms:.1f}" if ms != "-" else "-",
-                     f"{ms / ours_ms:.0f}x" if ms != "-" and ours_ms not in (None, "-") else "-"])
+                     _ratio(ms / ours_ms) if ms != "-" and ours_ms not in (None, "-") else "-"])
     return (["planner", "success %", "trials", *outcome_columns[1:], "planning ms (median)",
              f"planning time / {OURS}'s"], rows)
 
