@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from fgm_drake import kernels
 from fgm_drake.camera import CameraIntrinsics
 from fgm_drake.geometry import SupportPlane
 from fgm_drake.rectangle import GraspRectangle, RectangleBatch
@@ -330,36 +331,18 @@ def batch_pair_scores(
     n_steps = np.ceil(length.max(axis=1) / _STEP_PX).astype(np.int64)
     n_steps += 1
     np.maximum(n_steps, 2, out=n_steps)
-    longest = int(n_steps.max())
-    # np.linspace(0, 1, n) per rectangle: j * (1 / (n - 1)), the last exactly 1.
-    step_index = np.arange(longest, dtype=float)
-    fraction = step_index * (1.0 / (n_steps - 1.0))[:, None]
-    fraction.reshape(-1)[np.arange(0, n_rects * longest, longest) + (n_steps - 1)] = 1.0
     flat = n_rects * n_pairs
-    # Sample pixels (R N, steps) along every line: start + fraction * delta.
-    fraction = fraction[:, None, :]
-    u = fraction * delta[..., 0, None]
-    u += start[..., 0, None]
-    u = u.reshape(flat, longest)
-    v = fraction * delta[..., 1, None]
-    v += start[..., 1, None]
-    v = v.reshape(flat, longest)
-    index = window.padded_index(u, v)
-    on_object = window.padded_mask[index]
-    if longest > n_steps.min():
-        on_object.reshape(n_rects, n_pairs, longest)[...] &= (
-            np.arange(longest) < n_steps[:, None])[:, None, :]
-    hit = on_object.any(axis=1)
-    first = np.argmax(on_object, axis=1)
-    last = longest - 1 - np.argmax(on_object[:, ::-1], axis=1)
-    # Contacts c1 (rows :flat) and c2 (rows flat:) [px], and their pixels,
-    # through flat indices (numpy's fast one-index path).
-    row_start = np.arange(0, flat * longest, longest)
-    ends = np.concatenate([row_start + first, row_start + last])
-    contacts = np.empty((2 * flat, 2))
-    contacts[:, 0] = u.reshape(-1)[ends]
-    contacts[:, 1] = v.reshape(-1)[ends]
-    normals, defined = window.normals_at(index.reshape(-1)[ends])
+    compiled = kernels.compiled()
+    if compiled is not None:
+        # The same samples walked in a loop, from each end until the object.
+        height, width = window.mask.shape
+        contacts, ends_index, hit = compiled.walk_contacts(
+            np.ascontiguousarray(start.reshape(flat, 2)),
+            np.ascontiguousarray(delta.reshape(flat, 2)), n_steps, n_pairs,
+            window.padded_mask, window.origin_px[0], window.origin_px[1], height, width)
+    else:
+        contacts, ends_index, hit = _walk_contacts(start, delta, n_steps, window)
+    normals, defined = window.normals_at(ends_index)
     defined &= np.concatenate([hit, hit])
     # 3-D contacts, and normals as the difference of mapped points one pixel
     # apart, all in the grasp plane; one intersection for all four kinds.
@@ -390,6 +373,48 @@ def batch_pair_scores(
     contacts = np.stack([contacts[:flat], contacts[flat:]], axis=1)
     contacts[~hit] = np.nan
     return scores, contacts.reshape(n_rects, n_pairs, 2, 2), missed
+
+
+def _walk_contacts(start: np.ndarray, delta: np.ndarray, n_steps: np.ndarray,
+                   window: MaskWindow) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The contact search of :func:`batch_pair_scores` in numpy (the twin of
+    ``_compiled.walk_contacts``): the lines ``start + fraction * delta``
+    (R, N, 2) [px], rectangle ``r`` sampled at ``n_steps[r]`` fractions
+    ``j / (n - 1)`` (the last exactly 1), all samples at once. Returns the
+    first and last sample on the object of every line (2 R N, 2) [px]
+    (rows :R N the first), their :meth:`MaskWindow.padded_index` (2 R N,)
+    and whether each line met the object (R N,)."""
+    n_rects, n_pairs = start.shape[:2]
+    longest = int(n_steps.max())
+    # np.linspace(0, 1, n) per rectangle: j * (1 / (n - 1)), the last exactly 1.
+    step_index = np.arange(longest, dtype=float)
+    fraction = step_index * (1.0 / (n_steps - 1.0))[:, None]
+    fraction.reshape(-1)[np.arange(0, n_rects * longest, longest) + (n_steps - 1)] = 1.0
+    flat = n_rects * n_pairs
+    # Sample pixels (R N, steps) along every line: start + fraction * delta.
+    fraction = fraction[:, None, :]
+    u = fraction * delta[..., 0, None]
+    u += start[..., 0, None]
+    u = u.reshape(flat, longest)
+    v = fraction * delta[..., 1, None]
+    v += start[..., 1, None]
+    v = v.reshape(flat, longest)
+    index = window.padded_index(u, v)
+    on_object = window.padded_mask[index]
+    if longest > n_steps.min():
+        on_object.reshape(n_rects, n_pairs, longest)[...] &= (
+            np.arange(longest) < n_steps[:, None])[:, None, :]
+    hit = on_object.any(axis=1)
+    first = np.argmax(on_object, axis=1)
+    last = longest - 1 - np.argmax(on_object[:, ::-1], axis=1)
+    # Contacts c1 (rows :flat) and c2 (rows flat:) [px], and their pixels,
+    # through flat indices (numpy's fast one-index path).
+    row_start = np.arange(0, flat * longest, longest)
+    ends = np.concatenate([row_start + first, row_start + last])
+    contacts = np.empty((2 * flat, 2))
+    contacts[:, 0] = u.reshape(-1)[ends]
+    contacts[:, 1] = v.reshape(-1)[ends]
+    return contacts, index.reshape(-1)[ends], hit
 
 
 def finger_strips_px(rect: GraspRectangle, finger_thickness_px: float) -> np.ndarray:
@@ -452,6 +477,62 @@ def batch_finger_strips(rects: RectangleBatch, finger_thickness_px: np.ndarray
     return rects.to_image(s, t), 2.0 * thickness * rects.heights_px
 
 
+def _quad_ranges(xs: np.ndarray, corners: np.ndarray,
+                 by_y: tuple[np.ndarray, np.ndarray]
+                 | Callable[[], tuple[np.ndarray, np.ndarray]] | None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                            np.ndarray | None, np.ndarray | None]:
+    """Where :func:`count_points_in_quads` looks for each quadrilateral's
+    points: the corners' lows and highs (Q, 2), and the first position and
+    count (Q,) of its x-range in the x order, or, where ``use_y`` (Q,)
+    (None: nowhere), of its y-range in the order ``y_order`` (M,) that
+    sorts the points by y (None unless some quadrilateral uses it)."""
+    low, high = corners.min(axis=1), corners.max(axis=1)
+    first = np.searchsorted(xs, low[:, 0], side="left")
+    counts = np.searchsorted(xs, high[:, 0], side="right")
+    counts -= first
+    use_y = y_order = None
+    if callable(by_y):
+        by_y = by_y() if counts.sum() > _FEW_CANDIDATES else None
+    if by_y is not None:
+        y_order, y_sorted = by_y
+        first_y = np.searchsorted(y_sorted, low[:, 1], side="left")
+        counts_y = np.searchsorted(y_sorted, high[:, 1], side="right")
+        counts_y -= first_y
+        use_y = counts_y < counts
+        if use_y.any():
+            first = np.where(use_y, first_y, first)
+            counts = np.where(use_y, counts_y, counts)
+        else:
+            use_y = y_order = None
+    return low, high, first, counts, use_y, y_order
+
+
+def count_points_above_in_quads(points: np.ndarray, corners: np.ndarray,
+                                heights: np.ndarray, floor: np.ndarray,
+                                xs: np.ndarray | None = None,
+                                by_y: tuple[np.ndarray, np.ndarray]
+                                | Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
+                                ) -> np.ndarray:
+    """:func:`count_points_in_quads` counting point ``m`` for quadrilateral
+    ``q`` only where ``heights[m] > floor[q]`` (heights (M,), floor (Q,),
+    the same unit) -> (Q,); on the numba path one compiled loop
+    (``_compiled.count_above_in_quads``)."""
+    compiled = kernels.compiled()
+    if compiled is None:
+        def above(quad: np.ndarray, point: np.ndarray) -> np.ndarray:
+            return heights[point] > floor[quad]
+
+        return count_points_in_quads(points, corners, above, xs, by_y)
+    xs = np.ascontiguousarray(points[:, 0]) if xs is None else xs
+    _, _, first, counts, use_y, y_order = _quad_ranges(xs, corners, by_y)
+    if use_y is None:
+        use_y, y_order = np.zeros(corners.shape[0], bool), np.zeros(1, np.int64)
+    return compiled.count_above_in_quads(
+        np.ascontiguousarray(points), heights, np.ascontiguousarray(corners),
+        np.ascontiguousarray(floor, dtype=float), first, counts, use_y, y_order)
+
+
 def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
                           eligible: Callable[[np.ndarray, np.ndarray], np.ndarray],
                           xs: np.ndarray | None = None,
@@ -472,24 +553,7 @@ def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
     (that of :func:`points_in_convex_polygon`) to the few points near it.
     """
     xs = np.ascontiguousarray(points[:, 0]) if xs is None else xs
-    low, high = corners.min(axis=1), corners.max(axis=1)
-    first = np.searchsorted(xs, low[:, 0], side="left")
-    counts = np.searchsorted(xs, high[:, 0], side="right")
-    counts -= first
-    use_y = None
-    if callable(by_y):
-        by_y = by_y() if counts.sum() > _FEW_CANDIDATES else None
-    if by_y is not None:
-        y_order, y_sorted = by_y
-        first_y = np.searchsorted(y_sorted, low[:, 1], side="left")
-        counts_y = np.searchsorted(y_sorted, high[:, 1], side="right")
-        counts_y -= first_y
-        use_y = counts_y < counts
-        if use_y.any():
-            first = np.where(use_y, first_y, first)
-            counts = np.where(use_y, counts_y, counts)
-        else:
-            use_y = None
+    low, high, first, counts, use_y, y_order = _quad_ranges(xs, corners, by_y)
     quad = np.repeat(np.arange(corners.shape[0]), counts)
     # Positions first[q], first[q] + 1, ... of every quadrilateral q, in the
     # order of its range's axis; as indices of the points.

@@ -29,7 +29,7 @@ from fgm_drake.grasp_plan import Candidate, Grasp
 from fgm_drake.quality import (
     MaskWindow,
     batch_finger_strips,
-    count_points_in_quads,
+    count_points_above_in_quads,
     finger_overlap_px,
 )
 from fgm_drake.rectangle import GraspRectangle, RectangleBatch
@@ -368,14 +368,11 @@ class ObjectScene:
         area = np.rint(strip_area).astype(np.int64)
         corners = self.plane.intersect(strips.reshape(-1, 2), np.repeat(top_m, 8),
                                        self.intrinsics) @ self.plane_basis
-        floor = fingertips_m - _FINGER_HEIGHT_MARGIN_M
-        heights = self._heights_by_x
-
-        def above_fingertips(strip: np.ndarray, point: np.ndarray) -> np.ndarray:
-            return heights[point] > floor[strip // 2]
-
-        hits = count_points_in_quads(self._in_plane_by_x, corners.reshape(-1, 4, 2),
-                                     above_fingertips, self._x_sorted, self._points_by_y)
+        # Both strips of a rectangle count the points above its fingertips.
+        floor = np.repeat(fingertips_m - _FINGER_HEIGHT_MARGIN_M, 2)
+        hits = count_points_above_in_quads(self._in_plane_by_x, corners.reshape(-1, 4, 2),
+                                           self._heights_by_x, floor, self._x_sorted,
+                                           self._points_by_y)
         hits = hits.reshape(-1, 2).sum(axis=1)
         return np.rint(hits * self.pixels_per_point).astype(np.int64), area
 
