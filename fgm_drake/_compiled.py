@@ -137,3 +137,251 @@ def count_above_in_quads(points: np.ndarray, heights: np.ndarray,
                 total += 1
         out[q] = total
     return out
+
+
+_LOG_2PI = np.log(2.0 * np.pi)
+# numpy's pairwise summation: blocks of this many values are summed with 8
+# accumulators.
+_PAIRWISE_BLOCK = 128
+
+
+@numba.njit(cache=True, nogil=True)
+def _block_sum(values: np.ndarray, first: int, count: int) -> float:
+    """numpy's pairwise summation of ``values[first:first + count]`` for
+    ``count <= _PAIRWISE_BLOCK``: eight accumulators, combined pairwise."""
+    if count < 8:
+        total = -0.0
+        for i in range(first, first + count):
+            total += values[i]
+        return total
+    r = np.empty(8)
+    for j in range(8):
+        r[j] = values[first + j]
+    i = 8
+    while i < count - count % 8:
+        for j in range(8):
+            r[j] += values[first + i + j]
+        i += 8
+    total = (r[0] + r[1]) + (r[2] + r[3]) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < count:
+        total += values[first + i]
+        i += 1
+    return total
+
+
+@numba.njit(cache=True, nogil=True)
+def pairwise_sum(values: np.ndarray, first: int, count: int) -> float:
+    """``np.add.reduce`` of the contiguous ``values[first:first + count]``
+    (float64), summed as numpy's pairwise summation does (the same number):
+    blocks of at most ``_PAIRWISE_BLOCK`` values, halves (cut at a
+    multiple of 8) added up the tree. The tree is walked with a stack, as
+    numba's cache cannot reload a recursive function."""
+    if count <= _PAIRWISE_BLOCK:
+        return _block_sum(values, first, count)
+    firsts = np.empty(64, np.int64)
+    counts = np.empty(64, np.int64)
+    left_done = np.zeros(64, np.bool_)
+    lefts = np.empty(64)
+    depth = 0
+    firsts[0], counts[0] = first, count
+    result = 0.0
+    have_result = False
+    while True:
+        if not have_result:
+            f, c = firsts[depth], counts[depth]
+            if c <= _PAIRWISE_BLOCK:
+                result = _block_sum(values, f, c)
+                have_result = True
+                depth -= 1
+            else:
+                half = c // 2
+                half -= half % 8
+                left_done[depth] = False
+                depth += 1
+                firsts[depth], counts[depth] = f, half
+            continue
+        # Hand the result of a finished half to its parent frame.
+        if depth < 0:
+            return result
+        if not left_done[depth]:
+            lefts[depth] = result
+            left_done[depth] = True
+            f, c = firsts[depth], counts[depth]
+            half = c // 2
+            half -= half % 8
+            depth += 1
+            firsts[depth], counts[depth] = f + half, c - half
+            have_result = False
+        else:
+            result = lefts[depth] + result
+            depth -= 1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _exp(x: float) -> float:
+    """``np.exp``, with exp(0) = 1 without the call."""
+    return 1.0 if x == 0.0 else np.exp(x)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _log(x: float) -> float:
+    """``np.log``, with log(1) = 0 without the call."""
+    return 0.0 if x == 1.0 else np.log(x)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _weighted_log_prob(x: float, y: float, maps: np.ndarray, constants: np.ndarray,
+                       i: int) -> float:
+    """``mixture._e_step``'s weighted log-probability of point (x, y) under
+    component ``i``: ``constants[i] - |L_i^-1 (p - mu_i)|^2 / 2``."""
+    y1 = maps[i, 0] * x + maps[i, 1] * y + maps[i, 2]
+    y2 = maps[i, 3] * x + maps[i, 4] * y + maps[i, 5]
+    return (y1 * y1 + y2 * y2) * -0.5 + constants[i]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _e_step(x: float, y: float, maps: np.ndarray, constants: np.ndarray, fuzzy: bool,
+            scale: float, fuzziness: float, point_weights: np.ndarray) -> float:
+    """``mixture._e_step`` of one point (x, y): its log-likelihood, with its
+    M-step weights (K,) written to ``point_weights``."""
+    k = constants.shape[0]
+    top = -np.inf
+    for i in range(k):
+        value = _weighted_log_prob(x, y, maps, constants, i)
+        point_weights[i] = value
+        # np.maximum: NaN wins.
+        if i == 0 or value > top or value != value:
+            top = value if top == top else top
+    total = 0.0
+    for i in range(k):
+        point_weights[i] -= top
+        total += _exp(point_weights[i])
+    log_likelihood = _log(total) + top
+    if fuzzy:
+        fuzzy_total = 0.0
+        for i in range(k):
+            point_weights[i] *= scale
+            fuzzy_total += _exp(point_weights[i])
+        log_total = _log(fuzzy_total)
+        for i in range(k):
+            point_weights[i] = _exp((point_weights[i] - log_total) * fuzziness)
+    else:
+        for i in range(k):
+            point_weights[i] = _exp(point_weights[i]) / total
+    return log_likelihood
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _e_step_two(x: float, y: float, maps: np.ndarray, constants: np.ndarray, fuzzy: bool,
+                scale: float, fuzziness: float, point_weights: np.ndarray) -> float:
+    """``mixture._e_step_two``'s K = 2 shortcut for one point: one entry is
+    the maximum, 0 after the shift; only the other needs its exponential."""
+    first = _weighted_log_prob(x, y, maps, constants, 0)
+    second = _weighted_log_prob(x, y, maps, constants, 1)
+    top = second if (second > first or second != second) else first
+    first -= top
+    second -= top
+    other = min(first, second) if first == first and second == second else first + second
+    exp_other = _exp(other)
+    total = exp_other + 1.0
+    log_likelihood = _log(total) + top
+    if fuzzy:
+        first *= scale
+        second *= scale
+        log_total = _log(_exp(other * scale) + 1.0)
+        point_weights[0] = _exp((first - log_total) * fuzziness)
+        point_weights[1] = _exp((second - log_total) * fuzziness)
+    else:
+        point_weights[0] = (1.0 if first == 0.0 else exp_other) / total
+        point_weights[1] = (1.0 if second == 0.0 else exp_other) / total
+    return log_likelihood
+
+
+@numba.njit(cache=True, nogil=True)
+def fit_mixture(points: np.ndarray, weights: np.ndarray, means: np.ndarray,
+                covariances: np.ndarray, fuzzy: bool, fuzziness: float, tol: float,
+                max_iter: int, reg_covar: float, eps: float
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, bool, float, bool]:
+    """The iterations of ``mixture.FuzzyGaussianMixture._fit`` (the twin of
+    its numpy loop of ``_component_terms``, ``_e_step`` and ``_m_step``) on
+    points (n, 2) centred about their mean [px], from weights (K,), means
+    (K, 2) and covariances (K, 2, 2) about the same centre; EM, or fuzzy EM
+    with m = ``fuzziness``, until the mean log-likelihood changes by less
+    than ``tol`` or ``max_iter`` iterations.
+
+    Returns the weights, means, covariances, the iterations run, whether it
+    converged, the mean log-likelihood of the last E-step and whether a
+    covariance stopped being positive definite (then the rest is the state
+    at that point). The E-step's operations are numpy's, point by point;
+    the M-step's sums run in point order, where numpy's matrix product
+    (BLAS) sums in its own, so the fit agrees with numpy's to rounding.
+    """
+    n = points.shape[0]
+    k = weights.shape[0]
+    weights, means, covariances = weights.copy(), means.copy(), covariances.copy()
+    maps = np.empty((k, 6))
+    constants = np.empty(k)
+    point_weights = np.empty(k)
+    log_likelihood = np.empty(n)
+    sums = np.empty((k, 6))
+    scale = 1.0 / (fuzziness - 1.0)
+    lower_bound = -np.inf
+    n_iter = 0
+    converged = False
+    while n_iter < max_iter:
+        n_iter += 1
+        previous = lower_bound
+        # _component_terms: each component's forward substitution and constant.
+        for i in range(k):
+            a, b, c = covariances[i, 0, 0], covariances[i, 1, 0], covariances[i, 1, 1]
+            l11 = np.sqrt(a) if a > 0 else np.nan
+            l21 = b / l11
+            schur = c - l21 * l21
+            if not schur > 0:
+                return weights, means, covariances, n_iter, converged, lower_bound, True
+            l22 = np.sqrt(schur)
+            inv11, inv22 = 1.0 / l11, 1.0 / l22
+            cross = -l21 * inv11 * inv22
+            mx, my = means[i, 0], means[i, 1]
+            maps[i, 0], maps[i, 1], maps[i, 2] = inv11, 0.0, -mx * inv11
+            maps[i, 3], maps[i, 4], maps[i, 5] = cross, inv22, -my * inv22 - mx * cross
+            constants[i] = (np.log(weights[i] / (l11 * l22)) - _LOG_2PI if weights[i] > 0
+                            else -np.inf)
+        sums[:] = 0.0
+        for t in range(n):
+            x, y = points[t, 0], points[t, 1]
+            if k == 2:
+                log_likelihood[t] = _e_step_two(x, y, maps, constants, fuzzy, scale,
+                                                fuzziness, point_weights)
+            else:
+                log_likelihood[t] = _e_step(x, y, maps, constants, fuzzy, scale, fuzziness,
+                                            point_weights)
+            # The M-step's moments: weights times 1, x, y, x^2, xy, y^2.
+            xx, xy, yy = x * x, x * y, y * y
+            for i in range(k):
+                w = point_weights[i]
+                sums[i, 0] += w
+                sums[i, 1] += w * x
+                sums[i, 2] += w * y
+                sums[i, 3] += w * xx
+                sums[i, 4] += w * xy
+                sums[i, 5] += w * yy
+        lower_bound = pairwise_sum(log_likelihood, 0, n) / n
+        # _m_step and _normalised.
+        grand = 0.0
+        for i in range(k):
+            total = sums[i, 0] + eps
+            mx, my = sums[i, 1] / total, sums[i, 2] / total
+            cxy = sums[i, 4] / total - mx * my
+            weights[i] = total
+            grand += total
+            means[i, 0], means[i, 1] = mx, my
+            covariances[i, 0, 0] = sums[i, 3] / total - mx * mx + reg_covar
+            covariances[i, 0, 1] = covariances[i, 1, 0] = cxy
+            covariances[i, 1, 1] = sums[i, 5] / total - my * my + reg_covar
+        for i in range(k):
+            weights[i] = weights[i] / grand
+        if abs(lower_bound - previous) < tol:
+            converged = True
+            break
+    return weights, means, covariances, n_iter, converged, lower_bound, False

@@ -34,6 +34,8 @@ import warnings
 
 import numpy as np
 
+from fgm_drake import kernels
+
 _LOG_2PI = math.log(2.0 * math.pi)
 _EPS = 10.0 * np.finfo(float).eps
 _NOT_POSITIVE_DEFINITE = (
@@ -425,6 +427,11 @@ class FuzzyGaussianMixture:
         points_h[:2] = Xc.T
         monomials = _monomials(Xc)
         initial = self._initial_parameters(X, centre, monomials)
+        compiled = kernels.compiled()
+        if compiled is not None:
+            self._fit_compiled(compiled, Xc, centre, initial)
+            self._warn_unless_converged(warn)
+            return self
         weights, means, covariances = (x.tolist() for x in initial)
         lower_bound = -np.inf
         self.converged_ = False
@@ -441,19 +448,42 @@ class FuzzyGaussianMixture:
             if abs(lower_bound - previous) < self.tol:
                 self.converged_ = True
                 break
-        if warn and not self.converged_:
-            warnings.warn(
-                f"{self.method} EM with K={self.n_components} did not converge in "
-                f"{self.max_iter} iterations; increase max_iter or tol",
-                ConvergenceWarning,
-                stacklevel=2,
-            )
+        self._warn_unless_converged(warn)
         self.weights_ = np.array(weights)
         self.means_ = np.array(means) + centre
         self.covariances_ = np.array(covariances)
         self.n_iter_ = n_iter
         self.lower_bound_ = lower_bound
         return self
+
+    def _fit_compiled(self, compiled, Xc: np.ndarray, centre: np.ndarray,
+                      initial: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+        """:meth:`_fit`'s iterations as one compiled loop
+        (``_compiled.fit_mixture``) on the centred points ``Xc`` (n, 2)."""
+        weights, means, covariances = (np.ascontiguousarray(x, dtype=float) for x in initial)
+        (weights, means, covariances, n_iter, converged, lower_bound,
+         not_positive_definite) = compiled.fit_mixture(
+            Xc, weights, means, covariances, self.method == "fuzzy", float(self.fuzziness),
+            float(self.tol), int(self.max_iter), float(self.reg_covar), _EPS)
+        if not_positive_definite:
+            raise ValueError(_NOT_POSITIVE_DEFINITE)
+        self.converged_ = bool(converged)
+        self.weights_ = weights
+        self.means_ = means + centre
+        self.covariances_ = covariances
+        self.n_iter_ = int(n_iter)
+        self.lower_bound_ = float(lower_bound)
+
+    def _warn_unless_converged(self, warn: bool) -> None:
+        """A ``ConvergenceWarning``, at the caller of :meth:`fit`, when ``warn``
+        and the fit stopped at ``max_iter``."""
+        if warn and not self.converged_:
+            warnings.warn(
+                f"{self.method} EM with K={self.n_components} did not converge in "
+                f"{self.max_iter} iterations; increase max_iter or tol",
+                ConvergenceWarning,
+                stacklevel=4,
+            )
 
     def _require_fitted(self) -> None:
         if not hasattr(self, "means_"):
