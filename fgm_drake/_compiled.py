@@ -385,3 +385,137 @@ def fit_mixture(points: np.ndarray, weights: np.ndarray, means: np.ndarray,
             converged = True
             break
     return weights, means, covariances, n_iter, converged, lower_bound, False
+
+
+# quality._MIN_GRADIENT as numpy compares it with the float32 gradient
+# length (NEP 50: the Python float is taken as float32).
+_MIN_GRADIENT_F32 = np.float32(1e-3)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _normal_at(index: int, smooth: np.ndarray, height: int, width: int
+               ) -> tuple[np.float32, np.float32, bool]:
+    """``MaskWindow.normals_at`` of one padded-mask index: the outward unit
+    normal (float32, as numpy computes it from the float32 smoothed mask
+    ``smooth`` (height, width)) and whether it is defined."""
+    row = index // (width + 2) - 1
+    col = index % (width + 2) - 1
+    inside = 0 <= row < height and 0 <= col < width
+    if not inside:
+        row, col = 0, 0
+    left, right = max(col - 1, 0), min(col + 1, width - 1)
+    up, down = max(row - 1, 0), min(row + 1, height - 1)
+    n0 = (smooth[row, left] - smooth[row, right]) / np.float32(right - left)
+    n1 = (smooth[up, col] - smooth[down, col]) / np.float32(down - up)
+    length = np.sqrt(n0 * n0 + n1 * n1)
+    defined = inside and length > _MIN_GRADIENT_F32
+    if not defined:
+        length = np.float32(1.0)
+    return n0 / length, n1 / length, defined
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _on_plane(u: float, v: float, height_m: float, normal: np.ndarray, offset_m: float,
+              fx: float, fy: float, cx: float, cy: float) -> tuple[float, float, float]:
+    """``SupportPlane.intersect`` of one pixel: where its ray meets the plane
+    ``height_m`` above the support [m]. The ray's dot product with the
+    normal is summed in order (numpy's matrix-vector product may round it
+    otherwise, by an ulp)."""
+    r0 = (u - cx) / fx
+    r1 = (v - cy) / fy
+    along = r0 * normal[0] + r1 * normal[1] + normal[2]
+    if abs(along) < 1e-9:
+        along = -1e-9
+    scale = (height_m - offset_m) / along
+    return r0 * scale, r1 * scale, scale
+
+
+@numba.njit(cache=True, nogil=True)
+def pair_scores(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray, widths: np.ndarray,
+                p1: np.ndarray, p2: np.ndarray, line_model: bool, padded: np.ndarray,
+                smooth: np.ndarray, origin_u: int, origin_v: int, normal: np.ndarray,
+                offset_m: float, grasp_heights_m: np.ndarray, fx: float, fy: float, cx: float,
+                cy: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``quality.batch_pair_scores`` in one loop: Eq. 23 for R rectangles
+    (``centers`` (R, 2) [px], closing axes ``cos``, ``sin`` (R,), widths
+    (R,) [px]) and their N pairs ``p1``, ``p2`` (R, N, 2) [px]: the closing
+    lines (from the short sides when ``line_model``, else from p1 to p2),
+    the walk of :func:`walk_contacts`, the normals of the float32 smoothed
+    mask ``smooth`` at the contacts, and the cosines in the grasp planes
+    ``grasp_heights_m`` (R,) above the support plane (``normal`` (3,),
+    ``offset_m``) of the camera (fx, fy, cx, cy) [px].
+
+    Returns the scores (R, N), the contacts (2 R N, 2) [px] (rows :R N the
+    first) and whether each line met the object (R N,). The lines, the
+    contacts and whether each normal is defined are numpy's to the last
+    bit; the scores agree to rounding (see :func:`_on_plane`).
+    """
+    n_rects, n_pairs = p1.shape[0], p1.shape[1]
+    height, width = smooth.shape
+    n_lines = n_rects * n_pairs
+    start = np.empty((n_lines, 2))
+    end = np.empty((n_lines, 2))
+    delta = np.empty((n_lines, 2))
+    n_steps = np.empty(n_rects, np.int64)
+    for r in range(n_rects):
+        half_w = widths[r] / 2.0
+        longest = 0.0
+        for j in range(n_pairs):
+            f = r * n_pairs + j
+            a_u, a_v, b_u, b_v = p1[r, j, 0], p1[r, j, 1], p2[r, j, 0], p2[r, j, 1]
+            if line_model:
+                s_a = (a_u - centers[r, 0]) * cos[r] + (a_v - centers[r, 1]) * sin[r]
+                s_b = (b_u - centers[r, 0]) * cos[r] + (b_v - centers[r, 1]) * sin[r]
+                span = s_b - s_a
+                d_u, d_v = b_u - a_u, b_v - a_v
+                back = (s_a + half_w) / span
+                ahead = (half_w - s_b) / span
+                start_u, start_v = a_u - d_u * back, a_v - d_v * back
+                end_u, end_v = b_u + d_u * ahead, b_v + d_v * ahead
+            else:
+                start_u, start_v, end_u, end_v = a_u, a_v, b_u, b_v
+            start[f, 0], start[f, 1] = start_u, start_v
+            end[f, 0], end[f, 1] = end_u, end_v
+            delta[f, 0], delta[f, 1] = end_u - start_u, end_v - start_v
+            length = np.sqrt(delta[f, 0] * delta[f, 0] + delta[f, 1] * delta[f, 1])
+            # np.max: NaN wins.
+            if length > longest or length != length:
+                longest = length if longest == longest else longest
+        steps = np.int64(np.ceil(longest)) + 1
+        n_steps[r] = max(steps, 2)
+    contacts, index, hit = walk_contacts(start, delta, n_steps, n_pairs, padded, origin_u,
+                                         origin_v, height, width)
+    scores = np.zeros((n_rects, n_pairs))
+    for f in range(n_lines):
+        r = f // n_pairs
+        h = grasp_heights_m[r]
+        first_u, first_v = contacts[f, 0], contacts[f, 1]
+        last_u, last_v = contacts[n_lines + f, 0], contacts[n_lines + f, 1]
+        n1_u, n1_v, defined1 = _normal_at(index[f], smooth, height, width)
+        n2_u, n2_v, defined2 = _normal_at(index[n_lines + f], smooth, height, width)
+        if not (hit[f] and defined1 and defined2):
+            continue  # a miss, or no normal at a contact: the pair scores 0
+        c1x, c1y, c1z = _on_plane(first_u, first_v, h, normal, offset_m, fx, fy, cx, cy)
+        c2x, c2y, c2z = _on_plane(last_u, last_v, h, normal, offset_m, fx, fy, cx, cy)
+        m1x, m1y, m1z = _on_plane(first_u + np.float64(n1_u), first_v + np.float64(n1_v), h,
+                                  normal, offset_m, fx, fy, cx, cy)
+        m2x, m2y, m2z = _on_plane(last_u + np.float64(n2_u), last_v + np.float64(n2_v), h,
+                                  normal, offset_m, fx, fy, cx, cy)
+        n1x, n1y, n1z = m1x - c1x, m1y - c1y, m1z - c1z
+        n2x, n2y, n2z = m2x - c2x, m2y - c2y, m2z - c2z
+        ax, ay, az = c2x - c1x, c2y - c1y, c2z - c1z
+        closing_length = np.sqrt(ax * ax + ay * ay + az * az)
+        if closing_length <= 1e-9:
+            # Touching at a single point: closing along the sampled line.
+            ex, ey, ez = _on_plane(end[f, 0], end[f, 1], h, normal, offset_m, fx, fy, cx, cy)
+            sx, sy, sz = _on_plane(start[f, 0], start[f, 1], h, normal, offset_m, fx, fy,
+                                   cx, cy)
+            ax, ay, az = ex - sx, ey - sy, ez - sz
+            closing_length = np.sqrt(ax * ax + ay * ay + az * az)
+        ax, ay, az = ax / closing_length, ay / closing_length, az / closing_length
+        norm1 = max(np.sqrt(n1x * n1x + n1y * n1y + n1z * n1z), 1e-12)
+        norm2 = max(np.sqrt(n2x * n2x + n2y * n2y + n2z * n2z), 1e-12)
+        cos1 = abs(ax * n1x + ay * n1y + az * n1z) / norm1
+        cos2 = abs(ax * n2x + ay * n2y + az * n2z) / norm2
+        scores[r, f % n_pairs] = cos1 * cos2
+    return scores, contacts, hit

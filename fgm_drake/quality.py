@@ -315,6 +315,16 @@ def batch_pair_scores(
     the samples it would get alone.
     """
     n_rects, n_pairs = p1.shape[:2]
+    compiled = kernels.compiled()
+    if compiled is not None:
+        scores, contacts, hit = compiled.pair_scores(
+            rects.centers_px, rects.cos, rects.sin, rects.widths_px,
+            np.ascontiguousarray(p1, dtype=float), np.ascontiguousarray(p2, dtype=float),
+            contact_model == "line", window.padded_mask, window.smooth, window.origin_px[0],
+            window.origin_px[1], plane.normal_C, float(plane.offset_m),
+            np.ascontiguousarray(grasp_heights_m, dtype=float), float(intrinsics.fx),
+            float(intrinsics.fy), float(intrinsics.cx), float(intrinsics.cy))
+        return _scored(scores, contacts, hit, with_contacts)
     if contact_model == "line":
         s_p1 = rects.along(p1)
         s_p2 = rects.along(p2)
@@ -332,16 +342,7 @@ def batch_pair_scores(
     n_steps += 1
     np.maximum(n_steps, 2, out=n_steps)
     flat = n_rects * n_pairs
-    compiled = kernels.compiled()
-    if compiled is not None:
-        # The same samples walked in a loop, from each end until the object.
-        height, width = window.mask.shape
-        contacts, ends_index, hit = compiled.walk_contacts(
-            np.ascontiguousarray(start.reshape(flat, 2)),
-            np.ascontiguousarray(delta.reshape(flat, 2)), n_steps, n_pairs,
-            window.padded_mask, window.origin_px[0], window.origin_px[1], height, width)
-    else:
-        contacts, ends_index, hit = _walk_contacts(start, delta, n_steps, window)
+    contacts, ends_index, hit = _walk_contacts(start, delta, n_steps, window)
     normals, defined = window.normals_at(ends_index)
     defined &= np.concatenate([hit, hit])
     # 3-D contacts, and normals as the difference of mapped points one pixel
@@ -367,6 +368,15 @@ def batch_pair_scores(
     cos2 = np.abs(np.sum(closing * n2_3d, axis=1)) / np.maximum(_row_norms(n2_3d), 1e-12)
     cos1 *= cos2
     scores = np.where(defined[:flat] & defined[flat:], cos1, 0.0).reshape(n_rects, n_pairs)
+    return _scored(scores, contacts, hit, with_contacts)
+
+
+def _scored(scores: np.ndarray, contacts: np.ndarray, hit: np.ndarray, with_contacts: bool
+            ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """:func:`batch_pair_scores`' answer from the scores (R, N), the first
+    and last contacts (2 R N, 2) [px] and whether each line hit (R N,)."""
+    n_rects, n_pairs = scores.shape
+    flat = n_rects * n_pairs
     missed = ~hit.reshape(n_rects, n_pairs)
     if not with_contacts:
         return scores, None, missed
