@@ -519,3 +519,35 @@ def pair_scores(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray, widths: n
         cos2 = abs(ax * n2x + ay * n2y + az * n2z) / norm2
         scores[r, f % n_pairs] = cos1 * cos2
     return scores, contacts, hit
+
+
+@numba.njit(cache=True, nogil=True)
+def median_heights(uv_by_height: np.ndarray, heights_sorted: np.ndarray, centers: np.ndarray,
+                   cos: np.ndarray, sin: np.ndarray, widths: np.ndarray,
+                   rect_heights: np.ndarray) -> np.ndarray:
+    """The median height (R,) [m] of the object points inside each of R
+    rectangles (``centers`` (R, 2), closing axes ``cos``, ``sin`` (R,),
+    ``widths`` and ``rect_heights`` (R,) [px]), of all points where none is
+    inside: the loop of ``ObjectScene.heights``, whose points ``uv_by_height``
+    (M, 2) [px] come sorted by their heights ``heights_sorted`` (M,), so
+    each median is read off at its rank among the points inside."""
+    n_rects = centers.shape[0]
+    n_points = uv_by_height.shape[0]
+    inside = np.empty(n_points, np.int64)
+    medians = np.empty(n_rects)
+    for r in range(n_rects):
+        half_w, half_h = widths[r] / 2, rect_heights[r] / 2
+        c, s_ = cos[r], sin[r]
+        count = 0
+        for m in range(n_points):
+            du = uv_by_height[m, 0] - centers[r, 0]
+            dv = uv_by_height[m, 1] - centers[r, 1]
+            if abs(du * c + dv * s_) <= half_w and abs(du * -s_ + dv * c) <= half_h:
+                inside[count] = m
+                count += 1
+        if count == 0:
+            lower, upper = (n_points - 1) // 2, n_points // 2
+        else:
+            lower, upper = inside[(count - 1) // 2], inside[count // 2]
+        medians[r] = (heights_sorted[lower] + heights_sorted[upper]) / 2
+    return medians

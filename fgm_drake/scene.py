@@ -20,6 +20,7 @@ import math
 import cv2
 import numpy as np
 
+from fgm_drake import kernels
 from fgm_drake._seeded import fresh_rng
 from fgm_drake._validation import as_depth, as_mask, require_same_shape, require_some_valid_depth
 from fgm_drake.camera import CameraIntrinsics, back_project_pixels, valid_depth
@@ -321,6 +322,21 @@ class ObjectScene:
         The object's points are sorted by height once per plan, so each
         median is read off at its rank among the points inside.
         """
+        compiled = kernels.compiled()
+        if compiled is not None:
+            median = compiled.median_heights(self._uv_by_height, self._heights_sorted,
+                                             rects.centers_px, rects.cos, rects.sin,
+                                             rects.widths_px, rects.heights_px)
+        else:
+            median = self._median_heights(rects)
+        top = np.maximum(median, 0.0)
+        fingertips = np.maximum(top - self.gripper.grasp_depth_m, self.gripper.min_clearance_m)
+        return top, fingertips
+
+    def _median_heights(self, rects: RectangleBatch) -> np.ndarray:
+        """The median height (R,) [m] of the object points inside each
+        rectangle (all points where none is inside), in numpy (the twin of
+        ``_compiled.median_heights``)."""
         s, t = rects.to_local(self._uv_by_height)
         np.abs(s, out=s)
         np.abs(t, out=t)
@@ -339,10 +355,7 @@ class ObjectScene:
         row_start = np.arange(0, len(rects) * n_points, n_points)
         lower = inside_at[first + (count - 1) // 2] - row_start
         upper = inside_at[first + count // 2] - row_start
-        median = (self._heights_sorted[lower] + self._heights_sorted[upper]) / 2
-        top = np.maximum(median, 0.0)
-        fingertips = np.maximum(top - self.gripper.grasp_depth_m, self.gripper.min_clearance_m)
-        return top, fingertips
+        return (self._heights_sorted[lower] + self._heights_sorted[upper]) / 2
 
     def finger_overlaps(self, rects: RectangleBatch, finger_thickness_px: np.ndarray,
                         top_m: np.ndarray, fingertips_m: np.ndarray,
