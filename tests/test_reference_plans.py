@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from reference_cases import REFERENCE_PLANS, all_views, cases, plan_record
 
-from fgm_drake import plan_grasp
+from fgm_drake import kernels, plan_grasp
 
 RECTANGLE_ATOL = 1e-6
 QUALITY_ATOL = 1e-9
@@ -78,12 +78,15 @@ def _differences(new: dict, old: dict) -> list[str]:
     return problems
 
 
+@pytest.mark.parametrize("path", kernels.CHOICES)
 @pytest.mark.parametrize("case", sorted(_REFERENCE))
-def test_plan_equals_the_reference(case):
+def test_plan_equals_the_reference(case, path):
+    """On both kernel paths (fgm_drake.kernels): numba's and numpy's."""
     if case in DEVIATIONS:
         pytest.skip(DEVIATIONS[case])
     view, config, gripper = _CASES[case]
-    new = plan_record(plan_grasp(view.mask, view.depth, view.intrinsics, gripper, config))
+    with kernels.kernels(path):
+        new = plan_record(plan_grasp(view.mask, view.depth, view.intrinsics, gripper, config))
     problems = _differences(new, _REFERENCE[case])
     assert not problems, f"{case}:\n  " + "\n  ".join(problems)
 

@@ -1,0 +1,311 @@
+"""The numba kernels (``fgm_drake/_compiled.py``) give the numbers of their
+numpy twins, and the planner gives the same plans on both paths
+(``fgm_drake.kernels``).
+
+Bit for bit: the line walk (contacts, their pixels, hits), the finger
+counts, the median heights, numpy's pairwise sum. To rounding: S(R) (the
+plane mapping's dot product is summed in order, numpy's matrix-vector
+product may round it otherwise) and EM (the M-step's sums; BLAS adds in
+its own order), with the same iterations. Plans: same K, verdicts,
+iterations and finger overlaps, rectangles within 1e-6 and S(R) within
+1e-12 on every candidate.
+"""
+
+import os
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+from reference_cases import all_views, sim_views
+
+from fgm_drake import FuzzyGaussianMixture, ObjectScene, kernels, plan_grasp
+from fgm_drake import _compiled as compiled
+from fgm_drake.geometry import SupportPlane
+from fgm_drake.mixture import _EPS
+from fgm_drake.quality import (
+    MaskWindow,
+    _walk_contacts,
+    batch_pair_scores,
+    count_points_above_in_quads,
+    count_points_in_quads,
+)
+from fgm_drake.rectangle import GraspRectangle, RectangleBatch
+
+SCENARIO_PLANNER = {"finger_check": "hidden", "selection": "hold", "round_turns": 12}
+
+
+def _window(rng: np.random.Generator) -> MaskWindow:
+    """A blob mask (two overlapping ellipses and a hole) in a crop off the
+    image origin, smoothed as the planner smooths it."""
+    height, width = 90, 120
+    v, u = np.mgrid[:height, :width].astype(float)
+    mask = ((u - 50) / 30) ** 2 + ((v - 45) / 18) ** 2 <= 1
+    mask |= ((u - 75) / 15) ** 2 + ((v - 40) / 30) ** 2 <= 1
+    mask &= ((u - 50) / 6) ** 2 + ((v - 45) / 5) ** 2 > 1
+    mask &= rng.random(mask.shape) > 0.02  # speckle: holes one pixel wide
+    return MaskWindow.from_crop(mask, (int(rng.integers(0, 40)), int(rng.integers(0, 40))),
+                                2.0)
+
+
+def _rectangles(rng: np.random.Generator, window: MaskWindow, n: int) -> RectangleBatch:
+    u0, v0 = window.origin_px
+    rects = [GraspRectangle((u0 + rng.uniform(-10, 130), v0 + rng.uniform(-10, 100)),
+                            rng.uniform(-np.pi, np.pi), rng.uniform(3, 90), rng.uniform(1, 40))
+             for _ in range(n)]
+    # Some with half-pixel centres and axis-aligned angles: np.rint's ties.
+    rects += [GraspRectangle((u0 + 40.5, v0 + 45.0), 0.0, 51.0, 10.0),
+              GraspRectangle((u0 + 60.0, v0 + 30.5), np.pi / 2, 33.0, 7.0)]
+    return RectangleBatch.of(rects)
+
+
+def _pairs(rng: np.random.Generator, rects: RectangleBatch, n_pairs: int):
+    third = rects.widths_px / 3
+    half_w, half_h = rects.widths_px / 2, rects.heights_px / 2
+    s1 = rng.uniform(-half_w[:, None], (-half_w + third)[:, None], (len(rects), n_pairs))
+    s3 = rng.uniform((half_w - third)[:, None], half_w[:, None], (len(rects), n_pairs))
+    t1 = rng.uniform(-half_h[:, None], half_h[:, None], (len(rects), n_pairs))
+    t3 = rng.uniform(-half_h[:, None], half_h[:, None], (len(rects), n_pairs))
+    return rects.to_image(s1, t1), rects.to_image(s3, t3)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_walk_contacts_equals_numpy(seed):
+    rng = np.random.default_rng(seed)
+    window = _window(rng)
+    rects = _rectangles(rng, window, 20)
+    p1, p2 = _pairs(rng, rects, 37)
+    start = p1 + rng.normal(size=p1.shape) * 3
+    delta = p2 - start
+    n_steps = rng.integers(2, 150, len(rects))
+    expected = _walk_contacts(start, delta, n_steps, window)
+    height, width = window.mask.shape
+    got = compiled.walk_contacts(start.reshape(-1, 2), delta.reshape(-1, 2), n_steps, 37,
+                                 window.padded_mask, window.origin_px[0], window.origin_px[1],
+                                 height, width)
+    hit = expected[2]
+    assert 0 < hit.sum() < hit.size  # both hits and misses
+    for a, b in zip(got, expected, strict=True):
+        assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("contact_model", ["line", "segment"])
+@pytest.mark.parametrize("seed", range(4))
+def test_pair_scores_equal_numpy(seed, contact_model):
+    rng = np.random.default_rng(100 + seed)
+    window = _window(rng)
+    rects = _rectangles(rng, window, 12)
+    p1, p2 = _pairs(rng, rects, 100)
+    normal = np.array([0.1, -0.2, -1.0])
+    normal /= np.linalg.norm(normal)
+    plane = SupportPlane(normal, 0.8, True)
+    from fgm_drake.camera import CameraIntrinsics
+
+    intrinsics = CameraIntrinsics(520.0, 515.0, 160.0, 120.0)
+    heights = rng.uniform(0.0, 0.05, len(rects))
+    with kernels.kernels("numpy"):
+        expected = batch_pair_scores(rects, p1, p2, window, plane, heights, intrinsics,
+                                     contact_model)
+    with kernels.kernels("numba"):
+        got = batch_pair_scores(rects, p1, p2, window, plane, heights, intrinsics,
+                                contact_model)
+    assert np.array_equal(got[1], expected[1], equal_nan=True)  # contacts
+    assert np.array_equal(got[2], expected[2])  # missed
+    assert np.array_equal(got[0] > 0, expected[0] > 0)  # scored pairs
+    np.testing.assert_allclose(got[0], expected[0], rtol=0, atol=1e-12)
+    assert (expected[0] > 0).sum() > 100
+
+
+def _quads(rng: np.random.Generator, n: int) -> np.ndarray:
+    centre = rng.uniform(-1, 1, (n, 1, 2))
+    angle = rng.uniform(0, np.pi, (n, 1))
+    along = np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+    across = np.stack([-np.sin(angle), np.cos(angle)], axis=-1)
+    signs = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float)
+    length = rng.uniform(0.05, 0.6, (n, 1, 1))
+    thickness = rng.uniform(0.005, 0.1, (n, 1, 1))
+    return centre + length * signs[None, :, :1] * along + thickness * signs[None, :, 1:] * across
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("with_y", [False, True])
+def test_count_above_in_quads_equals_numpy(seed, with_y):
+    rng = np.random.default_rng(200 + seed)
+    points = rng.uniform(-1, 1, (5000, 2))
+    # Points on a grid too: on the quadrilaterals' axis-aligned edges.
+    points[:500] = np.round(points[:500] * 20) / 20
+    points = points[np.argsort(points[:, 0], kind="stable")]
+    heights = rng.uniform(0, 0.1, points.shape[0])
+    corners = _quads(rng, 80)
+    corners[:10] = np.round(corners[:10] * 20) / 20
+    floor = rng.uniform(0, 0.08, corners.shape[0])
+    by_y = None
+    if with_y:
+        order = np.argsort(points[:, 1])
+        by_y = (order, points[order, 1])
+
+    def above(quad, point):
+        return heights[point] > floor[quad]
+
+    expected = count_points_in_quads(points, corners, above, by_y=by_y)
+    with kernels.kernels("numba"):
+        got = count_points_above_in_quads(points, corners, heights, floor, by_y=by_y)
+    assert got.tolist() == expected.tolist()
+    assert expected.sum() > 100
+
+
+def test_median_heights_equal_numpy():
+    for view in list(sim_views())[:6]:
+        scene = ObjectScene.from_mask(view.mask, view.depth, view.intrinsics, view.gripper,
+                                      view.config)
+        rng = np.random.default_rng(7)
+        u, v = scene.object_uv.mean(axis=0)
+        rects = RectangleBatch.of([
+            GraspRectangle((u + rng.normal() * 15, v + rng.normal() * 15),
+                           rng.uniform(-np.pi, np.pi), rng.uniform(2, 60), rng.uniform(1, 30))
+            for _ in range(40)] + [GraspRectangle((u + 5000, v), 0.0, 10, 5)])  # none inside
+        expected = scene._median_heights(rects)
+        got = compiled.median_heights(scene._uv_by_height, scene._heights_sorted,
+                                      rects.centers_px, rects.cos, rects.sin, rects.widths_px,
+                                      rects.heights_px)
+        assert np.array_equal(got, expected)
+
+
+def test_pairwise_sum_equals_numpy():
+    rng = np.random.default_rng(3)
+    for n in [*range(0, 300), 511, 512, 513, 600, 1000, 1025, 4097, 10001]:
+        values = rng.normal(size=n) * 10.0 ** rng.integers(-5, 5, n)
+        assert compiled.pairwise_sum(values, 0, n) == np.add.reduce(values)
+
+
+def _point_sets():
+    rng = np.random.default_rng(9)
+    for k in (2, 3, 4):
+        centres = rng.uniform(0, 300, (k, 2))
+        yield np.vstack([c + rng.normal(size=(rng.integers(80, 300), 2)) * rng.uniform(5, 30)
+                         for c in centres])
+
+
+@pytest.mark.parametrize("method", ["em", "fuzzy"])
+def test_compiled_em_equals_numpy(method):
+    fits = 0
+    for points in _point_sets():
+        for k in (2, 3, 4):
+            models = {}
+            for path in kernels.CHOICES:
+                with kernels.kernels(path), warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    models[path] = FuzzyGaussianMixture(
+                        k, method=method, tol=1e-6, max_iter=300,
+                        random_state=np.random.default_rng([0, k])).fit(points)
+            a, b = models["numba"], models["numpy"]
+            assert (a.n_iter_, a.converged_) == (b.n_iter_, b.converged_)
+            assert abs(a.lower_bound_ - b.lower_bound_) <= 1e-12 * abs(b.lower_bound_)
+            np.testing.assert_allclose(a.weights_, b.weights_, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(a.means_, b.means_, rtol=0, atol=1e-7)
+            np.testing.assert_allclose(a.covariances_, b.covariances_, rtol=1e-9, atol=1e-9)
+            fits += 1
+    assert fits == 9
+
+
+def test_compiled_em_matches_one_iteration_closely():
+    # One iteration from the same start: only rounding apart.
+    points = next(_point_sets())
+    centre = points.mean(axis=0)
+    model = FuzzyGaussianMixture(2, random_state=np.random.default_rng([0, 2]))
+    weights, means, covariances = model._initial_parameters(points, centre)
+    for fuzzy in (False, True):
+        got = compiled.fit_mixture(points - centre, weights, means, covariances, fuzzy, 1.2,
+                                   0.0, 1, 1e-3, _EPS)
+        with kernels.kernels("numpy"):
+            reference = FuzzyGaussianMixture(
+                2, method="fuzzy" if fuzzy else "em", max_iter=1, tol=0.0,
+                weights_init=weights, means_init=means + centre,
+                covariances_init=covariances)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                reference.fit(points)
+        np.testing.assert_allclose(got[1] + centre, reference.means_, rtol=1e-13)
+        np.testing.assert_allclose(got[2], reference.covariances_, rtol=1e-12)
+        assert abs(got[5] - reference.lower_bound_) <= 1e-13 * abs(reference.lower_bound_)
+
+
+def test_compiled_em_reports_a_collapsed_component():
+    points = np.vstack([np.zeros((50, 2)), np.ones((50, 2)) * 3])
+    model = FuzzyGaussianMixture(2, reg_covar=0.0, random_state=0)
+    with kernels.kernels("numba"), pytest.raises(ValueError, match="not positive definite"):
+        model.fit(points)
+
+
+def _candidates_equal(a, b) -> list[str]:
+    problems = []
+    for key in ("k", "component", "finger_overlap_px", "rejected"):
+        if getattr(a, key) != getattr(b, key):
+            problems.append(f"{key}: {getattr(a, key)!r} != {getattr(b, key)!r}")
+    ra, rb = a.rectangle, b.rectangle
+    if not np.allclose([*ra.center_px, ra.angle_rad, ra.width_px, ra.height_px],
+                       [*rb.center_px, rb.angle_rad, rb.width_px, rb.height_px],
+                       rtol=0, atol=1e-6):
+        problems.append("rectangle")
+    if (a.quality is None) != (b.quality is None) or (
+            a.quality is not None and abs(a.quality - b.quality) > 1e-12):
+        problems.append(f"quality {a.quality} != {b.quality}")
+    if not np.allclose([a.width_m, a.top_height_m, a.fingertip_height_m],
+                       [b.width_m, b.top_height_m, b.fingertip_height_m], rtol=0, atol=1e-12):
+        problems.append("width or heights")
+    return problems
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("planner", ["default", "scenarios"])
+def test_plans_equal_on_both_paths(planner):
+    compared = 0
+    for view in all_views():
+        config = view.config if planner == "default" else view.config.replace(
+            **SCENARIO_PLANNER)
+        plans = {}
+        for path in kernels.CHOICES:
+            with kernels.kernels(path):
+                plans[path] = plan_grasp(view.mask, view.depth, view.intrinsics, view.gripper,
+                                         config)
+        a, b = plans["numba"], plans["numpy"]
+        assert (a.found, a.k, a.iterations, a.reason) == (b.found, b.k, b.iterations, b.reason)
+        assert len(a.candidates) == len(b.candidates), view.name
+        for ca, cb in zip(a.candidates, b.candidates, strict=True):
+            assert not _candidates_equal(ca, cb), (view.name, _candidates_equal(ca, cb))
+        if a.found:
+            assert abs(a.grasp.opening_m - b.grasp.opening_m) <= 1e-12
+            np.testing.assert_allclose(a.grasp.X_CG, b.grasp.X_CG, rtol=0, atol=1e-9)
+        compared += 1
+    assert compared == len(all_views()) >= 20
+
+
+def test_kernel_switch():
+    assert kernels.active_kernels() in kernels.CHOICES
+    with kernels.kernels("numpy"):
+        assert kernels.compiled() is None
+        with kernels.kernels("numba"):
+            assert kernels.compiled() is compiled
+        assert kernels.active_kernels() == "numpy"
+    with pytest.raises(ValueError, match="kernels must be one of"):
+        kernels.use_kernels("fortran")
+
+
+@pytest.mark.parametrize("choice, expected, loads_numba", [
+    ("numpy", "numpy", False), ("numba", "numba", True), ("", "numba", True)])
+def test_environment_picks_the_path(choice, expected, loads_numba):
+    code = ("import sys; from fgm_drake import kernels; "
+            "print(kernels.active_kernels(), 'numba' in sys.modules)")
+    env = {**os.environ, kernels.ENVIRONMENT_VARIABLE: choice}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == [expected, str(loads_numba)]
+
+
+def test_environment_rejects_another_path():
+    env = {**os.environ, kernels.ENVIRONMENT_VARIABLE: "cuda"}
+    result = subprocess.run([sys.executable, "-c", "import fgm_drake"], env=env,
+                            capture_output=True, text=True)
+    assert result.returncode != 0 and "FGM_DRAKE_KERNELS must be one of" in result.stderr
+
