@@ -16,8 +16,9 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def single_threaded() -> None:
-    """Pins BLAS and OpenMP to one thread; call before numpy does any work."""
-    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    """Pins BLAS, OpenMP and numba to one thread; call before numpy does any work."""
+    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                 "NUMBA_NUM_THREADS"):
         os.environ.setdefault(name, "1")
     try:
         from threadpoolctl import threadpool_limits

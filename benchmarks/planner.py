@@ -19,10 +19,20 @@
 4. **Fuzziness sweep** (the measurement behind ``PlannerConfig.fuzziness``):
    iterations and fit quality of fuzzy EM at several m against EM, at the
    planner's tol and a tight one.
+5. **numpy path against numba path** (``fgm_drake.kernels``): today's
+   planner on every view with its numpy code and with its compiled loops,
+   alternately, the paper's planner and the scenarios' (``finger_check:
+   hidden``, ``selection: hold``, ``round_turns: 12``); medians per view
+   class and stage, and whether both gave the same plans. The kernels are
+   compiled (or loaded from numba's cache) before the timing starts.
+
+Sections 1-4 time today's planner on the active path (numba unless
+``FGM_DRAKE_KERNELS=numpy``).
 
 Usage::
 
     python benchmarks/planner.py [--repeats 15] [--poses 3] [--quality-tol 0.005]
+                                 [--plans-only] [--kernels-only]
 """
 
 from __future__ import annotations
@@ -49,6 +59,7 @@ from fgm_drake import (  # noqa: E402
     GripperSpec,
     ObjectScene,
     PlannerConfig,
+    kernels,
     segment,
 )
 from fgm_drake import planner as new_planner  # noqa: E402
@@ -207,9 +218,9 @@ def _view_classes(tags: list[str]) -> dict[str, list[int]]:
     }
 
 
-def class_summary(medians: dict) -> str:
+def class_summary(medians: dict, labels: tuple[str, str] = ("before", "after")) -> str:
     """Per view class: the median of the views' medians and the slowest
-    view's median, before and after [ms]."""
+    view's median, before and after (``labels``) [ms]."""
     rows = []
     for name, index in _view_classes(medians["tags"]).items():
         if not index:
@@ -218,11 +229,17 @@ def class_summary(medians: dict) -> str:
         new = [medians["new"][i] for i in index]
         rows.append([name, len(index), statistics.median(old), statistics.median(new),
                      max(old), max(new)])
-    return markdown_table(["views", "n", "median before ms", "median after ms",
-                           "slowest view before ms", "slowest view after ms"], rows)
+    before, after = labels
+    columns = ["views", "n", f"median {before} ms", f"median {after} ms"]
+    if labels != ("before", "after"):
+        columns.append(f"{before} / {after}")
+        for row in rows:
+            row.insert(4, row[2] / row[3])
+    return markdown_table(columns + [f"slowest view {before} ms", f"slowest view {after} ms"],
+                          rows)
 
 
-def stage_table(medians: dict) -> str:
+def stage_table(medians: dict, labels: tuple[str, str] = ("before", "after")) -> str:
     """Where a plan's time goes, per view class: the medians over the timed
     plans of each stage (``GraspPlan.timing_ms``: prepare = the scene,
     fit = the mixtures, score = rectangles and their judging, rest = the
@@ -231,7 +248,7 @@ def stage_table(medians: dict) -> str:
     for name, index in _view_classes(medians["tags"]).items():
         if not index:
             continue
-        for label, side in (("before", 0), ("after", 1)):
+        for label, side in ((labels[0], 0), (labels[1], 1)):
             plans = [t for i in index for t in medians["stages"][medians["tags"][i]][side]]
             row = [name, label]
             for stage in ("prepare", "fit", "score"):
@@ -242,6 +259,88 @@ def stage_table(medians: dict) -> str:
             rows.append(row)
     return markdown_table(["views", "", "prepare ms", "fit ms", "score ms", "rest ms",
                            "total ms"], rows)
+
+
+# The scenarios' planner (the schema's defaults) beside the paper's.
+SCENARIO_PLANNER = {"finger_check": "hidden", "selection": "hold", "round_turns": 12}
+
+
+def numpy_vs_numba(views, repeats: int) -> tuple[str, dict[str, dict]]:
+    """Today's planner on its numpy path and on its numba path
+    (``fgm_drake.kernels``), alternating plan by plan in ``repeats``
+    rounds over all views, the paper's planner (fuzzy EM) and the
+    scenarios'. Returns the per-view table and, per planner, the medians
+    in the form :func:`class_summary` and :func:`stage_table` take (old =
+    numpy, new = numba)."""
+    planners = {"paper": {}, "scenarios": SCENARIO_PLANNER}
+    args, plans = {}, {}
+    for view in views:
+        for planner, changes in planners.items():
+            key = view.name, planner
+            args[key] = (view.mask, view.depth, view.intrinsics, view.gripper,
+                         view.config.replace(**changes))
+            # The first plans also compile the kernels (or load them from the cache).
+            plans[key] = tuple(_plan_on(path, args[key]) for path in ("numpy", "numba"))
+    times = {key: ([], []) for key in args}
+    stages = {key: ([], []) for key in args}
+    for _ in range(repeats):
+        for key, case_args in args.items():
+            for side, path in enumerate(("numpy", "numba")):
+                kernels.use_kernels(path)
+                ms, plan = _timed(lambda a=case_args: new_planner.plan_grasp(*a))
+                times[key][side].append(ms)
+                stages[key][side].append(plan.timing_ms)
+    kernels.use_kernels("numba")
+    rows = []
+    medians = {planner: {"old": [], "new": [], "tags": [], "stages": {}} for planner in planners}
+    for view in views:
+        row = [view.name]
+        for planner in planners:
+            key = view.name, planner
+            numpy_plan, numba_plan = plans[key]
+            numpy_ms = statistics.median(times[key][0])
+            numba_ms = statistics.median(times[key][1])
+            row += [numba_plan.k if numba_plan.found else 0, numpy_ms, numba_ms,
+                    numpy_ms / numba_ms,
+                    "yes" if _same_plan(numpy_plan, numba_plan) else "NO"]
+            entry = medians[planner]
+            entry["old"].append(numpy_ms)
+            entry["new"].append(numba_ms)
+            entry["tags"].append(view.name)
+            entry["stages"][view.name] = stages[key]
+        rows.append(row)
+    columns = ["view"]
+    for planner in planners:
+        columns += [f"K ({planner})", f"numpy ms ({planner})", f"numba ms ({planner})",
+                    f"speed-up ({planner})", f"same plan ({planner})"]
+    return markdown_table(columns, rows), medians
+
+
+def _plan_on(path: str, case_args: tuple):
+    with kernels.kernels(path):
+        return new_planner.plan_grasp(*case_args)
+
+
+def kernels_section(views, repeats: int) -> str:
+    """Section 5's text: :func:`numpy_vs_numba` with the load around it."""
+    load_before = os.getloadavg()
+    table, medians = numpy_vs_numba(views, repeats)
+    load_after = os.getloadavg()
+    labels = ("numpy", "numba")
+    text = (
+        "## numpy path against numba path (fgm_drake.kernels)\n\n"
+        f"Today's planner with its numpy code and with its compiled loops, alternately, in "
+        f"{repeats} rounds over all views; medians [ms]; single-threaded; 'same plan' as "
+        "above. Load average (1, 5, 15 min) when the timing started: "
+        f"{', '.join(f'{x:.2f}' for x in load_before)}; when it ended: "
+        f"{', '.join(f'{x:.2f}' for x in load_after)}.\n\n" + table + "\n"
+    )
+    for planner, title in (("paper", "the paper's planner (fuzzy EM)"),
+                           ("scenarios", "the scenarios' planner (finger_check hidden, "
+                                         "selection hold, round_turns 12)")):
+        text += (f"Per view class, {title}:\n\n" + class_summary(medians[planner], labels)
+                 + "\n" + stage_table(medians[planner], labels) + "\n")
+    return text
 
 
 def _fit_time(fn, repeats: int) -> tuple[float, object]:
@@ -363,9 +462,20 @@ def main() -> None:
                         help="equal fit quality: within this of EM's best [nats/point]")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--plans-only", action="store_true",
-                        help="time the plans only (section 1 and the hold table), not the "
-                             "fits of sections 2-4, which take long on a loaded machine")
+                        help="time the plans only (section 1, the hold table and section "
+                             "5), not the fits of sections 2-4, which take long on a "
+                             "loaded machine")
+    parser.add_argument("--kernels-only", action="store_true",
+                        help="run section 5 only (numpy path against numba path)")
     args = parser.parse_args()
+    if args.kernels_only:
+        views = _views(args.poses, args.seed)
+        text = header("Planner speed: numpy path against numba path") + (
+            f"- views: as in planner.md ({len(views)} views).\n\n"
+            + kernels_section(views, args.repeats))
+        print(text)
+        print(f"saved {save('planner_kernels.md', text)}")
+        return
 
     commit = reference_commit()
     old_planner = reference_module("planner", commit)
@@ -376,6 +486,7 @@ def main() -> None:
     table, medians = before_after(views, old_planner, args.repeats)
     hold_table, hold_medians = hold_before_after(views, base_planner, args.repeats)
     load_after = os.getloadavg()
+    kernel_text = kernels_section(views, args.repeats)
     sim = [i for i, tag in enumerate(medians["tags"]) if tag.startswith("sim/")]
     ring = [i for i, tag in enumerate(medians["tags"]) if "11 cm" in tag]
     summary = [
@@ -395,7 +506,8 @@ def main() -> None:
         f"- before: commit {commit[:10]} (the reference plans' commit), imported beside "
         "today's code by benchmarks/_legacy.py; after: this tree. Both plan every view "
         f"alternately, in {args.repeats} rounds over all views; medians [ms]; "
-        "single-threaded. "
+        f"single-threaded; today's planner on its {kernels.active_kernels()} path "
+        "(fgm_drake.kernels; section 5 times both). "
         "'same plan': same K, chosen rectangle within 1e-6 and S(R) within 1e-9.\n"
         "- views: simulated Kinect views of the Table 1 objects (scenario table1, stored in "
         "tests/data/sim_views.npz), the bundled example, an 11 cm ring top-down at 0.8 m, "
@@ -419,7 +531,7 @@ def main() -> None:
         + class_summary(hold_medians) + "\n" + stage_table(hold_medians) + "\n"
     )
     if args.plans_only:
-        text += "Sections 2-4 (the fits) were not run (--plans-only).\n"
+        text += "Sections 2-4 (the fits) were not run (--plans-only).\n\n" + kernel_text
         print(text)
         print(f"saved {save('planner.md', text)}")
         return
@@ -435,7 +547,7 @@ def main() -> None:
         f"tol {config.tol:g}\n\n"
         + sklearn_comparison(point_sets, old_mixture, max(args.repeats // 3, 3), config.tol,
                              config.reg_covar)
-        + "\n" + fuzziness_sweep(point_sets)
+        + "\n" + fuzziness_sweep(point_sets) + "\n" + kernel_text
     )
     print(text)
     print(f"saved {save('planner.md', text)}")
