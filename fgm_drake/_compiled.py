@@ -95,36 +95,61 @@ def walk_contacts(start: np.ndarray, delta: np.ndarray, n_steps: np.ndarray, n_p
 
 
 @numba.njit(cache=True, nogil=True)
-def count_above_in_quads(points: np.ndarray, heights: np.ndarray,
-                         corners: np.ndarray, floor: np.ndarray, first: np.ndarray,
-                         counts: np.ndarray, use_y: np.ndarray, y_order: np.ndarray
-                         ) -> np.ndarray:
-    """The loop of ``quality.count_points_in_quads`` with the eligibility
-    ``heights[m] > floor[q]``: of the points (M, 2) [any unit],
-    those at positions ``first[q] ..`` (``counts[q]`` of them) of the
-    x order, or of the y order ``y_order`` where ``use_y[q]``, that lie in
-    quadrilateral ``q``'s y-range and inside it by the edge test (convex,
-    corners (Q, 4, 2) in order, either way round) and above ``floor[q]``
-    -> counts (Q,)."""
+def count_above_in_quads(points: np.ndarray, xs: np.ndarray, heights: np.ndarray,
+                         corners: np.ndarray, floor: np.ndarray, y_order: np.ndarray,
+                         y_sorted: np.ndarray, have_y: bool, want_y_above: int
+                         ) -> tuple[np.ndarray, bool]:
+    """``quality.count_points_in_quads`` with the eligibility
+    ``heights[m] > floor[q]``: how many of the points (M, 2) [any unit],
+    sorted by x (``xs`` (M,) their x), lie in each convex quadrilateral
+    (corners (Q, 4, 2) in order, either way round) above ``floor[q]`` ->
+    counts (Q,). Each quadrilateral looks at its x-range of the points
+    (binary searches), or, with ``have_y``, at its y-range in the y order
+    ``y_order`` (M,) (``y_sorted`` the ys so ordered) where that holds
+    fewer; then the y-range, the height and the edge test, as numpy's.
+
+    Without ``have_y``, when the x-ranges hold more than ``want_y_above``
+    points in all, returns (empty, True): the caller sorts by y and asks
+    again (numpy's lazy ``by_y``). Otherwise (counts, False).
+    """
     n_quads = corners.shape[0]
+    first = np.empty(n_quads, np.int64)
+    counts = np.empty(n_quads, np.int64)
+    low_y = np.empty(n_quads)
+    high_y = np.empty(n_quads)
+    total = 0
+    for q in range(n_quads):
+        low_x, high_x = corners[q, 0, 0], corners[q, 0, 0]
+        low_y[q], high_y[q] = corners[q, 0, 1], corners[q, 0, 1]
+        for c in range(1, 4):
+            low_x, high_x = min(low_x, corners[q, c, 0]), max(high_x, corners[q, c, 0])
+            low_y[q], high_y[q] = min(low_y[q], corners[q, c, 1]), max(high_y[q], corners[q, c, 1])
+        first[q] = np.searchsorted(xs, low_x, side="left")
+        counts[q] = np.searchsorted(xs, high_x, side="right") - first[q]
+        total += counts[q]
+    if not have_y and total > want_y_above:
+        return np.empty(0, np.int64), True
+    use_y = np.zeros(n_quads, np.bool_)
+    if have_y:
+        for q in range(n_quads):
+            first_y = np.searchsorted(y_sorted, low_y[q], side="left")
+            count_y = np.searchsorted(y_sorted, high_y[q], side="right") - first_y
+            if count_y < counts[q]:
+                use_y[q], first[q], counts[q] = True, first_y, count_y
     out = np.zeros(n_quads, np.int64)
     edge_x = np.empty(4)
     edge_y = np.empty(4)
     for q in range(n_quads):
-        low_y = min(min(corners[q, 0, 1], corners[q, 1, 1]),
-                    min(corners[q, 2, 1], corners[q, 3, 1]))
-        high_y = max(max(corners[q, 0, 1], corners[q, 1, 1]),
-                     max(corners[q, 2, 1], corners[q, 3, 1]))
         for c in range(4):
             following = (c + 1) % 4
             edge_x[c] = corners[q, following, 0] - corners[q, c, 0]
             edge_y[c] = corners[q, following, 1] - corners[q, c, 1]
         by_y = use_y[q]
-        total = 0
+        inside = 0
         for position in range(first[q], first[q] + counts[q]):
             m = y_order[position] if by_y else position
             y = points[m, 1]
-            if not (y >= low_y and y <= high_y and heights[m] > floor[q]):
+            if not (y >= low_y[q] and y <= high_y[q] and heights[m] > floor[q]):
                 continue
             x = points[m, 0]
             positive = True
@@ -134,10 +159,9 @@ def count_above_in_quads(points: np.ndarray, heights: np.ndarray,
                 positive &= cross >= 0
                 negative &= cross <= 0
             if positive or negative:
-                total += 1
-        out[q] = total
-    return out
-
+                inside += 1
+        out[q] = inside
+    return out, False
 
 _LOG_2PI = np.log(2.0 * np.pi)
 # numpy's pairwise summation: blocks of this many values are summed with 8

@@ -526,8 +526,8 @@ def count_points_above_in_quads(points: np.ndarray, corners: np.ndarray,
                                 ) -> np.ndarray:
     """:func:`count_points_in_quads` counting point ``m`` for quadrilateral
     ``q`` only where ``heights[m] > floor[q]`` (heights (M,), floor (Q,),
-    the same unit) -> (Q,); on the numba path one compiled loop
-    (``_compiled.count_above_in_quads``)."""
+    the same unit) -> (Q,); on the numba path one compiled loop, ranges
+    and all (``_compiled.count_above_in_quads``)."""
     compiled = kernels.compiled()
     if compiled is None:
         def above(quad: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -535,12 +535,17 @@ def count_points_above_in_quads(points: np.ndarray, corners: np.ndarray,
 
         return count_points_in_quads(points, corners, above, xs, by_y)
     xs = np.ascontiguousarray(points[:, 0]) if xs is None else xs
-    _, _, first, counts, use_y, y_order = _quad_ranges(xs, corners, by_y)
-    if use_y is None:
-        use_y, y_order = np.zeros(corners.shape[0], bool), np.zeros(1, np.int64)
-    return compiled.count_above_in_quads(
-        np.ascontiguousarray(points), heights, np.ascontiguousarray(corners),
-        np.ascontiguousarray(floor, dtype=float), first, counts, use_y, y_order)
+    args = (np.ascontiguousarray(points), xs, heights, np.ascontiguousarray(corners),
+            np.ascontiguousarray(floor, dtype=float))
+    if by_y is None or callable(by_y):
+        # Without the y order at first; a callable gives it if the x-ranges ask for it.
+        no_order = np.zeros(0, np.int64), np.zeros(0)
+        want_y_above = _FEW_CANDIDATES if callable(by_y) else np.iinfo(np.int64).max
+        counts, wants_y = compiled.count_above_in_quads(*args, *no_order, False, want_y_above)
+        if not wants_y:
+            return counts
+        by_y = by_y()
+    return compiled.count_above_in_quads(*args, by_y[0], by_y[1], True, 0)[0]
 
 
 def count_points_in_quads(points: np.ndarray, corners: np.ndarray,

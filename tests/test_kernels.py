@@ -129,8 +129,8 @@ def _quads(rng: np.random.Generator, n: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("seed", range(4))
-@pytest.mark.parametrize("with_y", [False, True])
-def test_count_above_in_quads_equals_numpy(seed, with_y):
+@pytest.mark.parametrize("y_order", ["none", "given", "lazy"])
+def test_count_above_in_quads_equals_numpy(seed, y_order):
     rng = np.random.default_rng(200 + seed)
     points = rng.uniform(-1, 1, (5000, 2))
     # Points on a grid too: on the quadrilaterals' axis-aligned edges.
@@ -140,10 +140,9 @@ def test_count_above_in_quads_equals_numpy(seed, with_y):
     corners = _quads(rng, 80)
     corners[:10] = np.round(corners[:10] * 20) / 20
     floor = rng.uniform(0, 0.08, corners.shape[0])
-    by_y = None
-    if with_y:
-        order = np.argsort(points[:, 1])
-        by_y = (order, points[order, 1])
+    order = np.argsort(points[:, 1])
+    by_y = {"none": None, "given": (order, points[order, 1]),
+            "lazy": lambda: (order, points[order, 1])}[y_order]
 
     def above(quad, point):
         return heights[point] > floor[quad]
