@@ -575,3 +575,63 @@ def median_heights(uv_by_height: np.ndarray, heights_sorted: np.ndarray, centers
             lower, upper = inside[(count - 1) // 2], inside[count // 2]
         medians[r] = (heights_sorted[lower] + heights_sorted[upper]) / 2
     return medians
+
+
+@numba.njit(cache=True, nogil=True)
+def fit_plane(points: np.ndarray, min_points: int) -> tuple[np.ndarray, float, bool]:
+    """``geometry.fit_plane`` in one loop: the least-squares plane through
+    points (N, 3) [m] and once more through those within three robust
+    spreads of it; returns the normal (3,) facing the camera, the offset
+    [m] and whether there were at least ``min_points`` points each time.
+
+    The centroid is summed row after row and the residuals' median read
+    off exactly, as numpy does; the scatter matrix is summed in point order
+    (numpy's ``A.T @ A`` goes to BLAS, which sums in its own), so the plane
+    agrees with numpy's to rounding. The eigenvectors come from LAPACK's
+    ``syevd``, as numpy's.
+    """
+    n = points.shape[0]
+    normal = np.zeros(3)
+    offset = 0.0
+    keep = np.ones(n, np.bool_)
+    residual = np.empty(n)
+    for _ in range(2):
+        count = 0
+        centroid = np.zeros(3)
+        for m in range(n):
+            if keep[m]:
+                count += 1
+                for i in range(3):
+                    centroid[i] += points[m, i]
+        if count < min_points:
+            return normal, offset, False
+        for i in range(3):
+            centroid[i] /= count
+        scatter = np.zeros((3, 3))
+        for m in range(n):
+            if keep[m]:
+                d0 = points[m, 0] - centroid[0]
+                d1 = points[m, 1] - centroid[1]
+                d2 = points[m, 2] - centroid[2]
+                scatter[0, 0] += d0 * d0
+                scatter[0, 1] += d0 * d1
+                scatter[0, 2] += d0 * d2
+                scatter[1, 1] += d1 * d1
+                scatter[1, 2] += d1 * d2
+                scatter[2, 2] += d2 * d2
+        scatter[1, 0], scatter[2, 0], scatter[2, 1] = scatter[0, 1], scatter[0, 2], scatter[1, 2]
+        _, vectors = np.linalg.eigh(scatter)
+        normal = vectors[:, 0].copy()
+        # Face the camera (origin): the height of the origin is positive.
+        facing = -(normal[0] * centroid[0] + normal[1] * centroid[1] + normal[2] * centroid[2])
+        if facing < 0:
+            normal = -normal
+        offset = -(normal[0] * centroid[0] + normal[1] * centroid[1] + normal[2] * centroid[2])
+        for m in range(n):
+            residual[m] = abs(points[m, 0] * normal[0] + points[m, 1] * normal[1]
+                              + points[m, 2] * normal[2] + offset)
+        # The spread of the points fitted (all of them at first).
+        spread = 1.4826 * np.median(residual[keep]) + 1e-4
+        for m in range(n):
+            keep[m] = residual[m] < 3.0 * spread
+    return normal, offset, True

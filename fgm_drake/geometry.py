@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
+from fgm_drake import kernels
 from fgm_drake.camera import CameraIntrinsics
 
 logger = logging.getLogger(__name__)
@@ -73,9 +74,15 @@ def fit_plane(points_C: np.ndarray) -> tuple[np.ndarray, float] | None:
 
     The normal is the eigenvector of the smallest eigenvalue of the points'
     3 x 3 scatter matrix (the last right-singular vector of the centred
-    points, for the cost of a 3 x 3 problem)."""
+    points, for the cost of a 3 x 3 problem). On the numba path one
+    compiled loop (``_compiled.fit_plane``), the same plane to rounding."""
     if points_C.shape[0] < _MIN_PLANE_POINTS:
         return None
+    compiled = kernels.compiled()
+    if compiled is not None:
+        normal, offset, fitted = compiled.fit_plane(np.ascontiguousarray(points_C, dtype=float),
+                                                    _MIN_PLANE_POINTS)
+        return (normal, float(offset)) if fitted else None
     chosen = points_C
     keep: np.ndarray | None = None
     normal = np.zeros(3)

@@ -5,10 +5,11 @@ numpy twins, and the planner gives the same plans on both paths
 Bit for bit: the line walk (contacts, their pixels, hits), the finger
 counts, the median heights, numpy's pairwise sum. To rounding: S(R) (the
 plane mapping's dot product is summed in order, numpy's matrix-vector
-product may round it otherwise) and EM (the M-step's sums; BLAS adds in
-its own order), with the same iterations. Plans: same K, verdicts,
-iterations and finger overlaps, rectangles within 1e-6 and S(R) within
-1e-12 on every candidate.
+product may round it otherwise), EM (the M-step's sums; BLAS adds in its
+own order), with the same iterations, and the support plane (its scatter
+matrix, likewise). Plans: same K, verdicts, iterations and finger
+overlaps, rectangles within 1e-6, S(R), widths and heights within 1e-12
+on every candidate.
 """
 
 import os
@@ -169,6 +170,30 @@ def test_median_heights_equal_numpy():
                                       rects.centers_px, rects.cos, rects.sin, rects.widths_px,
                                       rects.heights_px)
         assert np.array_equal(got, expected)
+
+
+def test_compiled_plane_fit_equals_numpy_to_rounding():
+    from fgm_drake.geometry import fit_plane
+
+    rng = np.random.default_rng(4)
+    fitted = 0
+    for n in (10, 29, 30, 31, 200, 800):
+        for _ in range(5):
+            # A tilted table 0.6-1 m away, with noise and a few outliers.
+            xy = rng.uniform(-0.2, 0.2, (n, 2))
+            z = 0.8 + xy @ rng.normal(size=2) * 0.2 + rng.normal(size=n) * 0.002
+            z[: n // 10] -= rng.uniform(0.01, 0.05, n // 10)
+            points = np.column_stack([xy * z[:, None], z])
+            with kernels.kernels("numpy"):
+                expected = fit_plane(points)
+            with kernels.kernels("numba"):
+                got = fit_plane(points)
+            assert (got is None) == (expected is None)
+            if expected is not None:
+                np.testing.assert_allclose(got[0], expected[0], rtol=0, atol=1e-12)
+                assert abs(got[1] - expected[1]) <= 1e-12
+                fitted += 1
+    assert 10 <= fitted < 30  # some too few to fit, at first or after the rejection
 
 
 def test_pairwise_sum_equals_numpy():
