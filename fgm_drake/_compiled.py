@@ -635,3 +635,37 @@ def fit_plane(points: np.ndarray, min_points: int) -> tuple[np.ndarray, float, b
         for m in range(n):
             keep[m] = residual[m] < 3.0 * spread
     return normal, offset, True
+
+
+@numba.njit(cache=True, nogil=True)
+def finger_strip_corners(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
+                         widths: np.ndarray, rect_heights: np.ndarray, thickness_px: np.ndarray,
+                         top_m: np.ndarray, normal: np.ndarray, offset_m: float,
+                         basis: np.ndarray, fx: float, fy: float, cx: float, cy: float
+                         ) -> np.ndarray:
+    """The finger strips of ``ObjectScene.finger_overlaps`` in the support
+    plane: for each of R rectangles (``centers`` (R, 2), closing axes
+    ``cos``, ``sin``, ``widths``, ``rect_heights`` (R,) [px]) its two
+    strips (``quality.batch_finger_strips``, ``thickness_px`` (R,)), their
+    corners mapped onto the plane ``top_m`` (R,) [m] above the support
+    (``normal`` (3,), ``offset_m``) and expressed in its axes ``basis``
+    (3, 2) -> (2 R, 4, 2) [m]. The image corners are numpy's to the last
+    bit; the plane coordinates agree to rounding (:func:`_on_plane`, and
+    the basis product summed in order)."""
+    n_rects = centers.shape[0]
+    corners = np.empty((2 * n_rects, 4, 2))
+    for r in range(n_rects):
+        half_w, half_h = widths[r] / 2.0, rect_heights[r] / 2.0
+        outer = half_w + max(thickness_px[r], 1.0)
+        for strip in range(2):
+            sign = 1.0 if strip == 0 else -1.0
+            for c in range(4):
+                s = sign * (half_w if c == 0 or c == 3 else outer)
+                t = -half_h if c < 2 else half_h
+                u = centers[r, 0] + s * cos[r] + t * -sin[r]
+                v = centers[r, 1] + s * sin[r] + t * cos[r]
+                px, py, pz = _on_plane(u, v, top_m[r], normal, offset_m, fx, fy, cx, cy)
+                for axis in range(2):
+                    corners[2 * r + strip, c, axis] = (px * basis[0, axis] + py * basis[1, axis]
+                                                       + pz * basis[2, axis])
+    return corners

@@ -371,16 +371,28 @@ class ObjectScene:
         (:meth:`hidden_points`). Thicknesses, tops and fingertips are (R,)
         [px, m, m].
         """
-        strips, strip_area = batch_finger_strips(rects, finger_thickness_px)  # (R, 2, 4, 2)
         if method == "pixels":
             counted = [finger_overlap_px(rects.rectangle(i), self.window,
                                          float(finger_thickness_px[i]))
                        for i in range(len(rects))]
             return (np.array([c[0] for c in counted], dtype=np.int64),
                     np.array([c[1] for c in counted], dtype=np.int64))
+        compiled = kernels.compiled()
+        if compiled is not None:
+            # The strips and their corners on the plane in one compiled loop.
+            strip_area = 2.0 * np.maximum(finger_thickness_px, 1.0) * rects.heights_px
+            intrinsics = self.intrinsics
+            corners = compiled.finger_strip_corners(
+                rects.centers_px, rects.cos, rects.sin, rects.widths_px, rects.heights_px,
+                np.asarray(finger_thickness_px, dtype=float), np.asarray(top_m, dtype=float),
+                self.plane.normal_C, float(self.plane.offset_m), self.plane_basis,
+                float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
+                float(intrinsics.cy))
+        else:
+            strips, strip_area = batch_finger_strips(rects, finger_thickness_px)  # (R, 2, 4, 2)
+            corners = self.plane.intersect(strips.reshape(-1, 2), np.repeat(top_m, 8),
+                                           self.intrinsics) @ self.plane_basis
         area = np.rint(strip_area).astype(np.int64)
-        corners = self.plane.intersect(strips.reshape(-1, 2), np.repeat(top_m, 8),
-                                       self.intrinsics) @ self.plane_basis
         # Both strips of a rectangle count the points above its fingertips.
         floor = np.repeat(fingertips_m - _FINGER_HEIGHT_MARGIN_M, 2)
         hits = count_points_above_in_quads(self._in_plane_by_x, corners.reshape(-1, 4, 2),

@@ -196,6 +196,28 @@ def test_compiled_plane_fit_equals_numpy_to_rounding():
     assert 10 <= fitted < 30  # some too few to fit, at first or after the rejection
 
 
+def test_finger_strip_corners_equal_numpy_to_rounding():
+    from fgm_drake.quality import batch_finger_strips
+
+    for view in list(sim_views())[:4]:
+        scene = ObjectScene.from_mask(view.mask, view.depth, view.intrinsics, view.gripper,
+                                      view.config)
+        rng = np.random.default_rng(8)
+        rects = _rectangles(rng, MaskWindow.from_crop(view.mask[:90, :120], (200, 150), 2.0),
+                            30)
+        thickness = rng.uniform(0.2, 6.0, len(rects))  # some under the 1 px floor
+        top = rng.uniform(0.0, 0.08, len(rects))
+        strips, _ = batch_finger_strips(rects, thickness)
+        expected = (scene.plane.intersect(strips.reshape(-1, 2), np.repeat(top, 8),
+                                          scene.intrinsics) @ scene.plane_basis)
+        intrinsics = scene.intrinsics
+        got = compiled.finger_strip_corners(
+            rects.centers_px, rects.cos, rects.sin, rects.widths_px, rects.heights_px,
+            thickness, top, scene.plane.normal_C, scene.plane.offset_m, scene.plane_basis,
+            intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy)
+        np.testing.assert_allclose(got.reshape(-1, 2), expected, rtol=1e-14, atol=1e-16)
+
+
 def test_pairwise_sum_equals_numpy():
     rng = np.random.default_rng(3)
     for n in [*range(0, 300), 511, 512, 513, 600, 1000, 1025, 4097, 10001]:
