@@ -295,31 +295,64 @@ def _e_step(x: float, y: float, maps: np.ndarray, constants: np.ndarray, fuzzy: 
     return log_likelihood
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def _e_step_two(x: float, y: float, maps: np.ndarray, constants: np.ndarray, fuzzy: bool,
-                scale: float, fuzziness: float, point_weights: np.ndarray) -> float:
-    """``mixture._e_step_two``'s K = 2 shortcut for one point: one entry is
-    the maximum, 0 after the shift; only the other needs its exponential."""
-    first = _weighted_log_prob(x, y, maps, constants, 0)
-    second = _weighted_log_prob(x, y, maps, constants, 1)
-    top = second if (second > first or second != second) else first
-    first -= top
-    second -= top
-    other = min(first, second) if first == first and second == second else first + second
-    exp_other = _exp(other)
-    total = exp_other + 1.0
-    log_likelihood = _log(total) + top
-    if fuzzy:
-        first *= scale
-        second *= scale
-        log_total = _log(_exp(other * scale) + 1.0)
-        point_weights[0] = _exp((first - log_total) * fuzziness)
-        point_weights[1] = _exp((second - log_total) * fuzziness)
-    else:
-        point_weights[0] = (1.0 if first == 0.0 else exp_other) / total
-        point_weights[1] = (1.0 if second == 0.0 else exp_other) / total
-    return log_likelihood
-
+@numba.njit(cache=True, nogil=True)
+def _e_m_sums_two(points: np.ndarray, maps: np.ndarray, constants: np.ndarray, fuzzy: bool,
+                  scale: float, fuzziness: float, log_likelihood: np.ndarray,
+                  sums: np.ndarray) -> None:
+    """One E-step of K = 2 over all points (n, 2), ``mixture._e_step_two``'s
+    shortcut point by point (one entry of each point is the maximum, 0
+    after the shift; only the other needs its exponential), writing each
+    point's log-likelihood to ``log_likelihood`` (n,) and the M-step's
+    weighted moment sums to ``sums`` (2, 6). Written out in scalars, so the
+    sums stay in registers."""
+    a0, a1, a2, a3, a4, a5 = maps[0, 0], maps[0, 1], maps[0, 2], maps[0, 3], maps[0, 4], maps[0, 5]
+    b0, b1, b2, b3, b4, b5 = maps[1, 0], maps[1, 1], maps[1, 2], maps[1, 3], maps[1, 4], maps[1, 5]
+    constant_a, constant_b = constants[0], constants[1]
+    sa0 = sa1 = sa2 = sa3 = sa4 = sa5 = 0.0
+    sb0 = sb1 = sb2 = sb3 = sb4 = sb5 = 0.0
+    for t in range(points.shape[0]):
+        x, y = points[t, 0], points[t, 1]
+        y1 = a0 * x + a1 * y + a2
+        y2 = a3 * x + a4 * y + a5
+        first = (y1 * y1 + y2 * y2) * -0.5 + constant_a
+        y1 = b0 * x + b1 * y + b2
+        y2 = b3 * x + b4 * y + b5
+        second = (y1 * y1 + y2 * y2) * -0.5 + constant_b
+        # np.maximum and np.minimum: NaN wins.
+        top = second if (second > first or second != second) else first
+        first -= top
+        second -= top
+        other = min(first, second) if first == first and second == second else first + second
+        exp_other = _exp(other)
+        total = exp_other + 1.0
+        log_likelihood[t] = _log(total) + top
+        if fuzzy:
+            first *= scale
+            second *= scale
+            log_total = _log(_exp(other * scale) + 1.0)
+            wa = _exp((first - log_total) * fuzziness)
+            wb = _exp((second - log_total) * fuzziness)
+        else:
+            wa = (1.0 if first == 0.0 else exp_other) / total
+            wb = (1.0 if second == 0.0 else exp_other) / total
+        # The M-step's moments: weights times 1, x, y, x^2, xy, y^2.
+        xx, xy, yy = x * x, x * y, y * y
+        sa0 += wa
+        sa1 += wa * x
+        sa2 += wa * y
+        sa3 += wa * xx
+        sa4 += wa * xy
+        sa5 += wa * yy
+        sb0 += wb
+        sb1 += wb * x
+        sb2 += wb * y
+        sb3 += wb * xx
+        sb4 += wb * xy
+        sb5 += wb * yy
+    sums[0, 0], sums[0, 1], sums[0, 2], sums[0, 3], sums[0, 4], sums[0, 5] = (
+        sa0, sa1, sa2, sa3, sa4, sa5)
+    sums[1, 0], sums[1, 1], sums[1, 2], sums[1, 3], sums[1, 4], sums[1, 5] = (
+        sb0, sb1, sb2, sb3, sb4, sb5)
 
 @numba.njit(cache=True, nogil=True)
 def fit_mixture(points: np.ndarray, weights: np.ndarray, means: np.ndarray,
@@ -371,25 +404,25 @@ def fit_mixture(points: np.ndarray, weights: np.ndarray, means: np.ndarray,
             maps[i, 3], maps[i, 4], maps[i, 5] = cross, inv22, -my * inv22 - mx * cross
             constants[i] = (np.log(weights[i] / (l11 * l22)) - _LOG_2PI if weights[i] > 0
                             else -np.inf)
-        sums[:] = 0.0
-        for t in range(n):
-            x, y = points[t, 0], points[t, 1]
-            if k == 2:
-                log_likelihood[t] = _e_step_two(x, y, maps, constants, fuzzy, scale,
-                                                fuzziness, point_weights)
-            else:
+        if k == 2:
+            _e_m_sums_two(points, maps, constants, fuzzy, scale, fuzziness, log_likelihood,
+                          sums)
+        else:
+            sums[:] = 0.0
+            for t in range(n):
+                x, y = points[t, 0], points[t, 1]
                 log_likelihood[t] = _e_step(x, y, maps, constants, fuzzy, scale, fuzziness,
                                             point_weights)
-            # The M-step's moments: weights times 1, x, y, x^2, xy, y^2.
-            xx, xy, yy = x * x, x * y, y * y
-            for i in range(k):
-                w = point_weights[i]
-                sums[i, 0] += w
-                sums[i, 1] += w * x
-                sums[i, 2] += w * y
-                sums[i, 3] += w * xx
-                sums[i, 4] += w * xy
-                sums[i, 5] += w * yy
+                # The M-step's moments: weights times 1, x, y, x^2, xy, y^2.
+                xx, xy, yy = x * x, x * y, y * y
+                for i in range(k):
+                    w = point_weights[i]
+                    sums[i, 0] += w
+                    sums[i, 1] += w * x
+                    sums[i, 2] += w * y
+                    sums[i, 3] += w * xx
+                    sums[i, 4] += w * xy
+                    sums[i, 5] += w * yy
         lower_bound = pairwise_sum(log_likelihood, 0, n) / n
         # _m_step and _normalised.
         grand = 0.0
