@@ -702,3 +702,70 @@ def finger_strip_corners(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
                     corners[2 * r + strip, c, axis] = (px * basis[0, axis] + py * basis[1, axis]
                                                        + pz * basis[2, axis])
     return corners
+
+
+@numba.njit(cache=True, nogil=True)
+def kmeans_plus_plus_start(points: np.ndarray, centred: np.ndarray, first: int,
+                           uniforms: np.ndarray, reg_covar: float, eps: float
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``FuzzyGaussianMixture._initial_parameters`` from seeded k-means++
+    labels (``mixture._kmeans_plus_plus_labels``): the first centre is
+    point ``first``, each next one where ``uniforms[i]`` (K - 1,) falls in
+    the cumulative squared distances to the nearest centre so far; each
+    point takes its nearest centre (the lower index among equals). Returns
+    the labels' weights (K,), means about the centre of ``centred`` (the
+    points (n, 2) less their mean) and covariances (K, 2, 2), as numpy's
+    ``_m_step`` makes them. The labels are numpy's to the last bit (its
+    sums summed as numpy sums them); the moments agree to rounding (numpy
+    sums them in a BLAS product)."""
+    n = points.shape[0]
+    k = uniforms.shape[0] + 1
+    centres = np.empty((k, 2))
+    centres[0, 0], centres[0, 1] = points[first, 0], points[first, 1]
+    nearest = np.empty(n)
+    cumulative = np.empty(n)
+    for i in range(1, k):
+        for t in range(n):
+            du = points[t, 0] - centres[i - 1, 0]
+            dv = points[t, 1] - centres[i - 1, 1]
+            distance = du * du + dv * dv
+            nearest[t] = distance if i == 1 else min(nearest[t], distance)
+        total = pairwise_sum(nearest, 0, n)
+        running = 0.0
+        for t in range(n):
+            running += nearest[t] / total
+            cumulative[t] = running
+        chosen = np.searchsorted(cumulative, uniforms[i - 1])
+        if chosen >= n:
+            raise IndexError("k-means++ drew beyond the last point")  # as numpy's X[n]
+        centres[i, 0], centres[i, 1] = points[chosen, 0], points[chosen, 1]
+    sums = np.zeros((k, 6))
+    for t in range(n):
+        label = 0
+        best = np.inf
+        for i in range(k):
+            du = points[t, 0] - centres[i, 0]
+            dv = points[t, 1] - centres[i, 1]
+            distance = du * du + dv * dv
+            if distance < best or i == 0:  # np.argmin: the first of equals
+                best, label = distance, i
+        x, y = centred[t, 0], centred[t, 1]
+        sums[label, 0] += 1.0
+        sums[label, 1] += x
+        sums[label, 2] += y
+        sums[label, 3] += x * x
+        sums[label, 4] += x * y
+        sums[label, 5] += y * y
+    weights = np.empty(k)
+    means = np.empty((k, 2))
+    covariances = np.empty((k, 2, 2))
+    for i in range(k):
+        total = sums[i, 0] + eps
+        mx, my = sums[i, 1] / total, sums[i, 2] / total
+        cxy = sums[i, 4] / total - mx * my
+        weights[i] = total / n
+        means[i, 0], means[i, 1] = mx, my
+        covariances[i, 0, 0] = sums[i, 3] / total - mx * mx + reg_covar
+        covariances[i, 0, 1] = covariances[i, 1, 0] = cxy
+        covariances[i, 1, 1] = sums[i, 5] / total - my * my + reg_covar
+    return weights, means, covariances

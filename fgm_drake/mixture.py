@@ -423,15 +423,15 @@ class FuzzyGaussianMixture:
         # pixel coordinates in the hundreds.
         centre = np.add.reduce(X, axis=0) / X.shape[0]
         Xc = X - centre
+        compiled = kernels.compiled()
+        if compiled is not None:
+            self._fit_compiled(compiled, X, Xc, centre)
+            self._warn_unless_converged(warn)
+            return self
         points_h = np.ones((3, X.shape[0]))
         points_h[:2] = Xc.T
         monomials = _monomials(Xc)
         initial = self._initial_parameters(X, centre, monomials)
-        compiled = kernels.compiled()
-        if compiled is not None:
-            self._fit_compiled(compiled, Xc, centre, initial)
-            self._warn_unless_converged(warn)
-            return self
         weights, means, covariances = (x.tolist() for x in initial)
         lower_bound = -np.inf
         self.converged_ = False
@@ -456,10 +456,23 @@ class FuzzyGaussianMixture:
         self.lower_bound_ = lower_bound
         return self
 
-    def _fit_compiled(self, compiled, Xc: np.ndarray, centre: np.ndarray,
-                      initial: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
-        """:meth:`_fit`'s iterations as one compiled loop
-        (``_compiled.fit_mixture``) on the centred points ``Xc`` (n, 2)."""
+    def _fit_compiled(self, compiled, X: np.ndarray, Xc: np.ndarray, centre: np.ndarray
+                      ) -> None:
+        """:meth:`_fit` on the numba path: the k-means++ start
+        (``_compiled.kmeans_plus_plus_start``, from the same draws) and the
+        iterations (``_compiled.fit_mixture``), each one compiled loop, on
+        the points ``X`` (n, 2) and the same centred about ``centre``."""
+        if self.means_init is not None:
+            initial = self._initial_parameters(X, centre)
+        else:
+            # _kmeans_plus_plus_labels' draws, in its order: the first
+            # centre's index, then one uniform per further centre.
+            rng = np.random.default_rng(self.random_state)
+            first = int(rng.integers(X.shape[0]))
+            uniforms = np.array([rng.uniform() for _ in range(self.n_components - 1)])
+            initial = compiled.kmeans_plus_plus_start(
+                np.ascontiguousarray(X), np.ascontiguousarray(Xc), first, uniforms,
+                float(self.reg_covar), _EPS)
         weights, means, covariances = (np.ascontiguousarray(x, dtype=float) for x in initial)
         (weights, means, covariances, n_iter, converged, lower_bound,
          not_positive_definite) = compiled.fit_mixture(

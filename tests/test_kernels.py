@@ -277,6 +277,27 @@ def test_compiled_em_matches_one_iteration_closely():
         assert abs(got[5] - reference.lower_bound_) <= 1e-13 * abs(reference.lower_bound_)
 
 
+def test_kmeans_plus_plus_start_equals_numpy():
+    from fgm_drake.mixture import _kmeans_plus_plus_labels
+
+    for points in _point_sets():
+        centre = np.add.reduce(points, axis=0) / points.shape[0]
+        for k in (2, 3, 4, 6):
+            model = FuzzyGaussianMixture(k, random_state=np.random.default_rng([0, k]))
+            expected = model._initial_parameters(points, centre)
+            rng = np.random.default_rng([0, k])
+            first = int(rng.integers(points.shape[0]))
+            uniforms = np.array([rng.uniform() for _ in range(k - 1)])
+            got = compiled.kmeans_plus_plus_start(points, points - centre, first, uniforms,
+                                                  model.reg_covar, _EPS)
+            # The same labels: the same counts, so the same weights to rounding.
+            labels = _kmeans_plus_plus_labels(points, k, np.random.default_rng([0, k]))
+            np.testing.assert_allclose(got[0] * points.shape[0],
+                                       np.bincount(labels, minlength=k) + _EPS, rtol=1e-15)
+            for a, b in zip(got, expected, strict=True):
+                np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
 def test_compiled_em_reports_a_collapsed_component():
     points = np.vstack([np.zeros((50, 2)), np.ones((50, 2)) * 3])
     model = FuzzyGaussianMixture(2, reg_covar=0.0, random_state=0)
