@@ -769,3 +769,67 @@ def kmeans_plus_plus_start(points: np.ndarray, centred: np.ndarray, first: int,
         covariances[i, 0, 1] = covariances[i, 1, 0] = cxy
         covariances[i, 1, 1] = sums[i, 5] / total - my * my + reg_covar
     return weights, means, covariances
+
+
+@numba.njit(cache=True, nogil=True)
+def closing_widths(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray, widths: np.ndarray,
+                   heights_m: np.ndarray, normal: np.ndarray, offset_m: float, fx: float,
+                   fy: float, cx: float, cy: float) -> np.ndarray:
+    """``ObjectScene.widths_m`` in one loop: each of R rectangles' width
+    [m] between the ends of its closing axis (``centers`` (R, 2), ``cos``,
+    ``sin``, ``widths`` (R,) [px]) mapped onto the plane ``heights_m``
+    (R,) [m] above the support (``normal`` (3,), ``offset_m``) -> (R,).
+    The ends' pixels are numpy's to the last bit; the widths agree to
+    rounding (:func:`_on_plane`)."""
+    n_rects = centers.shape[0]
+    out = np.empty(n_rects)
+    for r in range(n_rects):
+        half = widths[r] / 2
+        ends = np.empty((2, 3))
+        for e in range(2):
+            s = -half if e == 0 else half
+            u = centers[r, 0] + s * cos[r] + 0.0 * -sin[r]
+            v = centers[r, 1] + s * sin[r] + 0.0 * cos[r]
+            ends[e, 0], ends[e, 1], ends[e, 2] = _on_plane(u, v, heights_m[r], normal,
+                                                           offset_m, fx, fy, cx, cy)
+        d0, d1, d2 = ends[1, 0] - ends[0, 0], ends[1, 1] - ends[0, 1], ends[1, 2] - ends[0, 2]
+        out[r] = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def pair_scores_from_draws(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
+                           widths: np.ndarray, rect_heights: np.ndarray, draws: np.ndarray,
+                           line_model: bool, padded: np.ndarray, smooth: np.ndarray,
+                           origin_u: int, origin_v: int, normal: np.ndarray, offset_m: float,
+                           grasp_heights_m: np.ndarray, fx: float, fy: float, cx: float,
+                           cy: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`pair_scores` of the pairs ``quality._batch_pair_coordinates``
+    makes from the standard uniforms ``draws`` (R, 4, N) (rows s1, s3, t1,
+    t3: ``low + (high - low) * draw`` in S1, S3 and across), mapped into
+    the image as ``RectangleBatch.to_image`` maps them (the same pixels to
+    the last bit)."""
+    n_rects, n_pairs = draws.shape[0], draws.shape[2]
+    p1 = np.empty((n_rects, n_pairs, 2))
+    p2 = np.empty((n_rects, n_pairs, 2))
+    low = np.empty(4)
+    high = np.empty(4)
+    for r in range(n_rects):
+        third = widths[r] / 3.0
+        half_w, half_h = widths[r] / 2.0, rect_heights[r] / 2.0
+        low[0], high[0] = -half_w, -half_w + third
+        low[1], high[1] = half_w - third, half_w
+        low[2], high[2] = -half_h, half_h
+        low[3], high[3] = -half_h, half_h
+        c, s_ = cos[r], sin[r]
+        for j in range(n_pairs):
+            s1 = (high[0] - low[0]) * draws[r, 0, j] + low[0]
+            s3 = (high[1] - low[1]) * draws[r, 1, j] + low[1]
+            t1 = (high[2] - low[2]) * draws[r, 2, j] + low[2]
+            t3 = (high[3] - low[3]) * draws[r, 3, j] + low[3]
+            p1[r, j, 0] = centers[r, 0] + s1 * c + t1 * -s_
+            p1[r, j, 1] = centers[r, 1] + s1 * s_ + t1 * c
+            p2[r, j, 0] = centers[r, 0] + s3 * c + t3 * -s_
+            p2[r, j, 1] = centers[r, 1] + s3 * s_ + t3 * c
+    return pair_scores(centers, cos, sin, widths, p1, p2, line_model, padded, smooth, origin_u,
+                       origin_v, normal, offset_m, grasp_heights_m, fx, fy, cx, cy)

@@ -204,6 +204,15 @@ def _seeded_draws(seed: tuple[int, ...], n_pairs: int) -> np.ndarray:
     return draws
 
 
+def _batch_draws(n_pairs: int, rngs: Sequence[np.random.Generator | tuple[int, ...]]
+                 ) -> np.ndarray:
+    """The standard uniforms (R, 4, N) of R rectangles' N pairs, rectangle
+    ``r``'s from ``rngs[r]``: a generator, or the seed of a fresh one (whose
+    draws are kept, :func:`_seeded_draws`)."""
+    return np.stack([_seeded_draws(rng, n_pairs) if isinstance(rng, tuple)
+                     else rng.random(4 * n_pairs).reshape(4, n_pairs) for rng in rngs])
+
+
 def _batch_pair_coordinates(rects: RectangleBatch, n_pairs: int,
                             rngs: Sequence[np.random.Generator | tuple[int, ...]]
                             ) -> tuple[np.ndarray, np.ndarray]:
@@ -219,8 +228,7 @@ def _batch_pair_coordinates(rects: RectangleBatch, n_pairs: int,
         s[:, 1, 0] = widths / 3.0
         s[:, 0, 0] = -s[:, 1, 0]
         return s, np.zeros_like(s)
-    draws = np.stack([_seeded_draws(rng, n_pairs) if isinstance(rng, tuple)
-                      else rng.random(4 * n_pairs).reshape(4, n_pairs) for rng in rngs])
+    draws = _batch_draws(n_pairs, rngs)
     third = widths / 3.0
     half_w, half_h = widths / 2.0, heights / 2.0
     # Rows s1, s3, t1, t3, in the order _pair_coordinates draws them.
@@ -287,6 +295,17 @@ def batch_quality(
     generator, or the seed of a fresh one): the same numbers as
     :func:`grasp_quality` on each one."""
     batch = rects if isinstance(rects, RectangleBatch) else RectangleBatch.of(rects)
+    compiled = kernels.compiled()
+    if compiled is not None and n_pairs > 1:
+        # The pairs drawn and scored in one compiled loop.
+        scores, _, _ = compiled.pair_scores_from_draws(
+            batch.centers_px, batch.cos, batch.sin, batch.widths_px, batch.heights_px,
+            _batch_draws(n_pairs, rngs), contact_model == "line", window.padded_mask,
+            window.smooth, window.origin_px[0], window.origin_px[1], plane.normal_C,
+            float(plane.offset_m), np.ascontiguousarray(grasp_heights_m, dtype=float),
+            float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
+            float(intrinsics.cy))
+        return scores.mean(axis=1)
     s, t = _batch_pair_coordinates(batch, n_pairs, rngs)
     pairs = batch.to_image(s, t)  # (R, 2, N, 2)
     scores, _, _ = batch_pair_scores(batch, pairs[:, 0], pairs[:, 1], window, plane,

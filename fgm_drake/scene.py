@@ -503,6 +503,14 @@ class ObjectScene:
     def widths_m(self, rects: RectangleBatch, heights_m: np.ndarray) -> np.ndarray:
         """The rectangles' widths (R,) [m] in the planes ``heights_m`` (R,)
         above the support."""
+        compiled = kernels.compiled()
+        if compiled is not None:
+            intrinsics = self.intrinsics
+            return compiled.closing_widths(
+                rects.centers_px, rects.cos, rects.sin, rects.widths_px,
+                np.asarray(heights_m, dtype=float), self.plane.normal_C,
+                float(self.plane.offset_m), float(intrinsics.fx), float(intrinsics.fy),
+                float(intrinsics.cx), float(intrinsics.cy))
         p = self._closing_ends(rects, heights_m)
         delta = p[:, 1] - p[:, 0]
         return np.sqrt((delta * delta).sum(axis=1))

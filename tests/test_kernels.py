@@ -118,6 +118,46 @@ def test_pair_scores_equal_numpy(seed, contact_model):
     assert (expected[0] > 0).sum() > 100
 
 
+def test_pairs_from_draws_equal_numpys_pairs():
+    from fgm_drake.camera import CameraIntrinsics
+    from fgm_drake.quality import _batch_draws, _batch_pair_coordinates
+
+    rng = np.random.default_rng(300)
+    window = _window(rng)
+    rects = _rectangles(rng, window, 10)
+    seeds = [(0, 2, i) for i in range(len(rects))]
+    s, t = _batch_pair_coordinates(rects, 100, seeds)
+    pairs = rects.to_image(s, t)
+    plane = SupportPlane(np.array([0.0, 0.0, -1.0]), 0.8, True)
+    intrinsics = CameraIntrinsics(520.0, 515.0, 160.0, 120.0)
+    common = (window.padded_mask, window.smooth, window.origin_px[0], window.origin_px[1],
+              plane.normal_C, plane.offset_m, np.full(len(rects), 0.02), intrinsics.fx,
+              intrinsics.fy, intrinsics.cx, intrinsics.cy)
+    rect_arrays = (rects.centers_px, rects.cos, rects.sin, rects.widths_px)
+    expected = compiled.pair_scores(*rect_arrays, pairs[:, 0].copy(), pairs[:, 1].copy(), True,
+                                    *common)
+    got = compiled.pair_scores_from_draws(*rect_arrays, rects.heights_px,
+                                          _batch_draws(100, seeds), True, *common)
+    for a, b in zip(got, expected, strict=True):
+        assert np.array_equal(a, b)
+
+
+def test_closing_widths_equal_numpy_to_rounding():
+    for view in list(sim_views())[:4]:
+        scene = ObjectScene.from_mask(view.mask, view.depth, view.intrinsics, view.gripper,
+                                      view.config)
+        rng = np.random.default_rng(10)
+        u, v = scene.object_uv.mean(axis=0)
+        rects = RectangleBatch.of([GraspRectangle((u + rng.normal() * 20, v), rng.uniform(-3, 3),
+                                                  rng.uniform(1, 80), 10.0) for _ in range(30)])
+        heights = rng.uniform(0, 0.1, len(rects))
+        with kernels.kernels("numpy"):
+            expected = scene.widths_m(rects, heights)
+        with kernels.kernels("numba"):
+            got = scene.widths_m(rects, heights)
+        np.testing.assert_allclose(got, expected, rtol=1e-14)
+
+
 def _quads(rng: np.random.Generator, n: int) -> np.ndarray:
     centre = rng.uniform(-1, 1, (n, 1, 2))
     angle = rng.uniform(0, np.pi, (n, 1))
