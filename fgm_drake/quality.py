@@ -541,12 +541,16 @@ def count_points_above_in_quads(points: np.ndarray, corners: np.ndarray,
                                 heights: np.ndarray, floor: np.ndarray,
                                 xs: np.ndarray | None = None,
                                 by_y: tuple[np.ndarray, np.ndarray]
-                                | Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
-                                ) -> np.ndarray:
+                                | Callable[[], tuple[np.ndarray, np.ndarray]] | None = None,
+                                y_buckets: Callable[[], tuple] | None = None) -> np.ndarray:
     """:func:`count_points_in_quads` counting point ``m`` for quadrilateral
     ``q`` only where ``heights[m] > floor[q]`` (heights (M,), floor (Q,),
-    the same unit) -> (Q,); on the numba path one compiled loop, ranges
-    and all (``_compiled.count_above_in_quads``)."""
+    the same unit) -> (Q,). On the numba path one compiled loop, ranges
+    and all (``_compiled.count_above_in_quads``), which finds the y-ranges
+    in the points' y buckets (``_compiled.bucket_by_y`` of ``points[:, 1]``,
+    or what ``y_buckets`` gives, for a caller that keeps them) where numpy
+    asks ``by_y`` for a y order; ``by_y`` given or callable (lazy) still
+    says whether the y-ranges are looked at, as for numpy."""
     compiled = kernels.compiled()
     if compiled is None:
         def above(quad: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -557,14 +561,15 @@ def count_points_above_in_quads(points: np.ndarray, corners: np.ndarray,
     args = (np.ascontiguousarray(points), xs, heights, np.ascontiguousarray(corners),
             np.ascontiguousarray(floor, dtype=float))
     if by_y is None or callable(by_y):
-        # Without the y order at first; a callable gives it if the x-ranges ask for it.
-        no_order = np.zeros(0, np.int64), np.zeros(0)
+        # Without the y-ranges at first; a lazy by_y asks for them past _FEW_CANDIDATES.
+        no_buckets = np.zeros(1, np.int64), np.zeros(0, np.int64), 0.0, 0.0
         want_y_above = _FEW_CANDIDATES if callable(by_y) else np.iinfo(np.int64).max
-        counts, wants_y = compiled.count_above_in_quads(*args, *no_order, False, want_y_above)
+        counts, wants_y = compiled.count_above_in_quads(*args, *no_buckets, False, want_y_above)
         if not wants_y:
             return counts
-        by_y = by_y()
-    return compiled.count_above_in_quads(*args, by_y[0], by_y[1], True, 0)[0]
+    buckets = (y_buckets() if y_buckets is not None
+               else compiled.bucket_by_y(np.ascontiguousarray(points[:, 1])))
+    return compiled.count_above_in_quads(*args, *buckets, True, 0)[0]
 
 
 def count_points_in_quads(points: np.ndarray, corners: np.ndarray,

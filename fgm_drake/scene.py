@@ -269,6 +269,7 @@ class ObjectScene:
         # And by the second axis, for the strips that span less of it
         # (sorted when first needed, _points_by_y).
         self._by_y: tuple[np.ndarray, np.ndarray] | None = None
+        self._y_buckets: tuple | None = None
         self.pixels_per_point = n_with_depth / len(obj_index)
         self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
         # free_opening's answers, per candidate and finger rule.
@@ -397,9 +398,18 @@ class ObjectScene:
         floor = np.repeat(fingertips_m - _FINGER_HEIGHT_MARGIN_M, 2)
         hits = count_points_above_in_quads(self._in_plane_by_x, corners.reshape(-1, 4, 2),
                                            self._heights_by_x, floor, self._x_sorted,
-                                           self._points_by_y)
+                                           self._points_by_y, self._points_y_buckets)
         hits = hits.reshape(-1, 2).sum(axis=1)
         return np.rint(hits * self.pixels_per_point).astype(np.int64), area
+
+    def _points_y_buckets(self) -> tuple:
+        """The finger test's points bucketed along the plane's second axis
+        (``_compiled.bucket_by_y``, the numba path's stand-in for
+        :meth:`_points_by_y`; kept)."""
+        if self._y_buckets is None:
+            self._y_buckets = kernels.compiled().bucket_by_y(
+                np.ascontiguousarray(self._in_plane_by_x[:, 1]))
+        return self._y_buckets
 
     def _points_by_y(self) -> tuple[np.ndarray, np.ndarray]:
         """The order (M,) that sorts the finger test's points along the

@@ -195,6 +195,34 @@ def test_count_above_in_quads_equals_numpy(seed, y_order):
     assert expected.sum() > 100
 
 
+@pytest.mark.parametrize("y_order", ["none", "given", "lazy"])
+def test_count_above_in_quads_takes_numpys_range(y_order):
+    # A quadrilateral flat along y (a segment): the edge test passes every
+    # point on its line, so which range is scanned shows in the count
+    # (numpy: the y-range, holding fewer points, unless not asked to).
+    rng = np.random.default_rng(12)
+    points = rng.uniform(-1, 1, (3000, 2))
+    points[:60, 1] = 0.3  # on the segment's line, most beyond its ends
+    points = points[np.argsort(points[:, 0], kind="stable")]
+    heights = np.ones(points.shape[0])
+    corners = np.array([[[-0.1, 0.3], [0.1, 0.3], [0.1, 0.3], [-0.1, 0.3]]] * 20)
+    corners[10:, :, 1] = 0.7  # and some with no points on their line
+    floor = np.zeros(corners.shape[0])
+    order = np.argsort(points[:, 1])
+    by_y = {"none": None, "given": (order, points[order, 1]),
+            "lazy": lambda: (order, points[order, 1])}[y_order]
+
+    def above(quad, point):
+        return heights[point] > floor[quad]
+
+    expected = count_points_in_quads(points, corners, above, by_y=by_y)
+    with kernels.kernels("numba"):
+        got = count_points_above_in_quads(points, corners, heights, floor, by_y=by_y)
+    assert got.tolist() == expected.tolist()
+    # Without a y order only the points within the segment's x-range count.
+    assert expected[0] == 60 if y_order != "none" else 0 < expected[0] < 60
+
+
 def test_median_heights_equal_numpy():
     for view in list(sim_views())[:6]:
         scene = ObjectScene.from_mask(view.mask, view.depth, view.intrinsics, view.gripper,
