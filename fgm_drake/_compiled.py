@@ -95,23 +95,23 @@ def walk_contacts(start: np.ndarray, delta: np.ndarray, n_steps: np.ndarray, n_p
 
 
 @numba.njit(cache=True, nogil=True)
-def bucket_by_y(ys: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """The points' indices grouped by y (M,) into about M / 8 buckets of
-    equal height, by counting (no comparison sort): returns the buckets'
-    first positions (B + 1,) in the members (M,), the lowest y and the
-    buckets per unit of y. :func:`_bucket` is monotone in y, so the points
-    with y in [low, high] all lie in buckets ``_bucket(low) .. _bucket(high)``,
-    and those strictly between hold only such points."""
-    n = ys.shape[0]
+def bucket_by(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The indices of ``values`` (M,) grouped into about M / 8 buckets of
+    equal width, by counting (no comparison sort): returns the buckets'
+    first positions (B + 1,) in the members (M,), the lowest value and
+    the buckets per unit. :func:`_bucket` is monotone, so the values in
+    [low, high] all lie in buckets ``_bucket(low) .. _bucket(high)``, and
+    those strictly between hold only such values."""
+    n = values.shape[0]
     n_buckets = max(n // 8, 1)
-    y_min, y_max = np.inf, -np.inf
-    for y in ys:
-        y_min, y_max = min(y_min, y), max(y_max, y)
-    scale = n_buckets / (y_max - y_min) if y_max > y_min else 0.0
+    low, high = np.inf, -np.inf
+    for value in values:
+        low, high = min(low, value), max(high, value)
+    scale = n_buckets / (high - low) if high > low else 0.0
     starts = np.zeros(n_buckets + 1, np.int64)
     which = np.empty(n, np.int64)
     for m in range(n):
-        which[m] = _bucket(ys[m], y_min, scale, n_buckets)
+        which[m] = _bucket(values[m], low, scale, n_buckets)
         starts[which[m] + 1] += 1
     for b in range(n_buckets):
         starts[b + 1] += starts[b]
@@ -120,14 +120,14 @@ def bucket_by_y(ys: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
     for m in range(n):
         members[filled[which[m]]] = m
         filled[which[m]] += 1
-    return starts, members, y_min, scale
+    return starts, members, low, scale
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _bucket(y: float, y_min: float, scale: float, n_buckets: int) -> int:
-    """The bucket of :func:`bucket_by_y` that holds y (clamped to the first
-    and last), non-decreasing in y."""
-    position = (y - y_min) * scale
+def _bucket(value: float, low: float, scale: float, n_buckets: int) -> int:
+    """The bucket of :func:`bucket_by` that holds ``value`` (clamped to the
+    first and last), non-decreasing in the value."""
+    position = (value - low) * scale
     if not position >= 0.0:  # below, or NaN
         return 0
     if position >= n_buckets - 1:
@@ -135,69 +135,75 @@ def _bucket(y: float, y_min: float, scale: float, n_buckets: int) -> int:
     return np.int64(position)
 
 
-@numba.njit(cache=True, nogil=True)
-def count_above_in_quads(points: np.ndarray, xs: np.ndarray, heights: np.ndarray,
-                         corners: np.ndarray, floor: np.ndarray, bucket_starts: np.ndarray,
-                         bucket_members: np.ndarray, y_min: float, y_scale: float,
-                         have_y: bool, want_y_above: int) -> tuple[np.ndarray, bool]:
-    """``quality.count_points_in_quads`` with the eligibility
-    ``heights[m] > floor[q]``: how many of the points (M, 2) [any unit],
-    sorted by x (``xs`` (M,) their x), lie in each convex quadrilateral
-    (corners (Q, 4, 2) in order, either way round) above ``floor[q]`` ->
-    counts (Q,).
+@numba.njit(cache=True, nogil=True, inline="always")
+def _range_count(points: np.ndarray, axis: int, low: float, high: float, starts: np.ndarray,
+                 members: np.ndarray, first: int, last: int) -> int:
+    """How many of the points have coordinate ``axis`` in [low, high], from
+    their buckets ``first .. last`` (those of low and high): all of the
+    buckets strictly between, and those of the two ends that are in it."""
+    count = starts[last] - starts[first + 1] if last > first + 1 else 0
+    for b in (first, last):
+        for position in range(starts[b], starts[b + 1]):
+            value = points[members[position], axis]
+            if value >= low and value <= high:
+                count += 1
+        if last == first:
+            break  # one bucket: counted once
+    return count
 
-    As numpy's: each quadrilateral takes the points of its x-range (binary
-    searches) or, where its y-range holds fewer, those of its y-range; of
-    them those in the y-range, above the floor and inside by the edge
-    test. numpy finds the y-ranges in a y order; here the y buckets of
-    :func:`bucket_by_y` (``bucket_starts``, ``bucket_members``, ``y_min``,
-    ``y_scale``) give the same points (counted exactly at the two end
-    buckets), in another order, which a count does not see.
+
+@numba.njit(cache=True, nogil=True)
+def count_above_in_quads(points: np.ndarray, heights: np.ndarray, corners: np.ndarray,
+                         floor: np.ndarray, x_starts: np.ndarray, x_members: np.ndarray,
+                         x_low: float, x_scale: float, y_starts: np.ndarray,
+                         y_members: np.ndarray, y_low: float, y_scale: float, have_y: bool,
+                         want_y_above: int) -> tuple[np.ndarray, bool]:
+    """``quality.count_points_in_quads`` with the eligibility
+    ``heights[m] > floor[q]``: how many of the points (M, 2) [any unit, any
+    order] lie in each convex quadrilateral (corners (Q, 4, 2) in order,
+    either way round) above ``floor[q]`` -> counts (Q,).
+
+    As numpy's: each quadrilateral takes the points of its x-range or,
+    where its y-range holds fewer, those of its y-range; of them those in
+    the y-range, above the floor and inside by the edge test. numpy finds
+    the ranges in the points sorted by x and by y; here the buckets of
+    :func:`bucket_by` along x (``x_starts``, ``x_members``, ``x_low``,
+    ``x_scale``) and y give the same points (the ranges' ends checked
+    exactly), in another order, which a count does not see.
 
     Without ``have_y``, when the x-ranges hold more than ``want_y_above``
     points in all, returns (empty, True): the caller buckets the points by
     y and asks again (numpy's lazy ``by_y``). Otherwise (counts, False).
     """
     n_quads = corners.shape[0]
-    first = np.empty(n_quads, np.int64)
+    low = np.empty((n_quads, 2))
+    high = np.empty((n_quads, 2))
+    bucket_range = np.empty((n_quads, 2), np.int64)
     counts = np.empty(n_quads, np.int64)
-    low_y = np.empty(n_quads)
-    high_y = np.empty(n_quads)
+    n_x, n_y = x_starts.shape[0] - 1, y_starts.shape[0] - 1
     total = 0
     for q in range(n_quads):
-        low_x, high_x = corners[q, 0, 0], corners[q, 0, 0]
-        low_y[q], high_y[q] = corners[q, 0, 1], corners[q, 0, 1]
-        for c in range(1, 4):
-            low_x, high_x = min(low_x, corners[q, c, 0]), max(high_x, corners[q, c, 0])
-            low_y[q] = min(low_y[q], corners[q, c, 1])
-            high_y[q] = max(high_y[q], corners[q, c, 1])
-        first[q] = np.searchsorted(xs, low_x, side="left")
-        counts[q] = np.searchsorted(xs, high_x, side="right") - first[q]
+        for axis in range(2):
+            low[q, axis] = high[q, axis] = corners[q, 0, axis]
+            for c in range(1, 4):
+                low[q, axis] = min(low[q, axis], corners[q, c, axis])
+                high[q, axis] = max(high[q, axis], corners[q, c, axis])
+        bucket_range[q, 0] = _bucket(low[q, 0], x_low, x_scale, n_x)
+        bucket_range[q, 1] = _bucket(high[q, 0], x_low, x_scale, n_x)
+        counts[q] = _range_count(points, 0, low[q, 0], high[q, 0], x_starts, x_members,
+                                 bucket_range[q, 0], bucket_range[q, 1])
         total += counts[q]
     if not have_y and total > want_y_above:
         return np.empty(0, np.int64), True
-    n_buckets = bucket_starts.shape[0] - 1
-    # Per quadrilateral its first and last y bucket, where its y-range holds fewer.
-    first_bucket = np.full(n_quads, -1, np.int64)
-    last_bucket = np.empty(n_quads, np.int64)
+    use_y = np.zeros(n_quads, np.bool_)
     if have_y:
         for q in range(n_quads):
-            b_low = _bucket(low_y[q], y_min, y_scale, n_buckets)
-            b_high = _bucket(high_y[q], y_min, y_scale, n_buckets)
-            # The points of the y-range: all of the buckets strictly
-            # between, and those of the two ends that are in it.
-            count_y = 0
-            if b_high > b_low + 1:
-                count_y = bucket_starts[b_high] - bucket_starts[b_low + 1]
-            for b in (b_low, b_high):
-                for position in range(bucket_starts[b], bucket_starts[b + 1]):
-                    y = points[bucket_members[position], 1]
-                    if y >= low_y[q] and y <= high_y[q]:
-                        count_y += 1
-                if b_high == b_low:
-                    break  # one bucket: counted once
-            if count_y < counts[q]:
-                first_bucket[q], last_bucket[q] = b_low, b_high
+            first = _bucket(low[q, 1], y_low, y_scale, n_y)
+            last = _bucket(high[q, 1], y_low, y_scale, n_y)
+            if _range_count(points, 1, low[q, 1], high[q, 1], y_starts, y_members, first,
+                            last) < counts[q]:
+                use_y[q] = True
+                bucket_range[q, 0], bucket_range[q, 1] = first, last
     out = np.zeros(n_quads, np.int64)
     edge_x = np.empty(4)
     edge_y = np.empty(4)
@@ -206,18 +212,16 @@ def count_above_in_quads(points: np.ndarray, xs: np.ndarray, heights: np.ndarray
             following = (c + 1) % 4
             edge_x[c] = corners[q, following, 0] - corners[q, c, 0]
             edge_y[c] = corners[q, following, 1] - corners[q, c, 1]
-        by_y = first_bucket[q] >= 0
-        if by_y:
-            start, stop = bucket_starts[first_bucket[q]], bucket_starts[last_bucket[q] + 1]
-        else:
-            start, stop = first[q], first[q] + counts[q]
+        starts, members = (y_starts, y_members) if use_y[q] else (x_starts, x_members)
+        low_x, high_x, low_y, high_y = low[q, 0], high[q, 0], low[q, 1], high[q, 1]
         inside = 0
-        for position in range(start, stop):
-            m = bucket_members[position] if by_y else position
-            y = points[m, 1]
-            if not (y >= low_y[q] and y <= high_y[q] and heights[m] > floor[q]):
+        for position in range(starts[bucket_range[q, 0]], starts[bucket_range[q, 1] + 1]):
+            m = members[position]
+            x, y = points[m, 0], points[m, 1]
+            if not use_y[q] and not (x >= low_x and x <= high_x):
+                continue  # outside the x-range numpy scans
+            if not (y >= low_y and y <= high_y and heights[m] > floor[q]):
                 continue
-            x = points[m, 0]
             positive = True
             negative = True
             for c in range(4):

@@ -542,24 +542,30 @@ def count_points_above_in_quads(points: np.ndarray, corners: np.ndarray,
                                 xs: np.ndarray | None = None,
                                 by_y: tuple[np.ndarray, np.ndarray]
                                 | Callable[[], tuple[np.ndarray, np.ndarray]] | None = None,
-                                y_buckets: Callable[[], tuple] | None = None) -> np.ndarray:
+                                buckets: Callable[[int], tuple] | None = None) -> np.ndarray:
     """:func:`count_points_in_quads` counting point ``m`` for quadrilateral
     ``q`` only where ``heights[m] > floor[q]`` (heights (M,), floor (Q,),
-    the same unit) -> (Q,). On the numba path one compiled loop, ranges
-    and all (``_compiled.count_above_in_quads``), which finds the y-ranges
-    in the points' y buckets (``_compiled.bucket_by_y`` of ``points[:, 1]``,
-    or what ``y_buckets`` gives, for a caller that keeps them) where numpy
-    asks ``by_y`` for a y order; ``by_y`` given or callable (lazy) still
-    says whether the y-ranges are looked at, as for numpy."""
+    the same unit) -> (Q,).
+
+    On the numba path one compiled loop (``_compiled.count_above_in_quads``)
+    which finds the x- and y-ranges in the points' buckets along each axis
+    (``buckets(axis)``, for a caller that keeps them, or
+    ``_compiled.bucket_by`` of the points), so the points need no order
+    there; ``by_y`` given or callable (lazy) still says whether y-ranges
+    are looked at, as for numpy (whose points must come sorted by x)."""
     compiled = kernels.compiled()
     if compiled is None:
         def above(quad: np.ndarray, point: np.ndarray) -> np.ndarray:
             return heights[point] > floor[quad]
 
         return count_points_in_quads(points, corners, above, xs, by_y)
-    xs = np.ascontiguousarray(points[:, 0]) if xs is None else xs
-    args = (np.ascontiguousarray(points), xs, heights, np.ascontiguousarray(corners),
-            np.ascontiguousarray(floor, dtype=float))
+    points = np.ascontiguousarray(points)
+    if buckets is None:
+        def buckets(axis: int) -> tuple:
+            return compiled.bucket_by(np.ascontiguousarray(points[:, axis]))
+
+    args = (points, heights, np.ascontiguousarray(corners),
+            np.ascontiguousarray(floor, dtype=float), *buckets(0))
     if by_y is None or callable(by_y):
         # Without the y-ranges at first; a lazy by_y asks for them past _FEW_CANDIDATES.
         no_buckets = np.zeros(1, np.int64), np.zeros(0, np.int64), 0.0, 0.0
@@ -567,9 +573,7 @@ def count_points_above_in_quads(points: np.ndarray, corners: np.ndarray,
         counts, wants_y = compiled.count_above_in_quads(*args, *no_buckets, False, want_y_above)
         if not wants_y:
             return counts
-    buckets = (y_buckets() if y_buckets is not None
-               else compiled.bucket_by_y(np.ascontiguousarray(points[:, 1])))
-    return compiled.count_above_in_quads(*args, *buckets, True, 0)[0]
+    return compiled.count_above_in_quads(*args, *buckets(1), True, 0)[0]
 
 
 def count_points_in_quads(points: np.ndarray, corners: np.ndarray,

@@ -245,8 +245,7 @@ class ObjectScene:
         area = self.object_depths_m ** 2
         self.centroid_in_plane = (area @ self.object_in_plane) / area.sum()
         # What the finger test counts (with finger_check="hidden" also the
-        # space hidden behind the points), sorted along the plane's first
-        # axis for its searches.
+        # space hidden behind the points).
         in_plane, heights = self.object_in_plane, self.object_heights
         if config.finger_check == "hidden":
             hidden_in_plane, hidden_heights = self.hidden_points(object_points)
@@ -263,13 +262,15 @@ class ObjectScene:
                 hidden_in_plane, hidden_heights = self.hidden_points(near, near_heights)
                 in_plane = np.vstack([in_plane, hidden_in_plane])
                 heights = np.concatenate([heights, hidden_heights])
-        by_x = np.argsort(in_plane[:, 0])
-        self._in_plane_by_x, self._heights_by_x = np.take(in_plane, by_x, axis=0), heights[by_x]
-        self._x_sorted = np.ascontiguousarray(self._in_plane_by_x[:, 0])
-        # And by the second axis, for the strips that span less of it
-        # (sorted when first needed, _points_by_y).
+        self._finger_points = np.ascontiguousarray(in_plane)
+        self._finger_heights = heights
+        # The numpy path sorts them along the plane's first axis for its
+        # searches, and then by the second, for the strips that span less
+        # of it; the numba path buckets them along each axis instead. All
+        # when first needed (_sorted_by_x, _points_by_y, _axis_buckets).
+        self._by_x: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._by_y: tuple[np.ndarray, np.ndarray] | None = None
-        self._y_buckets: tuple | None = None
+        self._buckets: dict[int, tuple] = {}
         self.pixels_per_point = n_with_depth / len(obj_index)
         self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
         # free_opening's answers, per candidate and finger rule.
@@ -396,29 +397,45 @@ class ObjectScene:
         area = np.rint(strip_area).astype(np.int64)
         # Both strips of a rectangle count the points above its fingertips.
         floor = np.repeat(fingertips_m - _FINGER_HEIGHT_MARGIN_M, 2)
-        hits = count_points_above_in_quads(self._in_plane_by_x, corners.reshape(-1, 4, 2),
-                                           self._heights_by_x, floor, self._x_sorted,
-                                           self._points_by_y, self._points_y_buckets)
+        if compiled is not None:
+            hits = count_points_above_in_quads(self._finger_points, corners.reshape(-1, 4, 2),
+                                               self._finger_heights, floor,
+                                               by_y=self._points_by_y,
+                                               buckets=self._axis_buckets)
+        else:
+            points, heights, xs = self._sorted_by_x()
+            hits = count_points_above_in_quads(points, corners.reshape(-1, 4, 2), heights,
+                                               floor, xs, self._points_by_y)
         hits = hits.reshape(-1, 2).sum(axis=1)
         return np.rint(hits * self.pixels_per_point).astype(np.int64), area
 
-    def _points_y_buckets(self) -> tuple:
-        """The finger test's points bucketed along the plane's second axis
-        (``_compiled.bucket_by_y``, the numba path's stand-in for
-        :meth:`_points_by_y`; kept)."""
-        if self._y_buckets is None:
-            self._y_buckets = kernels.compiled().bucket_by_y(
-                np.ascontiguousarray(self._in_plane_by_x[:, 1]))
-        return self._y_buckets
+    def _sorted_by_x(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The finger test's points (M, 2) sorted along the plane's first
+        axis, their heights (M,) and that axis (M,), contiguous (kept)."""
+        if self._by_x is None:
+            by_x = np.argsort(self._finger_points[:, 0])
+            points = np.take(self._finger_points, by_x, axis=0)
+            self._by_x = points, self._finger_heights[by_x], np.ascontiguousarray(points[:, 0])
+        return self._by_x
 
     def _points_by_y(self) -> tuple[np.ndarray, np.ndarray]:
-        """The order (M,) that sorts the finger test's points along the
-        plane's second axis, and their coordinates so sorted (kept)."""
+        """The order (M,) that sorts the finger test's points (as
+        :meth:`_sorted_by_x` sorts them) along the plane's second axis, and
+        their coordinates so sorted (kept)."""
         if self._by_y is None:
-            y = self._in_plane_by_x[:, 1]
+            y = self._sorted_by_x()[0][:, 1]
             order = np.argsort(y)
             self._by_y = order, y[order]
         return self._by_y
+
+    def _axis_buckets(self, axis: int) -> tuple:
+        """The finger test's points bucketed along the plane's axis ``axis``
+        (``_compiled.bucket_by``, the numba path's stand-in for the sorts;
+        kept)."""
+        if axis not in self._buckets:
+            self._buckets[axis] = kernels.compiled().bucket_by(
+                np.ascontiguousarray(self._finger_points[:, axis]))
+        return self._buckets[axis]
 
     def grasp(self, candidate: Candidate, config: PlannerConfig) -> Grasp:
         """The chosen candidate as a gripper configuration: pose and opening."""

@@ -191,7 +191,11 @@ def test_count_above_in_quads_equals_numpy(seed, y_order):
     expected = count_points_in_quads(points, corners, above, by_y=by_y)
     with kernels.kernels("numba"):
         got = count_points_above_in_quads(points, corners, heights, floor, by_y=by_y)
-    assert got.tolist() == expected.tolist()
+        # The numba path takes the points in any order.
+        shuffle = rng.permutation(points.shape[0])
+        shuffled = count_points_above_in_quads(points[shuffle], corners, heights[shuffle],
+                                               floor, by_y=by_y)
+    assert got.tolist() == shuffled.tolist() == expected.tolist()
     assert expected.sum() > 100
 
 
