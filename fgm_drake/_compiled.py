@@ -903,3 +903,40 @@ def pair_scores_from_draws(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray
             p2[r, j, 1] = centers[r, 1] + s3 * s_ + t3 * c
     return pair_scores(centers, cos, sin, widths, p1, p2, line_model, padded, smooth, origin_u,
                        origin_v, normal, offset_m, grasp_heights_m, fx, fy, cx, cy)
+
+
+@numba.njit(cache=True, nogil=True)
+def hidden_points(points: np.ndarray, heights: np.ndarray, normal: np.ndarray,
+                  basis: np.ndarray, step_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """``ObjectScene.hidden_points`` in one loop: behind each visible point
+    (N, 3) [m] at ``heights`` (N,) [m] above the support (``normal`` (3,)),
+    samples down its camera ray every ``step_m`` of height, in the order
+    numpy gives them (point by point, top down), as plane coordinates
+    (M, 2) [m] in ``basis`` (3, 2) and heights (M,) [m]. The heights are
+    numpy's to the last bit; the coordinates agree to rounding (the dot
+    products summed in order, where numpy's matrix products go to BLAS)."""
+    n = points.shape[0]
+    fall = np.empty(n)
+    steps = np.zeros(n, np.int64)
+    total = 0
+    for i in range(n):
+        # How fast the height falls per unit of ray parameter t, at p (1 + t).
+        fall[i] = -(points[i, 0] * normal[0] + points[i, 1] * normal[1]
+                    + points[i, 2] * normal[2])
+        count = np.int64(np.floor(max(heights[i], 0.0) / step_m))
+        if fall[i] > 1e-9 and count > 0:
+            steps[i] = count
+            total += count
+    in_plane = np.empty((total, 2))
+    sample_heights = np.empty(total)
+    m = 0
+    for i in range(n):
+        for k in range(1, steps[i] + 1):
+            drop = k * step_m
+            sample_heights[m] = heights[i] - drop
+            scale = 1.0 + drop / fall[i]
+            x, y, z = points[i, 0] * scale, points[i, 1] * scale, points[i, 2] * scale
+            in_plane[m, 0] = x * basis[0, 0] + y * basis[1, 0] + z * basis[2, 0]
+            in_plane[m, 1] = x * basis[0, 1] + y * basis[1, 1] + z * basis[2, 1]
+            m += 1
+    return in_plane, sample_heights

@@ -302,6 +302,11 @@ class ObjectScene:
         Returns the samples in the plane (M, 2) [m] and their heights (M,)
         [m], every ``HIDDEN_STEP_M`` of height below each point."""
         heights = self.object_heights if heights is None else heights
+        compiled = kernels.compiled()
+        if compiled is not None:
+            return compiled.hidden_points(np.ascontiguousarray(object_points, dtype=float),
+                                          np.ascontiguousarray(heights, dtype=float),
+                                          self.plane.normal_C, self.plane_basis, HIDDEN_STEP_M)
         # How fast the height falls per unit of ray parameter t, at p (1 + t).
         fall = -(object_points @ self.plane.normal_C)
         steps = np.floor(np.maximum(heights, 0.0) / HIDDEN_STEP_M).astype(int)

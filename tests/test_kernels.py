@@ -290,6 +290,22 @@ def test_finger_strip_corners_equal_numpy_to_rounding():
         np.testing.assert_allclose(got.reshape(-1, 2), expected, rtol=1e-14, atol=1e-16)
 
 
+def test_hidden_points_equal_numpy():
+    from fgm_drake.camera import back_project_pixels
+
+    for view in list(sim_views())[:5]:
+        scene = ObjectScene.from_mask(view.mask, view.depth, view.intrinsics, view.gripper,
+                                      view.config)
+        points = back_project_pixels(scene.object_uv, scene.object_depths_m, view.intrinsics)
+        with kernels.kernels("numpy"):
+            expected = scene.hidden_points(points)
+        with kernels.kernels("numba"):
+            got = scene.hidden_points(points)
+        assert expected[1].size > 100
+        assert np.array_equal(got[1], expected[1])
+        np.testing.assert_allclose(got[0], expected[0], rtol=1e-13, atol=1e-15)
+
+
 def test_pairwise_sum_equals_numpy():
     rng = np.random.default_rng(3)
     for n in [*range(0, 300), 511, 512, 513, 600, 1000, 1025, 4097, 10001]:
