@@ -123,7 +123,7 @@ def bucket_by(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]
     return starts, members, low, scale
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _bucket(value: float, low: float, scale: float, n_buckets: int) -> int:
     """The bucket of :func:`bucket_by` that holds ``value`` (clamped to the
     first and last), non-decreasing in the value."""
@@ -135,7 +135,7 @@ def _bucket(value: float, low: float, scale: float, n_buckets: int) -> int:
     return np.int64(position)
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _range_count(points: np.ndarray, axis: int, low: float, high: float, starts: np.ndarray,
                  members: np.ndarray, first: int, last: int) -> int:
     """How many of the points have coordinate ``axis`` in [low, high], from
@@ -311,19 +311,19 @@ def pairwise_sum(values: np.ndarray, first: int, count: int) -> float:
             depth -= 1
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _exp(x: float) -> float:
     """``np.exp``, with exp(0) = 1 without the call."""
     return 1.0 if x == 0.0 else np.exp(x)
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _log(x: float) -> float:
     """``np.log``, with log(1) = 0 without the call."""
     return 0.0 if x == 1.0 else np.log(x)
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _weighted_log_prob(x: float, y: float, maps: np.ndarray, constants: np.ndarray,
                        i: int) -> float:
     """``mixture._e_step``'s weighted log-probability of point (x, y) under
@@ -333,7 +333,7 @@ def _weighted_log_prob(x: float, y: float, maps: np.ndarray, constants: np.ndarr
     return (y1 * y1 + y2 * y2) * -0.5 + constants[i]
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _e_step(x: float, y: float, maps: np.ndarray, constants: np.ndarray, fuzzy: bool,
             scale: float, fuzziness: float, point_weights: np.ndarray) -> float:
     """``mixture._e_step`` of one point (x, y): its log-likelihood, with its
@@ -519,7 +519,7 @@ def fit_mixture(points: np.ndarray, weights: np.ndarray, means: np.ndarray,
 _MIN_GRADIENT_F32 = np.float32(1e-3)
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _normal_at(index: int, smooth: np.ndarray, height: int, width: int
                ) -> tuple[np.float32, np.float32, bool]:
     """``MaskWindow.normals_at`` of one padded-mask index: the outward unit
@@ -541,7 +541,7 @@ def _normal_at(index: int, smooth: np.ndarray, height: int, width: int
     return n0 / length, n1 / length, defined
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _on_plane(u: float, v: float, height_m: float, normal: np.ndarray, offset_m: float,
               fx: float, fy: float, cx: float, cy: float) -> tuple[float, float, float]:
     """``SupportPlane.intersect`` of one pixel: where its ray meets the plane

@@ -22,15 +22,23 @@ bit), so the plans' numbers differ from about 1e-14 on.
 
 The environment variable ``FGM_DRAKE_KERNELS=numpy|numba`` picks the path
 when ``fgm_drake`` is first imported; :func:`use_kernels` switches it at
-run time (tests, benchmarks). Without numba installed the numpy path runs.
+run time (tests, benchmarks). numba is imported at the first plan on its
+path; without numba installed the numpy path runs.
 """
 
 from __future__ import annotations
 
+import atexit
 import contextlib
+import logging
 import os
+import shutil
+import sys
+import tempfile
 from collections.abc import Iterator
 from types import ModuleType
+
+logger = logging.getLogger(__name__)
 
 ENVIRONMENT_VARIABLE = "FGM_DRAKE_KERNELS"
 CHOICES = ("numba", "numpy")
@@ -40,13 +48,32 @@ _compiled: ModuleType | None = None
 
 
 def _load_compiled() -> ModuleType | None:
-    """``fgm_drake._compiled`` (imports numba), or None when numba is missing."""
+    """``fgm_drake._compiled`` (imports numba), or None when numba is missing.
+
+    numba keeps the machine code beside the module (``__pycache__``) or,
+    where that is read-only, in its per-user cache (``~/.cache/numba``);
+    with neither writable (a read-only install, no home) it would refuse
+    ``cache=True``, so the code is then kept in a temporary directory for
+    this process only (compiled afresh by every process, some 10-40 s on
+    a 2-core machine; ``NUMBA_CACHE_DIR`` names a cache to keep instead)."""
     global _compiled
     if _compiled is None:
         try:
-            from fgm_drake import _compiled as module
+            import numba.core.config
         except ImportError:
             return None
+        try:
+            from fgm_drake import _compiled as module
+        except RuntimeError as error:
+            if "cannot cache" not in str(error):
+                raise
+            sys.modules.pop("fgm_drake._compiled", None)
+            cache = tempfile.mkdtemp(prefix="fgm_drake-numba-")
+            atexit.register(shutil.rmtree, cache, ignore_errors=True)
+            numba.core.config.CACHE_DIR = cache
+            logger.warning("no writable numba cache (%s); the planner's kernels are compiled "
+                           "for this process only (set NUMBA_CACHE_DIR to keep them)", error)
+            from fgm_drake import _compiled as module
         _compiled = module
     return _compiled
 
@@ -65,7 +92,9 @@ def use_kernels(name: str) -> str:
 
 
 def active_kernels() -> str:
-    """The active path: "numba" or "numpy"."""
+    """The active path: "numba" or "numpy" (numpy also when numba was asked
+    for, by default, but is not installed)."""
+    compiled()
     return _active
 
 
@@ -81,17 +110,24 @@ def kernels(name: str) -> Iterator[None]:
 
 def compiled() -> ModuleType | None:
     """The compiled kernels module when the numba path is active, else None:
-    callers run their numpy code when this is None."""
-    return _compiled if _active == "numba" else None
+    callers run their numpy code when this is None. The first call on the
+    numba path imports numba and the kernels (about half a second); with
+    numba missing the numpy path runs from then on."""
+    global _active
+    if _active != "numba":
+        return None
+    if _compiled is None and _load_compiled() is None:
+        _active = "numpy"
+    return _compiled
 
 
 def _from_environment() -> None:
+    """The path ``FGM_DRAKE_KERNELS`` asks for (numba when unset), not loaded yet."""
+    global _active
     choice = os.environ.get(ENVIRONMENT_VARIABLE, "numba").strip().lower() or "numba"
     if choice not in CHOICES:
         raise ValueError(f"{ENVIRONMENT_VARIABLE} must be one of {CHOICES}, got {choice!r}")
-    if choice == "numba" and _load_compiled() is None:
-        choice = "numpy"  # numba missing: the numpy path, silently
-    use_kernels(choice)
+    _active = choice
 
 
 _from_environment()

@@ -450,12 +450,13 @@ def test_kernel_switch():
 @pytest.mark.parametrize("choice, expected, loads_numba", [
     ("numpy", "numpy", False), ("numba", "numba", True), ("", "numba", True)])
 def test_environment_picks_the_path(choice, expected, loads_numba):
-    code = ("import sys; from fgm_drake import kernels; "
-            "print(kernels.active_kernels(), 'numba' in sys.modules)")
+    code = ("import sys; from fgm_drake import kernels; loaded = 'numba' in sys.modules; "
+            "print(kernels.active_kernels(), 'numba' in sys.modules, loaded)")
     env = {**os.environ, kernels.ENVIRONMENT_VARIABLE: choice}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          check=True).stdout.split()
-    assert out == [expected, str(loads_numba)]
+    # numba is imported when the path is first used, not with fgm_drake.
+    assert out == [expected, str(loads_numba), "False"]
 
 
 def test_environment_rejects_another_path():
