@@ -94,7 +94,7 @@ def fit_plane(points_C: np.ndarray) -> tuple[np.ndarray, float] | None:
         centred = chosen - centroid
         # LAPACK's symmetric eigensolver straight, without numpy's wrapper.
         _, eigenvectors, _ = lapack.dsyevd(centred.T @ centred)
-        normal = eigenvectors[:, 0]
+        normal = eigenvectors[:, 0].copy()  # contiguous, as the compiled kernels take it
         # Face the camera (origin): the height of the origin is positive.
         if -normal @ centroid < 0:
             normal = -normal

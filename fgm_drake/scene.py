@@ -391,7 +391,8 @@ class ObjectScene:
             intrinsics = self.intrinsics
             corners = compiled.finger_strip_corners(
                 rects.centers_px, rects.cos, rects.sin, rects.widths_px, rects.heights_px,
-                np.asarray(finger_thickness_px, dtype=float), np.asarray(top_m, dtype=float),
+                np.ascontiguousarray(finger_thickness_px, dtype=float),
+                np.ascontiguousarray(top_m, dtype=float),
                 self.plane.normal_C, float(self.plane.offset_m), self.plane_basis,
                 float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
                 float(intrinsics.cy))
@@ -540,7 +541,7 @@ class ObjectScene:
             intrinsics = self.intrinsics
             return compiled.closing_widths(
                 rects.centers_px, rects.cos, rects.sin, rects.widths_px,
-                np.asarray(heights_m, dtype=float), self.plane.normal_C,
+                np.ascontiguousarray(heights_m, dtype=float), self.plane.normal_C,
                 float(self.plane.offset_m), float(intrinsics.fx), float(intrinsics.fy),
                 float(intrinsics.cx), float(intrinsics.cy))
         p = self._closing_ends(rects, heights_m)
