@@ -399,7 +399,9 @@ def _e_m_sums_two(points: np.ndarray, maps: np.ndarray, constants: np.ndarray, f
         if fuzzy:
             first *= scale
             second *= scale
-            log_total = _log(_exp(other * scale) + 1.0)
+            scaled = other * scale
+            # Below -37.5, exp is under 2^-54: 1 + exp rounds to 1, whose log is 0.
+            log_total = 0.0 if scaled < -37.5 else _log(_exp(scaled) + 1.0)
             wa = _exp((first - log_total) * fuzziness)
             wb = _exp((second - log_total) * fuzziness)
         else:
