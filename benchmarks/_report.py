@@ -35,6 +35,14 @@ def header(title: str) -> str:
         drake = pydrake.__version__ if hasattr(pydrake, "__version__") else "installed"
     except ImportError:
         drake = "not installed"
+    try:
+        import numba
+
+        numba_version = numba.__version__
+    except ImportError:
+        numba_version = "not installed"
+    from fgm_drake import kernels
+
     cpu = platform.processor() or platform.machine()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -47,7 +55,8 @@ def header(title: str) -> str:
         f"# {title}\n\n"
         f"- date: {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M UTC}\n"
         f"- machine: {cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}\n"
-        f"- Python {platform.python_version()}, NumPy {np.__version__}, Drake {drake}\n"
+        f"- Python {platform.python_version()}, NumPy {np.__version__}, Drake {drake}, "
+        f"numba {numba_version} (planner kernels: {kernels.active_kernels()})\n"
         f"- command: {' '.join([Path(sys.argv[0]).name, *sys.argv[1:]])}\n"
     )
 
