@@ -13,6 +13,7 @@ import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
 from fgm_drake import GripperSpec
+from fgm_drake.kernels import kernels
 from fgm_drake.systems.batch import attempts_table, load_results, run_batch
 from fgm_drake.systems.motion import Unreachable, max_joint_speed_ratio, plan_grasp_motion
 from fgm_drake.systems.scenario import CalibrationError, Scenario, load_scenario, with_changes
@@ -241,9 +242,14 @@ def test_a_retry_that_crashes_leaves_the_first_attempt_standing():
     # table2's scissors/007 with the paper's selection: dropped twice, and
     # the third attempt's simulation blows up (non-finite poses) while the
     # gripper holds them.
+    # The blow-up replays the plans' last bits: the numba path's plans agree
+    # with numpy's to ~1e-13 (fgm_drake.kernels), the scissors' tumble after
+    # the first drop magnifies that, and the third attempt holds them
+    # elsewhere. The numpy path gives the plans this trial was found with.
     table2 = with_changes(_paper_selection(load_scenario(PAPER, "table2")),
                           max_attempts=3)
-    record = TrialRunner(table2).run(parse_trial_id(table2, "fgm/scissors/007")).to_json()
+    with kernels("numpy"):
+        record = TrialRunner(table2).run(parse_trial_id(table2, "fgm/scissors/007")).to_json()
     assert record["outcome"] == "dropped"
     outcomes = [a["outcome"] for a in record["attempts"]]
     assert outcomes[:2] == ["dropped", "dropped"] and outcomes[2] == "error"
