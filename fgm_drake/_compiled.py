@@ -1,13 +1,17 @@
 """The planner's hot loops compiled with numba (``fgm_drake.kernels``).
 
-Each function is the loop form of a numpy stage and gives its numbers:
-the same floating-point operations in the same order (``a * b + c`` is
+Each function is the loop form of a numpy stage, named in its docstring,
+with its floating-point operations in the same order (``a * b + c`` is
 never fused: numba compiles without fast-math, so LLVM does not contract
-it), ``np.rint``'s round-half-even, and the same integers. The numpy twin
-of each is named in its docstring; ``tests/test_kernels.py`` checks them
-against each other. ``cache=True`` keeps the machine code in
-``__pycache__`` (or numba's per-user cache when that is read-only), so
-only the first process on a machine compiles.
+it), ``np.rint``'s round-half-even and the same integers, so that it
+gives numpy's numbers to the last bit; except where numpy hands a small
+matrix product to BLAS or a vector ``exp``/``log`` to its own SIMD code,
+whose order of summation and last bits a loop cannot copy: those agree
+to rounding, as each docstring says. ``tests/test_kernels.py`` checks
+every function against its numpy twin. ``cache=True`` keeps the machine
+code in ``__pycache__`` (or numba's per-user cache when that is
+read-only; ``fgm_drake.kernels`` handles neither being writable), so only
+the first process in an environment compiles.
 """
 
 from __future__ import annotations

@@ -1,24 +1,27 @@
 """Which implementation of the planner's hot loops runs: numpy or numba.
 
-The planner core has two paths for its few heavy stages (S(R) with the
-walk along its closing lines, the finger test's point-in-quadrilateral
-counts, the rectangles' median heights, the mixture's EM iterations and
-the support plane's fit):
+The planner core has two paths for its heavy stages (S(R) with the walk
+along its closing lines, the finger strips and their point-in-quadrilateral
+counts, the rectangles' median heights and widths, the samples of the
+hidden space, the support plane's fit, and the mixture's k-means++ start
+and EM iterations):
 
 - ``"numba"`` (the default when numba imports): compiled loops,
   ``fgm_drake/_compiled.py``, one call per stage instead of dozens of
   small array operations; early exits where numpy must compute every
-  sample.
+  sample, and buckets filled by counting where numpy sorts.
 - ``"numpy"``: the array code, the reference the compiled loops are
   tested against (``tests/test_kernels.py``).
 
 Both give the same plans (same K, verdicts, iterations and finger counts,
 rectangles within 1e-6 px, S(R) within 1e-9). Given the same inputs, the
-walk's contacts, the counts and the heights are the same to the last bit;
-S(R), EM and the plane agree to rounding (numpy hands their small matrix
-products to BLAS, which sums in its own order and fuses multiply-adds,
-and its vector ``exp`` and ``log`` may differ from libm's in the last
-bit), so the plans' numbers differ from about 1e-14 on.
+walk's contacts, the finger counts, the heights and the k-means++ labels
+are the same to the last bit; S(R), the widths, the strips' corners on
+the plane, the hidden samples, EM and the plane agree to rounding (numpy
+hands their small matrix products to BLAS, which sums in its own order
+and fuses multiply-adds, and its vector ``exp`` and ``log`` may differ
+from libm's in the last bit), so the plans' numbers differ from about
+1e-14 on.
 
 The environment variable ``FGM_DRAKE_KERNELS=numpy|numba`` picks the path
 when ``fgm_drake`` is first imported; :func:`use_kernels` switches it at
