@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from fgm_drake import kernels
 from fgm_drake.camera import CameraIntrinsics
 from fgm_drake.geometry import SupportPlane
 from fgm_drake.rectangle import GraspRectangle, RectangleBatch
@@ -203,6 +204,15 @@ def _seeded_draws(seed: tuple[int, ...], n_pairs: int) -> np.ndarray:
     return draws
 
 
+def _batch_draws(n_pairs: int, rngs: Sequence[np.random.Generator | tuple[int, ...]]
+                 ) -> np.ndarray:
+    """The standard uniforms (R, 4, N) of R rectangles' N pairs, rectangle
+    ``r``'s from ``rngs[r]``: a generator, or the seed of a fresh one (whose
+    draws are kept, :func:`_seeded_draws`)."""
+    return np.stack([_seeded_draws(rng, n_pairs) if isinstance(rng, tuple)
+                     else rng.random(4 * n_pairs).reshape(4, n_pairs) for rng in rngs])
+
+
 def _batch_pair_coordinates(rects: RectangleBatch, n_pairs: int,
                             rngs: Sequence[np.random.Generator | tuple[int, ...]]
                             ) -> tuple[np.ndarray, np.ndarray]:
@@ -218,8 +228,7 @@ def _batch_pair_coordinates(rects: RectangleBatch, n_pairs: int,
         s[:, 1, 0] = widths / 3.0
         s[:, 0, 0] = -s[:, 1, 0]
         return s, np.zeros_like(s)
-    draws = np.stack([_seeded_draws(rng, n_pairs) if isinstance(rng, tuple)
-                      else rng.random(4 * n_pairs).reshape(4, n_pairs) for rng in rngs])
+    draws = _batch_draws(n_pairs, rngs)
     third = widths / 3.0
     half_w, half_h = widths / 2.0, heights / 2.0
     # Rows s1, s3, t1, t3, in the order _pair_coordinates draws them.
@@ -286,6 +295,17 @@ def batch_quality(
     generator, or the seed of a fresh one): the same numbers as
     :func:`grasp_quality` on each one."""
     batch = rects if isinstance(rects, RectangleBatch) else RectangleBatch.of(rects)
+    compiled = kernels.compiled()
+    if compiled is not None and n_pairs > 1:
+        # The pairs drawn and scored in one compiled loop.
+        scores, _, _ = compiled.pair_scores_from_draws(
+            batch.centers_px, batch.cos, batch.sin, batch.widths_px, batch.heights_px,
+            _batch_draws(n_pairs, rngs), contact_model == "line", window.padded_mask,
+            window.smooth, window.origin_px[0], window.origin_px[1], plane.normal_C,
+            float(plane.offset_m), np.ascontiguousarray(grasp_heights_m, dtype=float),
+            float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
+            float(intrinsics.cy))
+        return scores.mean(axis=1)
     s, t = _batch_pair_coordinates(batch, n_pairs, rngs)
     pairs = batch.to_image(s, t)  # (R, 2, N, 2)
     scores, _, _ = batch_pair_scores(batch, pairs[:, 0], pairs[:, 1], window, plane,
@@ -314,6 +334,16 @@ def batch_pair_scores(
     the samples it would get alone.
     """
     n_rects, n_pairs = p1.shape[:2]
+    compiled = kernels.compiled()
+    if compiled is not None:
+        scores, contacts, hit = compiled.pair_scores(
+            rects.centers_px, rects.cos, rects.sin, rects.widths_px,
+            np.ascontiguousarray(p1, dtype=float), np.ascontiguousarray(p2, dtype=float),
+            contact_model == "line", window.padded_mask, window.smooth, window.origin_px[0],
+            window.origin_px[1], plane.normal_C, float(plane.offset_m),
+            np.ascontiguousarray(grasp_heights_m, dtype=float), float(intrinsics.fx),
+            float(intrinsics.fy), float(intrinsics.cx), float(intrinsics.cy))
+        return _scored(scores, contacts, hit, with_contacts)
     if contact_model == "line":
         s_p1 = rects.along(p1)
         s_p2 = rects.along(p2)
@@ -330,6 +360,60 @@ def batch_pair_scores(
     n_steps = np.ceil(length.max(axis=1) / _STEP_PX).astype(np.int64)
     n_steps += 1
     np.maximum(n_steps, 2, out=n_steps)
+    flat = n_rects * n_pairs
+    contacts, ends_index, hit = _walk_contacts(start, delta, n_steps, window)
+    normals, defined = window.normals_at(ends_index)
+    defined &= np.concatenate([hit, hit])
+    # 3-D contacts, and normals as the difference of mapped points one pixel
+    # apart, all in the grasp plane; one intersection for all four kinds.
+    mapped = plane.intersect(np.concatenate([contacts, contacts + normals]),
+                             np.tile(np.repeat(grasp_heights_m, n_pairs), 4),
+                             intrinsics).reshape(4, flat, 3)
+    c1_3d, c2_3d = mapped[0], mapped[1]
+    n1_3d, n2_3d = mapped[2] - c1_3d, mapped[3] - c2_3d
+    closing = c2_3d - c1_3d
+    closing_length = _row_norms(closing)
+    single = closing_length <= 1e-9
+    if single.any():
+        # A pair touching the object at a single point closes along its sampled line.
+        heights = np.repeat(grasp_heights_m, n_pairs)[single]
+        lines = plane.intersect(np.concatenate([end.reshape(flat, 2)[single],
+                                                start.reshape(flat, 2)[single]]),
+                                np.concatenate([heights, heights]), intrinsics)
+        closing[single] = lines[:heights.shape[0]] - lines[heights.shape[0]:]
+        closing_length = _row_norms(closing)
+    closing /= closing_length[:, None]
+    cos1 = np.abs(np.sum(closing * n1_3d, axis=1)) / np.maximum(_row_norms(n1_3d), 1e-12)
+    cos2 = np.abs(np.sum(closing * n2_3d, axis=1)) / np.maximum(_row_norms(n2_3d), 1e-12)
+    cos1 *= cos2
+    scores = np.where(defined[:flat] & defined[flat:], cos1, 0.0).reshape(n_rects, n_pairs)
+    return _scored(scores, contacts, hit, with_contacts)
+
+
+def _scored(scores: np.ndarray, contacts: np.ndarray, hit: np.ndarray, with_contacts: bool
+            ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """:func:`batch_pair_scores`' answer from the scores (R, N), the first
+    and last contacts (2 R N, 2) [px] and whether each line hit (R N,)."""
+    n_rects, n_pairs = scores.shape
+    flat = n_rects * n_pairs
+    missed = ~hit.reshape(n_rects, n_pairs)
+    if not with_contacts:
+        return scores, None, missed
+    contacts = np.stack([contacts[:flat], contacts[flat:]], axis=1)
+    contacts[~hit] = np.nan
+    return scores, contacts.reshape(n_rects, n_pairs, 2, 2), missed
+
+
+def _walk_contacts(start: np.ndarray, delta: np.ndarray, n_steps: np.ndarray,
+                   window: MaskWindow) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The contact search of :func:`batch_pair_scores` in numpy (the twin of
+    ``_compiled.walk_contacts``): the lines ``start + fraction * delta``
+    (R, N, 2) [px], rectangle ``r`` sampled at ``n_steps[r]`` fractions
+    ``j / (n - 1)`` (the last exactly 1), all samples at once. Returns the
+    first and last sample on the object of every line (2 R N, 2) [px]
+    (rows :R N the first), their :meth:`MaskWindow.padded_index` (2 R N,)
+    and whether each line met the object (R N,)."""
+    n_rects, n_pairs = start.shape[:2]
     longest = int(n_steps.max())
     # np.linspace(0, 1, n) per rectangle: j * (1 / (n - 1)), the last exactly 1.
     step_index = np.arange(longest, dtype=float)
@@ -359,37 +443,7 @@ def batch_pair_scores(
     contacts = np.empty((2 * flat, 2))
     contacts[:, 0] = u.reshape(-1)[ends]
     contacts[:, 1] = v.reshape(-1)[ends]
-    normals, defined = window.normals_at(index.reshape(-1)[ends])
-    defined &= np.concatenate([hit, hit])
-    # 3-D contacts, and normals as the difference of mapped points one pixel
-    # apart, all in the grasp plane; one intersection for all four kinds.
-    mapped = plane.intersect(np.concatenate([contacts, contacts + normals]),
-                             np.tile(np.repeat(grasp_heights_m, n_pairs), 4),
-                             intrinsics).reshape(4, flat, 3)
-    c1_3d, c2_3d = mapped[0], mapped[1]
-    n1_3d, n2_3d = mapped[2] - c1_3d, mapped[3] - c2_3d
-    closing = c2_3d - c1_3d
-    closing_length = _row_norms(closing)
-    single = closing_length <= 1e-9
-    if single.any():
-        # A pair touching the object at a single point closes along its sampled line.
-        heights = np.repeat(grasp_heights_m, n_pairs)[single]
-        lines = plane.intersect(np.concatenate([end.reshape(flat, 2)[single],
-                                                start.reshape(flat, 2)[single]]),
-                                np.concatenate([heights, heights]), intrinsics)
-        closing[single] = lines[:heights.shape[0]] - lines[heights.shape[0]:]
-        closing_length = _row_norms(closing)
-    closing /= closing_length[:, None]
-    cos1 = np.abs(np.sum(closing * n1_3d, axis=1)) / np.maximum(_row_norms(n1_3d), 1e-12)
-    cos2 = np.abs(np.sum(closing * n2_3d, axis=1)) / np.maximum(_row_norms(n2_3d), 1e-12)
-    cos1 *= cos2
-    scores = np.where(defined[:flat] & defined[flat:], cos1, 0.0).reshape(n_rects, n_pairs)
-    missed = ~hit.reshape(n_rects, n_pairs)
-    if not with_contacts:
-        return scores, None, missed
-    contacts = np.stack([contacts[:flat], contacts[flat:]], axis=1)
-    contacts[~hit] = np.nan
-    return scores, contacts.reshape(n_rects, n_pairs, 2, 2), missed
+    return contacts, index.reshape(-1)[ends], hit
 
 
 def finger_strips_px(rect: GraspRectangle, finger_thickness_px: float) -> np.ndarray:
@@ -452,6 +506,76 @@ def batch_finger_strips(rects: RectangleBatch, finger_thickness_px: np.ndarray
     return rects.to_image(s, t), 2.0 * thickness * rects.heights_px
 
 
+def _quad_ranges(xs: np.ndarray, corners: np.ndarray,
+                 by_y: tuple[np.ndarray, np.ndarray]
+                 | Callable[[], tuple[np.ndarray, np.ndarray]] | None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                            np.ndarray | None, np.ndarray | None]:
+    """Where :func:`count_points_in_quads` looks for each quadrilateral's
+    points: the corners' lows and highs (Q, 2), and the first position and
+    count (Q,) of its x-range in the x order, or, where ``use_y`` (Q,)
+    (None: nowhere), of its y-range in the order ``y_order`` (M,) that
+    sorts the points by y (None unless some quadrilateral uses it)."""
+    low, high = corners.min(axis=1), corners.max(axis=1)
+    first = np.searchsorted(xs, low[:, 0], side="left")
+    counts = np.searchsorted(xs, high[:, 0], side="right")
+    counts -= first
+    use_y = y_order = None
+    if callable(by_y):
+        by_y = by_y() if counts.sum() > _FEW_CANDIDATES else None
+    if by_y is not None:
+        y_order, y_sorted = by_y
+        first_y = np.searchsorted(y_sorted, low[:, 1], side="left")
+        counts_y = np.searchsorted(y_sorted, high[:, 1], side="right")
+        counts_y -= first_y
+        use_y = counts_y < counts
+        if use_y.any():
+            first = np.where(use_y, first_y, first)
+            counts = np.where(use_y, counts_y, counts)
+        else:
+            use_y = y_order = None
+    return low, high, first, counts, use_y, y_order
+
+
+def count_points_above_in_quads(points: np.ndarray, corners: np.ndarray,
+                                heights: np.ndarray, floor: np.ndarray,
+                                xs: np.ndarray | None = None,
+                                by_y: tuple[np.ndarray, np.ndarray]
+                                | Callable[[], tuple[np.ndarray, np.ndarray]] | None = None,
+                                buckets: Callable[[int], tuple] | None = None) -> np.ndarray:
+    """:func:`count_points_in_quads` counting point ``m`` for quadrilateral
+    ``q`` only where ``heights[m] > floor[q]`` (heights (M,), floor (Q,),
+    the same unit) -> (Q,).
+
+    On the numba path one compiled loop (``_compiled.count_above_in_quads``)
+    which finds the x- and y-ranges in the points' buckets along each axis
+    (``buckets(axis)``, for a caller that keeps them, or
+    ``_compiled.bucket_by`` of the points), so the points need no order
+    there; ``by_y`` given or callable (lazy) still says whether y-ranges
+    are looked at, as for numpy (whose points must come sorted by x)."""
+    compiled = kernels.compiled()
+    if compiled is None:
+        def above(quad: np.ndarray, point: np.ndarray) -> np.ndarray:
+            return heights[point] > floor[quad]
+
+        return count_points_in_quads(points, corners, above, xs, by_y)
+    points = np.ascontiguousarray(points)
+    if buckets is None:
+        def buckets(axis: int) -> tuple:
+            return compiled.bucket_by(np.ascontiguousarray(points[:, axis]))
+
+    args = (points, heights, np.ascontiguousarray(corners),
+            np.ascontiguousarray(floor, dtype=float), *buckets(0))
+    if by_y is None or callable(by_y):
+        # Without the y-ranges at first; a lazy by_y asks for them past _FEW_CANDIDATES.
+        no_buckets = np.zeros(1, np.int64), np.zeros(0, np.int64), 0.0, 0.0
+        want_y_above = _FEW_CANDIDATES if callable(by_y) else np.iinfo(np.int64).max
+        counts, wants_y = compiled.count_above_in_quads(*args, *no_buckets, False, want_y_above)
+        if not wants_y:
+            return counts
+    return compiled.count_above_in_quads(*args, *buckets(1), True, 0)[0]
+
+
 def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
                           eligible: Callable[[np.ndarray, np.ndarray], np.ndarray],
                           xs: np.ndarray | None = None,
@@ -472,24 +596,7 @@ def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
     (that of :func:`points_in_convex_polygon`) to the few points near it.
     """
     xs = np.ascontiguousarray(points[:, 0]) if xs is None else xs
-    low, high = corners.min(axis=1), corners.max(axis=1)
-    first = np.searchsorted(xs, low[:, 0], side="left")
-    counts = np.searchsorted(xs, high[:, 0], side="right")
-    counts -= first
-    use_y = None
-    if callable(by_y):
-        by_y = by_y() if counts.sum() > _FEW_CANDIDATES else None
-    if by_y is not None:
-        y_order, y_sorted = by_y
-        first_y = np.searchsorted(y_sorted, low[:, 1], side="left")
-        counts_y = np.searchsorted(y_sorted, high[:, 1], side="right")
-        counts_y -= first_y
-        use_y = counts_y < counts
-        if use_y.any():
-            first = np.where(use_y, first_y, first)
-            counts = np.where(use_y, counts_y, counts)
-        else:
-            use_y = None
+    low, high, first, counts, use_y, y_order = _quad_ranges(xs, corners, by_y)
     quad = np.repeat(np.arange(corners.shape[0]), counts)
     # Positions first[q], first[q] + 1, ... of every quadrilateral q, in the
     # order of its range's axis; as indices of the points.

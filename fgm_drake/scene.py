@@ -20,6 +20,7 @@ import math
 import cv2
 import numpy as np
 
+from fgm_drake import kernels
 from fgm_drake._seeded import fresh_rng
 from fgm_drake._validation import as_depth, as_mask, require_same_shape, require_some_valid_depth
 from fgm_drake.camera import CameraIntrinsics, back_project_pixels, valid_depth
@@ -29,7 +30,7 @@ from fgm_drake.grasp_plan import Candidate, Grasp
 from fgm_drake.quality import (
     MaskWindow,
     batch_finger_strips,
-    count_points_in_quads,
+    count_points_above_in_quads,
     finger_overlap_px,
 )
 from fgm_drake.rectangle import GraspRectangle, RectangleBatch
@@ -244,8 +245,7 @@ class ObjectScene:
         area = self.object_depths_m ** 2
         self.centroid_in_plane = (area @ self.object_in_plane) / area.sum()
         # What the finger test counts (with finger_check="hidden" also the
-        # space hidden behind the points), sorted along the plane's first
-        # axis for its searches.
+        # space hidden behind the points).
         in_plane, heights = self.object_in_plane, self.object_heights
         if config.finger_check == "hidden":
             hidden_in_plane, hidden_heights = self.hidden_points(object_points)
@@ -262,12 +262,15 @@ class ObjectScene:
                 hidden_in_plane, hidden_heights = self.hidden_points(near, near_heights)
                 in_plane = np.vstack([in_plane, hidden_in_plane])
                 heights = np.concatenate([heights, hidden_heights])
-        by_x = np.argsort(in_plane[:, 0])
-        self._in_plane_by_x, self._heights_by_x = np.take(in_plane, by_x, axis=0), heights[by_x]
-        self._x_sorted = np.ascontiguousarray(self._in_plane_by_x[:, 0])
-        # And by the second axis, for the strips that span less of it
-        # (sorted when first needed, _points_by_y).
+        self._finger_points = np.ascontiguousarray(in_plane)
+        self._finger_heights = heights
+        # The numpy path sorts them along the plane's first axis for its
+        # searches, and then by the second, for the strips that span less
+        # of it; the numba path buckets them along each axis instead. All
+        # when first needed (_sorted_by_x, _points_by_y, _axis_buckets).
+        self._by_x: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._by_y: tuple[np.ndarray, np.ndarray] | None = None
+        self._buckets: dict[int, tuple] = {}
         self.pixels_per_point = n_with_depth / len(obj_index)
         self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
         # free_opening's answers, per candidate and finger rule.
@@ -299,6 +302,11 @@ class ObjectScene:
         Returns the samples in the plane (M, 2) [m] and their heights (M,)
         [m], every ``HIDDEN_STEP_M`` of height below each point."""
         heights = self.object_heights if heights is None else heights
+        compiled = kernels.compiled()
+        if compiled is not None:
+            return compiled.hidden_points(np.ascontiguousarray(object_points, dtype=float),
+                                          np.ascontiguousarray(heights, dtype=float),
+                                          self.plane.normal_C, self.plane_basis, HIDDEN_STEP_M)
         # How fast the height falls per unit of ray parameter t, at p (1 + t).
         fall = -(object_points @ self.plane.normal_C)
         steps = np.floor(np.maximum(heights, 0.0) / HIDDEN_STEP_M).astype(int)
@@ -321,6 +329,21 @@ class ObjectScene:
         The object's points are sorted by height once per plan, so each
         median is read off at its rank among the points inside.
         """
+        compiled = kernels.compiled()
+        if compiled is not None:
+            median = compiled.median_heights(self._uv_by_height, self._heights_sorted,
+                                             rects.centers_px, rects.cos, rects.sin,
+                                             rects.widths_px, rects.heights_px)
+        else:
+            median = self._median_heights(rects)
+        top = np.maximum(median, 0.0)
+        fingertips = np.maximum(top - self.gripper.grasp_depth_m, self.gripper.min_clearance_m)
+        return top, fingertips
+
+    def _median_heights(self, rects: RectangleBatch) -> np.ndarray:
+        """The median height (R,) [m] of the object points inside each
+        rectangle (all points where none is inside), in numpy (the twin of
+        ``_compiled.median_heights``)."""
         s, t = rects.to_local(self._uv_by_height)
         np.abs(s, out=s)
         np.abs(t, out=t)
@@ -339,10 +362,7 @@ class ObjectScene:
         row_start = np.arange(0, len(rects) * n_points, n_points)
         lower = inside_at[first + (count - 1) // 2] - row_start
         upper = inside_at[first + count // 2] - row_start
-        median = (self._heights_sorted[lower] + self._heights_sorted[upper]) / 2
-        top = np.maximum(median, 0.0)
-        fingertips = np.maximum(top - self.gripper.grasp_depth_m, self.gripper.min_clearance_m)
-        return top, fingertips
+        return (self._heights_sorted[lower] + self._heights_sorted[upper]) / 2
 
     def finger_overlaps(self, rects: RectangleBatch, finger_thickness_px: np.ndarray,
                         top_m: np.ndarray, fingertips_m: np.ndarray,
@@ -358,35 +378,70 @@ class ObjectScene:
         (:meth:`hidden_points`). Thicknesses, tops and fingertips are (R,)
         [px, m, m].
         """
-        strips, strip_area = batch_finger_strips(rects, finger_thickness_px)  # (R, 2, 4, 2)
         if method == "pixels":
             counted = [finger_overlap_px(rects.rectangle(i), self.window,
                                          float(finger_thickness_px[i]))
                        for i in range(len(rects))]
             return (np.array([c[0] for c in counted], dtype=np.int64),
                     np.array([c[1] for c in counted], dtype=np.int64))
+        compiled = kernels.compiled()
+        if compiled is not None:
+            # The strips and their corners on the plane in one compiled loop.
+            strip_area = 2.0 * np.maximum(finger_thickness_px, 1.0) * rects.heights_px
+            intrinsics = self.intrinsics
+            corners = compiled.finger_strip_corners(
+                rects.centers_px, rects.cos, rects.sin, rects.widths_px, rects.heights_px,
+                np.ascontiguousarray(finger_thickness_px, dtype=float),
+                np.ascontiguousarray(top_m, dtype=float),
+                self.plane.normal_C, float(self.plane.offset_m), self.plane_basis,
+                float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
+                float(intrinsics.cy))
+        else:
+            strips, strip_area = batch_finger_strips(rects, finger_thickness_px)  # (R, 2, 4, 2)
+            corners = self.plane.intersect(strips.reshape(-1, 2), np.repeat(top_m, 8),
+                                           self.intrinsics) @ self.plane_basis
         area = np.rint(strip_area).astype(np.int64)
-        corners = self.plane.intersect(strips.reshape(-1, 2), np.repeat(top_m, 8),
-                                       self.intrinsics) @ self.plane_basis
-        floor = fingertips_m - _FINGER_HEIGHT_MARGIN_M
-        heights = self._heights_by_x
-
-        def above_fingertips(strip: np.ndarray, point: np.ndarray) -> np.ndarray:
-            return heights[point] > floor[strip // 2]
-
-        hits = count_points_in_quads(self._in_plane_by_x, corners.reshape(-1, 4, 2),
-                                     above_fingertips, self._x_sorted, self._points_by_y)
+        # Both strips of a rectangle count the points above its fingertips.
+        floor = np.repeat(fingertips_m - _FINGER_HEIGHT_MARGIN_M, 2)
+        if compiled is not None:
+            hits = count_points_above_in_quads(self._finger_points, corners.reshape(-1, 4, 2),
+                                               self._finger_heights, floor,
+                                               by_y=self._points_by_y,
+                                               buckets=self._axis_buckets)
+        else:
+            points, heights, xs = self._sorted_by_x()
+            hits = count_points_above_in_quads(points, corners.reshape(-1, 4, 2), heights,
+                                               floor, xs, self._points_by_y)
         hits = hits.reshape(-1, 2).sum(axis=1)
         return np.rint(hits * self.pixels_per_point).astype(np.int64), area
 
+    def _sorted_by_x(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The finger test's points (M, 2) sorted along the plane's first
+        axis, their heights (M,) and that axis (M,), contiguous (kept)."""
+        if self._by_x is None:
+            by_x = np.argsort(self._finger_points[:, 0])
+            points = np.take(self._finger_points, by_x, axis=0)
+            self._by_x = points, self._finger_heights[by_x], np.ascontiguousarray(points[:, 0])
+        return self._by_x
+
     def _points_by_y(self) -> tuple[np.ndarray, np.ndarray]:
-        """The order (M,) that sorts the finger test's points along the
-        plane's second axis, and their coordinates so sorted (kept)."""
+        """The order (M,) that sorts the finger test's points (as
+        :meth:`_sorted_by_x` sorts them) along the plane's second axis, and
+        their coordinates so sorted (kept)."""
         if self._by_y is None:
-            y = self._in_plane_by_x[:, 1]
+            y = self._sorted_by_x()[0][:, 1]
             order = np.argsort(y)
             self._by_y = order, y[order]
         return self._by_y
+
+    def _axis_buckets(self, axis: int) -> tuple:
+        """The finger test's points bucketed along the plane's axis ``axis``
+        (``_compiled.bucket_by``, the numba path's stand-in for the sorts;
+        kept)."""
+        if axis not in self._buckets:
+            self._buckets[axis] = kernels.compiled().bucket_by(
+                np.ascontiguousarray(self._finger_points[:, axis]))
+        return self._buckets[axis]
 
     def grasp(self, candidate: Candidate, config: PlannerConfig) -> Grasp:
         """The chosen candidate as a gripper configuration: pose and opening."""
@@ -481,6 +536,14 @@ class ObjectScene:
     def widths_m(self, rects: RectangleBatch, heights_m: np.ndarray) -> np.ndarray:
         """The rectangles' widths (R,) [m] in the planes ``heights_m`` (R,)
         above the support."""
+        compiled = kernels.compiled()
+        if compiled is not None:
+            intrinsics = self.intrinsics
+            return compiled.closing_widths(
+                rects.centers_px, rects.cos, rects.sin, rects.widths_px,
+                np.ascontiguousarray(heights_m, dtype=float), self.plane.normal_C,
+                float(self.plane.offset_m), float(intrinsics.fx), float(intrinsics.fy),
+                float(intrinsics.cx), float(intrinsics.cy))
         p = self._closing_ends(rects, heights_m)
         delta = p[:, 1] - p[:, 0]
         return np.sqrt((delta * delta).sum(axis=1))

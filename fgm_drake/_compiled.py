@@ -1,0 +1,948 @@
+"""The planner's hot loops compiled with numba (``fgm_drake.kernels``).
+
+Each function is the loop form of a numpy stage, named in its docstring,
+with its floating-point operations in the same order (``a * b + c`` is
+never fused: numba compiles without fast-math, so LLVM does not contract
+it), ``np.rint``'s round-half-even and the same integers, so that it
+gives numpy's numbers to the last bit; except where numpy hands a small
+matrix product to BLAS or a vector ``exp``/``log`` to its own SIMD code,
+whose order of summation and last bits a loop cannot copy: those agree
+to rounding, as each docstring says. ``tests/test_kernels.py`` checks
+every function against its numpy twin. ``cache=True`` keeps the machine
+code in ``__pycache__`` (or numba's per-user cache when that is
+read-only; ``fgm_drake.kernels`` handles neither being writable), so only
+the first process in an environment compiles.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True, nogil=True)
+def _padded_index(u: float, v: float, origin_u: int, origin_v: int, height: int,
+                  width: int) -> int:
+    """``MaskWindow.padded_index`` of one pixel: the index into the padded
+    mask ((height + 2) (width + 2),) of the pixel nearest (u, v) [px],
+    clamped onto the border (the far one, as numpy's unsigned view does)
+    when off the crop."""
+    if not (u == u and v == v):  # NaN: numpy's cast gives INT64_MIN, off the crop
+        return (height + 1) * (width + 2) + width + 1
+    col = np.int64(np.rint(u)) - (origin_u - 1)
+    row = np.int64(np.rint(v)) - (origin_v - 1)
+    if col < 0 or col > width + 1:
+        col = width + 1
+    if row < 0 or row > height + 1:
+        row = height + 1
+    return row * (width + 2) + col
+
+
+@numba.njit(cache=True, nogil=True)
+def walk_contacts(start: np.ndarray, delta: np.ndarray, n_steps: np.ndarray, n_pairs: int,
+                  padded: np.ndarray, origin_u: int, origin_v: int, height: int,
+                  width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The contact search of ``quality.batch_pair_scores``: each line
+    ``start + fraction * delta`` (F = R N lines, (F, 2) [px]; line ``f``
+    belongs to rectangle ``f // n_pairs`` and is sampled at that
+    rectangle's ``n_steps`` (R,) fractions ``j / (n - 1)``, the last
+    exactly 1) is searched from each end for its first and last object
+    pixel of the padded mask ``padded`` ((height + 2) (width + 2),) bool,
+    whose crop starts at pixel (origin_u, origin_v).
+
+    Returns the contacts (2F, 2) [px] (rows :F the first, F: the last
+    sample on the object), their padded-mask indices (2F,) and whether
+    each line met the object (F,). A line that missed gets numpy's
+    ``argmax`` answers: its sample 0 and its sample ``max(n_steps) - 1``.
+    """
+    n_lines = start.shape[0]
+    longest = 0
+    for r in range(n_steps.shape[0]):
+        longest = max(longest, n_steps[r])
+    contacts = np.empty((2 * n_lines, 2))
+    index = np.empty(2 * n_lines, np.int64)
+    hit = np.zeros(n_lines, np.bool_)
+    for f in range(n_lines):
+        n = n_steps[f // n_pairs]
+        inverse = 1.0 / (np.float64(n) - 1.0)
+        su, sv, du, dv = start[f, 0], start[f, 1], delta[f, 0], delta[f, 1]
+        first = -1
+        for j in range(n):
+            fraction = 1.0 if j == n - 1 else np.float64(j) * inverse
+            u = fraction * du + su
+            v = fraction * dv + sv
+            at = _padded_index(u, v, origin_u, origin_v, height, width)
+            if padded[at]:
+                first = j
+                contacts[f, 0], contacts[f, 1], index[f] = u, v, at
+                break
+        if first < 0:
+            # numpy's argmax of an all-False row: sample 0, and the last of the longest.
+            for end, j in ((f, 0), (n_lines + f, longest - 1)):
+                fraction = 1.0 if j == n - 1 else np.float64(j) * inverse
+                u = fraction * du + su
+                v = fraction * dv + sv
+                contacts[end, 0], contacts[end, 1] = u, v
+                index[end] = _padded_index(u, v, origin_u, origin_v, height, width)
+            continue
+        hit[f] = True
+        for j in range(n - 1, first - 1, -1):
+            fraction = 1.0 if j == n - 1 else np.float64(j) * inverse
+            u = fraction * du + su
+            v = fraction * dv + sv
+            at = _padded_index(u, v, origin_u, origin_v, height, width)
+            if padded[at]:
+                contacts[n_lines + f, 0], contacts[n_lines + f, 1] = u, v
+                index[n_lines + f] = at
+                break
+    return contacts, index, hit
+
+
+@numba.njit(cache=True, nogil=True)
+def bucket_by(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The indices of ``values`` (M,) grouped into about M / 8 buckets of
+    equal width, by counting (no comparison sort): returns the buckets'
+    first positions (B + 1,) in the members (M,), the lowest value and
+    the buckets per unit. :func:`_bucket` is monotone, so the values in
+    [low, high] all lie in buckets ``_bucket(low) .. _bucket(high)``, and
+    those strictly between hold only such values."""
+    n = values.shape[0]
+    n_buckets = max(n // 8, 1)
+    low, high = np.inf, -np.inf
+    for value in values:
+        low, high = min(low, value), max(high, value)
+    scale = n_buckets / (high - low) if high > low else 0.0
+    starts = np.zeros(n_buckets + 1, np.int64)
+    which = np.empty(n, np.int64)
+    for m in range(n):
+        which[m] = _bucket(values[m], low, scale, n_buckets)
+        starts[which[m] + 1] += 1
+    for b in range(n_buckets):
+        starts[b + 1] += starts[b]
+    filled = starts[:-1].copy()
+    members = np.empty(n, np.int64)
+    for m in range(n):
+        members[filled[which[m]]] = m
+        filled[which[m]] += 1
+    return starts, members, low, scale
+
+
+@numba.njit(cache=True, nogil=True)
+def _bucket(value: float, low: float, scale: float, n_buckets: int) -> int:
+    """The bucket of :func:`bucket_by` that holds ``value`` (clamped to the
+    first and last), non-decreasing in the value."""
+    position = (value - low) * scale
+    if not position >= 0.0:  # below, or NaN
+        return 0
+    if position >= n_buckets - 1:
+        return n_buckets - 1
+    return np.int64(position)
+
+
+@numba.njit(cache=True, nogil=True)
+def _range_count(points: np.ndarray, axis: int, low: float, high: float, starts: np.ndarray,
+                 members: np.ndarray, first: int, last: int) -> int:
+    """How many of the points have coordinate ``axis`` in [low, high], from
+    their buckets ``first .. last`` (those of low and high): all of the
+    buckets strictly between, and those of the two ends that are in it."""
+    count = starts[last] - starts[first + 1] if last > first + 1 else 0
+    for b in (first, last):
+        for position in range(starts[b], starts[b + 1]):
+            value = points[members[position], axis]
+            if value >= low and value <= high:
+                count += 1
+        if last == first:
+            break  # one bucket: counted once
+    return count
+
+
+@numba.njit(cache=True, nogil=True)
+def count_above_in_quads(points: np.ndarray, heights: np.ndarray, corners: np.ndarray,
+                         floor: np.ndarray, x_starts: np.ndarray, x_members: np.ndarray,
+                         x_low: float, x_scale: float, y_starts: np.ndarray,
+                         y_members: np.ndarray, y_low: float, y_scale: float, have_y: bool,
+                         want_y_above: int) -> tuple[np.ndarray, bool]:
+    """``quality.count_points_in_quads`` with the eligibility
+    ``heights[m] > floor[q]``: how many of the points (M, 2) [any unit, any
+    order] lie in each convex quadrilateral (corners (Q, 4, 2) in order,
+    either way round) above ``floor[q]`` -> counts (Q,).
+
+    As numpy's: each quadrilateral takes the points of its x-range or,
+    where its y-range holds fewer, those of its y-range; of them those in
+    the y-range, above the floor and inside by the edge test. numpy finds
+    the ranges in the points sorted by x and by y; here the buckets of
+    :func:`bucket_by` along x (``x_starts``, ``x_members``, ``x_low``,
+    ``x_scale``) and y give the same points (the ranges' ends checked
+    exactly), in another order, which a count does not see.
+
+    Without ``have_y``, when the x-ranges hold more than ``want_y_above``
+    points in all, returns (empty, True): the caller buckets the points by
+    y and asks again (numpy's lazy ``by_y``). Otherwise (counts, False).
+    """
+    n_quads = corners.shape[0]
+    low = np.empty((n_quads, 2))
+    high = np.empty((n_quads, 2))
+    bucket_range = np.empty((n_quads, 2), np.int64)
+    counts = np.empty(n_quads, np.int64)
+    n_x, n_y = x_starts.shape[0] - 1, y_starts.shape[0] - 1
+    total = 0
+    for q in range(n_quads):
+        for axis in range(2):
+            low[q, axis] = high[q, axis] = corners[q, 0, axis]
+            for c in range(1, 4):
+                low[q, axis] = min(low[q, axis], corners[q, c, axis])
+                high[q, axis] = max(high[q, axis], corners[q, c, axis])
+        bucket_range[q, 0] = _bucket(low[q, 0], x_low, x_scale, n_x)
+        bucket_range[q, 1] = _bucket(high[q, 0], x_low, x_scale, n_x)
+        counts[q] = _range_count(points, 0, low[q, 0], high[q, 0], x_starts, x_members,
+                                 bucket_range[q, 0], bucket_range[q, 1])
+        total += counts[q]
+    if not have_y and total > want_y_above:
+        return np.empty(0, np.int64), True
+    use_y = np.zeros(n_quads, np.bool_)
+    if have_y:
+        for q in range(n_quads):
+            first = _bucket(low[q, 1], y_low, y_scale, n_y)
+            last = _bucket(high[q, 1], y_low, y_scale, n_y)
+            if _range_count(points, 1, low[q, 1], high[q, 1], y_starts, y_members, first,
+                            last) < counts[q]:
+                use_y[q] = True
+                bucket_range[q, 0], bucket_range[q, 1] = first, last
+    out = np.zeros(n_quads, np.int64)
+    edge_x = np.empty(4)
+    edge_y = np.empty(4)
+    for q in range(n_quads):
+        for c in range(4):
+            following = (c + 1) % 4
+            edge_x[c] = corners[q, following, 0] - corners[q, c, 0]
+            edge_y[c] = corners[q, following, 1] - corners[q, c, 1]
+        starts, members = (y_starts, y_members) if use_y[q] else (x_starts, x_members)
+        low_x, high_x, low_y, high_y = low[q, 0], high[q, 0], low[q, 1], high[q, 1]
+        inside = 0
+        for position in range(starts[bucket_range[q, 0]], starts[bucket_range[q, 1] + 1]):
+            m = members[position]
+            x, y = points[m, 0], points[m, 1]
+            if not use_y[q] and not (x >= low_x and x <= high_x):
+                continue  # outside the x-range numpy scans
+            if not (y >= low_y and y <= high_y and heights[m] > floor[q]):
+                continue
+            positive = True
+            negative = True
+            for c in range(4):
+                cross = edge_x[c] * (y - corners[q, c, 1]) - edge_y[c] * (x - corners[q, c, 0])
+                positive &= cross >= 0
+                negative &= cross <= 0
+            if positive or negative:
+                inside += 1
+        out[q] = inside
+    return out, False
+
+_LOG_2PI = np.log(2.0 * np.pi)
+# numpy's pairwise summation: blocks of this many values are summed with 8
+# accumulators.
+_PAIRWISE_BLOCK = 128
+
+
+@numba.njit(cache=True, nogil=True)
+def _block_sum(values: np.ndarray, first: int, count: int) -> float:
+    """numpy's pairwise summation of ``values[first:first + count]`` for
+    ``count <= _PAIRWISE_BLOCK``: eight accumulators, combined pairwise."""
+    if count < 8:
+        total = -0.0
+        for i in range(first, first + count):
+            total += values[i]
+        return total
+    r = np.empty(8)
+    for j in range(8):
+        r[j] = values[first + j]
+    i = 8
+    while i < count - count % 8:
+        for j in range(8):
+            r[j] += values[first + i + j]
+        i += 8
+    total = (r[0] + r[1]) + (r[2] + r[3]) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < count:
+        total += values[first + i]
+        i += 1
+    return total
+
+
+@numba.njit(cache=True, nogil=True)
+def pairwise_sum(values: np.ndarray, first: int, count: int) -> float:
+    """``np.add.reduce`` of the contiguous ``values[first:first + count]``
+    (float64), summed as numpy's pairwise summation does (the same number):
+    blocks of at most ``_PAIRWISE_BLOCK`` values, halves (cut at a
+    multiple of 8) added up the tree. The tree is walked with a stack, as
+    numba's cache cannot reload a recursive function."""
+    if count <= _PAIRWISE_BLOCK:
+        return _block_sum(values, first, count)
+    firsts = np.empty(64, np.int64)
+    counts = np.empty(64, np.int64)
+    left_done = np.zeros(64, np.bool_)
+    lefts = np.empty(64)
+    depth = 0
+    firsts[0], counts[0] = first, count
+    result = 0.0
+    have_result = False
+    while True:
+        if not have_result:
+            f, c = firsts[depth], counts[depth]
+            if c <= _PAIRWISE_BLOCK:
+                result = _block_sum(values, f, c)
+                have_result = True
+                depth -= 1
+            else:
+                half = c // 2
+                half -= half % 8
+                left_done[depth] = False
+                depth += 1
+                firsts[depth], counts[depth] = f, half
+            continue
+        # Hand the result of a finished half to its parent frame.
+        if depth < 0:
+            return result
+        if not left_done[depth]:
+            lefts[depth] = result
+            left_done[depth] = True
+            f, c = firsts[depth], counts[depth]
+            half = c // 2
+            half -= half % 8
+            depth += 1
+            firsts[depth], counts[depth] = f + half, c - half
+            have_result = False
+        else:
+            result = lefts[depth] + result
+            depth -= 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _exp(x: float) -> float:
+    """``np.exp``, with exp(0) = 1 without the call."""
+    return 1.0 if x == 0.0 else np.exp(x)
+
+
+@numba.njit(cache=True, nogil=True)
+def _log(x: float) -> float:
+    """``np.log``, with log(1) = 0 without the call."""
+    return 0.0 if x == 1.0 else np.log(x)
+
+
+@numba.njit(cache=True, nogil=True)
+def _weighted_log_prob(x: float, y: float, maps: np.ndarray, constants: np.ndarray,
+                       i: int) -> float:
+    """``mixture._e_step``'s weighted log-probability of point (x, y) under
+    component ``i``: ``constants[i] - |L_i^-1 (p - mu_i)|^2 / 2``."""
+    y1 = maps[i, 0] * x + maps[i, 1] * y + maps[i, 2]
+    y2 = maps[i, 3] * x + maps[i, 4] * y + maps[i, 5]
+    return (y1 * y1 + y2 * y2) * -0.5 + constants[i]
+
+
+@numba.njit(cache=True, nogil=True)
+def _e_step(x: float, y: float, maps: np.ndarray, constants: np.ndarray, fuzzy: bool,
+            scale: float, fuzziness: float, point_weights: np.ndarray) -> float:
+    """``mixture._e_step`` of one point (x, y): its log-likelihood, with its
+    M-step weights (K,) written to ``point_weights``."""
+    k = constants.shape[0]
+    top = -np.inf
+    for i in range(k):
+        value = _weighted_log_prob(x, y, maps, constants, i)
+        point_weights[i] = value
+        # np.maximum: NaN wins.
+        if i == 0 or value > top or value != value:
+            top = value if top == top else top
+    total = 0.0
+    for i in range(k):
+        point_weights[i] -= top
+        total += _exp(point_weights[i])
+    log_likelihood = _log(total) + top
+    if fuzzy:
+        fuzzy_total = 0.0
+        for i in range(k):
+            point_weights[i] *= scale
+            fuzzy_total += _exp(point_weights[i])
+        log_total = _log(fuzzy_total)
+        for i in range(k):
+            point_weights[i] = _exp((point_weights[i] - log_total) * fuzziness)
+    else:
+        for i in range(k):
+            point_weights[i] = _exp(point_weights[i]) / total
+    return log_likelihood
+
+
+@numba.njit(cache=True, nogil=True)
+def _e_m_sums_two(points: np.ndarray, maps: np.ndarray, constants: np.ndarray, fuzzy: bool,
+                  scale: float, fuzziness: float, log_likelihood: np.ndarray,
+                  sums: np.ndarray) -> None:
+    """One E-step of K = 2 over all points (n, 2), ``mixture._e_step_two``'s
+    shortcut point by point (one entry of each point is the maximum, 0
+    after the shift; only the other needs its exponential), writing each
+    point's log-likelihood to ``log_likelihood`` (n,) and the M-step's
+    weighted moment sums to ``sums`` (2, 6). Written out in scalars, so the
+    sums stay in registers."""
+    a0, a1, a2, a3, a4, a5 = maps[0, 0], maps[0, 1], maps[0, 2], maps[0, 3], maps[0, 4], maps[0, 5]
+    b0, b1, b2, b3, b4, b5 = maps[1, 0], maps[1, 1], maps[1, 2], maps[1, 3], maps[1, 4], maps[1, 5]
+    constant_a, constant_b = constants[0], constants[1]
+    sa0 = sa1 = sa2 = sa3 = sa4 = sa5 = 0.0
+    sb0 = sb1 = sb2 = sb3 = sb4 = sb5 = 0.0
+    for t in range(points.shape[0]):
+        x, y = points[t, 0], points[t, 1]
+        y1 = a0 * x + a1 * y + a2
+        y2 = a3 * x + a4 * y + a5
+        first = (y1 * y1 + y2 * y2) * -0.5 + constant_a
+        y1 = b0 * x + b1 * y + b2
+        y2 = b3 * x + b4 * y + b5
+        second = (y1 * y1 + y2 * y2) * -0.5 + constant_b
+        # np.maximum and np.minimum: NaN wins.
+        top = second if (second > first or second != second) else first
+        first -= top
+        second -= top
+        other = min(first, second) if first == first and second == second else first + second
+        exp_other = _exp(other)
+        total = exp_other + 1.0
+        log_likelihood[t] = _log(total) + top
+        if fuzzy:
+            first *= scale
+            second *= scale
+            scaled = other * scale
+            # Below -37.5, exp is under 2^-54: 1 + exp rounds to 1, whose log is 0.
+            log_total = 0.0 if scaled < -37.5 else _log(_exp(scaled) + 1.0)
+            wa = _exp((first - log_total) * fuzziness)
+            wb = _exp((second - log_total) * fuzziness)
+        else:
+            wa = (1.0 if first == 0.0 else exp_other) / total
+            wb = (1.0 if second == 0.0 else exp_other) / total
+        # The M-step's moments: weights times 1, x, y, x^2, xy, y^2.
+        xx, xy, yy = x * x, x * y, y * y
+        sa0 += wa
+        sa1 += wa * x
+        sa2 += wa * y
+        sa3 += wa * xx
+        sa4 += wa * xy
+        sa5 += wa * yy
+        sb0 += wb
+        sb1 += wb * x
+        sb2 += wb * y
+        sb3 += wb * xx
+        sb4 += wb * xy
+        sb5 += wb * yy
+    sums[0, 0], sums[0, 1], sums[0, 2], sums[0, 3], sums[0, 4], sums[0, 5] = (
+        sa0, sa1, sa2, sa3, sa4, sa5)
+    sums[1, 0], sums[1, 1], sums[1, 2], sums[1, 3], sums[1, 4], sums[1, 5] = (
+        sb0, sb1, sb2, sb3, sb4, sb5)
+
+@numba.njit(cache=True, nogil=True)
+def fit_mixture(points: np.ndarray, weights: np.ndarray, means: np.ndarray,
+                covariances: np.ndarray, fuzzy: bool, fuzziness: float, tol: float,
+                max_iter: int, reg_covar: float, eps: float
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, bool, float, bool]:
+    """The iterations of ``mixture.FuzzyGaussianMixture._fit`` (the twin of
+    its numpy loop of ``_component_terms``, ``_e_step`` and ``_m_step``) on
+    points (n, 2) centred about their mean [px], from weights (K,), means
+    (K, 2) and covariances (K, 2, 2) about the same centre; EM, or fuzzy EM
+    with m = ``fuzziness``, until the mean log-likelihood changes by less
+    than ``tol`` or ``max_iter`` iterations.
+
+    Returns the weights, means, covariances, the iterations run, whether it
+    converged, the mean log-likelihood of the last E-step and whether a
+    covariance stopped being positive definite (then the rest is the state
+    at that point). The E-step's operations are numpy's, point by point;
+    the M-step's sums run in point order, where numpy's matrix product
+    (BLAS) sums in its own, so the fit agrees with numpy's to rounding.
+    """
+    n = points.shape[0]
+    k = weights.shape[0]
+    weights, means, covariances = weights.copy(), means.copy(), covariances.copy()
+    maps = np.empty((k, 6))
+    constants = np.empty(k)
+    point_weights = np.empty(k)
+    log_likelihood = np.empty(n)
+    sums = np.empty((k, 6))
+    scale = 1.0 / (fuzziness - 1.0)
+    lower_bound = -np.inf
+    n_iter = 0
+    converged = False
+    while n_iter < max_iter:
+        n_iter += 1
+        previous = lower_bound
+        # _component_terms: each component's forward substitution and constant.
+        for i in range(k):
+            a, b, c = covariances[i, 0, 0], covariances[i, 1, 0], covariances[i, 1, 1]
+            l11 = np.sqrt(a) if a > 0 else np.nan
+            l21 = b / l11
+            schur = c - l21 * l21
+            if not schur > 0:
+                return weights, means, covariances, n_iter, converged, lower_bound, True
+            l22 = np.sqrt(schur)
+            inv11, inv22 = 1.0 / l11, 1.0 / l22
+            cross = -l21 * inv11 * inv22
+            mx, my = means[i, 0], means[i, 1]
+            maps[i, 0], maps[i, 1], maps[i, 2] = inv11, 0.0, -mx * inv11
+            maps[i, 3], maps[i, 4], maps[i, 5] = cross, inv22, -my * inv22 - mx * cross
+            constants[i] = (np.log(weights[i] / (l11 * l22)) - _LOG_2PI if weights[i] > 0
+                            else -np.inf)
+        if k == 2:
+            _e_m_sums_two(points, maps, constants, fuzzy, scale, fuzziness, log_likelihood,
+                          sums)
+        else:
+            sums[:] = 0.0
+            for t in range(n):
+                x, y = points[t, 0], points[t, 1]
+                log_likelihood[t] = _e_step(x, y, maps, constants, fuzzy, scale, fuzziness,
+                                            point_weights)
+                # The M-step's moments: weights times 1, x, y, x^2, xy, y^2.
+                xx, xy, yy = x * x, x * y, y * y
+                for i in range(k):
+                    w = point_weights[i]
+                    sums[i, 0] += w
+                    sums[i, 1] += w * x
+                    sums[i, 2] += w * y
+                    sums[i, 3] += w * xx
+                    sums[i, 4] += w * xy
+                    sums[i, 5] += w * yy
+        lower_bound = pairwise_sum(log_likelihood, 0, n) / n
+        # _m_step and _normalised.
+        grand = 0.0
+        for i in range(k):
+            total = sums[i, 0] + eps
+            mx, my = sums[i, 1] / total, sums[i, 2] / total
+            cxy = sums[i, 4] / total - mx * my
+            weights[i] = total
+            grand += total
+            means[i, 0], means[i, 1] = mx, my
+            covariances[i, 0, 0] = sums[i, 3] / total - mx * mx + reg_covar
+            covariances[i, 0, 1] = covariances[i, 1, 0] = cxy
+            covariances[i, 1, 1] = sums[i, 5] / total - my * my + reg_covar
+        for i in range(k):
+            weights[i] = weights[i] / grand
+        if abs(lower_bound - previous) < tol:
+            converged = True
+            break
+    return weights, means, covariances, n_iter, converged, lower_bound, False
+
+
+# quality._MIN_GRADIENT as numpy compares it with the float32 gradient
+# length (NEP 50: the Python float is taken as float32).
+_MIN_GRADIENT_F32 = np.float32(1e-3)
+
+
+@numba.njit(cache=True, nogil=True)
+def _normal_at(index: int, smooth: np.ndarray, height: int, width: int
+               ) -> tuple[np.float32, np.float32, bool]:
+    """``MaskWindow.normals_at`` of one padded-mask index: the outward unit
+    normal (float32, as numpy computes it from the float32 smoothed mask
+    ``smooth`` (height, width)) and whether it is defined."""
+    row = index // (width + 2) - 1
+    col = index % (width + 2) - 1
+    inside = 0 <= row < height and 0 <= col < width
+    if not inside:
+        row, col = 0, 0
+    left, right = max(col - 1, 0), min(col + 1, width - 1)
+    up, down = max(row - 1, 0), min(row + 1, height - 1)
+    n0 = (smooth[row, left] - smooth[row, right]) / np.float32(right - left)
+    n1 = (smooth[up, col] - smooth[down, col]) / np.float32(down - up)
+    length = np.sqrt(n0 * n0 + n1 * n1)
+    defined = inside and length > _MIN_GRADIENT_F32
+    if not defined:
+        length = np.float32(1.0)
+    return n0 / length, n1 / length, defined
+
+
+@numba.njit(cache=True, nogil=True)
+def _on_plane(u: float, v: float, height_m: float, normal: np.ndarray, offset_m: float,
+              fx: float, fy: float, cx: float, cy: float) -> tuple[float, float, float]:
+    """``SupportPlane.intersect`` of one pixel: where its ray meets the plane
+    ``height_m`` above the support [m]. The ray's dot product with the
+    normal is summed in order (numpy's matrix-vector product may round it
+    otherwise, by an ulp)."""
+    r0 = (u - cx) / fx
+    r1 = (v - cy) / fy
+    along = r0 * normal[0] + r1 * normal[1] + normal[2]
+    if abs(along) < 1e-9:
+        along = -1e-9
+    scale = (height_m - offset_m) / along
+    return r0 * scale, r1 * scale, scale
+
+
+@numba.njit(cache=True, nogil=True)
+def pair_scores(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray, widths: np.ndarray,
+                p1: np.ndarray, p2: np.ndarray, line_model: bool, padded: np.ndarray,
+                smooth: np.ndarray, origin_u: int, origin_v: int, normal: np.ndarray,
+                offset_m: float, grasp_heights_m: np.ndarray, fx: float, fy: float, cx: float,
+                cy: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``quality.batch_pair_scores`` in one loop: Eq. 23 for R rectangles
+    (``centers`` (R, 2) [px], closing axes ``cos``, ``sin`` (R,), widths
+    (R,) [px]) and their N pairs ``p1``, ``p2`` (R, N, 2) [px]: the closing
+    lines (from the short sides when ``line_model``, else from p1 to p2),
+    the walk of :func:`walk_contacts`, the normals of the float32 smoothed
+    mask ``smooth`` at the contacts, and the cosines in the grasp planes
+    ``grasp_heights_m`` (R,) above the support plane (``normal`` (3,),
+    ``offset_m``) of the camera (fx, fy, cx, cy) [px].
+
+    Returns the scores (R, N), the contacts (2 R N, 2) [px] (rows :R N the
+    first) and whether each line met the object (R N,). The lines, the
+    contacts and whether each normal is defined are numpy's to the last
+    bit; the scores agree to rounding (see :func:`_on_plane`).
+    """
+    n_rects, n_pairs = p1.shape[0], p1.shape[1]
+    height, width = smooth.shape
+    n_lines = n_rects * n_pairs
+    start = np.empty((n_lines, 2))
+    end = np.empty((n_lines, 2))
+    delta = np.empty((n_lines, 2))
+    n_steps = np.empty(n_rects, np.int64)
+    for r in range(n_rects):
+        half_w = widths[r] / 2.0
+        longest = 0.0
+        for j in range(n_pairs):
+            f = r * n_pairs + j
+            a_u, a_v, b_u, b_v = p1[r, j, 0], p1[r, j, 1], p2[r, j, 0], p2[r, j, 1]
+            if line_model:
+                s_a = (a_u - centers[r, 0]) * cos[r] + (a_v - centers[r, 1]) * sin[r]
+                s_b = (b_u - centers[r, 0]) * cos[r] + (b_v - centers[r, 1]) * sin[r]
+                span = s_b - s_a
+                d_u, d_v = b_u - a_u, b_v - a_v
+                back = (s_a + half_w) / span
+                ahead = (half_w - s_b) / span
+                start_u, start_v = a_u - d_u * back, a_v - d_v * back
+                end_u, end_v = b_u + d_u * ahead, b_v + d_v * ahead
+            else:
+                start_u, start_v, end_u, end_v = a_u, a_v, b_u, b_v
+            start[f, 0], start[f, 1] = start_u, start_v
+            end[f, 0], end[f, 1] = end_u, end_v
+            delta[f, 0], delta[f, 1] = end_u - start_u, end_v - start_v
+            length = np.sqrt(delta[f, 0] * delta[f, 0] + delta[f, 1] * delta[f, 1])
+            # np.max: NaN wins.
+            if length > longest or length != length:
+                longest = length if longest == longest else longest
+        steps = np.int64(np.ceil(longest)) + 1
+        n_steps[r] = max(steps, 2)
+    contacts, index, hit = walk_contacts(start, delta, n_steps, n_pairs, padded, origin_u,
+                                         origin_v, height, width)
+    scores = np.zeros((n_rects, n_pairs))
+    for f in range(n_lines):
+        r = f // n_pairs
+        h = grasp_heights_m[r]
+        first_u, first_v = contacts[f, 0], contacts[f, 1]
+        last_u, last_v = contacts[n_lines + f, 0], contacts[n_lines + f, 1]
+        n1_u, n1_v, defined1 = _normal_at(index[f], smooth, height, width)
+        n2_u, n2_v, defined2 = _normal_at(index[n_lines + f], smooth, height, width)
+        if not (hit[f] and defined1 and defined2):
+            continue  # a miss, or no normal at a contact: the pair scores 0
+        c1x, c1y, c1z = _on_plane(first_u, first_v, h, normal, offset_m, fx, fy, cx, cy)
+        c2x, c2y, c2z = _on_plane(last_u, last_v, h, normal, offset_m, fx, fy, cx, cy)
+        m1x, m1y, m1z = _on_plane(first_u + np.float64(n1_u), first_v + np.float64(n1_v), h,
+                                  normal, offset_m, fx, fy, cx, cy)
+        m2x, m2y, m2z = _on_plane(last_u + np.float64(n2_u), last_v + np.float64(n2_v), h,
+                                  normal, offset_m, fx, fy, cx, cy)
+        n1x, n1y, n1z = m1x - c1x, m1y - c1y, m1z - c1z
+        n2x, n2y, n2z = m2x - c2x, m2y - c2y, m2z - c2z
+        ax, ay, az = c2x - c1x, c2y - c1y, c2z - c1z
+        closing_length = np.sqrt(ax * ax + ay * ay + az * az)
+        if closing_length <= 1e-9:
+            # Touching at a single point: closing along the sampled line.
+            ex, ey, ez = _on_plane(end[f, 0], end[f, 1], h, normal, offset_m, fx, fy, cx, cy)
+            sx, sy, sz = _on_plane(start[f, 0], start[f, 1], h, normal, offset_m, fx, fy,
+                                   cx, cy)
+            ax, ay, az = ex - sx, ey - sy, ez - sz
+            closing_length = np.sqrt(ax * ax + ay * ay + az * az)
+        ax, ay, az = ax / closing_length, ay / closing_length, az / closing_length
+        norm1 = max(np.sqrt(n1x * n1x + n1y * n1y + n1z * n1z), 1e-12)
+        norm2 = max(np.sqrt(n2x * n2x + n2y * n2y + n2z * n2z), 1e-12)
+        cos1 = abs(ax * n1x + ay * n1y + az * n1z) / norm1
+        cos2 = abs(ax * n2x + ay * n2y + az * n2z) / norm2
+        scores[r, f % n_pairs] = cos1 * cos2
+    return scores, contacts, hit
+
+
+@numba.njit(cache=True, nogil=True)
+def median_heights(uv_by_height: np.ndarray, heights_sorted: np.ndarray, centers: np.ndarray,
+                   cos: np.ndarray, sin: np.ndarray, widths: np.ndarray,
+                   rect_heights: np.ndarray) -> np.ndarray:
+    """The median height (R,) [m] of the object points inside each of R
+    rectangles (``centers`` (R, 2), closing axes ``cos``, ``sin`` (R,),
+    ``widths`` and ``rect_heights`` (R,) [px]), of all points where none is
+    inside: the loop of ``ObjectScene.heights``, whose points ``uv_by_height``
+    (M, 2) [px] come sorted by their heights ``heights_sorted`` (M,), so
+    each median is read off at its rank among the points inside."""
+    n_rects = centers.shape[0]
+    n_points = uv_by_height.shape[0]
+    inside = np.empty(n_points, np.int64)
+    medians = np.empty(n_rects)
+    for r in range(n_rects):
+        half_w, half_h = widths[r] / 2, rect_heights[r] / 2
+        c, s_ = cos[r], sin[r]
+        count = 0
+        for m in range(n_points):
+            du = uv_by_height[m, 0] - centers[r, 0]
+            dv = uv_by_height[m, 1] - centers[r, 1]
+            if abs(du * c + dv * s_) <= half_w and abs(du * -s_ + dv * c) <= half_h:
+                inside[count] = m
+                count += 1
+        if count == 0:
+            lower, upper = (n_points - 1) // 2, n_points // 2
+        else:
+            lower, upper = inside[(count - 1) // 2], inside[count // 2]
+        medians[r] = (heights_sorted[lower] + heights_sorted[upper]) / 2
+    return medians
+
+
+@numba.njit(cache=True, nogil=True)
+def fit_plane(points: np.ndarray, min_points: int) -> tuple[np.ndarray, float, bool]:
+    """``geometry.fit_plane`` in one loop: the least-squares plane through
+    points (N, 3) [m] and once more through those within three robust
+    spreads of it; returns the normal (3,) facing the camera, the offset
+    [m] and whether there were at least ``min_points`` points each time.
+
+    The centroid is summed row after row and the residuals' median read
+    off exactly, as numpy does; the scatter matrix is summed in point order
+    (numpy's ``A.T @ A`` goes to BLAS, which sums in its own), so the plane
+    agrees with numpy's to rounding. The eigenvectors come from LAPACK's
+    ``syevd``, as numpy's.
+    """
+    n = points.shape[0]
+    normal = np.zeros(3)
+    offset = 0.0
+    keep = np.ones(n, np.bool_)
+    residual = np.empty(n)
+    for _ in range(2):
+        count = 0
+        centroid = np.zeros(3)
+        for m in range(n):
+            if keep[m]:
+                count += 1
+                for i in range(3):
+                    centroid[i] += points[m, i]
+        if count < min_points:
+            return normal, offset, False
+        for i in range(3):
+            centroid[i] /= count
+        scatter = np.zeros((3, 3))
+        for m in range(n):
+            if keep[m]:
+                d0 = points[m, 0] - centroid[0]
+                d1 = points[m, 1] - centroid[1]
+                d2 = points[m, 2] - centroid[2]
+                scatter[0, 0] += d0 * d0
+                scatter[0, 1] += d0 * d1
+                scatter[0, 2] += d0 * d2
+                scatter[1, 1] += d1 * d1
+                scatter[1, 2] += d1 * d2
+                scatter[2, 2] += d2 * d2
+        scatter[1, 0], scatter[2, 0], scatter[2, 1] = scatter[0, 1], scatter[0, 2], scatter[1, 2]
+        _, vectors = np.linalg.eigh(scatter)
+        normal = vectors[:, 0].copy()
+        # Face the camera (origin): the height of the origin is positive.
+        facing = -(normal[0] * centroid[0] + normal[1] * centroid[1] + normal[2] * centroid[2])
+        if facing < 0:
+            normal = -normal
+        offset = -(normal[0] * centroid[0] + normal[1] * centroid[1] + normal[2] * centroid[2])
+        for m in range(n):
+            residual[m] = abs(points[m, 0] * normal[0] + points[m, 1] * normal[1]
+                              + points[m, 2] * normal[2] + offset)
+        # The spread of the points fitted (all of them at first).
+        spread = 1.4826 * np.median(residual[keep]) + 1e-4
+        for m in range(n):
+            keep[m] = residual[m] < 3.0 * spread
+    return normal, offset, True
+
+
+@numba.njit(cache=True, nogil=True)
+def finger_strip_corners(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
+                         widths: np.ndarray, rect_heights: np.ndarray, thickness_px: np.ndarray,
+                         top_m: np.ndarray, normal: np.ndarray, offset_m: float,
+                         basis: np.ndarray, fx: float, fy: float, cx: float, cy: float
+                         ) -> np.ndarray:
+    """The finger strips of ``ObjectScene.finger_overlaps`` in the support
+    plane: for each of R rectangles (``centers`` (R, 2), closing axes
+    ``cos``, ``sin``, ``widths``, ``rect_heights`` (R,) [px]) its two
+    strips (``quality.batch_finger_strips``, ``thickness_px`` (R,)), their
+    corners mapped onto the plane ``top_m`` (R,) [m] above the support
+    (``normal`` (3,), ``offset_m``) and expressed in its axes ``basis``
+    (3, 2) -> (2 R, 4, 2) [m]. The image corners are numpy's to the last
+    bit; the plane coordinates agree to rounding (:func:`_on_plane`, and
+    the basis product summed in order)."""
+    n_rects = centers.shape[0]
+    corners = np.empty((2 * n_rects, 4, 2))
+    for r in range(n_rects):
+        half_w, half_h = widths[r] / 2.0, rect_heights[r] / 2.0
+        outer = half_w + max(thickness_px[r], 1.0)
+        for strip in range(2):
+            sign = 1.0 if strip == 0 else -1.0
+            for c in range(4):
+                s = sign * (half_w if c == 0 or c == 3 else outer)
+                t = -half_h if c < 2 else half_h
+                u = centers[r, 0] + s * cos[r] + t * -sin[r]
+                v = centers[r, 1] + s * sin[r] + t * cos[r]
+                px, py, pz = _on_plane(u, v, top_m[r], normal, offset_m, fx, fy, cx, cy)
+                for axis in range(2):
+                    corners[2 * r + strip, c, axis] = (px * basis[0, axis] + py * basis[1, axis]
+                                                       + pz * basis[2, axis])
+    return corners
+
+
+@numba.njit(cache=True, nogil=True)
+def kmeans_plus_plus_start(points: np.ndarray, centred: np.ndarray, first: int,
+                           uniforms: np.ndarray, reg_covar: float, eps: float
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``FuzzyGaussianMixture._initial_parameters`` from seeded k-means++
+    labels (``mixture._kmeans_plus_plus_labels``): the first centre is
+    point ``first``, each next one where ``uniforms[i]`` (K - 1,) falls in
+    the cumulative squared distances to the nearest centre so far; each
+    point takes its nearest centre (the lower index among equals). Returns
+    the labels' weights (K,), means about the centre of ``centred`` (the
+    points (n, 2) less their mean) and covariances (K, 2, 2), as numpy's
+    ``_m_step`` makes them. The labels are numpy's to the last bit (its
+    sums summed as numpy sums them); the moments agree to rounding (numpy
+    sums them in a BLAS product)."""
+    n = points.shape[0]
+    k = uniforms.shape[0] + 1
+    centres = np.empty((k, 2))
+    centres[0, 0], centres[0, 1] = points[first, 0], points[first, 1]
+    nearest = np.empty(n)
+    cumulative = np.empty(n)
+    for i in range(1, k):
+        for t in range(n):
+            du = points[t, 0] - centres[i - 1, 0]
+            dv = points[t, 1] - centres[i - 1, 1]
+            distance = du * du + dv * dv
+            nearest[t] = distance if i == 1 else min(nearest[t], distance)
+        total = pairwise_sum(nearest, 0, n)
+        running = 0.0
+        for t in range(n):
+            running += nearest[t] / total
+            cumulative[t] = running
+        chosen = np.searchsorted(cumulative, uniforms[i - 1])
+        if chosen >= n:
+            raise IndexError("k-means++ drew beyond the last point")  # as numpy's X[n]
+        centres[i, 0], centres[i, 1] = points[chosen, 0], points[chosen, 1]
+    sums = np.zeros((k, 6))
+    for t in range(n):
+        label = 0
+        best = np.inf
+        for i in range(k):
+            du = points[t, 0] - centres[i, 0]
+            dv = points[t, 1] - centres[i, 1]
+            distance = du * du + dv * dv
+            if distance < best or i == 0:  # np.argmin: the first of equals
+                best, label = distance, i
+        x, y = centred[t, 0], centred[t, 1]
+        sums[label, 0] += 1.0
+        sums[label, 1] += x
+        sums[label, 2] += y
+        sums[label, 3] += x * x
+        sums[label, 4] += x * y
+        sums[label, 5] += y * y
+    weights = np.empty(k)
+    means = np.empty((k, 2))
+    covariances = np.empty((k, 2, 2))
+    for i in range(k):
+        total = sums[i, 0] + eps
+        mx, my = sums[i, 1] / total, sums[i, 2] / total
+        cxy = sums[i, 4] / total - mx * my
+        weights[i] = total / n
+        means[i, 0], means[i, 1] = mx, my
+        covariances[i, 0, 0] = sums[i, 3] / total - mx * mx + reg_covar
+        covariances[i, 0, 1] = covariances[i, 1, 0] = cxy
+        covariances[i, 1, 1] = sums[i, 5] / total - my * my + reg_covar
+    return weights, means, covariances
+
+
+@numba.njit(cache=True, nogil=True)
+def closing_widths(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray, widths: np.ndarray,
+                   heights_m: np.ndarray, normal: np.ndarray, offset_m: float, fx: float,
+                   fy: float, cx: float, cy: float) -> np.ndarray:
+    """``ObjectScene.widths_m`` in one loop: each of R rectangles' width
+    [m] between the ends of its closing axis (``centers`` (R, 2), ``cos``,
+    ``sin``, ``widths`` (R,) [px]) mapped onto the plane ``heights_m``
+    (R,) [m] above the support (``normal`` (3,), ``offset_m``) -> (R,).
+    The ends' pixels are numpy's to the last bit; the widths agree to
+    rounding (:func:`_on_plane`)."""
+    n_rects = centers.shape[0]
+    out = np.empty(n_rects)
+    for r in range(n_rects):
+        half = widths[r] / 2
+        ends = np.empty((2, 3))
+        for e in range(2):
+            s = -half if e == 0 else half
+            u = centers[r, 0] + s * cos[r] + 0.0 * -sin[r]
+            v = centers[r, 1] + s * sin[r] + 0.0 * cos[r]
+            ends[e, 0], ends[e, 1], ends[e, 2] = _on_plane(u, v, heights_m[r], normal,
+                                                           offset_m, fx, fy, cx, cy)
+        d0, d1, d2 = ends[1, 0] - ends[0, 0], ends[1, 1] - ends[0, 1], ends[1, 2] - ends[0, 2]
+        out[r] = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def pair_scores_from_draws(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
+                           widths: np.ndarray, rect_heights: np.ndarray, draws: np.ndarray,
+                           line_model: bool, padded: np.ndarray, smooth: np.ndarray,
+                           origin_u: int, origin_v: int, normal: np.ndarray, offset_m: float,
+                           grasp_heights_m: np.ndarray, fx: float, fy: float, cx: float,
+                           cy: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`pair_scores` of the pairs ``quality._batch_pair_coordinates``
+    makes from the standard uniforms ``draws`` (R, 4, N) (rows s1, s3, t1,
+    t3: ``low + (high - low) * draw`` in S1, S3 and across), mapped into
+    the image as ``RectangleBatch.to_image`` maps them (the same pixels to
+    the last bit)."""
+    n_rects, n_pairs = draws.shape[0], draws.shape[2]
+    p1 = np.empty((n_rects, n_pairs, 2))
+    p2 = np.empty((n_rects, n_pairs, 2))
+    low = np.empty(4)
+    high = np.empty(4)
+    for r in range(n_rects):
+        third = widths[r] / 3.0
+        half_w, half_h = widths[r] / 2.0, rect_heights[r] / 2.0
+        low[0], high[0] = -half_w, -half_w + third
+        low[1], high[1] = half_w - third, half_w
+        low[2], high[2] = -half_h, half_h
+        low[3], high[3] = -half_h, half_h
+        c, s_ = cos[r], sin[r]
+        for j in range(n_pairs):
+            s1 = (high[0] - low[0]) * draws[r, 0, j] + low[0]
+            s3 = (high[1] - low[1]) * draws[r, 1, j] + low[1]
+            t1 = (high[2] - low[2]) * draws[r, 2, j] + low[2]
+            t3 = (high[3] - low[3]) * draws[r, 3, j] + low[3]
+            p1[r, j, 0] = centers[r, 0] + s1 * c + t1 * -s_
+            p1[r, j, 1] = centers[r, 1] + s1 * s_ + t1 * c
+            p2[r, j, 0] = centers[r, 0] + s3 * c + t3 * -s_
+            p2[r, j, 1] = centers[r, 1] + s3 * s_ + t3 * c
+    return pair_scores(centers, cos, sin, widths, p1, p2, line_model, padded, smooth, origin_u,
+                       origin_v, normal, offset_m, grasp_heights_m, fx, fy, cx, cy)
+
+
+@numba.njit(cache=True, nogil=True)
+def hidden_points(points: np.ndarray, heights: np.ndarray, normal: np.ndarray,
+                  basis: np.ndarray, step_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """``ObjectScene.hidden_points`` in one loop: behind each visible point
+    (N, 3) [m] at ``heights`` (N,) [m] above the support (``normal`` (3,)),
+    samples down its camera ray every ``step_m`` of height, in the order
+    numpy gives them (point by point, top down), as plane coordinates
+    (M, 2) [m] in ``basis`` (3, 2) and heights (M,) [m]. The heights are
+    numpy's to the last bit; the coordinates agree to rounding (the dot
+    products summed in order, where numpy's matrix products go to BLAS)."""
+    n = points.shape[0]
+    fall = np.empty(n)
+    steps = np.zeros(n, np.int64)
+    total = 0
+    for i in range(n):
+        # How fast the height falls per unit of ray parameter t, at p (1 + t).
+        fall[i] = -(points[i, 0] * normal[0] + points[i, 1] * normal[1]
+                    + points[i, 2] * normal[2])
+        count = np.int64(np.floor(max(heights[i], 0.0) / step_m))
+        if fall[i] > 1e-9 and count > 0:
+            steps[i] = count
+            total += count
+    in_plane = np.empty((total, 2))
+    sample_heights = np.empty(total)
+    m = 0
+    for i in range(n):
+        for k in range(1, steps[i] + 1):
+            drop = k * step_m
+            sample_heights[m] = heights[i] - drop
+            scale = 1.0 + drop / fall[i]
+            x, y, z = points[i, 0] * scale, points[i, 1] * scale, points[i, 2] * scale
+            in_plane[m, 0] = x * basis[0, 0] + y * basis[1, 0] + z * basis[2, 0]
+            in_plane[m, 1] = x * basis[0, 1] + y * basis[1, 1] + z * basis[2, 1]
+            m += 1
+    return in_plane, sample_heights
