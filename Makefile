@@ -23,6 +23,7 @@ PYTHON312 := $(shell for p in python3.12 $$(pyenv root 2>/dev/null)/versions/3.1
 
 $(STAMP): pyproject.toml | $(VENV)/bin/python
 	$(VENV)/bin/python -m pip install --quiet -e '.[dev]'
+	$(VENV)/bin/python -m fgm_drake.compile_kernels
 	@touch $(STAMP)
 
 # The main job: a short batch of grasp trials on the embedded default

@@ -124,6 +124,33 @@ def compiled() -> ModuleType | None:
     return _compiled
 
 
+def compile_kernels() -> float:
+    """Compiles (or loads from numba's cache) every kernel the planner uses,
+    by planning once on a synthetic tape roll (``ring``) with the paper's planner and
+    with the scenarios' (``finger_check="hidden"``, ``selection="hold"``,
+    ``round_turns=12``), both mixtures; returns the seconds it took. A new
+    environment's first plan otherwise pays this (some 20-30 s on 2 cores);
+    ``make`` runs it once after installing. ImportError without numba."""
+    import time
+
+    from fgm_drake.config import PlannerConfig
+    from fgm_drake.search import plan_grasp
+    from fgm_drake.segmentation import segment
+    from fgm_drake.synthetic import render
+
+    start = time.perf_counter()
+    with kernels("numba"):
+        scene = render("ring", depth_noise=True, seed=0)
+        mask = segment(scene.color, scene.depth, scene.background_color, scene.background_depth)
+        scenario_planner = PlannerConfig().replace(
+            finger_check="hidden", selection="hold", round_turns=12)
+        for config in (PlannerConfig(), scenario_planner):
+            for method in ("fuzzy", "em"):
+                plan_grasp(mask, scene.depth, scene.intrinsics,
+                           config=config.replace(mixture=method))
+    return time.perf_counter() - start
+
+
 def _from_environment() -> None:
     """The path ``FGM_DRAKE_KERNELS`` asks for (numba when unset), not loaded yet."""
     global _active
@@ -134,3 +161,4 @@ def _from_environment() -> None:
 
 
 _from_environment()
+
