@@ -169,6 +169,18 @@ def _quads(rng: np.random.Generator, n: int) -> np.ndarray:
     return centre + length * signs[None, :, :1] * along + thickness * signs[None, :, 1:] * across
 
 
+def _y_order(points, mode):
+    """``count_points_in_quads``' ``by_y`` for ``mode``: none, given, or lazy."""
+    order = np.argsort(points[:, 1])
+    return {"none": None, "given": (order, points[order, 1]),
+            "lazy": lambda: (order, points[order, 1])}[mode]
+
+
+def _above(heights, floor):
+    """The eligibility of a point for a quadrilateral: above its floor."""
+    return lambda quad, point: heights[point] > floor[quad]
+
+
 @pytest.mark.parametrize("seed", range(4))
 @pytest.mark.parametrize("y_order", ["none", "given", "lazy"])
 def test_count_above_in_quads_equals_numpy(seed, y_order):
@@ -181,14 +193,8 @@ def test_count_above_in_quads_equals_numpy(seed, y_order):
     corners = _quads(rng, 80)
     corners[:10] = np.round(corners[:10] * 20) / 20
     floor = rng.uniform(0, 0.08, corners.shape[0])
-    order = np.argsort(points[:, 1])
-    by_y = {"none": None, "given": (order, points[order, 1]),
-            "lazy": lambda: (order, points[order, 1])}[y_order]
-
-    def above(quad, point):
-        return heights[point] > floor[quad]
-
-    expected = count_points_in_quads(points, corners, above, by_y=by_y)
+    by_y = _y_order(points, y_order)
+    expected = count_points_in_quads(points, corners, _above(heights, floor), by_y=by_y)
     with kernels.kernels("numba"):
         got = count_points_above_in_quads(points, corners, heights, floor, by_y=by_y)
         # The numba path takes the points in any order.
@@ -212,14 +218,8 @@ def test_count_above_in_quads_takes_numpys_range(y_order):
     corners = np.array([[[-0.1, 0.3], [0.1, 0.3], [0.1, 0.3], [-0.1, 0.3]]] * 20)
     corners[10:, :, 1] = 0.7  # and some with no points on their line
     floor = np.zeros(corners.shape[0])
-    order = np.argsort(points[:, 1])
-    by_y = {"none": None, "given": (order, points[order, 1]),
-            "lazy": lambda: (order, points[order, 1])}[y_order]
-
-    def above(quad, point):
-        return heights[point] > floor[quad]
-
-    expected = count_points_in_quads(points, corners, above, by_y=by_y)
+    by_y = _y_order(points, y_order)
+    expected = count_points_in_quads(points, corners, _above(heights, floor), by_y=by_y)
     with kernels.kernels("numba"):
         got = count_points_above_in_quads(points, corners, heights, floor, by_y=by_y)
     assert got.tolist() == expected.tolist()
