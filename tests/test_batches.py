@@ -183,8 +183,11 @@ def test_ctrl_c_saves_the_finished_trials_stops_the_workers_and_says_how_to_resu
     assert workers, "the batch started no workers"
     # As a terminal's Ctrl-C does: SIGINT to the whole process group.
     os.killpg(process.pid, signal.SIGINT)
-    _, err = process.communicate(timeout=60)
-    assert process.returncode == 130, err
+    out, err = process.communicate(timeout=60)
+    # What the batch did instead, should it not stop (seen once in a full run).
+    assert process.returncode == 130, (
+        f"exit {process.returncode} with {len(load_results(results))} records; "
+        f"stderr: {err!r}; stdout ends: {out[-400:]!r}")
     match = re.search(r"interrupted: (\d+) trials saved in (\S+); run the same command again "
                       r"to resume", err)
     assert match, err
