@@ -47,6 +47,8 @@ ENVIRONMENT_VARIABLE = "FGM_DRAKE_KERNELS"
 CHOICES = ("numba", "numpy")
 
 _active: str = "numpy"
+# Whether ready() has loaded the kernels in this process.
+_ready: bool = False
 _compiled: ModuleType | None = None
 
 
@@ -138,6 +140,8 @@ def compile_kernels() -> float:
     from fgm_drake.segmentation import segment
     from fgm_drake.synthetic import render
 
+    global _ready
+    _ready = True  # its own plans must not call it again
     start = time.perf_counter()
     with kernels("numba"):
         scene = render("ring", depth_noise=True, seed=0)
@@ -149,6 +153,26 @@ def compile_kernels() -> float:
                 plan_grasp(mask, scene.depth, scene.intrinsics,
                            config=config.replace(mixture=method))
     return time.perf_counter() - start
+
+
+def ready() -> None:
+    """Called before a plan starts its clock: on the numba path, the first
+    call in a process loads every kernel's machine code (compiling it, in a
+    new environment) through :func:`compile_kernels`, so no plan's
+    ``timing_ms`` includes that once-per-process cost; it is logged
+    instead. Later calls, and the numpy path, return at once."""
+    global _ready
+    if _ready or _active != "numba":
+        return
+    _ready = True
+    if compiled() is None:  # numba is not installed: the numpy path runs
+        return
+    seconds = compile_kernels()
+    if seconds > 5.0:
+        logger.warning("compiled the planner's numba kernels in %.1f s (once per environment; "
+                       "python -m fgm_drake.compile_kernels does it ahead)", seconds)
+    else:
+        logger.info("loaded the planner's numba kernels in %.2f s", seconds)
 
 
 def _from_environment() -> None:

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fgm_drake import kernels
 from fgm_drake._seeded import fresh_rng
 from fgm_drake.camera import CameraIntrinsics
 from fgm_drake.config import GripperSpec, PlannerConfig
@@ -471,6 +472,8 @@ def plan_grasp(
         For inputs of the wrong type or shape, an empty mask, or no valid
         depth on the object.
     """
+    # Loading the compiled kernels is once per process, not part of a plan.
+    kernels.ready()
     start = time.perf_counter()
     config = config or PlannerConfig()
     scene = ObjectScene.from_mask(mask, depth, intrinsics, gripper, config, obstacles)

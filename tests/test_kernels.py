@@ -465,3 +465,19 @@ def test_environment_rejects_another_path():
                             capture_output=True, text=True)
     assert result.returncode != 0 and "FGM_DRAKE_KERNELS must be one of" in result.stderr
 
+
+
+def test_the_first_plan_in_a_process_loads_the_kernels_before_its_clock(monkeypatch):
+    # kernels.ready() runs compile_kernels once per process on the numba path
+    # (so no plan's timing_ms holds the loading), never on the numpy path.
+    view = next(iter(sim_views()))
+    calls = []
+    monkeypatch.setattr(kernels, "_ready", False)
+    monkeypatch.setattr(kernels, "compile_kernels", lambda: calls.append(1) or 0.0)
+    with kernels.kernels("numpy"):
+        plan_grasp(view.mask, view.depth, view.intrinsics, view.gripper, view.config)
+    assert calls == []
+    with kernels.kernels("numba"):
+        for _ in range(2):
+            plan_grasp(view.mask, view.depth, view.intrinsics, view.gripper, view.config)
+    assert calls == [1]
