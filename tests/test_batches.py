@@ -171,10 +171,13 @@ def test_ctrl_c_saves_the_finished_trials_stops_the_workers_and_says_how_to_resu
     output = tmp_path / "batch"
     # 8 trials, so that on a loaded machine the batch cannot finish all of
     # them between its first record and the signal (with 4 it once did).
+    # A terminal's batch takes Ctrl-C, even where this test runs with SIGINT
+    # ignored (a shell's background job, whose children inherit that).
     process = subprocess.Popen(
         _trials_command(output, "--name", "table2", "--objects", "glue", "mouse", "--trials", "4",
                         "--workers", "2"),
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     results = output / "trials.jsonl"
     assert _wait_for(lambda: results.exists() and results.read_text().count("\n") >= 1)
     listing = subprocess.run(["pgrep", "-P", str(process.pid), "-f", "spawn_main"],
@@ -184,7 +187,7 @@ def test_ctrl_c_saves_the_finished_trials_stops_the_workers_and_says_how_to_resu
     # As a terminal's Ctrl-C does: SIGINT to the whole process group.
     os.killpg(process.pid, signal.SIGINT)
     out, err = process.communicate(timeout=60)
-    # What the batch did instead, should it not stop (seen once in a full run).
+    # What the batch did instead, should it not stop.
     assert process.returncode == 130, (
         f"exit {process.returncode} with {len(load_results(results))} records; "
         f"stderr: {err!r}; stdout ends: {out[-400:]!r}")
