@@ -488,6 +488,12 @@ def points_in_convex_polygon(points: np.ndarray, corners: np.ndarray) -> np.ndar
     return (cross >= 0).all(axis=1) | (cross <= 0).all(axis=1)
 
 
+def finger_strips_area(rects: RectangleBatch, finger_thickness_px: np.ndarray) -> np.ndarray:
+    """The two finger strips' total area (R,) [px^2] of every rectangle, with
+    thicknesses (R,) [px] (at least 1 px, as the strips are drawn)."""
+    return 2.0 * np.maximum(finger_thickness_px, 1.0) * rects.heights_px
+
+
 def batch_finger_strips(rects: RectangleBatch, finger_thickness_px: np.ndarray
                         ) -> tuple[np.ndarray, np.ndarray]:
     """The corners (R, 2, 4, 2) [px] of every rectangle's two finger strips,
@@ -503,38 +509,7 @@ def batch_finger_strips(rects: RectangleBatch, finger_thickness_px: np.ndarray
     t = np.empty_like(s)
     t[..., :2] = -half_h[:, None, None]
     t[..., 2:] = half_h[:, None, None]
-    return rects.to_image(s, t), 2.0 * thickness * rects.heights_px
-
-
-def _quad_ranges(xs: np.ndarray, corners: np.ndarray,
-                 by_y: tuple[np.ndarray, np.ndarray]
-                 | Callable[[], tuple[np.ndarray, np.ndarray]] | None
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                            np.ndarray | None, np.ndarray | None]:
-    """Where :func:`count_points_in_quads` looks for each quadrilateral's
-    points: the corners' lows and highs (Q, 2), and the first position and
-    count (Q,) of its x-range in the x order, or, where ``use_y`` (Q,)
-    (None: nowhere), of its y-range in the order ``y_order`` (M,) that
-    sorts the points by y (None unless some quadrilateral uses it)."""
-    low, high = corners.min(axis=1), corners.max(axis=1)
-    first = np.searchsorted(xs, low[:, 0], side="left")
-    counts = np.searchsorted(xs, high[:, 0], side="right")
-    counts -= first
-    use_y = y_order = None
-    if callable(by_y):
-        by_y = by_y() if counts.sum() > _FEW_CANDIDATES else None
-    if by_y is not None:
-        y_order, y_sorted = by_y
-        first_y = np.searchsorted(y_sorted, low[:, 1], side="left")
-        counts_y = np.searchsorted(y_sorted, high[:, 1], side="right")
-        counts_y -= first_y
-        use_y = counts_y < counts
-        if use_y.any():
-            first = np.where(use_y, first_y, first)
-            counts = np.where(use_y, counts_y, counts)
-        else:
-            use_y = y_order = None
-    return low, high, first, counts, use_y, y_order
+    return rects.to_image(s, t), finger_strips_area(rects, finger_thickness_px)
 
 
 def count_points_above_in_quads(points: np.ndarray, corners: np.ndarray,
@@ -596,7 +571,24 @@ def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
     (that of :func:`points_in_convex_polygon`) to the few points near it.
     """
     xs = np.ascontiguousarray(points[:, 0]) if xs is None else xs
-    low, high, first, counts, use_y, y_order = _quad_ranges(xs, corners, by_y)
+    low, high = corners.min(axis=1), corners.max(axis=1)
+    first = np.searchsorted(xs, low[:, 0], side="left")
+    counts = np.searchsorted(xs, high[:, 0], side="right")
+    counts -= first
+    use_y = None
+    if callable(by_y):
+        by_y = by_y() if counts.sum() > _FEW_CANDIDATES else None
+    if by_y is not None:
+        y_order, y_sorted = by_y
+        first_y = np.searchsorted(y_sorted, low[:, 1], side="left")
+        counts_y = np.searchsorted(y_sorted, high[:, 1], side="right")
+        counts_y -= first_y
+        use_y = counts_y < counts
+        if use_y.any():
+            first = np.where(use_y, first_y, first)
+            counts = np.where(use_y, counts_y, counts)
+        else:
+            use_y = None
     quad = np.repeat(np.arange(corners.shape[0]), counts)
     # Positions first[q], first[q] + 1, ... of every quadrilateral q, in the
     # order of its range's axis; as indices of the points.

@@ -32,6 +32,7 @@ from fgm_drake.quality import (
     batch_finger_strips,
     count_points_above_in_quads,
     finger_overlap_px,
+    finger_strips_area,
 )
 from fgm_drake.rectangle import GraspRectangle, RectangleBatch
 
@@ -387,7 +388,7 @@ class ObjectScene:
         compiled = kernels.compiled()
         if compiled is not None:
             # The strips and their corners on the plane in one compiled loop.
-            strip_area = 2.0 * np.maximum(finger_thickness_px, 1.0) * rects.heights_px
+            strip_area = finger_strips_area(rects, finger_thickness_px)
             intrinsics = self.intrinsics
             corners = compiled.finger_strip_corners(
                 rects.centers_px, rects.cos, rects.sin, rects.widths_px, rects.heights_px,
