@@ -946,3 +946,298 @@ def hidden_points(points: np.ndarray, heights: np.ndarray, normal: np.ndarray,
             in_plane[m, 1] = x * basis[0, 1] + y * basis[1, 1] + z * basis[2, 1]
             m += 1
     return in_plane, sample_heights
+
+
+@numba.njit(cache=True, nogil=True)
+def scene_pixels(mask: np.ndarray, depth: np.ndarray, exclude: np.ndarray, origin_u: int,
+                 origin_v: int, ring_inner: int, ring_outer: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``ObjectScene``'s pass over its crop (mask (h, w) bool, depth (h, w)
+    float64 [m], whose top-left pixel is (origin_u, origin_v)): the mask's
+    pixels (M, 2) ``(u, v)`` [px] in the image with their depths (M,) [m],
+    row after row (np.nonzero's order); which of them have valid depth
+    (flat indices (V,) into those M); and the pixels (N, 2) ``(u, v)``
+    [px] with valid depth and their depths (N,) of the ring around the mask
+    (``scene._ring_points``): chessboard distance to the mask in
+    (ring_inner, ring_outer], not where ``exclude`` (h, w) is set (a (0, 0)
+    array: nowhere). The distance is the exact two-pass chamfer
+    transform, which is what ``cv2.distanceTransform(DIST_C, 3)`` computes."""
+    h, w = mask.shape
+    far = h + w + 2
+    distance = np.empty((h, w), np.int64)
+    n_mask = 0
+    for r in range(h):
+        for c in range(w):
+            if mask[r, c]:
+                distance[r, c] = 0
+                n_mask += 1
+            else:
+                distance[r, c] = far
+    for r in range(h):
+        for c in range(w):
+            d = distance[r, c]
+            if d == 0:
+                continue
+            if c > 0:
+                d = min(d, distance[r, c - 1] + 1)
+            if r > 0:
+                if c > 0:
+                    d = min(d, distance[r - 1, c - 1] + 1)
+                d = min(d, distance[r - 1, c] + 1)
+                if c + 1 < w:
+                    d = min(d, distance[r - 1, c + 1] + 1)
+            distance[r, c] = d
+    for r in range(h - 1, -1, -1):
+        for c in range(w - 1, -1, -1):
+            d = distance[r, c]
+            if d == 0:
+                continue
+            if c + 1 < w:
+                d = min(d, distance[r, c + 1] + 1)
+            if r + 1 < h:
+                if c + 1 < w:
+                    d = min(d, distance[r + 1, c + 1] + 1)
+                d = min(d, distance[r + 1, c] + 1)
+                if c > 0:
+                    d = min(d, distance[r + 1, c - 1] + 1)
+            distance[r, c] = d
+    excluding = exclude.shape[0] > 0
+    mask_uv = np.empty((n_mask, 2))
+    mask_depth = np.empty(n_mask)
+    with_depth = np.empty(n_mask, np.int64)
+    ring_uv = np.empty((h * w - n_mask, 2), np.int64)
+    ring_depth = np.empty(h * w - n_mask)
+    m = 0
+    n_valid = 0
+    n_ring = 0
+    for r in range(h):
+        for c in range(w):
+            z = depth[r, c]
+            valid = np.isfinite(z) and z > 0
+            if mask[r, c]:
+                mask_uv[m, 0] = c + origin_u
+                mask_uv[m, 1] = r + origin_v
+                mask_depth[m] = z
+                if valid:
+                    with_depth[n_valid] = m
+                    n_valid += 1
+                m += 1
+            elif (valid and ring_inner < distance[r, c] <= ring_outer
+                  and not (excluding and exclude[r, c])):
+                ring_uv[n_ring, 0] = c + origin_u
+                ring_uv[n_ring, 1] = r + origin_v
+                ring_depth[n_ring] = z
+                n_ring += 1
+    return (mask_uv, mask_depth, with_depth[:n_valid].copy(), ring_uv[:n_ring].copy(),
+            ring_depth[:n_ring].copy())
+
+
+@numba.njit(cache=True, nogil=True)
+def _back_project(uv: np.ndarray, depth_m: np.ndarray, index: np.ndarray, fx: float, fy: float,
+                  cx: float, cy: float) -> np.ndarray:
+    """``camera.back_project_pixels`` of the pixels ``uv[index]`` (numbers
+    [px]) at ``depth_m[index]`` [m] -> (len(index), 3) [m], numpy's numbers."""
+    points = np.empty((index.shape[0], 3))
+    for i in range(index.shape[0]):
+        j = index[i]
+        d = depth_m[j]
+        points[i, 0] = (uv[j, 0] - cx) / fx * d
+        points[i, 1] = (uv[j, 1] - cy) / fy * d
+        points[i, 2] = 1.0 * d
+    return points
+
+
+@numba.njit(cache=True, nogil=True)
+def scene_points(mask_uv: np.ndarray, mask_depth: np.ndarray, object_index: np.ndarray,
+                 ring_uv: np.ndarray, ring_depth: np.ndarray, ring_index: np.ndarray,
+                 fx: float, fy: float, cx: float, cy: float, min_plane_points: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, bool, np.ndarray,
+                            np.ndarray, float]:
+    """The object's and the ring's 3-D points and the support plane of
+    ``ObjectScene``: the object pixels ``mask_uv[object_index]`` (n, 2)
+    [px], their points (n, 3) [m]; the plane through the ring points
+    ``ring_uv[ring_index]`` (``fit_plane``; normal (3,), offset [m],
+    whether it was fitted); and, when it was, the object points' heights
+    above it (n,) [m], the order that sorts them and their median [m]
+    (``geometry.support_plane_and_heights``). The points are numpy's to the
+    last bit; the heights agree to rounding (summed in order, where numpy's
+    matrix product goes to BLAS); ties in height may sort in another order
+    (their heights, all that is read at a rank, are equal)."""
+    n = object_index.shape[0]
+    object_uv = np.empty((n, 2))
+    for i in range(n):
+        object_uv[i, 0] = mask_uv[object_index[i], 0]
+        object_uv[i, 1] = mask_uv[object_index[i], 1]
+    object_points = _back_project(mask_uv, mask_depth, object_index, fx, fy, cx, cy)
+    ring_uv_f = ring_uv.astype(np.float64)
+    normal, offset, fitted = np.zeros(3), 0.0, False
+    if ring_index.shape[0] >= min_plane_points:
+        ring_points = _back_project(ring_uv_f, ring_depth, ring_index, fx, fy, cx, cy)
+        normal, offset, fitted = fit_plane(ring_points, min_plane_points)
+    heights = np.empty(n)
+    order = np.empty(0, np.int64)
+    median = 0.0
+    if fitted:
+        for i in range(n):
+            heights[i] = (object_points[i, 0] * normal[0] + object_points[i, 1] * normal[1]
+                          + object_points[i, 2] * normal[2]) + offset
+        order = np.argsort(heights)
+        middle = heights[order[n // 2]]
+        median = middle if n % 2 else (heights[order[n // 2 - 1]] + middle) / 2.0
+    return object_uv, object_points, normal, offset, fitted, heights, order, median
+
+
+@numba.njit(cache=True, nogil=True)
+def scene_in_plane(object_points: np.ndarray, object_uv: np.ndarray, heights: np.ndarray,
+                   order: np.ndarray, normal: np.ndarray, hidden: bool, hidden_step_m: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                              np.ndarray, np.ndarray]:
+    """The rest of ``ObjectScene``'s set-up, given its support plane
+    (``normal`` (3,)): the plane's axes (3, 2) (``scene._plane_basis``, the
+    same numbers), the object points (n, 3) [m] in them (n, 2) [m], the
+    visible surface's centroid there (2,) [m] (each point weighted by its
+    depth squared), the heights (n,) [m] and pixels (n, 2) [px] in height
+    ``order``, and the points the finger test counts (the object's, and
+    with ``hidden`` the samples of the space behind them,
+    :func:`hidden_points`) in the plane (F, 2) [m] with their heights (F,)
+    [m]. The coordinates agree with numpy's to rounding (sums in order,
+    where its matrix products go to BLAS)."""
+    n = object_points.shape[0]
+    if abs(normal[0]) < 0.9:
+        helper = np.array([1.0, 0.0, 0.0])
+    else:
+        helper = np.array([0.0, 1.0, 0.0])
+    e1 = np.array([normal[1] * helper[2] - normal[2] * helper[1],
+                   normal[2] * helper[0] - normal[0] * helper[2],
+                   normal[0] * helper[1] - normal[1] * helper[0]])
+    e1 /= np.sqrt(e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2])
+    basis = np.empty((3, 2))
+    basis[:, 0] = e1
+    basis[0, 1] = normal[1] * e1[2] - normal[2] * e1[1]
+    basis[1, 1] = normal[2] * e1[0] - normal[0] * e1[2]
+    basis[2, 1] = normal[0] * e1[1] - normal[1] * e1[0]
+    in_plane = np.empty((n, 2))
+    area = np.empty(n)
+    weighted = np.zeros(2)
+    for i in range(n):
+        x, y, z = object_points[i, 0], object_points[i, 1], object_points[i, 2]
+        in_plane[i, 0] = x * basis[0, 0] + y * basis[1, 0] + z * basis[2, 0]
+        in_plane[i, 1] = x * basis[0, 1] + y * basis[1, 1] + z * basis[2, 1]
+        area[i] = z ** 2
+        weighted[0] += area[i] * in_plane[i, 0]
+        weighted[1] += area[i] * in_plane[i, 1]
+    total = pairwise_sum(area, 0, n)
+    centroid = weighted / total
+    heights_sorted = np.empty(n)
+    uv_by_height = np.empty((n, 2))
+    for i in range(n):
+        heights_sorted[i] = heights[order[i]]
+        uv_by_height[i, 0] = object_uv[order[i], 0]
+        uv_by_height[i, 1] = object_uv[order[i], 1]
+    if not hidden:
+        return basis, in_plane, centroid, heights_sorted, uv_by_height, in_plane, heights
+    hidden_in_plane, hidden_heights = hidden_points(object_points, heights, normal, basis,
+                                                    hidden_step_m)
+    m = hidden_in_plane.shape[0]
+    finger_points = np.empty((n + m, 2))
+    finger_heights = np.empty(n + m)
+    finger_points[:n] = in_plane
+    finger_points[n:] = hidden_in_plane
+    finger_heights[:n] = heights
+    finger_heights[n:] = hidden_heights
+    return (basis, in_plane, centroid, heights_sorted, uv_by_height, finger_points,
+            finger_heights)
+
+
+@numba.njit(cache=True, nogil=True)
+def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
+                       widths: np.ndarray, rect_heights: np.ndarray, uv_by_height: np.ndarray,
+                       heights_sorted: np.ndarray, normal: np.ndarray, offset_m: float,
+                       basis: np.ndarray, fx: float, fy: float, cx: float, cy: float,
+                       points: np.ndarray, point_heights: np.ndarray, x_starts: np.ndarray,
+                       x_members: np.ndarray, x_low: float, x_scale: float,
+                       y_starts: np.ndarray, y_members: np.ndarray, y_low: float,
+                       y_scale: float, have_y: bool, few_candidates: int,
+                       pixels_per_point: float, grasp_depth_m: float, min_clearance_m: float,
+                       max_opening_m: float, opening_margin_m: float, finger_thickness_m: float,
+                       finger_margin_m: float, max_overlap: float, opening_steps: int
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                  np.ndarray, bool]:
+    """``ObjectScene.measure`` of R rectangles (``centers`` (R, 2),
+    ``cos``, ``sin``, ``widths``, ``rect_heights`` (R,) [px]) with the 3-D
+    finger test (``finger_check`` "points" or "hidden"), in one call: the
+    top and fingertip heights (R,) [m] (``median_heights``), the widths
+    (R,) [m] (``closing_widths``), and for the rectangles no wider than
+    the gripper the objects' pixels under the finger strips and the
+    strips' area (R,) [px] and the opening (R,) [m] the candidate would
+    command (``ObjectScene.fingers_and_openings``: every rectangle at
+    ``opening_steps`` widths, its own last, in one count); 0, 0 and NaN
+    for the others. The finger test counts ``points`` (M, 2) [m] in the
+    plane with ``point_heights`` (M,) [m], bucketed along x (and y, when
+    ``have_y``) by :func:`bucket_by`. Without ``have_y``, when the strips'
+    x-ranges hold more than ``few_candidates`` points (when numpy's lazy
+    y-order is asked for), returns with the last item True and the rest
+    unset: the caller buckets the points along y and calls again.
+    The same numbers as numpy's stages, to rounding where theirs are."""
+    n_rects = centers.shape[0]
+    median = median_heights(uv_by_height, heights_sorted, centers, cos, sin, widths,
+                            rect_heights)
+    top = np.maximum(median, 0.0)
+    fingertips = np.maximum(top - grasp_depth_m, min_clearance_m)
+    width_m = closing_widths(centers, cos, sin, widths, top, normal, offset_m, fx, fy, cx, cy)
+    overlap = np.zeros(n_rects, np.int64)
+    strip_area = np.zeros(n_rects, np.int64)
+    openings = np.full(n_rects, np.nan)
+    narrow = np.flatnonzero(width_m <= max_opening_m)
+    n_narrow = narrow.shape[0]
+    if n_narrow == 0:
+        return top, fingertips, width_m, overlap, strip_area, openings, False
+    # Every narrow rectangle at opening_steps widths (np.linspace(limit, 0)
+    # beyond its own, the last 0), as one batch of Q rectangles.
+    n_quads = n_narrow * opening_steps
+    extras = np.empty((n_narrow, opening_steps))
+    q_centers = np.empty((n_quads, 2))
+    q_cos, q_sin = np.empty(n_quads), np.empty(n_quads)
+    q_widths, q_heights = np.empty(n_quads), np.empty(n_quads)
+    q_thickness, q_top = np.empty(n_quads), np.empty(n_quads)
+    floor = np.empty(2 * n_quads)
+    for i in range(n_narrow):
+        r = narrow[i]
+        px_per_m = widths[r] / width_m[r] if width_m[r] > 0 else 0.0
+        limit = min(opening_margin_m, max_opening_m - width_m[r])
+        step = (0.0 - limit) / (opening_steps - 1)
+        for j in range(opening_steps):
+            extras[i, j] = 0.0 if j == opening_steps - 1 else np.float64(j) * step + limit
+            q = i * opening_steps + j
+            q_centers[q, 0], q_centers[q, 1] = centers[r, 0], centers[r, 1]
+            q_cos[q], q_sin[q] = cos[r], sin[r]
+            q_widths[q] = extras[i, j] * px_per_m + widths[r]
+            q_heights[q] = rect_heights[r]
+            q_thickness[q] = finger_thickness_m * px_per_m
+            q_top[q] = top[r]
+            floor[2 * q] = floor[2 * q + 1] = fingertips[r] - finger_margin_m
+    corners = finger_strip_corners(q_centers, q_cos, q_sin, q_widths, q_heights, q_thickness,
+                                   q_top, normal, offset_m, basis, fx, fy, cx, cy)
+    no_starts, no_members = np.zeros(1, np.int64), np.zeros(0, np.int64)
+    counts, wants_y = count_above_in_quads(points, point_heights, corners, floor, x_starts,
+                                           x_members, x_low, x_scale, no_starts, no_members,
+                                           0.0, 0.0, False, few_candidates)
+    if wants_y:
+        if not have_y:
+            return top, fingertips, width_m, overlap, strip_area, openings, True
+        counts = count_above_in_quads(points, point_heights, corners, floor, x_starts,
+                                      x_members, x_low, x_scale, y_starts, y_members, y_low,
+                                      y_scale, True, 0)[0]
+    for i in range(n_narrow):
+        r = narrow[i]
+        widest = -1
+        for j in range(opening_steps):
+            q = i * opening_steps + j
+            area = np.int64(np.rint(2.0 * max(q_thickness[q], 1.0) * q_heights[q]))
+            hits = np.int64(np.rint((counts[2 * q] + counts[2 * q + 1]) * pixels_per_point))
+            if widest < 0 and hits <= max_overlap * area:
+                widest = j
+            if j == opening_steps - 1:
+                overlap[r], strip_area[r] = hits, area
+        openings[r] = width_m[r] + (extras[i, widest] if widest >= 0 else 0.0)
+    return top, fingertips, width_m, overlap, strip_area, openings, False

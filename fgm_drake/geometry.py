@@ -22,7 +22,7 @@ logger = logging.getLogger(__name__)
 
 # A ring plane fit needs this many points, and its normal must be this
 # close to facing the camera (cosine), or the object's depth is used instead.
-_MIN_PLANE_POINTS = 30
+MIN_PLANE_POINTS = 30
 _MIN_FACING_COSINE = 0.2
 
 
@@ -76,19 +76,19 @@ def fit_plane(points_C: np.ndarray) -> tuple[np.ndarray, float] | None:
     3 x 3 scatter matrix (the last right-singular vector of the centred
     points, for the cost of a 3 x 3 problem). On the numba path one
     compiled loop (``_compiled.fit_plane``), the same plane to rounding."""
-    if points_C.shape[0] < _MIN_PLANE_POINTS:
+    if points_C.shape[0] < MIN_PLANE_POINTS:
         return None
     compiled = kernels.compiled()
     if compiled is not None:
         normal, offset, fitted = compiled.fit_plane(np.ascontiguousarray(points_C, dtype=float),
-                                                    _MIN_PLANE_POINTS)
+                                                    MIN_PLANE_POINTS)
         return (normal, float(offset)) if fitted else None
     chosen = points_C
     keep: np.ndarray | None = None
     normal = np.zeros(3)
     offset = 0.0
     for _ in range(2):
-        if chosen.shape[0] < _MIN_PLANE_POINTS:
+        if chosen.shape[0] < MIN_PLANE_POINTS:
             return None
         centroid = np.add.reduce(chosen, axis=0) / chosen.shape[0]
         centred = chosen - centroid
@@ -135,7 +135,6 @@ def support_plane_and_heights(
     fit = fit_plane(ring_points_C)
     if fit is not None:
         normal, offset = fit
-        axis_cosine = float(-normal[2])
         object_heights = object_points_C @ normal + offset
         order = np.argsort(object_heights)
         # np.median, read off the sorted heights.
@@ -143,13 +142,32 @@ def support_plane_and_heights(
         middle = object_heights[order[n // 2]]
         median_height = float(middle if n % 2 else
                               (object_heights[order[n // 2 - 1]] + middle) / 2.0)
-        if axis_cosine > _MIN_FACING_COSINE and median_height > 0:
-            return SupportPlane(normal, offset, fitted=True), object_heights, order
-        logger.info(
-            "support plane rejected (normal . -z = %.2f, median object height %.4f m)",
-            axis_cosine,
-            median_height,
-        )
+        plane = accepted_support(normal, offset, median_height)
+        if plane is not None:
+            return plane, object_heights, order
+    return fallback_support(object_points_C)
+
+
+def accepted_support(normal_C: np.ndarray, offset_m: float,
+                     median_height_m: float) -> SupportPlane | None:
+    """The plane fitted to the ring (``normal_C`` (3,), ``offset_m``) when it
+    faces the camera and the object's median height above it
+    (``median_height_m``) is positive; None (logged) when not."""
+    axis_cosine = float(-normal_C[2])
+    if axis_cosine > _MIN_FACING_COSINE and median_height_m > 0:
+        return SupportPlane(normal_C, float(offset_m), fitted=True)
+    logger.info(
+        "support plane rejected (normal . -z = %.2f, median object height %.4f m)",
+        axis_cosine,
+        median_height_m,
+    )
+    return None
+
+
+def fallback_support(object_points_C: np.ndarray) -> tuple[SupportPlane, np.ndarray, np.ndarray]:
+    """The stand-in when no plane fits the ring: a plane facing the camera
+    through the farthest object points (N, 3) [m] (the object's own base),
+    with their heights (N,) [m] above it and the order that sorts them."""
     normal = np.array([0.0, 0.0, -1.0])
     base_depth = float(np.percentile(object_points_C[:, 2], 95))
     plane = SupportPlane(normal, base_depth, fitted=False)

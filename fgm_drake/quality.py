@@ -44,7 +44,7 @@ _MIN_GRADIENT = 1e-3
 _SHIFT_BITS = 4
 # count_points_in_quads sorts by y too only when the x-ranges hold more
 # points than this in all.
-_FEW_CANDIDATES = 1024
+FEW_CANDIDATES = 1024
 
 
 @dataclass(frozen=True)
@@ -542,9 +542,9 @@ def count_points_above_in_quads(points: np.ndarray, corners: np.ndarray,
     args = (points, heights, np.ascontiguousarray(corners),
             np.ascontiguousarray(floor, dtype=float), *buckets(0))
     if by_y is None or callable(by_y):
-        # Without the y-ranges at first; a lazy by_y asks for them past _FEW_CANDIDATES.
+        # Without the y-ranges at first; a lazy by_y asks for them past FEW_CANDIDATES.
         no_buckets = np.zeros(1, np.int64), np.zeros(0, np.int64), 0.0, 0.0
-        want_y_above = _FEW_CANDIDATES if callable(by_y) else np.iinfo(np.int64).max
+        want_y_above = FEW_CANDIDATES if callable(by_y) else np.iinfo(np.int64).max
         counts, wants_y = compiled.count_above_in_quads(*args, *no_buckets, False, want_y_above)
         if not wants_y:
             return counts
@@ -563,7 +563,7 @@ def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
     bool array out) -> (Q,). ``xs`` (M,) may give the points' x, contiguous;
     ``by_y`` the order (M,) that sorts the points by y and their y so sorted
     (or a function giving them, called only when the x-ranges hold more
-    than ``_FEW_CANDIDATES`` points in all).
+    than ``FEW_CANDIDATES`` points in all).
 
     Each quadrilateral's x-range is a slice of the sorted points (two binary
     searches for all), or with ``by_y`` its y-range, whichever holds fewer
@@ -577,7 +577,7 @@ def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
     counts -= first
     use_y = None
     if callable(by_y):
-        by_y = by_y() if counts.sum() > _FEW_CANDIDATES else None
+        by_y = by_y() if counts.sum() > FEW_CANDIDATES else None
     if by_y is not None:
         y_order, y_sorted = by_y
         first_y = np.searchsorted(y_sorted, low[:, 1], side="left")

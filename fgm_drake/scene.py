@@ -25,9 +25,15 @@ from fgm_drake._seeded import fresh_rng
 from fgm_drake._validation import as_depth, as_mask, require_same_shape, require_some_valid_depth
 from fgm_drake.camera import CameraIntrinsics, back_project_pixels, valid_depth
 from fgm_drake.config import GripperSpec, PlannerConfig
-from fgm_drake.geometry import support_plane_and_heights
+from fgm_drake.geometry import (
+    MIN_PLANE_POINTS,
+    accepted_support,
+    fallback_support,
+    support_plane_and_heights,
+)
 from fgm_drake.grasp_plan import Candidate, Grasp
 from fgm_drake.quality import (
+    FEW_CANDIDATES,
     MaskWindow,
     batch_finger_strips,
     count_points_above_in_quads,
@@ -50,6 +56,10 @@ _FINGER_HEIGHT_MARGIN_M = 0.002
 HIDDEN_STEP_M = 0.003
 # Widths tried when the opening is widened beyond the rectangle.
 OPENING_STEPS = 5
+# No pixel is excluded from the ring (the compiled pass's empty exclusion).
+_NOWHERE = np.zeros((0, 0), np.uint8)
+# No buckets yet (the compiled finger test's empty y-buckets).
+_NO_BUCKETS = (np.zeros(1, np.int64), np.zeros(0, np.int64), 0.0, 0.0)
 
 
 def _mask_pixels(mask: np.ndarray) -> np.ndarray:
@@ -193,6 +203,56 @@ class ObjectScene:
         origin = (int(u0), int(v0))
         mask_c = np.ascontiguousarray(mask[v0:v1, u0:u1])
         depth_c = depth[v0:v1, u0:u1]
+        # The ring for the support is fitted on the table around the object,
+        # not on its neighbours: a neighbour in the ring tilts the plane, and
+        # the approach with it (a finger met the table 2 cm from a flashlight
+        # with a stapler and a clip beside it, clutter scene 016).
+        near_obstacle = None
+        if obstacles is not None:
+            near_obstacle = cv2.dilate(
+                np.ascontiguousarray(obstacles[v0:v1, u0:u1]).view(np.uint8),
+                np.ones((2 * _RING_INNER_PX + 1,) * 2, np.uint8))
+        compiled = kernels.compiled()
+        set_up = self._set_up_compiled if compiled is not None else self._set_up_numpy
+        object_points, n_with_depth, n_kept = set_up(
+            mask_px, mask_c, depth, depth_c, origin, near_obstacle, config, rng)
+        self.object_depths_m = object_points[:, 2]
+        if obstacles is not None:
+            # Other objects within the fingers' reach are occupied too, and
+            # so is the space hidden behind them.
+            near = self._obstacle_points(obstacles, depth, (u0, v0, u1, v1), intrinsics, rng)
+            near_heights = self.plane.height(near)
+            in_plane = [self._finger_points, near @ self.plane_basis]
+            heights = [self._finger_heights, near_heights]
+            if config.finger_check == "hidden":
+                hidden_in_plane, hidden_heights = self.hidden_points(near, near_heights)
+                in_plane.append(hidden_in_plane)
+                heights.append(hidden_heights)
+            self._finger_points = np.ascontiguousarray(np.vstack(in_plane))
+            self._finger_heights = np.concatenate(heights)
+        # The numpy path sorts them along the plane's first axis for its
+        # searches, and then by the second, for the strips that span less
+        # of it; the numba path buckets them along each axis instead. All
+        # when first needed (_sorted_by_x, _points_by_y, _axis_buckets).
+        self._by_x: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._by_y: tuple[np.ndarray, np.ndarray] | None = None
+        self._buckets: dict[int, tuple] = {}
+        self.pixels_per_point = n_with_depth / n_kept
+        self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
+        # free_opening's answers, per candidate and finger rule.
+        self._free_openings: dict[tuple, float] = {}
+
+    def _set_up_numpy(self, mask_px: np.ndarray, mask_c: np.ndarray, depth: np.ndarray,
+                      depth_c: np.ndarray, origin: tuple[int, int],
+                      near_obstacle: np.ndarray | None, config: PlannerConfig,
+                      rng: np.random.Generator) -> tuple[np.ndarray, int, int]:
+        """The scene's points, support plane and heights in numpy (the
+        reference of :meth:`_set_up_compiled`), from the mask's pixels
+        ``mask_px`` (M, 2) and its crop ``mask_c`` (h, w) with ``depth_c``,
+        whose top-left pixel is ``origin``, ``near_obstacle`` (h, w) uint8
+        or None where no ring pixel may be. Returns the object's points
+        (n, 3) [m], how many mask pixels have valid depth, and n."""
+        intrinsics = self.intrinsics
         valid_c = valid_depth(depth_c)
         # The mask's pixels and their depths (np.nonzero's row-major order),
         # read through flat indices (numpy's fast one-index path).
@@ -205,12 +265,7 @@ class ObjectScene:
         with_depth = valid_depth(mask_depth)
         n_with_depth = int(np.count_nonzero(with_depth))
         if n_with_depth == 0:
-            require_some_valid_depth(depth, "depth")
-            raise ValueError(
-                "the mask covers no pixel with valid depth, so the grasp cannot be placed "
-                "in 3-D; check that the mask and the depth image are registered"
-            )
-
+            self._no_depth(depth)
         # Shape points for the mixture: every mask pixel, subsampled.
         mask_uv = mask_uv.astype(float)
         pick = _subsample(mask_uv.shape[0], config.max_points, rng)
@@ -221,29 +276,18 @@ class ObjectScene:
         obj_index = obj_index[pick]
         self.object_uv = np.take(mask_uv, obj_index, axis=0)
         object_points = back_project_pixels(self.object_uv, mask_depth[obj_index], intrinsics)
-        # The support is fitted to the table around the object, not to its
-        # neighbours: a neighbour in the ring tilts the plane, and the
-        # approach with it (a finger met the table 2 cm from a flashlight
-        # with a stapler and a clip beside it, clutter scene 016).
-        ring_valid = valid_c
-        if obstacles is not None:
-            near_obstacle = cv2.dilate(
-                np.ascontiguousarray(obstacles[v0:v1, u0:u1]).view(np.uint8),
-                np.ones((2 * _RING_INNER_PX + 1,) * 2, np.uint8))
-            ring_valid = valid_c & (near_obstacle == 0)
+        ring_valid = valid_c if near_obstacle is None else valid_c & (near_obstacle == 0)
         self.plane, self.object_heights, by_height = support_plane_and_heights(
             _ring_points(mask_c, ring_valid, depth_c, origin, intrinsics, rng), object_points
         )
         self._heights_sorted = self.object_heights[by_height]
         self._uv_by_height = np.take(self.object_uv, by_height, axis=0)
-        self.object_depths_m = object_points[:, 2]
-        # Object points in the support plane (for the 3-D finger test), and
-        # how many object pixels each kept point stands for.
+        # Object points in the support plane (for the 3-D finger test).
         self.plane_basis = _plane_basis(self.plane.normal_C)
         self.object_in_plane = object_points @ self.plane_basis
         # The visible surface's centroid in the plane: each pixel covers an
         # area growing with its depth squared, so far parts are not underweighted.
-        area = self.object_depths_m ** 2
+        area = object_points[:, 2] ** 2
         self.centroid_in_plane = (area @ self.object_in_plane) / area.sum()
         # What the finger test counts (with finger_check="hidden" also the
         # space hidden behind the points).
@@ -252,30 +296,58 @@ class ObjectScene:
             hidden_in_plane, hidden_heights = self.hidden_points(object_points)
             in_plane = np.vstack([in_plane, hidden_in_plane])
             heights = np.concatenate([heights, hidden_heights])
-        if obstacles is not None:
-            # Other objects within the fingers' reach are occupied too, and
-            # so is the space hidden behind them.
-            near = self._obstacle_points(obstacles, depth, (u0, v0, u1, v1), intrinsics, rng)
-            near_heights = self.plane.height(near)
-            in_plane = np.vstack([in_plane, near @ self.plane_basis])
-            heights = np.concatenate([heights, near_heights])
-            if config.finger_check == "hidden":
-                hidden_in_plane, hidden_heights = self.hidden_points(near, near_heights)
-                in_plane = np.vstack([in_plane, hidden_in_plane])
-                heights = np.concatenate([heights, hidden_heights])
         self._finger_points = np.ascontiguousarray(in_plane)
         self._finger_heights = heights
-        # The numpy path sorts them along the plane's first axis for its
-        # searches, and then by the second, for the strips that span less
-        # of it; the numba path buckets them along each axis instead. All
-        # when first needed (_sorted_by_x, _points_by_y, _axis_buckets).
-        self._by_x: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._by_y: tuple[np.ndarray, np.ndarray] | None = None
-        self._buckets: dict[int, tuple] = {}
-        self.pixels_per_point = n_with_depth / len(obj_index)
-        self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
-        # free_opening's answers, per candidate and finger rule.
-        self._free_openings: dict[tuple, float] = {}
+        return object_points, n_with_depth, obj_index.size
+
+    def _set_up_compiled(self, mask_px: np.ndarray, mask_c: np.ndarray, depth: np.ndarray,
+                         depth_c: np.ndarray, origin: tuple[int, int],
+                         near_obstacle: np.ndarray | None, config: PlannerConfig,
+                         rng: np.random.Generator) -> tuple[np.ndarray, int, int]:
+        """:meth:`_set_up_numpy` in three compiled calls (the pass over the
+        crop, the points and the plane, the plane's coordinates), with the
+        same subsamples drawn from ``rng`` in the same order."""
+        compiled = kernels.compiled()
+        intrinsics = self.intrinsics
+        fx, fy = float(intrinsics.fx), float(intrinsics.fy)
+        cx, cy = float(intrinsics.cx), float(intrinsics.cy)
+        mask_uv, mask_depth, with_depth, ring_uv, ring_depth = compiled.scene_pixels(
+            mask_c, np.ascontiguousarray(depth_c, dtype=np.float64),
+            _NOWHERE if near_obstacle is None else near_obstacle, origin[0], origin[1],
+            _RING_INNER_PX, _RING_OUTER_PX)
+        n_with_depth = with_depth.shape[0]
+        if n_with_depth == 0:
+            self._no_depth(depth)
+        pick = _subsample(mask_uv.shape[0], config.max_points, rng)
+        self.points_px = mask_uv if isinstance(pick, slice) else np.take(mask_uv, pick, axis=0)
+        pick = _subsample(n_with_depth, _MAX_OBJECT_POINTS, rng)
+        obj_index = with_depth if isinstance(pick, slice) else with_depth[pick]
+        n_ring = ring_uv.shape[0]
+        ring_index = (rng.choice(n_ring, _MAX_RING_POINTS, replace=False)
+                      if n_ring > _MAX_RING_POINTS else np.arange(n_ring))
+        (self.object_uv, object_points, normal, offset, fitted, heights, by_height,
+         median_height) = compiled.scene_points(mask_uv, mask_depth, obj_index, ring_uv,
+                                                ring_depth, ring_index, fx, fy, cx, cy,
+                                                MIN_PLANE_POINTS)
+        plane = accepted_support(normal, offset, median_height) if fitted else None
+        if plane is None:
+            plane, heights, by_height = fallback_support(object_points)
+        self.plane, self.object_heights = plane, heights
+        (self.plane_basis, self.object_in_plane, self.centroid_in_plane, self._heights_sorted,
+         self._uv_by_height, self._finger_points, self._finger_heights) = (
+            compiled.scene_in_plane(object_points, self.object_uv, heights, by_height,
+                                    plane.normal_C, config.finger_check == "hidden",
+                                    HIDDEN_STEP_M))
+        return object_points, n_with_depth, obj_index.size
+
+    @staticmethod
+    def _no_depth(depth: np.ndarray) -> None:
+        """Raises ValueError: the mask covers no pixel with valid depth."""
+        require_some_valid_depth(depth, "depth")
+        raise ValueError(
+            "the mask covers no pixel with valid depth, so the grasp cannot be placed "
+            "in 3-D; check that the mask and the depth image are registered"
+        )
 
     def _obstacle_points(self, obstacles: np.ndarray, depth: np.ndarray,
                          crop: tuple[int, int, int, int], intrinsics: CameraIntrinsics,
@@ -449,6 +521,68 @@ class ObjectScene:
         X_CG = self.pose(candidate.rectangle, candidate.top_height_m,
                          candidate.fingertip_height_m)
         return Grasp(candidate, X_CG, self.free_opening(candidate, config))
+
+    def measure(self, rects: RectangleBatch, config: PlannerConfig
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                           np.ndarray]:
+        """What the grasp search judges rectangles (R,) on, all at once:
+        their top and fingertip heights (R,) [m] (:meth:`heights`), their
+        widths (R,) [m] (:meth:`widths_m`) and, for those no wider than the
+        gripper, the finger test ``config.finger_check`` asks for: the
+        object's pixels under the finger strips and the strips' area (R,)
+        [px], and (3-D tests) the opening each would command as a
+        candidate (R,) [m] (:meth:`fingers_and_openings`); 0, 0 and NaN
+        for the wider ones. On the numba path with a 3-D test, one
+        compiled call (``_compiled.measure_rectangles``)."""
+        compiled = kernels.compiled()
+        if compiled is not None and config.finger_check != "pixels":
+            return self._measure_compiled(compiled, rects, config)
+        top, fingertips = self.heights(rects)
+        width_m = self.widths_m(rects, top)
+        narrow = np.flatnonzero(width_m <= self.gripper.max_opening_m)
+        overlap = np.zeros(len(rects), dtype=np.int64)
+        strip_area = np.zeros(len(rects), dtype=np.int64)
+        openings = np.full(len(rects), np.nan)
+        if narrow.size:
+            every = narrow.size == len(rects)
+            sub = rects if every else rects.take(narrow)
+            narrow_m = width_m if every else width_m[narrow]
+            if config.finger_check == "pixels":
+                # The image test draws each strip: no wider widths in advance.
+                px_per_m = np.where(narrow_m > 0,
+                                    sub.widths_px / np.where(narrow_m > 0, narrow_m, 1.0), 0.0)
+                overlap[narrow], strip_area[narrow] = self.finger_overlaps(
+                    sub, self.gripper.finger_thickness_m * px_per_m, top[narrow],
+                    fingertips[narrow], config.finger_check)
+            else:
+                overlap[narrow], strip_area[narrow], openings[narrow] = (
+                    self.fingers_and_openings(sub, narrow_m, top[narrow], fingertips[narrow],
+                                              config))
+        return top, fingertips, width_m, overlap, strip_area, openings
+
+    def _measure_compiled(self, compiled, rects: RectangleBatch, config: PlannerConfig
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                     np.ndarray, np.ndarray]:
+        """:meth:`measure` in one compiled call, or two when the finger test
+        first needs the points bucketed along the plane's second axis."""
+        gripper, intrinsics, plane = self.gripper, self.intrinsics, self.plane
+        have_y = 1 in self._buckets
+        y_buckets = self._buckets[1] if have_y else _NO_BUCKETS
+        while True:
+            *measured, wants_y = compiled.measure_rectangles(
+                rects.centers_px, rects.cos, rects.sin, rects.widths_px, rects.heights_px,
+                self._uv_by_height, self._heights_sorted, plane.normal_C,
+                float(plane.offset_m), self.plane_basis, float(intrinsics.fx),
+                float(intrinsics.fy), float(intrinsics.cx), float(intrinsics.cy),
+                self._finger_points, self._finger_heights, *self._axis_buckets(0),
+                *y_buckets, have_y, FEW_CANDIDATES, float(self.pixels_per_point),
+                float(gripper.grasp_depth_m), float(gripper.min_clearance_m),
+                float(gripper.max_opening_m), float(gripper.opening_margin_m),
+                float(gripper.finger_thickness_m), _FINGER_HEIGHT_MARGIN_M,
+                float(config.max_finger_overlap), OPENING_STEPS)
+            if not wants_y:
+                return tuple(measured)
+            have_y, y_buckets = True, self._axis_buckets(1)
 
     def fingers_and_openings(self, rects: RectangleBatch, width_m: np.ndarray,
                              top_m: np.ndarray, fingertips_m: np.ndarray,

@@ -208,29 +208,9 @@ def _judge(
     for those whose fingers are clear (pairs drawn from ``rngs[i]``, a
     generator or the seed of a fresh one)."""
     batch = RectangleBatch.of(rects)
-    top, fingertips = scene.heights(batch)
-    width_m = scene.widths_m(batch, top)
+    top, fingertips, width_m, overlap, strip_area, openings = scene.measure(batch, config)
     max_opening = scene.gripper.max_opening_m
     narrow = np.flatnonzero(width_m <= max_opening)
-    overlap = np.zeros(len(rects), dtype=np.int64)
-    strip_area = np.zeros(len(rects), dtype=np.int64)
-    # The opening each narrow rectangle would command as the grasp, found by
-    # the same finger test (kept for ObjectScene.free_opening).
-    openings = np.full(len(rects), np.nan)
-    if narrow.size:
-        every = narrow.size == len(rects)
-        sub = batch if every else batch.take(narrow)
-        narrow_m = width_m if every else width_m[narrow]
-        if config.finger_check == "pixels":
-            # The image test draws each strip: no wider widths in advance.
-            px_per_m = np.where(narrow_m > 0,
-                                sub.widths_px / np.where(narrow_m > 0, narrow_m, 1.0), 0.0)
-            overlap[narrow], strip_area[narrow] = scene.finger_overlaps(
-                sub, scene.gripper.finger_thickness_m * px_per_m, top[narrow],
-                fingertips[narrow], config.finger_check)
-        else:
-            overlap[narrow], strip_area[narrow], openings[narrow] = scene.fingers_and_openings(
-                sub, narrow_m, top[narrow], fingertips[narrow], config)
     given = rects
     if config.finger_check == "hidden" and narrow.size:
         widened = _widen_to_clear(rects, width_m, narrow, overlap, strip_area, top, fingertips,

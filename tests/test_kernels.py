@@ -12,6 +12,7 @@ overlaps, rectangles within 1e-6, S(R), widths and heights within 1e-12
 on every candidate.
 """
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -304,6 +305,147 @@ def test_hidden_points_equal_numpy():
         assert expected[1].size > 100
         assert np.array_equal(got[1], expected[1])
         np.testing.assert_allclose(got[0], expected[0], rtol=1e-13, atol=1e-15)
+
+
+def _blob_crop(rng: np.random.Generator, height: int, width: int) -> np.ndarray:
+    """A mask crop (height, width) bool: ellipses, a hole and speckle, some
+    of it on the crop's edge."""
+    v, u = np.mgrid[:height, :width].astype(float)
+    mask = np.zeros((height, width), bool)
+    for _ in range(rng.integers(1, 4)):
+        cu, cv = rng.uniform(0, width), rng.uniform(0, height)
+        mask |= ((u - cu) / rng.uniform(3, 30)) ** 2 + ((v - cv) / rng.uniform(3, 30)) ** 2 <= 1
+    mask &= ((u - width / 2) / 4) ** 2 + ((v - height / 2) / 3) ** 2 > 1
+    mask &= rng.random(mask.shape) > 0.03
+    mask[rng.integers(0, height), rng.integers(0, width)] = True  # never empty
+    return mask
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_scene_pixels_equal_numpy_and_opencv(seed):
+    import cv2
+
+    from fgm_drake.camera import valid_depth
+    from fgm_drake.scene import _RING_INNER_PX, _RING_OUTER_PX, _mask_pixels
+
+    rng = np.random.default_rng(seed)
+    height, width = int(rng.integers(20, 120)), int(rng.integers(20, 120))
+    mask = _blob_crop(rng, height, width)
+    depth = rng.uniform(0.5, 1.2, (height, width))
+    holes = rng.random(depth.shape)
+    depth[holes < 0.05] = 0.0
+    depth[(holes >= 0.05) & (holes < 0.08)] = np.nan
+    depth[(holes >= 0.08) & (holes < 0.1)] = np.inf
+    exclude = (rng.random(depth.shape) < 0.2).astype(np.uint8) if seed % 2 else \
+        np.zeros((0, 0), np.uint8)
+    origin = int(rng.integers(0, 300)), int(rng.integers(0, 200))
+    mask_uv, mask_depth, with_depth, ring_uv, ring_depth = compiled.scene_pixels(
+        mask, depth, exclude, *origin, _RING_INNER_PX, _RING_OUTER_PX)
+    # numpy and OpenCV, as ObjectScene's numpy path takes them.
+    rows, cols = np.nonzero(mask)
+    assert np.array_equal(mask_uv, np.column_stack([cols + origin[0], rows + origin[1]]))
+    assert np.array_equal(mask_depth, depth[rows, cols], equal_nan=True)
+    assert np.array_equal(with_depth, np.flatnonzero(valid_depth(depth[rows, cols])))
+    distance = cv2.distanceTransform(np.logical_not(mask).view(np.uint8), cv2.DIST_C, 3)
+    ring = (distance > _RING_INNER_PX) & (distance <= _RING_OUTER_PX) & valid_depth(depth)
+    if exclude.size:
+        ring &= exclude == 0
+    px = _mask_pixels(ring).astype(np.int64)
+    assert px.shape[0] > 0
+    assert np.array_equal(ring_uv, px + origin)
+    assert np.array_equal(ring_depth, depth[px[:, 1], px[:, 0]])
+
+
+def _scene_views():
+    """Every reference view with the paper's finger test and with the
+    scenarios', and a view whose ring gives no plane (the fallback)."""
+    views = all_views()
+    for view in views:
+        for finger_check in ("points", "hidden"):
+            yield view, view.config.replace(finger_check=finger_check), None
+    flat = views[0]
+    ring_less = np.where(flat.mask, flat.depth, 0.0)  # no valid depth around the mask
+    yield dataclasses.replace(flat, depth=ring_less), flat.config, None
+
+
+def _scene_pair(view, config, obstacles=None):
+    scenes = []
+    for path in ("numpy", "numba"):
+        with kernels.kernels(path):
+            scenes.append(ObjectScene.from_mask(view.mask, view.depth, view.intrinsics,
+                                                view.gripper, config, obstacles))
+    return scenes
+
+
+def _assert_same_scene(expected, got):
+    for name in ("points_px", "object_uv", "object_depths_m"):
+        assert np.array_equal(getattr(got, name), getattr(expected, name)), name
+    assert got.pixels_per_point == expected.pixels_per_point
+    assert got.plane.fitted == expected.plane.fitted
+    np.testing.assert_allclose(got.plane.normal_C, expected.plane.normal_C, rtol=0, atol=1e-14)
+    assert abs(got.plane.offset_m - expected.plane.offset_m) <= 1e-14
+    for name in ("object_heights", "_heights_sorted", "plane_basis", "object_in_plane",
+                 "centroid_in_plane", "_finger_points", "_finger_heights"):
+        np.testing.assert_allclose(getattr(got, name), getattr(expected, name), rtol=0,
+                                   atol=1e-13, err_msg=name)
+    # Ties in height may sort in another order; the heights read at a rank may not.
+    assert np.array_equal(np.sort(got._uv_by_height, axis=0),
+                          np.sort(expected._uv_by_height, axis=0))
+
+
+def test_scenes_equal_on_both_paths():
+    fallbacks = 0
+    for view, config, obstacles in _scene_views():
+        expected, got = _scene_pair(view, config, obstacles)
+        _assert_same_scene(expected, got)
+        fallbacks += not got.plane.fitted
+    assert fallbacks >= 1
+
+
+def test_scenes_with_obstacles_equal_on_both_paths():
+    from fgm_drake.synthetic import Footprint, Placement, box, render_objects
+
+    block = Footprint("block", (box(0.0, 0.0, 0.08, 0.03),), 0.03, (200, 60, 60))
+    slab = Footprint("slab", (box(0.0, 0.0, 0.08, 0.04),), 0.012, (60, 60, 200))
+    scene = render_objects([Placement(block), Placement(slab, y_m=0.045),
+                            Placement(slab, x_m=0.10)], distance_m=0.9, tilt_rad=0.2)
+    labels = scene.true_labels
+    view = dataclasses.replace(all_views()[0], name="obstacles", mask=labels == 1,
+                               depth=scene.depth, intrinsics=scene.intrinsics)
+    for finger_check in ("points", "hidden"):
+        expected, got = _scene_pair(view, view.config.replace(finger_check=finger_check),
+                                    labels > 1)
+        _assert_same_scene(expected, got)
+
+
+@pytest.mark.parametrize("finger_check", ["points", "hidden"])
+def test_measure_equals_numpy(finger_check):
+    wanted_y = 0
+    for view in list(sim_views())[::3] + [all_views()[-1]]:
+        config = view.config.replace(finger_check=finger_check)
+        expected_scene, got_scene = _scene_pair(view, config)
+        rng = np.random.default_rng(9)
+        u, v = expected_scene.object_uv.mean(axis=0)
+        # Rectangles over the object, some wider than the gripper opens.
+        rects = RectangleBatch.of([
+            GraspRectangle((u + rng.normal() * 10, v + rng.normal() * 10),
+                           rng.uniform(-np.pi, np.pi), rng.uniform(5, 150), rng.uniform(2, 40))
+            for _ in range(25)])
+        with kernels.kernels("numpy"):
+            expected = expected_scene.measure(rects, config)
+        with kernels.kernels("numba"):
+            got = got_scene.measure(rects, config)
+        wanted_y += 1 in got_scene._buckets
+        top, fingertips, width_m, overlap, area, openings = expected
+        assert 0 < np.count_nonzero(width_m <= view.gripper.max_opening_m) < len(rects)
+        for name, a, b in zip(("top", "fingertips", "width", "openings"),
+                              (got[0], got[1], got[2], got[5]),
+                              (top, fingertips, width_m, openings), strict=True):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-13, err_msg=name)
+        assert np.array_equal(got[3], overlap) and np.array_equal(got[4], area)
+        assert overlap.any()
+    # Some finger test needed the points' y-buckets (numpy's lazy y order).
+    assert wanted_y >= 1
 
 
 def test_pairwise_sum_equals_numpy():
