@@ -960,47 +960,20 @@ def scene_pixels(mask: np.ndarray, depth: np.ndarray, exclude: np.ndarray, origi
     [px] with valid depth and their depths (N,) of the ring around the mask
     (``scene._ring_points``): chessboard distance to the mask in
     (ring_inner, ring_outer], not where ``exclude`` (h, w) is set (a (0, 0)
-    array: nowhere). The distance is the exact two-pass chamfer
-    transform, which is what ``cv2.distanceTransform(DIST_C, 3)`` computes."""
+    array: nowhere). A pixel's chessboard distance is at most r where the
+    (2 r + 1)-square around it holds a mask pixel, so the ring is read
+    off the mask's summed-area table: the same pixels as
+    ``cv2.distanceTransform(DIST_C, 3)`` gives."""
     h, w = mask.shape
-    far = h + w + 2
-    distance = np.empty((h, w), np.int64)
+    # The mask's summed-area table: table[r, c] counts mask[:r, :c].
+    table = np.zeros((h + 1, w + 1), np.int32)
     n_mask = 0
     for r in range(h):
+        run = np.int32(0)
         for c in range(w):
-            if mask[r, c]:
-                distance[r, c] = 0
-                n_mask += 1
-            else:
-                distance[r, c] = far
-    for r in range(h):
-        for c in range(w):
-            d = distance[r, c]
-            if d == 0:
-                continue
-            if c > 0:
-                d = min(d, distance[r, c - 1] + 1)
-            if r > 0:
-                if c > 0:
-                    d = min(d, distance[r - 1, c - 1] + 1)
-                d = min(d, distance[r - 1, c] + 1)
-                if c + 1 < w:
-                    d = min(d, distance[r - 1, c + 1] + 1)
-            distance[r, c] = d
-    for r in range(h - 1, -1, -1):
-        for c in range(w - 1, -1, -1):
-            d = distance[r, c]
-            if d == 0:
-                continue
-            if c + 1 < w:
-                d = min(d, distance[r, c + 1] + 1)
-            if r + 1 < h:
-                if c + 1 < w:
-                    d = min(d, distance[r + 1, c + 1] + 1)
-                d = min(d, distance[r + 1, c] + 1)
-                if c > 0:
-                    d = min(d, distance[r + 1, c - 1] + 1)
-            distance[r, c] = d
+            run += np.int32(mask[r, c])
+            table[r + 1, c + 1] = table[r, c + 1] + run
+        n_mask += run
     excluding = exclude.shape[0] > 0
     mask_uv = np.empty((n_mask, 2))
     mask_depth = np.empty(n_mask)
@@ -1011,6 +984,8 @@ def scene_pixels(mask: np.ndarray, depth: np.ndarray, exclude: np.ndarray, origi
     n_valid = 0
     n_ring = 0
     for r in range(h):
+        inner_r0, inner_r1 = max(r - ring_inner, 0), min(r + ring_inner + 1, h)
+        outer_r0, outer_r1 = max(r - ring_outer, 0), min(r + ring_outer + 1, h)
         for c in range(w):
             z = depth[r, c]
             valid = np.isfinite(z) and z > 0
@@ -1022,12 +997,21 @@ def scene_pixels(mask: np.ndarray, depth: np.ndarray, exclude: np.ndarray, origi
                     with_depth[n_valid] = m
                     n_valid += 1
                 m += 1
-            elif (valid and ring_inner < distance[r, c] <= ring_outer
-                  and not (excluding and exclude[r, c])):
-                ring_uv[n_ring, 0] = c + origin_u
-                ring_uv[n_ring, 1] = r + origin_v
-                ring_depth[n_ring] = z
-                n_ring += 1
+                continue
+            if not valid or (excluding and exclude[r, c]):
+                continue
+            c0, c1 = max(c - ring_outer, 0), min(c + ring_outer + 1, w)
+            if (table[outer_r1, c1] - table[outer_r0, c1] - table[outer_r1, c0]
+                    + table[outer_r0, c0]) == 0:
+                continue  # no mask pixel within ring_outer
+            c0, c1 = max(c - ring_inner, 0), min(c + ring_inner + 1, w)
+            if (table[inner_r1, c1] - table[inner_r0, c1] - table[inner_r1, c0]
+                    + table[inner_r0, c0]) > 0:
+                continue  # a mask pixel within ring_inner
+            ring_uv[n_ring, 0] = c + origin_u
+            ring_uv[n_ring, 1] = r + origin_v
+            ring_depth[n_ring] = z
+            n_ring += 1
     return (mask_uv, mask_depth, with_depth[:n_valid].copy(), ring_uv[:n_ring].copy(),
             ring_depth[:n_ring].copy())
 
@@ -1051,18 +1035,16 @@ def _back_project(uv: np.ndarray, depth_m: np.ndarray, index: np.ndarray, fx: fl
 def scene_points(mask_uv: np.ndarray, mask_depth: np.ndarray, object_index: np.ndarray,
                  ring_uv: np.ndarray, ring_depth: np.ndarray, ring_index: np.ndarray,
                  fx: float, fy: float, cx: float, cy: float, min_plane_points: int
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, bool, np.ndarray,
-                            np.ndarray, float]:
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, bool, np.ndarray]:
     """The object's and the ring's 3-D points and the support plane of
     ``ObjectScene``: the object pixels ``mask_uv[object_index]`` (n, 2)
     [px], their points (n, 3) [m]; the plane through the ring points
     ``ring_uv[ring_index]`` (``fit_plane``; normal (3,), offset [m],
     whether it was fitted); and, when it was, the object points' heights
-    above it (n,) [m], the order that sorts them and their median [m]
-    (``geometry.support_plane_and_heights``). The points are numpy's to the
-    last bit; the heights agree to rounding (summed in order, where numpy's
-    matrix product goes to BLAS); ties in height may sort in another order
-    (their heights, all that is read at a rank, are equal)."""
+    above it (n,) [m] (``geometry.support_plane_and_heights``, which sorts
+    them with numpy, several times faster than numba's sort). The points
+    are numpy's to the last bit; the heights agree to rounding (summed in
+    order, where numpy's matrix product goes to BLAS)."""
     n = object_index.shape[0]
     object_uv = np.empty((n, 2))
     for i in range(n):
@@ -1075,16 +1057,11 @@ def scene_points(mask_uv: np.ndarray, mask_depth: np.ndarray, object_index: np.n
         ring_points = _back_project(ring_uv_f, ring_depth, ring_index, fx, fy, cx, cy)
         normal, offset, fitted = fit_plane(ring_points, min_plane_points)
     heights = np.empty(n)
-    order = np.empty(0, np.int64)
-    median = 0.0
     if fitted:
         for i in range(n):
             heights[i] = (object_points[i, 0] * normal[0] + object_points[i, 1] * normal[1]
                           + object_points[i, 2] * normal[2]) + offset
-        order = np.argsort(heights)
-        middle = heights[order[n // 2]]
-        median = middle if n % 2 else (heights[order[n // 2 - 1]] + middle) / 2.0
-    return object_uv, object_points, normal, offset, fitted, heights, order, median
+    return object_uv, object_points, normal, offset, fitted, heights
 
 
 @numba.njit(cache=True, nogil=True)
@@ -1241,3 +1218,113 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
                 overlap[r], strip_area[r] = hits, area
         openings[r] = width_m[r] + (extras[i, widest] if widest >= 0 else 0.0)
     return top, fingertips, width_m, overlap, strip_area, openings, False
+
+
+@numba.njit(cache=True, nogil=True)
+def grasp_pose(center_u: float, center_v: float, cos: float, sin: float, top_m: float,
+               fingertips_m: float, normal: np.ndarray, offset_m: float, fx: float, fy: float,
+               cx: float, cy: float) -> np.ndarray:
+    """``ObjectScene.pose`` in one loop: ``X_CG`` (4, 4) of a rectangle
+    centred at (center_u, center_v) [px] closing along (cos, sin), its top
+    ``top_m`` and fingertips ``fingertips_m`` [m] above the support
+    (``normal`` (3,), ``offset_m``). The same numbers to rounding
+    (:func:`_on_plane`; the dot products summed in order)."""
+    top = _on_plane(center_u, center_v, top_m, normal, offset_m, fx, fy, cx, cy)
+    minus = _on_plane(center_u - cos, center_v - sin, top_m, normal, offset_m, fx, fy, cx, cy)
+    plus = _on_plane(center_u + cos, center_v + sin, top_m, normal, offset_m, fx, fy, cx, cy)
+    drop = top_m - fingertips_m
+    z = np.array([-normal[0], -normal[1], -normal[2]])
+    y = np.array([plus[0] - minus[0], plus[1] - minus[1], plus[2] - minus[2]])
+    along = y[0] * z[0] + y[1] * z[1] + y[2] * z[2]
+    for i in range(3):
+        y[i] -= along * z[i]
+    length = np.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
+    for i in range(3):
+        y[i] /= length
+    X_CG = np.eye(4)
+    X_CG[0, 0] = y[1] * z[2] - y[2] * z[1]
+    X_CG[1, 0] = y[2] * z[0] - y[0] * z[2]
+    X_CG[2, 0] = y[0] * z[1] - y[1] * z[0]
+    for i in range(3):
+        X_CG[i, 1] = y[i]
+        X_CG[i, 2] = z[i]
+        X_CG[i, 3] = top[i] - drop * normal[i]
+    return X_CG
+
+
+@numba.njit(cache=True, nogil=True)
+def single_gaussian(points: np.ndarray, reg_covar: float) -> tuple[np.ndarray, np.ndarray]:
+    """``mixture.single_gaussian`` in one loop: the mean (2,) and the
+    maximum-likelihood covariance (2, 2) (plus ``reg_covar`` on its
+    diagonal) of points (n, 2). The mean is summed point by point, as
+    numpy sums down an axis; the covariance agrees to rounding (numpy's
+    matrix product goes to BLAS)."""
+    n = points.shape[0]
+    mean = np.zeros(2)
+    for i in range(n):
+        mean[0] += points[i, 0]
+        mean[1] += points[i, 1]
+    mean /= n
+    s00 = s01 = s11 = 0.0
+    for i in range(n):
+        d0 = points[i, 0] - mean[0]
+        d1 = points[i, 1] - mean[1]
+        s00 += d0 * d0
+        s01 += d0 * d1
+        s11 += d1 * d1
+    covariance = np.empty((2, 2))
+    covariance[0, 0] = s00 / n + reg_covar
+    covariance[0, 1] = covariance[1, 0] = s01 / n + 0.0
+    covariance[1, 1] = s11 / n + reg_covar
+    return mean, covariance
+
+
+@numba.njit(cache=True, nogil=True)
+def mask_extent(mask: np.ndarray) -> tuple[int, int, int, int, int]:
+    """The object pixels of a mask (H, W) bool and their bounding box, as
+    ``cv2.boundingRect`` gives it: ``(count, u_min, v_min, width, height)``
+    [px] (all 0 for an empty mask)."""
+    height, width = mask.shape
+    count = 0
+    u_min, v_min, u_max, v_max = width, height, -1, -1
+    for v in range(height):
+        row = 0
+        for u in range(width):
+            row += mask[v, u]
+        if row == 0:
+            continue
+        count += row
+        v_min = min(v_min, v)
+        v_max = v
+        for u in range(width):
+            if mask[v, u]:
+                u_min = min(u_min, u)
+                break
+        for u in range(width - 1, -1, -1):
+            if mask[v, u]:
+                u_max = max(u_max, u)
+                break
+    if count == 0:
+        return 0, 0, 0, 0, 0
+    return count, u_min, v_min, u_max - u_min + 1, v_max - v_min + 1
+
+
+@numba.njit(cache=True, nogil=True)
+def pair_score_means(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
+                     widths: np.ndarray, rect_heights: np.ndarray, draws: np.ndarray,
+                     line_model: bool, padded: np.ndarray, smooth: np.ndarray,
+                     origin_u: int, origin_v: int, normal: np.ndarray, offset_m: float,
+                     grasp_heights_m: np.ndarray, fx: float, fy: float, cx: float,
+                     cy: float) -> np.ndarray:
+    """S(R) (R,): the mean of :func:`pair_scores_from_draws` over each
+    rectangle's N pairs, summed as numpy's ``mean(axis=1)`` sums them
+    (:func:`pairwise_sum`)."""
+    scores = pair_scores_from_draws(centers, cos, sin, widths, rect_heights, draws, line_model,
+                                    padded, smooth, origin_u, origin_v, normal, offset_m,
+                                    grasp_heights_m, fx, fy, cx, cy)[0]
+    n_rects, n_pairs = scores.shape
+    flat = scores.ravel()
+    means = np.empty(n_rects)
+    for r in range(n_rects):
+        means[r] = pairwise_sum(flat, r * n_pairs, n_pairs) / n_pairs
+    return means

@@ -246,6 +246,9 @@ def _monomials(X: np.ndarray) -> np.ndarray:
 def single_gaussian(X: np.ndarray, reg_covar: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 19-20: mean (2,) and maximum-likelihood covariance (2, 2) of points (n, 2)."""
     X = _check_points(X)
+    compiled = kernels.compiled()
+    if compiled is not None:
+        return compiled.single_gaussian(np.ascontiguousarray(X), float(reg_covar))
     mean = X.mean(axis=0)
     diff = X - mean
     covariance = diff.T @ diff / X.shape[0] + reg_covar * np.eye(2)

@@ -27,8 +27,8 @@ from fgm_drake.camera import CameraIntrinsics, back_project_pixels, valid_depth
 from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.geometry import (
     MIN_PLANE_POINTS,
-    accepted_support,
     fallback_support,
+    heights_above_fit,
     support_plane_and_heights,
 )
 from fgm_drake.grasp_plan import Candidate, Grasp
@@ -166,8 +166,14 @@ class ObjectScene:
         depth = as_depth(depth, "depth")
         require_same_shape({"mask": mask, "depth": depth})
         intrinsics.check_image_shape(mask.shape, "mask")
-        mask_px = _mask_pixels(mask)
-        n_object = mask_px.shape[0]
+        compiled = kernels.compiled()
+        if compiled is not None:
+            # The count and the bounding box in one pass, not the pixels' list.
+            n_object, *box = compiled.mask_extent(mask)
+            mask_px = None
+        else:
+            mask_px, box = _mask_pixels(mask), None
+            n_object = mask_px.shape[0]
         if n_object < config.min_object_area_px:
             raise ValueError(
                 f"the mask has {n_object} object pixels, fewer than min_object_area_px = "
@@ -178,7 +184,7 @@ class ObjectScene:
             obstacles = as_mask(obstacles, "obstacles")
             require_same_shape({"mask": mask, "obstacles": obstacles})
         return cls(mask, depth, intrinsics, gripper, config, fresh_rng(config.seed),
-                   obstacles, mask_px)
+                   obstacles, mask_px, box)
 
     def __init__(
         self,
@@ -190,13 +196,17 @@ class ObjectScene:
         rng: np.random.Generator,
         obstacles: np.ndarray | None = None,
         mask_px: np.ndarray | None = None,
+        box: tuple[int, int, int, int] | None = None,
     ) -> None:
         self.intrinsics = intrinsics
         self.gripper = gripper
-        # The mask's pixels (M, 2) (u, v) in row-major order, unless given.
-        mask_px = _mask_pixels(mask) if mask_px is None else mask_px
+        compiled = kernels.compiled()
+        # The mask's pixels (M, 2) (u, v) in row-major order, unless given
+        # (the numba path reads them off the crop instead).
+        if mask_px is None and (compiled is None or box is None):
+            mask_px = _mask_pixels(mask)
         # The mask's bounding box: columns u_min.., rows v_min.. [px].
-        u_min, v_min, box_w, box_h = cv2.boundingRect(mask_px)
+        u_min, v_min, box_w, box_h = cv2.boundingRect(mask_px) if box is None else box
         margin = max(_RING_OUTER_PX, int(math.ceil(3 * config.normal_smoothing_px)) + 2)
         v0, v1 = max(v_min - margin, 0), min(v_min + box_h + margin, mask.shape[0])
         u0, u1 = max(u_min - margin, 0), min(u_min + box_w + margin, mask.shape[1])
@@ -212,7 +222,6 @@ class ObjectScene:
             near_obstacle = cv2.dilate(
                 np.ascontiguousarray(obstacles[v0:v1, u0:u1]).view(np.uint8),
                 np.ones((2 * _RING_INNER_PX + 1,) * 2, np.uint8))
-        compiled = kernels.compiled()
         set_up = self._set_up_compiled if compiled is not None else self._set_up_numpy
         object_points, n_with_depth, n_kept = set_up(
             mask_px, mask_c, depth, depth_c, origin, near_obstacle, config, rng)
@@ -300,13 +309,14 @@ class ObjectScene:
         self._finger_heights = heights
         return object_points, n_with_depth, obj_index.size
 
-    def _set_up_compiled(self, mask_px: np.ndarray, mask_c: np.ndarray, depth: np.ndarray,
+    def _set_up_compiled(self, mask_px: np.ndarray | None, mask_c: np.ndarray, depth: np.ndarray,
                          depth_c: np.ndarray, origin: tuple[int, int],
                          near_obstacle: np.ndarray | None, config: PlannerConfig,
                          rng: np.random.Generator) -> tuple[np.ndarray, int, int]:
         """:meth:`_set_up_numpy` in three compiled calls (the pass over the
         crop, the points and the plane, the plane's coordinates), with the
-        same subsamples drawn from ``rng`` in the same order."""
+        same subsamples drawn from ``rng`` in the same order; the mask's
+        pixels are read off the crop (``mask_px`` is not needed)."""
         compiled = kernels.compiled()
         intrinsics = self.intrinsics
         fx, fy = float(intrinsics.fx), float(intrinsics.fy)
@@ -325,13 +335,11 @@ class ObjectScene:
         n_ring = ring_uv.shape[0]
         ring_index = (rng.choice(n_ring, _MAX_RING_POINTS, replace=False)
                       if n_ring > _MAX_RING_POINTS else np.arange(n_ring))
-        (self.object_uv, object_points, normal, offset, fitted, heights, by_height,
-         median_height) = compiled.scene_points(mask_uv, mask_depth, obj_index, ring_uv,
-                                                ring_depth, ring_index, fx, fy, cx, cy,
-                                                MIN_PLANE_POINTS)
-        plane = accepted_support(normal, offset, median_height) if fitted else None
-        if plane is None:
-            plane, heights, by_height = fallback_support(object_points)
+        self.object_uv, object_points, normal, offset, fitted, heights = compiled.scene_points(
+            mask_uv, mask_depth, obj_index, ring_uv, ring_depth, ring_index, fx, fy, cx, cy,
+            MIN_PLANE_POINTS)
+        plane, heights, by_height = (heights_above_fit(normal, offset, heights, object_points)
+                                     if fitted else fallback_support(object_points))
         self.plane, self.object_heights = plane, heights
         (self.plane_basis, self.object_in_plane, self.centroid_in_plane, self._heights_sorted,
          self._uv_by_height, self._finger_points, self._finger_heights) = (
@@ -696,6 +704,14 @@ class ObjectScene:
         the top surface under the rectangle centre, at the fingertip height;
         +z along the support normal into the surface, +y along the
         rectangle's closing axis."""
+        compiled = kernels.compiled()
+        if compiled is not None:
+            intrinsics = self.intrinsics
+            return compiled.grasp_pose(
+                float(rect.center_px[0]), float(rect.center_px[1]), math.cos(rect.angle_rad),
+                math.sin(rect.angle_rad), float(top_m), float(fingertips_m),
+                self.plane.normal_C, float(self.plane.offset_m), float(intrinsics.fx),
+                float(intrinsics.fy), float(intrinsics.cx), float(intrinsics.cy))
         center = np.asarray(rect.center_px, dtype=float)
         axis = rect.closing_axis
         # The centre and both ends of the closing axis, mapped together.

@@ -623,3 +623,36 @@ def test_the_first_plan_in_a_process_loads_the_kernels_before_its_clock(monkeypa
         for _ in range(2):
             plan_grasp(view.mask, view.depth, view.intrinsics, view.gripper, view.config)
     assert calls == [1]
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_mask_extent_equals_opencv(seed):
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    mask = np.zeros((int(rng.integers(1, 90)), int(rng.integers(1, 90))), bool)
+    if seed:  # the first stays empty
+        mask |= _blob_crop(rng, *mask.shape)
+    expected = ((0, 0, 0, 0, 0) if not mask.any() else
+                (int(mask.sum()), *cv2.boundingRect(cv2.findNonZero(mask.view(np.uint8)))))
+    assert compiled.mask_extent(mask) == expected
+
+
+def test_single_gaussian_and_pose_equal_numpy_to_rounding():
+    from fgm_drake.mixture import single_gaussian
+
+    for view in list(sim_views())[:4]:
+        scene = ObjectScene.from_mask(view.mask, view.depth, view.intrinsics, view.gripper,
+                                      view.config)
+        with kernels.kernels("numpy"):
+            expected = single_gaussian(scene.points_px, 1e-3)
+        with kernels.kernels("numba"):
+            got = single_gaussian(scene.points_px, 1e-3)
+        np.testing.assert_array_equal(got[0], expected[0])
+        np.testing.assert_allclose(got[1], expected[1], rtol=1e-13, atol=0)
+        rect = GraspRectangle(tuple(got[0]), 0.7, 30.0, 15.0)
+        with kernels.kernels("numpy"):
+            expected_pose = scene.pose(rect, 0.03, 0.01)
+        with kernels.kernels("numba"):
+            got_pose = scene.pose(rect, 0.03, 0.01)
+        np.testing.assert_allclose(got_pose, expected_pose, rtol=0, atol=1e-15)
