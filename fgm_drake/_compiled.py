@@ -1279,30 +1279,50 @@ def single_gaussian(points: np.ndarray, reg_covar: float) -> tuple[np.ndarray, n
     return mean, covariance
 
 
+_LOW_BITS = np.uint64(0x0101010101010101)
+
+
 @numba.njit(cache=True, nogil=True)
-def mask_extent(mask: np.ndarray) -> tuple[int, int, int, int, int]:
-    """The object pixels of a mask (H, W) bool and their bounding box, as
-    ``cv2.boundingRect`` gives it: ``(count, u_min, v_min, width, height)``
-    [px] (all 0 for an empty mask)."""
-    height, width = mask.shape
+def mask_extent(words: np.ndarray) -> tuple[int, int, int, int, int]:
+    """The object pixels of a mask and their bounding box, as
+    ``cv2.countNonZero`` and ``cv2.boundingRect`` give them:
+    ``(count, u_min, v_min, width, height)`` [px] (all 0 for an empty
+    mask). The mask (H, W) bool comes as its bytes read eight at a time,
+    ``words`` (H, W / 8) uint64, little-endian (the caller checks): a
+    row's words are OR-ed to find the rows with object pixels, eight
+    pixels per step, where a loop over the bytes would take several times
+    longer."""
+    height, n_words = words.shape
     count = 0
-    u_min, v_min, u_max, v_max = width, height, -1, -1
+    u_min, v_min, u_max, v_max = 8 * n_words, height, -1, -1
     for v in range(height):
-        row = 0
-        for u in range(width):
-            row += mask[v, u]
-        if row == 0:
+        any_set = np.uint64(0)
+        for i in range(n_words):
+            any_set |= words[v, i]
+        if any_set == 0:
             continue
-        count += row
         v_min = min(v_min, v)
         v_max = v
-        for u in range(width):
-            if mask[v, u]:
-                u_min = min(u_min, u)
+        first = last = -1
+        for i in range(n_words):
+            word = words[v, i]
+            if word != 0:
+                # One bit per non-zero byte, then their sum in the top byte.
+                ones = word | (word >> np.uint64(4))
+                ones |= ones >> np.uint64(2)
+                ones |= ones >> np.uint64(1)
+                ones &= _LOW_BITS
+                count += np.int64((ones * _LOW_BITS) >> np.uint64(56))
+                if first < 0:
+                    first = i
+                last = i
+        for b in range(8):
+            if (words[v, first] >> np.uint64(8 * b)) & np.uint64(0xFF):
+                u_min = min(u_min, 8 * first + b)
                 break
-        for u in range(width - 1, -1, -1):
-            if mask[v, u]:
-                u_max = max(u_max, u)
+        for b in range(7, -1, -1):
+            if (words[v, last] >> np.uint64(8 * b)) & np.uint64(0xFF):
+                u_max = max(u_max, 8 * last + b)
                 break
     if count == 0:
         return 0, 0, 0, 0, 0

@@ -16,6 +16,7 @@ Everything is computed once per plan on a crop around the mask.
 from __future__ import annotations
 
 import math
+import sys
 
 import cv2
 import numpy as np
@@ -67,6 +68,15 @@ def _mask_pixels(mask: np.ndarray) -> np.ndarray:
     after row (np.nonzero's order), in one pass over the image."""
     found = cv2.findNonZero(mask.view(np.uint8))
     return np.empty((0, 2), np.int32) if found is None else found.reshape(-1, 2)
+
+
+def _as_words(mask: np.ndarray) -> np.ndarray | None:
+    """A bool mask (H, W) as its bytes eight at a time, (H, W / 8) uint64
+    (``_compiled.mask_extent``), or None where it cannot be viewed so (a
+    width not a multiple of 8, a strided view, a big-endian machine)."""
+    if mask.shape[1] % 8 or not mask.flags.c_contiguous or sys.byteorder != "little":
+        return None
+    return mask.view(np.uint64)
 
 
 def _ring_points(
@@ -166,10 +176,10 @@ class ObjectScene:
         depth = as_depth(depth, "depth")
         require_same_shape({"mask": mask, "depth": depth})
         intrinsics.check_image_shape(mask.shape, "mask")
-        compiled = kernels.compiled()
-        if compiled is not None:
+        words = _as_words(mask) if kernels.compiled() is not None else None
+        if words is not None:
             # The count and the bounding box in one pass, not the pixels' list.
-            n_object, *box = compiled.mask_extent(mask)
+            n_object, *box = kernels.compiled().mask_extent(words)
             mask_px = None
         else:
             mask_px, box = _mask_pixels(mask), None

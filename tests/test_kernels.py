@@ -629,13 +629,21 @@ def test_the_first_plan_in_a_process_loads_the_kernels_before_its_clock(monkeypa
 def test_mask_extent_equals_opencv(seed):
     import cv2
 
+    from fgm_drake.scene import _as_words
+
     rng = np.random.default_rng(seed)
-    mask = np.zeros((int(rng.integers(1, 90)), int(rng.integers(1, 90))), bool)
+    mask = np.zeros((int(rng.integers(1, 90)), 8 * int(rng.integers(1, 12))), bool)
     if seed:  # the first stays empty
         mask |= _blob_crop(rng, *mask.shape)
+        mask[0, 0] = mask[-1, -1] = seed % 2 == 1  # the first and last byte of a word
     expected = ((0, 0, 0, 0, 0) if not mask.any() else
-                (int(mask.sum()), *cv2.boundingRect(cv2.findNonZero(mask.view(np.uint8)))))
-    assert compiled.mask_extent(mask) == expected
+                (cv2.countNonZero(mask.view(np.uint8)),
+                 *cv2.boundingRect(cv2.findNonZero(mask.view(np.uint8)))))
+    assert compiled.mask_extent(_as_words(mask)) == expected
+    # A bool array may hold other non-zero bytes than 1 (a view of uint8): still one pixel each.
+    loud = mask.view(np.uint8) * np.uint8(rng.integers(2, 256))
+    assert compiled.mask_extent(_as_words(loud.view(bool))) == expected
+    assert _as_words(mask[:, :-1]) is None and _as_words(np.asfortranarray(mask[:3, :8].T)) is None
 
 
 def test_single_gaussian_and_pose_equal_numpy_to_rounding():
