@@ -1132,14 +1132,13 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
                        heights_sorted: np.ndarray, normal: np.ndarray, offset_m: float,
                        basis: np.ndarray, fx: float, fy: float, cx: float, cy: float,
                        points: np.ndarray, point_heights: np.ndarray, x_starts: np.ndarray,
-                       x_members: np.ndarray, x_low: float, x_scale: float,
+                       x_members: np.ndarray, x_low: float, x_scale: float, have_x: bool,
                        y_starts: np.ndarray, y_members: np.ndarray, y_low: float,
                        y_scale: float, have_y: bool, few_candidates: int,
                        pixels_per_point: float, grasp_depth_m: float, min_clearance_m: float,
                        max_opening_m: float, opening_margin_m: float, finger_thickness_m: float,
                        finger_margin_m: float, max_overlap: float, opening_steps: int
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                  np.ndarray, bool]:
+                       ) -> tuple:
     """``ObjectScene.measure`` of R rectangles (``centers`` (R, 2),
     ``cos``, ``sin``, ``widths``, ``rect_heights`` (R,) [px]) with the 3-D
     finger test (``finger_check`` "points" or "hidden"), in one call: the
@@ -1150,12 +1149,14 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
     command (``ObjectScene.fingers_and_openings``: every rectangle at
     ``opening_steps`` widths, its own last, in one count); 0, 0 and NaN
     for the others. The finger test counts ``points`` (M, 2) [m] in the
-    plane with ``point_heights`` (M,) [m], bucketed along x (and y, when
-    ``have_y``) by :func:`bucket_by`. Without ``have_y``, when the strips'
-    x-ranges hold more than ``few_candidates`` points (when numpy's lazy
-    y-order is asked for), returns with the last item True and the rest
-    unset: the caller buckets the points along y and calls again.
-    The same numbers as numpy's stages, to rounding where theirs are."""
+    plane with ``point_heights`` (M,) [m], bucketed by :func:`bucket_by`
+    along x (given when ``have_x``, else bucketed here) and along y (given
+    when ``have_y``; bucketed here when first needed: when the strips'
+    x-ranges hold more than ``few_candidates`` points, where numpy asks
+    for its lazy y-order). Returns the six measures and both axes' buckets
+    (starts, members, low, scale), for the caller to keep, with whether
+    the y-buckets are set. The same numbers as numpy's stages, to rounding
+    where theirs are."""
     n_rects = centers.shape[0]
     median = median_heights(uv_by_height, heights_sorted, centers, cos, sin, widths,
                             rect_heights)
@@ -1168,7 +1169,10 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
     narrow = np.flatnonzero(width_m <= max_opening_m)
     n_narrow = narrow.shape[0]
     if n_narrow == 0:
-        return top, fingertips, width_m, overlap, strip_area, openings, False
+        return (top, fingertips, width_m, overlap, strip_area, openings, x_starts, x_members,
+                x_low, x_scale, have_y, y_starts, y_members, y_low, y_scale)
+    if not have_x:
+        x_starts, x_members, x_low, x_scale = bucket_by(np.ascontiguousarray(points[:, 0]))
     # Every narrow rectangle at opening_steps widths (np.linspace(limit, 0)
     # beyond its own, the last 0), as one batch of Q rectangles.
     n_quads = n_narrow * opening_steps
@@ -1201,7 +1205,8 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
                                            0.0, 0.0, False, few_candidates)
     if wants_y:
         if not have_y:
-            return top, fingertips, width_m, overlap, strip_area, openings, True
+            y_starts, y_members, y_low, y_scale = bucket_by(np.ascontiguousarray(points[:, 1]))
+            have_y = True
         counts = count_above_in_quads(points, point_heights, corners, floor, x_starts,
                                       x_members, x_low, x_scale, y_starts, y_members, y_low,
                                       y_scale, True, 0)[0]
@@ -1217,7 +1222,8 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
             if j == opening_steps - 1:
                 overlap[r], strip_area[r] = hits, area
         openings[r] = width_m[r] + (extras[i, widest] if widest >= 0 else 0.0)
-    return top, fingertips, width_m, overlap, strip_area, openings, False
+    return (top, fingertips, width_m, overlap, strip_area, openings, x_starts, x_members,
+            x_low, x_scale, have_y, y_starts, y_members, y_low, y_scale)
 
 
 @numba.njit(cache=True, nogil=True)

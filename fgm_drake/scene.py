@@ -581,26 +581,29 @@ class ObjectScene:
     def _measure_compiled(self, compiled, rects: RectangleBatch, config: PlannerConfig
                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                      np.ndarray, np.ndarray]:
-        """:meth:`measure` in one compiled call, or two when the finger test
-        first needs the points bucketed along the plane's second axis."""
+        """:meth:`measure` in one compiled call, which also buckets the finger
+        test's points along each axis when first needed (kept, as
+        :meth:`_axis_buckets` keeps them)."""
         gripper, intrinsics, plane = self.gripper, self.intrinsics, self.plane
-        have_y = 1 in self._buckets
-        y_buckets = self._buckets[1] if have_y else _NO_BUCKETS
-        while True:
-            *measured, wants_y = compiled.measure_rectangles(
-                rects.centers_px, rects.cos, rects.sin, rects.widths_px, rects.heights_px,
-                self._uv_by_height, self._heights_sorted, plane.normal_C,
-                float(plane.offset_m), self.plane_basis, float(intrinsics.fx),
-                float(intrinsics.fy), float(intrinsics.cx), float(intrinsics.cy),
-                self._finger_points, self._finger_heights, *self._axis_buckets(0),
-                *y_buckets, have_y, FEW_CANDIDATES, float(self.pixels_per_point),
-                float(gripper.grasp_depth_m), float(gripper.min_clearance_m),
-                float(gripper.max_opening_m), float(gripper.opening_margin_m),
-                float(gripper.finger_thickness_m), _FINGER_HEIGHT_MARGIN_M,
-                float(config.max_finger_overlap), OPENING_STEPS)
-            if not wants_y:
-                return tuple(measured)
-            have_y, y_buckets = True, self._axis_buckets(1)
+        have_x, have_y = 0 in self._buckets, 1 in self._buckets
+        (*measured, x_starts, x_members, x_low, x_scale, has_y, y_starts, y_members, y_low,
+         y_scale) = compiled.measure_rectangles(
+            rects.centers_px, rects.cos, rects.sin, rects.widths_px, rects.heights_px,
+            self._uv_by_height, self._heights_sorted, plane.normal_C,
+            float(plane.offset_m), self.plane_basis, float(intrinsics.fx),
+            float(intrinsics.fy), float(intrinsics.cx), float(intrinsics.cy),
+            self._finger_points, self._finger_heights,
+            *(self._buckets[0] if have_x else _NO_BUCKETS), have_x,
+            *(self._buckets[1] if have_y else _NO_BUCKETS), have_y, FEW_CANDIDATES,
+            float(self.pixels_per_point), float(gripper.grasp_depth_m),
+            float(gripper.min_clearance_m), float(gripper.max_opening_m),
+            float(gripper.opening_margin_m), float(gripper.finger_thickness_m),
+            _FINGER_HEIGHT_MARGIN_M, float(config.max_finger_overlap), OPENING_STEPS)
+        if not have_x and x_starts.shape[0] > 1:
+            self._buckets[0] = x_starts, x_members, x_low, x_scale
+        if has_y and not have_y:
+            self._buckets[1] = y_starts, y_members, y_low, y_scale
+        return tuple(measured)
 
     def fingers_and_openings(self, rects: RectangleBatch, width_m: np.ndarray,
                              top_m: np.ndarray, fingertips_m: np.ndarray,
