@@ -1354,3 +1354,16 @@ def pair_score_means(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
     for r in range(n_rects):
         means[r] = pairwise_sum(flat, r * n_pairs, n_pairs) / n_pairs
     return means
+
+
+@numba.njit(cache=True, nogil=True)
+def minor_axes(covariances: np.ndarray) -> np.ndarray:
+    """Each of K covariances' (K, 2, 2) smallest eigenvalue and its
+    eigenvector, ``(value, x, y)`` (K, 3), from LAPACK's ``syevd`` as
+    ``np.linalg.eigh`` takes them (``rectangle.rectangles_from_gaussians``)."""
+    k = covariances.shape[0]
+    out = np.empty((k, 3))
+    for i in range(k):
+        values, vectors = np.linalg.eigh(np.ascontiguousarray(covariances[i]))
+        out[i, 0], out[i, 1], out[i, 2] = values[0], vectors[0, 0], vectors[1, 0]
+    return out

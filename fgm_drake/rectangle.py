@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fgm_drake import kernels
+
 
 @dataclass(frozen=True)
 class GraspRectangle:
@@ -105,10 +107,15 @@ def rectangles_from_gaussians(
     """:func:`rectangle_from_gaussian` of K Gaussians, means (K, 2) [px] and
     covariances (K, 2, 2) [px^2], with one eigendecomposition call (numpy
     decomposes each matrix as it would alone)."""
-    eigenvalues, eigenvectors = np.linalg.eigh(covariances)
+    compiled = kernels.compiled()
+    if compiled is not None:
+        minor = compiled.minor_axes(np.ascontiguousarray(covariances, dtype=float)).tolist()
+    else:
+        eigenvalues, eigenvectors = np.linalg.eigh(covariances)
+        minor = [(value, ax, ay) for (value, _), ((ax, _), (ay, _)) in
+                 zip(eigenvalues.tolist(), eigenvectors.tolist(), strict=True)]
     rectangles = []
-    for (mx, my), (minor_variance, _), ((ax, _), (ay, _)) in zip(
-            means.tolist(), eigenvalues.tolist(), eigenvectors.tolist(), strict=True):
+    for (mx, my), (minor_variance, ax, ay) in zip(means.tolist(), minor, strict=True):
         width = width_scale * 2.0 * math.sqrt(max(minor_variance, 0.0))
         rectangles.append(GraspRectangle(
             center_px=(mx, my),

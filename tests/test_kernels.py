@@ -664,3 +664,19 @@ def test_single_gaussian_and_pose_equal_numpy_to_rounding():
         with kernels.kernels("numba"):
             got_pose = scene.pose(rect, 0.03, 0.01)
         np.testing.assert_allclose(got_pose, expected_pose, rtol=0, atol=1e-15)
+
+
+def test_minor_axes_equal_numpy():
+    from fgm_drake.rectangle import rectangles_from_gaussians
+
+    rng = np.random.default_rng(11)
+    a = rng.normal(size=(40, 2, 2)) * rng.uniform(0.1, 30, (40, 1, 1))
+    covariances = a @ a.transpose(0, 2, 1) + np.eye(2) * 1e-3
+    covariances[0] = np.diag([4.0, 4.0])  # round: any axis is an eigenvector
+    covariances[1] = np.diag([9.0, 1.0])
+    means = rng.uniform(0, 640, (40, 2))
+    with kernels.kernels("numpy"):
+        expected = rectangles_from_gaussians(means, covariances)
+    with kernels.kernels("numba"):
+        got = rectangles_from_gaussians(means, covariances)
+    assert got == expected
