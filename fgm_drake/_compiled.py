@@ -1367,3 +1367,56 @@ def minor_axes(covariances: np.ndarray) -> np.ndarray:
         values, vectors = np.linalg.eigh(np.ascontiguousarray(covariances[i]))
         out[i, 0], out[i, 1], out[i, 2] = values[0], vectors[0, 0], vectors[1, 0]
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _bounded(next_uint32, state: int, bound: int) -> int:
+    """numpy's ``random_bounded_uint64(state, 0, bound, 0, False)`` for
+    ``bound`` < 2^32 - 1: a uniform integer in [0, bound] by Lemire's
+    method on the bit generator's 32-bit draws (none for bound 0)."""
+    if bound == 0:
+        return 0
+    bound_excl = np.uint64(bound + 1)
+    m = np.uint64(next_uint32(state)) * bound_excl
+    leftover = m & np.uint64(0xFFFFFFFF)
+    if leftover < bound_excl:
+        threshold = (np.uint64(0xFFFFFFFF) - np.uint64(bound)) % bound_excl
+        while leftover < threshold:
+            m = np.uint64(next_uint32(state)) * bound_excl
+            leftover = m & np.uint64(0xFFFFFFFF)
+    return np.int64(m >> np.uint64(32))
+
+
+@numba.njit(cache=True, nogil=True)
+def _shuffle_tail(next_uint32, state: int, data: np.ndarray, first: int) -> None:
+    """numpy's ``_shuffle_int``: Fisher-Yates of ``data[i]`` for i from the
+    end down to ``first``."""
+    for i in range(data.shape[0] - 1, first - 1, -1):
+        j = _bounded(next_uint32, state, i)
+        data[i], data[j] = data[j], data[i]
+
+
+@numba.njit(cache=True, nogil=True)
+def choice_without_replacement(next_uint32, state: int, population: int,
+                               size: int) -> np.ndarray:
+    """``Generator.choice(population, size, replace=False)`` (numpy 2's
+    algorithm, shuffled) on the generator whose bit generator's
+    ``ctypes.next_uint32`` and ``ctypes.state_address`` are given: the
+    same indices (size,) and the same state afterwards, since the very
+    draws are taken. Floyd's algorithm (a set of the values taken, here a
+    flag per index), or for a population over 10000 of which more than a
+    50th is taken, a shuffle of the tail of 0..population-1."""
+    if population > 10000 and size > population // 50:
+        every = np.arange(population)
+        _shuffle_tail(next_uint32, state, every, max(population - size, 1))
+        return every[population - size:].copy()
+    chosen = np.empty(size, np.int64)
+    taken = np.zeros(population, np.bool_)
+    for j in range(population - size, population):
+        value = _bounded(next_uint32, state, j)
+        if taken[value]:
+            value = j
+        taken[value] = True
+        chosen[j - population + size] = value
+    _shuffle_tail(next_uint32, state, chosen, 1)
+    return chosen

@@ -127,7 +127,19 @@ def _subsample(count: int, limit: int, rng: np.random.Generator) -> np.ndarray |
     """Indices of at most ``limit`` of ``count`` items, chosen without replacement."""
     if count <= limit:
         return slice(None)
-    return rng.choice(count, limit, replace=False)
+    return _choice(rng, count, limit)
+
+
+def _choice(rng: np.random.Generator, count: int, size: int) -> np.ndarray:
+    """``rng.choice(count, size, replace=False)``; on the numba path one
+    compiled loop on the generator's own draws (the same indices, and the
+    same generator state after)."""
+    compiled = kernels.compiled()
+    if compiled is None:
+        return rng.choice(count, size, replace=False)
+    bits = rng.bit_generator.ctypes
+    return compiled.choice_without_replacement(bits.next_uint32, bits.state_address, count,
+                                               size)
 
 
 class ObjectScene:
@@ -343,8 +355,8 @@ class ObjectScene:
         pick = _subsample(n_with_depth, _MAX_OBJECT_POINTS, rng)
         obj_index = with_depth if isinstance(pick, slice) else with_depth[pick]
         n_ring = ring_uv.shape[0]
-        ring_index = (rng.choice(n_ring, _MAX_RING_POINTS, replace=False)
-                      if n_ring > _MAX_RING_POINTS else np.arange(n_ring))
+        ring_index = (_choice(rng, n_ring, _MAX_RING_POINTS) if n_ring > _MAX_RING_POINTS
+                      else np.arange(n_ring))
         self.object_uv, object_points, normal, offset, fitted, heights = compiled.scene_points(
             mask_uv, mask_depth, obj_index, ring_uv, ring_depth, ring_index, fx, fy, cx, cy,
             MIN_PLANE_POINTS)
