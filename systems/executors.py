@@ -21,6 +21,7 @@ from pathlib import Path
 
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
+from fgm_drake import kernels
 from fgm_drake.systems.scenario import Scenario
 from fgm_drake.systems.trials import TrialRecord, TrialRunner, TrialSpec
 
@@ -163,6 +164,10 @@ def run_in_processes(scenario: Scenario, pending: Iterable[TrialSpec],
     scenario_yaml = yaml_dump_typed(scenario)
     overlay = str(overlay_dir) if overlay_dir else None
     queues = WorkerQueues(list(pending), workers)
+    if workers > 1:
+        # The planner's compiled kernels, into numba's cache once here: from a
+        # cold cache every worker would otherwise compile them all at once.
+        kernels.ready()
     # Fresh interpreters (spawn): pydrake must not be forked mid-flight.
     context = multiprocessing.get_context("spawn")
     others = set(multiprocessing.active_children())

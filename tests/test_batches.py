@@ -298,3 +298,19 @@ def test_workers_get_contiguous_shares_and_take_from_others_when_done():
     assert len(objects[0] & objects[1]) <= 2
     queues.give_back(0, specs[0])
     assert len(queues) == 1 and queues.take(1) == specs[0]
+
+
+@pytest.mark.parametrize(("workers", "warmed"), [(1, False), (2, True)])
+def test_the_batch_process_loads_the_kernels_before_it_spawns_workers(monkeypatch, workers,
+                                                                      warmed):
+    # From a cold numba cache each worker would compile every kernel at once;
+    # the batch process fills the cache first (a worker then only loads it).
+    from fgm_drake import kernels
+    from fgm_drake.systems import executors
+    from fgm_drake.systems.scenario import load_scenario
+
+    calls = []
+    monkeypatch.setattr(kernels, "ready", lambda: calls.append(True))
+    executors.run_in_processes(load_scenario(PAPER, "default"), [], None, workers,
+                               lambda record: None)
+    assert bool(calls) == warmed
