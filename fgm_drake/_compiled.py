@@ -62,19 +62,24 @@ def walk_contacts(start: np.ndarray, delta: np.ndarray, n_steps: np.ndarray, n_p
     contacts = np.empty((2 * n_lines, 2))
     index = np.empty(2 * n_lines, np.int64)
     hit = np.zeros(n_lines, np.bool_)
+    # Each line's samples' padded-mask indices, all at once (a loop without
+    # exits, which vectorises), then searched from each end.
+    at_sample = np.empty(longest, np.int64)
     for f in range(n_lines):
         n = n_steps[f // n_pairs]
         inverse = 1.0 / (np.float64(n) - 1.0)
         su, sv, du, dv = start[f, 0], start[f, 1], delta[f, 0], delta[f, 1]
-        first = -1
         for j in range(n):
             fraction = 1.0 if j == n - 1 else np.float64(j) * inverse
-            u = fraction * du + su
-            v = fraction * dv + sv
-            at = _padded_index(u, v, origin_u, origin_v, height, width)
-            if padded[at]:
+            at_sample[j] = _padded_index(fraction * du + su, fraction * dv + sv, origin_u,
+                                         origin_v, height, width)
+        first = -1
+        for j in range(n):
+            if padded[at_sample[j]]:
                 first = j
-                contacts[f, 0], contacts[f, 1], index[f] = u, v, at
+                fraction = 1.0 if j == n - 1 else np.float64(j) * inverse
+                contacts[f, 0], contacts[f, 1] = fraction * du + su, fraction * dv + sv
+                index[f] = at_sample[j]
                 break
         if first < 0:
             # numpy's argmax of an all-False row: sample 0, and the last of the longest.
@@ -87,13 +92,11 @@ def walk_contacts(start: np.ndarray, delta: np.ndarray, n_steps: np.ndarray, n_p
             continue
         hit[f] = True
         for j in range(n - 1, first - 1, -1):
-            fraction = 1.0 if j == n - 1 else np.float64(j) * inverse
-            u = fraction * du + su
-            v = fraction * dv + sv
-            at = _padded_index(u, v, origin_u, origin_v, height, width)
-            if padded[at]:
-                contacts[n_lines + f, 0], contacts[n_lines + f, 1] = u, v
-                index[n_lines + f] = at
+            if padded[at_sample[j]]:
+                fraction = 1.0 if j == n - 1 else np.float64(j) * inverse
+                contacts[n_lines + f, 0] = fraction * du + su
+                contacts[n_lines + f, 1] = fraction * dv + sv
+                index[n_lines + f] = at_sample[j]
                 break
     return contacts, index, hit
 
