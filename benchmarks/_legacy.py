@@ -39,12 +39,16 @@ def reference_core(commit: str | None = None) -> ModuleType:
     name = f"fgm_drake_{commit[:7]}"
     if name in sys.modules:
         return sys.modules[name]
-    folder = Path(tempfile.mkdtemp(prefix="fgm_legacy_")) / name
-    folder.mkdir()
+    # A fixed folder per commit, its files rewritten only when they differ,
+    # so that a commit's numba kernels stay in their cache between runs.
+    folder = Path(tempfile.gettempdir()) / "fgm_drake_legacy" / name
+    folder.mkdir(parents=True, exist_ok=True)
     for path in _git("ls-tree", "--name-only", commit, "fgm_drake/").split():
         if path.endswith(".py"):
-            text = _git("show", f"{commit}:{path}")
-            (folder / Path(path).name).write_text(re.sub(r"\bfgm_drake\b", name, text))
+            text = re.sub(r"\bfgm_drake\b", name, _git("show", f"{commit}:{path}"))
+            target = folder / Path(path).name
+            if not target.exists() or target.read_text() != text:
+                target.write_text(text)
     sys.path.insert(0, str(folder.parent))
     return importlib.import_module(name)
 

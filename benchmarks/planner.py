@@ -26,13 +26,18 @@
    class and stage, and whether both gave the same plans. The kernels are
    compiled (or loaded from numba's cache) before the timing starts.
 
+6. **This round of the numba path** (``--round-only`` runs it alone): the
+   planner of ``NUMBA_BASE`` (main before the scene's set-up, the per-K
+   measures and the subsamples were compiled) and today's, both on the
+   numba path, alternately, the paper's planner and the scenarios'.
+
 Sections 1-4 time today's planner on the active path (numba unless
 ``FGM_DRAKE_KERNELS=numpy``).
 
 Usage::
 
     python benchmarks/planner.py [--repeats 15] [--poses 3] [--quality-tol 0.005]
-                                 [--plans-only] [--kernels-only]
+                                 [--plans-only] [--kernels-only] [--round-only]
 """
 
 from __future__ import annotations
@@ -263,6 +268,9 @@ def stage_table(medians: dict, labels: tuple[str, str] = ("before", "after")) ->
 
 # The scenarios' planner (the schema's defaults) beside the paper's.
 SCENARIO_PLANNER = {"finger_check": "hidden", "selection": "hold", "round_turns": 12}
+# Main before issue 10's third round: the numba path with the scene's
+# set-up, the per-K measures and the subsamples still in numpy.
+NUMBA_BASE = "0a4bc8f54e0f88398cbce4171336fbc181f71f81"
 
 
 def numpy_vs_numba(views, repeats: int) -> tuple[str, dict[str, dict]]:
@@ -314,6 +322,47 @@ def numpy_vs_numba(views, repeats: int) -> tuple[str, dict[str, dict]]:
         columns += [f"K ({planner})", f"numpy ms ({planner})", f"numba ms ({planner})",
                     f"speed-up ({planner})", f"same plan ({planner})"]
     return markdown_table(columns, rows), medians
+
+
+def numba_round_section(views, repeats: int) -> str:
+    """Section 6: ``NUMBA_BASE``'s planner and today's, both on the numba
+    path, alternating plan by plan in ``repeats`` rounds over all views
+    (the paper's planner and the scenarios'); per view class the medians,
+    their ratio and where the time goes, and whether the plans agree."""
+    base = reference_module("planner", NUMBA_BASE)
+    load_before = os.getloadavg()
+    sections = []
+    for planner, title in (("paper", "the paper's planner (fuzzy EM)"),
+                           ("scenarios", "the scenarios' planner (finger_check hidden, "
+                                         "selection hold, round_turns 12)")):
+        changes = SCENARIO_PLANNER if planner == "scenarios" else {}
+        args, plans = {}, {}
+        for view in views:
+            args[view.name] = (view.mask, view.depth, view.intrinsics, view.gripper,
+                               view.config.replace(**changes))
+            # The first plans also load (or compile) both commits' kernels.
+            plans[view.name] = (base.plan_grasp(*args[view.name]),
+                                new_planner.plan_grasp(*args[view.name]))
+        times, stages = _alternate(base, new_planner, args, repeats)
+        medians = {"old": [], "new": [], "tags": [], "stages": {}}
+        for view in views:
+            medians["old"].append(statistics.median(times[view.name][0]))
+            medians["new"].append(statistics.median(times[view.name][1]))
+            medians["tags"].append(view.name)
+            medians["stages"][view.name] = stages[view.name]
+        same = sum(_same_plan(*plans[view.name]) for view in views)
+        labels = (NUMBA_BASE[:7], "today")
+        sections.append(f"Per view class, {title}; the same plan on {same} of {len(views)} "
+                        "views:\n\n" + class_summary(medians, labels) + "\n"
+                        + stage_table(medians, labels) + "\n")
+    load_after = os.getloadavg()
+    return ("## This round of the numba path: " + NUMBA_BASE[:7] + " against today\n\n"
+            f"Main at {NUMBA_BASE} (the numba path before the scene's set-up, the per-K "
+            "measures and the subsamples were compiled) and this tree, both on the numba "
+            f"path, alternately, in {repeats} rounds over all views; medians [ms]; "
+            "single-threaded; 'same plan' as above. Load average (1, 5, 15 min) when the "
+            f"timing started: {', '.join(f'{x:.2f}' for x in load_before)}; when it "
+            f"ended: {', '.join(f'{x:.2f}' for x in load_after)}.\n\n" + "".join(sections))
 
 
 def _plan_on(path: str, case_args: tuple):
@@ -467,7 +516,17 @@ def main() -> None:
                              "loaded machine")
     parser.add_argument("--kernels-only", action="store_true",
                         help="run section 5 only (numpy path against numba path)")
+    parser.add_argument("--round-only", action="store_true",
+                        help="run section 6 only (this round of the numba path)")
     args = parser.parse_args()
+    if args.round_only:
+        views = _views(args.poses, args.seed)
+        text = header("Planner speed: this round of the numba path") + (
+            f"- views: as in planner.md ({len(views)} views).\n\n"
+            + numba_round_section(views, args.repeats))
+        print(text)
+        print(f"saved {save('planner_round.md', text)}")
+        return
     if args.kernels_only:
         views = _views(args.poses, args.seed)
         text = header("Planner speed: numpy path against numba path") + (
@@ -486,7 +545,7 @@ def main() -> None:
     table, medians = before_after(views, old_planner, args.repeats)
     hold_table, hold_medians = hold_before_after(views, base_planner, args.repeats)
     load_after = os.getloadavg()
-    kernel_text = kernels_section(views, args.repeats)
+    kernel_text = kernels_section(views, args.repeats) + numba_round_section(views, args.repeats)
     sim = [i for i, tag in enumerate(medians["tags"]) if tag.startswith("sim/")]
     ring = [i for i, tag in enumerate(medians["tags"]) if "11 cm" in tag]
     summary = [
