@@ -519,22 +519,19 @@ def main() -> None:
     parser.add_argument("--round-only", action="store_true",
                         help="run section 6 only (this round of the numba path)")
     args = parser.parse_args()
-    if args.round_only:
-        views = _views(args.poses, args.seed)
-        text = header("Planner speed: this round of the numba path") + (
-            f"- views: as in planner.md ({len(views)} views).\n\n"
-            + numba_round_section(views, args.repeats))
-        print(text)
-        print(f"saved {save('planner_round.md', text)}")
-        return
-    if args.kernels_only:
-        views = _views(args.poses, args.seed)
-        text = header("Planner speed: numpy path against numba path") + (
-            f"- views: as in planner.md ({len(views)} views).\n\n"
-            + kernels_section(views, args.repeats))
-        print(text)
-        print(f"saved {save('planner_kernels.md', text)}")
-        return
+    for wanted, title, name, section in (
+            (args.round_only, "this round of the numba path", "planner_round.md",
+             numba_round_section),
+            (args.kernels_only, "numpy path against numba path", "planner_kernels.md",
+             kernels_section)):
+        if wanted:
+            views = _views(args.poses, args.seed)
+            text = header(f"Planner speed: {title}") + (
+                f"- views: as in planner.md ({len(views)} views).\n\n"
+                + section(views, args.repeats))
+            print(text)
+            print(f"saved {save(name, text)}")
+            return
 
     commit = reference_commit()
     old_planner = reference_module("planner", commit)

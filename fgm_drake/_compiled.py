@@ -1339,23 +1339,14 @@ def mask_extent(words: np.ndarray) -> tuple[int, int, int, int, int]:
 
 
 @numba.njit(cache=True, nogil=True)
-def pair_score_means(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
-                     widths: np.ndarray, rect_heights: np.ndarray, draws: np.ndarray,
-                     line_model: bool, padded: np.ndarray, smooth: np.ndarray,
-                     origin_u: int, origin_v: int, normal: np.ndarray, offset_m: float,
-                     grasp_heights_m: np.ndarray, fx: float, fy: float, cx: float,
-                     cy: float) -> np.ndarray:
-    """S(R) (R,): the mean of :func:`pair_scores_from_draws` over each
-    rectangle's N pairs, summed as numpy's ``mean(axis=1)`` sums them
-    (:func:`pairwise_sum`)."""
-    scores = pair_scores_from_draws(centers, cos, sin, widths, rect_heights, draws, line_model,
-                                    padded, smooth, origin_u, origin_v, normal, offset_m,
-                                    grasp_heights_m, fx, fy, cx, cy)[0]
-    n_rects, n_pairs = scores.shape
-    flat = scores.ravel()
-    means = np.empty(n_rects)
-    for r in range(n_rects):
-        means[r] = pairwise_sum(flat, r * n_pairs, n_pairs) / n_pairs
+def row_means(values: np.ndarray) -> np.ndarray:
+    """``values.mean(axis=1)`` of a C-contiguous (R, N) float64 array, each
+    row summed as numpy sums it (:func:`pairwise_sum`): the same numbers."""
+    n_rows, n = values.shape
+    flat = values.ravel()
+    means = np.empty(n_rows)
+    for r in range(n_rows):
+        means[r] = pairwise_sum(flat, r * n, n) / n
     return means
 
 

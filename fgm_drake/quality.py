@@ -297,14 +297,15 @@ def batch_quality(
     batch = rects if isinstance(rects, RectangleBatch) else RectangleBatch.of(rects)
     compiled = kernels.compiled()
     if compiled is not None and n_pairs > 1:
-        # The pairs drawn, scored and averaged in one compiled loop.
-        return compiled.pair_score_means(
+        # The pairs drawn and scored in one compiled loop, averaged in another.
+        scores, _, _ = compiled.pair_scores_from_draws(
             batch.centers_px, batch.cos, batch.sin, batch.widths_px, batch.heights_px,
             _batch_draws(n_pairs, rngs), contact_model == "line", window.padded_mask,
             window.smooth, window.origin_px[0], window.origin_px[1], plane.normal_C,
             float(plane.offset_m), np.ascontiguousarray(grasp_heights_m, dtype=float),
             float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
             float(intrinsics.cy))
+        return compiled.row_means(scores)
     s, t = _batch_pair_coordinates(batch, n_pairs, rngs)
     pairs = batch.to_image(s, t)  # (R, 2, N, 2)
     scores, _, _ = batch_pair_scores(batch, pairs[:, 0], pairs[:, 1], window, plane,

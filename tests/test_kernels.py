@@ -701,3 +701,10 @@ def test_choice_without_replacement_is_numpys(population, size):
         following = rng.integers(0, 2 ** 20, 3)
         assert following.tolist() == expected_rng.integers(0, 2 ** 20, 3).tolist()
         assert rng.random() == expected_rng.random()
+
+
+def test_row_means_equal_numpy():
+    rng = np.random.default_rng(12)
+    for shape in ((1, 1), (3, 7), (5, 100), (2, 129), (4, 1000)):
+        values = rng.normal(size=shape) * 10.0 ** rng.integers(-3, 4, shape)
+        assert np.array_equal(compiled.row_means(values), values.mean(axis=1))
