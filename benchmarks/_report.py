@@ -16,7 +16,8 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def single_threaded() -> None:
-    """Pins BLAS, OpenMP and numba to one thread; call before numpy does any work."""
+    """Pins BLAS, OpenMP, numba and OpenCV to one thread; call before numpy
+    does any work."""
     for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                  "NUMBA_NUM_THREADS"):
         os.environ.setdefault(name, "1")
@@ -26,6 +27,11 @@ def single_threaded() -> None:
         threadpool_limits(1)
     except ImportError:
         pass
+    # OpenCV's own pool (its blur and masks in the planner's set-up): on the
+    # crops a plan blurs it made no difference in one run, 2026-12-17.
+    import cv2
+
+    cv2.setNumThreads(1)
 
 
 def header(title: str) -> str:
