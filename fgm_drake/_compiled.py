@@ -981,7 +981,7 @@ def scene_pixels(mask: np.ndarray, depth: np.ndarray, exclude: np.ndarray, origi
     mask_uv = np.empty((n_mask, 2))
     mask_depth = np.empty(n_mask)
     with_depth = np.empty(n_mask, np.int64)
-    ring_uv = np.empty((h * w - n_mask, 2), np.int64)
+    ring_uv = np.empty((h * w - n_mask, 2))
     ring_depth = np.empty(h * w - n_mask)
     m = 0
     n_valid = 0
@@ -1054,10 +1054,9 @@ def scene_points(mask_uv: np.ndarray, mask_depth: np.ndarray, object_index: np.n
         object_uv[i, 0] = mask_uv[object_index[i], 0]
         object_uv[i, 1] = mask_uv[object_index[i], 1]
     object_points = _back_project(mask_uv, mask_depth, object_index, fx, fy, cx, cy)
-    ring_uv_f = ring_uv.astype(np.float64)
     normal, offset, fitted = np.zeros(3), 0.0, False
     if ring_index.shape[0] >= min_plane_points:
-        ring_points = _back_project(ring_uv_f, ring_depth, ring_index, fx, fy, cx, cy)
+        ring_points = _back_project(ring_uv, ring_depth, ring_index, fx, fy, cx, cy)
         normal, offset, fitted = fit_plane(ring_points, min_plane_points)
     heights = np.empty(n)
     if fitted:
