@@ -188,10 +188,11 @@ class ObjectScene:
         depth = as_depth(depth, "depth")
         require_same_shape({"mask": mask, "depth": depth})
         intrinsics.check_image_shape(mask.shape, "mask")
-        words = _as_words(mask) if kernels.compiled() is not None else None
+        compiled = kernels.compiled()
+        words = _as_words(mask) if compiled is not None else None
         if words is not None:
             # The count and the bounding box in one pass, not the pixels' list.
-            n_object, *box = kernels.compiled().mask_extent(words)
+            n_object, *box = compiled.mask_extent(words)
             mask_px = None
         else:
             mask_px, box = _mask_pixels(mask), None
