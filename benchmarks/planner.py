@@ -27,9 +27,9 @@
    compiled (or loaded from numba's cache) before the timing starts.
 
 6. **This round of the numba path** (``--round-only`` runs it alone): the
-   planner of ``NUMBA_BASE`` (main before the scene's set-up, the per-K
-   measures and the subsamples were compiled) and today's, both on the
-   numba path, alternately, the paper's planner and the scenarios'.
+   planner of ``NUMBA_BASE`` (main before this round: ``NUMBA_BASE_IS``)
+   and today's, both on the numba path, alternately, the paper's planner
+   and the scenarios'.
 
 Sections 1-4 time today's planner on the active path (numba unless
 ``FGM_DRAKE_KERNELS=numpy``).
@@ -268,9 +268,10 @@ def stage_table(medians: dict, labels: tuple[str, str] = ("before", "after")) ->
 
 # The scenarios' planner (the schema's defaults) beside the paper's.
 SCENARIO_PLANNER = {"finger_check": "hidden", "selection": "hold", "round_turns": 12}
-# Main before issue 10's third round: the numba path with the scene's
-# set-up, the per-K measures and the subsamples still in numpy.
-NUMBA_BASE = "0a4bc8f54e0f88398cbce4171336fbc181f71f81"
+# Main before issue 10's fourth round: the numba path with the E-step's
+# exponentials and logarithms as scalar libm calls.
+NUMBA_BASE = "14d2064e45ae30623420f713ee1367c92a69ffd3"
+NUMBA_BASE_IS = "the numba path with the E-step's exp and log as scalar libm calls"
 
 
 def numpy_vs_numba(views, repeats: int) -> tuple[str, dict[str, dict]]:
@@ -357,8 +358,7 @@ def numba_round_section(views, repeats: int) -> str:
                         + stage_table(medians, labels) + "\n")
     load_after = os.getloadavg()
     return ("## This round of the numba path: " + NUMBA_BASE[:7] + " against today\n\n"
-            f"Main at {NUMBA_BASE} (the numba path before the scene's set-up, the per-K "
-            "measures and the subsamples were compiled) and this tree, both on the numba "
+            f"Main at {NUMBA_BASE} ({NUMBA_BASE_IS}) and this tree, both on the numba "
             f"path, alternately, in {repeats} rounds over all views; medians [ms]; "
             "single-threaded; 'same plan' as above. Load average (1, 5, 15 min) when the "
             f"timing started: {', '.join(f'{x:.2f}' for x in load_before)}; when it "

@@ -318,103 +318,131 @@ def pairwise_sum(values: np.ndarray, first: int, count: int) -> float:
             depth -= 1
 
 
-@numba.njit(cache=True, nogil=True)
-def _exp(x: float) -> float:
-    """``np.exp``, with exp(0) = 1 without the call."""
-    return 1.0 if x == 0.0 else np.exp(x)
+# The E-step's exponentials and logarithms as loops over arrays, which
+# LLVM turns into SIMD code (fdlibm's algorithms: e_exp.c's reduction and
+# rational approximation, e_log.c's polynomial): as scalar libm calls,
+# which no loop vectorises, they were most of an iteration's time.
+# error_model="numpy" (IEEE division without numba's ZeroDivisionError
+# check) is what lets the loops with a division vectorise.
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+_INV_LN2 = 1.44269504088896338700e+00
+_EXP_P = (1.66666666666666019037e-01, -2.77777777770155933842e-03, 6.61375632143793436117e-05,
+          -1.65339022054652515390e-06, 4.13813679705723846039e-08)
+_LOG_LG = (6.666666666666735130e-01, 3.999999999940941908e-01, 2.857142874366239149e-01,
+           2.222219843214978396e-01, 1.818357216161805012e-01, 1.531383769920937332e-01,
+           1.479819860511658591e-01)
+_SQRT2 = 1.4142135623730951
+_TWO_TO_MINUS_1000 = 2.0 ** -1000
+_MANTISSA_BITS = (1 << 52) - 1
+_ONE_BITS = 1023 << 52
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def exp_into(values: np.ndarray, out: np.ndarray, bits: np.ndarray) -> None:
+    """``out[:] = np.exp(values)`` for values (n,) up to 709, within 1 ulp
+    of the exact exponential (numpy's own SIMD ``exp`` is as close, so the
+    two may differ in the last bit): -inf gives 0, NaN NaN, and what
+    underflows the subnormals or 0. ``out`` may be ``values``, but the loop
+    vectorises only when it is another array; ``bits`` (>= n,) int64 is
+    scratch."""
+    n = values.shape[0]
+    p1, p2, p3, p4, p5 = _EXP_P
+    for t in range(n):
+        v = values[t]
+        v = -1100.0 if v < -1100.0 else v  # exp is 0 below; -inf too
+        k = np.floor(v * _INV_LN2 + 0.5)
+        hi = v - k * _LN2_HI
+        lo = k * _LN2_LO
+        r = hi - lo
+        rr = r * r
+        c = r - rr * (p1 + rr * (p2 + rr * (p3 + rr * (p4 + rr * p5))))
+        # 2^k from its bits, a normal number: below 2^-1000 as 2^(k + 1000)
+        # times 2^-1000, so that a subnormal result is rounded once, in the
+        # last product.
+        deep = k < -1000.0
+        y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi)
+        out[t] = y * (_TWO_TO_MINUS_1000 if deep else 1.0)
+        bits[t] = (np.int64(k + 1000.0 if deep else k) + 1023) << 52
+    scales = bits[:n].view(np.float64)
+    for t in range(n):
+        out[t] = out[t] * scales[t]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def log_into(values: np.ndarray, out: np.ndarray, bits: np.ndarray) -> None:
+    """``out[:] = np.log(values)`` for positive normal values (n,) (the
+    E-step's sums, >= 1), within 1 ulp of the exact logarithm (as numpy's
+    SIMD ``log``); inf gives inf, NaN NaN. ``out`` may be ``values``, but
+    the loop vectorises only when it is another array; ``bits`` (>= n,)
+    int64 is scratch."""
+    n = values.shape[0]
+    lg1, lg2, lg3, lg4, lg5, lg6, lg7 = _LOG_LG
+    words = values.view(np.int64)
+    for t in range(n):
+        bits[t] = (words[t] & _MANTISSA_BITS) | _ONE_BITS
+    mantissas = bits[:n].view(np.float64)
+    for t in range(n):
+        v = values[t]
+        f = mantissas[t]
+        k = np.float64((words[t] >> 52) - 1023)
+        if f > _SQRT2:
+            f *= 0.5
+            k += 1.0
+        f -= 1.0
+        s = f / (2.0 + f)
+        z = s * s
+        w = z * z
+        r = z * (lg1 + w * (lg3 + w * (lg5 + w * lg7))) + w * (lg2 + w * (lg4 + w * lg6))
+        half_square = 0.5 * f * f
+        result = k * _LN2_HI - ((half_square - (s * (half_square + r) + k * _LN2_LO)) - f)
+        out[t] = result if v < np.inf else v
 
 
 @numba.njit(cache=True, nogil=True)
-def _log(x: float) -> float:
-    """``np.log``, with log(1) = 0 without the call."""
-    return 0.0 if x == 1.0 else np.log(x)
+def _weighted_log_probs(points: np.ndarray, maps: np.ndarray, constants: np.ndarray, i: int,
+                        out: np.ndarray) -> None:
+    """``mixture._e_step``'s weighted log-probabilities (n,) of the points
+    (n, 2) under component ``i``: ``constants[i] - |L_i^-1 (p - mu_i)|^2 / 2``."""
+    m0, m1, m2 = maps[i, 0], maps[i, 1], maps[i, 2]
+    m3, m4, m5 = maps[i, 3], maps[i, 4], maps[i, 5]
+    constant = constants[i]
+    for t in range(points.shape[0]):
+        x, y = points[t, 0], points[t, 1]
+        y1 = m0 * x + m1 * y + m2
+        y2 = m3 * x + m4 * y + m5
+        out[t] = (y1 * y1 + y2 * y2) * -0.5 + constant
 
 
 @numba.njit(cache=True, nogil=True)
-def _weighted_log_prob(x: float, y: float, maps: np.ndarray, constants: np.ndarray,
-                       i: int) -> float:
-    """``mixture._e_step``'s weighted log-probability of point (x, y) under
-    component ``i``: ``constants[i] - |L_i^-1 (p - mu_i)|^2 / 2``."""
-    y1 = maps[i, 0] * x + maps[i, 1] * y + maps[i, 2]
-    y2 = maps[i, 3] * x + maps[i, 4] * y + maps[i, 5]
-    return (y1 * y1 + y2 * y2) * -0.5 + constants[i]
-
-
-@numba.njit(cache=True, nogil=True)
-def _e_step(x: float, y: float, maps: np.ndarray, constants: np.ndarray, fuzzy: bool,
-            scale: float, fuzziness: float, point_weights: np.ndarray) -> float:
-    """``mixture._e_step`` of one point (x, y): its log-likelihood, with its
-    M-step weights (K,) written to ``point_weights``."""
-    k = constants.shape[0]
-    top = -np.inf
-    for i in range(k):
-        value = _weighted_log_prob(x, y, maps, constants, i)
-        point_weights[i] = value
-        # np.maximum: NaN wins.
-        if i == 0 or value > top or value != value:
-            top = value if top == top else top
-    total = 0.0
-    for i in range(k):
-        point_weights[i] -= top
-        total += _exp(point_weights[i])
-    log_likelihood = _log(total) + top
-    if fuzzy:
-        fuzzy_total = 0.0
+def _moment_sums(points: np.ndarray, weights: np.ndarray, sums: np.ndarray) -> None:
+    """The M-step's weighted moment sums (K, 6) of the points (n, 2) with
+    weights (K, n): weights times 1, x, y, x^2, xy, y^2, in point order."""
+    k = weights.shape[0]
+    sums[:] = 0.0
+    for t in range(points.shape[0]):
+        x, y = points[t, 0], points[t, 1]
+        xx, xy, yy = x * x, x * y, y * y
         for i in range(k):
-            point_weights[i] *= scale
-            fuzzy_total += _exp(point_weights[i])
-        log_total = _log(fuzzy_total)
-        for i in range(k):
-            point_weights[i] = _exp((point_weights[i] - log_total) * fuzziness)
-    else:
-        for i in range(k):
-            point_weights[i] = _exp(point_weights[i]) / total
-    return log_likelihood
+            w = weights[i, t]
+            sums[i, 0] += w
+            sums[i, 1] += w * x
+            sums[i, 2] += w * y
+            sums[i, 3] += w * xx
+            sums[i, 4] += w * xy
+            sums[i, 5] += w * yy
 
 
 @numba.njit(cache=True, nogil=True)
-def _e_m_sums_two(points: np.ndarray, maps: np.ndarray, constants: np.ndarray, fuzzy: bool,
-                  scale: float, fuzziness: float, log_likelihood: np.ndarray,
-                  sums: np.ndarray) -> None:
-    """One E-step of K = 2 over all points (n, 2), ``mixture._e_step_two``'s
-    shortcut point by point (one entry of each point is the maximum, 0
-    after the shift; only the other needs its exponential), writing each
-    point's log-likelihood to ``log_likelihood`` (n,) and the M-step's
-    weighted moment sums to ``sums`` (2, 6). Written out in scalars, so the
-    sums stay in registers."""
-    a0, a1, a2, a3, a4, a5 = maps[0, 0], maps[0, 1], maps[0, 2], maps[0, 3], maps[0, 4], maps[0, 5]
-    b0, b1, b2, b3, b4, b5 = maps[1, 0], maps[1, 1], maps[1, 2], maps[1, 3], maps[1, 4], maps[1, 5]
-    constant_a, constant_b = constants[0], constants[1]
+def _moment_sums_two(points: np.ndarray, first: np.ndarray, second: np.ndarray,
+                     sums: np.ndarray) -> None:
+    """:func:`_moment_sums` of K = 2 (weights ``first`` and ``second``
+    (n,)), its sums in scalars, which stay in registers."""
     sa0 = sa1 = sa2 = sa3 = sa4 = sa5 = 0.0
     sb0 = sb1 = sb2 = sb3 = sb4 = sb5 = 0.0
     for t in range(points.shape[0]):
         x, y = points[t, 0], points[t, 1]
-        y1 = a0 * x + a1 * y + a2
-        y2 = a3 * x + a4 * y + a5
-        first = (y1 * y1 + y2 * y2) * -0.5 + constant_a
-        y1 = b0 * x + b1 * y + b2
-        y2 = b3 * x + b4 * y + b5
-        second = (y1 * y1 + y2 * y2) * -0.5 + constant_b
-        # np.maximum and np.minimum: NaN wins.
-        top = second if (second > first or second != second) else first
-        first -= top
-        second -= top
-        other = min(first, second) if first == first and second == second else first + second
-        exp_other = _exp(other)
-        total = exp_other + 1.0
-        log_likelihood[t] = _log(total) + top
-        if fuzzy:
-            first *= scale
-            second *= scale
-            scaled = other * scale
-            # Below -37.5, exp is under 2^-54: 1 + exp rounds to 1, whose log is 0.
-            log_total = 0.0 if scaled < -37.5 else _log(_exp(scaled) + 1.0)
-            wa = _exp((first - log_total) * fuzziness)
-            wb = _exp((second - log_total) * fuzziness)
-        else:
-            wa = (1.0 if first == 0.0 else exp_other) / total
-            wb = (1.0 if second == 0.0 else exp_other) / total
-        # The M-step's moments: weights times 1, x, y, x^2, xy, y^2.
+        wa, wb = first[t], second[t]
         xx, xy, yy = x * x, x * y, y * y
         sa0 += wa
         sa1 += wa * x
@@ -433,6 +461,115 @@ def _e_m_sums_two(points: np.ndarray, maps: np.ndarray, constants: np.ndarray, f
     sums[1, 0], sums[1, 1], sums[1, 2], sums[1, 3], sums[1, 4], sums[1, 5] = (
         sb0, sb1, sb2, sb3, sb4, sb5)
 
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _e_step_two(points: np.ndarray, maps: np.ndarray, constants: np.ndarray, fuzzy: bool,
+                scale: float, fuzziness: float, log_likelihood: np.ndarray, sums: np.ndarray,
+                work: np.ndarray, bits: np.ndarray) -> None:
+    """One E-step of K = 2 over all points (n, 2), pass by pass,
+    ``mixture._e_step_two``'s operations: one entry of each point is the
+    maximum, 0 after the shift, so only the other needs its exponential.
+    Writes each point's log-likelihood to ``log_likelihood`` (n,) and the
+    M-step's moment sums to ``sums`` (2, 6). ``work`` (>= 6, n) and
+    ``bits`` (>= n,) are scratch."""
+    n = points.shape[0]
+    # first and second become the weights. The vector functions write to
+    # other rows than they read: in place, their loops would not vectorise.
+    first, second, other, exps, logs, tmp = (work[0], work[1], work[2], work[3], work[4],
+                                             work[5])
+    _weighted_log_probs(points, maps, constants, 0, first)
+    _weighted_log_probs(points, maps, constants, 1, second)
+    for t in range(n):
+        a, b = first[t], second[t]
+        # np.maximum and np.minimum: NaN wins.
+        top = b if (b > a or b != b) else a
+        a -= top
+        b -= top
+        first[t], second[t] = a, b
+        other[t] = (b if b < a else a) if a == a and b == b else a + b
+        log_likelihood[t] = top
+    exp_into(other, exps, bits)
+    for t in range(n):
+        logs[t] = exps[t] + 1.0
+    log_into(logs, tmp, bits)
+    for t in range(n):
+        log_likelihood[t] = tmp[t] + log_likelihood[t]
+    if fuzzy:
+        for t in range(n):
+            logs[t] = other[t] * scale
+        exp_into(logs, tmp, bits)
+        for t in range(n):
+            logs[t] = tmp[t] + 1.0
+        log_into(logs, tmp, bits)
+        for t in range(n):
+            logs[t] = (first[t] * scale - tmp[t]) * fuzziness
+            other[t] = (second[t] * scale - tmp[t]) * fuzziness
+        exp_into(logs, first, bits)
+        exp_into(other, second, bits)
+    else:
+        for t in range(n):
+            total = exps[t] + 1.0
+            first[t] = (1.0 if first[t] == 0.0 else exps[t]) / total
+            second[t] = (1.0 if second[t] == 0.0 else exps[t]) / total
+    _moment_sums_two(points, first, second, sums)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _e_step_any(points: np.ndarray, maps: np.ndarray, constants: np.ndarray, fuzzy: bool,
+                scale: float, fuzziness: float, log_likelihood: np.ndarray, sums: np.ndarray,
+                work: np.ndarray, bits: np.ndarray) -> None:
+    """One E-step of any K over all points (n, 2), pass by pass,
+    ``mixture._e_step``'s operations (row after row, as its column
+    reductions). Writes each point's log-likelihood to ``log_likelihood``
+    (n,) and the M-step's moment sums to ``sums`` (K, 6). ``work``
+    (>= 2 K + 2, n) and ``bits`` (>= K n,) are scratch."""
+    n, k = points.shape[0], constants.shape[0]
+    shifted, exps = work[:k], work[k:2 * k]
+    top, total = work[2 * k], work[2 * k + 1]
+    for i in range(k):
+        _weighted_log_probs(points, maps, constants, i, shifted[i])
+    for t in range(n):
+        top[t] = shifted[0, t]
+    for i in range(1, k):
+        for t in range(n):
+            # np.maximum: NaN wins.
+            a, b = top[t], shifted[i, t]
+            top[t] = b if (b > a or b != b) and a == a else a
+    for i in range(k):
+        for t in range(n):
+            shifted[i, t] -= top[t]
+    flat_shifted, flat_exps = shifted.reshape(k * n), exps.reshape(k * n)
+    exp_into(flat_shifted, flat_exps, bits)
+    for t in range(n):
+        total[t] = exps[0, t]
+    for i in range(1, k):
+        for t in range(n):
+            total[t] += exps[i, t]
+    log_into(total, log_likelihood, bits)
+    for t in range(n):
+        log_likelihood[t] += top[t]
+    if fuzzy:
+        for i in range(k):
+            for t in range(n):
+                shifted[i, t] *= scale
+        exp_into(flat_shifted, flat_exps, bits)
+        for t in range(n):
+            total[t] = exps[0, t]
+        for i in range(1, k):
+            for t in range(n):
+                total[t] += exps[i, t]
+        log_into(total, top, bits)  # top is spent
+        for i in range(k):
+            for t in range(n):
+                shifted[i, t] = (shifted[i, t] - top[t]) * fuzziness
+        exp_into(flat_shifted, flat_exps, bits)
+    else:
+        for i in range(k):
+            for t in range(n):
+                exps[i, t] /= total[t]
+    _moment_sums(points, exps, sums)
+
+
 @numba.njit(cache=True, nogil=True)
 def fit_mixture(points: np.ndarray, weights: np.ndarray, means: np.ndarray,
                 covariances: np.ndarray, fuzzy: bool, fuzziness: float, tol: float,
@@ -448,18 +585,21 @@ def fit_mixture(points: np.ndarray, weights: np.ndarray, means: np.ndarray,
     Returns the weights, means, covariances, the iterations run, whether it
     converged, the mean log-likelihood of the last E-step and whether a
     covariance stopped being positive definite (then the rest is the state
-    at that point). The E-step's operations are numpy's, point by point;
-    the M-step's sums run in point order, where numpy's matrix product
-    (BLAS) sums in its own, so the fit agrees with numpy's to rounding.
+    at that point). The E-step's operations are numpy's, pass by pass
+    (:func:`exp_into` and :func:`log_into` for its SIMD ``exp`` and
+    ``log``); the M-step's sums run in point order, where numpy's matrix
+    product (BLAS) sums in its own, so the fit agrees with numpy's to
+    rounding.
     """
     n = points.shape[0]
     k = weights.shape[0]
     weights, means, covariances = weights.copy(), means.copy(), covariances.copy()
     maps = np.empty((k, 6))
     constants = np.empty(k)
-    point_weights = np.empty(k)
     log_likelihood = np.empty(n)
     sums = np.empty((k, 6))
+    work = np.empty((2 * k + 2 if k > 2 else 6, n))
+    bits = np.empty(k * n, np.int64)
     scale = 1.0 / (fuzziness - 1.0)
     lower_bound = -np.inf
     n_iter = 0
@@ -484,24 +624,11 @@ def fit_mixture(points: np.ndarray, weights: np.ndarray, means: np.ndarray,
             constants[i] = (np.log(weights[i] / (l11 * l22)) - _LOG_2PI if weights[i] > 0
                             else -np.inf)
         if k == 2:
-            _e_m_sums_two(points, maps, constants, fuzzy, scale, fuzziness, log_likelihood,
-                          sums)
+            _e_step_two(points, maps, constants, fuzzy, scale, fuzziness, log_likelihood,
+                        sums, work, bits)
         else:
-            sums[:] = 0.0
-            for t in range(n):
-                x, y = points[t, 0], points[t, 1]
-                log_likelihood[t] = _e_step(x, y, maps, constants, fuzzy, scale, fuzziness,
-                                            point_weights)
-                # The M-step's moments: weights times 1, x, y, x^2, xy, y^2.
-                xx, xy, yy = x * x, x * y, y * y
-                for i in range(k):
-                    w = point_weights[i]
-                    sums[i, 0] += w
-                    sums[i, 1] += w * x
-                    sums[i, 2] += w * y
-                    sums[i, 3] += w * xx
-                    sums[i, 4] += w * xy
-                    sums[i, 5] += w * yy
+            _e_step_any(points, maps, constants, fuzzy, scale, fuzziness, log_likelihood,
+                        sums, work, bits)
         lower_bound = pairwise_sum(log_likelihood, 0, n) / n
         # _m_step and _normalised.
         grand = 0.0

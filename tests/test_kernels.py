@@ -6,7 +6,8 @@ Bit for bit: the line walk (contacts, their pixels, hits), the finger
 counts, the median heights, numpy's pairwise sum. To rounding: S(R) (the
 plane mapping's dot product is summed in order, numpy's matrix-vector
 product may round it otherwise), EM (the M-step's sums; BLAS adds in its
-own order), with the same iterations, and the support plane (its scatter
+own order; the E-step's vector exp and log, within 1 ulp as numpy's
+SIMD ones), with the same iterations, and the support plane (its scatter
 matrix, likewise). Plans: same K, verdicts, iterations and finger
 overlaps, rectangles within 1e-6, S(R), widths and heights within 1e-12
 on every candidate.
@@ -483,6 +484,77 @@ def test_compiled_em_equals_numpy(method):
             np.testing.assert_allclose(a.covariances_, b.covariances_, rtol=1e-9, atol=1e-9)
             fits += 1
     assert fits == 9
+
+
+def _ulps(got: np.ndarray, expected: np.ndarray) -> np.ndarray:
+    """|got - expected| in units of the last place of ``expected``."""
+    return np.abs(got - expected) / np.spacing(np.abs(expected))
+
+
+def test_vector_exp_within_one_ulp_of_numpy():
+    rng = np.random.default_rng(3)
+    # The E-step's range (<= 0, down to underflow), positive values, and
+    # the edges: zeros, the subnormals, total underflow, -inf, NaN.
+    values = np.concatenate([-rng.exponential(5.0, 200_000), -rng.uniform(0, 760, 50_000),
+                             rng.uniform(0, 709, 10_000),
+                             [0.0, -0.0, -1e-300, -708.4, -708.5, -740.0, -745.1, -745.2,
+                              -746.0, -1e10, -np.inf, np.nan, 709.0]])
+    out = np.empty_like(values)
+    compiled.exp_into(values, out, np.empty(2 * values.size, np.int64))
+    expected = np.exp(values)
+    normal = np.isfinite(expected) & (expected >= np.finfo(float).tiny)
+    assert _ulps(out[normal], expected[normal]).max() <= 1.0
+    # Subnormal results: within one of their (coarser) last places.
+    small = np.isfinite(expected) & ~normal
+    assert np.abs(out[small] - expected[small]).max() <= np.spacing(0.0)
+    assert out[-4] == 0.0 and out[-3] == 0.0 and np.isnan(out[-2])
+    # In place, as the E-step calls it.
+    again = values.copy()
+    compiled.exp_into(again, again, np.empty(2 * values.size, np.int64))
+    np.testing.assert_array_equal(again, out)
+
+
+def test_vector_log_within_one_ulp_of_numpy():
+    rng = np.random.default_rng(4)
+    values = np.concatenate([1.0 + rng.random(200_000), 1.0 + rng.uniform(0, 12, 50_000),
+                             np.exp(rng.uniform(-700, 700, 50_000)),
+                             [1.0, 2.0, np.sqrt(2.0), np.nextafter(1.0, 2.0), 1e300, 1e-300,
+                              np.inf, np.nan]])
+    out = np.empty_like(values)
+    compiled.log_into(values, out, np.empty(values.size, np.int64))
+    expected = np.log(values)
+    finite = np.isfinite(expected) & (expected != 0.0)
+    assert _ulps(out[finite], expected[finite]).max() <= 1.0
+    assert out[-8] == 0.0 and out[-2] == np.inf and np.isnan(out[-1])
+
+
+def test_compiled_e_steps_agree_for_two_components():
+    # K = 2 has its own E-step (one exponential per point): it gives the
+    # general one's numbers to rounding.
+    points = next(_point_sets())
+    centre = points.mean(axis=0)
+    model = FuzzyGaussianMixture(2, random_state=np.random.default_rng([0, 2]))
+    weights, means, covariances = model._initial_parameters(points, centre)
+    maps, constants = np.empty((2, 6)), np.empty(2)
+    for i in range(2):
+        lower = np.linalg.cholesky(covariances[i])
+        inverse = np.linalg.inv(lower)
+        maps[i, [0, 1, 3, 4]] = inverse.ravel()
+        maps[i, [2, 5]] = -inverse @ means[i]
+        constants[i] = np.log(weights[i] / np.prod(np.diag(lower))) - np.log(2.0 * np.pi)
+    n = points.shape[0]
+    centred = np.ascontiguousarray(points - centre)
+    for fuzzy in (False, True):
+        results = []
+        for e_step in (compiled._e_step_two, compiled._e_step_any):
+            log_likelihood, sums = np.empty(n), np.empty((2, 6))
+            e_step(centred, maps, constants, fuzzy, 5.0, 1.2, log_likelihood, sums,
+                   np.empty((6, n)), np.empty(4 * n, np.int64))
+            results.append((log_likelihood, sums))
+        (ll_two, sums_two), (ll_any, sums_any) = results
+        np.testing.assert_allclose(ll_two, ll_any, rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(sums_two, sums_any, rtol=1e-12)
+        assert np.all(np.isfinite(ll_two)) and np.all(sums_two[:, 0] > 0)
 
 
 def test_compiled_em_matches_one_iteration_closely():
