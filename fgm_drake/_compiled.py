@@ -801,13 +801,14 @@ def median_heights(uv_by_height: np.ndarray, heights_sorted: np.ndarray, centers
     for r in range(n_rects):
         half_w, half_h = widths[r] / 2, rect_heights[r] / 2
         c, s_ = cos[r], sin[r]
+        u0, v0 = centers[r, 0], centers[r, 1]
         count = 0
         for m in range(n_points):
-            du = uv_by_height[m, 0] - centers[r, 0]
-            dv = uv_by_height[m, 1] - centers[r, 1]
-            if abs(du * c + dv * s_) <= half_w and abs(du * -s_ + dv * c) <= half_h:
-                inside[count] = m
-                count += 1
+            du = uv_by_height[m, 0] - u0
+            dv = uv_by_height[m, 1] - v0
+            # Branch-free: every point is written, and kept by counting it.
+            inside[count] = m
+            count += (abs(du * c + dv * s_) <= half_w) & (abs(du * -s_ + dv * c) <= half_h)
         if count == 0:
             lower, upper = (n_points - 1) // 2, n_points // 2
         else:
