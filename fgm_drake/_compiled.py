@@ -785,18 +785,18 @@ def pair_scores(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray, widths: n
 
 
 @numba.njit(cache=True, nogil=True)
-def median_heights(uv_by_height: np.ndarray, heights_sorted: np.ndarray, centers: np.ndarray,
-                   cos: np.ndarray, sin: np.ndarray, widths: np.ndarray,
-                   rect_heights: np.ndarray) -> np.ndarray:
+def median_heights(uv: np.ndarray, heights: np.ndarray, centers: np.ndarray, cos: np.ndarray,
+                   sin: np.ndarray, widths: np.ndarray, rect_heights: np.ndarray) -> np.ndarray:
     """The median height (R,) [m] of the object points inside each of R
     rectangles (``centers`` (R, 2), closing axes ``cos``, ``sin`` (R,),
     ``widths`` and ``rect_heights`` (R,) [px]), of all points where none is
-    inside: the loop of ``ObjectScene.heights``, whose points ``uv_by_height``
-    (M, 2) [px] come sorted by their heights ``heights_sorted`` (M,), so
-    each median is read off at its rank among the points inside."""
+    inside: the points' pixels ``uv`` (M, 2) [px] and their heights (M,)
+    [m], in any order. Each median is selected from the heights inside
+    (``np.median``'s numbers; ``ObjectScene._median_heights`` reads the
+    same off the heights sorted)."""
     n_rects = centers.shape[0]
-    n_points = uv_by_height.shape[0]
-    inside = np.empty(n_points, np.int64)
+    n_points = uv.shape[0]
+    inside = np.empty(n_points)
     medians = np.empty(n_rects)
     for r in range(n_rects):
         half_w, half_h = widths[r] / 2, rect_heights[r] / 2
@@ -804,17 +804,19 @@ def median_heights(uv_by_height: np.ndarray, heights_sorted: np.ndarray, centers
         u0, v0 = centers[r, 0], centers[r, 1]
         count = 0
         for m in range(n_points):
-            du = uv_by_height[m, 0] - u0
-            dv = uv_by_height[m, 1] - v0
-            # Branch-free: every point is written, and kept by counting it.
-            inside[count] = m
+            du = uv[m, 0] - u0
+            dv = uv[m, 1] - v0
+            # Branch-free: every height is written, and kept by counting it.
+            inside[count] = heights[m]
             count += (abs(du * c + dv * s_) <= half_w) & (abs(du * -s_ + dv * c) <= half_h)
-        if count == 0:
-            lower, upper = (n_points - 1) // 2, n_points // 2
-        else:
-            lower, upper = inside[(count - 1) // 2], inside[count // 2]
-        medians[r] = (heights_sorted[lower] + heights_sorted[upper]) / 2
+        medians[r] = np.median(inside[:count]) if count > 0 else np.median(heights)
     return medians
+
+
+@numba.njit(cache=True, nogil=True)
+def median(values: np.ndarray) -> float:
+    """``np.median`` of values (n,), n >= 1, by selection (no sort)."""
+    return np.median(values)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -1195,16 +1197,14 @@ def scene_points(mask_uv: np.ndarray, mask_depth: np.ndarray, object_index: np.n
 
 
 @numba.njit(cache=True, nogil=True)
-def scene_in_plane(object_points: np.ndarray, object_uv: np.ndarray, heights: np.ndarray,
-                   order: np.ndarray, normal: np.ndarray, hidden: bool, hidden_step_m: float
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                              np.ndarray, np.ndarray]:
+def scene_in_plane(object_points: np.ndarray, heights: np.ndarray, normal: np.ndarray,
+                   hidden: bool, hidden_step_m: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The rest of ``ObjectScene``'s set-up, given its support plane
     (``normal`` (3,)): the plane's axes (3, 2) (``scene._plane_basis``, the
     same numbers), the object points (n, 3) [m] in them (n, 2) [m], the
     visible surface's centroid there (2,) [m] (each point weighted by its
-    depth squared), the heights (n,) [m] and pixels (n, 2) [px] in height
-    ``order``, and the points the finger test counts (the object's, and
+    depth squared), and the points the finger test counts (the object's, and
     with ``hidden`` the samples of the space behind them,
     :func:`hidden_points`) in the plane (F, 2) [m] with their heights (F,)
     [m]. The coordinates agree with numpy's to rounding (sums in order,
@@ -1235,14 +1235,8 @@ def scene_in_plane(object_points: np.ndarray, object_uv: np.ndarray, heights: np
         weighted[1] += area[i] * in_plane[i, 1]
     total = pairwise_sum(area, 0, n)
     centroid = weighted / total
-    heights_sorted = np.empty(n)
-    uv_by_height = np.empty((n, 2))
-    for i in range(n):
-        heights_sorted[i] = heights[order[i]]
-        uv_by_height[i, 0] = object_uv[order[i], 0]
-        uv_by_height[i, 1] = object_uv[order[i], 1]
     if not hidden:
-        return basis, in_plane, centroid, heights_sorted, uv_by_height, in_plane, heights
+        return basis, in_plane, centroid, in_plane, heights
     hidden_in_plane, hidden_heights = hidden_points(object_points, heights, normal, basis,
                                                     hidden_step_m)
     m = hidden_in_plane.shape[0]
@@ -1252,14 +1246,13 @@ def scene_in_plane(object_points: np.ndarray, object_uv: np.ndarray, heights: np
     finger_points[n:] = hidden_in_plane
     finger_heights[:n] = heights
     finger_heights[n:] = hidden_heights
-    return (basis, in_plane, centroid, heights_sorted, uv_by_height, finger_points,
-            finger_heights)
+    return basis, in_plane, centroid, finger_points, finger_heights
 
 
 @numba.njit(cache=True, nogil=True)
 def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
-                       widths: np.ndarray, rect_heights: np.ndarray, uv_by_height: np.ndarray,
-                       heights_sorted: np.ndarray, normal: np.ndarray, offset_m: float,
+                       widths: np.ndarray, rect_heights: np.ndarray, object_uv: np.ndarray,
+                       object_heights: np.ndarray, normal: np.ndarray, offset_m: float,
                        basis: np.ndarray, fx: float, fy: float, cx: float, cy: float,
                        points: np.ndarray, point_heights: np.ndarray, x_starts: np.ndarray,
                        x_members: np.ndarray, x_low: float, x_scale: float, have_x: bool,
@@ -1288,7 +1281,7 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
     the y-buckets are set. The same numbers as numpy's stages, to rounding
     where theirs are."""
     n_rects = centers.shape[0]
-    median = median_heights(uv_by_height, heights_sorted, centers, cos, sin, widths,
+    median = median_heights(object_uv, object_heights, centers, cos, sin, widths,
                             rect_heights)
     top = np.maximum(median, 0.0)
     fingertips = np.maximum(top - grasp_depth_m, min_clearance_m)

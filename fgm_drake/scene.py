@@ -28,8 +28,8 @@ from fgm_drake.camera import CameraIntrinsics, back_project_pixels, valid_depth
 from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.geometry import (
     MIN_PLANE_POINTS,
+    accepted_support,
     fallback_support,
-    heights_above_fit,
     support_plane_and_heights,
 )
 from fgm_drake.grasp_plan import Candidate, Grasp
@@ -245,6 +245,8 @@ class ObjectScene:
             near_obstacle = cv2.dilate(
                 np.ascontiguousarray(obstacles[v0:v1, u0:u1]).view(np.uint8),
                 np.ones((2 * _RING_INNER_PX + 1,) * 2, np.uint8))
+        self._by_height: np.ndarray | None = None
+        self._sorted: tuple[np.ndarray, np.ndarray] | None = None
         set_up = self._set_up_compiled if compiled is not None else self._set_up_numpy
         object_points, n_with_depth, n_kept = set_up(
             mask_px, mask_c, depth, depth_c, origin, near_obstacle, config, rng)
@@ -312,8 +314,7 @@ class ObjectScene:
         self.plane, self.object_heights, by_height = support_plane_and_heights(
             _ring_points(mask_c, ring_valid, depth_c, origin, intrinsics, rng), object_points
         )
-        self._heights_sorted = self.object_heights[by_height]
-        self._uv_by_height = np.take(self.object_uv, by_height, axis=0)
+        self._by_height = by_height
         # Object points in the support plane (for the 3-D finger test).
         self.plane_basis = _plane_basis(self.plane.normal_C)
         self.object_in_plane = object_points @ self.plane_basis
@@ -361,14 +362,17 @@ class ObjectScene:
         self.object_uv, object_points, normal, offset, fitted, heights = compiled.scene_points(
             mask_uv, mask_depth, obj_index, ring_uv, ring_depth, ring_index, fx, fy, cx, cy,
             MIN_PLANE_POINTS)
-        plane, heights, by_height = (heights_above_fit(normal, offset, heights, object_points)
-                                     if fitted else fallback_support(object_points))
+        # The object's median height by selection: the compiled measures
+        # select each rectangle's median too, so nothing sorts the heights.
+        plane = (accepted_support(normal, offset, compiled.median(heights)) if fitted
+                 else None)
+        if plane is None:
+            plane, heights, _ = fallback_support(object_points)
         self.plane, self.object_heights = plane, heights
-        (self.plane_basis, self.object_in_plane, self.centroid_in_plane, self._heights_sorted,
-         self._uv_by_height, self._finger_points, self._finger_heights) = (
-            compiled.scene_in_plane(object_points, self.object_uv, heights, by_height,
-                                    plane.normal_C, config.finger_check == "hidden",
-                                    HIDDEN_STEP_M))
+        (self.plane_basis, self.object_in_plane, self.centroid_in_plane, self._finger_points,
+         self._finger_heights) = compiled.scene_in_plane(
+            object_points, heights, plane.normal_C, config.finger_check == "hidden",
+            HIDDEN_STEP_M)
         return object_points, n_with_depth, obj_index.size
 
     @staticmethod
@@ -430,12 +434,13 @@ class ObjectScene:
         the object when none lies inside): the silhouette seen by the camera
         is that surface, so pixels map into 3-D there. The fingertips go the
         grasp depth below it, never closer than the clearance to the support.
-        The object's points are sorted by height once per plan, so each
-        median is read off at its rank among the points inside.
+        The compiled path selects each median from the heights inside; the
+        numpy path sorts the points by height once per plan and reads each
+        median off at its rank among the points inside.
         """
         compiled = kernels.compiled()
         if compiled is not None:
-            median = compiled.median_heights(self._uv_by_height, self._heights_sorted,
+            median = compiled.median_heights(self.object_uv, self.object_heights,
                                              rects.centers_px, rects.cos, rects.sin,
                                              rects.widths_px, rects.heights_px)
         else:
@@ -443,6 +448,31 @@ class ObjectScene:
         top = np.maximum(median, 0.0)
         fingertips = np.maximum(top - self.gripper.grasp_depth_m, self.gripper.min_clearance_m)
         return top, fingertips
+
+    @property
+    def _height_order(self) -> np.ndarray:
+        """The order (M,) that sorts the object points by height
+        (``np.argsort``): the numpy set-up has it from the support plane's
+        median; for the compiled one, which sorts nothing, made on first use."""
+        if self._by_height is None:
+            self._by_height = np.argsort(self.object_heights)
+        return self._by_height
+
+    @property
+    def _heights_sorted(self) -> np.ndarray:
+        """The object points' heights (M,) [m] in height order."""
+        return self._by_height_sorted()[0]
+
+    @property
+    def _uv_by_height(self) -> np.ndarray:
+        """The object points' pixels (M, 2) [px] in height order."""
+        return self._by_height_sorted()[1]
+
+    def _by_height_sorted(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._sorted is None:
+            order = self._height_order
+            self._sorted = self.object_heights[order], np.take(self.object_uv, order, axis=0)
+        return self._sorted
 
     def _median_heights(self, rects: RectangleBatch) -> np.ndarray:
         """The median height (R,) [m] of the object points inside each
@@ -602,7 +632,7 @@ class ObjectScene:
         (*measured, x_starts, x_members, x_low, x_scale, has_y, y_starts, y_members, y_low,
          y_scale) = compiled.measure_rectangles(
             rects.centers_px, rects.cos, rects.sin, rects.widths_px, rects.heights_px,
-            self._uv_by_height, self._heights_sorted, plane.normal_C,
+            self.object_uv, self.object_heights, plane.normal_C,
             float(plane.offset_m), self.plane_basis, float(intrinsics.fx),
             float(intrinsics.fy), float(intrinsics.cx), float(intrinsics.cy),
             self._finger_points, self._finger_heights,

@@ -240,10 +240,14 @@ def test_median_heights_equal_numpy():
                            rng.uniform(-np.pi, np.pi), rng.uniform(2, 60), rng.uniform(1, 30))
             for _ in range(40)] + [GraspRectangle((u + 5000, v), 0.0, 10, 5)])  # none inside
         expected = scene._median_heights(rects)
-        got = compiled.median_heights(scene._uv_by_height, scene._heights_sorted,
-                                      rects.centers_px, rects.cos, rects.sin, rects.widths_px,
-                                      rects.heights_px)
-        assert np.array_equal(got, expected)
+        # The compiled medians are selected, from the points in any order.
+        shuffle = rng.permutation(scene.object_heights.shape[0])
+        for order in (slice(None), shuffle):
+            got = compiled.median_heights(np.ascontiguousarray(scene.object_uv[order]),
+                                          np.ascontiguousarray(scene.object_heights[order]),
+                                          rects.centers_px, rects.cos, rects.sin,
+                                          rects.widths_px, rects.heights_px)
+            assert np.array_equal(got, expected)
 
 
 def test_compiled_plane_fit_equals_numpy_to_rounding():
