@@ -1174,8 +1174,8 @@ def scene_points(mask_uv: np.ndarray, mask_depth: np.ndarray, object_index: np.n
     [px], their points (n, 3) [m]; the plane through the ring points
     ``ring_uv[ring_index]`` (``fit_plane``; normal (3,), offset [m],
     whether it was fitted); and, when it was, the object points' heights
-    above it (n,) [m] (``geometry.support_plane_and_heights``, which sorts
-    them with numpy, several times faster than numba's sort). The points
+    above it (n,) [m] (``geometry.support_plane_and_heights``'s; its sort
+    for their median is :func:`median`'s selection here). The points
     are numpy's to the last bit; the heights agree to rounding (summed in
     order, where numpy's matrix product goes to BLAS)."""
     n = object_index.shape[0]
