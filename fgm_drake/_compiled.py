@@ -814,12 +814,6 @@ def median_heights(uv: np.ndarray, heights: np.ndarray, centers: np.ndarray, cos
 
 
 @numba.njit(cache=True, nogil=True)
-def median(values: np.ndarray) -> float:
-    """``np.median`` of values (n,), n >= 1, by selection (no sort)."""
-    return np.median(values)
-
-
-@numba.njit(cache=True, nogil=True)
 def fit_plane(points: np.ndarray, min_points: int) -> tuple[np.ndarray, float, bool]:
     """``geometry.fit_plane`` in one loop: the least-squares plane through
     points (N, 3) [m] and once more through those within three robust
@@ -1175,7 +1169,7 @@ def scene_points(mask_uv: np.ndarray, mask_depth: np.ndarray, object_index: np.n
     ``ring_uv[ring_index]`` (``fit_plane``; normal (3,), offset [m],
     whether it was fitted); and, when it was, the object points' heights
     above it (n,) [m] (``geometry.support_plane_and_heights``'s; its sort
-    for their median is :func:`median`'s selection here). The points
+    for their median is ``geometry.median``'s selection here). The points
     are numpy's to the last bit; the heights agree to rounding (summed in
     order, where numpy's matrix product goes to BLAS)."""
     n = object_index.shape[0]

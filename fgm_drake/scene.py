@@ -30,6 +30,7 @@ from fgm_drake.geometry import (
     MIN_PLANE_POINTS,
     accepted_support,
     fallback_support,
+    median,
     support_plane_and_heights,
 )
 from fgm_drake.grasp_plan import Candidate, Grasp
@@ -364,8 +365,7 @@ class ObjectScene:
             MIN_PLANE_POINTS)
         # The object's median height by selection: the compiled measures
         # select each rectangle's median too, so nothing sorts the heights.
-        plane = (accepted_support(normal, offset, compiled.median(heights)) if fitted
-                 else None)
+        plane = accepted_support(normal, offset, median(heights)) if fitted else None
         if plane is None:
             plane, heights, _ = fallback_support(object_points)
         self.plane, self.object_heights = plane, heights
