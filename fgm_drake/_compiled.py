@@ -462,6 +462,18 @@ def _moment_sums_two(points: np.ndarray, first: np.ndarray, second: np.ndarray,
         sb0, sb1, sb2, sb3, sb4, sb5)
 
 
+@numba.njit(cache=True, nogil=True)
+def _column_sums(rows: np.ndarray, out: np.ndarray) -> None:
+    """``out`` (n,) = the sums of the columns of ``rows`` (K, n), row after
+    row (``mixture._column_reduce(np.add, ...)``'s order)."""
+    n = rows.shape[1]
+    for t in range(n):
+        out[t] = rows[0, t]
+    for i in range(1, rows.shape[0]):
+        for t in range(n):
+            out[t] += rows[i, t]
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _e_step_two(points: np.ndarray, maps: np.ndarray, constants: np.ndarray, fuzzy: bool,
                 scale: float, fuzziness: float, log_likelihood: np.ndarray, sums: np.ndarray,
@@ -540,11 +552,7 @@ def _e_step_any(points: np.ndarray, maps: np.ndarray, constants: np.ndarray, fuz
             shifted[i, t] -= top[t]
     flat_shifted, flat_exps = shifted.reshape(k * n), exps.reshape(k * n)
     exp_into(flat_shifted, flat_exps, bits)
-    for t in range(n):
-        total[t] = exps[0, t]
-    for i in range(1, k):
-        for t in range(n):
-            total[t] += exps[i, t]
+    _column_sums(exps, total)
     log_into(total, log_likelihood, bits)
     for t in range(n):
         log_likelihood[t] += top[t]
@@ -553,11 +561,7 @@ def _e_step_any(points: np.ndarray, maps: np.ndarray, constants: np.ndarray, fuz
             for t in range(n):
                 shifted[i, t] *= scale
         exp_into(flat_shifted, flat_exps, bits)
-        for t in range(n):
-            total[t] = exps[0, t]
-        for i in range(1, k):
-            for t in range(n):
-                total[t] += exps[i, t]
+        _column_sums(exps, total)
         log_into(total, top, bits)  # top is spent
         for i in range(k):
             for t in range(n):
