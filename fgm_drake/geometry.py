@@ -135,27 +135,17 @@ def support_plane_and_heights(
     fit = fit_plane(ring_points_C)
     if fit is not None:
         normal, offset = fit
-        return heights_above_fit(normal, offset, object_points_C @ normal + offset,
-                                 object_points_C)
+        object_heights = object_points_C @ normal + offset
+        order = np.argsort(object_heights)
+        # np.median, read off the sorted heights.
+        n = order.shape[0]
+        middle = object_heights[order[n // 2]]
+        median_height = float(middle if n % 2 else
+                              (object_heights[order[n // 2 - 1]] + middle) / 2.0)
+        plane = accepted_support(normal, offset, median_height)
+        if plane is not None:
+            return plane, object_heights, order
     return fallback_support(object_points_C)
-
-
-def heights_above_fit(normal_C: np.ndarray, offset_m: float, heights_m: np.ndarray,
-                      object_points_C: np.ndarray
-                      ) -> tuple[SupportPlane, np.ndarray, np.ndarray]:
-    """:func:`support_plane_and_heights` given the plane fitted to the ring
-    (``normal_C`` (3,), ``offset_m``) and the object points' (N, 3) [m]
-    heights (N,) [m] above it: the plane, when :func:`accepted_support`
-    takes it, with those heights and their order, else the fallback."""
-    order = np.argsort(heights_m)
-    # np.median, read off the sorted heights.
-    n = order.shape[0]
-    middle = heights_m[order[n // 2]]
-    median_height = float(middle if n % 2 else (heights_m[order[n // 2 - 1]] + middle) / 2.0)
-    plane = accepted_support(normal_C, offset_m, median_height)
-    if plane is None:
-        return fallback_support(object_points_C)
-    return plane, heights_m, order
 
 
 def accepted_support(normal_C: np.ndarray, offset_m: float,

@@ -440,23 +440,14 @@ class ObjectScene:
         """
         compiled = kernels.compiled()
         if compiled is not None:
-            median = compiled.median_heights(self.object_uv, self.object_heights,
-                                             rects.centers_px, rects.cos, rects.sin,
-                                             rects.widths_px, rects.heights_px)
+            medians = compiled.median_heights(self.object_uv, self.object_heights,
+                                              rects.centers_px, rects.cos, rects.sin,
+                                              rects.widths_px, rects.heights_px)
         else:
-            median = self._median_heights(rects)
-        top = np.maximum(median, 0.0)
+            medians = self._median_heights(rects)
+        top = np.maximum(medians, 0.0)
         fingertips = np.maximum(top - self.gripper.grasp_depth_m, self.gripper.min_clearance_m)
         return top, fingertips
-
-    @property
-    def _height_order(self) -> np.ndarray:
-        """The order (M,) that sorts the object points by height
-        (``np.argsort``): the numpy set-up has it from the support plane's
-        median; for the compiled one, which sorts nothing, made on first use."""
-        if self._by_height is None:
-            self._by_height = np.argsort(self.object_heights)
-        return self._by_height
 
     @property
     def _heights_sorted(self) -> np.ndarray:
@@ -469,8 +460,11 @@ class ObjectScene:
         return self._by_height_sorted()[1]
 
     def _by_height_sorted(self) -> tuple[np.ndarray, np.ndarray]:
+        """The heights and pixels in height order, made on first use: in the
+        order the numpy set-up sorted for the support plane's median, or
+        (the compiled set-up sorts nothing) ``np.argsort``'s."""
         if self._sorted is None:
-            order = self._height_order
+            order = np.argsort(self.object_heights) if self._by_height is None else self._by_height
             self._sorted = self.object_heights[order], np.take(self.object_uv, order, axis=0)
         return self._sorted
 
