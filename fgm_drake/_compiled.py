@@ -1248,6 +1248,70 @@ def scene_in_plane(object_points: np.ndarray, heights: np.ndarray, normal: np.nd
 
 
 @numba.njit(cache=True, nogil=True)
+def _count_strips(centers, cos, sin, widths, rect_heights, narrow, extras, px_per_m, top,
+                  fingertips, wanted, hits, areas, normal, offset_m, basis, fx, fy, cx, cy,
+                  points, point_heights, x_starts, x_members, x_low, x_scale, y_buckets,
+                  few_candidates, pixels_per_point, finger_thickness_m, finger_margin_m):
+    """The finger test of :func:`measure_rectangles` at the widths
+    ``wanted[i, j]`` (n_narrow, steps) not yet counted (``hits`` -1) of the
+    narrow rectangles ``narrow`` (their rows of ``extras`` [m] beyond their
+    own width, at ``px_per_m``): writes the object's pixels under both
+    strips and the strips' area [px] into ``hits`` and ``areas``. Buckets
+    the points by y when the strips' x-ranges hold more than
+    ``few_candidates`` (numpy's lazy y-order). Returns the x-buckets and the
+    y-buckets (starts, members, low, scale, set)."""
+    y_starts, y_members, y_low, y_scale, have_y = y_buckets
+    n_narrow, n_steps = wanted.shape
+    n_quads = 0
+    for i in range(n_narrow):
+        for j in range(n_steps):
+            if wanted[i, j] and hits[i, j] < 0:
+                n_quads += 1
+    if n_quads == 0:
+        return x_starts, x_members, x_low, x_scale, (y_starts, y_members, y_low, y_scale,
+                                                      have_y)
+    which = np.empty((n_quads, 2), np.int64)
+    q_centers = np.empty((n_quads, 2))
+    q_cos, q_sin = np.empty(n_quads), np.empty(n_quads)
+    q_widths, q_heights = np.empty(n_quads), np.empty(n_quads)
+    q_thickness, q_top = np.empty(n_quads), np.empty(n_quads)
+    floor = np.empty(2 * n_quads)
+    q = 0
+    for i in range(n_narrow):
+        r = narrow[i]
+        for j in range(n_steps):
+            if not wanted[i, j] or hits[i, j] >= 0:
+                continue
+            which[q, 0], which[q, 1] = i, j
+            q_centers[q, 0], q_centers[q, 1] = centers[r, 0], centers[r, 1]
+            q_cos[q], q_sin[q] = cos[r], sin[r]
+            q_widths[q] = extras[i, j] * px_per_m[i] + widths[r]
+            q_heights[q] = rect_heights[r]
+            q_thickness[q] = finger_thickness_m * px_per_m[i]
+            q_top[q] = top[r]
+            floor[2 * q] = floor[2 * q + 1] = fingertips[r] - finger_margin_m
+            q += 1
+    corners = finger_strip_corners(q_centers, q_cos, q_sin, q_widths, q_heights, q_thickness,
+                                   q_top, normal, offset_m, basis, fx, fy, cx, cy)
+    no_starts, no_members = np.zeros(1, np.int64), np.zeros(0, np.int64)
+    counts, wants_y = count_above_in_quads(points, point_heights, corners, floor, x_starts,
+                                           x_members, x_low, x_scale, no_starts, no_members,
+                                           0.0, 0.0, False, few_candidates)
+    if wants_y:
+        if not have_y:
+            y_starts, y_members, y_low, y_scale = bucket_by(np.ascontiguousarray(points[:, 1]))
+            have_y = True
+        counts = count_above_in_quads(points, point_heights, corners, floor, x_starts,
+                                      x_members, x_low, x_scale, y_starts, y_members, y_low,
+                                      y_scale, True, 0)[0]
+    for q in range(n_quads):
+        i, j = which[q, 0], which[q, 1]
+        areas[i, j] = np.int64(np.rint(2.0 * max(q_thickness[q], 1.0) * q_heights[q]))
+        hits[i, j] = np.int64(np.rint((counts[2 * q] + counts[2 * q + 1]) * pixels_per_point))
+    return x_starts, x_members, x_low, x_scale, (y_starts, y_members, y_low, y_scale, have_y)
+
+
+@numba.njit(cache=True, nogil=True)
 def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
                        widths: np.ndarray, rect_heights: np.ndarray, object_uv: np.ndarray,
                        object_heights: np.ndarray, normal: np.ndarray, offset_m: float,
@@ -1267,8 +1331,10 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
     (R,) [m] (``closing_widths``), and for the rectangles no wider than
     the gripper the objects' pixels under the finger strips and the
     strips' area (R,) [px] and the opening (R,) [m] the candidate would
-    command (``ObjectScene.fingers_and_openings``: every rectangle at
-    ``opening_steps`` widths, its own last, in one count); 0, 0 and NaN
+    command (``ObjectScene.fingers_and_openings``'s numbers: the widest of
+    ``opening_steps`` widths whose strips clear, counted in two batches,
+    :func:`_count_strips`: each rectangle's own width and the widest
+    first, the widths between only where the widest lands); 0, 0 and NaN
     for the others. The finger test counts ``points`` (M, 2) [m] in the
     plane with ``point_heights`` (M,) [m], bucketed by :func:`bucket_by`
     along x (given when ``have_x``, else bucketed here) and along y (given
@@ -1294,54 +1360,46 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
                 x_low, x_scale, have_y, y_starts, y_members, y_low, y_scale)
     if not have_x:
         x_starts, x_members, x_low, x_scale = bucket_by(np.ascontiguousarray(points[:, 0]))
-    # Every narrow rectangle at opening_steps widths (np.linspace(limit, 0)
-    # beyond its own, the last 0), as one batch of Q rectangles.
-    n_quads = n_narrow * opening_steps
+    # Each narrow rectangle at opening_steps widths (np.linspace(limit, 0)
+    # beyond its own, the last 0). The opening is the widest that clears, so
+    # the widest and its own come first; the ones between only for the
+    # rectangles whose widest lands.
     extras = np.empty((n_narrow, opening_steps))
-    q_centers = np.empty((n_quads, 2))
-    q_cos, q_sin = np.empty(n_quads), np.empty(n_quads)
-    q_widths, q_heights = np.empty(n_quads), np.empty(n_quads)
-    q_thickness, q_top = np.empty(n_quads), np.empty(n_quads)
-    floor = np.empty(2 * n_quads)
+    px_per_m = np.empty(n_narrow)
     for i in range(n_narrow):
         r = narrow[i]
-        px_per_m = widths[r] / width_m[r] if width_m[r] > 0 else 0.0
+        px_per_m[i] = widths[r] / width_m[r] if width_m[r] > 0 else 0.0
         limit = min(opening_margin_m, max_opening_m - width_m[r])
         step = (0.0 - limit) / (opening_steps - 1)
         for j in range(opening_steps):
             extras[i, j] = 0.0 if j == opening_steps - 1 else np.float64(j) * step + limit
-            q = i * opening_steps + j
-            q_centers[q, 0], q_centers[q, 1] = centers[r, 0], centers[r, 1]
-            q_cos[q], q_sin[q] = cos[r], sin[r]
-            q_widths[q] = extras[i, j] * px_per_m + widths[r]
-            q_heights[q] = rect_heights[r]
-            q_thickness[q] = finger_thickness_m * px_per_m
-            q_top[q] = top[r]
-            floor[2 * q] = floor[2 * q + 1] = fingertips[r] - finger_margin_m
-    corners = finger_strip_corners(q_centers, q_cos, q_sin, q_widths, q_heights, q_thickness,
-                                   q_top, normal, offset_m, basis, fx, fy, cx, cy)
-    no_starts, no_members = np.zeros(1, np.int64), np.zeros(0, np.int64)
-    counts, wants_y = count_above_in_quads(points, point_heights, corners, floor, x_starts,
-                                           x_members, x_low, x_scale, no_starts, no_members,
-                                           0.0, 0.0, False, few_candidates)
-    if wants_y:
-        if not have_y:
-            y_starts, y_members, y_low, y_scale = bucket_by(np.ascontiguousarray(points[:, 1]))
-            have_y = True
-        counts = count_above_in_quads(points, point_heights, corners, floor, x_starts,
-                                      x_members, x_low, x_scale, y_starts, y_members, y_low,
-                                      y_scale, True, 0)[0]
+    hits = np.full((n_narrow, opening_steps), -1, np.int64)
+    areas = np.zeros((n_narrow, opening_steps), np.int64)
+    wanted = np.zeros((n_narrow, opening_steps), np.bool_)
+    for i in range(n_narrow):
+        wanted[i, 0] = wanted[i, opening_steps - 1] = True
+    for phase in range(2):
+        if phase == 1:
+            for i in range(n_narrow):
+                if hits[i, 0] > max_overlap * areas[i, 0]:
+                    for j in range(1, opening_steps - 1):
+                        wanted[i, j] = True
+        y_buckets = (y_starts, y_members, y_low, y_scale, have_y)
+        (x_starts, x_members, x_low, x_scale, y_buckets) = _count_strips(
+            centers, cos, sin, widths, rect_heights, narrow, extras, px_per_m, top,
+            fingertips, wanted, hits, areas, normal, offset_m, basis, fx, fy, cx, cy, points,
+            point_heights, x_starts, x_members, x_low, x_scale, y_buckets, few_candidates,
+            pixels_per_point, finger_thickness_m, finger_margin_m)
+        y_starts, y_members, y_low, y_scale, have_y = y_buckets
     for i in range(n_narrow):
         r = narrow[i]
         widest = -1
         for j in range(opening_steps):
-            q = i * opening_steps + j
-            area = np.int64(np.rint(2.0 * max(q_thickness[q], 1.0) * q_heights[q]))
-            hits = np.int64(np.rint((counts[2 * q] + counts[2 * q + 1]) * pixels_per_point))
-            if widest < 0 and hits <= max_overlap * area:
+            if hits[i, j] >= 0 and hits[i, j] <= max_overlap * areas[i, j]:
                 widest = j
-            if j == opening_steps - 1:
-                overlap[r], strip_area[r] = hits, area
+                break
+        last = opening_steps - 1
+        overlap[r], strip_area[r] = hits[i, last], areas[i, last]
         openings[r] = width_m[r] + (extras[i, widest] if widest >= 0 else 0.0)
     return (top, fingertips, width_m, overlap, strip_area, openings, x_starts, x_members,
             x_low, x_scale, have_y, y_starts, y_members, y_low, y_scale)

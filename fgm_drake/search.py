@@ -24,6 +24,7 @@ pick the best feasible one with :func:`_best`, time the stages with
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -210,44 +211,55 @@ def _judge(
     batch = RectangleBatch.of(rects)
     top, fingertips, width_m, overlap, strip_area, openings = scene.measure(batch, config)
     max_opening = scene.gripper.max_opening_m
-    narrow = np.flatnonzero(width_m <= max_opening)
+    # The verdicts in Python numbers: R is a handful, and numpy's per-element
+    # calls cost more than the comparisons.
+    widths = width_m.tolist()
+    narrow = [i for i, width in enumerate(widths) if width <= max_opening]
     given = rects
-    if config.finger_check == "hidden" and narrow.size:
-        widened = _widen_to_clear(rects, width_m, narrow, overlap, strip_area, top, fingertips,
-                                  scene, config)
+    if config.finger_check == "hidden" and narrow:
+        widened = _widen_to_clear(rects, width_m, np.array(narrow), overlap, strip_area, top,
+                                  fingertips, scene, config)
         if any(a is not b for a, b in zip(widened, rects, strict=True)):
             rects, batch = widened, RectangleBatch.of(widened)
-    clear = narrow[overlap[narrow] <= config.max_finger_overlap * strip_area[narrow]]
-    quality = np.full(len(rects), np.nan)
-    if clear.size:
-        quality[clear] = batch_quality(
-            batch if clear.size == len(rects) else batch.take(clear), scene.window,
-            scene.plane, top[clear], scene.intrinsics, config.n_pairs,
+            widths = width_m.tolist()
+    overlaps, areas = overlap.tolist(), strip_area.tolist()
+    limit = config.max_finger_overlap
+    clear = [i for i in narrow if overlaps[i] <= limit * areas[i]]
+    qualities: list[float | None] = [None] * len(rects)
+    if clear:
+        every = len(clear) == len(rects)
+        clear_quality = batch_quality(
+            batch if every else batch.take(np.array(clear)), scene.window, scene.plane,
+            top if every else top[clear], scene.intrinsics, config.n_pairs,
             [rngs[i] for i in clear], config.contact_model)
+        for i, q in zip(clear, clear_quality.tolist(), strict=True):
+            qualities[i] = q
+    tops, tips, opening_list = top.tolist(), fingertips.tolist(), openings.tolist()
     candidates = []
     for i, rect in enumerate(rects):
-        q: float | None = None
-        if width_m[i] > max_opening:
+        q = qualities[i]
+        if widths[i] > max_opening:
             rejected = (
-                f"too wide: {width_m[i] * 1000:.1f} mm > gripper opening "
+                f"too wide: {widths[i] * 1000:.1f} mm > gripper opening "
                 f"{max_opening * 1000:.1f} mm"
             )
-        elif overlap[i] > config.max_finger_overlap * strip_area[i]:
+        elif overlaps[i] > limit * areas[i]:
             rejected = (
-                f"finger lands on the object ({overlap[i]} of {strip_area[i]} px under the "
+                f"finger lands on the object ({overlaps[i]} of {areas[i]} px under the "
                 "finger strips)"
             )
         else:
-            q = float(quality[i])
+            # Not measured (a width that is no number): S(R) NaN, as rejected.
+            q = math.nan if q is None else q
             rejected = (
                 None
                 if q > config.quality_threshold
                 else f"quality S(R) = {q:.3f} <= {config.quality_threshold:.2f}"
             )
-        candidate = Candidate(k, components[i], rect, float(width_m[i]), q,
-                              int(overlap[i]), float(top[i]), float(fingertips[i]), rejected)
-        if rejected is None and rect is given[i] and not np.isnan(openings[i]):
-            scene.remember_free_opening(candidate, config, float(openings[i]))
+        candidate = Candidate(k, components[i], rect, widths[i], q, overlaps[i], tops[i],
+                              tips[i], rejected)
+        if rejected is None and rect is given[i] and not math.isnan(opening_list[i]):
+            scene.remember_free_opening(candidate, config, opening_list[i])
         candidates.append(candidate)
     return candidates
 
