@@ -62,10 +62,11 @@ def median(values: np.ndarray) -> float:
     """``np.median`` of a 1-D array (the same number), without its overhead."""
     n = values.shape[0]
     middle = n // 2
+    parted = np.partition(values, middle)
     if n % 2:
-        return float(np.partition(values, middle)[middle])
-    low, high = np.partition(values, (middle - 1, middle))[middle - 1:middle + 1]
-    return float((low + high) / 2.0)
+        return float(parted[middle])
+    # The lower middle is the largest below: one selection, not numpy's two.
+    return (float(parted[:middle].max()) + float(parted[middle])) / 2.0
 
 
 def fit_plane(points_C: np.ndarray) -> tuple[np.ndarray, float] | None:

@@ -250,6 +250,19 @@ def test_median_heights_equal_numpy():
             assert np.array_equal(got, expected)
 
 
+def test_geometry_median_is_numpys():
+    from fgm_drake.geometry import median
+
+    rng = np.random.default_rng(11)
+    for n in [*range(1, 40), 800, 1552, 3268, 3269]:
+        for draw in range(6):
+            # Ties (small integers) and distinct values, odd and even counts.
+            values = (rng.integers(0, 4, n).astype(float) if draw % 2
+                      else rng.normal(0.02, 0.01, n))
+            assert median(values) == np.median(values), n
+            assert isinstance(median(values), float)
+
+
 def test_compiled_plane_fit_equals_numpy_to_rounding():
     from fgm_drake.geometry import fit_plane
 
