@@ -660,6 +660,22 @@ _MIN_GRADIENT_F32 = np.float32(1e-3)
 
 
 @numba.njit(cache=True, nogil=True)
+def fit_mixture_from_kmeans(points: np.ndarray, centred: np.ndarray, first: int,
+                            uniforms: np.ndarray, fuzzy: bool, fuzziness: float, tol: float,
+                            max_iter: int, reg_covar: float, eps: float
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, bool, float,
+                                       bool]:
+    """:func:`fit_mixture` from :func:`kmeans_plus_plus_start`'s parameters
+    (the points (n, 2) [px] and the same ``centred`` about their mean, the
+    draws ``first`` and ``uniforms`` (K - 1,)), in one call: the planner's
+    fit of every K from 2 up."""
+    weights, means, covariances = kmeans_plus_plus_start(points, centred, first, uniforms,
+                                                         reg_covar, eps)
+    return fit_mixture(centred, weights, means, covariances, fuzzy, fuzziness, tol, max_iter,
+                       reg_covar, eps)
+
+
+@numba.njit(cache=True, nogil=True)
 def _normal_at(index: int, smooth: np.ndarray, height: int, width: int
                ) -> tuple[np.float32, np.float32, bool]:
     """``MaskWindow.normals_at`` of one padded-mask index: the outward unit

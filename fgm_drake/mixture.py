@@ -463,24 +463,28 @@ class FuzzyGaussianMixture:
                       ) -> None:
         """:meth:`_fit` on the numba path: the k-means++ start
         (``_compiled.kmeans_plus_plus_start``, from the same draws) and the
-        iterations (``_compiled.fit_mixture``), each one compiled loop, on
-        the points ``X`` (n, 2) and the same centred about ``centre``."""
+        iterations (``_compiled.fit_mixture``) in one compiled call
+        (``fit_mixture_from_kmeans``), or the iterations alone from a given
+        start, on the points ``X`` (n, 2) and the same centred about
+        ``centre``."""
+        fuzzy, fuzziness, tol = self.method == "fuzzy", float(self.fuzziness), float(self.tol)
+        max_iter, reg_covar = int(self.max_iter), float(self.reg_covar)
         if self.means_init is not None:
-            initial = self._initial_parameters(X, centre)
+            weights, means, covariances = (np.ascontiguousarray(x, dtype=float)
+                                           for x in self._initial_parameters(X, centre))
+            fitted = compiled.fit_mixture(Xc, weights, means, covariances, fuzzy, fuzziness,
+                                          tol, max_iter, reg_covar, _EPS)
         else:
             # _kmeans_plus_plus_labels' draws, in its order: the first
             # centre's index, then one uniform per further centre.
             rng = np.random.default_rng(self.random_state)
             first = int(rng.integers(X.shape[0]))
             uniforms = np.array([rng.uniform() for _ in range(self.n_components - 1)])
-            initial = compiled.kmeans_plus_plus_start(
-                np.ascontiguousarray(X), np.ascontiguousarray(Xc), first, uniforms,
-                float(self.reg_covar), _EPS)
-        weights, means, covariances = (np.ascontiguousarray(x, dtype=float) for x in initial)
-        (weights, means, covariances, n_iter, converged, lower_bound,
-         not_positive_definite) = compiled.fit_mixture(
-            Xc, weights, means, covariances, self.method == "fuzzy", float(self.fuzziness),
-            float(self.tol), int(self.max_iter), float(self.reg_covar), _EPS)
+            fitted = compiled.fit_mixture_from_kmeans(
+                np.ascontiguousarray(X), np.ascontiguousarray(Xc), first, uniforms, fuzzy,
+                fuzziness, tol, max_iter, reg_covar, _EPS)
+        weights, means, covariances, n_iter, converged, lower_bound, not_positive_definite = (
+            fitted)
         if not_positive_definite:
             raise ValueError(_NOT_POSITIVE_DEFINITE)
         self.converged_ = bool(converged)
