@@ -206,11 +206,26 @@ def _seeded_draws(seed: tuple[int, ...], n_pairs: int) -> np.ndarray:
 
 def _batch_draws(n_pairs: int, rngs: Sequence[np.random.Generator | tuple[int, ...]]
                  ) -> np.ndarray:
-    """The standard uniforms (R, 4, N) of R rectangles' N pairs, rectangle
-    ``r``'s from ``rngs[r]``: a generator, or the seed of a fresh one (whose
-    draws are kept, :func:`_seeded_draws`)."""
-    return np.stack([_seeded_draws(rng, n_pairs) if isinstance(rng, tuple)
-                     else rng.random(4 * n_pairs).reshape(4, n_pairs) for rng in rngs])
+    """The standard uniforms (R, 4, N), read-only, of R rectangles' N pairs,
+    rectangle ``r``'s from ``rngs[r]``: a generator, or the seed of a fresh
+    one (whose draws are kept, :func:`_seeded_draws`, and so are the
+    stacks of seeds alone)."""
+    if all(isinstance(rng, tuple) for rng in rngs):
+        return _stacked_seeded_draws(tuple(rngs), n_pairs)
+    draws = np.stack([_seeded_draws(rng, n_pairs) if isinstance(rng, tuple)
+                      else rng.random(4 * n_pairs).reshape(4, n_pairs) for rng in rngs])
+    # Read-only as the kept ones: one signature of the compiled pair scores.
+    draws.flags.writeable = False
+    return draws
+
+
+@functools.lru_cache(maxsize=256)
+def _stacked_seeded_draws(seeds: tuple[tuple[int, ...], ...], n_pairs: int) -> np.ndarray:
+    """:func:`_seeded_draws` of each seed, stacked (R, 4, N), read-only and
+    kept: a plan's rectangles of one K have the same seeds every plan."""
+    draws = np.stack([_seeded_draws(seed, n_pairs) for seed in seeds])
+    draws.flags.writeable = False
+    return draws
 
 
 def _batch_pair_coordinates(rects: RectangleBatch, n_pairs: int,

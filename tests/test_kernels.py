@@ -144,6 +144,20 @@ def test_pairs_from_draws_equal_numpys_pairs():
         assert np.array_equal(a, b)
 
 
+def test_batch_draws_are_fresh_generators_draws():
+    from fgm_drake.quality import _batch_draws
+
+    seeds = [(0, 2, 0), (0, 2, 1), (0, 2, 1, 3)]
+    expected = np.stack([np.random.default_rng(list(seed)).random(400).reshape(4, 100)
+                         for seed in seeds])
+    for _ in range(2):  # the second time from the kept stack
+        draws = _batch_draws(100, seeds)
+        assert np.array_equal(draws, expected) and not draws.flags.writeable
+    # Generators draw on; a seed beside them still starts afresh.
+    mixed = _batch_draws(100, [np.random.default_rng([0, 2, 0]), (0, 2, 1)])
+    assert np.array_equal(mixed, expected[:2]) and not mixed.flags.writeable
+
+
 def test_closing_widths_equal_numpy_to_rounding():
     for view in list(sim_views())[:4]:
         scene = ObjectScene.from_mask(view.mask, view.depth, view.intrinsics, view.gripper,
