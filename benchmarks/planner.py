@@ -268,10 +268,12 @@ def stage_table(medians: dict, labels: tuple[str, str] = ("before", "after")) ->
 
 # The scenarios' planner (the schema's defaults) beside the paper's.
 SCENARIO_PLANNER = {"finger_check": "hidden", "selection": "hold", "round_turns": 12}
-# Main before issue 10's fourth round: the numba path with the E-step's
-# exponentials and logarithms as scalar libm calls.
-NUMBA_BASE = "14d2064e45ae30623420f713ee1367c92a69ffd3"
-NUMBA_BASE_IS = "the numba path with the E-step's exp and log as scalar libm calls"
+# Main before issue 10's fifth round: the numba path with the judging's
+# verdicts in numpy scalars and every opening width counted at once.
+NUMBA_BASE = "66810a4a103354fabcccd82e05673dcac650d0bb"
+NUMBA_BASE_IS = ("the numba path with the verdicts in numpy scalars, every opening width "
+                 "counted at once, numpy's two selections for an even median and the "
+                 "k-means++ start and EM as two calls")
 
 
 def numpy_vs_numba(views, repeats: int) -> tuple[str, dict[str, dict]]:
