@@ -1189,7 +1189,7 @@ def scene_points(mask_uv: np.ndarray, mask_depth: np.ndarray, object_index: np.n
     ``ring_uv[ring_index]`` (``fit_plane``; normal (3,), offset [m],
     whether it was fitted); and, when it was, the object points' heights
     above it (n,) [m] (``geometry.support_plane_and_heights``'s; its sort
-    for their median is ``geometry.median``'s selection here). The points
+    for their median is :func:`median`'s selection in :func:`scene_set_up`). The points
     are numpy's to the last bit; the heights agree to rounding (summed in
     order, where numpy's matrix product goes to BLAS)."""
     n = object_index.shape[0]
@@ -1328,6 +1328,106 @@ def _count_strips(centers, cos, sin, widths, rect_heights, narrow, extras, px_pe
 
 
 @numba.njit(cache=True, nogil=True)
+def _select(values: np.ndarray, k: int) -> float:
+    """The k-th smallest of ``values`` (n,), which it reorders (Hoare's
+    selection; ``values[:k]`` then holds the smaller ones)."""
+    low, high = 0, values.shape[0] - 1
+    while high > low:
+        a, b, c = values[low], values[(low + high) >> 1], values[high]
+        pivot = max(min(a, b), min(max(a, b), c))  # the median of three
+        i, j = low, high
+        while i <= j:
+            while values[i] < pivot:
+                i += 1
+            while values[j] > pivot:
+                j -= 1
+            if i <= j:
+                values[i], values[j] = values[j], values[i]
+                i += 1
+                j -= 1
+        if k <= j:
+            high = j
+        elif k >= i:
+            low = i
+        else:
+            break
+    return values[k]
+
+
+@numba.njit(cache=True, nogil=True)
+def median(values: np.ndarray) -> float:
+    """``np.median`` of values (n,) without NaN, n >= 1 (the same number):
+    the upper middle by selection, and for an even count the largest
+    below it."""
+    n = values.shape[0]
+    work = values.copy()
+    middle = n // 2
+    high = _select(work, middle)
+    if n % 2:
+        return high
+    low = work[0]
+    for i in range(1, middle):
+        low = max(low, work[i])
+    return (low + high) / 2.0
+
+
+@numba.njit(cache=True, nogil=True)
+def scene_set_up(mask: np.ndarray, depth: np.ndarray, exclude: np.ndarray, origin_u: int,
+                 origin_v: int, ring_inner: int, ring_outer: int, next_uint32, state: int,
+                 max_points: int, max_object_points: int, max_ring_points: int, fx: float,
+                 fy: float, cx: float, cy: float, min_plane_points: int, hidden: bool,
+                 hidden_step_m: float) -> tuple:
+    """``ObjectScene``'s compiled set-up in one call: :func:`scene_pixels`
+    over the crop; the subsamples ``scene._subsample`` draws, in its order,
+    from the generator whose ``ctypes.next_uint32`` and ``state_address``
+    are given (:func:`choice_without_replacement`: the shape points, at most
+    ``max_points``; the object points with depth, at most
+    ``max_object_points``; the ring, at most ``max_ring_points``);
+    :func:`scene_points`; the object's median height above the fitted
+    plane (:func:`median`); and, when a plane was fitted,
+    :func:`scene_in_plane` in it (the caller redoes that with its stand-in
+    plane when it rejects this one).
+
+    Returns how many mask pixels have valid depth (0: nothing else is set
+    and nothing was drawn), the shape points (P, 2) [px], the object's
+    pixels (n, 2) [px] and points (n, 3) [m], the plane (normal (3,),
+    offset [m], fitted), the median height [m] and the heights (n,) [m],
+    and :func:`scene_in_plane`'s five outputs (empty when not fitted)."""
+    mask_uv, mask_depth, with_depth, ring_uv, ring_depth = scene_pixels(
+        mask, depth, exclude, origin_u, origin_v, ring_inner, ring_outer)
+    n_mask, n_with_depth, n_ring = mask_uv.shape[0], with_depth.shape[0], ring_uv.shape[0]
+    basis, centroid = np.zeros((3, 2)), np.zeros(2)
+    in_plane, finger_points, finger_heights = np.empty((0, 2)), np.empty((0, 2)), np.empty(0)
+    if n_with_depth == 0:
+        return (0, mask_uv, np.empty((0, 2)), np.empty((0, 3)), np.zeros(3), 0.0, False, 0.0,
+                np.empty(0), basis, in_plane, centroid, finger_points, finger_heights)
+    points_px = mask_uv
+    if n_mask > max_points:
+        pick = choice_without_replacement(next_uint32, state, n_mask, max_points)
+        points_px = np.empty((max_points, 2))
+        for i in range(max_points):
+            points_px[i, 0], points_px[i, 1] = mask_uv[pick[i], 0], mask_uv[pick[i], 1]
+    object_index = with_depth
+    if n_with_depth > max_object_points:
+        object_index = with_depth[choice_without_replacement(next_uint32, state, n_with_depth,
+                                                             max_object_points)]
+    if n_ring > max_ring_points:
+        ring_index = choice_without_replacement(next_uint32, state, n_ring, max_ring_points)
+    else:
+        ring_index = np.arange(n_ring)
+    object_uv, object_points, normal, offset, fitted, heights = scene_points(
+        mask_uv, mask_depth, object_index, ring_uv, ring_depth, ring_index, fx, fy, cx, cy,
+        min_plane_points)
+    median_height = 0.0
+    if fitted:
+        median_height = median(heights)
+        basis, in_plane, centroid, finger_points, finger_heights = scene_in_plane(
+            object_points, heights, normal, hidden, hidden_step_m)
+    return (n_with_depth, points_px, object_uv, object_points, normal, offset, fitted,
+            median_height, heights, basis, in_plane, centroid, finger_points, finger_heights)
+
+
+@numba.njit(cache=True, nogil=True)
 def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
                        widths: np.ndarray, rect_heights: np.ndarray, object_uv: np.ndarray,
                        object_heights: np.ndarray, normal: np.ndarray, offset_m: float,
@@ -1361,9 +1461,9 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
     the y-buckets are set. The same numbers as numpy's stages, to rounding
     where theirs are."""
     n_rects = centers.shape[0]
-    median = median_heights(object_uv, object_heights, centers, cos, sin, widths,
-                            rect_heights)
-    top = np.maximum(median, 0.0)
+    medians = median_heights(object_uv, object_heights, centers, cos, sin, widths,
+                             rect_heights)
+    top = np.maximum(medians, 0.0)
     fingertips = np.maximum(top - grasp_depth_m, min_clearance_m)
     width_m = closing_widths(centers, cos, sin, widths, top, normal, offset_m, fx, fy, cx, cy)
     overlap = np.zeros(n_rects, np.int64)

@@ -30,7 +30,6 @@ from fgm_drake.geometry import (
     MIN_PLANE_POINTS,
     accepted_support,
     fallback_support,
-    median,
     support_plane_and_heights,
 )
 from fgm_drake.grasp_plan import Candidate, Grasp
@@ -338,42 +337,35 @@ class ObjectScene:
                          depth_c: np.ndarray, origin: tuple[int, int],
                          near_obstacle: np.ndarray | None, config: PlannerConfig,
                          rng: np.random.Generator) -> tuple[np.ndarray, int, int]:
-        """:meth:`_set_up_numpy` in three compiled calls (the pass over the
-        crop, the points and the plane, the plane's coordinates), with the
-        same subsamples drawn from ``rng`` in the same order; the mask's
-        pixels are read off the crop (``mask_px`` is not needed)."""
+        """:meth:`_set_up_numpy` in one compiled call
+        (``_compiled.scene_set_up``: the pass over the crop, the subsamples,
+        the points, the plane and its coordinates), with the same subsamples
+        drawn from ``rng`` in the same order, and a second for the plane's
+        coordinates when the fitted plane is rejected; the mask's pixels are
+        read off the crop (``mask_px`` is not needed)."""
         compiled = kernels.compiled()
         intrinsics = self.intrinsics
-        fx, fy = float(intrinsics.fx), float(intrinsics.fy)
-        cx, cy = float(intrinsics.cx), float(intrinsics.cy)
-        mask_uv, mask_depth, with_depth, ring_uv, ring_depth = compiled.scene_pixels(
+        hidden = config.finger_check == "hidden"
+        bits = rng.bit_generator.ctypes
+        (n_with_depth, self.points_px, self.object_uv, object_points, normal, offset, fitted,
+         median_height, heights, *in_plane) = compiled.scene_set_up(
             mask_c, np.ascontiguousarray(depth_c, dtype=np.float64),
             _NOWHERE if near_obstacle is None else near_obstacle, origin[0], origin[1],
-            _RING_INNER_PX, _RING_OUTER_PX)
-        n_with_depth = with_depth.shape[0]
+            _RING_INNER_PX, _RING_OUTER_PX, bits.next_uint32, bits.state_address,
+            int(config.max_points), _MAX_OBJECT_POINTS, _MAX_RING_POINTS,
+            float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
+            float(intrinsics.cy), MIN_PLANE_POINTS, hidden, HIDDEN_STEP_M)
         if n_with_depth == 0:
             self._no_depth(depth)
-        pick = _subsample(mask_uv.shape[0], config.max_points, rng)
-        self.points_px = mask_uv if isinstance(pick, slice) else np.take(mask_uv, pick, axis=0)
-        pick = _subsample(n_with_depth, _MAX_OBJECT_POINTS, rng)
-        obj_index = with_depth if isinstance(pick, slice) else with_depth[pick]
-        n_ring = ring_uv.shape[0]
-        ring_index = (_choice(rng, n_ring, _MAX_RING_POINTS) if n_ring > _MAX_RING_POINTS
-                      else np.arange(n_ring))
-        self.object_uv, object_points, normal, offset, fitted, heights = compiled.scene_points(
-            mask_uv, mask_depth, obj_index, ring_uv, ring_depth, ring_index, fx, fy, cx, cy,
-            MIN_PLANE_POINTS)
-        # The object's median height by selection: the compiled measures
-        # select each rectangle's median too, so nothing sorts the heights.
-        plane = accepted_support(normal, offset, median(heights)) if fitted else None
+        plane = accepted_support(normal, offset, median_height) if fitted else None
         if plane is None:
             plane, heights, _ = fallback_support(object_points)
+            in_plane = compiled.scene_in_plane(object_points, heights, plane.normal_C, hidden,
+                                               HIDDEN_STEP_M)
         self.plane, self.object_heights = plane, heights
         (self.plane_basis, self.object_in_plane, self.centroid_in_plane, self._finger_points,
-         self._finger_heights) = compiled.scene_in_plane(
-            object_points, heights, plane.normal_C, config.finger_check == "hidden",
-            HIDDEN_STEP_M)
-        return object_points, n_with_depth, obj_index.size
+         self._finger_heights) = in_plane
+        return object_points, n_with_depth, self.object_uv.shape[0]
 
     @staticmethod
     def _no_depth(depth: np.ndarray) -> None:

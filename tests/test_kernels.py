@@ -275,6 +275,10 @@ def test_geometry_median_is_numpys():
                       else rng.normal(0.02, 0.01, n))
             assert median(values) == np.median(values), n
             assert isinstance(median(values), float)
+            # The compiled set-up's selection, on a copy.
+            before = values.copy()
+            assert compiled.median(values) == np.median(values), n
+            assert np.array_equal(values, before)
 
 
 def test_compiled_plane_fit_equals_numpy_to_rounding():
@@ -434,19 +438,26 @@ def test_scenes_equal_on_both_paths():
     assert fallbacks >= 1
 
 
-def test_scenes_with_obstacles_equal_on_both_paths():
+def _view_with_neighbours(slab_height_m: float = 0.012, slab_y_m: float = 0.045):
+    """A block 3 cm tall with two slabs beside it, one ``slab_y_m`` across
+    from it (the block's view and the slabs' pixels)."""
     from fgm_drake.synthetic import Footprint, Placement, box, render_objects
 
     block = Footprint("block", (box(0.0, 0.0, 0.08, 0.03),), 0.03, (200, 60, 60))
-    slab = Footprint("slab", (box(0.0, 0.0, 0.08, 0.04),), 0.012, (60, 60, 200))
-    scene = render_objects([Placement(block), Placement(slab, y_m=0.045),
+    slab = Footprint("slab", (box(0.0, 0.0, 0.08, 0.04),), slab_height_m, (60, 60, 200))
+    scene = render_objects([Placement(block), Placement(slab, y_m=slab_y_m),
                             Placement(slab, x_m=0.10)], distance_m=0.9, tilt_rad=0.2)
     labels = scene.true_labels
     view = dataclasses.replace(all_views()[0], name="obstacles", mask=labels == 1,
                                depth=scene.depth, intrinsics=scene.intrinsics)
+    return view, labels > 1
+
+
+def test_scenes_with_obstacles_equal_on_both_paths():
+    view, obstacles = _view_with_neighbours()
     for finger_check in ("points", "hidden"):
         expected, got = _scene_pair(view, view.config.replace(finger_check=finger_check),
-                                    labels > 1)
+                                    obstacles)
         _assert_same_scene(expected, got)
 
 
@@ -478,6 +489,32 @@ def test_measure_equals_numpy(finger_check):
         assert overlap.any()
     # Some finger test needed the points' y-buckets (numpy's lazy y order).
     assert wanted_y >= 1
+
+
+@pytest.mark.parametrize("finger_check", ["points", "hidden"])
+def test_openings_beside_a_neighbour_equal_numpy(finger_check):
+    # The widest opening lands on a slab as tall as the block, 2 cm beside
+    # it, a narrower one clears: the compiled test counts those widths in
+    # its second batch.
+    view, obstacles = _view_with_neighbours(slab_height_m=0.03, slab_y_m=0.055)
+    config = view.config.replace(finger_check=finger_check)
+    expected_scene, got_scene = _scene_pair(view, config, obstacles)
+    u, v = expected_scene.object_uv.mean(axis=0)
+    rects = RectangleBatch.of([GraspRectangle((u + du, v + dv), angle, width, 12.0)
+                               for du in (-20.0, 0.0, 20.0) for dv in (-2.0, 2.0)
+                               for angle in np.radians(np.arange(-90.0, 90.0, 15.0))
+                               for width in np.arange(16.0, 40.0, 3.0)])
+    with kernels.kernels("numpy"):
+        expected = expected_scene.measure(rects, config)
+    with kernels.kernels("numba"):
+        got = got_scene.measure(rects, config)
+    np.testing.assert_allclose(got[5], expected[5], rtol=0, atol=1e-13)
+    assert np.array_equal(got[3], expected[3]) and np.array_equal(got[4], expected[4])
+    width_m, openings = expected[2], expected[5]
+    widest = np.minimum(view.gripper.opening_margin_m, view.gripper.max_opening_m - width_m)
+    extra = openings - width_m
+    between = (width_m <= view.gripper.max_opening_m) & (extra > 1e-9) & (extra < widest - 1e-9)
+    assert np.count_nonzero(between) > 0
 
 
 def test_pairwise_sum_equals_numpy():
