@@ -1329,28 +1329,39 @@ def _count_strips(centers, cos, sin, widths, rect_heights, narrow, extras, px_pe
 
 @numba.njit(cache=True, nogil=True)
 def _select(values: np.ndarray, k: int) -> float:
-    """The k-th smallest of ``values`` (n,), which it reorders (Hoare's
-    selection; ``values[:k]`` then holds the smaller ones)."""
+    """The k-th smallest of ``values`` (n,), which it reorders so that
+    ``values[:k]`` holds the smaller ones (Numerical Recipes' ``select``:
+    partitions about the median of three, with sentinels)."""
     low, high = 0, values.shape[0] - 1
-    while high > low:
-        a, b, c = values[low], values[(low + high) >> 1], values[high]
-        pivot = max(min(a, b), min(max(a, b), c))  # the median of three
-        i, j = low, high
-        while i <= j:
+    while high > low + 1:
+        middle = (low + high) >> 1
+        values[middle], values[low + 1] = values[low + 1], values[middle]
+        if values[low] > values[high]:
+            values[low], values[high] = values[high], values[low]
+        if values[low + 1] > values[high]:
+            values[low + 1], values[high] = values[high], values[low + 1]
+        if values[low] > values[low + 1]:
+            values[low], values[low + 1] = values[low + 1], values[low]
+        i, j = low + 1, high
+        pivot = values[low + 1]
+        while True:
+            i += 1
             while values[i] < pivot:
                 i += 1
+            j -= 1
             while values[j] > pivot:
                 j -= 1
-            if i <= j:
-                values[i], values[j] = values[j], values[i]
-                i += 1
-                j -= 1
-        if k <= j:
-            high = j
-        elif k >= i:
+            if j < i:
+                break
+            values[i], values[j] = values[j], values[i]
+        values[low + 1] = values[j]
+        values[j] = pivot
+        if j >= k:
+            high = j - 1
+        if j <= k:
             low = i
-        else:
-            break
+    if high == low + 1 and values[high] < values[low]:
+        values[low], values[high] = values[high], values[low]
     return values[k]
 
 
