@@ -102,38 +102,11 @@ def walk_contacts(start: np.ndarray, delta: np.ndarray, n_steps: np.ndarray, n_p
 
 
 @numba.njit(cache=True, nogil=True)
-def bucket_by(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """The indices of ``values`` (M,) grouped into about M / 8 buckets of
-    equal width, by counting (no comparison sort): returns the buckets'
-    first positions (B + 1,) in the members (M,), the lowest value and
-    the buckets per unit. :func:`_bucket` is monotone, so the values in
-    [low, high] all lie in buckets ``_bucket(low) .. _bucket(high)``, and
-    those strictly between hold only such values."""
-    n = values.shape[0]
-    n_buckets = max(n // 8, 1)
-    low, high = np.inf, -np.inf
-    for value in values:
-        low, high = min(low, value), max(high, value)
-    scale = n_buckets / (high - low) if high > low else 0.0
-    starts = np.zeros(n_buckets + 1, np.int64)
-    which = np.empty(n, np.int64)
-    for m in range(n):
-        which[m] = _bucket(values[m], low, scale, n_buckets)
-        starts[which[m] + 1] += 1
-    for b in range(n_buckets):
-        starts[b + 1] += starts[b]
-    filled = starts[:-1].copy()
-    members = np.empty(n, np.int64)
-    for m in range(n):
-        members[filled[which[m]]] = m
-        filled[which[m]] += 1
-    return starts, members, low, scale
-
-
-@numba.njit(cache=True, nogil=True)
 def _bucket(value: float, low: float, scale: float, n_buckets: int) -> int:
-    """The bucket of :func:`bucket_by` that holds ``value`` (clamped to the
-    first and last), non-decreasing in the value."""
+    """The bucket of ``value`` among ``n_buckets`` of width 1 / ``scale``
+    from ``low`` (clamped to the first and last), non-decreasing in the
+    value: the values in [a, b] all lie in buckets ``_bucket(a) ..
+    _bucket(b)``."""
     position = (value - low) * scale
     if not position >= 0.0:  # below, or NaN
         return 0
@@ -143,102 +116,96 @@ def _bucket(value: float, low: float, scale: float, n_buckets: int) -> int:
 
 
 @numba.njit(cache=True, nogil=True)
-def _range_count(points: np.ndarray, axis: int, low: float, high: float, starts: np.ndarray,
-                 members: np.ndarray, first: int, last: int) -> int:
-    """How many of the points have coordinate ``axis`` in [low, high], from
-    their buckets ``first .. last`` (those of low and high): all of the
-    buckets strictly between, and those of the two ends that are in it."""
-    count = starts[last] - starts[first + 1] if last > first + 1 else 0
-    for b in (first, last):
-        for position in range(starts[b], starts[b + 1]):
-            value = points[members[position], axis]
-            if value >= low and value <= high:
-                count += 1
-        if last == first:
-            break  # one bucket: counted once
-    return count
+def grid_points(points: np.ndarray, heights: np.ndarray) -> tuple:
+    """The finger test's points (M, 2) [any unit] with their heights (M,)
+    in a grid of about M / 4 cells over their bounding box, by counting
+    (no comparison sort). Returns the cells' first positions (C + 1,) in
+    the points reordered cell by cell, row after row of cells (so a row's
+    cells from x-cell a to b are one run), those points (M, 2) and heights
+    (M,), and the grid: lowest x, x-cells per unit, x-cells, the same
+    along y."""
+    n = points.shape[0]
+    low_x, high_x, low_y, high_y = np.inf, -np.inf, np.inf, -np.inf
+    for m in range(n):
+        low_x, high_x = min(low_x, points[m, 0]), max(high_x, points[m, 0])
+        low_y, high_y = min(low_y, points[m, 1]), max(high_y, points[m, 1])
+    span_x, span_y = high_x - low_x, high_y - low_y
+    n_cells = max(n // 4, 1)
+    # Square cells: columns in proportion to the box's width.
+    if span_x > 0 and span_y > 0:
+        n_x = min(max(np.int64(np.sqrt(n_cells * span_x / span_y) + 0.5), 1), n_cells)
+    else:
+        n_x = n_cells if span_x > 0 else 1
+    n_y = max(n_cells // n_x, 1)
+    scale_x = n_x / span_x if span_x > 0 else 0.0
+    scale_y = n_y / span_y if span_y > 0 else 0.0
+    starts = np.zeros(n_x * n_y + 1, np.int64)
+    cell = np.empty(n, np.int64)
+    for m in range(n):
+        cell[m] = (_bucket(points[m, 1], low_y, scale_y, n_y) * n_x
+                   + _bucket(points[m, 0], low_x, scale_x, n_x))
+        starts[cell[m] + 1] += 1
+    for c in range(n_x * n_y):
+        starts[c + 1] += starts[c]
+    filled = starts[:-1].copy()
+    grid_xy = np.empty((n, 2))
+    grid_heights = np.empty(n)
+    for m in range(n):
+        position = filled[cell[m]]
+        filled[cell[m]] += 1
+        grid_xy[position, 0], grid_xy[position, 1] = points[m, 0], points[m, 1]
+        grid_heights[position] = heights[m]
+    return starts, grid_xy, grid_heights, low_x, scale_x, n_x, low_y, scale_y, n_y
 
 
 @numba.njit(cache=True, nogil=True)
-def count_above_in_quads(points: np.ndarray, heights: np.ndarray, corners: np.ndarray,
-                         floor: np.ndarray, x_starts: np.ndarray, x_members: np.ndarray,
-                         x_low: float, x_scale: float, y_starts: np.ndarray,
-                         y_members: np.ndarray, y_low: float, y_scale: float, have_y: bool,
-                         want_y_above: int) -> tuple[np.ndarray, bool]:
+def count_above_in_quads(grid_xy: np.ndarray, grid_heights: np.ndarray, corners: np.ndarray,
+                         floor: np.ndarray, starts: np.ndarray, low_x: float, scale_x: float,
+                         n_x: int, low_y: float, scale_y: float, n_y: int) -> np.ndarray:
     """``quality.count_points_in_quads`` with the eligibility
-    ``heights[m] > floor[q]``: how many of the points (M, 2) [any unit, any
-    order] lie in each convex quadrilateral (corners (Q, 4, 2) in order,
-    either way round) above ``floor[q]`` -> counts (Q,).
-
-    As numpy's: each quadrilateral takes the points of its x-range or,
-    where its y-range holds fewer, those of its y-range; of them those in
-    the y-range, above the floor and inside by the edge test. numpy finds
-    the ranges in the points sorted by x and by y; here the buckets of
-    :func:`bucket_by` along x (``x_starts``, ``x_members``, ``x_low``,
-    ``x_scale``) and y give the same points (the ranges' ends checked
-    exactly), in another order, which a count does not see.
-
-    Without ``have_y``, when the x-ranges hold more than ``want_y_above``
-    points in all, returns (empty, True): the caller buckets the points by
-    y and asks again (numpy's lazy ``by_y``). Otherwise (counts, False).
-    """
+    ``heights[m] > floor[q]``: how many of the points lie in each convex
+    quadrilateral (corners (Q, 4, 2) in order, either way round) above
+    ``floor[q]`` -> counts (Q,). The points come in :func:`grid_points`'
+    grid (``grid_xy``, ``grid_heights``, ``starts`` and the grid's
+    numbers); each quadrilateral scans the cells of its bounding box and
+    counts, as numpy does, the points in that box above the floor and
+    inside by the edge test (the same counts, in another order)."""
     n_quads = corners.shape[0]
-    low = np.empty((n_quads, 2))
-    high = np.empty((n_quads, 2))
-    bucket_range = np.empty((n_quads, 2), np.int64)
-    counts = np.empty(n_quads, np.int64)
-    n_x, n_y = x_starts.shape[0] - 1, y_starts.shape[0] - 1
-    total = 0
-    for q in range(n_quads):
-        for axis in range(2):
-            low[q, axis] = high[q, axis] = corners[q, 0, axis]
-            for c in range(1, 4):
-                low[q, axis] = min(low[q, axis], corners[q, c, axis])
-                high[q, axis] = max(high[q, axis], corners[q, c, axis])
-        bucket_range[q, 0] = _bucket(low[q, 0], x_low, x_scale, n_x)
-        bucket_range[q, 1] = _bucket(high[q, 0], x_low, x_scale, n_x)
-        counts[q] = _range_count(points, 0, low[q, 0], high[q, 0], x_starts, x_members,
-                                 bucket_range[q, 0], bucket_range[q, 1])
-        total += counts[q]
-    if not have_y and total > want_y_above:
-        return np.empty(0, np.int64), True
-    use_y = np.zeros(n_quads, np.bool_)
-    if have_y:
-        for q in range(n_quads):
-            first = _bucket(low[q, 1], y_low, y_scale, n_y)
-            last = _bucket(high[q, 1], y_low, y_scale, n_y)
-            if _range_count(points, 1, low[q, 1], high[q, 1], y_starts, y_members, first,
-                            last) < counts[q]:
-                use_y[q] = True
-                bucket_range[q, 0], bucket_range[q, 1] = first, last
     out = np.zeros(n_quads, np.int64)
     edge_x = np.empty(4)
     edge_y = np.empty(4)
     for q in range(n_quads):
+        low_qx = high_qx = corners[q, 0, 0]
+        low_qy = high_qy = corners[q, 0, 1]
+        for c in range(1, 4):
+            low_qx, high_qx = min(low_qx, corners[q, c, 0]), max(high_qx, corners[q, c, 0])
+            low_qy, high_qy = min(low_qy, corners[q, c, 1]), max(high_qy, corners[q, c, 1])
         for c in range(4):
             following = (c + 1) % 4
             edge_x[c] = corners[q, following, 0] - corners[q, c, 0]
             edge_y[c] = corners[q, following, 1] - corners[q, c, 1]
-        starts, members = (y_starts, y_members) if use_y[q] else (x_starts, x_members)
-        low_x, high_x, low_y, high_y = low[q, 0], high[q, 0], low[q, 1], high[q, 1]
+        first_x = _bucket(low_qx, low_x, scale_x, n_x)
+        last_x = _bucket(high_qx, low_x, scale_x, n_x)
+        first_y = _bucket(low_qy, low_y, scale_y, n_y)
+        last_y = _bucket(high_qy, low_y, scale_y, n_y)
         inside = 0
-        for position in range(starts[bucket_range[q, 0]], starts[bucket_range[q, 1] + 1]):
-            m = members[position]
-            x, y = points[m, 0], points[m, 1]
-            if not use_y[q] and not (x >= low_x and x <= high_x):
-                continue  # outside the x-range numpy scans
-            if not (y >= low_y and y <= high_y and heights[m] > floor[q]):
-                continue
-            positive = True
-            negative = True
-            for c in range(4):
-                cross = edge_x[c] * (y - corners[q, c, 1]) - edge_y[c] * (x - corners[q, c, 0])
-                positive &= cross >= 0
-                negative &= cross <= 0
-            if positive or negative:
-                inside += 1
+        for row in range(first_y, last_y + 1):
+            for position in range(starts[row * n_x + first_x], starts[row * n_x + last_x + 1]):
+                x, y = grid_xy[position, 0], grid_xy[position, 1]
+                if not (x >= low_qx and x <= high_qx and y >= low_qy and y <= high_qy
+                        and grid_heights[position] > floor[q]):
+                    continue
+                positive = True
+                negative = True
+                for c in range(4):
+                    cross = (edge_x[c] * (y - corners[q, c, 1])
+                             - edge_y[c] * (x - corners[q, c, 0]))
+                    positive &= cross >= 0
+                    negative &= cross <= 0
+                if positive or negative:
+                    inside += 1
         out[q] = inside
-    return out, False
+    return out
 
 _LOG_2PI = np.log(2.0 * np.pi)
 # numpy's pairwise summation: blocks of this many values are summed with 8
@@ -1266,17 +1233,13 @@ def scene_in_plane(object_points: np.ndarray, heights: np.ndarray, normal: np.nd
 @numba.njit(cache=True, nogil=True)
 def _count_strips(centers, cos, sin, widths, rect_heights, narrow, extras, px_per_m, top,
                   fingertips, wanted, hits, areas, normal, offset_m, basis, fx, fy, cx, cy,
-                  points, point_heights, x_starts, x_members, x_low, x_scale, y_buckets,
-                  few_candidates, pixels_per_point, finger_thickness_m, finger_margin_m):
+                  grid, pixels_per_point, finger_thickness_m, finger_margin_m):
     """The finger test of :func:`measure_rectangles` at the widths
     ``wanted[i, j]`` (n_narrow, steps) not yet counted (``hits`` -1) of the
     narrow rectangles ``narrow`` (their rows of ``extras`` [m] beyond their
     own width, at ``px_per_m``): writes the object's pixels under both
-    strips and the strips' area [px] into ``hits`` and ``areas``. Buckets
-    the points by y when the strips' x-ranges hold more than
-    ``few_candidates`` (numpy's lazy y-order). Returns the x-buckets and the
-    y-buckets (starts, members, low, scale, set)."""
-    y_starts, y_members, y_low, y_scale, have_y = y_buckets
+    strips and the strips' area [px] into ``hits`` and ``areas``, counting
+    the points of :func:`grid_points`' ``grid``."""
     n_narrow, n_steps = wanted.shape
     n_quads = 0
     for i in range(n_narrow):
@@ -1284,8 +1247,7 @@ def _count_strips(centers, cos, sin, widths, rect_heights, narrow, extras, px_pe
             if wanted[i, j] and hits[i, j] < 0:
                 n_quads += 1
     if n_quads == 0:
-        return x_starts, x_members, x_low, x_scale, (y_starts, y_members, y_low, y_scale,
-                                                      have_y)
+        return
     which = np.empty((n_quads, 2), np.int64)
     q_centers = np.empty((n_quads, 2))
     q_cos, q_sin = np.empty(n_quads), np.empty(n_quads)
@@ -1309,22 +1271,13 @@ def _count_strips(centers, cos, sin, widths, rect_heights, narrow, extras, px_pe
             q += 1
     corners = finger_strip_corners(q_centers, q_cos, q_sin, q_widths, q_heights, q_thickness,
                                    q_top, normal, offset_m, basis, fx, fy, cx, cy)
-    no_starts, no_members = np.zeros(1, np.int64), np.zeros(0, np.int64)
-    counts, wants_y = count_above_in_quads(points, point_heights, corners, floor, x_starts,
-                                           x_members, x_low, x_scale, no_starts, no_members,
-                                           0.0, 0.0, False, few_candidates)
-    if wants_y:
-        if not have_y:
-            y_starts, y_members, y_low, y_scale = bucket_by(np.ascontiguousarray(points[:, 1]))
-            have_y = True
-        counts = count_above_in_quads(points, point_heights, corners, floor, x_starts,
-                                      x_members, x_low, x_scale, y_starts, y_members, y_low,
-                                      y_scale, True, 0)[0]
+    starts, grid_xy, grid_heights, low_x, scale_x, n_x, low_y, scale_y, n_y = grid
+    counts = count_above_in_quads(grid_xy, grid_heights, corners, floor, starts, low_x,
+                                  scale_x, n_x, low_y, scale_y, n_y)
     for q in range(n_quads):
         i, j = which[q, 0], which[q, 1]
         areas[i, j] = np.int64(np.rint(2.0 * max(q_thickness[q], 1.0) * q_heights[q]))
         hits[i, j] = np.int64(np.rint((counts[2 * q] + counts[2 * q + 1]) * pixels_per_point))
-    return x_starts, x_members, x_low, x_scale, (y_starts, y_members, y_low, y_scale, have_y)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -1443,12 +1396,12 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
                        widths: np.ndarray, rect_heights: np.ndarray, object_uv: np.ndarray,
                        object_heights: np.ndarray, normal: np.ndarray, offset_m: float,
                        basis: np.ndarray, fx: float, fy: float, cx: float, cy: float,
-                       points: np.ndarray, point_heights: np.ndarray, x_starts: np.ndarray,
-                       x_members: np.ndarray, x_low: float, x_scale: float, have_x: bool,
-                       y_starts: np.ndarray, y_members: np.ndarray, y_low: float,
-                       y_scale: float, have_y: bool, few_candidates: int,
-                       pixels_per_point: float, grasp_depth_m: float, min_clearance_m: float,
-                       max_opening_m: float, opening_margin_m: float, finger_thickness_m: float,
+                       points: np.ndarray, point_heights: np.ndarray,
+                       grid_starts: np.ndarray, grid_xy: np.ndarray, grid_heights: np.ndarray,
+                       low_x: float, scale_x: float, n_x: int, low_y: float, scale_y: float,
+                       n_y: int, have_grid: bool, pixels_per_point: float,
+                       grasp_depth_m: float, min_clearance_m: float, max_opening_m: float,
+                       opening_margin_m: float, finger_thickness_m: float,
                        finger_margin_m: float, max_overlap: float, opening_steps: int
                        ) -> tuple:
     """``ObjectScene.measure`` of R rectangles (``centers`` (R, 2),
@@ -1463,14 +1416,11 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
     :func:`_count_strips`: each rectangle's own width and the widest
     first, the widths between only where the widest lands); 0, 0 and NaN
     for the others. The finger test counts ``points`` (M, 2) [m] in the
-    plane with ``point_heights`` (M,) [m], bucketed by :func:`bucket_by`
-    along x (given when ``have_x``, else bucketed here) and along y (given
-    when ``have_y``; bucketed here when first needed: when the strips'
-    x-ranges hold more than ``few_candidates`` points, where numpy asks
-    for its lazy y-order). Returns the six measures and both axes' buckets
-    (starts, members, low, scale), for the caller to keep, with whether
-    the y-buckets are set. The same numbers as numpy's stages, to rounding
-    where theirs are."""
+    plane with ``point_heights`` (M,) [m] in their :func:`grid_points`
+    grid (given when ``have_grid``, else made here when first needed).
+    Returns the six measures and the grid (its nine parts), for the caller
+    to keep. The same numbers as numpy's stages, to rounding where theirs
+    are."""
     n_rects = centers.shape[0]
     medians = median_heights(object_uv, object_heights, centers, cos, sin, widths,
                              rect_heights)
@@ -1482,11 +1432,11 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
     openings = np.full(n_rects, np.nan)
     narrow = np.flatnonzero(width_m <= max_opening_m)
     n_narrow = narrow.shape[0]
+    grid = (grid_starts, grid_xy, grid_heights, low_x, scale_x, n_x, low_y, scale_y, n_y)
     if n_narrow == 0:
-        return (top, fingertips, width_m, overlap, strip_area, openings, x_starts, x_members,
-                x_low, x_scale, have_y, y_starts, y_members, y_low, y_scale)
-    if not have_x:
-        x_starts, x_members, x_low, x_scale = bucket_by(np.ascontiguousarray(points[:, 0]))
+        return top, fingertips, width_m, overlap, strip_area, openings, grid
+    if not have_grid:
+        grid = grid_points(points, point_heights)
     # Each narrow rectangle at opening_steps widths (np.linspace(limit, 0)
     # beyond its own, the last 0). The opening is the widest that clears, so
     # the widest and its own come first; the ones between only for the
@@ -1511,13 +1461,9 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
                 if hits[i, 0] > max_overlap * areas[i, 0]:
                     for j in range(1, opening_steps - 1):
                         wanted[i, j] = True
-        y_buckets = (y_starts, y_members, y_low, y_scale, have_y)
-        (x_starts, x_members, x_low, x_scale, y_buckets) = _count_strips(
-            centers, cos, sin, widths, rect_heights, narrow, extras, px_per_m, top,
-            fingertips, wanted, hits, areas, normal, offset_m, basis, fx, fy, cx, cy, points,
-            point_heights, x_starts, x_members, x_low, x_scale, y_buckets, few_candidates,
-            pixels_per_point, finger_thickness_m, finger_margin_m)
-        y_starts, y_members, y_low, y_scale, have_y = y_buckets
+        _count_strips(centers, cos, sin, widths, rect_heights, narrow, extras, px_per_m, top,
+                      fingertips, wanted, hits, areas, normal, offset_m, basis, fx, fy, cx, cy,
+                      grid, pixels_per_point, finger_thickness_m, finger_margin_m)
     for i in range(n_narrow):
         r = narrow[i]
         widest = -1
@@ -1528,8 +1474,7 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
         last = opening_steps - 1
         overlap[r], strip_area[r] = hits[i, last], areas[i, last]
         openings[r] = width_m[r] + (extras[i, widest] if widest >= 0 else 0.0)
-    return (top, fingertips, width_m, overlap, strip_area, openings, x_starts, x_members,
-            x_low, x_scale, have_y, y_starts, y_members, y_low, y_scale)
+    return top, fingertips, width_m, overlap, strip_area, openings, grid
 
 
 @numba.njit(cache=True, nogil=True)

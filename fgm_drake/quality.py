@@ -532,38 +532,29 @@ def count_points_above_in_quads(points: np.ndarray, corners: np.ndarray,
                                 xs: np.ndarray | None = None,
                                 by_y: tuple[np.ndarray, np.ndarray]
                                 | Callable[[], tuple[np.ndarray, np.ndarray]] | None = None,
-                                buckets: Callable[[int], tuple] | None = None) -> np.ndarray:
+                                grid: tuple | None = None) -> np.ndarray:
     """:func:`count_points_in_quads` counting point ``m`` for quadrilateral
     ``q`` only where ``heights[m] > floor[q]`` (heights (M,), floor (Q,),
     the same unit) -> (Q,).
 
     On the numba path one compiled loop (``_compiled.count_above_in_quads``)
-    which finds the x- and y-ranges in the points' buckets along each axis
-    (``buckets(axis)``, for a caller that keeps them, or
-    ``_compiled.bucket_by`` of the points), so the points need no order
-    there; ``by_y`` given or callable (lazy) still says whether y-ranges
-    are looked at, as for numpy (whose points must come sorted by x)."""
+    over the cells of each quadrilateral's box in the points' grid
+    (``grid``, ``_compiled.grid_points``' of these points and heights, for
+    a caller that keeps it, or made here), so the points need no order and
+    ``xs`` and ``by_y`` (numpy's sorted axes) are not used."""
     compiled = kernels.compiled()
     if compiled is None:
         def above(quad: np.ndarray, point: np.ndarray) -> np.ndarray:
             return heights[point] > floor[quad]
 
         return count_points_in_quads(points, corners, above, xs, by_y)
-    points = np.ascontiguousarray(points)
-    if buckets is None:
-        def buckets(axis: int) -> tuple:
-            return compiled.bucket_by(np.ascontiguousarray(points[:, axis]))
-
-    args = (points, heights, np.ascontiguousarray(corners),
-            np.ascontiguousarray(floor, dtype=float), *buckets(0))
-    if by_y is None or callable(by_y):
-        # Without the y-ranges at first; a lazy by_y asks for them past FEW_CANDIDATES.
-        no_buckets = np.zeros(1, np.int64), np.zeros(0, np.int64), 0.0, 0.0
-        want_y_above = FEW_CANDIDATES if callable(by_y) else np.iinfo(np.int64).max
-        counts, wants_y = compiled.count_above_in_quads(*args, *no_buckets, False, want_y_above)
-        if not wants_y:
-            return counts
-    return compiled.count_above_in_quads(*args, *buckets(1), True, 0)[0]
+    if grid is None:
+        grid = compiled.grid_points(np.ascontiguousarray(points, dtype=float),
+                                    np.ascontiguousarray(heights, dtype=float))
+    starts, grid_xy, grid_heights, *axes = grid
+    return compiled.count_above_in_quads(grid_xy, grid_heights, np.ascontiguousarray(corners),
+                                         np.ascontiguousarray(floor, dtype=float), starts,
+                                         *axes)
 
 
 def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
@@ -582,8 +573,9 @@ def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
 
     Each quadrilateral's x-range is a slice of the sorted points (two binary
     searches for all), or with ``by_y`` its y-range, whichever holds fewer
-    points; the other range and ``eligible`` then keep the exact edge test
-    (that of :func:`points_in_convex_polygon`) to the few points near it.
+    points; the box (both ranges) and ``eligible`` then keep the exact edge
+    test (that of :func:`points_in_convex_polygon`) to the few points near
+    it, so the counts do not depend on the range scanned.
     """
     xs = np.ascontiguousarray(points[:, 0]) if xs is None else xs
     low, high = corners.min(axis=1), corners.max(axis=1)
@@ -618,6 +610,12 @@ def count_points_in_quads(points: np.ndarray, corners: np.ndarray,
     y = ys[index]
     keep = y >= low[:, 1][quad]
     keep &= y <= high[:, 1][quad]
+    if use_y is not None:
+        # Candidates from the y-range keep the x-range too: the box either
+        # way (a flat strip's line beyond its ends is not in it).
+        x = xs[index]
+        keep &= x >= low[:, 0][quad]
+        keep &= x <= high[:, 0][quad]
     keep &= eligible(quad, index)
     quad, index = quad[keep], index[keep]
     # The edge test, corner by corner: (4, P) arrays, the points' x and y

@@ -34,7 +34,6 @@ from fgm_drake.geometry import (
 )
 from fgm_drake.grasp_plan import Candidate, Grasp
 from fgm_drake.quality import (
-    FEW_CANDIDATES,
     MaskWindow,
     batch_finger_strips,
     count_points_above_in_quads,
@@ -59,8 +58,8 @@ HIDDEN_STEP_M = 0.003
 OPENING_STEPS = 5
 # No pixel is excluded from the ring (the compiled pass's empty exclusion).
 _NOWHERE = np.zeros((0, 0), np.uint8)
-# No buckets yet (the compiled finger test's empty y-buckets).
-_NO_BUCKETS = (np.zeros(1, np.int64), np.zeros(0, np.int64), 0.0, 0.0)
+# No grid yet (the compiled finger test's grid of points, not made).
+_NO_GRID = (np.zeros(1, np.int64), np.zeros((0, 2)), np.zeros(0), 0.0, 0.0, 1, 0.0, 0.0, 1)
 
 
 def _mask_pixels(mask: np.ndarray) -> np.ndarray:
@@ -266,11 +265,11 @@ class ObjectScene:
             self._finger_heights = np.concatenate(heights)
         # The numpy path sorts them along the plane's first axis for its
         # searches, and then by the second, for the strips that span less
-        # of it; the numba path buckets them along each axis instead. All
-        # when first needed (_sorted_by_x, _points_by_y, _axis_buckets).
+        # of it; the numba path puts them in a grid instead. All when first
+        # needed (_sorted_by_x, _points_by_y, _finger_grid).
         self._by_x: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._by_y: tuple[np.ndarray, np.ndarray] | None = None
-        self._buckets: dict[int, tuple] = {}
+        self._grid: tuple | None = None
         self.pixels_per_point = n_with_depth / n_kept
         self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
         # free_opening's answers, per candidate and finger rule.
@@ -526,8 +525,7 @@ class ObjectScene:
         if compiled is not None:
             hits = count_points_above_in_quads(self._finger_points, corners.reshape(-1, 4, 2),
                                                self._finger_heights, floor,
-                                               by_y=self._points_by_y,
-                                               buckets=self._axis_buckets)
+                                               grid=self._finger_grid())
         else:
             points, heights, xs = self._sorted_by_x()
             hits = count_points_above_in_quads(points, corners.reshape(-1, 4, 2), heights,
@@ -554,14 +552,13 @@ class ObjectScene:
             self._by_y = order, y[order]
         return self._by_y
 
-    def _axis_buckets(self, axis: int) -> tuple:
-        """The finger test's points bucketed along the plane's axis ``axis``
-        (``_compiled.bucket_by``, the numba path's stand-in for the sorts;
-        kept)."""
-        if axis not in self._buckets:
-            self._buckets[axis] = kernels.compiled().bucket_by(
-                np.ascontiguousarray(self._finger_points[:, axis]))
-        return self._buckets[axis]
+    def _finger_grid(self) -> tuple:
+        """The finger test's points in a grid (``_compiled.grid_points``,
+        the numba path's stand-in for the sorts; kept)."""
+        if self._grid is None:
+            self._grid = kernels.compiled().grid_points(self._finger_points,
+                                                        self._finger_heights)
+        return self._grid
 
     def grasp(self, candidate: Candidate, config: PlannerConfig) -> Grasp:
         """The chosen candidate as a gripper configuration: pose and opening."""
@@ -610,28 +607,24 @@ class ObjectScene:
     def _measure_compiled(self, compiled, rects: RectangleBatch, config: PlannerConfig
                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                      np.ndarray, np.ndarray]:
-        """:meth:`measure` in one compiled call, which also buckets the finger
-        test's points along each axis when first needed (kept, as
-        :meth:`_axis_buckets` keeps them)."""
+        """:meth:`measure` in one compiled call, which also puts the finger
+        test's points in their grid when first needed (kept, as
+        :meth:`_finger_grid` keeps it)."""
         gripper, intrinsics, plane = self.gripper, self.intrinsics, self.plane
-        have_x, have_y = 0 in self._buckets, 1 in self._buckets
-        (*measured, x_starts, x_members, x_low, x_scale, has_y, y_starts, y_members, y_low,
-         y_scale) = compiled.measure_rectangles(
+        have_grid = self._grid is not None
+        *measured, grid = compiled.measure_rectangles(
             rects.centers_px, rects.cos, rects.sin, rects.widths_px, rects.heights_px,
             self.object_uv, self.object_heights, plane.normal_C,
             float(plane.offset_m), self.plane_basis, float(intrinsics.fx),
             float(intrinsics.fy), float(intrinsics.cx), float(intrinsics.cy),
             self._finger_points, self._finger_heights,
-            *(self._buckets[0] if have_x else _NO_BUCKETS), have_x,
-            *(self._buckets[1] if have_y else _NO_BUCKETS), have_y, FEW_CANDIDATES,
+            *(self._grid if have_grid else _NO_GRID), have_grid,
             float(self.pixels_per_point), float(gripper.grasp_depth_m),
             float(gripper.min_clearance_m), float(gripper.max_opening_m),
             float(gripper.opening_margin_m), float(gripper.finger_thickness_m),
             _FINGER_HEIGHT_MARGIN_M, float(config.max_finger_overlap), OPENING_STEPS)
-        if not have_x and x_starts.shape[0] > 1:
-            self._buckets[0] = x_starts, x_members, x_low, x_scale
-        if has_y and not have_y:
-            self._buckets[1] = y_starts, y_members, y_low, y_scale
+        if not have_grid and grid[0].shape[0] > 1:
+            self._grid = grid
         return tuple(measured)
 
     def fingers_and_openings(self, rects: RectangleBatch, width_m: np.ndarray,

@@ -222,10 +222,10 @@ def test_count_above_in_quads_equals_numpy(seed, y_order):
 
 
 @pytest.mark.parametrize("y_order", ["none", "given", "lazy"])
-def test_count_above_in_quads_takes_numpys_range(y_order):
+def test_count_above_in_quads_keeps_the_box(y_order):
     # A quadrilateral flat along y (a segment): the edge test passes every
-    # point on its line, so which range is scanned shows in the count
-    # (numpy: the y-range, holding fewer points, unless not asked to).
+    # point on its line, and both paths count those in its box alone,
+    # whichever range numpy scans.
     rng = np.random.default_rng(12)
     points = rng.uniform(-1, 1, (3000, 2))
     points[:60, 1] = 0.3  # on the segment's line, most beyond its ends
@@ -238,9 +238,30 @@ def test_count_above_in_quads_takes_numpys_range(y_order):
     expected = count_points_in_quads(points, corners, _above(heights, floor), by_y=by_y)
     with kernels.kernels("numba"):
         got = count_points_above_in_quads(points, corners, heights, floor, by_y=by_y)
-    assert got.tolist() == expected.tolist()
-    # Without a y order only the points within the segment's x-range count.
-    assert expected[0] == 60 if y_order != "none" else 0 < expected[0] < 60
+    on_segment = np.count_nonzero((points[:, 1] == 0.3) & (np.abs(points[:, 0]) <= 0.1))
+    assert 0 < on_segment < 60
+    assert got.tolist() == expected.tolist() == [on_segment] * 10 + [0] * 10
+
+
+def test_grid_points_keeps_every_point_in_its_cell():
+    rng = np.random.default_rng(8)
+    for n, spread in ((1, (1.0, 1.0)), (7, (0.0, 1.0)), (500, (0.3, 0.01)), (5000, (1.0, 1.0))):
+        points = rng.normal(size=(n, 2)) * spread
+        heights = rng.uniform(size=n)
+        starts, grid_xy, grid_heights, low_x, scale_x, n_x, low_y, scale_y, n_y = (
+            compiled.grid_points(points, heights))
+        assert starts[0] == 0 and starts[-1] == n and np.all(np.diff(starts) >= 0)
+        assert starts.shape[0] == n_x * n_y + 1 and n_x * n_y <= max(n // 4, 1)
+        # The same points and heights, reordered.
+        assert np.array_equal(np.sort(grid_xy, axis=0), np.sort(points, axis=0))
+        order = np.lexsort((grid_xy[:, 1], grid_xy[:, 0]))
+        expected = np.lexsort((points[:, 1], points[:, 0]))
+        assert np.array_equal(grid_heights[order], heights[expected])
+        for cell in range(n_x * n_y):
+            row, column = divmod(cell, n_x)
+            for x, y in grid_xy[starts[cell]:starts[cell + 1]]:
+                assert compiled._bucket(x, low_x, scale_x, n_x) == column
+                assert compiled._bucket(y, low_y, scale_y, n_y) == row
 
 
 def test_median_heights_equal_numpy():
@@ -463,7 +484,7 @@ def test_scenes_with_obstacles_equal_on_both_paths():
 
 @pytest.mark.parametrize("finger_check", ["points", "hidden"])
 def test_measure_equals_numpy(finger_check):
-    wanted_y = 0
+    grids = 0
     for view in list(sim_views())[::3] + [all_views()[-1]]:
         config = view.config.replace(finger_check=finger_check)
         expected_scene, got_scene = _scene_pair(view, config)
@@ -478,7 +499,7 @@ def test_measure_equals_numpy(finger_check):
             expected = expected_scene.measure(rects, config)
         with kernels.kernels("numba"):
             got = got_scene.measure(rects, config)
-        wanted_y += 1 in got_scene._buckets
+        grids += got_scene._grid is not None
         top, fingertips, width_m, overlap, area, openings = expected
         assert 0 < np.count_nonzero(width_m <= view.gripper.max_opening_m) < len(rects)
         for name, a, b in zip(("top", "fingertips", "width", "openings"),
@@ -487,8 +508,8 @@ def test_measure_equals_numpy(finger_check):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-13, err_msg=name)
         assert np.array_equal(got[3], overlap) and np.array_equal(got[4], area)
         assert overlap.any()
-    # Some finger test needed the points' y-buckets (numpy's lazy y order).
-    assert wanted_y >= 1
+    # Every finger test put the points in their grid, once, kept.
+    assert grids == len(list(sim_views())[::3]) + 1
 
 
 @pytest.mark.parametrize("finger_check", ["points", "hidden"])
