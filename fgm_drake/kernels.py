@@ -9,7 +9,7 @@ and EM iterations):
 - ``"numba"`` (the default when numba imports): compiled loops,
   ``fgm_drake/_compiled.py``, one call per stage instead of dozens of
   small array operations; early exits where numpy must compute every
-  sample, and buckets filled by counting where numpy sorts.
+  sample, and a grid filled by counting where numpy sorts.
 - ``"numpy"``: the array code, the reference the compiled loops are
   tested against (``tests/test_kernels.py``).
 
