@@ -245,7 +245,11 @@ def _monomials(X: np.ndarray) -> np.ndarray:
 
 def single_gaussian(X: np.ndarray, reg_covar: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 19-20: mean (2,) and maximum-likelihood covariance (2, 2) of points (n, 2)."""
-    X = _check_points(X)
+    return _single_gaussian(_check_points(X), reg_covar)
+
+
+def _single_gaussian(X: np.ndarray, reg_covar: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`single_gaussian` of points already checked (finite float (n, 2))."""
     compiled = kernels.compiled()
     if compiled is not None:
         return compiled.single_gaussian(np.ascontiguousarray(X), float(reg_covar))
@@ -413,7 +417,7 @@ class FuzzyGaussianMixture:
         reports convergence per K instead)."""
         self._check_parameters(X.shape[0])
         if self.n_components == 1 and self.means_init is None:
-            mean, covariance = single_gaussian(X, self.reg_covar)
+            mean, covariance = _single_gaussian(X, self.reg_covar)
             self.weights_ = np.ones(1)
             self.means_ = mean[None]
             self.covariances_ = covariance[None]

@@ -38,7 +38,7 @@ from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.grasp_plan import Candidate, GraspPlan, MixtureFit
 from fgm_drake.mixture import (
     FuzzyGaussianMixture,
-    single_gaussian,
+    _single_gaussian,
     split_widest,
 )
 from fgm_drake.quality import batch_quality
@@ -168,8 +168,9 @@ def _fit(
     ``init="split"`` the K - 1 fit ``previous`` seeds it."""
     if k == 1:
         # Eq. 19-20 in closed form, as FuzzyGaussianMixture(1) fits it,
-        # without the estimator's log-likelihood the planner does not use.
-        mean, covariance = single_gaussian(points, config.reg_covar)
+        # without the estimator's log-likelihood the planner does not use
+        # (the scene's points are checked).
+        mean, covariance = _single_gaussian(points, config.reg_covar)
         return MixtureFit(1, np.ones(1), mean[None], covariance[None], 0, True)
     init: dict = {}
     if config.init == "split" and previous is not None and previous.k == k - 1:
