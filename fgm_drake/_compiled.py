@@ -772,6 +772,66 @@ def pair_scores(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray, widths: n
 
 
 @numba.njit(cache=True, nogil=True)
+def _select(values: np.ndarray, k: int) -> float:
+    """The k-th smallest of ``values`` (n,), which it reorders so that
+    ``values[:k]`` holds the smaller ones (Numerical Recipes' ``select``:
+    partitions about the median of three, with sentinels)."""
+    low, high = 0, values.shape[0] - 1
+    while high > low + 1:
+        middle = (low + high) >> 1
+        values[middle], values[low + 1] = values[low + 1], values[middle]
+        if values[low] > values[high]:
+            values[low], values[high] = values[high], values[low]
+        if values[low + 1] > values[high]:
+            values[low + 1], values[high] = values[high], values[low + 1]
+        if values[low] > values[low + 1]:
+            values[low], values[low + 1] = values[low + 1], values[low]
+        i, j = low + 1, high
+        pivot = values[low + 1]
+        while True:
+            i += 1
+            while values[i] < pivot:
+                i += 1
+            j -= 1
+            while values[j] > pivot:
+                j -= 1
+            if j < i:
+                break
+            values[i], values[j] = values[j], values[i]
+        values[low + 1] = values[j]
+        values[j] = pivot
+        if j >= k:
+            high = j - 1
+        if j <= k:
+            low = i
+    if high == low + 1 and values[high] < values[low]:
+        values[low], values[high] = values[high], values[low]
+    return values[k]
+
+
+@numba.njit(cache=True, nogil=True)
+def _median_in_place(values: np.ndarray) -> float:
+    """:func:`median` of ``values`` (n,), which it reorders (scratch)."""
+    n = values.shape[0]
+    middle = n // 2
+    high = _select(values, middle)
+    if n % 2:
+        return high
+    low = values[0]
+    for i in range(1, middle):
+        low = max(low, values[i])
+    return (low + high) / 2.0
+
+
+@numba.njit(cache=True, nogil=True)
+def median(values: np.ndarray) -> float:
+    """``np.median`` of values (n,) without NaN, n >= 1 (the same number):
+    the upper middle by selection, and for an even count the largest
+    below it."""
+    return _median_in_place(values.copy())
+
+
+@numba.njit(cache=True, nogil=True)
 def median_heights(uv: np.ndarray, heights: np.ndarray, centers: np.ndarray, cos: np.ndarray,
                    sin: np.ndarray, widths: np.ndarray, rect_heights: np.ndarray) -> np.ndarray:
     """The median height (R,) [m] of the object points inside each of R
@@ -779,8 +839,8 @@ def median_heights(uv: np.ndarray, heights: np.ndarray, centers: np.ndarray, cos
     ``widths`` and ``rect_heights`` (R,) [px]), of all points where none is
     inside: the points' pixels ``uv`` (M, 2) [px] and their heights (M,)
     [m], in any order. Each median is selected from the heights inside
-    (``np.median``'s numbers; ``ObjectScene._median_heights`` reads the
-    same off the heights sorted)."""
+    (:func:`median`, ``np.median``'s numbers; ``ObjectScene._median_heights``
+    reads the same off the heights sorted)."""
     n_rects = centers.shape[0]
     n_points = uv.shape[0]
     inside = np.empty(n_points)
@@ -796,7 +856,7 @@ def median_heights(uv: np.ndarray, heights: np.ndarray, centers: np.ndarray, cos
             # Branch-free: every height is written, and kept by counting it.
             inside[count] = heights[m]
             count += (abs(du * c + dv * s_) <= half_w) & (abs(du * -s_ + dv * c) <= half_h)
-        medians[r] = np.median(inside[:count]) if count > 0 else np.median(heights)
+        medians[r] = _median_in_place(inside[:count]) if count > 0 else median(heights)
     return medians
 
 
@@ -807,8 +867,8 @@ def fit_plane(points: np.ndarray, min_points: int) -> tuple[np.ndarray, float, b
     spreads of it; returns the normal (3,) facing the camera, the offset
     [m] and whether there were at least ``min_points`` points each time.
 
-    The centroid is summed row after row and the residuals' median read
-    off exactly, as numpy does; the scatter matrix is summed in point order
+    The centroid is summed row after row and the residuals' median
+    selected exactly (:func:`median`'s), as numpy's; the scatter matrix is summed in point order
     (numpy's ``A.T @ A`` goes to BLAS, which sums in its own), so the plane
     agrees with numpy's to rounding. The eigenvectors come from LAPACK's
     ``syevd``, as numpy's.
@@ -854,7 +914,7 @@ def fit_plane(points: np.ndarray, min_points: int) -> tuple[np.ndarray, float, b
             residual[m] = abs(points[m, 0] * normal[0] + points[m, 1] * normal[1]
                               + points[m, 2] * normal[2] + offset)
         # The spread of the points fitted (all of them at first).
-        spread = 1.4826 * np.median(residual[keep]) + 1e-4
+        spread = 1.4826 * _median_in_place(residual[keep]) + 1e-4
         for m in range(n):
             keep[m] = residual[m] < 3.0 * spread
     return normal, offset, True
@@ -1278,61 +1338,6 @@ def _count_strips(centers, cos, sin, widths, rect_heights, narrow, extras, px_pe
         i, j = which[q, 0], which[q, 1]
         areas[i, j] = np.int64(np.rint(2.0 * max(q_thickness[q], 1.0) * q_heights[q]))
         hits[i, j] = np.int64(np.rint((counts[2 * q] + counts[2 * q + 1]) * pixels_per_point))
-
-
-@numba.njit(cache=True, nogil=True)
-def _select(values: np.ndarray, k: int) -> float:
-    """The k-th smallest of ``values`` (n,), which it reorders so that
-    ``values[:k]`` holds the smaller ones (Numerical Recipes' ``select``:
-    partitions about the median of three, with sentinels)."""
-    low, high = 0, values.shape[0] - 1
-    while high > low + 1:
-        middle = (low + high) >> 1
-        values[middle], values[low + 1] = values[low + 1], values[middle]
-        if values[low] > values[high]:
-            values[low], values[high] = values[high], values[low]
-        if values[low + 1] > values[high]:
-            values[low + 1], values[high] = values[high], values[low + 1]
-        if values[low] > values[low + 1]:
-            values[low], values[low + 1] = values[low + 1], values[low]
-        i, j = low + 1, high
-        pivot = values[low + 1]
-        while True:
-            i += 1
-            while values[i] < pivot:
-                i += 1
-            j -= 1
-            while values[j] > pivot:
-                j -= 1
-            if j < i:
-                break
-            values[i], values[j] = values[j], values[i]
-        values[low + 1] = values[j]
-        values[j] = pivot
-        if j >= k:
-            high = j - 1
-        if j <= k:
-            low = i
-    if high == low + 1 and values[high] < values[low]:
-        values[low], values[high] = values[high], values[low]
-    return values[k]
-
-
-@numba.njit(cache=True, nogil=True)
-def median(values: np.ndarray) -> float:
-    """``np.median`` of values (n,) without NaN, n >= 1 (the same number):
-    the upper middle by selection, and for an even count the largest
-    below it."""
-    n = values.shape[0]
-    work = values.copy()
-    middle = n // 2
-    high = _select(work, middle)
-    if n % 2:
-        return high
-    low = work[0]
-    for i in range(1, middle):
-        low = max(low, work[i])
-    return (low + high) / 2.0
 
 
 @numba.njit(cache=True, nogil=True)
