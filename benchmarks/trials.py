@@ -3,9 +3,10 @@
 Runs, in this process (one core), each object's trials twice, the way they
 ran before the speed-ups (``TrialRunner(reference=True)``: our Python
 trajectory player and gravity compensation at every time step, label images
-rendered, render engines kept through the simulation) and the way they run
-now (Drake's C++ ``TrajectorySource`` and ``InverseDynamics``, no label
-images, render engines removed once the plan is made), alternating trial by
+rendered, render engines kept through the simulation, the plant's output
+ports sampled at every step) and the way they run now (Drake's C++
+``TrajectorySource`` and ``InverseDynamics``, no label images, render engines
+removed once the plan is made, output ports computed when read), alternating trial by
 trial so both see the same machine load. One warm-up trial per object and
 path builds its station first. Prints per object the median wall time of
 each, the ratio, the CPU time of this process per trial (what a trial costs
@@ -106,7 +107,8 @@ def main() -> None:
         f"{scenario.plant_config.time_step * 1000:.0f} ms, "
         f"{scenario.plant_config.discrete_contact_approximation} contact.\n"
         "- before: `TrialRunner(reference=True)` (Python LeafSystems for the robot's "
-        "commands, label images, render engines kept); after: `TrialRunner(scenario)`.\n"
+        "commands, label images, render engines kept, sampled output ports); after: "
+        "`TrialRunner(scenario)`.\n"
         f"- load average (1 / 5 / 15 min) at the start {load_start}, at the end {_load()} "
         f"on {os.cpu_count()} cores.\n\n"
     ) + markdown_table(columns, rows) + (

@@ -27,6 +27,7 @@ order until IK reaches one, and that one is played.
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import time
@@ -538,18 +539,38 @@ def play_grasp(setup: TrialSetup, motion, attempt: Attempt) -> None:
 def approach(station: GraspStation, simulator: Simulator, end_s: float,
              target: int = 0) -> str | None:
     """Advances to ``end_s`` [s] unless a robot body touches anything
-    first; returns the first contact's description, or None."""
+    first; returns the first contact's description, or None.
+
+    Contacts are checked every ``_CONTACT_CHECK_S``, each check on the
+    state at the start of the step just taken: what a plant's sampled
+    contact results report. With live output ports (the scenarios'
+    default, for speed) those contacts are read one monitor call earlier,
+    so a trial's outcome does not depend on the setting."""
     watch = ContactWatch(station, target)
+    sampled = station.plant.has_sampled_output_ports()
+    step_s = station.plant.time_step()
     touched: list[str] = []
-    last_check = [-math.inf]
+    last_check = -math.inf
+    # Live ports: the contacts of the current state, kept for the check at
+    # the next call (read only when that call may check).
+    before_step: list[str] | None = (
+        None if sampled else watch.robot_touches(simulator.get_context()))
+
+    def due(time_s: float) -> bool:
+        return time_s - last_check >= _CONTACT_CHECK_S
 
     def monitor(context: Context):
-        if context.get_time() - last_check[0] >= _CONTACT_CHECK_S:
-            last_check[0] = context.get_time()
-            touches = watch.robot_touches(context)
+        nonlocal last_check, before_step
+        now = context.get_time()
+        if due(now):
+            last_check = now
+            touches = watch.robot_touches(context) if sampled else before_step
             if touches:
                 touched.extend(touches)
                 return EventStatus.ReachedTermination(station.diagram, touches[0])
+        if not sampled:
+            # The next call comes at most a step later.
+            before_step = watch.robot_touches(context) if due(now + 1.5 * step_s) else None
         return EventStatus.Succeeded()
 
     simulator.set_monitor(monitor)
@@ -679,7 +700,8 @@ class TrialRunner:
     Meshcat replay of each trial (needs ``meshcat``). ``reference=True`` runs
     trials the slower way they ran before (our Python trajectory player and
     gravity compensation, label images rendered, render engines kept through
-    the simulation): the same physics and records, kept to measure against
+    the simulation, the plant's output ports sampled at every step): the
+    same physics and records, kept to measure against
     (``benchmarks/trials.py``).
     """
 
@@ -707,6 +729,9 @@ class TrialRunner:
         key = (spec.object, "fgm" if spec.planner in PEER_PLANNERS else spec.planner)
         if key not in self._stations:
             scenario = planner_scenario(self.scenario, spec.planner)
+            if self.reference:
+                scenario = copy.deepcopy(scenario)
+                scenario.plant_config.use_sampled_output_ports = True
             self._stations[key] = MakeGraspStation(
                 scenario, scenario.objects[spec.object_index], meshcat=self.meshcat,
                 python_controllers=self.reference)

@@ -1,5 +1,6 @@
 """Grasp trials end to end, and batches that resume, in parallel and on Dask."""
 
+import copy
 import json
 import signal
 import subprocess
@@ -60,6 +61,24 @@ def test_calibration_error_makes_the_fingers_hit_the_object(scenario):
     assert "touched glue" in record["reason"] and "on the approach" in record["reason"]
     error = np.asarray(record["calibration_error"]["xyz"])
     assert np.linalg.norm(error) > 0.01
+
+
+def test_the_approach_check_does_not_depend_on_sampled_output_ports():
+    # This clip trial's finger grazes the clip at the approach's last step:
+    # a check reading the current state (live ports, naively) calls it a
+    # collision; the state at the step's start (what sampled ports report,
+    # and the records were judged on) does not.
+    scenario = load_scenario(PAPER, "table2_calibration_error")
+    assert not scenario.plant_config.use_sampled_output_ports
+    sampled = copy.deepcopy(scenario)
+    sampled.plant_config.use_sampled_output_ports = True
+    spec = TrialSpec("clip", scenario.object_labels().index("clip"), 2)
+    live_record = TrialRunner(scenario).run(spec).to_json()
+    sampled_record = TrialRunner(sampled).run(spec).to_json()
+    assert live_record["outcome"] == "success", live_record["reason"]
+    for key in ("outcome", "reason", "sim_time_s", "tool_error_at_grasp_m",
+                "rise_at_hold_end_m", "fingers_holding", "object_pose", "X_WG"):
+        assert live_record[key] == sampled_record[key], key
 
 
 def test_no_grasp_when_the_object_is_wider_than_the_gripper(scenario):
