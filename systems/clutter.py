@@ -68,7 +68,7 @@ from fgm_drake.systems.trials import (
     SCENE,
     ContactWatch,
     TrialSpec,
-    approach,
+    approach_from,
     judge_lift,
     settle_objects,
 )
@@ -505,7 +505,7 @@ class _ClearingRun:
         trajectory = motion.trajectory
         trajectory.shiftRight(t0)
         station.set_robot_trajectory(context, trajectory)
-        touched = approach(station, simulator, t0 + motion.approach_end_s, target)
+        touched = approach_from(station, simulator, motion, t0, target)
         if touched:
             pick.outcome = "collision"
             pick.reason = f"{touched} at t = {context.get_time():.2f} s on the approach"

@@ -186,6 +186,10 @@ class CalibrationError:
     correction: str = "none"
 
 
+# How a grasp's first move may be played (RobotControl.transfer).
+TRANSFERS = ("simulated", "kinematic")
+
+
 @dataclass
 class RobotControl:
     """Gains of the implicit PD actuators and the motion's pacing."""
@@ -208,6 +212,12 @@ class RobotControl:
     # shortens the simulation; nothing is touched or judged on that move
     # but contacts.
     transfer_velocity_fraction: float | None = None
+    # How that first move is played: "simulated" (stepped like the rest)
+    # or "kinematic" (the arm set along its trajectory every 10 ms and
+    # checked for contact, nothing stepped; the simulation resumes at the
+    # pre-grasp pose from the trajectory's state, the object where it
+    # settled). Kinematic skips a third of a trial's simulated time.
+    transfer: str = "simulated"
     # Joint speeds while carrying an object to the bin, as a fraction of
     # their limits (null: velocity_fraction).
     carry_velocity_fraction: float | None = None
@@ -375,6 +385,9 @@ class Scenario:
             if fraction is not None and not 0 < fraction <= 1:
                 raise ValueError(
                     f"scenario.control.{name} must be in (0, 1] or null, got {fraction}")
+        if control.transfer not in TRANSFERS:
+            raise ValueError(f"scenario.control.transfer must be one of {', '.join(TRANSFERS)}, "
+                             f"got {control.transfer!r}")
         if not 0 < control.finger_speed_m_per_s <= FINGER_SPEED_LIMIT_M_PER_S:
             raise ValueError(
                 f"scenario.control.finger_speed_m_per_s must be in (0, "

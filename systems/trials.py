@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.plant import ContactModel
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import Context, EventStatus
@@ -181,6 +182,7 @@ class ContactWatch:
                         for j in FINGER_JOINTS}
         self.object = int(station.objects[target].body.index())
         self._contacts = station.port("plant.contact_results")
+        self._scene_graph = station.scene_graph
 
     def _body_of_geometry(self, geometry_id) -> int:
         return int(self._plant.GetBodyFromFrameId(self._inspector.GetFrameId(geometry_id))
@@ -198,10 +200,32 @@ class ContactWatch:
                        self._body_of_geometry(surface.id_N())))
         return pairs
 
-    def robot_touches(self, context: Context) -> list[str]:
-        """Names of 'robot body - other body' contacts (robot-robot excluded)."""
+    def geometry_pairs(self, context: Context) -> set[tuple[int, int]]:
+        """The body pairs whose geometry is in contact in ``context``'s
+        state, from SceneGraph's query with the plant's contact model: the
+        pairs :meth:`pairs` lists, without the contact solve (for states
+        that are not stepped)."""
+        query = self._scene_graph.get_query_output_port().Eval(
+            self._scene_graph.GetMyContextFromRoot(context))
+        model = self._plant.get_contact_model()
+        representation = self._plant.get_contact_surface_representation()
+        if model == ContactModel.kPoint:
+            surfaces, points = [], query.ComputePointPairPenetration()
+        elif model == ContactModel.kHydroelastic:
+            surfaces, points = query.ComputeContactSurfaces(representation), []
+        else:
+            surfaces, points = query.ComputeContactSurfacesWithFallback(representation)
+        pairs = {(self._body_of_geometry(s.id_M()), self._body_of_geometry(s.id_N()))
+                 for s in surfaces}
+        pairs.update((self._body_of_geometry(p.id_A), self._body_of_geometry(p.id_B))
+                     for p in points)
+        return pairs
+
+    def robot_touches(self, context: Context, *, geometry: bool = False) -> list[str]:
+        """Names of 'robot body - other body' contacts (robot-robot
+        excluded), from the contact results or (``geometry``) the geometry."""
         touching = []
-        for a, b in self.pairs(context):
+        for a, b in (self.geometry_pairs(context) if geometry else self.pairs(context)):
             if (a in self.robot_bodies) == (b in self.robot_bodies):
                 continue
             robot, other = (a, b) if a in self.robot_bodies else (b, a)
@@ -516,7 +540,7 @@ def play_grasp(setup: TrialSetup, motion, attempt: Attempt) -> None:
     station.set_robot_trajectory(context, trajectory)
     attempt.motion_s = motion.hold_end_s
 
-    touched = approach(station, simulator, t0 + motion.approach_end_s)
+    touched = approach_from(station, simulator, motion, t0)
     if touched:
         attempt.judged("collision", f"{touched} at t = {context.get_time():.2f} s on the approach")
         return
@@ -534,6 +558,52 @@ def play_grasp(setup: TrialSetup, motion, attempt: Attempt) -> None:
     attempt.rise_at_lift_end_m, attempt.rise_at_hold_end_m = rise_at_lift, rise
     attempt.fingers_holding = fingers
     attempt.judged(*judge_lift(rise_at_lift, rise, fingers, scenario.control.hold_duration_s))
+
+
+def approach_from(station: GraspStation, simulator: Simulator, motion, t0: float,
+                  target: int = 0) -> str | None:
+    """Plays ``motion`` (a :class:`~fgm_drake.systems.motion.GraspMotion`
+    whose trajectory starts at ``t0`` [s]) to the end of its approach, the
+    first move as the scenario's ``control.transfer`` says; returns the
+    first robot contact's description, or None."""
+    if station.scenario.control.transfer == "kinematic" and motion.transfer_end_s > 0:
+        touched = transfer_kinematically(station, simulator, motion.trajectory,
+                                         t0 + motion.transfer_end_s, target)
+        if touched:
+            return touched
+    return approach(station, simulator, t0 + motion.approach_end_s, target)
+
+
+def transfer_kinematically(station: GraspStation, simulator: Simulator,
+                           trajectory, end_s: float, target: int = 0) -> str | None:
+    """Moves the robot along ``trajectory`` (its 9 rows against time [s])
+    from now to ``end_s`` without stepping the simulation: every
+    ``_CONTACT_CHECK_S`` its positions and velocities are set from the
+    trajectory and its geometry checked for contact (and Meshcat, when the
+    station has one, shown the pose). Nothing else moves. Returns the first
+    contact's description, the context left at that instant, or None with
+    the context at ``end_s``; either way the simulator is initialised
+    there, so the simulation goes on from the trajectory's state (the PD
+    actuators' tracking error zero)."""
+    context = simulator.get_context()
+    plant = station.plant
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    watch = ContactWatch(station, target)
+    start_s = context.get_time()
+    samples = max(1, math.ceil((end_s - start_s) / _CONTACT_CHECK_S - 1e-9))
+    touched = None
+    for time_s in np.linspace(start_s, end_s, samples + 1)[1:]:
+        context.SetTime(time_s)
+        plant.SetPositionsAndVelocities(plant_context, station.robot, np.concatenate(
+            [trajectory.value(time_s).ravel(), trajectory.EvalDerivative(time_s, 1).ravel()]))
+        if station.meshcat is not None:
+            station.diagram.ForcedPublish(context)
+        touches = watch.robot_touches(context, geometry=True)
+        if touches:
+            touched = touches[0]
+            break
+    simulator.Initialize()
+    return touched
 
 
 def approach(station: GraspStation, simulator: Simulator, end_s: float,

@@ -24,6 +24,8 @@ from fgm_drake.systems.trials import (
     TrialRunner,
     TrialSpec,
     parse_trial_id,
+    setup_trial,
+    transfer_kinematically,
     trial_specs,
 )
 
@@ -274,3 +276,71 @@ def test_a_retry_that_crashes_leaves_the_first_attempt_standing():
     assert outcomes[:2] == ["dropped", "dropped"] and outcomes[2] == "error"
     assert "non-finite" in record["attempts"][2]["reason"]
     assert record["success_within_attempts"] is False
+
+
+def _motion_of(setup):
+    station, context = setup.station, setup.context
+    scenario = station.scenario
+    X_WG = station.X_WG(context)
+    motion = plan_grasp_motion(station.controller_plant, station.robot_positions(context), X_WG,
+                               setup.plan.grasp.opening_m, scenario.control,
+                               scenario.gripper.max_opening_m)
+    motion.trajectory.shiftRight(context.get_time())
+    station.set_robot_trajectory(context, motion.trajectory)
+    return motion
+
+
+def test_a_kinematic_first_move_ends_on_the_trajectory_with_the_object_left_be(scenario):
+    station = TrialRunner(scenario).station(TrialSpec("glue", 0, 0))
+    setup = setup_trial(station, TrialSpec("glue", 0, 0))
+    context, motion = setup.context, _motion_of(setup)
+    X_WO = station.object_pose(context)
+    end_s = context.get_time() + motion.transfer_end_s
+    assert transfer_kinematically(station, setup.simulator, motion.trajectory, end_s) is None
+    assert context.get_time() == end_s
+    plant_context = station.plant.GetMyContextFromRoot(context)
+    np.testing.assert_array_equal(station.robot_positions(context),
+                                  motion.trajectory.value(end_s).ravel())
+    np.testing.assert_array_equal(station.plant.GetVelocities(plant_context, station.robot),
+                                  motion.trajectory.EvalDerivative(end_s, 1).ravel())
+    assert station.object_pose(context).IsExactlyEqualTo(X_WO)
+    # The simulation goes on from there to the grasp.
+    setup.simulator.AdvanceTo(end_s + 0.1)
+    assert context.get_time() == pytest.approx(end_s + 0.1)
+
+
+def test_a_kinematic_first_move_stops_at_what_it_touches(scenario):
+    station = TrialRunner(scenario).station(TrialSpec("glue", 0, 0))
+    setup = setup_trial(station, TrialSpec("glue", 0, 0))
+    context, motion = setup.context, _motion_of(setup)
+    start_s = context.get_time()
+    middle_s = start_s + motion.transfer_end_s / 2
+    # The glue stick put where the left finger passes half-way.
+    probe = station.plant.CreateDefaultContext()
+    station.plant.SetPositions(probe, station.robot, motion.trajectory.value(middle_s).ravel())
+    finger = station.plant.GetBodyByName("left_gripper_l_finger", station.robot)
+    p_WF = finger.EvalPoseInWorld(probe).translation()
+    station.set_object_pose(context, RigidTransform(p_WF))
+    touched = transfer_kinematically(station, setup.simulator, motion.trajectory,
+                                     start_s + motion.transfer_end_s)
+    assert touched is not None and "touched glue" in touched, touched
+    assert start_s < context.get_time() <= middle_s + 1e-9
+
+
+def test_a_trial_with_a_kinematic_first_move_grasps_as_the_simulated_one(scenario):
+    kinematic = copy.deepcopy(scenario)
+    kinematic.control.transfer = "kinematic"
+    spec = TrialSpec("glue", 0, 0)
+    simulated_record = TrialRunner(scenario).run(spec).to_json()
+    kinematic_record = TrialRunner(kinematic).run(spec).to_json()
+    assert kinematic_record["outcome"] == simulated_record["outcome"] == "success"
+    assert kinematic_record["sim_time_s"] == pytest.approx(simulated_record["sim_time_s"])
+    assert kinematic_record["tool_error_at_grasp_m"] == pytest.approx(
+        simulated_record["tool_error_at_grasp_m"], abs=1e-4)
+
+
+def test_an_unknown_transfer_is_a_clear_error(scenario):
+    control = replace(scenario.control, transfer="teleport")
+    with pytest.raises(ValueError, match="scenario.control.transfer must be one of simulated, "
+                                         "kinematic, got 'teleport'"):
+        with_changes(scenario, control=control)
