@@ -634,7 +634,8 @@ def approach(station: GraspStation, simulator: Simulator, end_s: float,
         now = context.get_time()
         if due(now):
             last_check = now
-            touches = watch.robot_touches(context) if sampled else before_step
+            touches = (watch.robot_touches(context) if sampled or before_step is None
+                       else before_step)
             if touches:
                 touched.extend(touches)
                 return EventStatus.ReachedTermination(station.diagram, touches[0])
