@@ -6,20 +6,25 @@ trajectory player and gravity compensation at every time step, label images
 rendered, render engines kept through the simulation, the plant's output
 ports sampled at every step) and the way they run now (Drake's C++
 ``TrajectorySource`` and ``InverseDynamics``, no label images, render engines
-removed once the plan is made, output ports computed when read), alternating trial by
-trial so both see the same machine load. One warm-up trial per object and
+removed once the plan is made, output ports computed when read),
+alternating trial by trial so both see the same machine load. One warm-up trial per object and
 path builds its station first. Prints per object the median wall time of
 each, the ratio, the CPU time of this process per trial (what a trial costs
 with a core to itself: less sensitive to other jobs on the machine than the
 wall time), the simulated time and real-time factor, and whether the two
-records agree (outcome, rise, tool error, poses). Usage::
+records agree (outcome, rise, tool error, poses). ``--before`` and
+``--after`` compare other paths the same way (``sampled``: today's with
+sampled output ports; ``kinematic``: today's with ``control.transfer:
+kinematic``); their table goes to ``results/trials_BEFORE_AFTER.md``. Usage::
 
     python benchmarks/trials.py [--name table2] [--trials 3] [--objects glue tape]
+    python benchmarks/trials.py --before today --after kinematic --trials 2
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import os
 import statistics
 import sys
@@ -47,22 +52,50 @@ def _load() -> str:
     return f"{one:.2f} / {five:.2f} / {fifteen:.2f}"
 
 
+# The ways a trial can be run, by name: what each changes from today's.
+PATHS = {
+    "reference": "`TrialRunner(reference=True)` (Python LeafSystems for the robot's commands, "
+                 "label images, render engines kept, sampled output ports)",
+    "today": "`TrialRunner(scenario)`",
+    "sampled": "`TrialRunner(scenario)` with `plant_config.use_sampled_output_ports: true`",
+    "kinematic": "`TrialRunner(scenario)` with `control.transfer: kinematic`",
+}
+
+
+def make_runner(scenario, path: str) -> TrialRunner:
+    """A runner of ``scenario`` the way ``path`` (a key of PATHS) runs trials."""
+    if path == "reference":
+        return TrialRunner(scenario, reference=True)
+    scenario = copy.deepcopy(scenario)
+    if path == "sampled":
+        scenario.plant_config.use_sampled_output_ports = True
+    elif path == "kinematic":
+        scenario.control.transfer = "kinematic"
+    return TrialRunner(scenario)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "paper.yaml")
     parser.add_argument("--name", default="table2")
     parser.add_argument("--trials", type=int, default=3, help="timed trials per object")
     parser.add_argument("--objects", nargs="*")
+    parser.add_argument("--before", choices=sorted(PATHS), default="reference")
+    parser.add_argument("--after", choices=sorted(PATHS), default="today")
     args = parser.parse_args()
+    if args.before == args.after:
+        parser.error(f"--before and --after are both {args.before!r}; compare two paths")
     scenario = load_scenario(args.scenario, args.name)
     objects = args.objects or scenario.object_labels()
-    runners = {"before": TrialRunner(scenario, reference=True), "after": TrialRunner(scenario)}
+    runners = {"before": make_runner(scenario, args.before),
+               "after": make_runner(scenario, args.after)}
     load_start = _load()
     rows = []
     walls: dict[str, list[float]] = {"before": [], "after": []}
     rtfs: dict[str, list[float]] = {"before": [], "after": []}
     cpus: dict[str, list[float]] = {"before": [], "after": []}
     same_total = 0
+    same_outcomes_total = 0
     bar = tqdm(total=len(objects) * (args.trials + 1) * 2, desc="trials", unit="trial")
     for name in objects:
         index = scenario.object_labels().index(name)
@@ -87,18 +120,21 @@ def main() -> None:
             cpus[path] += cpu[path]
         same = sum(all(a.get(k) == b.get(k) for k in _SAME_KEYS)
                    for a, b in zip(records["before"], records["after"], strict=True))
+        same_outcomes = sum(a["outcome"] == b["outcome"]
+                            for a, b in zip(records["before"], records["after"], strict=True))
         same_total += same
+        same_outcomes_total += same_outcomes
         before, after = statistics.median(wall["before"]), statistics.median(wall["after"])
         rows.append([name, before, after, before / after, statistics.median(cpu["before"]),
                      statistics.median(cpu["after"]),
                      statistics.median(r["sim_time_s"] for r in records["after"]),
                      statistics.median(rtf["before"]), statistics.median(rtf["after"]),
-                     f"{same}/{args.trials}",
+                     f"{same}/{args.trials}", f"{same_outcomes}/{args.trials}",
                      " ".join(r["outcome"] for r in records["after"])])
     bar.close()
     columns = ["object", "before: wall s", "after: wall s", "before / after",
                "before: CPU s", "after: CPU s", "simulated s",
-               "RTF before", "RTF after", "same records", "outcomes"]
+               "RTF before", "RTF after", "same records", "same outcomes", "outcomes after"]
     before, after = statistics.median(walls["before"]), statistics.median(walls["after"])
     n = len(walls["after"])
     text = header(f"Trial speed ({args.name}), before and after") + (
@@ -106,9 +142,8 @@ def main() -> None:
         "process, the two paths alternating trial by trial; plant time step "
         f"{scenario.plant_config.time_step * 1000:.0f} ms, "
         f"{scenario.plant_config.discrete_contact_approximation} contact.\n"
-        "- before: `TrialRunner(reference=True)` (Python LeafSystems for the robot's "
-        "commands, label images, render engines kept, sampled output ports); after: "
-        "`TrialRunner(scenario)`.\n"
+        f"- before (`{args.before}`): {PATHS[args.before]}; after (`{args.after}`): "
+        f"{PATHS[args.after]}.\n"
         f"- load average (1 / 5 / 15 min) at the start {load_start}, at the end {_load()} "
         f"on {os.cpu_count()} cores.\n\n"
     ) + markdown_table(columns, rows) + (
@@ -117,10 +152,13 @@ def main() -> None:
         f"{statistics.median(cpus['after']):.2f} s after; real-time factor "
         f"{statistics.median(rtfs['before']):.2f} before, "
         f"{statistics.median(rtfs['after']):.2f} after. The two paths gave the same "
-        f"records on {same_total} of {n} trials.\n"
+        f"records on {same_total} of {n} trials and the same outcomes on "
+        f"{same_outcomes_total}.\n"
     )
     print(text)
-    print(f"saved {save('trials.md', text)}")
+    default = (args.before, args.after) == ("reference", "today")
+    name = "trials.md" if default else f"trials_{args.before}_{args.after}.md"
+    print(f"saved {save(name, text)}")
 
 
 if __name__ == "__main__":

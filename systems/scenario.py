@@ -285,7 +285,7 @@ class Scenario:
     # The MultibodyPlant (time step, contact model). 4 ms gave the same
     # outcomes as 2 ms on 30 trials of 11 objects, in half the wall time.
     # Live output ports: the contact results are computed when read, not
-    # at every step (the same physics, about a tenth less time per trial).
+    # at every step (the same physics; a step costs 7-8 % less).
     plant_config: MultibodyPlantConfig = field(
         default_factory=lambda: MultibodyPlantConfig(
             time_step=0.004, discrete_contact_approximation="lagged",

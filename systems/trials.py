@@ -641,7 +641,7 @@ def approach(station: GraspStation, simulator: Simulator, end_s: float,
                 return EventStatus.ReachedTermination(station.diagram, touches[0])
         if not sampled:
             # The next call comes at most a step later.
-            before_step = watch.robot_touches(context) if due(now + 1.5 * step_s) else None
+            before_step = watch.robot_touches(context) if due(now + 1.25 * step_s) else None
         return EventStatus.Succeeded()
 
     simulator.set_monitor(monitor)
