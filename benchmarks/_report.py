@@ -47,7 +47,7 @@ def header(title: str) -> str:
         numba_version = numba.__version__
     except ImportError:
         numba_version = "not installed"
-    from fgm_drake import kernels
+    from fgm_drake import allocator, kernels
 
     cpu = platform.processor() or platform.machine()
     try:
@@ -64,6 +64,7 @@ def header(title: str) -> str:
         f"- Python {platform.python_version()}, NumPy {np.__version__}, Drake {drake}, "
         f"numba {numba_version} (planner kernels: {kernels.active_kernels()})\n"
         f"- command: {' '.join([Path(sys.argv[0]).name, *sys.argv[1:]])}\n"
+        f"- memory allocator of this process: {allocator.active_allocator()}\n"
     )
 
 

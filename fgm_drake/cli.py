@@ -6,6 +6,10 @@ simulation's commands (``fgm-drake show``: plan on a simulated view and show
 it in Meshcat; ``fgm-drake trials``: grasp trials) are declared by
 :mod:`fgm_drake.systems.commands`.
 
+``trials`` and ``show`` start themselves again with tcmalloc (or jemalloc)
+preloaded when installed, which makes trials about 1.1-1.2x faster with the
+same results; ``FGM_DRAKE_MALLOC`` chooses (:mod:`fgm_drake.allocator`).
+
 Exit status: 0 done, 2 bad input (the message says what and where), 130
 Ctrl-C; ``trials`` also exits 1 when a trial ended in error.
 """
@@ -21,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fgm_drake import allocator
 from fgm_drake.camera import CameraIntrinsics
 from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.io import read_color, read_depth, write_color
@@ -32,6 +37,8 @@ from fgm_drake.segmentation import segment
 logger = logging.getLogger("fgm_drake")
 
 EXAMPLE_NAME = "tape"
+# The commands that simulate, which run faster with tcmalloc (fgm_drake.allocator).
+_SIMULATION_COMMANDS = ("trials", "show")
 
 
 def example_dir(name: str = EXAMPLE_NAME) -> Path:
@@ -202,6 +209,15 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:
+        if args.command in _SIMULATION_COMMANDS:
+            if argv is None:
+                # The command line itself (not a caller's argv): start over with
+                # a faster malloc when one is installed (fgm_drake.allocator).
+                allocator.restart_with_allocator()
+            logger.info("memory allocator: %s", allocator.active_allocator())
+            hint = allocator.missing_hint() if args.command == "trials" else None
+            if hint:
+                print(f"fgm-drake: {hint}", file=sys.stderr)
         return args.handler(args)
     except ValueError as error:
         # Bad input: the message says what and where; no traceback.

@@ -1,0 +1,74 @@
+"""The simulation commands' malloc (fgm_drake.allocator): tcmalloc preloaded
+by a restart of the command, the same trial records as with the system's."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from fgm_drake import allocator
+
+TCMALLOC = allocator.find_allocator({allocator.ENVIRONMENT_VARIABLE: "auto"})
+needs_tcmalloc = pytest.mark.skipif(
+    TCMALLOC is None or "tcmalloc" not in TCMALLOC.name,
+    reason="no tcmalloc on this machine (.ci/run installs Debian's libtcmalloc-minimal4)")
+# What may differ between two runs of one trial: the clocks.
+_TIMINGS = ("planning_ms", "wall_time_s")
+
+
+def _trial(tmp_path, name: str, malloc: str) -> tuple[subprocess.CompletedProcess, dict]:
+    """One default-scenario trial of the glue through the command line, as
+    a user runs it, with FGM_DRAKE_MALLOC=malloc."""
+    environ = {k: v for k, v in os.environ.items()
+               if k not in ("LD_PRELOAD", allocator.RESTARTED_WITH)}
+    environ[allocator.ENVIRONMENT_VARIABLE] = malloc
+    output = tmp_path / name
+    result = subprocess.run(
+        [sys.executable, "-m", "fgm_drake.cli", "-v", "trials", "--name", "default",
+         "--objects", "glue", "--trials", "1", "--output", str(output), "--no-progress"],
+        capture_output=True, text=True, check=False, env=environ, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    (record,) = [json.loads(line) for line in (output / "trials.jsonl").read_text().splitlines()]
+    return result, record
+
+
+@needs_tcmalloc
+def test_trials_restart_with_tcmalloc_and_give_the_same_records(tmp_path):
+    fast, fast_record = _trial(tmp_path, "tcmalloc", "auto")
+    plain, plain_record = _trial(tmp_path, "system", "system")
+    # What the command's own process had mapped (read from /proc/self/maps).
+    assert "memory allocator: tcmalloc (" in fast.stderr
+    assert "memory allocator: system" in plain.stderr
+    assert fast_record["outcome"] == "success"
+    for key in fast_record:
+        if key not in _TIMINGS:
+            assert fast_record[key] == plain_record[key], key
+
+
+def test_an_unknown_choice_is_a_clear_error_and_nothing_runs(tmp_path):
+    environ = dict(os.environ, **{allocator.ENVIRONMENT_VARIABLE: "tcmallok"})
+    output = tmp_path / "never"
+    result = subprocess.run(
+        [sys.executable, "-m", "fgm_drake.cli", "trials", "--name", "default",
+         "--output", str(output)],
+        capture_output=True, text=True, check=False, env=environ, timeout=300)
+    assert result.returncode == 2
+    assert "FGM_DRAKE_MALLOC='tcmallok' is not one of auto, system" in result.stderr
+    assert "Traceback" not in result.stderr
+    assert not output.exists()
+
+
+def test_choices(tmp_path):
+    assert allocator.find_allocator({allocator.ENVIRONMENT_VARIABLE: "system"}) is None
+    library = tmp_path / "libmine.so"
+    library.write_bytes(b"")
+    assert allocator.find_allocator({allocator.ENVIRONMENT_VARIABLE: str(library)}) == library
+    with pytest.raises(ValueError, match="nor a file"):
+        allocator.find_allocator({allocator.ENVIRONMENT_VARIABLE: str(tmp_path / "missing.so")})
+    # This process (pytest) was not restarted, so it runs the C library's malloc,
+    # unless the one running the tests preloaded a known allocator.
+    if "LD_PRELOAD" not in os.environ:
+        assert allocator.active_allocator() == "system"
+
