@@ -50,7 +50,6 @@ from fgm_drake.systems.motion import (
     TOOL_FRAME,
     Unreachable,
     plan_carry,
-    plan_grasp_motion,
     plan_return_home,
 )
 from fgm_drake.systems.perception import intrinsics_from_camera_info
@@ -468,9 +467,7 @@ class _ClearingRun:
             pick = Pick(name, "", "", plan.k, plan.grasp.candidate.quality,
                         plan.timing_ms.get("total"))
             try:
-                motion = plan_grasp_motion(station.controller_plant, q_now, c.X_WG,
-                                           plan.grasp.opening_m, scenario.control,
-                                           scenario.gripper.max_opening_m)
+                motion = station.grasp_motion(q_now, c.X_WG, plan.grasp.opening_m)
             except Unreachable as error:
                 blocked.append(Pick(name, "unreachable", str(error), plan.k,
                                     plan.grasp.candidate.quality, plan.timing_ms.get("total")))

@@ -62,6 +62,7 @@ from fgm_drake.models.dimensions import (
 )
 from fgm_drake.planner import GraspPlan
 from fgm_drake.systems.control import GravityCompensation, JointTrajectoryPlayer, hold_trajectory
+from fgm_drake.systems.motion import GraspMotion, plan_grasp_motion
 from fgm_drake.systems.object_models import (  # noqa: F401 - object_catalogue re-exported
     PreparedModel,
     checked_inertia,
@@ -337,6 +338,15 @@ class GraspStation:
     def robot_positions(self, context: Context) -> np.ndarray:
         """The robot's 9 joint positions (7 arm [rad], 2 fingers [m])."""
         return self.plant.GetPositions(self.plant.GetMyContextFromRoot(context), self.robot)
+
+    def grasp_motion(self, q_start: np.ndarray, X_WG: RigidTransform,
+                     opening_m: float) -> GraspMotion:
+        """:func:`~fgm_drake.systems.motion.plan_grasp_motion` for this
+        station's arm and scenario (its control and gripper): from joint
+        positions ``q_start`` (9,) to the tool pose ``X_WG``, opening
+        ``opening_m`` [m]. Raises Unreachable as it does."""
+        return plan_grasp_motion(self.controller_plant, q_start, X_WG, opening_m,
+                                 self.scenario.control, self.scenario.gripper.max_opening_m)
 
     def set_object_pose(self, context: Context, X_WO: RigidTransform, index: int = 0) -> None:
         """Puts object ``index`` at ``X_WO``, at rest."""

@@ -51,7 +51,6 @@ from fgm_drake.planner import GraspPlan
 from fgm_drake.systems.motion import (
     TOOL_FRAME,
     Unreachable,
-    plan_grasp_motion,
     plan_return_home,
 )
 from fgm_drake.systems.planner_names import PEER_PLANNERS, PLANNERS
@@ -475,7 +474,6 @@ def execute_grasp(setup: TrialSetup, plan: GraspPlan, attempt: Attempt, *,
     the render engines first when nothing more will be rendered (about a
     quarter of each time step's cost)."""
     station, context = setup.station, setup.context
-    scenario = station.scenario
     if not plan.found:
         attempt.judged("no_grasp", plan.reason)
         return
@@ -485,8 +483,7 @@ def execute_grasp(setup: TrialSetup, plan: GraspPlan, attempt: Attempt, *,
         station.remove_renderers(context)
     q_now = station.robot_positions(context)
     try:
-        motion = plan_grasp_motion(station.controller_plant, q_now, X_WG, plan.grasp.opening_m,
-                                   scenario.control, scenario.gripper.max_opening_m)
+        motion = station.grasp_motion(q_now, X_WG, plan.grasp.opening_m)
     except Unreachable as error:
         attempt.judged("unreachable", str(error))
         return
@@ -501,7 +498,6 @@ def execute_ranked_grasps(setup: TrialSetup, grasps: RankedGrasps, X_WC: RigidTr
     many were tried and the played grasp's target, opening and score (the
     best's when none is reachable)."""
     station, context = setup.station, setup.context
-    scenario = station.scenario
     if not grasps.found:
         attempt.judged("no_grasp", grasps.reason)
         return
@@ -510,9 +506,7 @@ def execute_ranked_grasps(setup: TrialSetup, grasps: RankedGrasps, X_WC: RigidTr
     for tried, candidate in enumerate(grasps, start=1):
         X_WG = X_WC @ candidate.X_CG
         try:
-            motion = plan_grasp_motion(station.controller_plant, q_now, X_WG,
-                                       candidate.opening_m, scenario.control,
-                                       scenario.gripper.max_opening_m)
+            motion = station.grasp_motion(q_now, X_WG, candidate.opening_m)
         except Unreachable as error:
             unreachable = error
             continue

@@ -280,11 +280,9 @@ def test_a_retry_that_crashes_leaves_the_first_attempt_standing():
 
 def _motion_of(setup):
     station, context = setup.station, setup.context
-    scenario = station.scenario
     X_WG = station.X_WG(context)
-    motion = plan_grasp_motion(station.controller_plant, station.robot_positions(context), X_WG,
-                               setup.plan.grasp.opening_m, scenario.control,
-                               scenario.gripper.max_opening_m)
+    motion = station.grasp_motion(station.robot_positions(context), X_WG,
+                                  setup.plan.grasp.opening_m)
     motion.trajectory.shiftRight(context.get_time())
     station.set_robot_trajectory(context, motion.trajectory)
     return motion
