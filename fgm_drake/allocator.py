@@ -130,6 +130,8 @@ def restart_with_allocator(environ: dict[str, str] | None = None) -> None:
     library = find_allocator(environ)
     if library is None or not sys.platform.startswith("linux"):
         return
+    if not sys.executable or len(sys.orig_argv) < 2:
+        return  # an embedded interpreter: no command line to start again
     if environ.get(RESTARTED_WITH):
         if active_allocator() == "system":
             logger.warning("%s could not be preloaded; running with the system's malloc",
@@ -142,7 +144,11 @@ def restart_with_allocator(environ: dict[str, str] | None = None) -> None:
     environ[RESTARTED_WITH] = str(library)
     sys.stdout.flush()
     sys.stderr.flush()
-    os.execve(sys.executable, [sys.executable, *sys.orig_argv[1:]], environ)
+    try:
+        os.execve(sys.executable, [sys.executable, *sys.orig_argv[1:]], environ)
+    except OSError as error:
+        logger.warning("could not start again with %s preloaded (%s); running with the "
+                       "system's malloc", library, error)
 
 
 def missing_hint() -> str | None:
