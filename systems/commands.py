@@ -90,7 +90,8 @@ def _add_trials_command(commands: argparse._SubParsersAction) -> None:
                         help="the planners to run on the same trials (default: fgm, plus "
                         "single_gaussian with --baseline); contact_graspnet needs `make peers`")
     trials.add_argument("--objects", nargs="+", help="only these objects of the scenario")
-    trials.add_argument("--trials", type=int, help="only the first N trials per object")
+    trials.add_argument("--trials", type=int, help="only the first N trials per object (in a "
+                        "scenario of several objects per scene: the first N scenes)")
     trials.add_argument("--trial-id", help="re-run one trial alone, e.g. fgm/tape/003")
     trials.add_argument("--meshcat", action="store_true",
                         help="show the running trial live in Meshcat (one worker)")
@@ -137,8 +138,8 @@ def run_trials_command(args: argparse.Namespace) -> int:
     # Drake loads here, when trials run, not when the parser is built.
     from fgm_drake.systems.executors import run_one
     from fgm_drake.systems.meshcat_view import make_meshcat
-    from fgm_drake.systems.scenario import load_scenario, with_changes
-    from fgm_drake.systems.trials import TrialRunner, parse_trial_id, trial_specs
+    from fgm_drake.systems.scenario import load_scenario
+    from fgm_drake.systems.trials import TrialRunner, first_trials, parse_trial_id, trial_specs
     from fgm_drake.systems.validation import validate_scenario
 
     scenario_file = args.scenario or default_scenario_file()
@@ -149,10 +150,7 @@ def run_trials_command(args: argparse.Namespace) -> int:
             raise ValueError(f"objects {unknown} are not in scenario {args.name!r} "
                              f"({', '.join(scenario.object_labels())})")
     if args.trials is not None:
-        if args.trials < 1:
-            raise ValueError(f"--trials must be >= 1, got {args.trials}")
-        scenario = with_changes(
-            scenario, trials_per_object=min(args.trials, scenario.trials_per_object))
+        scenario = first_trials(scenario, args.trials)
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     viewing = args.meshcat or args.html

@@ -134,6 +134,17 @@ def trial_specs(scenario: Scenario, planners: tuple[str, ...] = ("fgm",)) -> lis
     ]
 
 
+def first_trials(scenario: Scenario, count: int) -> Scenario:
+    """The scenario cut to its first ``count`` trials per object, or with
+    ``objects_per_scene`` > 1 its first ``count`` scenes (``--trials``).
+    Raises ValueError for a count under 1."""
+    if count < 1:
+        raise ValueError(f"--trials must be >= 1, got {count}")
+    if scenario.objects_per_scene > 1:
+        return with_changes(scenario, scenes=min(count, scenario.scenes))
+    return with_changes(scenario, trials_per_object=min(count, scenario.trials_per_object))
+
+
 def parse_trial_id(scenario: Scenario, trial_id: str) -> TrialSpec:
     """The spec of ``planner/object/NNN``, checked against the scenario."""
     parts = trial_id.split("/")

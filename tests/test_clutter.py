@@ -25,7 +25,13 @@ from fgm_drake.systems.scenario import (
     with_changes,
 )
 from fgm_drake.systems.station import MakeGraspStation
-from fgm_drake.systems.trials import SCENE, TrialSpec, parse_trial_id, trial_specs
+from fgm_drake.systems.trials import (
+    SCENE,
+    TrialSpec,
+    first_trials,
+    parse_trial_id,
+    trial_specs,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.yaml"
@@ -154,3 +160,15 @@ def test_scene_specs_come_from_the_scenario_seed(clutter):
     assert any(scene_objects(clutter, n)[0] != scene_objects(other, n)[0] for n in range(5))
     assert [d.add_model.name for d in clearing_world() if d.add_model] == [
         "baxter_like", "table", "bin", "floor"]
+
+
+def test_trials_flag_takes_the_first_scenes_of_a_clutter_scenario(clutter):
+    """``--trials N``: the first N scenes here, the first N trials per object
+    in a scenario of one object at a time."""
+    assert [s.trial for s in trial_specs(first_trials(clutter, 2))] == [0, 1]
+    assert [(s.object, s.trial) for s in trial_specs(first_trials(clutter, 1))] == [(SCENE, 0)]
+    assert len(trial_specs(first_trials(clutter, 10_000))) == clutter.scenes
+    table2 = load_scenario(PAPER, "table2")
+    assert len(trial_specs(first_trials(table2, 3))) == 3 * len(table2.objects)
+    with pytest.raises(ValueError, match="--trials must be >= 1"):
+        first_trials(clutter, 0)
