@@ -144,6 +144,11 @@ def run_trials_command(args: argparse.Namespace) -> int:
 
     scenario_file = args.scenario or default_scenario_file()
     scenario = load_scenario(scenario_file, args.name)
+    if args.objects and scenario.objects_per_scene > 1:
+        raise ValueError(f"--objects picks the objects of one-object trials; scenario "
+                         f"{args.name!r} draws {scenario.objects_per_scene} objects per scene "
+                         "from its own list (edit its objects, or take fewer scenes with "
+                         "--trials N)")
     if args.objects:
         unknown = [o for o in args.objects if o not in scenario.object_labels()]
         if unknown:

@@ -172,3 +172,13 @@ def test_trials_flag_takes_the_first_scenes_of_a_clutter_scenario(clutter):
     assert len(trial_specs(first_trials(table2, 3))) == 3 * len(table2.objects)
     with pytest.raises(ValueError, match="--trials must be >= 1"):
         first_trials(clutter, 0)
+
+
+def test_objects_flag_on_a_clutter_scenario_is_a_clear_error(tmp_path, capsys):
+    from fgm_drake.cli import main
+
+    output = tmp_path / "never"
+    assert main(["trials", str(PAPER), "--name", "clutter", "--objects", "tape",
+                 "--output", str(output)]) == 2
+    assert "--objects picks the objects of one-object trials" in capsys.readouterr().err
+    assert not output.exists()
