@@ -27,9 +27,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import header, markdown_table, save, single_threaded  # noqa: E402
 
 from fgm_drake import allocator  # noqa: E402
+from fgm_drake.systems.results import without_clocks  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-_CLOCKS = ("planning_ms", "wall_time_s")
 
 
 def _child(args) -> None:
@@ -53,8 +53,8 @@ def _child(args) -> None:
 
 
 def _run(args, library: Path | None) -> list[dict]:
-    environ = {k: v for k, v in os.environ.items()
-               if k not in ("LD_PRELOAD", allocator.RESTARTED_WITH)}
+    # The child is not the command line, so it preloads what it is given.
+    environ = allocator.child_environment("system")
     if library is not None:
         environ["LD_PRELOAD"] = str(library)
     command = [sys.executable, __file__, "--child", "--name", args.name, "--trials",
@@ -63,10 +63,6 @@ def _run(args, library: Path | None) -> list[dict]:
     if result.returncode != 0:
         raise SystemExit(f"the child with {library or 'system'} failed:\n{result.stderr[-3000:]}")
     return [json.loads(line) for line in result.stdout.splitlines() if line.startswith("{")]
-
-
-def _same(a: dict, b: dict) -> bool:
-    return all(a.get(k) == b.get(k) for k in set(a) | set(b) if k not in _CLOCKS)
 
 
 def main() -> None:
@@ -103,7 +99,7 @@ def main() -> None:
     system_wall, system_cpu = median("system", "wall_s"), median("system", "cpu_s")
     rows = []
     for name, library in choices.items():
-        same = sum(_same(a["record"], b)
+        same = sum(without_clocks(a["record"]) == without_clocks(b)
                    for run in runs[name] for a, b in zip(run, reference, strict=True))
         total = sum(len(run) for run in runs[name])
         rows.append([

@@ -37,6 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _report import header, markdown_table, save  # noqa: E402
 
 from fgm_drake import allocator  # noqa: E402
+from fgm_drake.systems.results import without_clocks  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,10 +49,6 @@ def _records(path: Path, planner: str = "fgm") -> dict[str, dict]:
 
 def _load() -> str:
     return " / ".join(f"{x:.2f}" for x in os.getloadavg())
-
-
-# What may differ between two runs of one trial: the clocks.
-_CLOCKS = ("planning_ms", "wall_time_s")
 
 
 def _allocator(choice: str) -> str:
@@ -66,9 +63,7 @@ def _batch(args, choice: str, output: Path) -> dict:
     command = [str(Path(sys.executable).with_name("fgm-drake")), "trials", str(args.scenario),
                "--name", args.name, "--workers", str(args.workers), "--output", str(output),
                "--no-progress"]
-    environ = {k: v for k, v in os.environ.items()
-               if k not in ("LD_PRELOAD", allocator.RESTARTED_WITH)}
-    environ[allocator.ENVIRONMENT_VARIABLE] = choice
+    environ = allocator.child_environment(choice)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     load_before = _load()
     start = time.perf_counter()
@@ -85,8 +80,7 @@ def _batch(args, choice: str, output: Path) -> dict:
 
 
 def _same_records(a: dict[str, dict], b: dict[str, dict]) -> int:
-    return sum(all(a[i].get(k) == b[i].get(k) for k in set(a[i]) | set(b[i])
-                   if k not in _CLOCKS) for i in a if i in b)
+    return sum(without_clocks(a[i]) == without_clocks(b[i]) for i in a if i in b)
 
 
 def main() -> None:

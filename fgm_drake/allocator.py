@@ -104,16 +104,26 @@ def active_allocator() -> str:
         maps = Path("/proc/self/maps").read_text()
     except OSError:
         return "system"
-    for name, _, files, _ in _KNOWN:
-        stems = tuple(file.split(".so")[0] + ".so" for file in files)
+    for name, library, _, _ in _KNOWN:
         for line in maps.splitlines():
             path = line.rsplit(" ", 1)[-1]
-            if any(stem in Path(path).name for stem in stems):
+            if Path(path).name.startswith(f"lib{library}.so"):
                 return f"{name} ({path})"
     preloaded = os.environ.get(RESTARTED_WITH)
     if preloaded and (preloaded in maps or str(Path(preloaded).resolve()) in maps):
         return f"preloaded ({preloaded})"
     return "system"
+
+
+def child_environment(choice: str, environ: dict[str, str] | None = None) -> dict[str, str]:
+    """``environ`` (this process's by default) for a child command that
+    should choose its allocator afresh by ``FGM_DRAKE_MALLOC=choice``:
+    without ``LD_PRELOAD`` or the mark of a restart, so that nothing this
+    process preloads carries over."""
+    environ = os.environ if environ is None else environ
+    child = {k: v for k, v in environ.items() if k not in ("LD_PRELOAD", RESTARTED_WITH)}
+    child[ENVIRONMENT_VARIABLE] = choice
+    return child
 
 
 def restart_with_allocator(environ: dict[str, str] | None = None) -> None:

@@ -28,6 +28,22 @@ LOCK_NAME = "batch.lock"
 _LOCK_WRITE_GRACE_S = 10.0
 
 
+# The fields of a record (and of its picks and attempts) that time the run:
+# two runs of the same trial may differ only in these.
+CLOCK_FIELDS = ("planning_ms", "wall_time_s")
+
+
+def without_clocks(record):
+    """A record (a JSON value) with :data:`CLOCK_FIELDS` left out at every
+    depth, so that two runs of one trial compare equal when only their
+    clocks differ."""
+    if isinstance(record, dict):
+        return {k: without_clocks(v) for k, v in record.items() if k not in CLOCK_FIELDS}
+    if isinstance(record, list):
+        return [without_clocks(v) for v in record]
+    return record
+
+
 def load_results(path: Path) -> list[dict]:
     """The finished trials in a results file. A last line cut short by a
     kill is dropped (and rewritten away), so the file stays valid JSONL."""

@@ -9,21 +9,18 @@ import sys
 import pytest
 
 from fgm_drake import allocator
+from fgm_drake.systems.results import without_clocks
 
 TCMALLOC = allocator.find_allocator({allocator.ENVIRONMENT_VARIABLE: "auto"})
 needs_tcmalloc = pytest.mark.skipif(
     TCMALLOC is None or "tcmalloc" not in TCMALLOC.name,
     reason="no tcmalloc on this machine (.ci/run installs Debian's libtcmalloc-minimal4)")
-# What may differ between two runs of one trial: the clocks.
-_TIMINGS = ("planning_ms", "wall_time_s")
 
 
 def _trial(tmp_path, name: str, malloc: str) -> tuple[subprocess.CompletedProcess, dict]:
     """One default-scenario trial of the glue through the command line, as
     a user runs it, with FGM_DRAKE_MALLOC=malloc."""
-    environ = {k: v for k, v in os.environ.items()
-               if k not in ("LD_PRELOAD", allocator.RESTARTED_WITH)}
-    environ[allocator.ENVIRONMENT_VARIABLE] = malloc
+    environ = allocator.child_environment(malloc)
     output = tmp_path / name
     result = subprocess.run(
         [sys.executable, "-m", "fgm_drake.cli", "-v", "trials", "--name", "default",
@@ -42,9 +39,8 @@ def test_trials_restart_with_tcmalloc_and_give_the_same_records(tmp_path):
     assert "memory allocator: tcmalloc (" in fast.stderr
     assert "memory allocator: system" in plain.stderr
     assert fast_record["outcome"] == "success"
-    for key in fast_record:
-        if key not in _TIMINGS:
-            assert fast_record[key] == plain_record[key], key
+    assert fast_record.keys() == plain_record.keys()
+    assert without_clocks(fast_record) == without_clocks(plain_record)
 
 
 def test_an_unknown_choice_is_a_clear_error_and_nothing_runs(tmp_path):
