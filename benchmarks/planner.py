@@ -7,7 +7,10 @@
    (the one ``tests/data/reference_plans.json`` was recorded on, imported by
    ``benchmarks/_legacy.py``) and today's plan alternately, mask in, grasp
    out, single-threaded; medians, their ratio, and whether both gave the
-   same K, rectangle and S(R).
+   same K, rectangle and S(R). Each round then plans every view once more
+   with today's planner alone: the goal's figure. Beside the reference
+   planner, whose plans take 5-10x as long and sweep the caches, today's
+   plan runs 10-40 % slower than it does alone; both are printed.
 2. **Fuzzy EM against EM** at fixed K = 2, 3, 4 on the planner's points of
    every view, from the same seeded k-means++ start: iterations and time at
    the planner's stopping rule, and the iterations each needs to come within
@@ -140,36 +143,45 @@ def before_after(views, old_planner, repeats: int, methods=("fuzzy", "em")) -> t
         args[view.name, method] = (view.mask, view.depth, view.intrinsics, view.gripper, config)
         plans[view.name, method] = (old_planner.plan_grasp(*args[view.name, method]),
                                     new_planner.plan_grasp(*args[view.name, method]))
-    times, stages = _alternate(old_planner, new_planner, args, repeats)
-    rows, medians = [], {"old": [], "new": [], "tags": [], "stages": {}}
+    times, stages = _alternate(old_planner, new_planner, args, repeats, alone=True)
+    rows = []
+    medians = {"old": [], "new": [], "alone": [], "tags": [], "stages": {}}
     for view in views:
         row = [view.name]
         for method in methods:
             old_plan, new_plan = plans[view.name, method]
             old_median = statistics.median(times[view.name, method][0])
             new_median = statistics.median(times[view.name, method][1])
+            alone_median = statistics.median(times[view.name, method][2])
             iters = sum(n for k, n in new_plan.iterations.items() if k >= 2)
             row += [new_plan.k if new_plan.found else 0, iters, old_median, new_median,
-                    old_median / new_median, "yes" if _same_plan(old_plan, new_plan) else "NO"]
+                    old_median / new_median, alone_median,
+                    "yes" if _same_plan(old_plan, new_plan) else "NO"]
             if method == "fuzzy":
                 medians["old"].append(old_median)
                 medians["new"].append(new_median)
+                medians["alone"].append(alone_median)
                 medians["tags"].append(view.name)
                 medians["stages"][view.name] = stages[view.name, method]
         rows.append(row)
     columns = ["view"]
     for method in methods:
         columns += [f"K ({method})", f"iters K>=2 ({method})", f"before ms ({method})",
-                    f"after ms ({method})", f"speed-up ({method})", f"same plan ({method})"]
+                    f"after ms ({method})", f"speed-up ({method})",
+                    f"after alone ms ({method})", f"same plan ({method})"]
     return markdown_table(columns, rows), medians
 
 
-def _alternate(old, new, args: dict, repeats: int) -> tuple[dict, dict]:
+def _alternate(old, new, args: dict, repeats: int, alone: bool = False
+               ) -> tuple[dict, dict]:
     """Times ``old.plan_grasp`` and ``new.plan_grasp`` on every case of
     ``args`` (key -> arguments) alternately, ``repeats`` rounds over all
     cases: per key, the (old, new) lists of times [ms] and of the plans'
-    ``timing_ms`` stages."""
-    times = {key: ([], []) for key in args}
+    ``timing_ms`` stages. With ``alone``, each round then times ``new``
+    once more on every case, with no ``old`` plan between (a third list
+    of times per key): the same rounds, so the host's load and speed hit
+    both alike."""
+    times = {key: ([], [], []) for key in args}
     stages = {key: ([], []) for key in args}
     for _ in range(repeats):
         for key, case_args in args.items():
@@ -177,6 +189,10 @@ def _alternate(old, new, args: dict, repeats: int) -> tuple[dict, dict]:
                 ms, plan = _timed(lambda a=case_args, p=planner: p.plan_grasp(*a))
                 times[key][side].append(ms)
                 stages[key][side].append(plan.timing_ms)
+        if alone:
+            for key, case_args in args.items():
+                ms, _ = _timed(lambda a=case_args: new.plan_grasp(*a))
+                times[key][2].append(ms)
     return times, stages
 
 
@@ -244,6 +260,23 @@ def class_summary(medians: dict, labels: tuple[str, str] = ("before", "after")) 
                           rows)
 
 
+def goal_summary(medians: dict) -> str:
+    """Per view class: the median of the views' medians before, after
+    (alternating with before) and after alone, and the slowest view's
+    median alone [ms]: the goal's table."""
+    rows = []
+    for name, index in _view_classes(medians["tags"]).items():
+        if not index:
+            continue
+        old, new, alone = ([medians[side][i] for i in index] for side in ("old", "new", "alone"))
+        rows.append([name, len(index), statistics.median(old), statistics.median(new),
+                     statistics.median(alone), max(alone),
+                     "yes" if max(alone) <= GOAL_MS else "no"])
+    return markdown_table(["views", "n", "median before ms", "median after ms",
+                           "median after alone ms", "slowest view after alone ms",
+                           f"<= {GOAL_MS:g} ms"], rows)
+
+
 def stage_table(medians: dict, labels: tuple[str, str] = ("before", "after")) -> str:
     """Where a plan's time goes, per view class: the medians over the timed
     plans of each stage (``GraspPlan.timing_ms``: prepare = the scene,
@@ -266,6 +299,8 @@ def stage_table(medians: dict, labels: tuple[str, str] = ("before", "after")) ->
                            "total ms"], rows)
 
 
+# Issue 10's goal for a plan on every Table 1 object and the 11 cm ring [ms].
+GOAL_MS = 2.0
 # The scenarios' planner (the schema's defaults) beside the paper's.
 SCENARIO_PLANNER = {"finger_check": "hidden", "selection": "hold", "round_turns": 12}
 # Main before issue 10's fifth round: the numba path with the judging's
@@ -547,14 +582,11 @@ def main() -> None:
     kernel_text = kernels_section(views, args.repeats) + numba_round_section(views, args.repeats)
     sim = [i for i, tag in enumerate(medians["tags"]) if tag.startswith("sim/")]
     ring = [i for i, tag in enumerate(medians["tags"]) if "11 cm" in tag]
-    summary = [
-        ["all views", statistics.median(medians["old"]), statistics.median(medians["new"]),
-         max(medians["new"])],
-        ["simulated Table 1 views", statistics.median([medians["old"][i] for i in sim]),
-         statistics.median([medians["new"][i] for i in sim]),
-         max(medians["new"][i] for i in sim)],
-        ["11 cm ring", medians["old"][ring[0]], medians["new"][ring[0]], medians["new"][ring[0]]],
-    ]
+    summary = [[name, *(statistics.median(medians[side][i] for i in index)
+                        for side in ("old", "new", "alone")),
+                max(medians["alone"][i] for i in index)]
+               for name, index in (("all views", range(len(medians["tags"]))),
+                                   ("simulated Table 1 views", sim), ("11 cm ring", ring))]
     config = PlannerConfig()
     point_sets = [
         ObjectScene.from_mask(v.mask, v.depth, v.intrinsics, v.gripper, v.config).points_px
@@ -578,9 +610,12 @@ def main() -> None:
         "## Before and after, per view\n\n" + table + "\n"
         "## Summary (fuzzy EM, the planner's default)\n\n"
         + markdown_table(["views", "median before ms", "median after ms",
-                          "slowest view's median after ms"], summary) + "\n"
-        "Per view class (the goal: <= 2 ms on every Table 1 object and the 11 cm "
-        "ring):\n\n" + class_summary(medians) + "\n"
+                          "median after alone ms", "slowest view's median after alone ms"],
+                         summary) + "\n"
+        f"Per view class (the goal: <= {GOAL_MS:g} ms on every Table 1 object and the 11 "
+        "cm ring). 'after' alternates with the before plans; 'after alone' is today's "
+        "planner in the same rounds with no before plan between (each round plans every "
+        "view once more), as a user's plans run:\n\n" + goal_summary(medians) + "\n"
         "Where the time goes (medians over the timed plans of each class):\n\n"
         + stage_table(medians) + "\n"
         "## The scenarios' planner: finger_check hidden, selection hold\n\n"
