@@ -50,7 +50,6 @@ from fgm_drake.systems.motion import (
     TOOL_FRAME,
     Unreachable,
     plan_carry,
-    plan_return_home,
 )
 from fgm_drake.systems.perception import intrinsics_from_camera_info
 from fgm_drake.systems.scenario import Scenario
@@ -68,6 +67,7 @@ from fgm_drake.systems.trials import (
     ContactWatch,
     TrialSpec,
     approach_from,
+    go_home,
     judge_lift,
     settle_objects,
 )
@@ -498,15 +498,12 @@ class _ClearingRun:
         context = simulator.get_context()
         scenario = station.scenario
         z_rest = station.object_pose(context, target).translation()[2]
-        t0 = context.get_time()
-        trajectory = motion.trajectory
-        trajectory.shiftRight(t0)
-        station.set_robot_trajectory(context, trajectory)
+        t0 = station.start_robot_trajectory(context, motion.trajectory)
         touched = approach_from(station, simulator, motion, t0, target)
         if touched:
             pick.outcome = "collision"
             pick.reason = f"{touched} at t = {context.get_time():.2f} s on the approach"
-            self._go_home(station, simulator)
+            go_home(station, simulator)
             return
         simulator.AdvanceTo(t0 + motion.hold_end_s)
         rise = station.object_pose(context, target).translation()[2] - z_rest
@@ -516,7 +513,7 @@ class _ClearingRun:
         if rise < NOT_LIFTED_M or fingers < 2:
             pick.outcome, pick.reason = judge_lift(rise, rise, fingers,
                                                    scenario.control.hold_duration_s)
-            self._go_home(station, simulator)
+            go_home(station, simulator)
             return
         X_WTool = station.plant.GetFrameByName(TOOL_FRAME, station.robot).CalcPoseInWorld(
             station.plant.GetMyContextFromRoot(context))
@@ -528,11 +525,9 @@ class _ClearingRun:
                                         X_WOver, X_WRelease, home_positions(), scenario.control)
         except Unreachable as error:
             pick.outcome, pick.reason = "unreachable", f"cannot carry to the bin: {error}"
-            self._go_home(station, simulator)
+            go_home(station, simulator)
             return
-        t1 = context.get_time()
-        carry.shiftRight(t1)
-        station.set_robot_trajectory(context, carry)
+        t1 = station.start_robot_trajectory(context, carry)
         simulator.AdvanceTo(t1 + carry_s)
         settle_objects(station, simulator)
         p_WO = station.object_pose(context, target).translation()
@@ -552,17 +547,6 @@ class _ClearingRun:
             image = draw_plan(c.plan, labels == c.label, image, zoom=False)
         self.overlay_dir.mkdir(parents=True, exist_ok=True)
         write_color(self.overlay_dir / f"{self.spec.id.replace('/', '_')}.png", image)
-
-    @staticmethod
-    def _go_home(station: GraspStation, simulator: Simulator) -> None:
-        context = simulator.get_context()
-        trajectory, duration = plan_return_home(
-            station.controller_plant, station.robot_positions(context), home_positions(),
-            station.scenario.control)
-        trajectory.shiftRight(context.get_time())
-        station.set_robot_trajectory(context, trajectory)
-        simulator.AdvanceTo(context.get_time() + duration)
-        settle_objects(station, simulator)
 
 
 def is_scene_record(record: dict) -> bool:

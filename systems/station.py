@@ -321,6 +321,16 @@ class GraspStation:
         # new trajectory does not change: setting the time anew discards it.
         context.SetTime(context.get_time())
 
+    def start_robot_trajectory(self, context: Context,
+                               trajectory: PiecewisePolynomial) -> float:
+        """Shifts ``trajectory`` (its clock starting at 0 [s]) to start now
+        on the context's clock and makes the robot follow it
+        (:meth:`set_robot_trajectory`); returns that start time [s]."""
+        t0 = context.get_time()
+        trajectory.shiftRight(t0)
+        self.set_robot_trajectory(context, trajectory)
+        return t0
+
     def remove_renderers(self, context: Context) -> None:
         """Removes the render engines from ``context`` (not from the
         diagram): no image can be rendered from it afterwards. SceneGraph

@@ -272,6 +272,18 @@ def settle_objects(station: GraspStation, simulator: Simulator) -> float:
     return context.get_time() - start
 
 
+def go_home(station: GraspStation, simulator: Simulator) -> None:
+    """Takes the robot home from where it is (the gripper open) and lets
+    the objects settle."""
+    context = simulator.get_context()
+    trajectory, duration = plan_return_home(
+        station.controller_plant, station.robot_positions(context), home_positions(),
+        station.scenario.control)
+    station.start_robot_trajectory(context, trajectory)
+    simulator.AdvanceTo(context.get_time() + duration)
+    settle_objects(station, simulator)
+
+
 @dataclass(frozen=True)
 class PoseRecord:
     """A pose as records keep it: position [m] and roll, pitch, yaw [deg]."""
@@ -539,10 +551,7 @@ def play_grasp(setup: TrialSetup, motion, attempt: Attempt) -> None:
     anything), close, lift, hold, and judges it into ``attempt``."""
     station, context, simulator = setup.station, setup.context, setup.simulator
     scenario = station.scenario
-    t0 = context.get_time()
-    trajectory = motion.trajectory
-    trajectory.shiftRight(t0)
-    station.set_robot_trajectory(context, trajectory)
+    t0 = station.start_robot_trajectory(context, motion.trajectory)
     attempt.motion_s = motion.hold_end_s
 
     touched = approach_from(station, simulator, motion, t0)
@@ -736,13 +745,7 @@ def try_again(setup: TrialSetup, first: Attempt,
     while attempts[-1].outcome in RETRY_OUTCOMES and len(attempts) < scenario.max_attempts:
         attempt = Attempt()
         try:
-            trajectory, duration = plan_return_home(
-                station.controller_plant, station.robot_positions(context), home_positions(),
-                scenario.control)
-            trajectory.shiftRight(context.get_time())
-            station.set_robot_trajectory(context, trajectory)
-            simulator.AdvanceTo(context.get_time() + duration)
-            settle_objects(station, simulator)
+            go_home(station, simulator)
             station.set_noise_seed(context, int(rng.integers(0, 2**31)))
             view = station.capture(context, label=False)
             if peer is None:

@@ -283,8 +283,7 @@ def _motion_of(setup):
     X_WG = station.X_WG(context)
     motion = station.grasp_motion(station.robot_positions(context), X_WG,
                                   setup.plan.grasp.opening_m)
-    motion.trajectory.shiftRight(context.get_time())
-    station.set_robot_trajectory(context, motion.trajectory)
+    station.start_robot_trajectory(context, motion.trajectory)
     return motion
 
 
