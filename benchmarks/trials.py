@@ -15,7 +15,9 @@ wall time), the simulated time and real-time factor, and whether the two
 records agree (outcome, rise, tool error, poses). ``--before`` and
 ``--after`` compare other paths the same way (``sampled``: today's with
 sampled output ports; ``kinematic``: today's with ``control.transfer:
-kinematic``); their table goes to ``results/trials_BEFORE_AFTER.md``. Usage::
+kinematic``; ``one_context``: today's rendering in each trial's own
+context, as before the simulation contexts); their table goes to
+``results/trials_BEFORE_AFTER.md``. Usage::
 
     python benchmarks/trials.py [--name table2] [--trials 3] [--objects glue tape]
     python benchmarks/trials.py --before today --after kinematic --trials 2
@@ -59,6 +61,9 @@ PATHS = {
     "today": "`TrialRunner(scenario)`",
     "sampled": "`TrialRunner(scenario)` with `plant_config.use_sampled_output_ports: true`",
     "kinematic": "`TrialRunner(scenario)` with `control.transfer: kinematic`",
+    "one_context": "`TrialRunner(scenario, simulation_contexts=False)`: each trial renders in "
+                   "its own context, made with its render engines and stripped of them after "
+                   "the plan (before 2026-12-18)",
 }
 
 
@@ -66,6 +71,8 @@ def make_runner(scenario, path: str) -> TrialRunner:
     """A runner of ``scenario`` the way ``path`` (a key of PATHS) runs trials."""
     if path == "reference":
         return TrialRunner(scenario, reference=True)
+    if path == "one_context":
+        return TrialRunner(scenario, simulation_contexts=False)
     scenario = copy.deepcopy(scenario)
     if path == "sampled":
         scenario.plant_config.use_sampled_output_ports = True

@@ -303,15 +303,21 @@ class _Candidate:
 
 
 def run_scene(scenario: Scenario, spec: TrialSpec, *, meshcat: Meshcat | None = None,
-              overlay_dir: Path | None = None) -> SceneRecord:
+              overlay_dir: Path | None = None, simulation_context: bool = True
+              ) -> SceneRecord:
     """Runs one scene of a clutter scenario (``objects_per_scene`` > 1) and
     returns its record; never raises for the scene's own failures (an
     exception is outcome ``error``, the picks so far kept). ``overlay_dir``
-    receives a picture of the first look with each object's plan."""
+    receives a picture of the first look with each object's plan. The
+    scene is simulated in a context without render engines, its views and
+    plans made in the station's perception context;
+    ``simulation_context=False`` renders in the simulated context itself,
+    its engines kept throughout (the way before 2026-12-18, the same
+    record)."""
     record = SceneRecord(id=spec.id, trial=spec.trial, planner=spec.planner,
                          seed=scenario.random_seed)
     try:
-        _ClearingRun(scenario, spec, meshcat, overlay_dir).clear(record)
+        _ClearingRun(scenario, spec, meshcat, overlay_dir).clear(record, simulation_context)
     except Exception as error:  # noqa: BLE001 - a scene's crash must not end the batch
         logger.exception("scene %s failed", spec.id)
         record.outcome, record.reason = "error", f"{type(error).__name__}: {error}"
@@ -332,11 +338,12 @@ class _ClearingRun:
                                         meshcat=meshcat)
         self.names = [item.name for item in self.station.objects]
 
-    def clear(self, record: SceneRecord) -> None:
+    def clear(self, record: SceneRecord, simulation_context: bool = True) -> None:
         station, rng, names = self.station, self.rng, self.names
         scenario = station.scenario
         record.objects_placed = names
-        context = station.create_context()
+        context = (station.simulation_context() if simulation_context
+                   else station.create_context())
         place_apart(station, context, rng)
         X_CCb = sample_calibration_error(scenario, rng)
         station.to_gripper_pose.set_calibration_error(
@@ -426,7 +433,7 @@ class _ClearingRun:
         scenario = station.scenario
         # One look: the view, its segments and every plan on them.
         view = station.capture(context, label=True)
-        labels = np.asarray(station.port("segmenter.labels").Eval(context))
+        labels = station.labels(context)
         intrinsics = intrinsics_from_camera_info(station.camera_info)
         candidates = self._candidates(context, view, labels, intrinsics)
         if first:

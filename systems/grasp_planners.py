@@ -282,7 +282,7 @@ def observation_from_view(station, context: Context, background, view, *,
     return GraspObservation(
         color=view.color, depth=view.depth, background_color=background.color,
         background_depth=background.depth,
-        mask=np.asarray(station.port("segmenter.mask").Eval(context), bool),
+        mask=station.mask(context),
         camera_info=station.camera_info, X_WC=X_WCb,
         table_top_z_m=TABLE_TOP_Z_M, seed=seed)
 

@@ -133,7 +133,7 @@ def show_view(meshcat: Meshcat, station: GraspStation, context, view: CapturedVi
     station.diagram.ForcedPublish(context)
     X_WC = station.X_WC(context)
     draw_frustum(meshcat, station, X_WC)
-    mask = station.port("segmenter.mask").Eval(context)
+    mask = station.mask(context)
     draw_point_cloud(meshcat, station, view, mask, X_WC)
     draw_plan(meshcat, station, plan, X_WC)
     meshcat.Delete(f"{ROOT}/gripper_target")

@@ -113,6 +113,8 @@ class RgbdSegmenter(LeafSystem):
         background_depth = depth_array(
             _input_value(self._background_depth_port, context, hint)
         )
+        if background_color.size == 0 or background_depth.size == 0:
+            raise RuntimeError(f"{self.get_name()}: the background images are empty ({hint})")
         config = self._config
         if not (valid_depth(depth).any() and valid_depth(background_depth).any()):
             # Nothing within the depth range (a camera looking at the sky):

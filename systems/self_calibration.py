@@ -239,10 +239,12 @@ def estimate_calibration_error(
     plant.SetPositions(plant_context, station.robot, np.array(CALIBRATION_ARM_Q))
     try:
         station.set_noise_seed(context, noise_seed)
-        measured_depth = depth_array(station.port("depth_image").Eval(context))
+        measured_depth = depth_array(
+            station.port("depth_image").Eval(station.perception_context(context)))
         X_WCb = station.X_WC(context) @ station.to_gripper_pose.calibration_error(
             station.to_gripper_pose.GetMyContextFromRoot(context))
-        expected_depth, expected_labels = _render_expected_view(station, context, X_WCb)
+        expected_depth, expected_labels = _render_expected_view(
+            station, station.perception_context(context), X_WCb)
     finally:
         plant.SetPositions(plant_context, station.robot, q_before)
     # The table plane z = TABLE_TOP_Z_M in the believed camera frame.

@@ -28,7 +28,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -48,7 +48,7 @@ from pydrake.systems.controllers import InverseDynamics
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.lcm import LcmBuses
 from pydrake.systems.primitives import ConstantValueSource, TrajectorySource
-from pydrake.systems.sensors import ApplyCameraConfig, CameraInfo
+from pydrake.systems.sensors import ApplyCameraConfig, CameraInfo, ImageDepth32F, ImageRgba8U
 from pydrake.trajectories import PiecewisePolynomial
 from pydrake.visualization import ApplyVisualizationConfig
 
@@ -88,6 +88,11 @@ logger = logging.getLogger(__name__)
 # middle of the table top, hidden from a camera above it. Not far away: the
 # renderer's shadow map spans the whole scene, and an object 10 m down made
 # the background's shadows coarser than the view's.
+# The segmenter's background inputs, which capture_background fixes; a
+# perception context taken over by a simulation that has none gets empty
+# images, which the segmenter refuses.
+_BACKGROUND_INPUTS = ("segmenter.background_color_image", "segmenter.background_depth_image")
+_NO_BACKGROUND = {_BACKGROUND_INPUTS[0]: ImageRgba8U(), _BACKGROUND_INPUTS[1]: ImageDepth32F()}
 X_W_PARKED = RigidTransform([TABLE_WELD_XYZ[0], TABLE_WELD_XYZ[1], 0.35])
 # An object's footprint must stay this far inside the table's edges [m].
 TABLE_EDGE_MARGIN_M = 0.06
@@ -226,6 +231,15 @@ class GraspStation:
     controller_plant: MultibodyPlant
     camera_info: CameraInfo
     meshcat: Meshcat | None
+    # The context the camera renders in for simulation contexts, which hold
+    # no render engines (perception_context), made on first use; the
+    # simulation context it was last brought up to, and what of it.
+    _perception: Context | None = field(default=None, init=False, repr=False)
+    _perceived_context: Context | None = field(default=None, init=False, repr=False)
+    _perceived: dict = field(default_factory=dict, init=False, repr=False)
+    # create_context()'s context with its render engines removed, which
+    # simulation_context() clones.
+    _simulation_template: Context | None = field(default=None, init=False, repr=False)
 
     @property
     def object(self) -> StationObject:
@@ -286,6 +300,86 @@ class GraspStation:
             item.body.SetSpatialInertiaInBodyFrame(plant_context, item.inertia)
         return context
 
+    def simulation_context(self) -> Context:
+        """A context as :meth:`create_context` makes it, without render
+        engines: a simulation steps faster without them (SceneGraph moves
+        every engine's geometry at each pose update), and a clone of one
+        made once costs a few milliseconds where a new context clones the
+        engines. Its images, segmentation and plans are made in the
+        station's perception context (:meth:`perception_context`) brought
+        to its state, through :meth:`capture`, :meth:`capture_background`,
+        :meth:`plan`, :meth:`X_WG`, :meth:`mask` and :meth:`labels`; its
+        own ports cannot render."""
+        if self._simulation_template is None:
+            self._simulation_template = self.create_context()
+            self.remove_renderers(self._simulation_template)
+        player = self.player
+        if isinstance(player, TrajectorySource):
+            player.UpdateTrajectory(hold_trajectory(home_positions()))
+        return self._simulation_template.Clone()
+
+    def has_renderers(self, context: Context) -> bool:
+        """Whether the camera can render in ``context``."""
+        scene_graph_context = self.scene_graph.GetMyContextFromRoot(context)
+        return all(self.scene_graph.HasRenderer(scene_graph_context, name)
+                   for name in self._renderer_names())
+
+    def _renderer_names(self) -> list[str]:
+        sensor = self.sensor
+        return sorted({sensor.default_color_render_camera().core().renderer_name(),
+                       sensor.default_depth_render_camera().core().renderer_name()})
+
+    def perception_context(self, context: Context) -> Context:
+        """The context to render, segment and plan in for ``context``: the
+        context itself where it holds the render engines, else the
+        station's perception context, brought to ``context``'s time, the
+        plant's positions and velocities and the perception systems'
+        parameters (the noise seed, the planner's label, the calibration
+        error) where any of them changed, so that what it computed stands
+        until then. The images are those ``context`` would render: the
+        same poses give the same pixels in any context."""
+        if self.has_renderers(context):
+            return context
+        if self._perception is None:
+            self._perception = self.create_context()
+        perception = self._perception
+        if context is not self._perceived_context:
+            # A new simulation: its background, where it took one, or
+            # none (the segmenter then refuses to run, as it would on it).
+            self._perceived_context, self._perceived = context, {}
+            for name in _BACKGROUND_INPUTS:
+                port = self.diagram.GetInputPort(name)
+                port.FixValue(perception, port.Eval(context) if port.HasValue(context)
+                              else _NO_BACKGROUND[name])
+        # Each part set only where it changed: setting one invalidates
+        # what depends on it (the renders on the poses, the plan on the
+        # planner's label).
+        perceived = self._perceived
+        if perceived.get("time") != context.get_time():
+            perception.SetTime(context.get_time())
+            perceived["time"] = context.get_time()
+        plant_state = self.plant.GetPositionsAndVelocities(
+            self.plant.GetMyContextFromRoot(context))
+        if perceived.get("plant") != plant_state.tobytes():
+            self.plant.SetPositionsAndVelocities(
+                self.plant.GetMyMutableContextFromRoot(perception), plant_state)
+            perceived["plant"] = plant_state.tobytes()
+        for system in self._perception_systems():
+            values = system.GetMyContextFromRoot(context).get_parameters()
+            key = _parameters_key(values)
+            if perceived.get(system.get_name()) != key:
+                system.GetMyMutableContextFromRoot(perception).get_mutable_parameters().SetFrom(
+                    values)
+                perceived[system.get_name()] = key
+        return perception
+
+    def _perception_systems(self) -> list:
+        """The systems between the camera and the grasp pose whose
+        parameters the perception context copies."""
+        return [self.diagram.GetSubsystemByName(name)
+                for name in ("depth_noise", "segmenter", "planner", "grasp_to_gripper_pose")
+                if self.diagram.HasSubsystemNamed(name)]
+
     def resting_pose(self, x_m: float, y_m: float, yaw_rad: float,
                      R_face: RotationMatrix | None = None, index: int = 0) -> RigidTransform:
         """Object ``index``'s pose on the table, turned by ``yaw_rad`` after
@@ -338,10 +432,7 @@ class GraspStation:
         simulation that renders nothing more runs faster without them; the
         physics is the same."""
         scene_graph_context = self.scene_graph.GetMyMutableContextFromRoot(context)
-        sensor = self.sensor
-        names = {sensor.default_color_render_camera().core().renderer_name(),
-                 sensor.default_depth_render_camera().core().renderer_name()}
-        for name in sorted(names):
+        for name in self._renderer_names():
             if self.scene_graph.HasRenderer(scene_graph_context, name):
                 self.scene_graph.RemoveRenderer(scene_graph_context, name)
 
@@ -377,7 +468,10 @@ class GraspStation:
 
     def capture(self, context: Context, *, label: bool = True) -> CapturedView:
         """Renders the camera's current view; ``label=False`` skips the
-        label image (a render of its own that only measurements need)."""
+        label image (a render of its own that only measurements need).
+        A context without render engines renders in the perception
+        context (:meth:`perception_context`)."""
+        context = self.perception_context(context)
         color = color_array(self.port("color_image").Eval(context))
         depth = depth_array(self.port("depth_image").Eval(context))
         label_image = None
@@ -395,10 +489,12 @@ class GraspStation:
             self.set_object_pose(context, X_W_PARKED, index)
         self.set_noise_seed(context, seed)
         view = self.capture(context, label=label)
-        self.diagram.GetInputPort("segmenter.background_color_image").FixValue(
-            context, self.port("color_image").Eval(context))
-        self.diagram.GetInputPort("segmenter.background_depth_image").FixValue(
-            context, self.port("depth_image").Eval(context))
+        perception = self.perception_context(context)
+        for name, image in zip(_BACKGROUND_INPUTS, ("color_image", "depth_image"), strict=True):
+            value = self.port(image).Eval(perception)
+            self.diagram.GetInputPort(name).FixValue(context, value)
+            if perception is not context:
+                self.diagram.GetInputPort(name).FixValue(perception, value)
         for index, X_WO in enumerate(poses):
             self.set_object_pose(context, X_WO, index)
         return view
@@ -408,7 +504,16 @@ class GraspStation:
         return view.label == self.objects[index].render_label
 
     def plan(self, context: Context) -> GraspPlan:
-        return self.port("planner.grasp_plan").Eval(context)
+        return self.port("planner.grasp_plan").Eval(self.perception_context(context))
+
+    def mask(self, context: Context) -> np.ndarray:
+        """The segmenter's object mask (H, W) bool of the current view."""
+        return np.asarray(self.port("segmenter.mask").Eval(self.perception_context(context)),
+                          bool)
+
+    def labels(self, context: Context) -> np.ndarray:
+        """The segmenter's object segments (H, W) int (0: none) of the current view."""
+        return np.asarray(self.port("segmenter.labels").Eval(self.perception_context(context)))
 
     def X_WC(self, context: Context) -> RigidTransform:
         return self.port("X_WC").Eval(context)
@@ -421,7 +526,24 @@ class GraspStation:
 
     def X_WG(self, context: Context) -> RigidTransform:
         """The planned gripper pose in the world, through the believed camera pose."""
-        return self.port("grasp_to_gripper_pose.X_WG").Eval(context)
+        return self.port("grasp_to_gripper_pose.X_WG").Eval(self.perception_context(context))
+
+
+def _parameters_key(parameters) -> tuple:
+    """A system's parameters (Drake ``Parameters``) as a comparable tuple:
+    the numeric groups' values and each abstract value (a pose by its
+    matrix, a number or string as itself, anything else by its repr)."""
+    key = [parameters.get_numeric_parameter(i).value().tobytes()
+           for i in range(parameters.num_numeric_parameter_groups())]
+    for i in range(parameters.num_abstract_parameters()):
+        value = parameters.get_abstract_parameter(i).get_value()
+        if isinstance(value, RigidTransform):
+            key.append(value.GetAsMatrix34().tobytes())
+        elif isinstance(value, int | float | str | bool):
+            key.append(value)
+        else:
+            key.append(repr(value))
+    return tuple(key)
 
 
 def _object_render_label(plant: MultibodyPlant, scene_graph, body: RigidBody) -> int:

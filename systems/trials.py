@@ -452,19 +452,23 @@ class TrialSetup:
     @property
     def mask(self) -> np.ndarray:
         """The segmenter's (H, W) bool object mask of the view."""
-        return self.station.port("segmenter.mask").Eval(self.context)
+        return self.station.mask(self.context)
 
 
 def setup_trial(station: GraspStation, spec: TrialSpec, *, simulate: bool = True,
-                labels: bool = False) -> TrialSetup:
+                labels: bool = False, renderers: bool = True) -> TrialSetup:
     """Places the object at the trial's random pose, sets the camera's
     calibration error, lets the object settle (``simulate``), takes the
     background and the object views (each with its own noise seed), and
     plans. ``labels=True`` also renders the label images (for measuring
-    the segmentation; the planner never sees them)."""
+    the segmentation; the planner never sees them). ``renderers=False``
+    simulates in a context without render engines
+    (:meth:`GraspStation.simulation_context`; the same records, faster):
+    its views and plans are then made through the station's methods, not
+    by evaluating its ports."""
     scenario = station.scenario
     rng = trial_rng(scenario, spec.object_index, spec.trial)
-    context = station.create_context()
+    context = station.create_context() if renderers else station.simulation_context()
     station.set_object_pose(context, sample_object_pose(station, rng))
     X_CCb = sample_calibration_error(scenario, rng)
     station.to_gripper_pose.set_calibration_error(
@@ -781,7 +785,12 @@ class TrialRunner:
     gravity compensation, label images rendered, render engines kept through
     the simulation, the plant's output ports sampled at every step): the
     same physics and records, kept to measure against
-    (``benchmarks/trials.py``).
+    (``benchmarks/trials.py``). Trials simulate in contexts without render
+    engines (:meth:`GraspStation.simulation_context`, views and plans in
+    the station's perception context); ``simulation_contexts=False``
+    renders in each trial's own context instead, made with its engines
+    and stripped of them after the plan (the way before 2026-12-18, the
+    same records; for the same comparison).
     """
 
     def __init__(
@@ -792,6 +801,7 @@ class TrialRunner:
         overlay_dir: Path | None = None,
         html_dir: Path | None = None,
         reference: bool = False,
+        simulation_contexts: bool = True,
     ) -> None:
         scenario.validate()
         self.scenario = scenario
@@ -801,6 +811,7 @@ class TrialRunner:
         if html_dir is not None and meshcat is None:
             raise ValueError("HTML replays need a Meshcat instance")
         self.reference = reference
+        self.simulation_contexts = simulation_contexts and not reference
         self._stations: dict[tuple[str, str], GraspStation] = {}
         self._peers: dict[str, GraspPlanner] = {}
 
@@ -848,10 +859,12 @@ class TrialRunner:
                     # A scene of several objects (systems/clutter.py, built on this module).
                     from fgm_drake.systems.clutter import run_scene
                     record = run_scene(planner_scenario(self.scenario, spec.planner), spec,
-                                       meshcat=self.meshcat, overlay_dir=self.overlay_dir)
+                                       meshcat=self.meshcat, overlay_dir=self.overlay_dir,
+                                       simulation_context=self.simulation_contexts)
                     record.wall_time_s = time.perf_counter() - wall_start
                     return record
-                setup = setup_trial(self.station(spec), spec, labels=self.reference)
+                setup = setup_trial(self.station(spec), spec, labels=self.reference,
+                                    renderers=not self.simulation_contexts)
                 self._write_overlay(setup)
                 if self.meshcat is not None:
                     target = setup.X_WO_rest.translation()

@@ -105,6 +105,41 @@ def test_without_renderers_a_context_cannot_render(stations):
     assert station.capture(station.create_context()).label is not None
 
 
+def test_a_simulation_context_renders_segments_and_plans_as_a_full_one(stations):
+    station = stations[0]
+    simulation, full = station.simulation_context(), station.create_context()
+    assert not station.has_renderers(simulation) and station.has_renderers(full)
+    with pytest.raises(RuntimeError, match="No renderer exists"):
+        station.port("color_image").Eval(simulation)
+    # Without a background view of its own, a new simulation cannot be
+    # segmented, whatever the perception context saw before.
+    with pytest.raises(RuntimeError, match="background images are empty"):
+        station.plan(simulation)
+    X_WO = station.resting_pose(0.68, 0.2, 0.7)
+    for context in (simulation, full):
+        context.SetTime(1.25)  # the depth noise is drawn from the seed and the time
+        station.set_object_pose(context, X_WO)
+        station.capture_background(context, 11, label=True)
+        station.set_noise_seed(context, 12)
+    views = [station.capture(context, label=True) for context in (simulation, full)]
+    for image in ("color", "depth", "label"):
+        np.testing.assert_array_equal(getattr(views[0], image), getattr(views[1], image))
+    plans = [station.plan(context) for context in (simulation, full)]
+    assert plans[0].found and plans[0].k == plans[1].k
+    assert plans[0].grasp.candidate.quality == plans[1].grasp.candidate.quality
+    assert station.X_WG(simulation).IsExactlyEqualTo(station.X_WG(full))
+    np.testing.assert_array_equal(station.mask(simulation), station.mask(full))
+    # What changes in the simulation is seen: the object moved, another seed.
+    moved = station.resting_pose(0.70, 0.25, -0.4)
+    for context in (simulation, full):
+        station.set_object_pose(context, moved)
+        station.set_noise_seed(context, 13)
+    np.testing.assert_array_equal(station.capture(simulation, label=False).depth,
+                                  station.capture(full, label=False).depth)
+    assert not np.array_equal(station.capture(simulation, label=False).depth, views[0].depth)
+    assert station.X_WG(simulation).IsExactlyEqualTo(station.X_WG(full))
+
+
 def test_trials_give_the_same_records_as_the_reference_path(scenario):
     spec = TrialSpec("glue", 0, 1)
     fast = TrialRunner(scenario).run(spec).to_json()
