@@ -21,6 +21,9 @@ context, as before the simulation contexts); their table goes to
 
     python benchmarks/trials.py [--name table2] [--trials 3] [--objects glue tape]
     python benchmarks/trials.py --before today --after kinematic --trials 2
+
+On a clutter scenario (``--name clutter``) it times the first ``--trials``
+scenes instead, each by both paths, to ``results/scenes_BEFORE_AFTER.md``.
 """
 
 from __future__ import annotations
@@ -40,8 +43,9 @@ single_threaded()
 
 from tqdm import tqdm  # noqa: E402
 
+from fgm_drake.systems.results import without_clocks  # noqa: E402
 from fgm_drake.systems.scenario import load_scenario  # noqa: E402
-from fgm_drake.systems.trials import TrialRunner, TrialSpec  # noqa: E402
+from fgm_drake.systems.trials import SCENE, TrialRunner, TrialSpec  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 # What must agree between the two paths' records of one trial.
@@ -93,9 +97,13 @@ def main() -> None:
     if args.before == args.after:
         parser.error(f"--before and --after are both {args.before!r}; compare two paths")
     scenario = load_scenario(args.scenario, args.name)
-    objects = args.objects or scenario.object_labels()
     runners = {"before": make_runner(scenario, args.before),
                "after": make_runner(scenario, args.after)}
+    if scenario.objects_per_scene > 1:
+        if args.objects:
+            parser.error("--objects: a clutter scenario's scenes draw their own objects")
+        return scenes(args, scenario, runners)
+    objects = args.objects or scenario.object_labels()
     load_start = _load()
     rows = []
     walls: dict[str, list[float]] = {"before": [], "after": []}
@@ -166,6 +174,55 @@ def main() -> None:
     default = (args.before, args.after) == ("reference", "today")
     name = "trials.md" if default else f"trials_{args.before}_{args.after}.md"
     print(f"saved {save(name, text)}")
+
+
+def scenes(args, scenario, runners: dict[str, TrialRunner]) -> None:
+    """The first ``--trials`` scenes of a clutter scenario, each run by
+    both paths in turn (which goes first alternating; each scene builds its
+    own station, so nothing needs warming up), with their wall and CPU
+    times, picks, and whether the two records agree in every field but the
+    clocks."""
+    load_start = _load()
+    rows = []
+    times: dict[str, list[float]] = {"before": [], "after": []}
+    same_total = 0
+    bar = tqdm(total=2 * args.trials, desc="scenes", unit="scene")
+    for scene in range(args.trials):
+        spec = TrialSpec(SCENE, 0, scene)
+        records, cpu = {}, {}
+        for path in ("before", "after") if scene % 2 == 0 else ("after", "before"):
+            cpu_start = time.process_time()
+            records[path] = runners[path].run(spec).to_json()
+            cpu[path] = time.process_time() - cpu_start
+            bar.update()
+        for path in times:
+            times[path].append(records[path]["wall_time_s"])
+        same = without_clocks(records["before"]) == without_clocks(records["after"])
+        same_total += same
+        before, after = records["before"]["wall_time_s"], records["after"]["wall_time_s"]
+        rows.append([spec.id, before, after, before / after, cpu["before"], cpu["after"],
+                     records["after"]["sim_time_s"], len(records["after"]["picks"]),
+                     records["after"]["reason"], "yes" if same else "NO"])
+    bar.close()
+    before, after = statistics.median(times["before"]), statistics.median(times["after"])
+    text = header(f"Scene speed ({args.name}), before and after") + (
+        f"- the first {args.trials} scenes, each run by both paths in turn in one process "
+        "(which goes first alternating); plant time step "
+        f"{scenario.plant_config.time_step * 1000:.0f} ms, "
+        f"{scenario.plant_config.discrete_contact_approximation} contact.\n"
+        f"- before (`{args.before}`): {PATHS[args.before]}; after (`{args.after}`): "
+        f"{PATHS[args.after]}.\n"
+        f"- load average (1 / 5 / 15 min) at the start {load_start}, at the end {_load()} "
+        f"on {os.cpu_count()} cores.\n\n"
+    ) + markdown_table(["scene", "before: wall s", "after: wall s", "before / after",
+                        "before: CPU s", "after: CPU s", "simulated s", "picks",
+                        "after", "same record"], rows) + (
+        f"\nMedian over {args.trials} scenes: before {before:.1f} s, after {after:.1f} s wall "
+        f"per scene ({before / after:.2f}x). The two paths gave the same records (every "
+        f"field but the clocks) on {same_total} of {args.trials} scenes.\n"
+    )
+    print(text)
+    print(f"saved {save(f'scenes_{args.before}_{args.after}.md', text)}")
 
 
 if __name__ == "__main__":
