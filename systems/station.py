@@ -84,15 +84,15 @@ from fgm_drake.systems.scenario import ROBOT_MODEL, ObjectModel, Scenario
 
 logger = logging.getLogger(__name__)
 
-# Where an object waits while the background view is taken: under the
-# middle of the table top, hidden from a camera above it. Not far away: the
-# renderer's shadow map spans the whole scene, and an object 10 m down made
-# the background's shadows coarser than the view's.
 # The segmenter's background inputs, which capture_background fixes; a
 # perception context taken over by a simulation that has none gets empty
 # images, which the segmenter refuses.
 _BACKGROUND_INPUTS = ("segmenter.background_color_image", "segmenter.background_depth_image")
 _NO_BACKGROUND = {_BACKGROUND_INPUTS[0]: ImageRgba8U(), _BACKGROUND_INPUTS[1]: ImageDepth32F()}
+# Where an object waits while the background view is taken: under the
+# middle of the table top, hidden from a camera above it. Not far away: the
+# renderer's shadow map spans the whole scene, and an object 10 m down made
+# the background's shadows coarser than the view's.
 X_W_PARKED = RigidTransform([TABLE_WELD_XYZ[0], TABLE_WELD_XYZ[1], 0.35])
 # An object's footprint must stay this far inside the table's edges [m].
 TABLE_EDGE_MARGIN_M = 0.06
