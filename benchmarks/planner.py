@@ -277,6 +277,46 @@ def goal_summary(medians: dict) -> str:
                            f"<= {GOAL_MS:g} ms"], rows)
 
 
+# What issue 10 measured with the reference commit (the "before" here) on
+# its own machine [ms]: the K = 1 objects' medians 4.4-5.2, the tape 9.4
+# (benchmarks/table1.py, simulated Kinect views), the 11 cm ring 8.2.
+ISSUE_BEFORE_MS = {"simulated Table 1 views, K = 1 objects": (4.4, 5.2),
+                   "simulated Table 1 views, tape (K = 2)": (9.4, 9.4),
+                   "11 cm ring": (8.2, 8.2)}
+
+
+def issue_machine_table(medians: dict) -> str:
+    """The goal's classes scaled to the machine issue 10 measured on: the
+    reference commit's plans, timed here beside today's, against what the
+    issue measured of the same code there give this host's slowness
+    (before here / before there, a range where the issue quotes one); today's
+    slowest view alone divided by it is what it would take there [ms]. An
+    estimate, not a measurement: it assumes both planners slow down alike,
+    and the reference plans here alternate with today's where the issue
+    timed them alone (beside other plans a plan runs slower, so the factor
+    may be high and the estimate low by as much)."""
+    rows = []
+    classes = _view_classes(medians["tags"])
+    for name, (low_ms, high_ms) in ISSUE_BEFORE_MS.items():
+        index = classes.get(name)
+        if not index:
+            continue
+        before = statistics.median(medians["old"][i] for i in index)
+        slowest = max(medians["alone"][i] for i in index)
+        slow_low, slow_high = before / high_ms, before / low_ms
+        there = (slowest / slow_high, slowest / slow_low)
+        rows.append([name, f"{low_ms:g}" if low_ms == high_ms else f"{low_ms:g}-{high_ms:g}",
+                     before, f"{slow_low:.2f}" if low_ms == high_ms
+                     else f"{slow_low:.2f}-{slow_high:.2f}", slowest,
+                     f"{there[0]:.2f}" if low_ms == high_ms else f"{there[0]:.2f}-{there[1]:.2f}",
+                     "yes" if there[1] <= GOAL_MS else "no"])
+    return markdown_table(["views", "before on the issue's machine ms",
+                           "median before here ms", "this host slower by",
+                           "slowest view after alone here ms",
+                           "slowest view after alone there ms (estimate)",
+                           f"<= {GOAL_MS:g} ms there"], rows)
+
+
 def stage_table(medians: dict, labels: tuple[str, str] = ("before", "after")) -> str:
     """Where a plan's time goes, per view class: the medians over the timed
     plans of each stage (``GraspPlan.timing_ms``: prepare = the scene,
@@ -616,6 +656,12 @@ def main() -> None:
         "cm ring). 'after' alternates with the before plans; 'after alone' is today's "
         "planner in the same rounds with no before plan between (each round plans every "
         "view once more), as a user's plans run:\n\n" + goal_summary(medians) + "\n"
+        "The same on the machine issue 10 measured on, estimated from the reference "
+        "commit's plans, timed here beside today's, and what the issue measured of them "
+        "there, alone (beside today's they may run slower, which would make these "
+        "estimates low; this host's absolute figures above are what the goal is judged on "
+        "here):"
+        "\n\n" + issue_machine_table(medians) + "\n"
         "Where the time goes (medians over the timed plans of each class):\n\n"
         + stage_table(medians) + "\n"
         "## The scenarios' planner: finger_check hidden, selection hold\n\n"
