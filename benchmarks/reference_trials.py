@@ -1,0 +1,206 @@
+"""Trials of issue 10's reference commit and of today's code, side by side on this host.
+
+Issue 10 measured its trials with the code of the reference plans' commit
+(``tests/data/reference_plans.json``, the "before" of ``planner.py``) on
+its own machine: 3.0 s per trial per worker, 110 ``table2`` trials in
+165 s on 2 workers. This host runs at a different speed (by up to 1.5x
+within minutes, and from day to day), so its absolute figures alone do
+not say how far today's code is from the goal (1.0 s per trial, 110
+trials in under 90 s). This script runs that commit's own ``fgm-drake
+trials`` (its files read with ``git archive`` into a folder beside this
+tree's temporary files; its ``fgm_drake``, ``systems``, ``models`` and
+``scenarios`` imported from there, by a child process of this
+interpreter, with this environment's Drake, numpy and OpenCV) and today's,
+object by object in turn, on the same scenario name, and compares the
+wall time per trial its records hold. Today's runs twice per object: with
+glibc's malloc (``FGM_DRAKE_MALLOC=system``, as the reference ran) and as
+users get it (``auto``: tcmalloc preloaded when installed).
+
+The outcomes differ: the planner and the scenarios changed since (the
+hidden space, the hold selection, round Gaussians). The ratio is the
+speed of the trial pipeline on this host; divided into the issue's 3.0 s
+it estimates today's trial on the issue's machine. The first trial of
+each object (which builds and warms up its station) is left out of the
+medians. Usage::
+
+    python benchmarks/reference_trials.py [--name table2] [--trials 3] [--objects glue tape]
+
+Writes ``results/reference_trials.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from io import BytesIO
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _legacy import reference_commit  # noqa: E402
+from _report import header, markdown_table, save  # noqa: E402
+
+from fgm_drake.systems.scenario import load_scenario  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+# Issue 10's figures for the reference commit on its machine.
+ISSUE_S_PER_TRIAL = 3.0
+ISSUE_BATCH_S = 165.0
+GOAL_S_PER_TRIAL = 1.0
+GOAL_BATCH_S = 90.0
+
+# Runs the reference commit's CLI from its folder: its fgm_drake first on
+# the path, and its systems, models and scenarios for fgm_drake.<name>
+# (an installed package maps those to this tree's folders).
+_BOOT = """
+import importlib.abc, importlib.util, sys
+root = sys.argv.pop(1)
+sys.path.insert(0, root)
+class _Reference(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        parts = name.split(".")
+        if len(parts) < 2 or parts[0] != "fgm_drake" or parts[1] not in (
+                "systems", "models", "scenarios"):
+            return None
+        folder = root + "/" + "/".join(parts[1:])
+        init = folder + "/__init__.py"
+        import os
+        if os.path.isdir(folder) and os.path.exists(init):
+            return importlib.util.spec_from_file_location(
+                name, init, submodule_search_locations=[folder])
+        if os.path.exists(folder + ".py"):
+            return importlib.util.spec_from_file_location(name, folder + ".py")
+        return None
+sys.meta_path.insert(0, _Reference())
+from fgm_drake.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def reference_tree(commit: str) -> Path:
+    """The commit's files in a folder of their own (made once per commit)."""
+    folder = Path(tempfile.gettempdir()) / "fgm_drake_reference" / commit[:12]
+    if not (folder / ".complete").exists():
+        archive = subprocess.run(["git", "archive", "--format=tar", commit], cwd=ROOT,
+                                 capture_output=True, check=True).stdout
+        folder.mkdir(parents=True, exist_ok=True)
+        with tarfile.open(fileobj=BytesIO(archive)) as tar:
+            tar.extractall(folder, filter="data")
+        (folder / ".complete").write_text(commit)
+    return folder
+
+
+def _command(path: str, reference: Path) -> tuple[list[str], dict]:
+    environment = dict(os.environ)
+    if path == "reference":
+        return ([sys.executable, "-c", _BOOT, str(reference), "trials",
+                 str(reference / "scenarios" / "paper.yaml")], environment)
+    environment["FGM_DRAKE_MALLOC"] = path.removeprefix("today_")
+    return ([sys.executable, "-m", "fgm_drake.cli", "trials",
+             str(ROOT / "scenarios" / "paper.yaml")], environment)
+
+
+PATHS = ("reference", "today_system", "today_auto")
+
+
+def _loads(loads: tuple[float, float, float]) -> str:
+    return " / ".join(f"{x:.2f}" for x in loads)
+
+
+def _records(folder: Path) -> list[dict]:
+    file = folder / "trials.jsonl"
+    return [json.loads(line) for line in file.read_text().splitlines()] if file.exists() else []
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--name", default="table2", help="scenario name (in both commits)")
+    parser.add_argument("--trials", type=int, default=3, help="trials per object and path")
+    parser.add_argument("--objects", nargs="+", help="only these objects")
+    args = parser.parse_args()
+    commit = reference_commit()
+    reference = reference_tree(commit)
+    objects = args.objects or load_scenario(ROOT / "scenarios" / "paper.yaml",
+                                            args.name).objects
+    out = Path(tempfile.mkdtemp(prefix="fgm_drake_reference_trials-"))
+    load_before = os.getloadavg()
+    per_object: dict[str, dict[str, list[dict]]] = {}
+    for obj in objects:
+        per_object[obj] = {}
+        for path in PATHS:
+            command, environment = _command(path, reference)
+            target = out / path / obj
+            started = time.perf_counter()
+            done = subprocess.run(
+                [*command, "--name", args.name, "--objects", obj, "--trials",
+                 str(args.trials), "--output", str(target), "--no-progress"],
+                cwd=out, env=environment, capture_output=True, text=True)
+            if done.returncode != 0:
+                raise SystemExit(f"{path} failed on {obj} (exit {done.returncode}):\n"
+                                 f"{done.stderr[-3000:]}")
+            records = sorted(_records(target), key=lambda r: r["trial"])
+            per_object[obj][path] = records
+            print(f"{obj:12s} {path:13s} {time.perf_counter() - started:6.1f} s: "
+                  + " ".join(f"{r['wall_time_s']:.2f}" for r in records), flush=True)
+    load_after = os.getloadavg()
+
+    def steady(records: list[dict]) -> list[float]:
+        return [r["wall_time_s"] for r in records[1:]]
+
+    rows, pooled = [], {path: [] for path in PATHS}
+    for obj, paths in per_object.items():
+        medians = {path: statistics.median(steady(paths[path])) for path in PATHS}
+        for path in PATHS:
+            pooled[path] += steady(paths[path])
+        rows.append([obj, *(medians[p] for p in PATHS),
+                     medians["reference"] / medians["today_system"],
+                     medians["reference"] / medians["today_auto"],
+                     *(" ".join(r["outcome"] or "error" for r in paths[p])
+                       for p in ("reference", "today_auto")),
+                     statistics.median(r["sim_time_s"] for r in paths["reference"]),
+                     statistics.median(r["sim_time_s"] for r in paths["today_auto"])])
+    overall = {path: statistics.median(pooled[path]) for path in PATHS}
+    rows.append(["all", *(overall[p] for p in PATHS),
+                 overall["reference"] / overall["today_system"],
+                 overall["reference"] / overall["today_auto"], "", "", "", ""])
+    table = markdown_table(
+        ["object", "reference s/trial", "today (glibc) s/trial", "today (auto) s/trial",
+         "reference / today (glibc)", "reference / today (auto)", "reference outcomes",
+         "today outcomes", "reference simulated s", "today simulated s"], rows)
+    speed_up = overall["reference"] / overall["today_auto"]
+    there = ISSUE_S_PER_TRIAL / speed_up
+    host = overall["reference"] / ISSUE_S_PER_TRIAL
+    text = (
+        header(f"Trials of the reference commit and of today's code ({args.name})")
+        + f"- reference: commit {commit[:10]} (issue 10's code), its own `fgm-drake trials` "
+        "and scenario file, run from `git archive` of it with this environment's "
+        "packages; today: this tree's `fgm-drake trials`, with glibc's malloc "
+        "(`FGM_DRAKE_MALLOC=system`) and as users get it (`auto`).\n"
+        f"- {args.trials} trials per object and path, one process per object and path, "
+        "the paths in turn object by object; medians of the wall time per trial in the "
+        "records, each object's first trial (its station's build and warm-up) left out.\n"
+        f"- load average (1 / 5 / 15 min) at the start {_loads(load_before)}, at the end "
+        f"{_loads(load_after)} on {os.cpu_count()} cores.\n\n"
+        + table + "\n"
+        f"The reference's trials take {overall['reference']:.2f} s here against issue 10's "
+        f"{ISSUE_S_PER_TRIAL:.1f} s on its machine (its batch's start-up included, so a "
+        f"trial there took less): this host is at least {host:.2f}x slower. "
+        f"Today's code is {speed_up:.2f}x faster than the reference here "
+        f"({overall['reference'] / overall['today_system']:.2f}x with glibc's malloc), "
+        f"which puts today's trial at about {there:.2f} s or less on the issue's machine (goal "
+        f"{GOAL_S_PER_TRIAL:.1f} s: {'met' if there <= GOAL_S_PER_TRIAL else 'missed'}), "
+        f"and its 110 trials at about {ISSUE_BATCH_S / speed_up:.0f} s if the batch's "
+        f"start-up scaled alike (goal {GOAL_BATCH_S:.0f} s): an estimate, not a "
+        "measurement on that machine.\n")
+    print(text)
+    print(f"saved {save('reference_trials.md', text)}")
+
+
+if __name__ == "__main__":
+    main()
