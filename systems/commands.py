@@ -169,10 +169,12 @@ def run_trials_command(args: argparse.Namespace) -> int:
     if args.objects:
         specs = [s for s in specs if s.object in args.objects]
     # Every object this command will run is built once before the first
-    # trial, so a mistake ends the command now, with nothing written.
+    # trial, so a mistake ends the command now, with nothing written. A
+    # scene draws from all of the scenario's objects.
+    checked = (list(range(len(scenario.objects))) if scenario.objects_per_scene > 1
+               else list(dict.fromkeys(s.object_index for s in specs)))
     validate_scenario(scenario, source=f"{scenario_file}, scenario {args.name!r}",
-                      objects=[scenario.objects[i]
-                               for i in dict.fromkeys(s.object_index for s in specs)])
+                      objects=[scenario.objects[i] for i in checked])
     if any(s.planner == "contact_graspnet" for s in specs):
         from fgm_drake.systems.contact_graspnet import peers_environment_missing
 

@@ -23,11 +23,30 @@ TWO_BODIES_SDF = """<?xml version="1.0"?>
 </model></sdf>
 """
 
+# The robot, the table, the bin and the floor of scenarios/paper.yaml's
+# clutter scenario (a scene clears the table into the bin).
+CLUTTER_DIRECTIVES = """  directives:
+  - add_model: {{name: baxter_like, file: package://fgm_drake_models/baxter_like/baxter_like.sdf}}
+  - add_weld: {{parent: world, child: baxter_like::base}}
+  - add_model: {{name: table, file: package://fgm_drake_models/table/table.sdf}}
+  - add_weld: {{parent: world, child: table::table, X_PC: {{translation: [0.75, 0.20, 0.0]}}}}
+  - add_model: {{name: bin, file: package://fgm_drake_models/bin/bin.sdf}}
+  - add_weld: {{parent: world, child: bin::bin, X_PC: {{translation: [0.66, 0.58, 0.76]}}}}
+  - add_model: {{name: floor, file: package://fgm_drake_models/floor/floor.sdf}}
+  - add_weld: {{parent: world, child: floor::floor}}
+"""
+
 # (scenario text, what the message must say). {dir} is the test's folder.
 BAD_SCENARIOS = {
     "unknown object": ("mine:\n  objects: [glue, banana]\n",
                        ["s.yaml", "objects[1] 'banana'", "unknown object 'banana'",
                         "give one of clip"]),
+    # A scene draws from every object of the list, so every one is checked,
+    # not only those of the trials' specs (the first, for scenes).
+    "unknown object in a clutter scenario": (
+        "mine:\n  objects: [glue, tape, banana]\n  objects_per_scene: 2\n  scenes: 1\n"
+        + CLUTTER_DIRECTIVES,
+        ["s.yaml", "objects[2] 'banana'", "unknown object 'banana'", "give one of clip"]),
     "missing model file": ("mine:\n  objects: [glue, {dir}/nothing.sdf]\n",
                            ["s.yaml", "objects[1]", "nothing.sdf does not exist"]),
     "unreadable model file": ("mine:\n  objects: [{dir}/broken.sdf]\n",
