@@ -173,8 +173,8 @@ def run_trials_command(args: argparse.Namespace) -> int:
     # scene draws from all of the scenario's objects.
     checked = (list(range(len(scenario.objects))) if scenario.objects_per_scene > 1
                else list(dict.fromkeys(s.object_index for s in specs)))
-    validate_scenario(scenario, source=f"{scenario_file}, scenario {args.name!r}",
-                      objects=[scenario.objects[i] for i in checked])
+    stations = validate_scenario(scenario, source=f"{scenario_file}, scenario {args.name!r}",
+                                 objects=[scenario.objects[i] for i in checked])
     if any(s.planner == "contact_graspnet" for s in specs):
         from fgm_drake.systems.contact_graspnet import peers_environment_missing
 
@@ -188,6 +188,9 @@ def run_trials_command(args: argparse.Namespace) -> int:
             scenario.simulator_config.target_realtime_rate = 1.0
     runner = TrialRunner(scenario, meshcat=meshcat, overlay_dir=output / "overlays",
                          html_dir=output / "replays" if args.html else None)
+    if args.workers == 1 and not args.scheduler:
+        # The trials run in this process: the stations just checked serve them.
+        runner.adopt_stations(dict(zip(checked, stations, strict=True)))
 
     with runner:
         if spec_one is not None:

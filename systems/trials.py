@@ -827,6 +827,19 @@ class TrialRunner:
                 python_controllers=self.reference)
         return self._stations[key]
 
+    def adopt_stations(self, stations: dict[int, GraspStation]) -> None:
+        """Takes stations already built from this scenario for its objects
+        (keyed by their index in ``scenario.objects``; what
+        :func:`~fgm_drake.systems.validation.validate_scenario` returns), so
+        that the trials of our planner do not build them again. Ignored where
+        the runner builds stations of its own kind: with a Meshcat, on the
+        reference path, for scenes of several objects."""
+        if self.meshcat is not None or self.reference or self.scenario.objects_per_scene > 1:
+            return
+        labels = self.scenario.object_labels()
+        for index, station in stations.items():
+            self._stations.setdefault((labels[index], "fgm"), station)
+
     def peer(self, planner: str) -> GraspPlanner | None:
         """The peer planner called ``planner``, made on first use; None for ours."""
         if planner not in PEER_PLANNERS:

@@ -14,7 +14,12 @@ import logging
 from collections.abc import Iterable
 
 from fgm_drake.systems.scenario import ObjectModel, Scenario
-from fgm_drake.systems.station import MakeGraspStation, check_placement_on_table, resolve_object
+from fgm_drake.systems.station import (
+    GraspStation,
+    MakeGraspStation,
+    check_placement_on_table,
+    resolve_object,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -37,9 +42,13 @@ def validate_scenario(
     *,
     source: str = "the scenario",
     objects: Iterable[str | ObjectModel] | None = None,
-) -> None:
+) -> list[GraspStation]:
     """Raises :class:`ScenarioError` when any trial of ``scenario`` would fail
-    on bad input rather than on the grasp itself.
+    on bad input rather than on the grasp itself; returns the stations it
+    built, one per object entry checked, in their order (a caller that runs
+    the trials in this process hands them to
+    :meth:`~fgm_drake.systems.trials.TrialRunner.adopt_stations` rather than
+    building them again).
 
     Parameters
     ----------
@@ -67,12 +76,14 @@ def validate_scenario(
             resolve_object(spec.file if isinstance(spec, ObjectModel) else spec)
         except ValueError as error:
             raise ScenarioError(f"{where(spec)}: {error}") from None
+    stations = []
     for spec in entries:
         try:
-            MakeGraspStation(scenario, spec)
+            stations.append(MakeGraspStation(scenario, spec))
         except (ValueError, RuntimeError, OSError) as error:
             raise ScenarioError(
                 f"{where(spec)}: {_short(error)}\n"
                 "  fix the model file or remove the entry from the scenario's objects"
             ) from None
         logger.info("%s builds", where(spec))
+    return stations

@@ -341,3 +341,22 @@ def test_an_unknown_transfer_is_a_clear_error(scenario):
     with pytest.raises(ValueError, match="scenario.control.transfer must be one of simulated, "
                                          "kinematic, got 'teleport'"):
         with_changes(scenario, control=control)
+
+
+def test_a_runner_takes_the_stations_that_validation_built(scenario):
+    # `fgm-drake trials` on one worker hands its checked stations on instead
+    # of building each twice; the trial is the same as on a station of its own.
+    from fgm_drake.systems.results import without_clocks
+    from fgm_drake.systems.validation import validate_scenario
+
+    stations = validate_scenario(scenario, objects=[scenario.objects[0]])
+    spec = TrialSpec("glue", 0, 1)
+    runner = TrialRunner(scenario)
+    runner.adopt_stations({0: stations[0]})
+    assert runner.station(spec) is stations[0]
+    adopted = runner.run(spec).to_json()
+    assert without_clocks(adopted) == without_clocks(TrialRunner(scenario).run(spec).to_json())
+    # The reference path builds its own kind of station.
+    reference = TrialRunner(scenario, reference=True)
+    reference.adopt_stations({0: stations[0]})
+    assert reference.station(spec) is not stations[0]
