@@ -68,6 +68,11 @@ def header(title: str) -> str:
     )
 
 
+def load_average() -> str:
+    """The 1, 5 and 15 min load averages as "a / b / c"."""
+    return " / ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
 def save(name: str, text: str) -> Path:
     RESULTS.mkdir(parents=True, exist_ok=True)
     path = RESULTS / name

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import subprocess
 import sys
@@ -24,7 +23,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import header, markdown_table, save, single_threaded  # noqa: E402
+from _report import header, load_average, markdown_table, save, single_threaded  # noqa: E402
 
 from fgm_drake import allocator  # noqa: E402
 from fgm_drake.systems.results import without_clocks  # noqa: E402
@@ -83,14 +82,14 @@ def main() -> None:
         except ValueError:
             print(f"{name} is not installed: left out")
     runs: dict[str, list[list[dict]]] = {name: [] for name in choices}
-    load_before = " / ".join(f"{x:.2f}" for x in os.getloadavg())
+    load_before = load_average()
     for round_ in range(args.rounds):
         for name, library in choices.items():
             runs[name].append(_run(args, library))
             print(f"round {round_ + 1}: {name}: median "
                   f"{statistics.median(t['wall_s'] for t in runs[name][-1]):.2f} s per trial",
                   flush=True)
-    load_after = " / ".join(f"{x:.2f}" for x in os.getloadavg())
+    load_after = load_average()
 
     def median(name: str, key: str) -> float:
         return statistics.median(t[key] for run in runs[name] for t in run)

@@ -285,6 +285,11 @@ ISSUE_BEFORE_MS = {"simulated Table 1 views, K = 1 objects": (4.4, 5.2),
                    "11 cm ring": (8.2, 8.2)}
 
 
+def _span(low: float, high: float, spec: str) -> str:
+    """``low-high`` in format ``spec``, or one number where they are equal."""
+    return format(low, spec) if low == high else f"{format(low, spec)}-{format(high, spec)}"
+
+
 def issue_machine_table(medians: dict) -> str:
     """The goal's classes scaled to the machine issue 10 measured on: the
     reference commit's plans, timed here beside today's, against what the
@@ -304,12 +309,11 @@ def issue_machine_table(medians: dict) -> str:
         before = statistics.median(medians["old"][i] for i in index)
         slowest = max(medians["alone"][i] for i in index)
         slow_low, slow_high = before / high_ms, before / low_ms
-        there = (slowest / slow_high, slowest / slow_low)
-        rows.append([name, f"{low_ms:g}" if low_ms == high_ms else f"{low_ms:g}-{high_ms:g}",
-                     before, f"{slow_low:.2f}" if low_ms == high_ms
-                     else f"{slow_low:.2f}-{slow_high:.2f}", slowest,
-                     f"{there[0]:.2f}" if low_ms == high_ms else f"{there[0]:.2f}-{there[1]:.2f}",
-                     "yes" if there[1] <= GOAL_MS else "no"])
+        there_low, there_high = slowest / slow_high, slowest / slow_low
+        rows.append([name, _span(low_ms, high_ms, "g"), before,
+                     _span(slow_low, slow_high, ".2f"), slowest,
+                     _span(there_low, there_high, ".2f"),
+                     "yes" if there_high <= GOAL_MS else "no"])
     return markdown_table(["views", "before on the issue's machine ms",
                            "median before here ms", "this host slower by",
                            "slowest view after alone here ms",

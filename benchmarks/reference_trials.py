@@ -44,7 +44,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _legacy import reference_commit  # noqa: E402
-from _report import header, markdown_table, save  # noqa: E402
+from _report import header, load_average, markdown_table, save  # noqa: E402
 
 from fgm_drake.systems.scenario import load_scenario  # noqa: E402
 
@@ -59,7 +59,7 @@ GOAL_BATCH_S = 90.0
 # the path, and its systems, models and scenarios for fgm_drake.<name>
 # (an installed package maps those to this tree's folders).
 _BOOT = """
-import importlib.abc, importlib.util, sys
+import importlib.abc, importlib.util, os, sys
 root = sys.argv.pop(1)
 sys.path.insert(0, root)
 class _Reference(importlib.abc.MetaPathFinder):
@@ -70,7 +70,6 @@ class _Reference(importlib.abc.MetaPathFinder):
             return None
         folder = root + "/" + "/".join(parts[1:])
         init = folder + "/__init__.py"
-        import os
         if os.path.isdir(folder) and os.path.exists(init):
             return importlib.util.spec_from_file_location(
                 name, init, submodule_search_locations=[folder])
@@ -109,10 +108,6 @@ def _command(path: str, reference: Path) -> tuple[list[str], dict]:
 PATHS = ("reference", "today_system", "today_auto")
 
 
-def _loads(loads: tuple[float, float, float]) -> str:
-    return " / ".join(f"{x:.2f}" for x in loads)
-
-
 def _records(folder: Path) -> list[dict]:
     file = folder / "trials.jsonl"
     return [json.loads(line) for line in file.read_text().splitlines()] if file.exists() else []
@@ -129,7 +124,7 @@ def main() -> None:
     objects = args.objects or load_scenario(ROOT / "scenarios" / "paper.yaml",
                                             args.name).objects
     out = Path(tempfile.mkdtemp(prefix="fgm_drake_reference_trials-"))
-    load_before = os.getloadavg()
+    load_before = load_average()
     per_object: dict[str, dict[str, list[dict]]] = {}
     for obj in objects:
         per_object[obj] = {}
@@ -148,7 +143,7 @@ def main() -> None:
             per_object[obj][path] = records
             print(f"{obj:12s} {path:13s} {time.perf_counter() - started:6.1f} s: "
                   + " ".join(f"{r['wall_time_s']:.2f}" for r in records), flush=True)
-    load_after = os.getloadavg()
+    load_after = load_average()
 
     def steady(records: list[dict]) -> list[float]:
         return [r["wall_time_s"] for r in records[1:]]
@@ -185,8 +180,8 @@ def main() -> None:
         f"- {args.trials} trials per object and path, one process per object and path, "
         "the paths in turn object by object; medians of the wall time per trial in the "
         "records, each object's first trial (its station's build and warm-up) left out.\n"
-        f"- load average (1 / 5 / 15 min) at the start {_loads(load_before)}, at the end "
-        f"{_loads(load_after)} on {os.cpu_count()} cores.\n\n"
+        f"- load average (1 / 5 / 15 min) at the start {load_before}, at the end "
+        f"{load_after} on {os.cpu_count()} cores.\n\n"
         + table + "\n"
         f"The reference's trials take {overall['reference']:.2f} s here against issue 10's "
         f"{ISSUE_S_PER_TRIAL:.1f} s on its machine (its batch's start-up included, so a "

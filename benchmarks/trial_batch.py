@@ -34,7 +34,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import header, markdown_table, save  # noqa: E402
+from _report import header, load_average, markdown_table, save  # noqa: E402
 
 from fgm_drake import allocator  # noqa: E402
 from fgm_drake.systems.results import without_clocks  # noqa: E402
@@ -46,9 +46,6 @@ def _records(path: Path, planner: str = "fgm") -> dict[str, dict]:
     records = (json.loads(line) for line in path.read_text().splitlines() if line.strip())
     return {r["id"]: r for r in records if r["planner"] == planner}
 
-
-def _load() -> str:
-    return " / ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
 def _allocator(choice: str) -> str:
@@ -65,7 +62,7 @@ def _batch(args, choice: str, output: Path) -> dict:
                "--no-progress"]
     environ = allocator.child_environment(choice)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    load_before = _load()
+    load_before = load_average()
     start = time.perf_counter()
     subprocess.run(command, check=True, stdout=subprocess.DEVNULL, env=environ)
     wall = time.perf_counter() - start
@@ -74,7 +71,7 @@ def _batch(args, choice: str, output: Path) -> dict:
     return {
         "choice": choice, "command": command, "wall": wall, "records": records,
         "cpu": (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime),
-        "load": (load_before, _load()),
+        "load": (load_before, load_average()),
         "trial_wall": statistics.median(r["wall_time_s"] for r in records.values()),
     }
 

@@ -37,7 +37,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import header, markdown_table, save, single_threaded  # noqa: E402
+from _report import header, load_average, markdown_table, save, single_threaded  # noqa: E402
 
 single_threaded()
 
@@ -53,9 +53,15 @@ _SAME_KEYS = ("outcome", "rise_at_lift_end_m", "rise_at_hold_end_m", "tool_error
               "sim_time_s", "object_pose", "X_WG", "fingers_holding")
 
 
-def _load() -> str:
-    one, five, fifteen = os.getloadavg()
-    return f"{one:.2f} / {five:.2f} / {fifteen:.2f}"
+def _setting_lines(args, scenario, load_start: str) -> str:
+    """The report's lines on the plant, the two paths and the load."""
+    return (
+        f"plant time step {scenario.plant_config.time_step * 1000:.0f} ms, "
+        f"{scenario.plant_config.discrete_contact_approximation} contact.\n"
+        f"- before (`{args.before}`): {PATHS[args.before]}; after (`{args.after}`): "
+        f"{PATHS[args.after]}.\n"
+        f"- load average (1 / 5 / 15 min) at the start {load_start}, at the end "
+        f"{load_average()} on {os.cpu_count()} cores.\n\n")
 
 
 # The ways a trial can be run, by name: what each changes from today's.
@@ -104,7 +110,7 @@ def main() -> None:
             parser.error("--objects: a clutter scenario's scenes draw their own objects")
         return scenes(args, scenario, runners)
     objects = args.objects or scenario.object_labels()
-    load_start = _load()
+    load_start = load_average()
     rows = []
     walls: dict[str, list[float]] = {"before": [], "after": []}
     rtfs: dict[str, list[float]] = {"before": [], "after": []}
@@ -154,13 +160,8 @@ def main() -> None:
     n = len(walls["after"])
     text = header(f"Trial speed ({args.name}), before and after") + (
         f"- {args.trials} timed trials per object after a warm-up trial per path, one "
-        "process, the two paths alternating trial by trial; plant time step "
-        f"{scenario.plant_config.time_step * 1000:.0f} ms, "
-        f"{scenario.plant_config.discrete_contact_approximation} contact.\n"
-        f"- before (`{args.before}`): {PATHS[args.before]}; after (`{args.after}`): "
-        f"{PATHS[args.after]}.\n"
-        f"- load average (1 / 5 / 15 min) at the start {load_start}, at the end {_load()} "
-        f"on {os.cpu_count()} cores.\n\n"
+        "process, the two paths alternating trial by trial; "
+        + _setting_lines(args, scenario, load_start)
     ) + markdown_table(columns, rows) + (
         f"\nMedian over all {n} trials: before {before:.2f} s, after {after:.2f} s wall per "
         f"trial ({before / after:.2f}x), CPU {statistics.median(cpus['before']):.2f} s before, "
@@ -182,7 +183,7 @@ def scenes(args, scenario, runners: dict[str, TrialRunner]) -> None:
     own station, so nothing needs warming up), with their wall and CPU
     times, picks, and whether the two records agree in every field but the
     clocks."""
-    load_start = _load()
+    load_start = load_average()
     rows = []
     times: dict[str, list[float]] = {"before": [], "after": []}
     same_total = 0
@@ -207,13 +208,7 @@ def scenes(args, scenario, runners: dict[str, TrialRunner]) -> None:
     before, after = statistics.median(times["before"]), statistics.median(times["after"])
     text = header(f"Scene speed ({args.name}), before and after") + (
         f"- the first {args.trials} scenes, each run by both paths in turn in one process "
-        "(which goes first alternating); plant time step "
-        f"{scenario.plant_config.time_step * 1000:.0f} ms, "
-        f"{scenario.plant_config.discrete_contact_approximation} contact.\n"
-        f"- before (`{args.before}`): {PATHS[args.before]}; after (`{args.after}`): "
-        f"{PATHS[args.after]}.\n"
-        f"- load average (1 / 5 / 15 min) at the start {load_start}, at the end {_load()} "
-        f"on {os.cpu_count()} cores.\n\n"
+        "(which goes first alternating); " + _setting_lines(args, scenario, load_start)
     ) + markdown_table(["scene", "before: wall s", "after: wall s", "before / after",
                         "before: CPU s", "after: CPU s", "simulated s", "picks",
                         "after", "same record"], rows) + (
