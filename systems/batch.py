@@ -45,6 +45,7 @@ from fgm_drake.systems.results import (
 )
 from fgm_drake.systems.scenario import Scenario
 from fgm_drake.systems.trials import TrialRunner, TrialSpec, trial_specs
+from fgm_drake.systems.validation import objects_to_check, validate_scenario
 
 # Handed on for the callers of this module from before its split.
 __all__ = [
@@ -84,6 +85,7 @@ def run_batch(
     progress: bool = True,
     on_record: Callable[[dict], None] | None = None,
     overlays: bool = True,
+    validate: bool = True,
 ) -> BatchResult:
     """Runs every trial of ``scenario`` not yet in ``output/trials.jsonl``.
 
@@ -91,20 +93,40 @@ def run_batch(
     HTML replays. ``overlays`` writes a plan picture per trial. ``scheduler``
     is a Dask scheduler address or a ``dask.distributed.Client``. Returns
     all records, old and new.
+
+    ``validate`` first checks the scenario and builds every object the
+    trials use (:func:`~fgm_drake.systems.validation.validate_scenario`), so
+    a mistake raises :class:`~fgm_drake.systems.validation.ScenarioError`
+    before any trial runs or anything is written, rather than becoming
+    every trial's ``error``; trials run here reuse the stations it built.
+    ``False`` is for a caller that has just validated (``fgm-drake trials``).
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
-    with batch_lock(output):
-        return _run_locked(scenario, output, planners=planners, workers=workers,
-                           scheduler=scheduler, runner=runner, specs=specs,
-                           progress=progress, on_record=on_record, overlays=overlays)
+    specs = list(specs) if specs is not None else trial_specs(scenario, planners)
+    made_runner = None
+    if validate:
+        checked = objects_to_check(scenario, specs)
+        stations = validate_scenario(scenario, objects=[scenario.objects[i] for i in checked])
+        if workers == 1 and scheduler is None:
+            if runner is None:
+                runner = made_runner = TrialRunner(
+                    scenario, overlay_dir=output / "overlays" if overlays else None)
+            runner.adopt_stations(dict(zip(checked, stations, strict=True)))
+    try:
+        with batch_lock(output):
+            return _run_locked(scenario, output, planners=planners, workers=workers,
+                               scheduler=scheduler, runner=runner, specs=specs,
+                               progress=progress, on_record=on_record, overlays=overlays)
+    finally:
+        if made_runner is not None:
+            made_runner.close()
 
 
 def _run_locked(scenario, output, *, planners, workers, scheduler, runner, specs, progress,
                 on_record, overlays) -> BatchResult:
     results_path = output / RESULTS_NAME
     done = {record["id"] for record in load_results(results_path)}
-    specs = list(specs) if specs is not None else trial_specs(scenario, planners)
     pending = [spec for spec in specs if spec.id not in done]
     skipped = len(specs) - len(pending)
     if skipped:

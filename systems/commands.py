@@ -140,7 +140,7 @@ def run_trials_command(args: argparse.Namespace) -> int:
     from fgm_drake.systems.meshcat_view import make_meshcat
     from fgm_drake.systems.scenario import load_scenario
     from fgm_drake.systems.trials import TrialRunner, first_trials, parse_trial_id, trial_specs
-    from fgm_drake.systems.validation import validate_scenario
+    from fgm_drake.systems.validation import objects_to_check, validate_scenario
 
     scenario_file = args.scenario or default_scenario_file()
     scenario = load_scenario(scenario_file, args.name)
@@ -171,8 +171,7 @@ def run_trials_command(args: argparse.Namespace) -> int:
     # Every object this command will run is built once before the first
     # trial, so a mistake ends the command now, with nothing written. A
     # scene draws from all of the scenario's objects.
-    checked = (list(range(len(scenario.objects))) if scenario.objects_per_scene > 1
-               else list(dict.fromkeys(s.object_index for s in specs)))
+    checked = objects_to_check(scenario, specs)
     stations = validate_scenario(scenario, source=f"{scenario_file}, scenario {args.name!r}",
                                  objects=[scenario.objects[i] for i in checked])
     if any(s.planner == "contact_graspnet" for s in specs):
@@ -211,7 +210,8 @@ def _run_batch_command(args: argparse.Namespace, scenario, output: Path,
         result = run_batch(scenario, output, planners=planners, workers=args.workers,
                            scheduler=args.scheduler,
                            runner=runner if args.workers == 1 else None,
-                           specs=specs, progress=not args.no_progress)
+                           specs=specs, progress=not args.no_progress,
+                           validate=False)  # checked before the output was touched
     except KeyboardInterrupt as interruption:
         saved = len(load_results(output / RESULTS_NAME))
         print(f"\ninterrupted: {saved} trials saved in {output}; "

@@ -20,6 +20,7 @@ from fgm_drake.systems.station import (
     check_placement_on_table,
     resolve_object,
 )
+from fgm_drake.systems.trials import TrialSpec
 
 logger = logging.getLogger(__name__)
 
@@ -35,6 +36,15 @@ class ScenarioError(ValueError):
 def _short(error: BaseException) -> str:
     text = " ".join(line.strip() for line in str(error).strip().splitlines()[:3])
     return text if len(text) <= _MAX_MESSAGE_CHARS else text[: _MAX_MESSAGE_CHARS - 3] + "..."
+
+
+def objects_to_check(scenario: Scenario, specs: Iterable[TrialSpec]) -> list[int]:
+    """The indices into ``scenario.objects`` of the entries that the trials
+    ``specs`` build, in order of first use: all of them for a scenario of
+    scenes (each scene draws from the whole list)."""
+    if scenario.objects_per_scene > 1:
+        return list(range(len(scenario.objects)))
+    return list(dict.fromkeys(spec.object_index for spec in specs))
 
 
 def validate_scenario(

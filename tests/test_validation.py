@@ -9,7 +9,9 @@ from pathlib import Path
 import pytest
 
 from fgm_drake.cli import main
-from fgm_drake.systems.scenario import load_scenario
+from fgm_drake.systems import trials, validation
+from fgm_drake.systems.batch import run_batch
+from fgm_drake.systems.scenario import load_scenario, with_changes
 from fgm_drake.systems.validation import ScenarioError, validate_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -125,3 +127,41 @@ def test_validate_scenario_checks_only_the_objects_asked_for():
     validate_scenario(scenario, objects=["glue"])  # builds glue's station, no error
     with pytest.raises(ScenarioError, match=r"^mine.yaml, objects\[1\] 'banana': unknown"):
         validate_scenario(scenario, source="mine.yaml")
+
+
+
+def _default_with(**changes):
+    return with_changes(load_scenario(ROOT / "scenarios" / "paper.yaml", "default"), **changes)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_batch_run_from_python_rejects_a_bad_object_before_any_trial(tmp_path, workers):
+    # run_batch validates as the command line does: the mistake is one clear
+    # error, not every trial's "error" record after the good objects ran.
+    scenario = _default_with(objects=["glue", "banana"], trials_per_object=1)
+    start = time.monotonic()
+    with pytest.raises(ScenarioError, match=r"^the scenario, objects\[1\] 'banana': unknown"):
+        run_batch(scenario, tmp_path / "out", workers=workers, progress=False)
+    assert time.monotonic() - start < REJECT_WITHIN_S
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_batch_run_from_python_runs_on_the_stations_it_validated(tmp_path, monkeypatch):
+    built = {"validation": [], "runner": []}
+
+    def counting(module, key):
+        make = module.MakeGraspStation
+
+        def wrapped(scenario, spec, **kwargs):
+            built[key].append(spec)
+            return make(scenario, spec, **kwargs)
+
+        monkeypatch.setattr(module, "MakeGraspStation", wrapped)
+
+    counting(validation, "validation")
+    counting(trials, "runner")
+    result = run_batch(_default_with(objects=["glue"], trials_per_object=1), tmp_path,
+                       progress=False, overlays=False)
+    assert [r["id"] for r in result.records] == ["fgm/glue/000"]
+    assert result.records[0]["outcome"] != "error", result.records[0]
+    assert built == {"validation": ["glue"], "runner": []}
