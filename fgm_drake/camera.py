@@ -7,6 +7,7 @@ forward along the optical axis (the OpenCV and Drake convention).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,13 +63,24 @@ class CameraIntrinsics:
         return cls(fx, fy, cx, cy)
 
     def check_image_shape(self, shape: tuple[int, ...], what: str) -> None:
-        """Raises ValueError when an image does not have this camera's size."""
+        """Raises ValueError when an image (``shape`` (H, W, ...)) does not
+        have this camera's size; warns when its principal point lies
+        outside it, which a crop with shifted intrinsics may do but
+        intrinsics of another resolution also do (every back-projected point
+        then off by the difference)."""
+        height, width = shape[:2]
         if self.width is not None and self.height is not None:
-            if tuple(shape[:2]) != (self.height, self.width):
+            if (height, width) != (self.height, self.width):
                 raise ValueError(
-                    f"{what} is {shape[1]}x{shape[0]} px but the intrinsics are for "
+                    f"{what} is {width}x{height} px but the intrinsics are for "
                     f"{self.width}x{self.height} px"
                 )
+        if not (0.0 <= self.cx <= width and 0.0 <= self.cy <= height):
+            warnings.warn(
+                f"the principal point (cx, cy) = ({self.cx:g}, {self.cy:g}) px lies outside "
+                f"the {width}x{height} px image ({what}): unless it is a crop with shifted "
+                "intrinsics, give the camera's intrinsics at this image size (fx, fy, cx, cy "
+                "scale with the image)", UserWarning, stacklevel=4)
 
     def rays(self, uv: np.ndarray) -> np.ndarray:
         """Ray directions with z = 1 through pixels ``uv`` (N, 2) [px] -> (N, 3)."""

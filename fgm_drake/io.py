@@ -14,6 +14,9 @@ import numpy as np
 
 from fgm_drake.camera import valid_depth
 
+# The median reading of a depth image from any RGB-D camera lies in here [m].
+DEPTH_RANGE_M = (0.05, 20.0)
+
 
 def read_color(path: str | Path) -> np.ndarray:
     """An 8-bit colour image as (H, W, 3) uint8 RGB."""
@@ -55,7 +58,8 @@ def read_depth(path: str | Path, depth_scale: float = 0.001) -> np.ndarray:
             raise ValueError(
                 f"{path} must hold a 2-D float array of metres, got {depth.dtype} {depth.shape}"
             )
-        return depth.astype(np.float32)
+        return _plausible(depth.astype(np.float32), path,
+                          "a .npy depth holds metres (divide millimetres by 1000)")
     image = cv2.imread(str(path), cv2.IMREAD_ANYDEPTH)
     if image is None:
         raise ValueError(f"cannot read {path} as an image; give a 16-bit PNG or a .npy file")
@@ -68,7 +72,24 @@ def read_depth(path: str | Path, depth_scale: float = 0.001) -> np.ndarray:
         raise ValueError(
             f"depth image {path} is 8-bit; depth needs 16-bit PNG (millimetres) or .npy metres"
         )
-    return image.astype(np.float32) * np.float32(depth_scale)
+    return _plausible(image.astype(np.float32) * np.float32(depth_scale), path,
+                      f"its values times the depth scale, {depth_scale:g} m per unit, "
+                      "should be metres (0.001 for millimetres, the default)")
+
+
+def _plausible(depth_m: np.ndarray, path: Path, units: str) -> np.ndarray:
+    """``depth_m`` (H, W) [m], unless the median of its valid readings is
+    out of any RGB-D camera's range: a depth in the wrong unit, which would
+    otherwise plan on an object a thousand times too large or small."""
+    readings = depth_m[valid_depth(depth_m)]
+    if readings.size:
+        median_m = float(np.median(readings))
+        if not DEPTH_RANGE_M[0] <= median_m <= DEPTH_RANGE_M[1]:
+            raise ValueError(
+                f"depth image {path} reads a median {median_m:g} m, outside an RGB-D "
+                f"camera's {DEPTH_RANGE_M[0]:g}-{DEPTH_RANGE_M[1]:g} m: {units}"
+            )
+    return depth_m
 
 
 def write_color(path: str | Path, image: np.ndarray) -> None:

@@ -90,6 +90,40 @@ def test_plan_command_reports_bad_files_clearly(image_files, capsys, change, mes
     assert message in capsys.readouterr().err
 
 
+def test_depth_in_the_wrong_unit_is_a_clear_error(image_files, tmp_path, capsys):
+    # Millimetres taken for metres would plan on an object a thousand times too large.
+    folder, scene = image_files
+    assert main(_plan_args(folder, "--depth-scale", "1")) == 2
+    err = capsys.readouterr().err
+    assert "reads a median 8" in err and "0.001 for millimetres" in err
+    np.save(tmp_path / "mm.npy", scene.depth * 1000.0)
+    args = _plan_args(folder)
+    args[args.index("--depth") + 1] = str(tmp_path / "mm.npy")
+    assert main(args) == 2
+    assert "a .npy depth holds metres (divide millimetres by 1000)" in capsys.readouterr().err
+
+
+def test_intrinsics_of_another_image_size_are_warned_of(image_files, capsys):
+    # A principal point outside the image: intrinsics for another resolution
+    # (or a crop's, shifted, which is why it is not an error).
+    folder, _ = image_files
+    args = _plan_args(folder)
+    args[args.index("--intrinsics") + 1] = "1050,1050,959.5,539.5"
+    assert main(args) == 0
+    assert ("fgm-drake: warning: the principal point (cx, cy) = (959.5, 539.5) px lies "
+            "outside the 640x480 px image" in capsys.readouterr().err)
+
+
+def test_plan_output_into_a_closed_pipe_ends_quietly(image_files):
+    folder, _ = image_files
+    process = subprocess.Popen([sys.executable, "-m", "fgm_drake.cli", *_plan_args(folder)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    process.stdout.close()  # the reader is gone before the plan is printed (`| head`)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 141  # 128 + SIGPIPE, as the shell reports a closed pipe
+    assert b"Traceback" not in err, err.decode()
+
+
 def test_unreadable_image_file(tmp_path, capsys):
     (tmp_path / "junk.png").write_bytes(b"not an image")
     with pytest.raises(ValueError, match="cannot read"):
