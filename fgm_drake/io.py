@@ -43,6 +43,9 @@ def read_depth(path: str | Path, depth_scale: float = 0.001) -> np.ndarray:
     path : a 16-bit PNG (or other integer image) whose values times
         ``depth_scale`` are metres, or a ``.npy`` array of float metres.
     depth_scale : metres per integer unit (0.001 for millimetres).
+
+    Raises ValueError for a missing or unreadable file, the wrong kind of
+    array, or a median reading outside ``DEPTH_RANGE_M`` (a wrong unit).
     """
     path = Path(path)
     if not path.is_file():
