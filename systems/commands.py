@@ -162,6 +162,8 @@ def run_trials_command(args: argparse.Namespace) -> int:
     if viewing and (args.workers > 1 or args.scheduler):
         raise ValueError("--meshcat and --html run in this process: drop --workers/--scheduler")
     output = args.output or Path("trials_output") / args.name
+    if not args.trial_id and (output.is_file() or any(p.is_file() for p in output.parents)):
+        raise ValueError(f"--output {output} is a file, or under one: give a folder")
     planners = tuple(args.planners) if args.planners else (
         ("fgm", "single_gaussian") if args.baseline else ("fgm",))
     spec_one = parse_trial_id(scenario, args.trial_id) if args.trial_id else None

@@ -128,6 +128,19 @@ def _lock_holder(path: Path) -> dict | None:
     return holder
 
 
+def require_batch_folder(folder: Path) -> None:
+    """Makes ``folder`` (and its parents) for a batch's results, or raises
+    ValueError saying why it cannot be one (a file there, no permission)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise ValueError(f"the batch's output {folder} is a file, or under one: give a "
+                         "folder (--output DIR)") from None
+    except OSError as error:
+        raise ValueError(f"cannot make the batch's output folder {folder}: "
+                         f"{error.strerror}") from None
+
+
 @contextmanager
 def batch_lock(folder: Path) -> Iterator[Path]:
     """Holds ``folder/batch.lock`` for the duration of a batch.
@@ -138,7 +151,7 @@ def batch_lock(folder: Path) -> Iterator[Path]:
     SIGTERM through the command line's handler); SIGKILL leaves a stale
     lock, which the next batch detects.
     """
-    folder.mkdir(parents=True, exist_ok=True)
+    require_batch_folder(folder)
     path = folder / LOCK_NAME
     owner = {"pid": os.getpid(), "host": socket.gethostname(),
              "start_ticks": _process_start_ticks(os.getpid()),

@@ -98,6 +98,24 @@ def test_a_bad_scenario_ends_trials_at_once_with_status_2(case, folder, capsys):
     assert elapsed < REJECT_WITHIN_S
 
 
+def test_an_output_that_is_a_file_ends_trials_at_once_with_status_2(tmp_path, capsys):
+    taken = tmp_path / "results.txt"
+    taken.write_text("a user's file")
+    for output in (taken, taken / "sub"):
+        start = time.perf_counter()
+        code = main(["trials", "--name", "default", "--trials", "1", "--output", str(output),
+                     "--no-progress"])
+        err = capsys.readouterr().err
+        assert code == 2, err
+        assert err.strip() == f"fgm-drake: error: --output {output} is a file, or under one: " \
+            "give a folder"
+        assert time.perf_counter() - start < REJECT_WITHIN_S
+    assert taken.read_text() == "a user's file"
+    # From Python, after the scenario's check, before any trial.
+    with pytest.raises(ValueError, match=r"the batch's output .*results.txt is a file"):
+        run_batch(_default_with(objects=["glue"], trials_per_object=1), taken, progress=False)
+
+
 def test_show_rejects_a_bad_object_before_starting_meshcat(folder, capsys):
     scenario_file = folder / "s.yaml"
     scenario_file.write_text(f"mine:\n  objects: [{folder}/pair.sdf]\n")
