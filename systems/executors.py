@@ -3,7 +3,9 @@
 Each executor takes the trials still to run and calls ``finished(record)``
 in the batch process once per trial, as trials end, in whatever order they
 end. A worker that dies (a crash below Python, a lost Dask worker) fails
-only the trial it was running: its record is :func:`crash_record`.
+only the trial it was running: its record is :func:`crash_record`. Worker
+processes that die as they start fail no trial: the batch stops with
+:class:`WorkersDoNotStart`.
 Workers get the scenario as YAML text and keep one
 :class:`~fgm_drake.systems.trials.TrialRunner` per scenario.
 """
@@ -95,6 +97,30 @@ def _runner_for(scenario_yaml: str, overlay_dir: str | None) -> TrialRunner:
         multiprocessing.util.Finalize(runner, runner.close, exitpriority=10)
         _RUNNERS[key] = runner
     return _RUNNERS[key]
+
+
+class WorkersDoNotStart(ValueError):
+    """Worker processes die as they start, before any trial: nothing about
+    the trials, so none is recorded (they run on the next try)."""
+
+
+def _started(pools: list[concurrent.futures.ProcessPoolExecutor]) -> None:
+    """Waits until every pool's worker process has started, or raises
+    :class:`WorkersDoNotStart`. A process that dies before its first task
+    (a script calling :func:`~fgm_drake.systems.batch.run_batch` at its top
+    level, which every spawned worker imports and runs again; a broken
+    environment) would otherwise fail every trial in turn."""
+    hellos = [pool.submit(os.getpid) for pool in pools]
+    try:
+        for hello in hellos:
+            hello.result()
+    except concurrent.futures.process.BrokenProcessPool:
+        raise WorkersDoNotStart(
+            "worker processes die as they start, before any trial, so none was run or "
+            "recorded. Each worker imports the main script: a script calling run_batch "
+            "with workers > 1 must do so under `if __name__ == \"__main__\":`. The "
+            "worker's own error is printed above; workers=1 runs the batch in this "
+            "process") from None
 
 
 def _init_worker(parent_pid: int) -> None:
@@ -189,6 +215,8 @@ def run_in_processes(scenario: Scenario, pending: Iterable[TrialSpec],
                 worker, spec)
 
     try:
+        if len(queues):
+            _started(pools)
         for worker in range(workers):
             feed(worker)
         while futures:
@@ -210,6 +238,7 @@ def run_in_processes(scenario: Scenario, pending: Iterable[TrialSpec],
                         queues.give_back(worker, futures.pop(other)[1])
                     pools[worker].shutdown(wait=False, cancel_futures=True)
                     pools[worker] = new_pool()
+                    _started([pools[worker]])
                 else:
                     del futures[future]
                     finished(record)

@@ -314,3 +314,25 @@ def test_the_batch_process_loads_the_kernels_before_it_spawns_workers(monkeypatc
     executors.run_in_processes(load_scenario(PAPER, "default"), [], None, workers,
                                lambda record: None)
     assert bool(calls) == warmed
+
+
+def test_workers_that_die_as_they_start_stop_the_batch_and_record_nothing(tmp_path):
+    # A script calling run_batch at its top level: every spawned worker
+    # imports it and runs it again, and dies. Before, each of the batch's
+    # trials became an "error" record, which a rerun then skipped.
+    script = tmp_path / "unguarded.py"
+    output = tmp_path / "out"
+    script.write_text(
+        "from pathlib import Path\n"
+        "from fgm_drake.systems.batch import run_batch\n"
+        "from fgm_drake.systems.scenario import load_scenario, with_changes\n"
+        f"scenario = with_changes(load_scenario(Path({str(PAPER)!r}), 'default'),\n"
+        "                        objects=['glue'], trials_per_object=2)\n"
+        f"run_batch(scenario, Path({str(output)!r}), workers=2, progress=False)\n")
+    result = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                            timeout=300, cwd=tmp_path)
+    assert result.returncode != 0
+    assert "WorkersDoNotStart: worker processes die as they start, before any trial" in (
+        result.stderr)
+    assert 'under `if __name__ == "__main__":`' in result.stderr
+    assert load_results(output / "trials.jsonl") == []
