@@ -35,11 +35,11 @@ def single_threaded() -> None:
 
 
 def header(title: str) -> str:
-    try:
-        import pydrake
+    from importlib import metadata
 
-        drake = pydrake.__version__ if hasattr(pydrake, "__version__") else "installed"
-    except ImportError:
+    try:
+        drake = metadata.version("drake")  # pydrake itself has no __version__
+    except metadata.PackageNotFoundError:
         drake = "not installed"
     try:
         import numba

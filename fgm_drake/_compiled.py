@@ -1667,3 +1667,28 @@ def choice_without_replacement(next_uint32, state: int, population: int,
         chosen[j - population + size] = value
     _shuffle_tail(next_uint32, state, chosen, 1)
     return chosen
+
+
+@numba.njit(cache=True, nogil=True)
+def kinect_noise(depth: np.ndarray, normal: np.ndarray, sigma_base_m: float,
+                 sigma_quadratic_per_m: float, sigma_offset_m: float,
+                 quantization_per_m: float, out: np.ndarray) -> None:
+    """``kinect.KinectDepthNoiseModel.apply`` in one pass: writes into
+    ``out`` (H, W) float32 the depth (H, W) [m] with the axial noise of the
+    standard normal draws ``normal`` (H, W), quantised, where the depth is
+    valid (finite, > 0), and the depth as it is elsewhere; numpy's numbers
+    to the last bit (the same operations in float64, then rounded to
+    float32)."""
+    height, width = depth.shape
+    for r in range(height):
+        for c in range(width):
+            z = np.float64(depth[r, c])
+            if not (np.isfinite(z) and z > 0):
+                out[r, c] = depth[r, c]
+                continue
+            sigma = sigma_base_m + sigma_quadratic_per_m * (z - sigma_offset_m) ** 2
+            noisy = z + normal[r, c] * sigma
+            if quantization_per_m > 0:
+                step = quantization_per_m * z ** 2
+                noisy = np.rint(noisy / step) * step
+            out[r, c] = np.float32(noisy)

@@ -4,7 +4,7 @@ The planner core has two paths for its heavy stages (S(R) with the walk
 along its closing lines, the finger strips and their point-in-quadrilateral
 counts, the rectangles' median heights and widths, the samples of the
 hidden space, the support plane's fit, and the mixture's k-means++ start
-and EM iterations):
+and EM iterations; beside them the simulated Kinect's depth noise):
 
 - ``"numba"`` (the default when numba imports): compiled loops,
   ``fgm_drake/_compiled.py``, one call per stage instead of dozens of
@@ -127,13 +127,15 @@ def compiled() -> ModuleType | None:
 
 
 def compile_kernels() -> float:
-    """Compiles (or loads from numba's cache) every kernel the planner uses,
-    by planning once on a synthetic tape roll (``ring``) with the paper's planner and
+    """Compiles (or loads from numba's cache) every kernel the planner uses
+    (and the simulated Kinect's depth noise), by planning once on a synthetic tape roll (``ring``) with the paper's planner and
     with the scenarios' (``finger_check="hidden"``, ``selection="hold"``,
     ``round_turns=12``), both mixtures; returns the seconds it took. A new
     environment's first plan otherwise pays this (some 20-30 s on 2 cores);
     ``make`` runs it once after installing. ImportError without numba."""
     import time
+
+    import numpy as np
 
     from fgm_drake.config import PlannerConfig
     from fgm_drake.search import plan_grasp
@@ -152,6 +154,10 @@ def compile_kernels() -> float:
             for method in ("fuzzy", "em"):
                 plan_grasp(mask, scene.depth, scene.intrinsics,
                            config=config.replace(mixture=method))
+        # The simulated Kinect's noise, on its float32 depth images.
+        from fgm_drake.kinect import KINECT_V1_NOISE
+
+        KINECT_V1_NOISE.apply(scene.depth.astype(np.float32), np.zeros(scene.depth.shape))
     return time.perf_counter() - start
 
 

@@ -869,3 +869,21 @@ def test_row_means_equal_numpy():
     for shape in ((1, 1), (3, 7), (5, 100), (2, 129), (4, 1000)):
         values = rng.normal(size=shape) * 10.0 ** rng.integers(-3, 4, shape)
         assert np.array_equal(compiled.row_means(values), values.mean(axis=1))
+
+
+def test_kinect_noise_equals_numpy_to_the_last_bit():
+    from fgm_drake.kinect import KINECT_V1_NOISE, KinectDepthNoiseModel
+
+    rng = np.random.default_rng(4)
+    depth = rng.uniform(0.4, 4.5, (48, 64)).astype(np.float32)
+    depth[0, :8] = [0.0, np.inf, -np.inf, np.nan, -1.0, 0.0, 1e-30, 0.5]
+    normal = rng.standard_normal(depth.shape)
+    for model in (KINECT_V1_NOISE, KinectDepthNoiseModel(quantization_per_m=0.0)):
+        with kernels.kernels("numpy"):
+            expected = model.apply(depth, normal)
+        with kernels.kernels("numba"):
+            got = model.apply(depth, normal)
+        assert got.dtype == expected.dtype == np.float32
+        np.testing.assert_array_equal(got, expected)
+        assert not np.array_equal(got[1:], depth[1:])  # the noise is there
+        np.testing.assert_array_equal(got[0, 1:4], depth[0, 1:4])  # invalid depths kept

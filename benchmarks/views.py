@@ -1,0 +1,110 @@
+"""A trial's views, stage by stage, before and after: depth noise and colour copy.
+
+Every trial renders two views (the background, then the object), each a
+colour and a depth image with the simulated Kinect's noise. On each
+object's first trial set-up (``setup_trial(..., renderers=False)``, the
+station's perception context) this script times, alternating the paths
+round by round on the same images:
+
+- the depth noise (``KinectDepthNoise``'s output, re-made with a new seed
+  each round): its numpy code (``FGM_DRAKE_KERNELS=numpy``, the way before)
+  and its compiled pass (``_compiled.kinect_noise``), and whether both give
+  the same image to the last bit;
+- the colour image's copy out of Drake's RGBA image: numpy's copy of the
+  strided channels (before) and OpenCV's ``cvtColor`` (``color_array``).
+
+Medians in milliseconds. Usage::
+
+    python benchmarks/views.py [--objects tape glue mouse] [--rounds 30]
+
+Writes ``results/views.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import header, load_average, markdown_table, save, single_threaded  # noqa: E402
+
+single_threaded()
+
+from fgm_drake import kernels  # noqa: E402
+from fgm_drake.systems.perception import color_array  # noqa: E402
+from fgm_drake.systems.scenario import load_scenario  # noqa: E402
+from fgm_drake.systems.station import MakeGraspStation  # noqa: E402
+from fgm_drake.systems.trials import TrialSpec, setup_trial  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _ms(function) -> tuple[float, object]:
+    start = time.perf_counter()
+    result = function()
+    return (time.perf_counter() - start) * 1e3, result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--name", default="table2")
+    parser.add_argument("--objects", nargs="+", default=["tape", "glue", "mouse"])
+    parser.add_argument("--rounds", type=int, default=30)
+    args = parser.parse_args()
+    scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", args.name)
+    labels = scenario.object_labels()
+    load_start = load_average()
+    rows = []
+    for name in args.objects:
+        index = labels.index(name)
+        station = MakeGraspStation(scenario, scenario.objects[index])
+        setup = setup_trial(station, TrialSpec(name, index, 0), renderers=False)
+        perception = station.perception_context(setup.context)
+        depth_port, color_port = station.port("depth_image"), station.port("color_image")
+        noise = {"numpy": [], "numba": []}
+        same_noise = True
+        for round_ in range(args.rounds):
+            images = {}
+            for path in ("numpy", "numba") if round_ % 2 == 0 else ("numba", "numpy"):
+                with kernels.kernels(path):
+                    # A new seed: the noise is made again, the render is not.
+                    station.set_noise_seed(perception, 1000 + round_)
+                    ms, image = _ms(lambda: np.array(depth_port.Eval(perception).data))
+                noise[path].append(ms)
+                images[path] = image
+            same_noise &= bool(np.array_equal(images["numpy"], images["numba"], equal_nan=True))
+        rgba = color_port.Eval(perception)
+        copies = {"numpy": [], "opencv": []}
+        for _ in range(args.rounds):
+            ms, before = _ms(lambda: np.array(rgba.data[..., :3], dtype=np.uint8))
+            copies["numpy"].append(ms)
+            ms, after = _ms(lambda: color_array(rgba))
+            copies["opencv"].append(ms)
+        same_copy = bool(np.array_equal(before, after))
+        for stage, times, before_key, after_key, same in (
+                ("depth noise", noise, "numpy", "numba", same_noise),
+                ("colour copy", copies, "numpy", "opencv", same_copy)):
+            b, a = statistics.median(times[before_key]), statistics.median(times[after_key])
+            rows.append([name, stage, f"{before_key} {b:.2f}", f"{after_key} {a:.2f}",
+                         f"{b / a:.1f}x", "yes" if same else "NO"])
+            print(" | ".join(rows[-1]), flush=True)
+    text = (
+        header("A trial's views: depth noise and colour copy, before and after")
+        + f"- load average at the start {load_start}, at the end {load_average()}; "
+        f"{args.rounds} rounds per object, the paths alternating; a 640 x 480 view each "
+        "(the trial's own, in the station's perception context).\n"
+        "- Each trial makes 2 depth images and copies 2 colour images (the background "
+        "and the object view) plus 2 more copies when its segmenter reads them.\n\n"
+        + markdown_table(["object", "stage", "before ms", "after ms", "ratio",
+                          "same numbers"], rows))
+    print(text)
+    print(f"saved {save('views.md', text)}")
+
+
+if __name__ == "__main__":
+    main()
