@@ -44,10 +44,19 @@ from fgm_drake.systems.trials import TrialSpec, setup_trial  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _ms(function) -> tuple[float, object]:
+def _ms(function, *arguments) -> tuple[float, object]:
     start = time.perf_counter()
-    result = function()
+    result = function(*arguments)
     return (time.perf_counter() - start) * 1e3, result
+
+
+def _noisy_depth(port, context) -> np.ndarray:
+    return np.array(port.Eval(context).data)
+
+
+def _numpy_copy(rgba) -> np.ndarray:
+    """``color_array`` as it was: numpy's copy of the strided channels."""
+    return np.array(rgba.data[..., :3], dtype=np.uint8)
 
 
 def main() -> None:
@@ -74,16 +83,16 @@ def main() -> None:
                 with kernels.kernels(path):
                     # A new seed: the noise is made again, the render is not.
                     station.set_noise_seed(perception, 1000 + round_)
-                    ms, image = _ms(lambda: np.array(depth_port.Eval(perception).data))
+                    ms, image = _ms(_noisy_depth, depth_port, perception)
                 noise[path].append(ms)
                 images[path] = image
             same_noise &= bool(np.array_equal(images["numpy"], images["numba"], equal_nan=True))
         rgba = color_port.Eval(perception)
         copies = {"numpy": [], "opencv": []}
         for _ in range(args.rounds):
-            ms, before = _ms(lambda: np.array(rgba.data[..., :3], dtype=np.uint8))
+            ms, before = _ms(_numpy_copy, rgba)
             copies["numpy"].append(ms)
-            ms, after = _ms(lambda: color_array(rgba))
+            ms, after = _ms(color_array, rgba)
             copies["opencv"].append(ms)
         same_copy = bool(np.array_equal(before, after))
         for stage, times, before_key, after_key, same in (

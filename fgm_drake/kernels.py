@@ -128,8 +128,9 @@ def compiled() -> ModuleType | None:
 
 def compile_kernels() -> float:
     """Compiles (or loads from numba's cache) every kernel the planner uses
-    (and the simulated Kinect's depth noise), by planning once on a synthetic tape roll (``ring``) with the paper's planner and
-    with the scenarios' (``finger_check="hidden"``, ``selection="hold"``,
+    (and the simulated Kinect's depth noise), by planning once on a
+    synthetic tape roll (``ring``) with the paper's planner and with the
+    scenarios' (``finger_check="hidden"``, ``selection="hold"``,
     ``round_turns=12``), both mixtures; returns the seconds it took. A new
     environment's first plan otherwise pays this (some 20-30 s on 2 cores);
     ``make`` runs it once after installing. ImportError without numba."""
