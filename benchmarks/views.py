@@ -1,4 +1,4 @@
-"""A trial's views, stage by stage, before and after: depth noise and colour copy.
+"""A trial's views, stage by stage, before and after: depth noise, colour copy, segmentation.
 
 Every trial renders two views (the background, then the object), each a
 colour and a depth image with the simulated Kinect's noise. On each
@@ -11,7 +11,11 @@ round by round on the same images:
   and its compiled pass (``_compiled.kinect_noise``), and whether both give
   the same image to the last bit;
 - the colour image's copy out of Drake's RGBA image: numpy's copy of the
-  strided channels (before) and OpenCV's ``cvtColor`` (``color_array``).
+  strided channels (before) and OpenCV's ``cvtColor`` (``color_array``);
+- the segmentation of the trial's view against its background
+  (``fgm_drake.segment``): its numpy code (before) and its compiled RGB-D
+  pass (``_compiled.rgbd_foreground``; OpenCV's clean-up after it either
+  way), and whether both give the same mask.
 
 Medians in milliseconds. Usage::
 
@@ -35,7 +39,7 @@ from _report import header, load_average, markdown_table, save, single_threaded 
 
 single_threaded()
 
-from fgm_drake import kernels  # noqa: E402
+from fgm_drake import kernels, segment  # noqa: E402
 from fgm_drake.systems.perception import color_array  # noqa: E402
 from fgm_drake.systems.scenario import load_scenario  # noqa: E402
 from fgm_drake.systems.station import MakeGraspStation  # noqa: E402
@@ -95,15 +99,27 @@ def main() -> None:
             ms, after = _ms(color_array, rgba)
             copies["opencv"].append(ms)
         same_copy = bool(np.array_equal(before, after))
+        images = (setup.view.color, setup.view.depth, setup.background.color,
+                  setup.background.depth)
+        masks = {"numpy": [], "numba": []}
+        same_mask = True
+        for round_ in range(args.rounds):
+            made = {}
+            for path in ("numpy", "numba") if round_ % 2 == 0 else ("numba", "numpy"):
+                with kernels.kernels(path):
+                    ms, made[path] = _ms(segment, *images, scenario.planner)
+                masks[path].append(ms)
+            same_mask &= bool(np.array_equal(made["numpy"], made["numba"]))
         for stage, times, before_key, after_key, same in (
                 ("depth noise", noise, "numpy", "numba", same_noise),
-                ("colour copy", copies, "numpy", "opencv", same_copy)):
+                ("colour copy", copies, "numpy", "opencv", same_copy),
+                ("segmentation", masks, "numpy", "numba", same_mask)):
             b, a = statistics.median(times[before_key]), statistics.median(times[after_key])
             rows.append([name, stage, f"{before_key} {b:.2f}", f"{after_key} {a:.2f}",
                          f"{b / a:.1f}x", "yes" if same else "NO"])
             print(" | ".join(rows[-1]), flush=True)
     text = (
-        header("A trial's views: depth noise and colour copy, before and after")
+        header("A trial's views: depth noise, colour copy and segmentation, before and after")
         + f"- load average at the start {load_start}, at the end {load_average()}; "
         f"{args.rounds} rounds per object, the paths alternating; a 640 x 480 view each "
         "(the trial's own, in the station's perception context).\n"

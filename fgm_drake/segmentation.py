@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
+from fgm_drake import kernels
 from fgm_drake._validation import (
     as_color,
     as_depth,
@@ -142,10 +143,37 @@ def _fill_small_holes(mask: np.ndarray, max_hole_area_px: int) -> np.ndarray:
 def _foreground(color, depth, background_color, background_depth,
                 config: PlannerConfig) -> np.ndarray:
     """(H, W) bool pixels whose distance from the background (Eq. 2 or 3)
-    exceeds the segmentation's threshold, before any clean-up."""
+    exceeds the segmentation's threshold, before any clean-up. RGB-D
+    images of the usual types (uint8 colour, float32 depth, one size) take
+    one compiled pass on the numba path (``_compiled.rgbd_foreground``, the
+    same pixels); anything else, and every error, goes through
+    :func:`foreground_distance`."""
+    compiled = kernels.compiled()
+    if compiled is not None and config.segmentation == "rgbd" and _usual_rgbd(
+            color, depth, background_color, background_depth):
+        foreground, n_valid, n_background_valid = compiled.rgbd_foreground(
+            color, background_color, depth, background_depth, np.float32(1.0 / 255.0),
+            np.float32(config.color_weight**2), np.float32(config.depth_weight**2),
+            np.float32(config.depth_scale_m), np.float32(config.rgbd_threshold))
+        if n_valid and n_background_valid:
+            return foreground
+        # No valid depth in one of them: foreground_distance says which.
     distance = foreground_distance(color, depth, background_color, background_depth, config)
     threshold = config.color_threshold if config.segmentation == "color" else config.rgbd_threshold
     return distance > threshold
+
+
+def _usual_rgbd(color, depth, background_color, background_depth) -> bool:
+    """Whether the four images are uint8 (H, W, 3) colour and float32 (H, W)
+    depth of one size: what cameras, files and the simulation give."""
+    images = (color, background_color, depth, background_depth)
+    if not all(isinstance(image, np.ndarray) for image in images):
+        return False
+    shape = color.shape
+    return (len(shape) == 3 and shape[2] == 3 and color.dtype == np.uint8
+            and background_color.shape == shape and background_color.dtype == np.uint8
+            and depth.shape == shape[:2] and depth.dtype == np.float32
+            and background_depth.shape == shape[:2] and background_depth.dtype == np.float32)
 
 
 def segment(

@@ -887,3 +887,44 @@ def test_kinect_noise_equals_numpy_to_the_last_bit():
         np.testing.assert_array_equal(got, expected)
         assert not np.array_equal(got[1:], depth[1:])  # the noise is there
         np.testing.assert_array_equal(got[0, 1:4], depth[0, 1:4])  # invalid depths kept
+
+
+def test_rgbd_foreground_equals_numpy_to_the_last_bit():
+    from fgm_drake.config import PlannerConfig
+    from fgm_drake.segmentation import _foreground, segment
+    from fgm_drake.synthetic import render
+
+    rng = np.random.default_rng(8)
+    cases = []
+    for shape in ("mouse", "scissors", "ring"):
+        scene = render(shape, yaw_rad=rng.uniform(-3, 3), depth_noise=True, seed=5)
+        cases.append((scene.color, scene.depth, scene.background_color, scene.background_depth))
+    color, background = (rng.integers(0, 256, (60, 80, 3), dtype=np.uint8) for _ in range(2))
+    depth = rng.uniform(0.5, 1.5, (60, 80)).astype(np.float32)
+    background_depth = (depth + rng.normal(0.0, 0.02, depth.shape)).astype(np.float32)
+    depth[0, :5] = [0.0, np.nan, np.inf, -1.0, 0.7]
+    background_depth[1, :5] = [0.0, np.nan, np.inf, -1.0, 0.7]
+    cases.append((color, depth, background, background_depth))
+    configs = (PlannerConfig(), PlannerConfig().replace(depth_scale_m=0.003, rgbd_threshold=0.1,
+                                                        color_weight=0.3))
+    for config in configs:
+        for images in cases:
+            with kernels.kernels("numpy"):
+                expected, expected_mask = _foreground(*images, config), segment(*images, config)
+            with kernels.kernels("numba"):
+                got, got_mask = _foreground(*images, config), segment(*images, config)
+            np.testing.assert_array_equal(got, expected)
+            np.testing.assert_array_equal(got_mask, expected_mask)
+            assert 0 < expected.sum() < expected.size
+
+
+def test_rgbd_foreground_reports_missing_depth_as_numpy_does():
+    from fgm_drake.config import PlannerConfig
+    from fgm_drake.segmentation import segment
+
+    color = np.zeros((20, 30, 3), np.uint8)
+    depth = np.full((20, 30), 0.8, np.float32)
+    for path in ("numpy", "numba"):
+        with kernels.kernels(path), pytest.raises(ValueError, match="background_depth has no "
+                                                                     "valid pixel"):
+            segment(color, depth, color, np.zeros_like(depth), PlannerConfig())
