@@ -29,8 +29,12 @@ logger = logging.getLogger(__name__)
 
 def color_array(image: ImageRgba8U) -> np.ndarray:
     """A Drake RGBA image as (H, W, 3) uint8 RGB (a copy; OpenCV's, some 25x
-    faster than numpy's copy of the strided channels)."""
-    return cv2.cvtColor(image.data, cv2.COLOR_RGBA2RGB)
+    faster than numpy's copy of the strided channels). An empty image (a
+    background never captured) gives an empty array, for its caller to say so."""
+    data = image.data
+    if data.size == 0:
+        return np.empty((*data.shape[:2], 3), np.uint8)
+    return cv2.cvtColor(data, cv2.COLOR_RGBA2RGB)
 
 
 def depth_array(image: ImageDepth32F) -> np.ndarray:
