@@ -63,6 +63,32 @@ def _numpy_copy(rgba) -> np.ndarray:
     return np.array(rgba.data[..., :3], dtype=np.uint8)
 
 
+def _reseeded_depth(round_, station, perception, port) -> np.ndarray:
+    # A new seed: the noise is made again, the render is not.
+    station.set_noise_seed(perception, 1000 + round_)
+    return _noisy_depth(port, perception)
+
+
+def _segmented(_round, images, config) -> np.ndarray:
+    return segment(*images, config)
+
+
+def _alternating(rounds: int, make, *arguments) -> tuple[dict[str, list[float]], bool]:
+    """Times ``make(round, *arguments)`` on the numpy and the numba path, in turn, the
+    first path alternating round by round; returns the times [ms] per path
+    and whether both made the same array every round."""
+    times: dict[str, list[float]] = {"numpy": [], "numba": []}
+    same = True
+    for round_ in range(rounds):
+        made = {}
+        for path in ("numpy", "numba") if round_ % 2 == 0 else ("numba", "numpy"):
+            with kernels.kernels(path):
+                ms, made[path] = _ms(make, round_, *arguments)
+            times[path].append(ms)
+        same &= bool(np.array_equal(made["numpy"], made["numba"], equal_nan=True))
+    return times, same
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--name", default="table2")
@@ -79,18 +105,8 @@ def main() -> None:
         setup = setup_trial(station, TrialSpec(name, index, 0), renderers=False)
         perception = station.perception_context(setup.context)
         depth_port, color_port = station.port("depth_image"), station.port("color_image")
-        noise = {"numpy": [], "numba": []}
-        same_noise = True
-        for round_ in range(args.rounds):
-            images = {}
-            for path in ("numpy", "numba") if round_ % 2 == 0 else ("numba", "numpy"):
-                with kernels.kernels(path):
-                    # A new seed: the noise is made again, the render is not.
-                    station.set_noise_seed(perception, 1000 + round_)
-                    ms, image = _ms(_noisy_depth, depth_port, perception)
-                noise[path].append(ms)
-                images[path] = image
-            same_noise &= bool(np.array_equal(images["numpy"], images["numba"], equal_nan=True))
+        noise, same_noise = _alternating(args.rounds, _reseeded_depth, station, perception,
+                                         depth_port)
         rgba = color_port.Eval(perception)
         copies = {"numpy": [], "opencv": []}
         for _ in range(args.rounds):
@@ -101,15 +117,7 @@ def main() -> None:
         same_copy = bool(np.array_equal(before, after))
         images = (setup.view.color, setup.view.depth, setup.background.color,
                   setup.background.depth)
-        masks = {"numpy": [], "numba": []}
-        same_mask = True
-        for round_ in range(args.rounds):
-            made = {}
-            for path in ("numpy", "numba") if round_ % 2 == 0 else ("numba", "numpy"):
-                with kernels.kernels(path):
-                    ms, made[path] = _ms(segment, *images, scenario.planner)
-                masks[path].append(ms)
-            same_mask &= bool(np.array_equal(made["numpy"], made["numba"]))
+        masks, same_mask = _alternating(args.rounds, _segmented, images, scenario.planner)
         for stage, times, before_key, after_key, same in (
                 ("depth noise", noise, "numpy", "numba", same_noise),
                 ("colour copy", copies, "numpy", "opencv", same_copy),
