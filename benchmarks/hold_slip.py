@@ -71,9 +71,10 @@ def main() -> None:
     parser.add_argument("--still-mm", type=float, default=0.02,
                         help="slide per 0.1 s under which the object counts as still [mm]")
     args = parser.parse_args()
-    scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", args.name)
-    specs = [s for s in trials.trial_specs(scenario) if s.trial < args.trials
-             and (not args.objects or s.object in args.objects)]
+    scenario = trials.first_trials(load_scenario(ROOT / "scenarios" / "paper.yaml", args.name),
+                                   args.trials)
+    specs = [s for s in trials.trial_specs(scenario)
+             if not args.objects or s.object in args.objects]
     samples: dict[str, list[tuple[float, np.ndarray]]] = {}
     current = [""]
     trials.approach_from = _recording(samples, current)

@@ -135,9 +135,10 @@ def main() -> None:
     parser.add_argument("--approach-s", type=float, default=5.0,
                         help="simulated time of section 2 [s] (a first move and a descent)")
     args = parser.parse_args()
-    scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", args.name)
-    specs = [s for s in trials.trial_specs(scenario) if s.trial < args.trials
-             and (not args.objects or s.object in args.objects)]
+    scenario = trials.first_trials(load_scenario(ROOT / "scenarios" / "paper.yaml", args.name),
+                                   args.trials)
+    specs = [s for s in trials.trial_specs(scenario)
+             if not args.objects or s.object in args.objects]
     share_rows, rest_rows, lock_rows = [], [], []
     loads = [load_average()]
     with trials.TrialRunner(scenario) as runner:

@@ -55,6 +55,7 @@ _EXPORTS = {
     "with_changes": "scenario",
     "ScenarioError": "validation",
     "validate_scenario": "validation",
+    "validate_trials": "validation",
     "MakeGraspStation": "station",
     "GraspStation": "station",
     "CapturedView": "station",

@@ -45,7 +45,7 @@ from fgm_drake.systems.results import (
 )
 from fgm_drake.systems.scenario import Scenario
 from fgm_drake.systems.trials import TrialRunner, TrialSpec, trial_specs
-from fgm_drake.systems.validation import objects_to_check, validate_scenario
+from fgm_drake.systems.validation import validate_trials
 
 # Handed on for the callers of this module from before its split.
 __all__ = [
@@ -95,7 +95,7 @@ def run_batch(
     all records, old and new.
 
     ``validate`` first checks the scenario and builds every object the
-    trials use (:func:`~fgm_drake.systems.validation.validate_scenario`), so
+    trials use (:func:`~fgm_drake.systems.validation.validate_trials`), so
     a mistake raises :class:`~fgm_drake.systems.validation.ScenarioError`
     before any trial runs or anything is written, rather than becoming
     every trial's ``error``; trials run here reuse the stations it built.
@@ -106,13 +106,12 @@ def run_batch(
     specs = list(specs) if specs is not None else trial_specs(scenario, planners)
     made_runner = None
     if validate:
-        checked = objects_to_check(scenario, specs)
-        stations = validate_scenario(scenario, objects=[scenario.objects[i] for i in checked])
+        stations = validate_trials(scenario, specs)
         if workers == 1 and scheduler is None:
             if runner is None:
                 runner = made_runner = TrialRunner(
                     scenario, overlay_dir=output / "overlays" if overlays else None)
-            runner.adopt_stations(dict(zip(checked, stations, strict=True)))
+            runner.adopt_stations(stations)
     try:
         with batch_lock(output):
             return _run_locked(scenario, output, planners=planners, workers=workers,

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from fgm_drake.scenarios import default_scenario_file
 from fgm_drake.systems.planner_names import PLANNERS
-from fgm_drake.systems.results import RESULTS_NAME, load_results
+from fgm_drake.systems.results import RESULTS_NAME, load_results, refuse_file_as_folder
 
 EXIT_TRIAL_ERRORS = 1
 EXIT_INTERRUPTED = 130
@@ -140,7 +140,7 @@ def run_trials_command(args: argparse.Namespace) -> int:
     from fgm_drake.systems.meshcat_view import make_meshcat
     from fgm_drake.systems.scenario import load_scenario
     from fgm_drake.systems.trials import TrialRunner, first_trials, parse_trial_id, trial_specs
-    from fgm_drake.systems.validation import objects_to_check, validate_scenario
+    from fgm_drake.systems.validation import validate_trials
 
     scenario_file = args.scenario or default_scenario_file()
     scenario = load_scenario(scenario_file, args.name)
@@ -162,8 +162,8 @@ def run_trials_command(args: argparse.Namespace) -> int:
     if viewing and (args.workers > 1 or args.scheduler):
         raise ValueError("--meshcat and --html run in this process: drop --workers/--scheduler")
     output = args.output or Path("trials_output") / args.name
-    if not args.trial_id and (output.is_file() or any(p.is_file() for p in output.parents)):
-        raise ValueError(f"--output {output} is a file, or under one: give a folder")
+    if not args.trial_id:
+        refuse_file_as_folder(output, "--output")
     planners = tuple(args.planners) if args.planners else (
         ("fgm", "single_gaussian") if args.baseline else ("fgm",))
     spec_one = parse_trial_id(scenario, args.trial_id) if args.trial_id else None
@@ -173,9 +173,8 @@ def run_trials_command(args: argparse.Namespace) -> int:
     # Every object this command will run is built once before the first
     # trial, so a mistake ends the command now, with nothing written. A
     # scene draws from all of the scenario's objects.
-    checked = objects_to_check(scenario, specs)
-    stations = validate_scenario(scenario, source=f"{scenario_file}, scenario {args.name!r}",
-                                 objects=[scenario.objects[i] for i in checked])
+    stations = validate_trials(scenario, specs,
+                               source=f"{scenario_file}, scenario {args.name!r}")
     if any(s.planner == "contact_graspnet" for s in specs):
         from fgm_drake.systems.contact_graspnet import peers_environment_missing
 
@@ -191,7 +190,7 @@ def run_trials_command(args: argparse.Namespace) -> int:
                          html_dir=output / "replays" if args.html else None)
     if args.workers == 1 and not args.scheduler:
         # The trials run in this process: the stations just checked serve them.
-        runner.adopt_stations(dict(zip(checked, stations, strict=True)))
+        runner.adopt_stations(stations)
 
     with runner:
         if spec_one is not None:

@@ -128,14 +128,20 @@ def _lock_holder(path: Path) -> dict | None:
     return holder
 
 
+def refuse_file_as_folder(folder: Path, what: str, hint: str = "") -> None:
+    """Raises ValueError when ``folder``, or a folder above it, is a file,
+    naming it as ``what``; creates nothing (the command line checks this
+    before anything else)."""
+    if folder.is_file() or any(parent.is_file() for parent in folder.parents):
+        raise ValueError(f"{what} {folder} is a file, or under one: give a folder{hint}")
+
+
 def require_batch_folder(folder: Path) -> None:
     """Makes ``folder`` (and its parents) for a batch's results, or raises
     ValueError saying why it cannot be one (a file there, no permission)."""
+    refuse_file_as_folder(folder, "the batch's output", " (--output DIR)")
     try:
         folder.mkdir(parents=True, exist_ok=True)
-    except (FileExistsError, NotADirectoryError):
-        raise ValueError(f"the batch's output {folder} is a file, or under one: give a "
-                         "folder (--output DIR)") from None
     except OSError as error:
         raise ValueError(f"cannot make the batch's output folder {folder}: "
                          f"{error.strerror}") from None

@@ -830,7 +830,7 @@ class TrialRunner:
     def adopt_stations(self, stations: dict[int, GraspStation]) -> None:
         """Takes stations already built from this scenario for its objects
         (keyed by their index in ``scenario.objects``; what
-        :func:`~fgm_drake.systems.validation.validate_scenario` returns), so
+        :func:`~fgm_drake.systems.validation.validate_trials` returns), so
         that the trials of our planner do not build them again. Ignored where
         the runner builds stations of its own kind: with a Meshcat, on the
         reference path, for scenes of several objects."""

@@ -47,6 +47,18 @@ def objects_to_check(scenario: Scenario, specs: Iterable[TrialSpec]) -> list[int
     return list(dict.fromkeys(spec.object_index for spec in specs))
 
 
+def validate_trials(scenario: Scenario, specs: Iterable[TrialSpec], *,
+                    source: str = "the scenario") -> dict[int, GraspStation]:
+    """:func:`validate_scenario` for the objects that the trials ``specs``
+    build (:func:`objects_to_check`); returns their stations keyed by their
+    index in ``scenario.objects``, what
+    :meth:`~fgm_drake.systems.trials.TrialRunner.adopt_stations` takes."""
+    checked = objects_to_check(scenario, specs)
+    stations = validate_scenario(scenario, source=source,
+                                 objects=[scenario.objects[i] for i in checked])
+    return dict(zip(checked, stations, strict=True))
+
+
 def validate_scenario(
     scenario: Scenario,
     *,
