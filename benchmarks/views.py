@@ -1,4 +1,4 @@
-"""A trial's views, stage by stage, before and after: depth noise, colour copy, segmentation.
+"""A trial's views, stage by stage, before and after: noise, copies, segmentation, background.
 
 Every trial renders two views (the background, then the object), each a
 colour and a depth image with the simulated Kinect's noise. On each
@@ -15,7 +15,11 @@ round by round on the same images:
 - the segmentation of the trial's view against its background
   (``fgm_drake.segment``): its numpy code (before) and its compiled RGB-D
   pass (``_compiled.rgbd_foreground``; OpenCV's clean-up after it either
-  way), and whether both give the same mask.
+  way), and whether both give the same mask;
+- the background view (``capture_background``, a new noise seed each
+  round): rendered every time (``reuse=False``, before) and the station's
+  kept clean images with the round's depth noise (after), and whether both
+  give the same colour and depth images.
 
 Medians in milliseconds. Usage::
 
@@ -73,6 +77,11 @@ def _segmented(_round, images, config) -> np.ndarray:
     return segment(*images, config)
 
 
+def _background(round_, reuse, station, context) -> np.ndarray:
+    view = station.capture_background(context, 2000 + round_, label=False, reuse=reuse)
+    return np.concatenate([view.color.ravel().astype(np.float32), view.depth.ravel()])
+
+
 def _alternating(rounds: int, make, *arguments) -> tuple[dict[str, list[float]], bool]:
     """Times ``make(round, *arguments)`` on the numpy and the numba path, in turn, the
     first path alternating round by round; returns the times [ms] per path
@@ -118,16 +127,30 @@ def main() -> None:
         images = (setup.view.color, setup.view.depth, setup.background.color,
                   setup.background.depth)
         masks, same_mask = _alternating(args.rounds, _segmented, images, scenario.planner)
+        backgrounds = {"rendered": [], "kept": []}
+        same_background = True
+        for round_ in range(args.rounds):
+            made = {}
+            for path in ("rendered", "kept") if round_ % 2 == 0 else ("kept", "rendered"):
+                # The object view first, as in a trial: the perception context
+                # then holds the object where it rests, not parked.
+                station.capture(setup.context, label=False)
+                ms, made[path] = _ms(_background, round_, path == "kept", station,
+                                     setup.context)
+                backgrounds[path].append(ms)
+            same_background &= bool(np.array_equal(made["rendered"], made["kept"]))
         for stage, times, before_key, after_key, same in (
                 ("depth noise", noise, "numpy", "numba", same_noise),
                 ("colour copy", copies, "numpy", "opencv", same_copy),
-                ("segmentation", masks, "numpy", "numba", same_mask)):
+                ("segmentation", masks, "numpy", "numba", same_mask),
+                ("background view", backgrounds, "rendered", "kept", same_background)):
             b, a = statistics.median(times[before_key]), statistics.median(times[after_key])
             rows.append([name, stage, f"{before_key} {b:.2f}", f"{after_key} {a:.2f}",
                          f"{b / a:.1f}x", "yes" if same else "NO"])
             print(" | ".join(rows[-1]), flush=True)
     text = (
-        header("A trial's views: depth noise, colour copy and segmentation, before and after")
+        header("A trial's views: depth noise, colour copy, segmentation and the background "
+               "view, before and after")
         + f"- load average at the start {load_start}, at the end {load_average()}; "
         f"{args.rounds} rounds per object, the paths alternating; a 640 x 480 view each "
         "(the trial's own, in the station's perception context).\n"

@@ -400,11 +400,19 @@ class KinectDepthNoise(LeafSystem):
     def set_seed(self, context: Context, seed: int) -> None:
         context.get_mutable_abstract_parameter(self._seed_index).set_value(int(seed))
 
-    def _calc_depth(self, context: Context, output: AbstractValue) -> None:
-        image: ImageDepth32F = self._depth_port.Eval(context)
+    def seed(self, context: Context) -> int:
+        return context.get_abstract_parameter(self._seed_index).get_value()
+
+    def noisy(self, image: ImageDepth32F, seed: int, time_s: float) -> ImageDepth32F:
+        """``image`` with the noise this system adds at seed ``seed`` and
+        context time ``time_s`` [s]: its output for that input, computed
+        outside a diagram (a background rendered once, noised per trial)."""
         depth = image.data[..., 0]
-        seed = context.get_abstract_parameter(self._seed_index).get_value()
-        rng = np.random.default_rng([seed, int(round(context.get_time() * 1e6))])
+        rng = np.random.default_rng([seed, int(round(time_s * 1e6))])
         result = ImageDepth32F(image.width(), image.height())
         result.mutable_data[..., 0] = self._noise.apply(depth, rng.standard_normal(depth.shape))
-        output.set_value(result)
+        return result
+
+    def _calc_depth(self, context: Context, output: AbstractValue) -> None:
+        output.set_value(self.noisy(self._depth_port.Eval(context), self.seed(context),
+                                    context.get_time()))

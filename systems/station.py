@@ -61,6 +61,7 @@ from fgm_drake.models.dimensions import (
     TABLE_WELD_XYZ,
 )
 from fgm_drake.planner import GraspPlan
+from fgm_drake.systems.background import BackgroundCache
 from fgm_drake.systems.control import GravityCompensation, JointTrajectoryPlayer, hold_trajectory
 from fgm_drake.systems.motion import GraspMotion, plan_grasp_motion
 from fgm_drake.systems.object_models import (  # noqa: F401 - object_catalogue re-exported
@@ -240,6 +241,9 @@ class GraspStation:
     # create_context()'s context with its render engines removed, which
     # simulation_context() clones.
     _simulation_template: Context | None = field(default=None, init=False, repr=False)
+    # The clean background images, kept while the robot is out of view
+    # (capture_background), made on first use.
+    _background: BackgroundCache | None = field(default=None, init=False, repr=False)
 
     @property
     def object(self) -> StationObject:
@@ -480,18 +484,42 @@ class GraspStation:
         return CapturedView(color, depth, label_image)
 
     def capture_background(self, context: Context, seed: int, *,
-                           label: bool = True) -> CapturedView:
+                           label: bool = True, reuse: bool = True) -> CapturedView:
         """Takes the background view with every object parked out of sight
         and fixes the segmenter's background inputs with it; the objects
-        return to where they were. ``label=False`` skips the label image."""
+        return to where they were. ``label=False`` skips the label image.
+
+        Without labels, while no robot geometry can be seen, the clean
+        images of the station's first such background are used again with
+        this view's depth noise (:mod:`~fgm_drake.systems.background`): the
+        images a render gives, without its two renders; ``reuse=False``
+        renders it every time, as before 2026-12-18."""
         poses = [self.object_pose(context, index) for index in range(len(self.objects))]
         for index in range(len(self.objects)):
             self.set_object_pose(context, X_W_PARKED, index)
         self.set_noise_seed(context, seed)
-        view = self.capture(context, label=label)
-        perception = self.perception_context(context)
-        for name, image in zip(_BACKGROUND_INPUTS, ("color_image", "depth_image"), strict=True):
-            value = self.port(image).Eval(perception)
+        if self._background is None:
+            self._background = BackgroundCache(self)
+        static = reuse and not label and self._background.moving_geometry_unseen(context)
+        kept = self._background.images(context) if static else None
+        if kept is not None:
+            color, depth = (value.get_value() for value in kept)
+            depth_noise = self.depth_noise
+            if depth_noise is not None:
+                depth = depth_noise.noisy(depth, depth_noise.seed(
+                    depth_noise.GetMyContextFromRoot(context)), context.get_time())
+            view = CapturedView(color_array(color), depth_array(depth), None)
+            values = (color, depth)
+            perception = self.perception_context(context)
+        else:
+            view = self.capture(context, label=label)
+            perception = self.perception_context(context)
+            values = tuple(self.port(image).Eval(perception)
+                           for image in ("color_image", "depth_image"))
+            if static:
+                self._background.keep(context, values[0], self.sensor.GetOutputPort(
+                    "depth_image_32f").Eval(self.sensor.GetMyContextFromRoot(perception)))
+        for name, value in zip(_BACKGROUND_INPUTS, values, strict=True):
             self.diagram.GetInputPort(name).FixValue(context, value)
             if perception is not context:
                 self.diagram.GetInputPort(name).FixValue(perception, value)
