@@ -24,8 +24,19 @@ each object (which builds and warms up its station) is left out of the
 medians. Usage::
 
     python benchmarks/reference_trials.py [--name table2] [--trials 3] [--objects glue tape]
+    python benchmarks/reference_trials.py --batch [--workers 2]
 
 Writes ``results/reference_trials.md``.
+
+``--batch`` times whole batches instead, as issue 10 measured its 165 s:
+each path's ``fgm-drake trials --name NAME --workers W`` over all the
+scenario's trials, start-up and report included, from start to exit;
+today's (as users run it) before and after the reference's, so that the
+host's drift shows and the ratio takes their mean. The ratio of the batch
+times, divided into the issue's 165 s and 3.0 s per trial per worker (its
+batch time x workers / trials), estimates today's on the issue's machine
+like for like: both figures from 2-worker batches with their start-up.
+Writes ``results/reference_batches.md``.
 """
 
 from __future__ import annotations
@@ -55,13 +66,14 @@ ISSUE_BATCH_S = 165.0
 GOAL_S_PER_TRIAL = 1.0
 GOAL_BATCH_S = 90.0
 
-# Runs the reference commit's CLI from its folder: its fgm_drake first on
-# the path, and its systems, models and scenarios for fgm_drake.<name>
-# (an installed package maps those to this tree's folders).
-_BOOT = """
+# Makes the reference commit's files the ones imported, in the batch's
+# process and in every worker it spawns (as sitecustomize.py on their
+# PYTHONPATH): its fgm_drake first on the path, and its systems, models and
+# scenarios for fgm_drake.<name> (the installed package maps those to this
+# tree's folders).
+_SITECUSTOMIZE = """
 import importlib.abc, importlib.util, os, sys
-root = sys.argv.pop(1)
-sys.path.insert(0, root)
+root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 class _Reference(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path=None, target=None):
         parts = name.split(".")
@@ -77,8 +89,6 @@ class _Reference(importlib.abc.MetaPathFinder):
             return importlib.util.spec_from_file_location(name, folder + ".py")
         return None
 sys.meta_path.insert(0, _Reference())
-from fgm_drake.cli import main
-sys.exit(main(sys.argv[1:]))
 """
 
 
@@ -92,13 +102,16 @@ def reference_tree(commit: str) -> Path:
         with tarfile.open(fileobj=BytesIO(archive)) as tar:
             tar.extractall(folder, filter="data")
         (folder / ".complete").write_text(commit)
+    (folder / "_boot").mkdir(exist_ok=True)
+    (folder / "_boot" / "sitecustomize.py").write_text(_SITECUSTOMIZE)
     return folder
 
 
 def _command(path: str, reference: Path) -> tuple[list[str], dict]:
     environment = dict(os.environ)
     if path == "reference":
-        return ([sys.executable, "-c", _BOOT, str(reference), "trials",
+        environment["PYTHONPATH"] = os.pathsep.join([str(reference / "_boot"), str(reference)])
+        return ([sys.executable, "-m", "fgm_drake.cli", "trials",
                  str(reference / "scenarios" / "paper.yaml")], environment)
     environment["FGM_DRAKE_MALLOC"] = path.removeprefix("today_")
     return ([sys.executable, "-m", "fgm_drake.cli", "trials",
@@ -113,14 +126,92 @@ def _records(folder: Path) -> list[dict]:
     return [json.loads(line) for line in file.read_text().splitlines()] if file.exists() else []
 
 
+def _timed_batch(path: str, reference: Path, name: str, workers: int, target: Path) -> dict:
+    """One path's whole batch of scenario ``name`` on ``workers`` workers
+    into ``target``, timed from start to exit."""
+    command, environment = _command(path, reference)
+    load_before = load_average()
+    started = time.perf_counter()
+    done = subprocess.run([*command, "--name", name, "--workers", str(workers), "--output",
+                           str(target), "--no-progress"],
+                          cwd=target.parent, env=environment, capture_output=True, text=True)
+    wall = time.perf_counter() - started
+    if done.returncode not in (0, 1):  # 1: some trial failed to grasp, the batch ran
+        raise SystemExit(f"{path}'s batch failed (exit {done.returncode}):\n"
+                         f"{done.stderr[-3000:]}")
+    records = [r for r in _records(target) if r["planner"] == "fgm"]
+    errors = [r for r in records if r["outcome"] == "error"]
+    if errors:
+        raise SystemExit(f"{path}'s batch: {len(errors)} of {len(records)} trials raised; "
+                         f"the first, {errors[0]['id']}: {errors[0]['reason']}")
+    print(f"{path:13s} batch {wall:6.1f} s, {len(records)} trials", flush=True)
+    return {"path": path, "wall": wall, "records": records,
+            "load": (load_before, load_average())}
+
+
+def batches(args, commit: str, reference: Path) -> None:
+    """``--batch``: whole batches of each path, today's around the reference's."""
+    out = Path(tempfile.mkdtemp(prefix="fgm_drake_reference_batches-"))
+    runs = [_timed_batch(path, reference, args.name, args.workers, out / f"{index}_{path}")
+            for index, path in enumerate(("today_auto", "reference", "today_auto"))]
+    counts = {len(run["records"]) for run in runs}
+    if len(counts) != 1:
+        raise SystemExit(f"the batches ran different numbers of trials: {sorted(counts)}")
+    trials = counts.pop()
+    today_wall = statistics.mean(run["wall"] for run in runs if run["path"] == "today_auto")
+    reference_wall = runs[1]["wall"]
+    ratio = reference_wall / today_wall
+    rows = [[f"{index + 1}: {run['path']}", run["wall"],
+             run["wall"] * args.workers / trials,
+             statistics.median(r["wall_time_s"] for r in run["records"]),
+             sum(r["outcome"] == "success" for r in run["records"]),
+             f"{run['load'][0]} -> {run['load'][1]}"] for index, run in enumerate(runs)]
+    table = markdown_table(
+        ["run", "batch s (start to exit)", "s per trial per worker (batch x workers / trials)",
+         "median trial s inside a worker", "successes", "load average before -> after"], rows)
+    there_batch = ISSUE_BATCH_S / ratio
+    there_trial = ISSUE_S_PER_TRIAL / ratio
+    in_worker = statistics.median(r["wall_time_s"] for run in runs if run["path"] == "today_auto"
+                                  for r in run["records"])
+    host = reference_wall / ISSUE_BATCH_S
+    text = (
+        header(f"Batches of the reference commit and of today's code ({args.name})")
+        + f"- reference: commit {commit[:10]} (issue 10's code), its own `fgm-drake trials` "
+        "run from `git archive` of it with this environment's packages (glibc's malloc); "
+        "today: this tree's `fgm-drake trials` as users run it (tcmalloc preloaded when "
+        "installed).\n"
+        f"- each: `fgm-drake trials --name {args.name} --workers {args.workers}` over all "
+        f"{trials} trials, timed from start to exit (start-up, validation and report "
+        "included); today's before and after the reference's.\n\n"
+        + table + "\n"
+        f"The reference's batch takes {reference_wall:.0f} s here against issue 10's "
+        f"{ISSUE_BATCH_S:.0f} s on its machine: this host is {host:.2f}x slower. Today's "
+        f"batch (the mean of its two runs, {today_wall:.0f} s) is {ratio:.2f}x faster, "
+        f"which puts it at about **{there_batch:.0f} s on the issue's machine** (goal "
+        f"{GOAL_BATCH_S:.0f} s: {'met' if there_batch < GOAL_BATCH_S else 'missed'}) and "
+        f"its trials at about **{there_trial:.2f} s per trial per worker** counted as the "
+        f"issue counted its {ISSUE_S_PER_TRIAL:.1f} s (batch time x workers / trials; goal "
+        f"{GOAL_S_PER_TRIAL:.1f} s: {'met' if there_trial <= GOAL_S_PER_TRIAL else 'missed'}); "
+        f"the median trial inside a worker, {in_worker:.2f} s here, would be about "
+        f"{in_worker / host:.2f} s there if it scaled alike. Estimates from one host's "
+        "ratio, not measurements on that machine.\n")
+    print(text)
+    print(f"saved {save('reference_batches.md', text)}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--name", default="table2", help="scenario name (in both commits)")
     parser.add_argument("--trials", type=int, default=3, help="trials per object and path")
     parser.add_argument("--objects", nargs="+", help="only these objects")
+    parser.add_argument("--batch", action="store_true",
+                        help="time each path's whole batch instead (results/reference_batches.md)")
+    parser.add_argument("--workers", type=int, default=2, help="workers of --batch's batches")
     args = parser.parse_args()
     commit = reference_commit()
     reference = reference_tree(commit)
+    if args.batch:
+        return batches(args, commit, reference)
     objects = args.objects or load_scenario(ROOT / "scenarios" / "paper.yaml",
                                             args.name).objects
     out = Path(tempfile.mkdtemp(prefix="fgm_drake_reference_trials-"))
