@@ -85,8 +85,11 @@ def _solve_ik(plant: MultibodyPlant, X_WG: RigidTransform, q_seed: np.ndarray,
 
 
 def _straight_line(plant: MultibodyPlant, start: RigidTransform, end: RigidTransform,
-                   q_start: np.ndarray, fingers_m: float) -> list[np.ndarray] | None:
-    """IK at evenly spaced poses from ``start`` to ``end`` (same rotation)."""
+                   q_start: np.ndarray, fingers_m: float,
+                   go_on=None) -> list[np.ndarray] | None:
+    """IK at evenly spaced poses from ``start`` to ``end`` (same rotation).
+    ``go_on(solutions)``, when given, is asked after each solve whether to
+    go on; the solutions so far are returned where it says no."""
     solutions = []
     q = q_start
     for step in range(1, _STRAIGHT_STEPS + 1):
@@ -96,7 +99,15 @@ def _straight_line(plant: MultibodyPlant, start: RigidTransform, end: RigidTrans
         if q is None:
             return None
         solutions.append(q)
+        if go_on is not None and not go_on(solutions):
+            break
     return solutions
+
+
+def _joint_motion(path: list[np.ndarray]) -> float:
+    """The arm's joint motion along a path of configurations (each (9,)):
+    the sum of every arm joint's absolute change [rad]."""
+    return float(np.abs(np.diff(np.array(path)[:, :7], axis=0)).sum())
 
 
 def _with_fingers(q: np.ndarray, fingers_m: float) -> np.ndarray:
@@ -125,24 +136,37 @@ def plan_grasp_motion(
         Naming the pose IK could not reach.
     """
     open_each = min(opening_m, max_opening_m) / 2.0
+    turns = [X_WG @ RigidTransform(RollPitchYaw(0, 0, turn), np.zeros(3))
+             for turn in (0.0, math.pi)]
+    pregrasps = [_solve_ik(plant, _pregrasp_pose(X_WG_turned, control), q_start, open_each)
+                 for X_WG_turned in turns]
+    # The turn whose pre-grasp is nearer is planned first; the other stops
+    # once its joints move more than that one's whole path (it cannot be
+    # the shorter): the same choice for fewer IK solves.
+    order = sorted((i for i in range(len(turns)) if pregrasps[i] is not None),
+                   key=lambda i: (_joint_motion([q_start, pregrasps[i]]), i))
+    failures = {i: (f"no IK solution for the pre-grasp pose at "
+                    f"{_pregrasp_pose(turns[i], control).translation()}")
+                for i in range(len(turns)) if pregrasps[i] is None}
     candidates = []
-    failures = []
-    for turn in (0.0, math.pi):
-        X_WG_turned = X_WG @ RigidTransform(RollPitchYaw(0, 0, turn), np.zeros(3))
+    for i in order:
+        bound = min((motion for _, motion, _ in candidates), default=math.inf)
         try:
-            waypoints = _waypoints(plant, q_start, X_WG_turned, open_each, control)
+            waypoints = _waypoints(plant, q_start, pregrasps[i], turns[i], open_each, control,
+                                   bound)
         except Unreachable as error:
-            failures.append(str(error))
+            failures[i] = str(error)
             continue
-        pregrasp, descent, lift = waypoints
-        path = np.array([q_start, pregrasp, *descent, *lift])[:, :7]
-        motion = float(np.abs(np.diff(path, axis=0)).sum())
-        candidates.append((motion, waypoints, X_WG_turned))
+        if waypoints is not None:
+            pregrasp, descent, lift = waypoints
+            candidates.append((i, _joint_motion([q_start, pregrasp, *descent, *lift]),
+                               waypoints))
     if not candidates:
-        raise Unreachable(failures[0])
-    _, (pregrasp, descent, lift), X_WG_used = min(candidates, key=lambda c: c[0])
+        raise Unreachable(failures[min(failures)])
+    # The least motion; of equal ones the first turn, as min over the turns in order.
+    i, _, (pregrasp, descent, lift) = min(candidates, key=lambda c: (c[1], c[0]))
     return _time_motion(q_start, pregrasp, descent, lift, open_each, plant, control,
-                        X_WG_used)
+                        turns[i])
 
 
 def plan_return_home(plant: MultibodyPlant, q_start: np.ndarray, q_home: np.ndarray,
@@ -160,19 +184,40 @@ def plan_return_home(plant: MultibodyPlant, q_start: np.ndarray, q_home: np.ndar
     return trajectory, times[-1]
 
 
-def _waypoints(plant, q_start, X_WG, open_each, control):
-    X_WPre = X_WG @ RigidTransform([0.0, 0.0, -control.pregrasp_height_m])
-    pregrasp = _solve_ik(plant, X_WPre, q_start, open_each)
-    if pregrasp is None:
-        raise Unreachable(f"no IK solution for the pre-grasp pose at {X_WPre.translation()}")
-    descent = _straight_line(plant, X_WPre, X_WG, pregrasp, open_each)
+def _pregrasp_pose(X_WG: RigidTransform, control: RobotControl) -> RigidTransform:
+    return X_WG @ RigidTransform([0.0, 0.0, -control.pregrasp_height_m])
+
+
+# A path whose partial joint motion exceeds the bound by this share is
+# longer than the bound's path (kept clear of rounding in the sums).
+_LONGER_RTOL = 1e-9
+
+
+def _waypoints(plant, q_start, pregrasp, X_WG, open_each, control, bound=math.inf):
+    """The descent from ``pregrasp`` (its IK solution) to ``X_WG`` and the
+    lift: ``(pregrasp, descent, lift)``, or None once the path from
+    ``q_start`` moves the joints more than ``bound`` [rad] (not finished:
+    it cannot be the shorter one). Raises Unreachable where IK fails."""
+    def within(path) -> bool:
+        return _joint_motion(path) <= bound * (1 + _LONGER_RTOL)
+
+    if not within([q_start, pregrasp]):
+        return None
+    X_WPre = _pregrasp_pose(X_WG, control)
+    descent = _straight_line(plant, X_WPre, X_WG, pregrasp, open_each,
+                             lambda done: within([q_start, pregrasp, *done]))
     if descent is None:
         raise Unreachable(f"no IK solution on the descent to {X_WG.translation()}")
+    if len(descent) < _STRAIGHT_STEPS:
+        return None
     X_WLift = RigidTransform(X_WG.rotation(),
                              X_WG.translation() + [0.0, 0.0, control.lift_height_m])
-    lift = _straight_line(plant, X_WG, X_WLift, descent[-1], 0.0)
+    lift = _straight_line(plant, X_WG, X_WLift, descent[-1], 0.0,
+                          lambda done: within([q_start, pregrasp, *descent, *done]))
     if lift is None:
         raise Unreachable(f"no IK solution on the lift to {X_WLift.translation()}")
+    if len(lift) < _STRAIGHT_STEPS:
+        return None
     return pregrasp, descent, lift
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from fgm_drake import GripperSpec
 from fgm_drake.kernels import kernels
@@ -105,6 +105,58 @@ def test_ik_reports_an_unreachable_target_and_respects_speed_limits(scenario):
     plant.SetPositions(context, motion.trajectory.value(motion.hold_end_s)[:, 0])
     tool = plant.GetFrameByName("left_gripper_tool").CalcPoseInWorld(context)
     np.testing.assert_allclose(tool.translation(), [0.68, 0.2, 0.78 + 0.15], atol=0.002)
+
+
+def test_the_grasp_motion_takes_the_turn_the_full_search_takes(scenario, monkeypatch):
+    # plan_grasp_motion stops planning a turn once its joints move more than
+    # the other turn's whole path; planning both turns in full (the search
+    # before that) chooses the same turn and waypoints, on targets where
+    # either turn wins, with fewer IK solves.
+    import fgm_drake.systems.motion as motion_module
+
+    plant = make_robot_plant()
+    q_home = home_positions()
+    solves = {"count": 0}
+    solve_ik = motion_module._solve_ik
+
+    def counted(*arguments):
+        solves["count"] += 1
+        return solve_ik(*arguments)
+
+    monkeypatch.setattr(motion_module, "_solve_ik", counted)
+    down = RotationMatrix(np.diag([1.0, -1.0, -1.0]))
+    chosen, full_solves, pruned_solves = set(), 0, 0
+    for yaw_deg in range(-180, 180, 30):
+        R = down @ RotationMatrix.MakeZRotation(np.radians(yaw_deg))
+        X_WG = RigidTransform(R, [0.68, 0.2, 0.78])
+        solves["count"] = 0
+        motion = plan_grasp_motion(plant, q_home, X_WG, 0.05, scenario.control, 0.1)
+        pruned_solves += solves["count"]
+        solves["count"] = 0
+        full = []
+        for i, turn in enumerate((0.0, np.pi)):
+            X_WG_turned = X_WG @ RigidTransform(RollPitchYaw(0, 0, turn), np.zeros(3))
+            pregrasp = counted(plant, motion_module._pregrasp_pose(X_WG_turned,
+                                                                   scenario.control),
+                               q_home, 0.025)
+            waypoints = motion_module._waypoints(plant, q_home, pregrasp, X_WG_turned, 0.025,
+                                                 scenario.control)
+            full.append((motion_module._joint_motion([q_home, waypoints[0], *waypoints[1],
+                                                      *waypoints[2]]), i, waypoints))
+        full_solves += solves["count"]
+        _, turn, waypoints = min(full, key=lambda entry: entry[:2])
+        chosen.add(turn)
+        X_WG_turned = X_WG @ RigidTransform(RollPitchYaw(0, 0, turn * np.pi), np.zeros(3))
+        expected = motion_module._time_motion(q_home, *waypoints, 0.025, plant,
+                                              scenario.control, X_WG_turned)
+        assert motion.X_WG_target.IsExactlyEqualTo(expected.X_WG_target), yaw_deg
+        times = expected.trajectory.get_segment_times()
+        assert motion.trajectory.get_segment_times() == times
+        for t in times:
+            np.testing.assert_array_equal(motion.trajectory.value(t),
+                                          expected.trajectory.value(t))
+    assert chosen == {0, 1}
+    assert pruned_solves < full_solves
 
 
 def test_trial_ids_round_trip_and_are_checked(scenario):
