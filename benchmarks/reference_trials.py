@@ -161,14 +161,26 @@ def batches(args, commit: str, reference: Path) -> None:
     today_wall = statistics.mean(run["wall"] for run in runs if run["path"] == "today_auto")
     reference_wall = runs[1]["wall"]
     ratio = reference_wall / today_wall
+    stored_file = ROOT / "benchmarks" / "results" / args.name / "trials.jsonl"
+    stored = {r["id"]: r["outcome"] for r in _records(stored_file.parent)
+              if r["planner"] == "fgm"}
+
+    def as_stored(run) -> str:
+        if run["path"] == "reference" or not stored:
+            return ""
+        same = sum(stored.get(r["id"]) == r["outcome"] for r in run["records"])
+        return f"{same} of {len(run['records'])}"
+
     rows = [[f"{index + 1}: {run['path']}", run["wall"],
              run["wall"] * args.workers / trials,
              statistics.median(r["wall_time_s"] for r in run["records"]),
-             sum(r["outcome"] == "success" for r in run["records"]),
+             sum(r["outcome"] == "success" for r in run["records"]), as_stored(run),
              f"{run['load'][0]} -> {run['load'][1]}"] for index, run in enumerate(runs)]
     table = markdown_table(
         ["run", "batch s (start to exit)", "s per trial per worker (batch x workers / trials)",
-         "median trial s inside a worker", "successes", "load average before -> after"], rows)
+         "median trial s inside a worker", "successes",
+         f"outcomes as stored (`results/{args.name}/trials.jsonl`)",
+         "load average before -> after"], rows)
     there_batch = ISSUE_BATCH_S / ratio
     there_trial = ISSUE_S_PER_TRIAL / ratio
     in_worker = statistics.median(r["wall_time_s"] for run in runs if run["path"] == "today_auto"
@@ -193,8 +205,9 @@ def batches(args, commit: str, reference: Path) -> None:
         f"issue counted its {ISSUE_S_PER_TRIAL:.1f} s (batch time x workers / trials; goal "
         f"{GOAL_S_PER_TRIAL:.1f} s: {'met' if there_trial <= GOAL_S_PER_TRIAL else 'missed'}); "
         f"the median trial inside a worker, {in_worker:.2f} s here, would be about "
-        f"{in_worker / host:.2f} s there if it scaled alike. Estimates from one host's "
-        "ratio, not measurements on that machine.\n")
+        f"{in_worker / host:.2f} s there if it scaled alike (goal {GOAL_S_PER_TRIAL:.1f} s: "
+        f"{'met' if in_worker / host <= GOAL_S_PER_TRIAL else 'missed'}). Estimates from "
+        "one host's ratio, not measurements on that machine.\n")
     print(text)
     print(f"saved {save('reference_batches.md', text)}")
 
