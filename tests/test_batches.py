@@ -272,6 +272,29 @@ def test_an_interrupted_dask_batch_cancels_its_tasks(tmp_path):
     assert not (tmp_path / LOCK_NAME).exists()
 
 
+_WORKER_THREADS = """
+import os, cv2
+from fgm_drake.systems.executors import _init_worker
+_init_worker(os.getppid(), {threads})
+print(cv2.getNumThreads(), os.environ["LP_NUM_THREADS"], os.environ["OPENCV_FOR_THREADS_NUM"])
+"""
+
+
+@pytest.mark.parametrize("user", [None, "3"])
+def test_a_worker_caps_its_library_threads_at_its_share_unless_the_user_set_them(user):
+    from fgm_drake.systems.executors import THREAD_VARIABLES, threads_per_worker
+
+    assert threads_per_worker(1) == (os.cpu_count() or 1)
+    assert threads_per_worker(4 * (os.cpu_count() or 1)) == 1
+    environment = {k: v for k, v in os.environ.items() if k not in THREAD_VARIABLES}
+    if user is not None:
+        environment.update(dict.fromkeys(THREAD_VARIABLES, user))
+    done = subprocess.run([sys.executable, "-c", _WORKER_THREADS.format(threads=1)],
+                          env=environment, capture_output=True, text=True, check=True)
+    expected = user or "1"
+    assert done.stdout.split() == [expected, expected, expected]
+
+
 def test_workers_get_contiguous_shares_and_take_from_others_when_done():
     specs = [TrialSpec(name, index, trial)
              for index, name in enumerate(["a", "b", "c", "d", "e"]) for trial in range(4)]
