@@ -197,7 +197,8 @@ def _waypoints(plant, q_start, pregrasp, X_WG, open_each, control, bound=math.in
     """The descent from ``pregrasp`` (its IK solution) to ``X_WG`` and the
     lift: ``(pregrasp, descent, lift)``, or None once the path from
     ``q_start`` moves the joints more than ``bound`` [rad] (not finished:
-    it cannot be the shorter one). Raises Unreachable where IK fails."""
+    it cannot be the shorter one; one that passes it only at its last
+    solve is returned whole). Raises Unreachable where IK fails."""
     def within(path) -> bool:
         return _joint_motion(path) <= bound * (1 + _LONGER_RTOL)
 
