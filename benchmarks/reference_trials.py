@@ -126,27 +126,34 @@ def _records(folder: Path) -> list[dict]:
     return [json.loads(line) for line in file.read_text().splitlines()] if file.exists() else []
 
 
+def _run_trials(path: str, reference: Path, target: Path, *options: str) -> dict:
+    """Runs one path's ``fgm-drake trials ... --output target`` with
+    ``options``, timed from start to exit; its fgm records, the wall time
+    [s] and the load average before and after. Exits on a failed command or
+    a trial that raised."""
+    command, environment = _command(path, reference)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    load_before = load_average()
+    started = time.perf_counter()
+    done = subprocess.run([*command, *options, "--output", str(target), "--no-progress"],
+                          cwd=target.parent, env=environment, capture_output=True, text=True)
+    wall = time.perf_counter() - started
+    records = [r for r in _records(target) if r["planner"] == "fgm"]
+    errors = [r for r in records if r["outcome"] == "error"]
+    if done.returncode not in (0, 1) or errors:  # 1: a trial raised, the batch ran
+        first = f"; the first, {errors[0]['id']}: {errors[0]['reason']}" if errors else ""
+        raise SystemExit(f"{path} failed (exit {done.returncode}, {len(errors)} of "
+                         f"{len(records)} trials raised{first}):\n{done.stderr[-3000:]}")
+    return {"path": path, "wall": wall, "records": records,
+            "load": (load_before, load_average())}
+
+
 def _timed_batch(path: str, reference: Path, name: str, workers: int, target: Path) -> dict:
     """One path's whole batch of scenario ``name`` on ``workers`` workers
     into ``target``, timed from start to exit."""
-    command, environment = _command(path, reference)
-    load_before = load_average()
-    started = time.perf_counter()
-    done = subprocess.run([*command, "--name", name, "--workers", str(workers), "--output",
-                           str(target), "--no-progress"],
-                          cwd=target.parent, env=environment, capture_output=True, text=True)
-    wall = time.perf_counter() - started
-    if done.returncode not in (0, 1):  # 1: some trial failed to grasp, the batch ran
-        raise SystemExit(f"{path}'s batch failed (exit {done.returncode}):\n"
-                         f"{done.stderr[-3000:]}")
-    records = [r for r in _records(target) if r["planner"] == "fgm"]
-    errors = [r for r in records if r["outcome"] == "error"]
-    if errors:
-        raise SystemExit(f"{path}'s batch: {len(errors)} of {len(records)} trials raised; "
-                         f"the first, {errors[0]['id']}: {errors[0]['reason']}")
-    print(f"{path:13s} batch {wall:6.1f} s, {len(records)} trials", flush=True)
-    return {"path": path, "wall": wall, "records": records,
-            "load": (load_before, load_average())}
+    run = _run_trials(path, reference, target, "--name", name, "--workers", str(workers))
+    print(f"{path:13s} batch {run['wall']:6.1f} s, {len(run['records'])} trials", flush=True)
+    return run
 
 
 def batches(args, commit: str, reference: Path) -> None:
@@ -161,8 +168,7 @@ def batches(args, commit: str, reference: Path) -> None:
     today_wall = statistics.mean(run["wall"] for run in runs if run["path"] == "today_auto")
     reference_wall = runs[1]["wall"]
     ratio = reference_wall / today_wall
-    stored_file = ROOT / "benchmarks" / "results" / args.name / "trials.jsonl"
-    stored = {r["id"]: r["outcome"] for r in _records(stored_file.parent)
+    stored = {r["id"]: r["outcome"] for r in _records(ROOT / "benchmarks" / "results" / args.name)
               if r["planner"] == "fgm"}
 
     def as_stored(run) -> str:
@@ -233,19 +239,11 @@ def main() -> None:
     for obj in objects:
         per_object[obj] = {}
         for path in PATHS:
-            command, environment = _command(path, reference)
-            target = out / path / obj
-            started = time.perf_counter()
-            done = subprocess.run(
-                [*command, "--name", args.name, "--objects", obj, "--trials",
-                 str(args.trials), "--output", str(target), "--no-progress"],
-                cwd=out, env=environment, capture_output=True, text=True)
-            if done.returncode != 0:
-                raise SystemExit(f"{path} failed on {obj} (exit {done.returncode}):\n"
-                                 f"{done.stderr[-3000:]}")
-            records = sorted(_records(target), key=lambda r: r["trial"])
+            run = _run_trials(path, reference, out / path / obj, "--name", args.name,
+                              "--objects", obj, "--trials", str(args.trials))
+            records = sorted(run["records"], key=lambda r: r["trial"])
             per_object[obj][path] = records
-            print(f"{obj:12s} {path:13s} {time.perf_counter() - started:6.1f} s: "
+            print(f"{obj:12s} {path:13s} {run['wall']:6.1f} s: "
                   + " ".join(f"{r['wall_time_s']:.2f}" for r in records), flush=True)
     load_after = load_average()
 
