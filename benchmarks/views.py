@@ -34,6 +34,7 @@ import argparse
 import statistics
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +68,14 @@ def _numpy_copy(rgba) -> np.ndarray:
     return np.array(rgba.data[..., :3], dtype=np.uint8)
 
 
+def _on_kernels(make):
+    """``make(round, *arguments)`` run on the kernel path named by its second argument."""
+    def made(round_, path, *arguments):
+        with kernels.kernels(path):
+            return make(round_, *arguments)
+    return made
+
+
 def _reseeded_depth(round_, station, perception, port) -> np.ndarray:
     # A new seed: the noise is made again, the render is not.
     station.set_noise_seed(perception, 1000 + round_)
@@ -77,24 +86,32 @@ def _segmented(_round, images, config) -> np.ndarray:
     return segment(*images, config)
 
 
-def _background(round_, reuse, station, context) -> np.ndarray:
-    view = station.capture_background(context, 2000 + round_, label=False, reuse=reuse)
+def _copied(_round, path, rgba) -> np.ndarray:
+    return _numpy_copy(rgba) if path == "numpy" else color_array(rgba)
+
+
+def _background(round_, path, station, context) -> np.ndarray:
+    view = station.capture_background(context, 2000 + round_, label=False,
+                                      reuse=path == "kept")
     return np.concatenate([view.color.ravel().astype(np.float32), view.depth.ravel()])
 
 
-def _alternating(rounds: int, make, *arguments) -> tuple[dict[str, list[float]], bool]:
-    """Times ``make(round, *arguments)`` on the numpy and the numba path, in turn, the
-    first path alternating round by round; returns the times [ms] per path
-    and whether both made the same array every round."""
-    times: dict[str, list[float]] = {"numpy": [], "numba": []}
+def _alternating(rounds: int, paths: tuple[str, str], make, *arguments,
+                 prepare=None) -> tuple[dict[str, list[float]], bool]:
+    """Times ``make(round, path, *arguments)`` on the two ``paths`` in turn,
+    the first path alternating round by round (``prepare()``, untimed, before
+    each call); returns the times [ms] per path and whether both made the
+    same array every round."""
+    times: dict[str, list[float]] = {path: [] for path in paths}
     same = True
     for round_ in range(rounds):
         made = {}
-        for path in ("numpy", "numba") if round_ % 2 == 0 else ("numba", "numpy"):
-            with kernels.kernels(path):
-                ms, made[path] = _ms(make, round_, *arguments)
+        for path in paths if round_ % 2 == 0 else paths[::-1]:
+            if prepare is not None:
+                prepare()
+            ms, made[path] = _ms(make, round_, path, *arguments)
             times[path].append(ms)
-        same &= bool(np.array_equal(made["numpy"], made["numba"], equal_nan=True))
+        same &= bool(np.array_equal(made[paths[0]], made[paths[1]], equal_nan=True))
     return times, same
 
 
@@ -114,31 +131,21 @@ def main() -> None:
         setup = setup_trial(station, TrialSpec(name, index, 0), renderers=False)
         perception = station.perception_context(setup.context)
         depth_port, color_port = station.port("depth_image"), station.port("color_image")
-        noise, same_noise = _alternating(args.rounds, _reseeded_depth, station, perception,
+        kernel_paths = ("numpy", "numba")
+        noise, same_noise = _alternating(args.rounds, kernel_paths,
+                                         _on_kernels(_reseeded_depth), station, perception,
                                          depth_port)
-        rgba = color_port.Eval(perception)
-        copies = {"numpy": [], "opencv": []}
-        for _ in range(args.rounds):
-            ms, before = _ms(_numpy_copy, rgba)
-            copies["numpy"].append(ms)
-            ms, after = _ms(color_array, rgba)
-            copies["opencv"].append(ms)
-        same_copy = bool(np.array_equal(before, after))
+        copies, same_copy = _alternating(args.rounds, ("numpy", "opencv"), _copied,
+                                         color_port.Eval(perception))
         images = (setup.view.color, setup.view.depth, setup.background.color,
                   setup.background.depth)
-        masks, same_mask = _alternating(args.rounds, _segmented, images, scenario.planner)
-        backgrounds = {"rendered": [], "kept": []}
-        same_background = True
-        for round_ in range(args.rounds):
-            made = {}
-            for path in ("rendered", "kept") if round_ % 2 == 0 else ("kept", "rendered"):
-                # The object view first, as in a trial: the perception context
-                # then holds the object where it rests, not parked.
-                station.capture(setup.context, label=False)
-                ms, made[path] = _ms(_background, round_, path == "kept", station,
-                                     setup.context)
-                backgrounds[path].append(ms)
-            same_background &= bool(np.array_equal(made["rendered"], made["kept"]))
+        masks, same_mask = _alternating(args.rounds, kernel_paths, _on_kernels(_segmented),
+                                        images, scenario.planner)
+        # The object view first, as in a trial: the perception context then
+        # holds the object where it rests, not parked.
+        backgrounds, same_background = _alternating(
+            args.rounds, ("rendered", "kept"), _background, station, setup.context,
+            prepare=partial(station.capture, setup.context, label=False))
         for stage, times, before_key, after_key, same in (
                 ("depth noise", noise, "numpy", "numba", same_noise),
                 ("colour copy", copies, "numpy", "opencv", same_copy),
