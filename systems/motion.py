@@ -138,22 +138,21 @@ def plan_grasp_motion(
     open_each = min(opening_m, max_opening_m) / 2.0
     turns = [X_WG @ RigidTransform(RollPitchYaw(0, 0, turn), np.zeros(3))
              for turn in (0.0, math.pi)]
-    pregrasps = [_solve_ik(plant, _pregrasp_pose(X_WG_turned, control), q_start, open_each)
-                 for X_WG_turned in turns]
+    X_WPres = [_pregrasp_pose(X_WG_turned, control) for X_WG_turned in turns]
+    pregrasps = [_solve_ik(plant, X_WPre, q_start, open_each) for X_WPre in X_WPres]
     # The turn whose pre-grasp is nearer is planned first; the other stops
     # once its joints move more than that one's whole path (it cannot be
     # the shorter): the same choice for fewer IK solves.
     order = sorted((i for i in range(len(turns)) if pregrasps[i] is not None),
                    key=lambda i: (_joint_motion([q_start, pregrasps[i]]), i))
-    failures = {i: (f"no IK solution for the pre-grasp pose at "
-                    f"{_pregrasp_pose(turns[i], control).translation()}")
+    failures = {i: f"no IK solution for the pre-grasp pose at {X_WPres[i].translation()}"
                 for i in range(len(turns)) if pregrasps[i] is None}
     candidates = []
     for i in order:
         bound = min((motion for _, motion, _ in candidates), default=math.inf)
         try:
-            waypoints = _waypoints(plant, q_start, pregrasps[i], turns[i], open_each, control,
-                                   bound)
+            waypoints = _waypoints(plant, q_start, pregrasps[i], X_WPres[i], turns[i],
+                                   open_each, control, bound)
         except Unreachable as error:
             failures[i] = str(error)
             continue
@@ -193,18 +192,18 @@ def _pregrasp_pose(X_WG: RigidTransform, control: RobotControl) -> RigidTransfor
 _LONGER_RTOL = 1e-9
 
 
-def _waypoints(plant, q_start, pregrasp, X_WG, open_each, control, bound=math.inf):
-    """The descent from ``pregrasp`` (its IK solution) to ``X_WG`` and the
-    lift: ``(pregrasp, descent, lift)``, or None once the path from
-    ``q_start`` moves the joints more than ``bound`` [rad] (not finished:
-    it cannot be the shorter one; one that passes it only at its last
-    solve is returned whole). Raises Unreachable where IK fails."""
+def _waypoints(plant, q_start, pregrasp, X_WPre, X_WG, open_each, control, bound=math.inf):
+    """The descent from the pre-grasp pose ``X_WPre`` (its IK solution
+    ``pregrasp``) to ``X_WG`` and the lift: ``(pregrasp, descent, lift)``,
+    or None once the path from ``q_start`` moves the joints more than
+    ``bound`` [rad] (not finished: it cannot be the shorter one; one that
+    passes it only at its last solve is returned whole). Raises Unreachable
+    where IK fails."""
     def within(path) -> bool:
         return _joint_motion(path) <= bound * (1 + _LONGER_RTOL)
 
     if not within([q_start, pregrasp]):
         return None
-    X_WPre = _pregrasp_pose(X_WG, control)
     descent = _straight_line(plant, X_WPre, X_WG, pregrasp, open_each,
                              lambda done: within([q_start, pregrasp, *done]))
     if descent is None:

@@ -136,11 +136,10 @@ def test_the_grasp_motion_takes_the_turn_the_full_search_takes(scenario, monkeyp
         full = []
         for i, turn in enumerate((0.0, np.pi)):
             X_WG_turned = X_WG @ RigidTransform(RollPitchYaw(0, 0, turn), np.zeros(3))
-            pregrasp = counted(plant, motion_module._pregrasp_pose(X_WG_turned,
-                                                                   scenario.control),
-                               q_home, 0.025)
-            waypoints = motion_module._waypoints(plant, q_home, pregrasp, X_WG_turned, 0.025,
-                                                 scenario.control)
+            X_WPre = motion_module._pregrasp_pose(X_WG_turned, scenario.control)
+            pregrasp = counted(plant, X_WPre, q_home, 0.025)
+            waypoints = motion_module._waypoints(plant, q_home, pregrasp, X_WPre, X_WG_turned,
+                                                 0.025, scenario.control)
             full.append((motion_module._joint_motion([q_home, waypoints[0], *waypoints[1],
                                                       *waypoints[2]]), i, waypoints))
         full_solves += solves["count"]
