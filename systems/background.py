@@ -91,26 +91,34 @@ class BackgroundCache:
         # render cameras, and the scene's geometry version.
         self._kept_with: tuple | None = None
 
+    def _cameras(self, context: Context) -> tuple[Context, tuple]:
+        """The camera's sensor context in ``context`` and its colour and
+        depth render cameras' cores."""
+        sensor = self._station.sensor
+        sensor_context = sensor.GetMyContextFromRoot(context)
+        return sensor_context, (sensor.GetColorRenderCamera(sensor_context).core(),
+                                sensor.GetDepthRenderCamera(sensor_context).core())
+
+    def _query(self, context: Context):
+        scene_graph = self._station.scene_graph
+        return scene_graph.get_query_output_port().Eval(scene_graph.GetMyContextFromRoot(context))
+
     def moving_geometry_unseen(self, context: Context) -> bool:
         """Whether no moving geometry can be seen by the camera in
         ``context``'s state (a simulation context, with or without render
         engines)."""
-        station = self._station
-        sensor = station.sensor
-        sensor_context = sensor.GetMyContextFromRoot(context)
-        inspector = station.scene_graph.model_inspector()
+        sensor = self._station.sensor
+        sensor_context, cameras = self._cameras(context)
         if not self._bounded or (sensor.GetParentFrameId(sensor_context)
-                                 != inspector.world_frame_id()):
+                                 != self._station.scene_graph.model_inspector().world_frame_id()):
             return False
-        query = station.scene_graph.get_query_output_port().Eval(
-            station.scene_graph.GetMyContextFromRoot(context))
+        query = self._query(context)
         poses = [query.GetPoseInWorld(g) for g in self._geometries]
         R = np.array([X.rotation().matrix() for X in poses]).reshape(-1, 3, 3)
         p = np.array([X.translation() for X in poses]).reshape(-1, 1, 3)
         corners_W = self._corners_G @ R.transpose(0, 2, 1) + p
         X_WB = sensor.GetX_PB(sensor_context)
-        for camera in (sensor.GetColorRenderCamera(sensor_context).core(),
-                       sensor.GetDepthRenderCamera(sensor_context).core()):
+        for camera in cameras:
             X_CW = X_WB.multiply(camera.sensor_pose_in_camera_body()).inverse()
             corners_C = corners_W @ X_CW.rotation().matrix().T + X_CW.translation()
             if not np.all(boxes_outside(corners_C, frustum_planes(camera))):
@@ -120,20 +128,17 @@ class BackgroundCache:
     def _rendered_with(self, context: Context) -> tuple:
         """The camera's pose and render cameras in ``context``, and its
         scene's geometry version."""
-        sensor = self._station.sensor
-        sensor_context = sensor.GetMyContextFromRoot(context)
-        cameras = []
-        for camera in (sensor.GetColorRenderCamera(sensor_context).core(),
-                       sensor.GetDepthRenderCamera(sensor_context).core()):
+        sensor_context, cameras = self._cameras(context)
+        described = []
+        for camera in cameras:
             i, clipping = camera.intrinsics(), camera.clipping()
-            cameras.append((camera.renderer_name(), i.width(), i.height(), i.focal_x(),
-                            i.focal_y(), i.center_x(), i.center_y(), clipping.near(),
-                            clipping.far(),
-                            camera.sensor_pose_in_camera_body().GetAsMatrix4().tobytes()))
-        scene_graph = self._station.scene_graph
-        version = scene_graph.get_query_output_port().Eval(
-            scene_graph.GetMyContextFromRoot(context)).inspector().geometry_version()
-        return (sensor.GetX_PB(sensor_context).GetAsMatrix4().tobytes(), tuple(cameras)), version
+            described.append((camera.renderer_name(), i.width(), i.height(), i.focal_x(),
+                              i.focal_y(), i.center_x(), i.center_y(), clipping.near(),
+                              clipping.far(),
+                              camera.sensor_pose_in_camera_body().GetAsMatrix4().tobytes()))
+        X_PB = self._station.sensor.GetX_PB(sensor_context)
+        return ((X_PB.GetAsMatrix4().tobytes(), tuple(described)),
+                self._query(context).inspector().geometry_version())
 
     def images(self, context: Context) -> tuple[AbstractValue, AbstractValue] | None:
         """The kept clean colour (ImageRgba8U) and depth (ImageDepth32F [m])
