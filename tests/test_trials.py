@@ -72,6 +72,8 @@ def test_the_approach_check_does_not_depend_on_sampled_output_ports():
     # and the records were judged on) does not.
     scenario = load_scenario(PAPER, "table2_calibration_error")
     assert not scenario.plant_config.use_sampled_output_ports
+    # The graze was found with the simulated first move; pinned to it.
+    scenario.control.transfer = "simulated"
     sampled = copy.deepcopy(scenario)
     sampled.plant_config.use_sampled_output_ports = True
     spec = TrialSpec("clip", scenario.object_labels().index("clip"), 2)
@@ -376,10 +378,11 @@ def test_a_kinematic_first_move_stops_at_what_it_touches(scenario):
 
 
 def test_a_trial_with_a_kinematic_first_move_grasps_as_the_simulated_one(scenario):
-    kinematic = copy.deepcopy(scenario)
-    kinematic.control.transfer = "kinematic"
+    # Each move named, whichever the scenario's default is.
+    simulated, kinematic = copy.deepcopy(scenario), copy.deepcopy(scenario)
+    simulated.control.transfer, kinematic.control.transfer = "simulated", "kinematic"
     spec = TrialSpec("glue", 0, 0)
-    simulated_record = TrialRunner(scenario).run(spec).to_json()
+    simulated_record = TrialRunner(simulated).run(spec).to_json()
     kinematic_record = TrialRunner(kinematic).run(spec).to_json()
     assert kinematic_record["outcome"] == simulated_record["outcome"] == "success"
     assert kinematic_record["sim_time_s"] == pytest.approx(simulated_record["sim_time_s"])
