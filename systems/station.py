@@ -502,18 +502,16 @@ class GraspStation:
             self._background = BackgroundCache(self)
         static = reuse and not label and self._background.moving_geometry_unseen(context)
         kept = self._background.images(context) if static else None
+        perception = self.perception_context(context)
         if kept is not None:
             color, depth = (value.get_value() for value in kept)
-            depth_noise = self.depth_noise
-            if depth_noise is not None:
-                depth = depth_noise.noisy(depth, depth_noise.seed(
-                    depth_noise.GetMyContextFromRoot(context)), context.get_time())
+            if self.depth_noise is not None:
+                # The noise system's own computation at the seed just set.
+                depth = self.depth_noise.noisy(depth, int(seed), context.get_time())
             view = CapturedView(color_array(color), depth_array(depth), None)
             values = (color, depth)
-            perception = self.perception_context(context)
         else:
             view = self.capture(context, label=label)
-            perception = self.perception_context(context)
             values = tuple(self.port(image).Eval(perception)
                            for image in ("color_image", "depth_image"))
             if static:
