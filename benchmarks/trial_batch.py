@@ -195,7 +195,7 @@ def main() -> None:
             for choice in args.malloc:
                 folder = output if single else output / f"{label}_{choice}_{round_index + 1}"
                 run = _batch(args, choice, folder, scenario_file)
-                run["variant"], run["round"] = label, round_index + 1
+                run["variant"] = label
                 run["label"] = (f"{choice}" if not args.variant else
                                 f"{label}, {choice}" if len(args.malloc) > 1 else label)
                 if args.rounds > 1:

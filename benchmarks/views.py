@@ -146,11 +146,12 @@ def main() -> None:
         backgrounds, same_background = _alternating(
             args.rounds, ("rendered", "kept"), _background, station, setup.context,
             prepare=partial(station.capture, setup.context, label=False))
-        for stage, times, before_key, after_key, same in (
-                ("depth noise", noise, "numpy", "numba", same_noise),
-                ("colour copy", copies, "numpy", "opencv", same_copy),
-                ("segmentation", masks, "numpy", "numba", same_mask),
-                ("background view", backgrounds, "rendered", "kept", same_background)):
+        for stage, times, same in (
+                ("depth noise", noise, same_noise),
+                ("colour copy", copies, same_copy),
+                ("segmentation", masks, same_mask),
+                ("background view", backgrounds, same_background)):
+            before_key, after_key = times  # the paths, before first
             b, a = statistics.median(times[before_key]), statistics.median(times[after_key])
             rows.append([name, stage, f"{before_key} {b:.2f}", f"{after_key} {a:.2f}",
                          f"{b / a:.1f}x", "yes" if same else "NO"])
