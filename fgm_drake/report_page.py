@@ -18,7 +18,7 @@ PAGE_NAME = "index.html"
 OUTCOME_COLORS = {
     "success": "#2ca02c", "no_grasp": "#7f7f7f", "unreachable": "#9467bd",
     "collision": "#d62728", "missed": "#ff7f0e", "slipped": "#8c564b",
-    "dropped": "#e377c2", "error": "#111111",
+    "dropped": "#e377c2", "physics_error": "#17becf", "error": "#111111",
 }
 _OTHER_COLOR = "#bcbd22"
 # Pictures further down the grid load only when scrolled to: a batch of a
