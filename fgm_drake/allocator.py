@@ -163,7 +163,8 @@ def restart_with_allocator(environ: dict[str, str] | None = None) -> None:
 
 def missing_hint() -> str | None:
     """What to install for faster trials, when ``auto`` found no allocator
-    (None otherwise)."""
+    (None otherwise). ``fgm-drake -v trials`` prints it after a run that
+    succeeded: never before an error, and not without ``-v``."""
     if _choice(dict(os.environ)) != "auto" or not sys.platform.startswith("linux"):
         return None
     if find_allocator() is not None or active_allocator() != "system":

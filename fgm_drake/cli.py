@@ -223,10 +223,14 @@ def main(argv: list[str] | None = None) -> int:
                 # a faster malloc when one is installed (fgm_drake.allocator).
                 allocator.restart_with_allocator()
             logger.info("memory allocator: %s", allocator.active_allocator())
-            hint = allocator.missing_hint() if args.command == "trials" else None
+        status = args.handler(args)
+        if status == 0 and args.verbose and args.command == "trials":
+            # After the command's own output, on success only: never before
+            # an error, and not on every run (only with -v).
+            hint = allocator.missing_hint()
             if hint:
                 print(f"fgm-drake: {hint}", file=sys.stderr)
-        return args.handler(args)
+        return status
     except ValueError as error:
         # Bad input: the message says what and where; no traceback.
         print(f"fgm-drake: error: {error}", file=sys.stderr)

@@ -68,3 +68,54 @@ def test_choices(tmp_path):
     if "LD_PRELOAD" not in os.environ:
         assert allocator.active_allocator() == "system"
 
+
+
+NOTE = "fgm-drake: note: trials run about 1.1-1.2x faster with tcmalloc"
+
+
+@pytest.fixture
+def no_allocator_installed(monkeypatch):
+    """This process as on a machine where ``auto`` finds no allocator."""
+    monkeypatch.setenv(allocator.ENVIRONMENT_VARIABLE, "auto")
+    monkeypatch.setattr(allocator, "find_allocator", lambda environ=None: None)
+    monkeypatch.setattr(allocator, "active_allocator", lambda: "system")
+
+
+def test_the_note_on_tcmalloc_comes_with_v_after_a_run_that_succeeded(
+        no_allocator_installed, monkeypatch, capsys):
+    from fgm_drake.cli import main
+    from fgm_drake.systems import commands
+
+    def trials_that_succeed(args):
+        print("the batch's output")
+        return 0
+
+    monkeypatch.setattr(commands, "run_trials_command", trials_that_succeed)
+    assert main(["-v", "trials", "--no-progress"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == "the batch's output\n"
+    assert captured.err.count(NOTE) == 1
+    assert captured.err.rstrip().splitlines()[-1].startswith(NOTE)
+    assert "apt install libtcmalloc-minimal4" in captured.err
+    # Without -v, or with the choice made, there is no note.
+    assert main(["trials", "--no-progress"]) == 0
+    assert NOTE not in capsys.readouterr().err
+    monkeypatch.setenv(allocator.ENVIRONMENT_VARIABLE, "system")
+    assert main(["-v", "trials", "--no-progress"]) == 0
+    assert NOTE not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("verbose", [[], ["-v"]])
+def test_the_note_on_tcmalloc_never_comes_with_an_error(
+        no_allocator_installed, tmp_path, capsys, verbose):
+    from fgm_drake.cli import main
+
+    output = tmp_path / "never"
+    code = main([*verbose, "trials", "--name", "no_such_scenario", "--output", str(output)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert NOTE not in err
+    errors = [line for line in err.splitlines() if not line.startswith("INFO ")]
+    assert errors[0].startswith("fgm-drake: error: ") and "no scenario 'no_such_scenario'" in (
+        errors[0])
+    assert not output.exists()

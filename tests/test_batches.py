@@ -16,6 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from cli_environment import cli_environment
 
 from fgm_drake.cli import main
 from fgm_drake.report_page import write_report_page
@@ -132,7 +133,8 @@ def test_a_second_batch_on_the_same_folder_refuses_and_the_report_page_draws(
     output = tmp_path / "batch"
     first = subprocess.Popen(_trials_command(output, "--objects", "glue", "--trials", "1",
                                              "--html"),
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             env=cli_environment())
     assert _wait_for(lambda: (output / LOCK_NAME).exists()), "the first batch took no lock"
     start = time.perf_counter()
     code = main(["trials", str(PAPER), "--name", "default", "--output", str(output),
@@ -177,7 +179,7 @@ def test_ctrl_c_saves_the_finished_trials_stops_the_workers_and_says_how_to_resu
         _trials_command(output, "--name", "table2", "--objects", "glue", "mouse", "--trials", "4",
                         "--workers", "2"),
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        env=cli_environment(), preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     results = output / "trials.jsonl"
     assert _wait_for(lambda: results.exists() and results.read_text().count("\n") >= 1)
     listing = subprocess.run(["pgrep", "-P", str(process.pid), "-f", "spawn_main"],

@@ -5,6 +5,7 @@ import sys
 import cv2
 import numpy as np
 import pytest
+from cli_environment import cli_environment
 
 from fgm_drake import intersection_over_union
 from fgm_drake.cli import example_dir, main
@@ -117,7 +118,8 @@ def test_intrinsics_of_another_image_size_are_warned_of(image_files, capsys):
 def test_plan_output_into_a_closed_pipe_ends_quietly(image_files):
     folder, _ = image_files
     process = subprocess.Popen([sys.executable, "-m", "fgm_drake.cli", *_plan_args(folder)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               env=cli_environment())
     process.stdout.close()  # the reader is gone before the plan is printed (`| head`)
     _, err = process.communicate(timeout=120)
     assert process.returncode == 141  # 128 + SIGPIPE, as the shell reports a closed pipe
@@ -145,7 +147,7 @@ def test_demo_plans_the_bundled_tape(tmp_path, capsys):
 def test_console_script_runs(tmp_path):
     result = subprocess.run(
         [sys.executable, "-m", "fgm_drake.cli", "demo", "--output", str(tmp_path)],
-        capture_output=True, text=True, check=False,
+        capture_output=True, text=True, check=False, env=cli_environment(),
     )
     assert result.returncode == 0, result.stderr
     assert "grasp at K=" in result.stdout

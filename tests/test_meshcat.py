@@ -7,6 +7,7 @@ import sys
 import cv2
 import numpy as np
 import pytest
+from cli_environment import cli_environment
 from test_scenarios import ROOT
 
 from fgm_drake.systems.meshcat_view import make_meshcat, show_view
@@ -82,7 +83,7 @@ def test_show_command_saves_html_that_opens_without_a_server(tmp_path):
     result = subprocess.run(
         [sys.executable, "-m", "fgm_drake.cli", "show", "--object", "mouse", "--no-wait",
          "--html", str(html)],
-        capture_output=True, text=True, timeout=300, check=False,
+        capture_output=True, text=True, timeout=300, check=False, env=cli_environment(),
     )
     assert result.returncode == 0, result.stderr
     assert "mouse: grasp at K=" in result.stdout and "Meshcat: http://localhost:" in result.stdout

@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from cli_environment import cli_environment
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -33,7 +34,7 @@ def test_the_core_commands_run_without_loading_drake(tmp_path):
         f"assert main(['demo', '--output', {str(tmp_path)!r}]) == 0\n"
         "assert not [m for m in sys.modules if m.startswith('pydrake')], 'pydrake imported'\n"
     )
-    subprocess.run([sys.executable, "-c", code], check=True)
+    subprocess.run([sys.executable, "-c", code], check=True, env=cli_environment())
 
 
 @pytest.mark.parametrize("command", ["show", "trials"])
@@ -45,7 +46,8 @@ def test_without_drake_the_simulation_commands_say_what_they_need(command):
         "from fgm_drake.cli import main\n"
         f"sys.exit(main([{command!r}]))\n"
     )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            env=cli_environment())
     assert result.returncode == 2
     assert result.stderr.strip() == (
         f"fgm-drake: error: fgm-drake {command} simulates in Drake, and pydrake is not "

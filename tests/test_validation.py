@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_environment import cli_environment
 
 from fgm_drake.cli import main
 from fgm_drake.systems import trials, validation
@@ -131,7 +132,8 @@ def test_the_console_script_prints_one_line_and_no_traceback(tmp_path):
     scenario_file.write_text("mine:\n\tobjects: [glue]\n")
     result = subprocess.run(
         [sys.executable, "-m", "fgm_drake.cli", "trials", str(scenario_file), "--name", "mine",
-         "--output", str(tmp_path / "out")], capture_output=True, text=True, timeout=60)
+         "--output", str(tmp_path / "out")], capture_output=True, text=True, timeout=60,
+        env=cli_environment())
     assert result.returncode == 2
     assert result.stderr.strip().splitlines() == [
         f"fgm-drake: error: {scenario_file}, line 2, column 1: YAML syntax error: found "
