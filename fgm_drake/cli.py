@@ -17,6 +17,7 @@ Ctrl-C; ``trials`` also exits 1 when a trial ended in error.
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import json
 import logging
 import os
@@ -168,12 +169,23 @@ def _add_simulation_commands(commands: argparse._SubParsersAction) -> None:
     register_commands(commands)
 
 
+def _version() -> str:
+    try:
+        return importlib.metadata.version("fgm-drake")
+    except importlib.metadata.PackageNotFoundError:  # run from a source tree, not installed
+        return "(not installed)"
+
+
+_VERBOSE_HELP = "log what the planner does"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fgm-drake",
         description="Grasp planning with adaptive fuzzy Gaussian mixture models.",
     )
-    parser.add_argument("-v", "--verbose", action="store_true", help="log what the planner does")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("-v", "--verbose", action="store_true", help=_VERBOSE_HELP)
     commands = parser.add_subparsers(dest="command", required=True)
 
     plan = commands.add_parser(
@@ -196,12 +208,24 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--overlay", type=Path, help="write a picture of the plan here (PNG)")
     plan.set_defaults(handler=_cmd_plan)
 
-    demo = commands.add_parser("demo", help="plan a grasp on the bundled RGB-D example")
+    demo = commands.add_parser(
+        "demo",
+        help="plan a grasp on the bundled RGB-D example",
+        description="Plan a grasp on the bundled RGB-D example (a tape roll seen by a "
+        "Kinect-like camera 0.85 m away, with its background pair and intrinsics), print the "
+        "plan and each candidate's verdict, and write plan.json and plan.png (a picture of "
+        "the plan) into the output folder. Needs no camera, files or Drake.",
+    )
     demo.add_argument("--output", type=Path, default=Path("demo_output"),
                       help="folder for plan.json and plan.png (default demo_output)")
     demo.set_defaults(handler=_cmd_demo)
 
     _add_simulation_commands(commands)
+    # -v after the command too (fgm-drake trials -v). SUPPRESS: a command
+    # given no -v leaves the value given before it.
+    for command in commands.choices.values():
+        command.add_argument("-v", "--verbose", action="store_true",
+                             default=argparse.SUPPRESS, help=_VERBOSE_HELP)
     return parser
 
 

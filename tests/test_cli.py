@@ -162,3 +162,34 @@ def test_iou_of_the_bundled_example_segmentation():
                    read_depth(folder / "background_depth.png"))
     truth = read_color(folder / "true_mask.png")[..., 0] > 127
     assert intersection_over_union(mask, truth) > 0.95
+
+
+def test_version_and_the_demo_s_help(capsys):
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out == f"fgm-drake {version('fgm-drake')}\n"
+    with pytest.raises(SystemExit):
+        main(["demo", "--help"])
+    help_text = capsys.readouterr().out
+    assert "Plan a grasp on the bundled RGB-D example" in help_text
+    assert "plan.json and plan.png" in help_text
+
+
+@pytest.mark.parametrize("command", ["plan", "demo", "show", "trials"])
+def test_verbose_before_or_after_the_command(command):
+    from fgm_drake.cli import build_parser
+
+    parser = build_parser()
+    required = {"plan": _plan_args(example_dir())[1:]}.get(command, [])
+    for before, after, verbose in [([], [], False), (["-v"], [], True), ([], ["-v"], True),
+                                   ([], ["--verbose"], True), (["-v"], ["-v"], True)]:
+        args = parser.parse_args([*before, command, *required, *after])
+        assert args.verbose is verbose, (before, command, after)
+
+
+def test_demo_runs_with_verbose_after_the_command(tmp_path):
+    assert main(["demo", "--output", str(tmp_path), "-v"]) == 0
+    assert (tmp_path / "plan.json").is_file()
