@@ -52,6 +52,7 @@ from fgm_drake.systems.motion import (
     plan_carry,
 )
 from fgm_drake.systems.perception import intrinsics_from_camera_info
+from fgm_drake.systems.physics import PHYSICS_ERROR, PhysicsError, advance_to
 from fgm_drake.systems.scenario import Scenario
 from fgm_drake.systems.station import (
     CapturedView,
@@ -136,10 +137,13 @@ class SceneRecord:
     objects_placed: list[str] = field(default_factory=list)
     objects_cleared: list[str] = field(default_factory=list)
     picks: list[Pick] = field(default_factory=list)
-    outcome: str = "error"          # success: the table cleared; not_cleared; error
+    # success: the table cleared; not_cleared; physics_error (the simulation
+    # blew up: where and when in physics_error); error
+    outcome: str = "error"
     reason: str = ""
     sim_time_s: float | None = None
     wall_time_s: float | None = None
+    physics_error: dict | None = None  # pick (index, or None), phase, time [s], bodies
 
     def to_json(self) -> dict:
         record = asdict(self)
@@ -287,11 +291,11 @@ def points_in_gripper(p_C: np.ndarray, X_CG: np.ndarray, opening_m: float,
 
 
 class _SimulationFailed(RuntimeError):
-    """The simulation failed during ``pick``."""
+    """The simulation blew up (``error``) during ``pick``."""
 
-    def __init__(self, pick: Pick) -> None:
+    def __init__(self, pick: Pick, error: PhysicsError) -> None:
         super().__init__(pick.reason)
-        self.pick = pick
+        self.pick, self.error = pick, error
 
 
 @dataclass
@@ -318,6 +322,12 @@ def run_scene(scenario: Scenario, spec: TrialSpec, *, meshcat: Meshcat | None = 
                          seed=scenario.random_seed)
     try:
         _ClearingRun(scenario, spec, meshcat, overlay_dir).clear(record, simulation_context)
+    except PhysicsError as error:
+        # The simulation cannot go on: the scene ends with what it cleared.
+        record.outcome, record.reason = PHYSICS_ERROR, str(error)
+        failed_pick = next((i for i, p in enumerate(record.picks) if p.outcome == PHYSICS_ERROR),
+                           None)
+        record.physics_error = {"pick": failed_pick, **error.to_json()}
     except Exception as error:  # noqa: BLE001 - a scene's crash must not end the batch
         logger.exception("scene %s failed", spec.id)
         record.outcome, record.reason = "error", f"{type(error).__name__}: {error}"
@@ -367,9 +377,8 @@ class _ClearingRun:
                 try:
                     pick, executed = self._pick_once(simulator, active, first=not record.picks)
                 except _SimulationFailed as failure:
-                    # The simulation cannot go on: the scene ends with what it cleared.
                     record.picks.append(failure.pick)
-                    raise
+                    raise failure.error from None
                 record.picks.append(pick)
                 picks_made += executed
                 record.objects_cleared = self._in_bin_now(context)
@@ -492,13 +501,13 @@ class _ClearingRun:
         return Pick("-", "no_grasp", "no feasible grasp on any object"), False
 
     def _execute(self, simulator: Simulator, motion, target: int, pick: Pick) -> None:
-        """Plays the pick into ``pick``; a simulation that fails on the way
-        (non-finite poses) is the pick's ``error``, raised as _SimulationFailed."""
+        """Plays the pick into ``pick``; a simulation that blows up on the
+        way is the pick's ``physics_error``, raised as _SimulationFailed."""
         try:
             self._play(simulator, motion, target, pick)
-        except RuntimeError as error:
-            pick.outcome, pick.reason = "error", f"{type(error).__name__}: {error}"
-            raise _SimulationFailed(pick) from error
+        except PhysicsError as error:
+            pick.outcome, pick.reason = PHYSICS_ERROR, str(error)
+            raise _SimulationFailed(pick, error) from error
 
     def _play(self, simulator: Simulator, motion, target: int, pick: Pick) -> None:
         station = self.station
@@ -512,7 +521,7 @@ class _ClearingRun:
             pick.reason = f"{touched} at t = {context.get_time():.2f} s on the approach"
             go_home(station, simulator)
             return
-        simulator.AdvanceTo(t0 + motion.hold_end_s)
+        advance_to(simulator, station.plant, t0 + motion.hold_end_s, "lift and hold")
         rise = station.object_pose(context, target).translation()[2] - z_rest
         fingers = ContactWatch(station, target).fingers_holding(context)
         logger.debug("lifted %s by %.3f m with %d fingers", station.objects[target].name, rise,
@@ -535,7 +544,7 @@ class _ClearingRun:
             go_home(station, simulator)
             return
         t1 = station.start_robot_trajectory(context, carry)
-        simulator.AdvanceTo(t1 + carry_s)
+        advance_to(simulator, station.plant, t1 + carry_s, "carry to the bin")
         settle_objects(station, simulator)
         p_WO = station.object_pose(context, target).translation()
         if _in_bin(p_WO):
@@ -590,7 +599,7 @@ def clearing_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
 def pick_outcome_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
     """Per planner, how many picks (and rounds with nothing to pick) ended each way."""
     kinds = ("success", "no_grasp", "blocked", "unreachable", "collision", "missed", "slipped",
-             "dropped", "error")
+             "dropped", PHYSICS_ERROR, "error")
     rows = []
     for planner in dict.fromkeys(r["planner"] for r in records):
         counts = Counter(p["outcome"] for r in records if r["planner"] == planner
@@ -607,7 +616,7 @@ def clearing_summary(records: list[dict]) -> str:
     pick_columns, pick_rows = pick_outcome_table(records)
     failures = [(r["id"], p) for r in records for p in r.get("picks", [])
                 if p["outcome"] != "success"]
-    errors = [r for r in records if r["outcome"] == "error"]
+    errors = [r for r in records if r["outcome"] in ("error", PHYSICS_ERROR)]
     return (
         "# Clearing a cluttered table\n\n"
         "Each scene places its objects apart on the table; the robot picks them one by one "

@@ -16,6 +16,9 @@ the gripper, lifts, holds for 3 s and judges:
 - ``missed``: the gripper rose without the object;
 - ``slipped``: the object came up but not 10 cm, or not between the fingers;
 - ``dropped``: the object was lifted and then fell during the hold;
+- ``physics_error``: the simulation's state stopped being finite (a contact
+  solve diverged); the record's ``physics_error`` names the phase, the
+  simulated time and the bodies (:mod:`fgm_drake.systems.physics`);
 - ``error``: the trial raised an exception (recorded, the batch goes on).
 
 Our planners (``fgm``, ``single_gaussian``, ``exhaustive``) plan through the
@@ -53,6 +56,7 @@ from fgm_drake.systems.motion import (
     Unreachable,
     plan_return_home,
 )
+from fgm_drake.systems.physics import PHYSICS_ERROR, PhysicsError, advance_to, watching
 from fgm_drake.systems.planner_names import PEER_PLANNERS, PLANNERS
 from fgm_drake.systems.scenario import Scenario, with_changes
 from fgm_drake.systems.self_calibration import self_calibrate
@@ -75,7 +79,7 @@ if TYPE_CHECKING:  # drawing code only where something is drawn
 logger = logging.getLogger(__name__)
 
 OUTCOMES = ("success", "no_grasp", "unreachable", "collision", "missed", "slipped", "dropped",
-            "error")
+            PHYSICS_ERROR, "error")
 # The object name of a clutter scene's spec (scenario.objects_per_scene > 1).
 SCENE = "scene"
 # The paper's success rule.
@@ -261,7 +265,7 @@ def settle_objects(station: GraspStation, simulator: Simulator) -> float:
     before = [station.object_pose(context, i) for i in indices]
     still = 0
     while context.get_time() - start < SETTLE_MAX_S and still < _STILL_CHECKS:
-        simulator.AdvanceTo(context.get_time() + _SETTLE_CHECK_S)
+        advance_to(simulator, station.plant, context.get_time() + _SETTLE_CHECK_S, "settling")
         after = [station.object_pose(context, i) for i in indices]
         moved = max(np.linalg.norm(a.translation() - b.translation())
                     for a, b in zip(after, before, strict=True))
@@ -280,7 +284,7 @@ def go_home(station: GraspStation, simulator: Simulator) -> None:
         station.controller_plant, station.robot_positions(context), home_positions(),
         station.scenario.control)
     station.start_robot_trajectory(context, trajectory)
-    simulator.AdvanceTo(context.get_time() + duration)
+    advance_to(simulator, station.plant, context.get_time() + duration, "return home")
     settle_objects(station, simulator)
 
 
@@ -364,6 +368,8 @@ class TrialRecord:
     sim_time_s: float | None = None  # simulated time at the end [s]
     wall_time_s: float | None = None  # the trial's wall time [s]
     traceback: str | None = None     # for outcome error
+    # For outcome physics_error: the attempt (0 the first), phase, time [s], bodies.
+    physics_error: dict | None = None
 
     @classmethod
     def of(cls, spec: TrialSpec, seed: int) -> TrialRecord:
@@ -379,9 +385,20 @@ class TrialRecord:
         return self.first.reason
 
     def failed(self, error: BaseException) -> TrialRecord:
-        """The record of a trial that raised ``error`` (outcome ``error``)."""
+        """The record of a trial that raised ``error``: outcome
+        ``physics_error`` for a :class:`PhysicsError`, else ``error`` with
+        the traceback."""
+        if isinstance(error, PhysicsError):
+            return self.blew_up(self.first, 0, error)
         self.first.judged("error", f"{type(error).__name__}: {error}")
         self.traceback = "".join(traceback.format_exception(error))
+        return self
+
+    def blew_up(self, attempt: Attempt, index: int, error: PhysicsError) -> TrialRecord:
+        """Judges ``attempt`` (number ``index``, 0 the first) ``physics_error``
+        and keeps where and when the simulation blew up."""
+        attempt.judged(PHYSICS_ERROR, str(error))
+        self.physics_error = {"attempt": index, **error.to_json()}
         return self
 
     def to_json(self) -> dict:
@@ -401,7 +418,7 @@ class TrialRecord:
         record.update(_without_none({
             "success_within_attempts": self.success_within_attempts,
             "sim_time_s": self.sim_time_s, "wall_time_s": self.wall_time_s,
-            "traceback": self.traceback}))
+            "traceback": self.traceback, "physics_error": self.physics_error}))
         return record
 
 
@@ -568,9 +585,9 @@ def play_grasp(setup: TrialSetup, motion, attempt: Attempt) -> None:
     attempt.tool_error_at_grasp_m = float(np.linalg.norm(
         X_WTool.translation() - motion.X_WG_target.translation()))
     z_rest = attempt.object_pose.xyz[2]
-    simulator.AdvanceTo(t0 + motion.lift_end_s)
+    advance_to(simulator, station.plant, t0 + motion.lift_end_s, "lift")
     rise_at_lift = station.object_pose(context).translation()[2] - z_rest
-    simulator.AdvanceTo(t0 + motion.hold_end_s)
+    advance_to(simulator, station.plant, t0 + motion.hold_end_s, "hold")
     rise = station.object_pose(context).translation()[2] - z_rest
     fingers = ContactWatch(station).fingers_holding(context)
     attempt.rise_at_lift_end_m, attempt.rise_at_hold_end_m = rise_at_lift, rise
@@ -634,6 +651,12 @@ def approach(station: GraspStation, simulator: Simulator, end_s: float,
     contact results report. With live output ports (the scenarios'
     default, for speed) those contacts are read one monitor call earlier,
     so a trial's outcome does not depend on the setting."""
+    with watching(station.plant, simulator.get_context(), "approach"):
+        return _approach(station, simulator, end_s, target)
+
+
+def _approach(station: GraspStation, simulator: Simulator, end_s: float,
+              target: int) -> str | None:
     watch = ContactWatch(station, target)
     sampled = station.plant.has_sampled_output_ports()
     step_s = station.plant.time_step()
@@ -695,7 +718,9 @@ def run_trial(setup: TrialSetup, *, keep_renderers: bool = False,
     """Runs a set-up trial to its end: the grasp of its plan (with ``peer``,
     the peer's grasps on the same views instead of the station's plan) and,
     with the scenario's ``max_attempts`` > 1, the retries after a failed
-    lift. Raises what the simulation raises (``TrialRunner.run`` records it)."""
+    lift. A simulation that blows up ends the trial as ``physics_error``
+    (the attempt it happened in judged so). Raises what else the
+    simulation raises (``TrialRunner.run`` records it)."""
     station, context = setup.station, setup.context
     scenario = station.scenario
     record = TrialRecord.of(setup.spec, scenario.random_seed)
@@ -706,16 +731,20 @@ def run_trial(setup: TrialSetup, *, keep_renderers: bool = False,
     # A single attempt renders nothing more after its views.
     remove_renderers = not keep_renderers and scenario.max_attempts == 1
     try:
-        if peer is None:
-            record.first = Attempt.planned(setup.plan, setup.X_WO_rest)
-            execute_grasp(setup, setup.plan, record.first, remove_renderers=remove_renderers)
-        else:
-            from fgm_drake.systems.grasp_planners import observation_from_setup
+        try:
+            if peer is None:
+                record.first = Attempt.planned(setup.plan, setup.X_WO_rest)
+                execute_grasp(setup, setup.plan, record.first,
+                              remove_renderers=remove_renderers)
+            else:
+                from fgm_drake.systems.grasp_planners import observation_from_setup
 
-            record.first = peer_attempt(setup, peer, observation_from_setup(setup),
-                                        setup.X_WO_rest, remove_renderers=remove_renderers)
+                record.first = peer_attempt(setup, peer, observation_from_setup(setup),
+                                            setup.X_WO_rest, remove_renderers=remove_renderers)
+        except PhysicsError as error:
+            record.blew_up(record.first, 0, error)
         if scenario.max_attempts > 1:
-            record.attempts = try_again(setup, record.first, peer)
+            record.attempts = try_again(setup, record, peer)
             record.success_within_attempts = record.attempts[-1].outcome == "success"
     finally:
         record.sim_time_s = context.get_time()
@@ -733,19 +762,21 @@ def peer_attempt(setup: TrialSetup, peer: GraspPlanner, observation: GraspObserv
     return attempt
 
 
-def try_again(setup: TrialSetup, first: Attempt,
+def try_again(setup: TrialSetup, record: TrialRecord,
               peer: GraspPlanner | None = None) -> list[Attempt]:
-    """After a failed lift: home, settle, look again, re-plan (with ``peer``
-    when the trial is a peer's), try again, up to ``max_attempts`` in all;
-    every attempt, the first included. A retry that raises is that
-    attempt's ``error``; the first attempt stands."""
+    """After a failed lift of ``record``'s first attempt: home, settle,
+    look again, re-plan (with ``peer`` when the trial is a peer's), try
+    again, up to ``max_attempts`` in all; returns every attempt, the first
+    included. A retry that raises is that attempt's ``error``, one whose
+    simulation blows up its ``physics_error`` (kept in ``record``); either
+    ends the retries, and the first attempt stands."""
     station, context, simulator = setup.station, setup.context, setup.simulator
     scenario = station.scenario
     spec = setup.spec
     # The retries' noise seeds: a stream of their own, so the first
     # attempt's draws are those of a single-attempt trial.
     rng = np.random.default_rng([scenario.random_seed, spec.object_index, spec.trial, 1])
-    attempts = [first]
+    attempts = [record.first]
     while attempts[-1].outcome in RETRY_OUTCOMES and len(attempts) < scenario.max_attempts:
         attempt = Attempt()
         try:
@@ -763,6 +794,8 @@ def try_again(setup: TrialSetup, first: Attempt,
                 observation = observation_from_view(station, context, setup.background, view,
                                                     seed=seed)
                 attempt = peer_attempt(setup, peer, observation, station.object_pose(context))
+        except PhysicsError as error:
+            record.blew_up(attempt, len(attempts), error)
         except Exception as error:  # noqa: BLE001 - a retry's crash leaves attempt 1 standing
             logger.exception("trial %s: attempt %d failed", spec.id, len(attempts) + 1)
             attempt.judged("error", f"{type(error).__name__}: {error}")
@@ -884,6 +917,9 @@ class TrialRunner:
                     self.meshcat.SetCameraPose(target + np.array([0.6, 0.5, 0.45]), target)
                 record = run_trial(setup, keep_renderers=self.reference,
                                    peer=self.peer(spec.planner))
+        except PhysicsError as error:  # while settling, before the first attempt
+            logger.warning("trial %s: %s", spec.id, error)
+            record = TrialRecord.of(spec, self.scenario.random_seed).failed(error)
         except Exception as error:  # noqa: BLE001 - a trial's crash must not end the batch
             logger.exception("trial %s failed", spec.id)
             record = TrialRecord.of(spec, self.scenario.random_seed).failed(error)

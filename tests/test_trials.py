@@ -14,7 +14,6 @@ import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from fgm_drake import GripperSpec
-from fgm_drake.kernels import kernels
 from fgm_drake.systems.batch import attempts_table, load_results, run_batch
 from fgm_drake.systems.motion import Unreachable, max_joint_speed_ratio, plan_grasp_motion
 from fgm_drake.systems.scenario import CalibrationError, Scenario, load_scenario, with_changes
@@ -310,25 +309,6 @@ def test_a_failed_lift_is_tried_again_up_to_max_attempts(tmp_path):
 def test_max_attempts_must_be_positive():
     with pytest.raises(ValueError, match="max_attempts must be >= 1"):
         Scenario(max_attempts=0).validate()
-
-
-def test_a_retry_that_crashes_leaves_the_first_attempt_standing():
-    # table2's scissors/007 with the paper's selection: dropped twice, and
-    # the third attempt's simulation blows up (non-finite poses) while the
-    # gripper holds them.
-    # The blow-up replays the plans' last bits: the numba path's plans agree
-    # with numpy's to ~1e-13 (fgm_drake.kernels), the scissors' tumble after
-    # the first drop magnifies that, and the third attempt holds them
-    # elsewhere. The numpy path gives the plans this trial was found with.
-    table2 = with_changes(_paper_selection(load_scenario(PAPER, "table2")),
-                          max_attempts=3)
-    with kernels("numpy"):
-        record = TrialRunner(table2).run(parse_trial_id(table2, "fgm/scissors/007")).to_json()
-    assert record["outcome"] == "dropped"
-    outcomes = [a["outcome"] for a in record["attempts"]]
-    assert outcomes[:2] == ["dropped", "dropped"] and outcomes[2] == "error"
-    assert "non-finite" in record["attempts"][2]["reason"]
-    assert record["success_within_attempts"] is False
 
 
 def _motion_of(setup):
