@@ -32,8 +32,9 @@ demo: $(STAMP)
 	$(VENV)/bin/fgm-drake demo --output demo_output/plan
 	$(VENV)/bin/fgm-drake trials --name default --output demo_output/trials --html
 
+# PYTEST_ARGS: more options for pytest (CI adds --durations=25).
 test: $(STAMP)
-	$(VENV)/bin/python -m pytest
+	$(VENV)/bin/python -m pytest $(PYTEST_ARGS)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check fgm_drake systems tests benchmarks tools
