@@ -26,6 +26,7 @@ import warnings
 from importlib import resources
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from fgm_drake import allocator
@@ -66,6 +67,32 @@ def _intrinsics(text: str) -> CameraIntrinsics:
         raise argparse.ArgumentTypeError(str(error)) from None
 
 
+def refuse_unwritable(path: Path, what: str) -> None:
+    """Raises ValueError, creating nothing, when no file can be written at
+    ``path`` (named ``what`` in the message): it is a folder, it lies under
+    a file, or the nearest folder above it that exists is not writable."""
+    if path.is_dir():
+        raise ValueError(f"{what} {path} is a folder: give a file's name")
+    existing = next((parent for parent in path.parents if parent.exists()), None)
+    if existing is None:
+        return
+    if not existing.is_dir():
+        raise ValueError(f"{what} {path} is under a file, {existing}: give a path in a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ValueError(f"{what} {path}: the folder {existing} is not writable: give a path "
+                         "in a folder you can write in")
+
+
+def _write(path: Path, what: str, write) -> None:
+    """Makes ``path``'s folder and calls ``write(path)``; an OSError (a full
+    disk, a folder that changed since it was checked) becomes ValueError."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write(path)
+    except OSError as error:
+        raise ValueError(f"cannot write {what} {path}: {error.strerror or error}") from None
+
+
 def run_plan(
     *,
     color: Path,
@@ -82,7 +109,16 @@ def run_plan(
     """Reads the four images, segments, plans, and writes what was asked.
 
     Returns the plan and its JSON-ready dict (with the mask's pixel count).
+    Both destinations are checked before anything is read or written, so a
+    bad one raises ValueError with neither file written.
     """
+    if output is not None:
+        refuse_unwritable(output, "--output")
+    if overlay is not None:
+        refuse_unwritable(overlay, "--overlay")
+        if not cv2.haveImageWriter(str(overlay)):
+            raise ValueError(f"--overlay {overlay}: no image type is known by the name "
+                             f"{overlay.suffix or overlay.name!r}: give a .png (or .jpg) file")
     config = config or PlannerConfig()
     color_image = read_color(color)
     depth_image = read_depth(depth, depth_scale)
@@ -95,11 +131,11 @@ def run_plan(
     result = plan.to_dict()
     result["mask_pixels"] = int(np.count_nonzero(mask))
     if output is not None:
-        output.parent.mkdir(parents=True, exist_ok=True)
-        output.write_text(json.dumps(result, indent=2) + "\n")
+        _write(output, "--output", lambda path: path.write_text(json.dumps(result, indent=2)
+                                                                 + "\n"))
     if overlay is not None:
-        overlay.parent.mkdir(parents=True, exist_ok=True)
-        write_color(overlay, draw_plan(plan, mask, color_image))
+        _write(overlay, "--overlay",
+               lambda path: write_color(path, draw_plan(plan, mask, color_image)))
     return plan, result
 
 
@@ -139,6 +175,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     folder = example_dir()
     camera = json.loads((folder / "camera.json").read_text())
     output: Path = args.output
+    if output.exists() and not output.is_dir() or any(p.is_file() for p in output.parents):
+        raise ValueError(f"--output {output} is a file, or under one: give a folder")
     plan, _ = run_plan(
         color=folder / "color.png",
         depth=folder / "depth.png",

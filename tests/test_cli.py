@@ -193,3 +193,74 @@ def test_verbose_before_or_after_the_command(command):
 def test_demo_runs_with_verbose_after_the_command(tmp_path):
     assert main(["demo", "--output", str(tmp_path), "-v"]) == 0
     assert (tmp_path / "plan.json").is_file()
+
+
+@pytest.fixture
+def a_file(tmp_path):
+    taken = tmp_path / "results.txt"
+    taken.write_text("a user's file")
+    return taken
+
+
+def _one_error_line(capsys) -> str:
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    (line,) = err.strip().splitlines()
+    return line
+
+
+def test_demo_into_a_file_or_under_one_ends_with_one_line_and_status_2(a_file, capsys):
+    for output in (a_file, a_file / "sub", a_file / "sub" / "deeper"):
+        assert main(["demo", "--output", str(output)]) == 2
+        assert _one_error_line(capsys) == (
+            f"fgm-drake: error: --output {output} is a file, or under one: give a folder")
+    assert a_file.read_text() == "a user's file"
+
+
+def test_plan_checks_both_destinations_before_writing_either(image_files, a_file, tmp_path,
+                                                            capsys):
+    folder, _ = image_files
+    plan_json = tmp_path / "out" / "plan.json"
+    cases = [
+        (["--output", str(a_file / "plan.json")],
+         f"--output {a_file / 'plan.json'} is under a file, {a_file}: give a path in a folder"),
+        (["--output", str(plan_json), "--overlay", str(a_file / "sub" / "plan.png")],
+         f"--overlay {a_file / 'sub' / 'plan.png'} is under a file, {a_file}: give a path "
+         "in a folder"),
+        (["--output", str(plan_json), "--overlay", str(tmp_path / "plan.xyz")],
+         f"--overlay {tmp_path / 'plan.xyz'}: no image type is known by the name '.xyz': "
+         "give a .png (or .jpg) file"),
+        (["--output", str(tmp_path), "--overlay", str(tmp_path / "plan.png")],
+         f"--output {tmp_path} is a folder: give a file's name"),
+    ]
+    for extra, message in cases:
+        assert main(_plan_args(folder, *extra)) == 2
+        assert _one_error_line(capsys) == f"fgm-drake: error: {message}"
+        assert not plan_json.exists() and not (tmp_path / "out").exists()
+        assert not (tmp_path / "plan.png").exists()
+    assert a_file.read_text() == "a user's file"
+
+
+def test_plan_into_a_folder_it_cannot_write_or_a_full_disk(image_files, tmp_path, capsys,
+                                                           monkeypatch):
+    # Tests run as root, whom a folder's mode does not stop: the two cases
+    # are made by hand.
+    import errno
+    import os
+
+    folder, _ = image_files
+    output = tmp_path / "new" / "plan.json"
+    monkeypatch.setattr(os, "access", lambda path, mode: False)
+    assert main(_plan_args(folder, "--output", str(output))) == 2
+    assert _one_error_line(capsys) == (
+        f"fgm-drake: error: --output {output}: the folder {tmp_path} is not writable: give a "
+        "path in a folder you can write in")
+    monkeypatch.undo()
+
+    def full(self, *args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(type(output), "write_text", full)
+    assert main(_plan_args(folder, "--output", str(output))) == 2
+    assert _one_error_line(capsys) == (
+        f"fgm-drake: error: cannot write --output {output}: No space left on device")
