@@ -419,7 +419,54 @@ def scenario_names(filename: str | Path) -> list[str]:
         raise ValueError(f"cannot read scenario file {filename}: {error.strerror}") from None
     if not isinstance(data, dict):
         raise ValueError(f"{filename} must map scenario names to scenarios")
+    duplicate = duplicate_key_message(filename)
+    if duplicate:
+        raise ValueError(duplicate)
     return [name for name in data if not str(name).startswith("_")]
+
+
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+def duplicate_key_message(filename: Path) -> str | None:
+    """The first key (in the file's order) given twice in one mapping of a
+    YAML file, named with its place and both lines; None when there is none.
+
+    YAML loaders keep the last value of a duplicated key without a word. A
+    key that overrides one merged in (``<<: *setup`` then ``planner: ...``)
+    is not a duplicate: the merge is one key of the mapping, its keys are
+    the anchor's."""
+    root = yaml.compose(filename.read_text(), Loader=yaml.SafeLoader)
+    visited: set[int] = set()
+    pending = [(root, "")] if root is not None else []
+    duplicates = []
+    while pending:
+        node, path = pending.pop()
+        if id(node) in visited:
+            continue  # an alias of a node already checked
+        visited.add(id(node))
+        if isinstance(node, yaml.SequenceNode):
+            pending += [(item, f"{path}[{i}]") for i, item in enumerate(node.value)]
+        if not isinstance(node, yaml.MappingNode):
+            continue
+        first: dict[tuple[str, str], yaml.Mark] = {}
+        for key, value in node.value:
+            if key.tag == _MERGE_TAG or not isinstance(key, yaml.ScalarNode):
+                pending.append((value, path))
+                continue
+            name = f"{path}.{key.value}" if path else key.value
+            if (key.tag, key.value) in first:
+                duplicates.append((first[key.tag, key.value], key.start_mark, name))
+            else:
+                first[key.tag, key.value] = key.start_mark
+            pending.append((value, name))
+    if not duplicates:
+        return None
+    one, two, name = min(duplicates, key=lambda d: (d[1].line, d[1].column))
+    where = (f"lines {one.line + 1} and {two.line + 1}" if one.line != two.line else
+             f"line {one.line + 1}, columns {one.column + 1} and {two.column + 1}")
+    return (f"{filename}, {where}: the key {name!r} is given twice (the second would "
+            "replace the first); keep one")
 
 
 def load_scenario(filename: str | Path, name: str = DEFAULT_SCENARIO) -> Scenario:

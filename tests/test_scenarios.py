@@ -56,6 +56,36 @@ def test_unknown_nested_key_is_named(tmp_path):
         load_scenario(path, "mine")
 
 
+def test_a_duplicated_key_is_named_with_both_lines(tmp_path):
+    # YAML itself keeps the last value without a word.
+    path = _write(tmp_path, "mine:\n  objects: [glue]\n  trials_per_object: 2\n"
+                            "  planner: {k_max: 3}\n  trials_per_object: 5\n")
+    with pytest.raises(ValueError) as error:
+        load_scenario(path, "mine")
+    assert str(error.value) == (
+        f"{path}, lines 3 and 5: the key 'mine.trials_per_object' is given twice (the second "
+        "would replace the first); keep one")
+    # Nested, on one line, or in another scenario of the file: the same.
+    path = _write(tmp_path, "mine:\n  objects: [glue]\n  planner: {k_max: 3, k_max: 4}\n")
+    with pytest.raises(ValueError, match=r"line 3, columns 13 and 23: the key "
+                                         r"'mine.planner.k_max' is given twice"):
+        load_scenario(path, "mine")
+    path = _write(tmp_path, "mine:\n  objects: [glue]\nother:\n  objects: [tape]\n"
+                            "  objects: [glue]\n")
+    with pytest.raises(ValueError, match=r"lines 4 and 5: the key 'other.objects'"):
+        scenario_names(path)
+
+
+def test_a_key_that_overrides_a_merged_one_is_no_duplicate(tmp_path):
+    # The paper's scenarios share their setup so (scenarios/paper.yaml).
+    path = _write(tmp_path, "_setup: &setup\n  trials_per_object: 2\n  planner: {k_max: 3}\n"
+                            "mine:\n  <<: *setup\n  objects: [glue]\n  trials_per_object: 4\n"
+                            "yours:\n  <<: *setup\n  objects: [tape]\n")
+    assert load_scenario(path, "mine").trials_per_object == 4
+    assert load_scenario(path, "mine").planner.k_max == 3
+    assert load_scenario(path, "yours").trials_per_object == 2
+
+
 def test_bad_planner_value_is_named(tmp_path):
     path = _write(tmp_path, "mine:\n  planner: {mixture: kmeans}\n")
     with pytest.raises(ValueError, match="mixture must be one of"):

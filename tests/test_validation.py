@@ -65,6 +65,10 @@ BAD_SCENARIOS = {
                                 ["s.yaml", "scenario 'mine'", "planner.k_max", "'many'"]),
     "value out of range": ("mine:\n  objects: [glue]\n  trials_per_object: 0\n",
                            ["s.yaml", "scenario 'mine'", "trials_per_object must be >= 1"]),
+    "duplicated key": ("mine:\n  objects: [glue]\n  trials_per_object: 2\n"
+                       "  trials_per_object: 3\n",
+                       ["s.yaml, lines 3 and 4", "'mine.trials_per_object' is given twice",
+                        "keep one"]),
     "YAML syntax error": ("mine:\n  objects: [glue\n  trials_per_object: 2\n",
                           ["s.yaml, line 3, column 20: YAML syntax error",
                            "expected ',' or ']'"]),
