@@ -1216,7 +1216,7 @@ def scene_points(mask_uv: np.ndarray, mask_depth: np.ndarray, object_index: np.n
     ``ring_uv[ring_index]`` (``fit_plane``; normal (3,), offset [m],
     whether it was fitted); and, when it was, the object points' heights
     above it (n,) [m] (``geometry.support_plane_and_heights``'s; its sort
-    for their median is :func:`median`'s selection in :func:`scene_set_up`). The points
+    for their median is :func:`median`'s selection in :func:`scene_from_pixels`). The points
     are numpy's to the last bit; the heights agree to rounding (summed in
     order, where numpy's matrix product goes to BLAS)."""
     n = object_index.shape[0]
@@ -1341,49 +1341,25 @@ def _count_strips(centers, cos, sin, widths, rect_heights, narrow, extras, px_pe
 
 
 @numba.njit(cache=True, nogil=True)
-def scene_set_up(mask: np.ndarray, depth: np.ndarray, exclude: np.ndarray, origin_u: int,
-                 origin_v: int, ring_inner: int, ring_outer: int, next_uint32, state: int,
-                 max_points: int, max_object_points: int, max_ring_points: int, fx: float,
-                 fy: float, cx: float, cy: float, min_plane_points: int, hidden: bool,
-                 hidden_step_m: float) -> tuple:
-    """``ObjectScene``'s compiled set-up in one call: :func:`scene_pixels`
-    over the crop; the subsamples ``scene._subsample`` draws, in its order,
-    from the generator whose ``ctypes.next_uint32`` and ``state_address``
-    are given (:func:`choice_without_replacement`: the shape points, at most
-    ``max_points``; the object points with depth, at most
-    ``max_object_points``; the ring, at most ``max_ring_points``);
-    :func:`scene_points`; the object's median height above the fitted
+def scene_from_pixels(mask_uv: np.ndarray, mask_depth: np.ndarray, object_index: np.ndarray,
+                      ring_uv: np.ndarray, ring_depth: np.ndarray, ring_index: np.ndarray,
+                      fx: float, fy: float, cx: float, cy: float, min_plane_points: int,
+                      hidden: bool, hidden_step_m: float) -> tuple:
+    """The rest of ``ObjectScene``'s compiled set-up after
+    :func:`scene_pixels` and the subsamples (which numpy draws, as
+    ``scene._subsample`` does on the numpy path): :func:`scene_points` of the
+    object pixels ``mask_uv[object_index]`` and the ring pixels
+    ``ring_uv[ring_index]``; the object's median height above the fitted
     plane (:func:`median`); and, when a plane was fitted,
     :func:`scene_in_plane` in it (the caller redoes that with its stand-in
     plane when it rejects this one).
 
-    Returns how many mask pixels have valid depth (0: nothing else is set
-    and nothing was drawn), the shape points (P, 2) [px], the object's
-    pixels (n, 2) [px] and points (n, 3) [m], the plane (normal (3,),
-    offset [m], fitted), the median height [m] and the heights (n,) [m],
-    and :func:`scene_in_plane`'s five outputs (empty when not fitted)."""
-    mask_uv, mask_depth, with_depth, ring_uv, ring_depth = scene_pixels(
-        mask, depth, exclude, origin_u, origin_v, ring_inner, ring_outer)
-    n_mask, n_with_depth, n_ring = mask_uv.shape[0], with_depth.shape[0], ring_uv.shape[0]
+    Returns the object's pixels (n, 2) [px] and points (n, 3) [m], the
+    plane (normal (3,), offset [m], fitted), the median height [m] and the
+    heights (n,) [m], and :func:`scene_in_plane`'s five outputs (zeros and
+    empty arrays when not fitted)."""
     basis, centroid = np.zeros((3, 2)), np.zeros(2)
     in_plane, finger_points, finger_heights = np.empty((0, 2)), np.empty((0, 2)), np.empty(0)
-    if n_with_depth == 0:
-        return (0, mask_uv, np.empty((0, 2)), np.empty((0, 3)), np.zeros(3), 0.0, False, 0.0,
-                np.empty(0), basis, in_plane, centroid, finger_points, finger_heights)
-    points_px = mask_uv
-    if n_mask > max_points:
-        pick = choice_without_replacement(next_uint32, state, n_mask, max_points)
-        points_px = np.empty((max_points, 2))
-        for i in range(max_points):
-            points_px[i, 0], points_px[i, 1] = mask_uv[pick[i], 0], mask_uv[pick[i], 1]
-    object_index = with_depth
-    if n_with_depth > max_object_points:
-        object_index = with_depth[choice_without_replacement(next_uint32, state, n_with_depth,
-                                                             max_object_points)]
-    if n_ring > max_ring_points:
-        ring_index = choice_without_replacement(next_uint32, state, n_ring, max_ring_points)
-    else:
-        ring_index = np.arange(n_ring)
     object_uv, object_points, normal, offset, fitted, heights = scene_points(
         mask_uv, mask_depth, object_index, ring_uv, ring_depth, ring_index, fx, fy, cx, cy,
         min_plane_points)
@@ -1392,8 +1368,8 @@ def scene_set_up(mask: np.ndarray, depth: np.ndarray, exclude: np.ndarray, origi
         median_height = median(heights)
         basis, in_plane, centroid, finger_points, finger_heights = scene_in_plane(
             object_points, heights, normal, hidden, hidden_step_m)
-    return (n_with_depth, points_px, object_uv, object_points, normal, offset, fitted,
-            median_height, heights, basis, in_plane, centroid, finger_points, finger_heights)
+    return (object_uv, object_points, normal, offset, fitted, median_height, heights, basis,
+            in_plane, centroid, finger_points, finger_heights)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -1614,59 +1590,6 @@ def minor_axes(covariances: np.ndarray) -> np.ndarray:
         values, vectors = np.linalg.eigh(np.ascontiguousarray(covariances[i]))
         out[i, 0], out[i, 1], out[i, 2] = values[0], vectors[0, 0], vectors[1, 0]
     return out
-
-
-@numba.njit(cache=True, nogil=True)
-def _bounded(next_uint32, state: int, bound: int) -> int:
-    """numpy's ``random_bounded_uint64(state, 0, bound, 0, False)`` for
-    ``bound`` < 2^32 - 1: a uniform integer in [0, bound] by Lemire's
-    method on the bit generator's 32-bit draws (none for bound 0)."""
-    if bound == 0:
-        return 0
-    bound_excl = np.uint64(bound + 1)
-    m = np.uint64(next_uint32(state)) * bound_excl
-    leftover = m & np.uint64(0xFFFFFFFF)
-    if leftover < bound_excl:
-        threshold = (np.uint64(0xFFFFFFFF) - np.uint64(bound)) % bound_excl
-        while leftover < threshold:
-            m = np.uint64(next_uint32(state)) * bound_excl
-            leftover = m & np.uint64(0xFFFFFFFF)
-    return np.int64(m >> np.uint64(32))
-
-
-@numba.njit(cache=True, nogil=True)
-def _shuffle_tail(next_uint32, state: int, data: np.ndarray, first: int) -> None:
-    """numpy's ``_shuffle_int``: Fisher-Yates of ``data[i]`` for i from the
-    end down to ``first``."""
-    for i in range(data.shape[0] - 1, first - 1, -1):
-        j = _bounded(next_uint32, state, i)
-        data[i], data[j] = data[j], data[i]
-
-
-@numba.njit(cache=True, nogil=True)
-def choice_without_replacement(next_uint32, state: int, population: int,
-                               size: int) -> np.ndarray:
-    """``Generator.choice(population, size, replace=False)`` (numpy 2's
-    algorithm, shuffled) on the generator whose bit generator's
-    ``ctypes.next_uint32`` and ``ctypes.state_address`` are given: the
-    same indices (size,) and the same state afterwards, since the very
-    draws are taken. Floyd's algorithm (a set of the values taken, here a
-    flag per index), or for a population over 10000 of which more than a
-    50th is taken, a shuffle of the tail of 0..population-1."""
-    if population > 10000 and size > population // 50:
-        every = np.arange(population)
-        _shuffle_tail(next_uint32, state, every, max(population - size, 1))
-        return every[population - size:].copy()
-    chosen = np.empty(size, np.int64)
-    taken = np.zeros(population, np.bool_)
-    for j in range(population - size, population):
-        value = _bounded(next_uint32, state, j)
-        if taken[value]:
-            value = j
-        taken[value] = True
-        chosen[j - population + size] = value
-    _shuffle_tail(next_uint32, state, chosen, 1)
-    return chosen
 
 
 @numba.njit(cache=True, nogil=True)

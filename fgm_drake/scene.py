@@ -123,22 +123,11 @@ def _plane_basis(normal: np.ndarray) -> np.ndarray:
 
 
 def _subsample(count: int, limit: int, rng: np.random.Generator) -> np.ndarray | slice:
-    """Indices of at most ``limit`` of ``count`` items, chosen without replacement."""
+    """Indices of at most ``limit`` of ``count`` items, chosen without
+    replacement (``rng.choice``, on both kernel paths: the draws are numpy's)."""
     if count <= limit:
         return slice(None)
-    return _choice(rng, count, limit)
-
-
-def _choice(rng: np.random.Generator, count: int, size: int) -> np.ndarray:
-    """``rng.choice(count, size, replace=False)``; on the numba path one
-    compiled loop on the generator's own draws (the same indices, and the
-    same generator state after)."""
-    compiled = kernels.compiled()
-    if compiled is None:
-        return rng.choice(count, size, replace=False)
-    bits = rng.bit_generator.ctypes
-    return compiled.choice_without_replacement(bits.next_uint32, bits.state_address, count,
-                                               size)
+    return rng.choice(count, limit, replace=False)
 
 
 class ObjectScene:
@@ -336,26 +325,37 @@ class ObjectScene:
                          depth_c: np.ndarray, origin: tuple[int, int],
                          near_obstacle: np.ndarray | None, config: PlannerConfig,
                          rng: np.random.Generator) -> tuple[np.ndarray, int, int]:
-        """:meth:`_set_up_numpy` in one compiled call
-        (``_compiled.scene_set_up``: the pass over the crop, the subsamples,
-        the points, the plane and its coordinates), with the same subsamples
-        drawn from ``rng`` in the same order, and a second for the plane's
-        coordinates when the fitted plane is rejected; the mask's pixels are
-        read off the crop (``mask_px`` is not needed)."""
+        """:meth:`_set_up_numpy` in two compiled calls around numpy's draws:
+        the pass over the crop (``_compiled.scene_pixels``; the mask's
+        pixels are read off the crop, ``mask_px`` is not needed), the
+        subsamples drawn from ``rng`` by numpy as :meth:`_set_up_numpy`
+        draws them (the same indices, in the same order), then the points,
+        the plane and its coordinates (``_compiled.scene_from_pixels``), and
+        a third call for the plane's coordinates when the fitted plane is
+        rejected."""
         compiled = kernels.compiled()
         intrinsics = self.intrinsics
         hidden = config.finger_check == "hidden"
-        bits = rng.bit_generator.ctypes
-        (n_with_depth, self.points_px, self.object_uv, object_points, normal, offset, fitted,
-         median_height, heights, *in_plane) = compiled.scene_set_up(
+        mask_uv, mask_depth, with_depth, ring_uv, ring_depth = compiled.scene_pixels(
             mask_c, np.ascontiguousarray(depth_c, dtype=np.float64),
             _NOWHERE if near_obstacle is None else near_obstacle, origin[0], origin[1],
-            _RING_INNER_PX, _RING_OUTER_PX, bits.next_uint32, bits.state_address,
-            int(config.max_points), _MAX_OBJECT_POINTS, _MAX_RING_POINTS,
-            float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
-            float(intrinsics.cy), MIN_PLANE_POINTS, hidden, HIDDEN_STEP_M)
+            _RING_INNER_PX, _RING_OUTER_PX)
+        n_with_depth = with_depth.shape[0]
         if n_with_depth == 0:
             self._no_depth(depth)
+        # The shape points, the object points with depth, the ring: drawn in
+        # the numpy path's order.
+        pick = _subsample(mask_uv.shape[0], config.max_points, rng)
+        self.points_px = mask_uv if isinstance(pick, slice) else np.take(mask_uv, pick, axis=0)
+        pick = _subsample(n_with_depth, _MAX_OBJECT_POINTS, rng)
+        object_index = with_depth if isinstance(pick, slice) else with_depth[pick]
+        pick = _subsample(ring_uv.shape[0], _MAX_RING_POINTS, rng)
+        ring_index = np.arange(ring_uv.shape[0]) if isinstance(pick, slice) else pick
+        (self.object_uv, object_points, normal, offset, fitted, median_height, heights,
+         *in_plane) = compiled.scene_from_pixels(
+            mask_uv, mask_depth, object_index, ring_uv, ring_depth, ring_index,
+            float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
+            float(intrinsics.cy), MIN_PLANE_POINTS, hidden, HIDDEN_STEP_M)
         plane = accepted_support(normal, offset, median_height) if fitted else None
         if plane is None:
             plane, heights, _ = fallback_support(object_points)

@@ -843,27 +843,6 @@ def test_minor_axes_equal_numpy():
     assert got == expected
 
 
-@pytest.mark.parametrize(("population", "size"), [
-    (641, 600), (3000, 800), (800, 800), (5, 0), (10000, 9000), (10001, 200), (10001, 201),
-    (20000, 4000), (2 ** 20, 800)])
-def test_choice_without_replacement_is_numpys(population, size):
-    # Both of numpy's algorithms (Floyd's; a shuffled tail past 10000), and a
-    # generator whose 32-bit draws are half used (integers below 2^32 take one).
-    for seed in range(3):
-        expected_rng, rng = np.random.default_rng(seed), np.random.default_rng(seed)
-        for generator in (expected_rng, rng):
-            generator.integers(0, 10, seed)
-        expected = expected_rng.choice(population, size, replace=False)
-        bits = rng.bit_generator.ctypes
-        got = compiled.choice_without_replacement(bits.next_uint32, bits.state_address,
-                                                  population, size)
-        assert np.array_equal(got, expected)
-        # The generator goes on where numpy's would.
-        following = rng.integers(0, 2 ** 20, 3)
-        assert following.tolist() == expected_rng.integers(0, 2 ** 20, 3).tolist()
-        assert rng.random() == expected_rng.random()
-
-
 def test_row_means_equal_numpy():
     rng = np.random.default_rng(12)
     for shape in ((1, 1), (3, 7), (5, 100), (2, 129), (4, 1000)):
