@@ -1,17 +1,24 @@
 """The planner's hot loops compiled with numba (``fgm_drake.kernels``).
 
-Each function is the loop form of a numpy stage, named in its docstring,
-with its floating-point operations in the same order (``a * b + c`` is
-never fused: numba compiles without fast-math, so LLVM does not contract
-it), ``np.rint``'s round-half-even and the same integers, so that it
-gives numpy's numbers to the last bit; except where numpy hands a small
-matrix product to BLAS or a vector ``exp``/``log`` to its own SIMD code,
-whose order of summation and last bits a loop cannot copy: those agree
-to rounding, as each docstring says. ``tests/test_kernels.py`` checks
-every function against its numpy twin. ``cache=True`` keeps the machine
-code in ``__pycache__`` (or numba's per-user cache when that is
-read-only; ``fgm_drake.kernels`` handles neither being writable), so only
-the first process in an environment compiles.
+Each function is the loop form of a numpy stage, named in its docstring.
+The contract is numpy's numbers within stated tolerances, not its bits
+(``fgm_drake.kernels`` states them): numba compiles for the host CPU and
+numpy's matrix products (BLAS), its vector ``exp`` and ``log`` and its
+sums are each CPU's own, so neither path's last bits are the same on
+every machine. The loops keep numpy's order of operations where that is
+free (``a * b + c`` is not fused: numba compiles without fast-math, so
+LLVM neither contracts nor reorders; ``np.rint``'s round-half-even; the
+same integers), sum in plain order, and take every random draw from the
+caller, who makes it with numpy (the subsamples, the k-means++ start,
+the pairs). Where a docstring says "to the last bit", the stage is
+elementwise: a few correctly rounded IEEE operations per value in
+numpy's order, no sum, ``exp``, ``log`` or BLAS, which give the same bits
+on any x86-64; elsewhere "to rounding". ``tests/test_kernels.py`` checks
+every function against its numpy twin, within the tolerance each test
+states. ``cache=True``
+keeps the machine code in ``__pycache__`` (or numba's per-user cache when
+that is read-only; ``fgm_drake.kernels`` handles neither being writable),
+so only the first process in an environment compiles.
 """
 
 from __future__ import annotations
@@ -207,82 +214,8 @@ def count_above_in_quads(grid_xy: np.ndarray, grid_heights: np.ndarray, corners:
         out[q] = inside
     return out
 
+
 _LOG_2PI = np.log(2.0 * np.pi)
-# numpy's pairwise summation: blocks of this many values are summed with 8
-# accumulators.
-_PAIRWISE_BLOCK = 128
-
-
-@numba.njit(cache=True, nogil=True)
-def _block_sum(values: np.ndarray, first: int, count: int) -> float:
-    """numpy's pairwise summation of ``values[first:first + count]`` for
-    ``count <= _PAIRWISE_BLOCK``: eight accumulators, combined pairwise."""
-    if count < 8:
-        total = -0.0
-        for i in range(first, first + count):
-            total += values[i]
-        return total
-    r = np.empty(8)
-    for j in range(8):
-        r[j] = values[first + j]
-    i = 8
-    while i < count - count % 8:
-        for j in range(8):
-            r[j] += values[first + i + j]
-        i += 8
-    total = (r[0] + r[1]) + (r[2] + r[3]) + ((r[4] + r[5]) + (r[6] + r[7]))
-    while i < count:
-        total += values[first + i]
-        i += 1
-    return total
-
-
-@numba.njit(cache=True, nogil=True)
-def pairwise_sum(values: np.ndarray, first: int, count: int) -> float:
-    """``np.add.reduce`` of the contiguous ``values[first:first + count]``
-    (float64), summed as numpy's pairwise summation does (the same number):
-    blocks of at most ``_PAIRWISE_BLOCK`` values, halves (cut at a
-    multiple of 8) added up the tree. The tree is walked with a stack, as
-    numba's cache cannot reload a recursive function."""
-    if count <= _PAIRWISE_BLOCK:
-        return _block_sum(values, first, count)
-    firsts = np.empty(64, np.int64)
-    counts = np.empty(64, np.int64)
-    left_done = np.zeros(64, np.bool_)
-    lefts = np.empty(64)
-    depth = 0
-    firsts[0], counts[0] = first, count
-    result = 0.0
-    have_result = False
-    while True:
-        if not have_result:
-            f, c = firsts[depth], counts[depth]
-            if c <= _PAIRWISE_BLOCK:
-                result = _block_sum(values, f, c)
-                have_result = True
-                depth -= 1
-            else:
-                half = c // 2
-                half -= half % 8
-                left_done[depth] = False
-                depth += 1
-                firsts[depth], counts[depth] = f, half
-            continue
-        # Hand the result of a finished half to its parent frame.
-        if depth < 0:
-            return result
-        if not left_done[depth]:
-            lefts[depth] = result
-            left_done[depth] = True
-            f, c = firsts[depth], counts[depth]
-            half = c // 2
-            half -= half % 8
-            depth += 1
-            firsts[depth], counts[depth] = f + half, c - half
-            have_result = False
-        else:
-            result = lefts[depth] + result
-            depth -= 1
 
 
 # The E-step's exponentials and logarithms as loops over arrays, which
@@ -600,7 +533,10 @@ def fit_mixture(points: np.ndarray, weights: np.ndarray, means: np.ndarray,
         else:
             _e_step_any(points, maps, constants, fuzzy, scale, fuzziness, log_likelihood,
                         sums, work, bits)
-        lower_bound = pairwise_sum(log_likelihood, 0, n) / n
+        total_log_likelihood = 0.0
+        for t in range(n):
+            total_log_likelihood += log_likelihood[t]
+        lower_bound = total_log_likelihood / n
         # _m_step and _normalised.
         grand = 0.0
         for i in range(k):
@@ -965,9 +901,11 @@ def kmeans_plus_plus_start(points: np.ndarray, centred: np.ndarray, first: int,
     point takes its nearest centre (the lower index among equals). Returns
     the labels' weights (K,), means about the centre of ``centred`` (the
     points (n, 2) less their mean) and covariances (K, 2, 2), as numpy's
-    ``_m_step`` makes them. The labels are numpy's to the last bit (its
-    sums summed as numpy sums them); the moments agree to rounding (numpy
-    sums them in a BLAS product)."""
+    ``_m_step`` makes them. The labels are numpy's (its cumulative sums
+    agree to rounding, numpy's total being summed pairwise, so a uniform
+    would have to fall within rounding of a boundary to pick another
+    centre); the moments agree to rounding (numpy sums them in a BLAS
+    product)."""
     n = points.shape[0]
     k = uniforms.shape[0] + 1
     centres = np.empty((k, 2))
@@ -980,7 +918,9 @@ def kmeans_plus_plus_start(points: np.ndarray, centred: np.ndarray, first: int,
             dv = points[t, 1] - centres[i - 1, 1]
             distance = du * du + dv * dv
             nearest[t] = distance if i == 1 else min(nearest[t], distance)
-        total = pairwise_sum(nearest, 0, n)
+        total = 0.0
+        for t in range(n):
+            total += nearest[t]
         running = 0.0
         for t in range(n):
             running += nearest[t] / total
@@ -1242,10 +1182,11 @@ def scene_in_plane(object_points: np.ndarray, heights: np.ndarray, normal: np.nd
                    hidden: bool, hidden_step_m: float
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The rest of ``ObjectScene``'s set-up, given its support plane
-    (``normal`` (3,)): the plane's axes (3, 2) (``scene._plane_basis``, the
-    same numbers), the object points (n, 3) [m] in them (n, 2) [m], the
-    visible surface's centroid there (2,) [m] (each point weighted by its
-    depth squared), and the points the finger test counts (the object's, and
+    (``normal`` (3,)): the plane's axes (3, 2) (``scene._plane_basis``'s, to
+    rounding: numpy's ``e1 @ e1`` may be summed otherwise), the object
+    points (n, 3) [m] in them (n, 2) [m], the visible surface's centroid
+    there (2,) [m] (each point weighted by its depth squared, summed in
+    order), and the points the finger test counts (the object's, and
     with ``hidden`` the samples of the space behind them,
     :func:`hidden_points`) in the plane (F, 2) [m] with their heights (F,)
     [m]. The coordinates agree with numpy's to rounding (sums in order,
@@ -1265,16 +1206,16 @@ def scene_in_plane(object_points: np.ndarray, heights: np.ndarray, normal: np.nd
     basis[1, 1] = normal[2] * e1[0] - normal[0] * e1[2]
     basis[2, 1] = normal[0] * e1[1] - normal[1] * e1[0]
     in_plane = np.empty((n, 2))
-    area = np.empty(n)
     weighted = np.zeros(2)
+    total = 0.0
     for i in range(n):
         x, y, z = object_points[i, 0], object_points[i, 1], object_points[i, 2]
         in_plane[i, 0] = x * basis[0, 0] + y * basis[1, 0] + z * basis[2, 0]
         in_plane[i, 1] = x * basis[0, 1] + y * basis[1, 1] + z * basis[2, 1]
-        area[i] = z ** 2
-        weighted[0] += area[i] * in_plane[i, 0]
-        weighted[1] += area[i] * in_plane[i, 1]
-    total = pairwise_sum(area, 0, n)
+        area = z ** 2
+        weighted[0] += area * in_plane[i, 0]
+        weighted[1] += area * in_plane[i, 1]
+        total += area
     centroid = weighted / total
     if not hidden:
         return basis, in_plane, centroid, in_plane, heights
@@ -1569,13 +1510,15 @@ def mask_extent(words: np.ndarray) -> tuple[int, int, int, int, int]:
 
 @numba.njit(cache=True, nogil=True)
 def row_means(values: np.ndarray) -> np.ndarray:
-    """``values.mean(axis=1)`` of a C-contiguous (R, N) float64 array, each
-    row summed as numpy sums it (:func:`pairwise_sum`): the same numbers."""
+    """``values.mean(axis=1)`` of an (R, N) float64 array, each row summed in
+    order (numpy sums pairwise): the same means to rounding."""
     n_rows, n = values.shape
-    flat = values.ravel()
     means = np.empty(n_rows)
     for r in range(n_rows):
-        means[r] = pairwise_sum(flat, r * n, n) / n
+        total = 0.0
+        for j in range(n):
+            total += values[r, j]
+        means[r] = total / n
     return means
 
 
