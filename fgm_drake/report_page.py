@@ -122,7 +122,8 @@ def write_report_page(
     page = (
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
         f"<title>{html.escape(title)}</title><style>{_STYLE}</style></head><body>"
-        f"<h1>{html.escape(title)} &middot; {len(records)} trials</h1>"
+        f"<h1>{html.escape(title)} &middot; {len(records)} "
+        f"trial{'' if len(records) == 1 else 's'}</h1>"
         "<p>Success: the object lifted at least 10 cm and still between both fingers 3 s "
         "after the lift. Files: <a href=\"summary.md\">summary.md</a>, "
         "<a href=\"summary.csv\">summary.csv</a>, <a href=\"trials.jsonl\">trials.jsonl</a>.</p>"

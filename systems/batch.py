@@ -86,6 +86,7 @@ def run_batch(
     on_record: Callable[[dict], None] | None = None,
     overlays: bool = True,
     validate: bool = True,
+    name: str | None = None,
 ) -> BatchResult:
     """Runs every trial of ``scenario`` not yet in ``output/trials.jsonl``.
 
@@ -100,6 +101,8 @@ def run_batch(
     before any trial runs or anything is written, rather than becoming
     every trial's ``error``; trials run here reuse the stations it built.
     ``False`` is for a caller that has just validated (``fgm-drake trials``).
+    ``name`` (the scenario's) titles the report page; by default the
+    folder's name does.
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
@@ -116,14 +119,15 @@ def run_batch(
         with batch_lock(output):
             return _run_locked(scenario, output, planners=planners, workers=workers,
                                scheduler=scheduler, runner=runner, specs=specs,
-                               progress=progress, on_record=on_record, overlays=overlays)
+                               progress=progress, on_record=on_record, overlays=overlays,
+                               name=name)
     finally:
         if made_runner is not None:
             made_runner.close()
 
 
 def _run_locked(scenario, output, *, planners, workers, scheduler, runner, specs, progress,
-                on_record, overlays) -> BatchResult:
+                on_record, overlays, name=None) -> BatchResult:
     results_path = output / RESULTS_NAME
     done = {record["id"] for record in load_results(results_path)}
     pending = [spec for spec in specs if spec.id not in done]
@@ -151,6 +155,6 @@ def _run_locked(scenario, output, *, planners, workers, scheduler, runner, specs
         bar.close()
 
     records = load_results(results_path)
-    summary_md, summary_csv, plots, report = write_report(records, output)
+    summary_md, summary_csv, plots, report = write_report(records, output, name=name)
     return BatchResult(records, results_path, summary_md, summary_csv, plots,
                        len(pending), skipped, report)

@@ -202,16 +202,19 @@ def write_plots(records: list[dict], output: Path) -> list[Path]:
     return [success_png, timing_png]
 
 
-def write_report(records: list[dict], output: Path) -> tuple[Path, Path, list[Path], Path]:
+def write_report(records: list[dict], output: Path, *, name: str | None = None
+                 ) -> tuple[Path, Path, list[Path], Path]:
     """Writes ``summary.md``, ``summary.csv``, the plots and the report page
     ``index.html`` into ``output``; returns their paths (summary.md,
-    summary.csv, the plots, the page)."""
+    summary.csv, the plots, the page). The page's title names the scenario
+    ``name`` (by default the folder)."""
+    name = name or output.name
     if records and all(is_scene_record(r) for r in records):
-        return _write_clearing_report(records, output)
+        return _write_clearing_report(records, output, name)
     summary_md, summary_csv = write_summary(records, output)
     plots = write_plots(records, output)
     report = write_report_page(
-        output, records, title=f"Grasp trials: {output.name}",
+        output, records, title=f"Grasp trials: {name}",
         tables=[("Success (Table 2 layout)", *summarise_or_empty(records)),
                 ("Outcomes", *outcome_table(records)),
                 ("Timing (medians)", *timing_table(records))],
@@ -219,15 +222,15 @@ def write_report(records: list[dict], output: Path) -> tuple[Path, Path, list[Pa
     return summary_md, summary_csv, plots, report
 
 
-def _write_clearing_report(records: list[dict], output: Path) -> tuple[Path, Path, list[Path],
-                                                                          Path]:
+def _write_clearing_report(records: list[dict], output: Path, name: str
+                           ) -> tuple[Path, Path, list[Path], Path]:
     """The report of a clutter batch (scene records, systems/clutter.py)."""
     summary_md, summary_csv = output / "summary.md", output / "summary.csv"
     summary_md.write_text(clearing_summary(records))
     columns, rows = clearing_table(records)
     _write_csv(summary_csv, columns, rows)
     report = write_report_page(
-        output, records, title=f"Clearing a cluttered table: {output.name}",
+        output, records, title=f"Clearing a cluttered table: {name}",
         tables=[("Objects cleared", columns, rows), ("Picks by outcome",
                                                       *pick_outcome_table(records))],
         plots=[])

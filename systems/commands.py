@@ -40,7 +40,32 @@ def register_commands(commands: argparse._SubParsersAction) -> None:
 def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", type=Path, nargs="?",
                         help="scenario YAML file (default: the embedded scenarios/paper.yaml)")
-    parser.add_argument("--name", default="default", help="scenario name in the file")
+    parser.add_argument("--name", help="scenario name in the file (default: the file's only "
+                        "scenario, else 'default')")
+
+
+def _plural(count: int, noun: str) -> str:
+    return f"{count} {noun}{'' if count == 1 else 's'}"
+
+
+def _resolve_scenario_name(args: argparse.Namespace) -> None:
+    """Sets ``args.name`` when no --name was given: the file's only
+    scenario, else ``default``; a file of several without one names them."""
+    if args.name is not None:
+        return
+    from fgm_drake.systems.scenario import DEFAULT_SCENARIO, scenario_names
+
+    names = scenario_names(args.scenario) if args.scenario else [DEFAULT_SCENARIO]
+    if len(names) == 1:
+        args.name = names[0]
+    elif DEFAULT_SCENARIO in names:
+        args.name = DEFAULT_SCENARIO
+    elif not names:
+        raise ValueError(f"{args.scenario} holds no scenario (keys starting with _ only hold "
+                         "shared settings)")
+    else:
+        raise ValueError(f"{args.scenario} holds {len(names)} scenarios: choose one with "
+                         f"--name ({', '.join(names)})")
 
 
 def _add_show_command(commands: argparse._SubParsersAction) -> None:
@@ -112,6 +137,7 @@ def _run_show_command(args: argparse.Namespace) -> int:
     _require_drake("show")
     from fgm_drake.systems.show import run_show
 
+    _resolve_scenario_name(args)
     return run_show(
         scenario_file=args.scenario or default_scenario_file(),
         name=args.name,
@@ -142,6 +168,7 @@ def run_trials_command(args: argparse.Namespace) -> int:
     from fgm_drake.systems.trials import TrialRunner, first_trials, parse_trial_id, trial_specs
     from fgm_drake.systems.validation import validate_trials
 
+    _resolve_scenario_name(args)
     scenario_file = args.scenario or default_scenario_file()
     scenario = load_scenario(scenario_file, args.name)
     if args.objects and scenario.objects_per_scene > 1:
@@ -212,17 +239,19 @@ def _run_batch_command(args: argparse.Namespace, scenario, output: Path,
                            scheduler=args.scheduler,
                            runner=runner if args.workers == 1 else None,
                            specs=specs, progress=not args.no_progress,
-                           validate=False)  # checked before the output was touched
+                           validate=False,  # checked before the output was touched
+                           name=args.name)
     except KeyboardInterrupt as interruption:
         saved = len(load_results(output / RESULTS_NAME))
-        print(f"\ninterrupted: {saved} trials saved in {output}; "
+        print(f"\ninterrupted: {_plural(saved, 'trial')} saved in {output}; "
               "run the same command again to resume", file=sys.stderr)
         return 128 + signal.SIGTERM if isinstance(interruption, _Terminated) else (
             EXIT_INTERRUPTED)
     finally:
         signal.signal(signal.SIGTERM, previous_sigterm)
     print(result.summary_md.read_text())
-    print(f"ran {result.ran} trials, skipped {result.skipped} already in {result.results}")
+    print(f"ran {_plural(result.ran, 'trial')}, skipped {result.skipped} already in "
+          f"{result.results}")
     print(f"summary: {result.summary_md}, {result.summary_csv}")
     print(f"plots: {', '.join(str(p) for p in result.plots)}")
     print(f"overlays: {output / 'overlays'}")
@@ -232,7 +261,8 @@ def _run_batch_command(args: argparse.Namespace, scenario, output: Path,
     wanted = {s.id for s in specs}
     errors = [r["id"] for r in result.records if r["id"] in wanted and r["outcome"] == "error"]
     if errors:
-        print(f"{len(errors)} of {len(wanted)} trials ended in error ({', '.join(errors[:5])}"
+        print(f"{len(errors)} of {_plural(len(wanted), 'trial')} ended in error "
+              f"({', '.join(errors[:5])}"
               f"{', ...' if len(errors) > 5 else ''}); see the Failures in "
               f"{result.summary_md}", file=sys.stderr)
         return EXIT_TRIAL_ERRORS

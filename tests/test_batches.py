@@ -193,7 +193,7 @@ def test_ctrl_c_saves_the_finished_trials_stops_the_workers_and_says_how_to_resu
     assert process.returncode == 130, (
         f"exit {process.returncode} with {len(load_results(results))} records; "
         f"stderr: {err!r}; stdout ends: {out[-400:]!r}")
-    match = re.search(r"interrupted: (\d+) trials saved in (\S+); run the same command again "
+    match = re.search(r"interrupted: (\d+) trials? saved in (\S+); run the same command again "
                       r"to resume", err)
     assert match, err
     saved = load_results(results)
@@ -220,12 +220,15 @@ def test_a_batch_with_a_trial_in_error_exits_1_after_writing_everything(tmp_path
                  "1", "--output", str(tmp_path), "--no-progress"])
     captured = capsys.readouterr()
     assert code == 1
-    assert "1 of 1 trials ended in error (fgm/glue/000)" in captured.err
+    assert "1 of 1 trial ended in error (fgm/glue/000)" in captured.err
     assert "ran 0 trials, skipped 1" in captured.out
     assert "fgm/glue/000`: error: the worker running it died" in (
         tmp_path / "summary.md").read_text()
     page = (tmp_path / "index.html").read_text()
     assert 'class="trial outcome-error"' in page and "no picture" in page
+    # Titled by the scenario, not by the folder (tmp_path's name); one trial, not "1 trials".
+    assert "<title>Grasp trials: default</title>" in page
+    assert "<h1>Grasp trials: default &middot; 1 trial</h1>" in page
 
 
 def test_the_report_page_links_each_trial_to_what_it_has(tmp_path):

@@ -121,6 +121,29 @@ def test_an_output_that_is_a_file_ends_trials_at_once_with_status_2(tmp_path, ca
         run_batch(_default_with(objects=["glue"], trials_per_object=1), taken, progress=False)
 
 
+@pytest.mark.parametrize("command", ["trials", "show"])
+def test_a_file_of_one_scenario_needs_no_name_and_one_of_several_lists_them(
+        command, tmp_path, capsys):
+    # Each file's scenarios name an unknown object, so that the command ends
+    # at once, saying which scenario it took.
+    scenario_file = tmp_path / "s.yaml"
+    for text, expected in [
+            ("mine:\n  objects: [banana]\n", "s.yaml, scenario 'mine', objects[0] 'banana'"),
+            ("_shared: {trials_per_object: 1}\nmine:\n  objects: [banana]\n",
+             "s.yaml, scenario 'mine', objects[0] 'banana'"),
+            ("mine:\n  objects: [banana]\ndefault:\n  objects: [kiwi]\n",
+             "s.yaml, scenario 'default', objects[0] 'kiwi'"),
+            ("mine:\n  objects: [banana]\nyours:\n  objects: [kiwi]\n",
+             f"{scenario_file} holds 2 scenarios: choose one with --name (mine, yours)")]:
+        scenario_file.write_text(text)
+        code = main([command, str(scenario_file), *(["--no-wait"] if command == "show" else
+                                                    ["--output", str(tmp_path / "out")])])
+        err = capsys.readouterr().err
+        assert code == 2, err
+        assert err.startswith("fgm-drake: error: ") and expected in err, err
+    assert not (tmp_path / "out").exists()
+
+
 def test_show_rejects_a_bad_object_before_starting_meshcat(folder, capsys):
     scenario_file = folder / "s.yaml"
     scenario_file.write_text(f"mine:\n  objects: [{folder}/pair.sdf]\n")
