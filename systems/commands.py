@@ -209,10 +209,14 @@ def run_trials_command(args: argparse.Namespace) -> int:
             raise ValueError(missing)
 
     meshcat = make_meshcat() if viewing else None
-    if meshcat is not None:
+    if args.meshcat:
+        # Live while the trials run; with --html alone the server is gone
+        # when the command ends, so its address is not worth printing.
         print(f"Meshcat: {meshcat.web_url()}")
-        if args.meshcat:
-            scenario.simulator_config.target_realtime_rate = 1.0
+        scenario.simulator_config.target_realtime_rate = 1.0
+    if args.html:
+        print(f"HTML replays: {output / 'replays'}/<trial>.html, one self-contained page "
+              "per trial as it ends (open it in a browser; no server needed)")
     runner = TrialRunner(scenario, meshcat=meshcat, overlay_dir=output / "overlays",
                          html_dir=output / "replays" if args.html else None)
     if args.workers == 1 and not args.scheduler:

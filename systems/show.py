@@ -52,8 +52,11 @@ def run_show(
     if html is not None:
         html.parent.mkdir(parents=True, exist_ok=True)
         html.write_text(meshcat.StaticHtml())
-        print(f"wrote {html}")
-    print(f"Meshcat: {meshcat.web_url()}")
+        print(f"wrote {html}: the scene as a self-contained page (open it in a browser; no "
+              "server needed)")
+    if wait or html is None:
+        # Not with --html --no-wait: the server is gone when the command ends.
+        print(f"Meshcat: {meshcat.web_url()}")
     if wait:
         print("press Ctrl-C to stop")
         try:

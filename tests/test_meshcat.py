@@ -86,8 +86,30 @@ def test_show_command_saves_html_that_opens_without_a_server(tmp_path):
         capture_output=True, text=True, timeout=300, check=False, env=cli_environment(),
     )
     assert result.returncode == 0, result.stderr
-    assert "mouse: grasp at K=" in result.stdout and "Meshcat: http://localhost:" in result.stdout
+    assert "mouse: grasp at K=" in result.stdout and f"wrote {html}: the scene" in result.stdout
+    # The server is gone when the command ends: its address is not printed.
+    assert "Meshcat: http" not in result.stdout
     assert html.stat().st_size > 100_000
     image = screenshot(html.as_uri(), tmp_path / "static.png", tmp_path)
     colours, green = drawn(image)
     assert colours > 200 and green > 0.001
+
+
+def test_with_html_the_commands_say_where_the_pages_are_not_a_server_that_is_gone(
+        tmp_path, capsys):
+    from fgm_drake.cli import main
+
+    html = tmp_path / "scene.html"
+    assert main(["show", "--object", "mouse", "--no-wait", "--html", str(html)]) == 0
+    out = capsys.readouterr().out
+    assert f"wrote {html}: the scene as a self-contained page" in out
+    assert "Meshcat: http" not in out and html.stat().st_size > 100_000
+
+    output = tmp_path / "batch"
+    assert main(["trials", "--name", "default", "--objects", "glue", "--trials", "1",
+                 "--output", str(output), "--no-progress", "--html"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"HTML replays: {output / 'replays'}/<trial>.html, one "
+                          "self-contained page per trial")
+    assert "Meshcat: http" not in out
+    assert (output / "replays" / "fgm_glue_000.html").is_file()
