@@ -13,15 +13,23 @@ and EM iterations; beside them the simulated Kinect's depth noise):
 - ``"numpy"``: the array code, the reference the compiled loops are
   tested against (``tests/test_kernels.py``).
 
-Both give the same plans (same K, verdicts, iterations and finger counts,
-rectangles within 1e-6 px, S(R) within 1e-9). Given the same inputs, the
-walk's contacts, the finger counts, the heights and the k-means++ labels
-are the same to the last bit; S(R), the widths, the strips' corners on
-the plane, the hidden samples, EM and the plane agree to rounding (numpy
-hands their small matrix products to BLAS, which sums in its own order
-and fuses multiply-adds, and its vector ``exp`` and ``log`` may differ
-from libm's in the last bit), so the plans' numbers differ from about
-1e-14 on.
+The numpy path is the reference. Both give the same plans: the same K,
+verdicts (found or not, the reason, each candidate rejected or kept), chosen
+rectangle, EM iterations and finger counts; their numbers agree within
+tolerances that hold on any x86-64 CPU: rectangles within 1e-6 px (and
+rad), the mixture's fits (weights, means, covariances) and S(R) within
+1e-9 relative, widths, heights, openings and the support plane within
+1e-9 m, and the pose ``X_CG`` within 1e-6 m (``tests/test_kernels.py``,
+``tests/test_reference_plans.py``). Not to the last bit: numba compiles
+for the host CPU, and numpy's matrix products (BLAS), its vector ``exp``
+and ``log`` and its sums round in each CPU's own order, so the last bits
+of either path differ from one CPU to another (the paths agree to 1e-12
+or closer). What comparisons decide (the walk's contact pixels, the
+finger counts, the k-means++ labels, the verdicts) is the same unless a
+value lies within rounding of its threshold, as on none of the tested
+views. Every random draw is made by numpy (the subsamples of the scene,
+the k-means++ start, the pairs) and handed to the compiled loops, so
+both paths use the same draws.
 
 The environment variable ``FGM_DRAKE_KERNELS=numpy|numba`` picks the path
 when ``fgm_drake`` is first imported; :func:`use_kernels` switches it at

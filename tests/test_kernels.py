@@ -1,16 +1,27 @@
 """The numba kernels (``fgm_drake/_compiled.py``) give the numbers of their
-numpy twins, and the planner gives the same plans on both paths
-(``fgm_drake.kernels``).
+numpy twins within stated tolerances, and the planner gives the same plans
+on both paths (``fgm_drake.kernels``).
 
-Bit for bit: the line walk (contacts, their pixels, hits), the finger
-counts, the median heights, numpy's pairwise sum. To rounding: S(R) (the
-plane mapping's dot product is summed in order, numpy's matrix-vector
-product may round it otherwise), EM (the M-step's sums; BLAS adds in its
-own order; the E-step's vector exp and log, within 1 ulp as numpy's
-SIMD ones), with the same iterations, and the support plane (its scatter
-matrix, likewise). Plans: same K, verdicts, iterations and finger
-overlaps, rectangles within 1e-6, S(R), widths and heights within 1e-12
-on every candidate.
+Neither path's last bits are the same on every CPU: numba compiles for the
+host, and numpy's matrix products (BLAS), vector ``exp``/``log`` and sums
+round in the host's order (the k-means++ start, asked for within 1e-12,
+differed from numpy's by 2.9e-12 relative on an AMD EPYC, where these
+tests had been written on Intel Xeons). So floating results are compared
+within tolerances that hold across CPUs, each test saying which and why:
+orders of magnitude above the rounding its stage can accumulate, and never
+looser than the plans' contract (fits and S(R) 1e-9 relative, widths,
+heights and the plane 1e-9 m, poses 1e-6 m, rectangles 1e-6 px).
+
+Exact: integers, booleans and counts decided by integer and comparison
+logic (hits, pixel indices, finger counts, labels, masks, EM iterations),
+copies (pixels, depths, a median selected from its values), numpy's own
+draws, and two elementwise float32 images, the simulated Kinect's noise and
+the RGB-D foreground: each pixel's few correctly rounded IEEE operations in
+numpy's order, with no sum, ``exp``/``log`` or BLAS, give the same bits on
+any x86-64 (numba compiles without fast-math: it neither fuses nor
+reorders), and a rounding apart would move a quantised depth by a step or
+flip a pixel, so no smaller tolerance would mean anything. The tests pass
+with ``NUMBA_CPU_NAME=generic`` too (x86-64 without FMA or AVX).
 """
 
 import dataclasses
@@ -37,6 +48,34 @@ from fgm_drake.quality import (
 from fgm_drake.rectangle import GraspRectangle, RectangleBatch
 
 SCENARIO_PLANNER = {"finger_check": "hidden", "selection": "hold", "round_turns": 12}
+# The plans' contract (fgm_drake.kernels): fits (weights, means,
+# covariances) and S(R) within FIT_RTOL relative, widths, heights, openings
+# and the plane within METRES_ATOL, poses within POSE_ATOL, rectangles
+# within PIXEL_ATOL (px, and rad for their angles).
+FIT_RTOL = 1e-9
+METRES_ATOL = 1e-9
+POSE_ATOL = 1e-6
+PIXEL_ATOL = 1e-6
+# The scene's plane and everything measured in it (heights, plane
+# coordinates, openings) [m]: rounding of the scatter sums (~1e-16 relative;
+# numpy's A.T @ A goes to BLAS) through each side's LAPACK eigh, magnified
+# by the eigenvalue gap of a table seen 0.2 m across: about 1e-14 apart on
+# these views; 1e-10 holds for any summation order, a tenth of the plans'
+# 1e-9.
+SCENE_ATOL = 1e-10
+# Sample points along lines, fraction * delta + start [px]: elementwise, so
+# in practice the same bits; far below the plans' 1e-6 px.
+CONTACT_ATOL = 1e-9
+
+
+def _assert_fit_close(got, expected, rtol=FIT_RTOL, err_msg=""):
+    """Fitted numbers within ``rtol`` of numpy's, relative to the array's
+    largest entry (a covariance's off-diagonal near 0 is compared on its
+    matrix's scale, where its rounding is)."""
+    expected = np.asarray(expected, dtype=float)
+    np.testing.assert_allclose(got, expected, rtol=rtol,
+                               atol=rtol * float(np.abs(expected).max(initial=0.0)),
+                               err_msg=err_msg)
 
 
 def _window(rng: np.random.Generator) -> MaskWindow:
@@ -89,8 +128,10 @@ def test_walk_contacts_equals_numpy(seed):
                                  height, width)
     hit = expected[2]
     assert 0 < hit.sum() < hit.size  # both hits and misses
-    for a, b in zip(got, expected, strict=True):
-        assert np.array_equal(a, b)
+    # The contacts' padded-mask indices and the hits (np.rint and the mask):
+    # exact. The contacts: within CONTACT_ATOL px.
+    np.testing.assert_allclose(got[0], expected[0], rtol=0, atol=CONTACT_ATOL)
+    assert np.array_equal(got[1], expected[1]) and np.array_equal(got[2], expected[2])
 
 
 @pytest.mark.parametrize("contact_model", ["line", "segment"])
@@ -113,10 +154,15 @@ def test_pair_scores_equal_numpy(seed, contact_model):
     with kernels.kernels("numba"):
         got = batch_pair_scores(rects, p1, p2, window, plane, heights, intrinsics,
                                 contact_model)
-    assert np.array_equal(got[1], expected[1], equal_nan=True)  # contacts
+    # Contacts within CONTACT_ATOL px; misses and which pairs scored: exact.
+    # The scores (products of two cosines, in [0, 1]) come from 3-term dot
+    # products that numpy's matrix-vector product sums (and may fuse)
+    # otherwise, ~1e-16 each: within 1e-10, a tenth of S(R)'s 1e-9.
+    np.testing.assert_allclose(got[1], expected[1], rtol=0, atol=CONTACT_ATOL)
+    assert np.array_equal(np.isnan(got[1]), np.isnan(expected[1]))
     assert np.array_equal(got[2], expected[2])  # missed
     assert np.array_equal(got[0] > 0, expected[0] > 0)  # scored pairs
-    np.testing.assert_allclose(got[0], expected[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got[0], expected[0], rtol=0, atol=1e-10)
     assert (expected[0] > 0).sum() > 100
 
 
@@ -140,11 +186,17 @@ def test_pairs_from_draws_equal_numpys_pairs():
                                     *common)
     got = compiled.pair_scores_from_draws(*rect_arrays, rects.heights_px,
                                           _batch_draws(100, seeds), True, *common)
-    for a, b in zip(got, expected, strict=True):
-        assert np.array_equal(a, b)
+    # The same kernel after the pairs, which are elementwise on both sides:
+    # scores within 1e-10 and contacts within CONTACT_ATOL px (as
+    # test_pair_scores_equal_numpy), the hits exact.
+    np.testing.assert_allclose(got[0], expected[0], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(got[1], expected[1], rtol=0, atol=CONTACT_ATOL)
+    assert np.array_equal(got[2], expected[2])
 
 
 def test_batch_draws_are_fresh_generators_draws():
+    # numpy's draws on both sides (the same generator, the same calls):
+    # exact on any CPU.
     from fgm_drake.quality import _batch_draws
 
     seeds = [(0, 2, 0), (0, 2, 1), (0, 2, 1, 3)]
@@ -171,7 +223,11 @@ def test_closing_widths_equal_numpy_to_rounding():
             expected = scene.widths_m(rects, heights)
         with kernels.kernels("numba"):
             got = scene.widths_m(rects, heights)
-        np.testing.assert_allclose(got, expected, rtol=1e-14)
+        # The ends' rays meet the plane through 3-term dot products numpy
+        # sums (and may fuse) otherwise, ~1e-16 relative; the width, their
+        # difference, is up to ~100 times shorter than their distance from
+        # the camera: rtol 1e-12 holds on any CPU.
+        np.testing.assert_allclose(got, expected, rtol=1e-12)
 
 
 def _quads(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -244,6 +300,8 @@ def test_count_above_in_quads_keeps_the_box(y_order):
 
 
 def test_grid_points_keeps_every_point_in_its_cell():
+    # The grid holds the points reordered (copies: exact) and its cells by
+    # comparisons, exact.
     rng = np.random.default_rng(8)
     for n, spread in ((1, (1.0, 1.0)), (7, (0.0, 1.0)), (500, (0.3, 0.01)), (5000, (1.0, 1.0))):
         points = rng.normal(size=(n, 2)) * spread
@@ -275,7 +333,9 @@ def test_median_heights_equal_numpy():
                            rng.uniform(-np.pi, np.pi), rng.uniform(2, 60), rng.uniform(1, 30))
             for _ in range(40)] + [GraspRectangle((u + 5000, v), 0.0, 10, 5)])  # none inside
         expected = scene._median_heights(rects)
-        # The compiled medians are selected, from the points in any order.
+        # The compiled medians are selected, from the points in any order:
+        # one of the heights, or the mean of two (one rounded operation),
+        # exact on any CPU.
         shuffle = rng.permutation(scene.object_heights.shape[0])
         for order in (slice(None), shuffle):
             got = compiled.median_heights(np.ascontiguousarray(scene.object_uv[order]),
@@ -286,6 +346,7 @@ def test_median_heights_equal_numpy():
 
 
 def test_geometry_median_is_numpys():
+    # A selection (and the mean of two for an even count): exact.
     from fgm_drake.geometry import median
 
     rng = np.random.default_rng(11)
@@ -320,8 +381,10 @@ def test_compiled_plane_fit_equals_numpy_to_rounding():
                 got = fit_plane(points)
             assert (got is None) == (expected is None)
             if expected is not None:
-                np.testing.assert_allclose(got[0], expected[0], rtol=0, atol=1e-12)
-                assert abs(got[1] - expected[1]) <= 1e-12
+                # The unit normal and the offset [m] within SCENE_ATOL (the
+                # scatter matrix summed in point order, numpy's by BLAS).
+                np.testing.assert_allclose(got[0], expected[0], rtol=0, atol=SCENE_ATOL)
+                assert abs(got[1] - expected[1]) <= SCENE_ATOL
                 fitted += 1
     assert 10 <= fitted < 30  # some too few to fit, at first or after the rejection
 
@@ -345,7 +408,9 @@ def test_finger_strip_corners_equal_numpy_to_rounding():
             rects.centers_px, rects.cos, rects.sin, rects.widths_px, rects.heights_px,
             thickness, top, scene.plane.normal_C, scene.plane.offset_m, scene.plane_basis,
             intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy)
-        np.testing.assert_allclose(got.reshape(-1, 2), expected, rtol=1e-14, atol=1e-16)
+        # Plane coordinates [m] about 1 m from the camera, from 3-term dot
+        # products numpy sums by BLAS: ~1e-16 m apart; within 1e-13 m.
+        np.testing.assert_allclose(got.reshape(-1, 2), expected, rtol=0, atol=1e-13)
 
 
 def test_hidden_points_equal_numpy():
@@ -359,9 +424,13 @@ def test_hidden_points_equal_numpy():
             expected = scene.hidden_points(points)
         with kernels.kernels("numba"):
             got = scene.hidden_points(points)
+        # How many samples (a floor): exact. Their heights, one subtraction
+        # each, and plane coordinates [m] from 3-term dot products numpy sums
+        # by BLAS (~1e-16 m): within 1e-13 m.
         assert expected[1].size > 100
-        assert np.array_equal(got[1], expected[1])
-        np.testing.assert_allclose(got[0], expected[0], rtol=1e-13, atol=1e-15)
+        assert got[1].shape == expected[1].shape
+        np.testing.assert_allclose(got[1], expected[1], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(got[0], expected[0], rtol=0, atol=1e-13)
 
 
 def _blob_crop(rng: np.random.Generator, height: int, width: int) -> np.ndarray:
@@ -398,7 +467,8 @@ def test_scene_pixels_equal_numpy_and_opencv(seed):
     origin = int(rng.integers(0, 300)), int(rng.integers(0, 200))
     mask_uv, mask_depth, with_depth, ring_uv, ring_depth = compiled.scene_pixels(
         mask, depth, exclude, *origin, _RING_INNER_PX, _RING_OUTER_PX)
-    # numpy and OpenCV, as ObjectScene's numpy path takes them.
+    # numpy and OpenCV, as ObjectScene's numpy path takes them. Pixels and
+    # depths are copies, and which are kept comparisons: exact.
     rows, cols = np.nonzero(mask)
     assert np.array_equal(mask_uv, np.column_stack([cols + origin[0], rows + origin[1]]))
     assert np.array_equal(mask_depth, depth[rows, cols], equal_nan=True)
@@ -435,28 +505,41 @@ def _scene_pair(view, config, obstacles=None):
 
 
 def _assert_same_scene(expected, got):
+    # The subsamples are numpy's draws on both paths, so the pixels and
+    # depths kept (copies) are exact, and so is the ratio of the counts.
     for name in ("points_px", "object_uv", "object_depths_m"):
         assert np.array_equal(getattr(got, name), getattr(expected, name)), name
     assert got.pixels_per_point == expected.pixels_per_point
     assert got.plane.fitted == expected.plane.fitted
-    np.testing.assert_allclose(got.plane.normal_C, expected.plane.normal_C, rtol=0, atol=1e-14)
-    assert abs(got.plane.offset_m - expected.plane.offset_m) <= 1e-14
+    # The plane and what is measured in it [m, unit vectors]: SCENE_ATOL.
+    np.testing.assert_allclose(got.plane.normal_C, expected.plane.normal_C, rtol=0,
+                               atol=SCENE_ATOL)
+    assert abs(got.plane.offset_m - expected.plane.offset_m) <= SCENE_ATOL
     for name in ("object_heights", "_heights_sorted", "plane_basis", "object_in_plane",
                  "centroid_in_plane", "_finger_points", "_finger_heights"):
         np.testing.assert_allclose(getattr(got, name), getattr(expected, name), rtol=0,
-                                   atol=1e-13, err_msg=name)
+                                   atol=SCENE_ATOL, err_msg=name)
     # Ties in height may sort in another order; the heights read at a rank may not.
     assert np.array_equal(np.sort(got._uv_by_height, axis=0),
                           np.sort(expected._uv_by_height, axis=0))
 
 
 def test_scenes_equal_on_both_paths():
+    from fgm_drake.scene import _MAX_OBJECT_POINTS
+
     fallbacks = 0
+    subsampled = {"shape": 0, "object": 0}
     for view, config, obstacles in _scene_views():
         expected, got = _scene_pair(view, config, obstacles)
         _assert_same_scene(expected, got)
         fallbacks += not got.plane.fitted
+        subsampled["shape"] += int(np.count_nonzero(view.mask) > config.max_points)
+        subsampled["object"] += got.pixels_per_point > 1.0
     assert fallbacks >= 1
+    # numpy drew the shape points' subsamples on both paths, and the object
+    # points' (more than _MAX_OBJECT_POINTS with depth) on some views.
+    assert subsampled["shape"] > 10 and subsampled["object"] >= 1, (
+        subsampled, _MAX_OBJECT_POINTS)
 
 
 def _view_with_neighbours(slab_height_m: float = 0.012, slab_y_m: float = 0.045):
@@ -502,10 +585,13 @@ def test_measure_equals_numpy(finger_check):
         grids += got_scene._grid is not None
         top, fingertips, width_m, overlap, area, openings = expected
         assert 0 < np.count_nonzero(width_m <= view.gripper.max_opening_m) < len(rects)
+        # Heights, widths and openings [m] within SCENE_ATOL (each path's
+        # own scene: their planes agree within it); the finger counts and
+        # strips' areas exact.
         for name, a, b in zip(("top", "fingertips", "width", "openings"),
                               (got[0], got[1], got[2], got[5]),
                               (top, fingertips, width_m, openings), strict=True):
-            np.testing.assert_allclose(a, b, rtol=0, atol=1e-13, err_msg=name)
+            np.testing.assert_allclose(a, b, rtol=0, atol=SCENE_ATOL, err_msg=name)
         assert np.array_equal(got[3], overlap) and np.array_equal(got[4], area)
         assert overlap.any()
     # Every finger test put the points in their grid, once, kept.
@@ -529,7 +615,8 @@ def test_openings_beside_a_neighbour_equal_numpy(finger_check):
         expected = expected_scene.measure(rects, config)
     with kernels.kernels("numba"):
         got = got_scene.measure(rects, config)
-    np.testing.assert_allclose(got[5], expected[5], rtol=0, atol=1e-13)
+    # Openings [m] within SCENE_ATOL (as test_measure_equals_numpy); counts exact.
+    np.testing.assert_allclose(got[5], expected[5], rtol=0, atol=SCENE_ATOL)
     assert np.array_equal(got[3], expected[3]) and np.array_equal(got[4], expected[4])
     width_m, openings = expected[2], expected[5]
     widest = np.minimum(view.gripper.opening_margin_m, view.gripper.max_opening_m - width_m)
@@ -559,11 +646,15 @@ def test_compiled_em_equals_numpy(method):
                         k, method=method, tol=1e-6, max_iter=300,
                         random_state=np.random.default_rng([0, k])).fit(points)
             a, b = models["numba"], models["numpy"]
+            # The same iterations (the plans' contract); the fits and the
+            # mean log-likelihood within FIT_RTOL: up to 300 iterations of
+            # rounding apart (sums in another order, exp and log within an
+            # ulp), at most 2.2e-13 of each array's scale on an AMD EPYC.
             assert (a.n_iter_, a.converged_) == (b.n_iter_, b.converged_)
-            assert abs(a.lower_bound_ - b.lower_bound_) <= 1e-12 * abs(b.lower_bound_)
-            np.testing.assert_allclose(a.weights_, b.weights_, rtol=0, atol=1e-9)
-            np.testing.assert_allclose(a.means_, b.means_, rtol=0, atol=1e-7)
-            np.testing.assert_allclose(a.covariances_, b.covariances_, rtol=1e-9, atol=1e-9)
+            assert abs(a.lower_bound_ - b.lower_bound_) <= FIT_RTOL * abs(b.lower_bound_)
+            _assert_fit_close(a.weights_, b.weights_, err_msg="weights")
+            _assert_fit_close(a.means_, b.means_, err_msg="means")
+            _assert_fit_close(a.covariances_, b.covariances_, err_msg="covariances")
             fits += 1
     assert fits == 9
 
@@ -612,7 +703,9 @@ def test_vector_log_within_one_ulp_of_numpy():
 
 def test_compiled_e_steps_agree_for_two_components():
     # K = 2 has its own E-step (one exponential per point): it gives the
-    # general one's numbers to rounding.
+    # general one's numbers to rounding. Both compiled, in plain loops (no
+    # BLAS, no numpy SIMD), so the tolerances (1e-14 log-likelihoods, 1e-12
+    # moment sums, rounding of their operations) are the same on any CPU.
     points = next(_point_sets())
     centre = points.mean(axis=0)
     model = FuzzyGaussianMixture(2, random_state=np.random.default_rng([0, 2]))
@@ -640,7 +733,9 @@ def test_compiled_e_steps_agree_for_two_components():
 
 
 def test_compiled_em_matches_one_iteration_closely():
-    # One iteration from the same start: only rounding apart.
+    # One iteration from the same start: only rounding apart (n-term sums
+    # in another order than numpy's BLAS products, exp and log within an
+    # ulp): the fits and the mean log-likelihood within FIT_RTOL.
     points = next(_point_sets())
     centre = points.mean(axis=0)
     model = FuzzyGaussianMixture(2, random_state=np.random.default_rng([0, 2]))
@@ -656,9 +751,10 @@ def test_compiled_em_matches_one_iteration_closely():
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 reference.fit(points)
-        np.testing.assert_allclose(got[1] + centre, reference.means_, rtol=1e-13)
-        np.testing.assert_allclose(got[2], reference.covariances_, rtol=1e-12)
-        assert abs(got[5] - reference.lower_bound_) <= 1e-13 * abs(reference.lower_bound_)
+        _assert_fit_close(got[0], reference.weights_, err_msg="weights")
+        _assert_fit_close(got[1] + centre, reference.means_, err_msg="means")
+        _assert_fit_close(got[2], reference.covariances_, err_msg="covariances")
+        assert abs(got[5] - reference.lower_bound_) <= FIT_RTOL * abs(reference.lower_bound_)
 
 
 def test_kmeans_plus_plus_start_equals_numpy():
@@ -674,12 +770,18 @@ def test_kmeans_plus_plus_start_equals_numpy():
             uniforms = np.array([rng.uniform() for _ in range(k - 1)])
             got = compiled.kmeans_plus_plus_start(points, points - centre, first, uniforms,
                                                   model.reg_covar, _EPS)
-            # The same labels: the same counts, so the same weights to rounding.
+            # The same labels: the same counts, so the same weights to two
+            # roundings of (count + eps) / n * n, within rtol 1e-15 anywhere.
             labels = _kmeans_plus_plus_labels(points, k, np.random.default_rng([0, k]))
             np.testing.assert_allclose(got[0] * points.shape[0],
                                        np.bincount(labels, minlength=k) + _EPS, rtol=1e-15)
-            for a, b in zip(got, expected, strict=True):
-                np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+            # The moments: numpy sums them in a BLAS product, in each CPU's
+            # order, and the covariances cancel the squared means out of the
+            # second moments (2.9e-12 relative on an AMD EPYC against a
+            # 1e-12 once asked for): within FIT_RTOL of each array's scale.
+            for name, a, b in zip(("weights", "means", "covariances"), got, expected,
+                                  strict=True):
+                _assert_fit_close(a, b, err_msg=name)
 
 
 def test_compiled_em_reports_a_collapsed_component():
@@ -690,6 +792,9 @@ def test_compiled_em_reports_a_collapsed_component():
 
 
 def _candidates_equal(a, b) -> list[str]:
+    """The plans' contract on one candidate: K, component, finger count and
+    verdict exact; the rectangle within PIXEL_ATOL; S(R) within FIT_RTOL
+    relative; the width and heights within METRES_ATOL."""
     problems = []
     for key in ("k", "component", "finger_overlap_px", "rejected"):
         if getattr(a, key) != getattr(b, key):
@@ -697,13 +802,14 @@ def _candidates_equal(a, b) -> list[str]:
     ra, rb = a.rectangle, b.rectangle
     if not np.allclose([*ra.center_px, ra.angle_rad, ra.width_px, ra.height_px],
                        [*rb.center_px, rb.angle_rad, rb.width_px, rb.height_px],
-                       rtol=0, atol=1e-6):
+                       rtol=0, atol=PIXEL_ATOL):
         problems.append("rectangle")
     if (a.quality is None) != (b.quality is None) or (
-            a.quality is not None and abs(a.quality - b.quality) > 1e-12):
+            a.quality is not None and abs(a.quality - b.quality) > FIT_RTOL * abs(b.quality)):
         problems.append(f"quality {a.quality} != {b.quality}")
     if not np.allclose([a.width_m, a.top_height_m, a.fingertip_height_m],
-                       [b.width_m, b.top_height_m, b.fingertip_height_m], rtol=0, atol=1e-12):
+                       [b.width_m, b.top_height_m, b.fingertip_height_m], rtol=0,
+                       atol=METRES_ATOL):
         problems.append("width or heights")
     return problems
 
@@ -720,14 +826,22 @@ def test_plans_equal_on_both_paths(planner):
             with kernels.kernels(path):
                 plans[path] = plan_grasp(view.mask, view.depth, view.intrinsics, view.gripper,
                                          config)
+        # The plans' contract: the same K, verdicts, iterations and
+        # candidates (_candidates_equal), the fits within FIT_RTOL, the
+        # opening within METRES_ATOL and the pose within POSE_ATOL.
         a, b = plans["numba"], plans["numpy"]
         assert (a.found, a.k, a.iterations, a.reason) == (b.found, b.k, b.iterations, b.reason)
         assert len(a.candidates) == len(b.candidates), view.name
         for ca, cb in zip(a.candidates, b.candidates, strict=True):
             assert not _candidates_equal(ca, cb), (view.name, _candidates_equal(ca, cb))
+        assert [f.k for f in a.fits] == [f.k for f in b.fits], view.name
+        for fa, fb in zip(a.fits, b.fits, strict=True):
+            for name in ("weights", "means", "covariances"):
+                _assert_fit_close(getattr(fa, name), getattr(fb, name),
+                                  err_msg=f"{view.name} K={fa.k} {name}")
         if a.found:
-            assert abs(a.grasp.opening_m - b.grasp.opening_m) <= 1e-12
-            np.testing.assert_allclose(a.grasp.X_CG, b.grasp.X_CG, rtol=0, atol=1e-9)
+            assert abs(a.grasp.opening_m - b.grasp.opening_m) <= METRES_ATOL
+            np.testing.assert_allclose(a.grasp.X_CG, b.grasp.X_CG, rtol=0, atol=POSE_ATOL)
         compared += 1
     assert compared == len(all_views()) >= 20
 
@@ -810,14 +924,18 @@ def test_single_gaussian_and_pose_equal_numpy_to_rounding():
             expected = single_gaussian(scene.points_px, 1e-3)
         with kernels.kernels("numba"):
             got = single_gaussian(scene.points_px, 1e-3)
-        np.testing.assert_array_equal(got[0], expected[0])
-        np.testing.assert_allclose(got[1], expected[1], rtol=1e-13, atol=0)
+        # The fit within FIT_RTOL (numpy's covariance is a BLAS product).
+        _assert_fit_close(got[0], expected[0], err_msg="mean")
+        _assert_fit_close(got[1], expected[1], err_msg="covariance")
         rect = GraspRectangle(tuple(got[0]), 0.7, 30.0, 15.0)
         with kernels.kernels("numpy"):
             expected_pose = scene.pose(rect, 0.03, 0.01)
         with kernels.kernels("numba"):
             got_pose = scene.pose(rect, 0.03, 0.01)
-        np.testing.assert_allclose(got_pose, expected_pose, rtol=0, atol=1e-15)
+        # X_CG's unit axes and position [m] (about 1) from 3-term dot and
+        # cross products, numpy's by BLAS: ~1e-16 apart; within 1e-12 here
+        # (the plans' contract is 1e-6 m).
+        np.testing.assert_allclose(got_pose, expected_pose, rtol=0, atol=1e-12)
 
 
 def test_minor_axes_equal_numpy():
@@ -833,7 +951,16 @@ def test_minor_axes_equal_numpy():
         expected = rectangles_from_gaussians(means, covariances)
     with kernels.kernels("numba"):
         got = rectangles_from_gaussians(means, covariances)
-    assert got == expected
+    # Each side's LAPACK syevd (numpy's and the one numba calls may be other
+    # builds, dispatched per CPU): the rectangles (centres copied, angles
+    # and widths from the eigenpairs of well-separated 2 x 2 eigenvalues or
+    # of exactly diagonal matrices) within 1e-9 px and rad, far below the
+    # plans' 1e-6.
+    assert len(got) == len(expected)
+    for a, b in zip(got, expected, strict=True):
+        assert a.center_px == b.center_px
+        np.testing.assert_allclose([a.angle_rad, a.width_px, a.height_px],
+                                   [b.angle_rad, b.width_px, b.height_px], rtol=0, atol=1e-9)
 
 
 def test_row_means_equal_numpy_to_rounding():
@@ -855,6 +982,9 @@ def test_row_means_equal_numpy_to_rounding():
 
 
 def test_kinect_noise_equals_numpy_to_the_last_bit():
+    # Exact: elementwise float64 operations in numpy's order, then rounded
+    # to float32 (see the module docstring); a rounding apart could move a
+    # quantised depth by a whole step.
     from fgm_drake.kinect import KINECT_V1_NOISE, KinectDepthNoiseModel
 
     rng = np.random.default_rng(4)
@@ -873,6 +1003,8 @@ def test_kinect_noise_equals_numpy_to_the_last_bit():
 
 
 def test_rgbd_foreground_equals_numpy_to_the_last_bit():
+    # Exact: each pixel's float32 operations are elementwise and in numpy's
+    # order (see the module docstring), and the mask is a comparison of them.
     from fgm_drake.config import PlannerConfig
     from fgm_drake.segmentation import _foreground, segment
     from fgm_drake.synthetic import render
