@@ -208,7 +208,7 @@ def run_trials_command(args: argparse.Namespace) -> int:
         if (missing := peers_environment_missing()) is not None:
             raise ValueError(missing)
 
-    meshcat = make_meshcat() if viewing else None
+    meshcat = make_meshcat(announce=args.meshcat) if viewing else None
     if args.meshcat:
         # Live while the trials run; with --html alone the server is gone
         # when the command ends, so its address is not worth printing.

@@ -6,6 +6,8 @@ object come from the station's own MeshcatVisualizer.
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 from pydrake.geometry import Box, Meshcat, MeshcatParams, Rgba
 from pydrake.math import RigidTransform
@@ -31,9 +33,18 @@ _CLOUD_STRIDE = 2
 _CLOUD_RADIUS_M = 0.2
 
 
-def make_meshcat(port: int | None = None) -> Meshcat:
-    """Drake's Meshcat server, listening on localhost only."""
-    return Meshcat(MeshcatParams(host="localhost", port=port))
+def make_meshcat(port: int | None = None, *, announce: bool = True) -> Meshcat:
+    """Drake's Meshcat server, listening on localhost only. ``announce``
+    False keeps Drake from logging its address (for a server that only
+    records HTML replays and is gone when the command ends)."""
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    if not announce:
+        drake_log.setLevel(max(level, logging.WARNING))
+    try:
+        return Meshcat(MeshcatParams(host="localhost", port=port))
+    finally:
+        drake_log.setLevel(level)
 
 
 def draw_frustum(meshcat: Meshcat, station: GraspStation, X_WC: RigidTransform) -> None:

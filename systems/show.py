@@ -34,7 +34,7 @@ def run_show(
     # A mistake ends the command before a server starts.
     validate_scenario(scenario, source=f"{scenario_file}, scenario {name!r}",
                       objects=[object_spec])
-    meshcat = make_meshcat(port)
+    meshcat = make_meshcat(port, announce=wait or html is None)
     station = MakeGraspStation(scenario, object_spec, meshcat=meshcat)
     # The trial's own view: the object settled where the trial leaves it.
     setup = setup_trial(station, TrialSpec(station.object.name, object_index, trial),

@@ -96,14 +96,18 @@ def test_show_command_saves_html_that_opens_without_a_server(tmp_path):
 
 
 def test_with_html_the_commands_say_where_the_pages_are_not_a_server_that_is_gone(
-        tmp_path, capsys):
+        tmp_path, capsys, caplog):
     from fgm_drake.cli import main
+
+    def announced():
+        return [r for r in caplog.records if "Meshcat listening" in r.getMessage()]
 
     html = tmp_path / "scene.html"
     assert main(["show", "--object", "mouse", "--no-wait", "--html", str(html)]) == 0
     out = capsys.readouterr().out
     assert f"wrote {html}: the scene as a self-contained page" in out
     assert "Meshcat: http" not in out and html.stat().st_size > 100_000
+    assert not announced(), "Drake logged the address of a server that is gone"
 
     output = tmp_path / "batch"
     assert main(["trials", "--name", "default", "--objects", "glue", "--trials", "1",
@@ -111,5 +115,8 @@ def test_with_html_the_commands_say_where_the_pages_are_not_a_server_that_is_gon
     out = capsys.readouterr().out
     assert out.startswith(f"HTML replays: {output / 'replays'}/<trial>.html, one "
                           "self-contained page per trial")
-    assert "Meshcat: http" not in out
+    assert "Meshcat: http" not in out and not announced()
     assert (output / "replays" / "fgm_glue_000.html").is_file()
+    # Live, the server's address is worth printing.
+    make_meshcat(announce=True)
+    assert announced()
