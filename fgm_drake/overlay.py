@@ -50,6 +50,35 @@ def _draw_rectangle(image: np.ndarray, corners: np.ndarray, color, thickness: in
     cv2.polylines(image, [_fixed(corners)], True, color, thickness, cv2.LINE_AA, _SHIFT_BITS)
 
 
+def draw_caption(image: np.ndarray, text: str, origin: tuple[int, int], scale: float,
+                 thickness: int) -> None:
+    """White ``text`` with a black outline ``thickness`` px wide around
+    every stroke, so that it reads on any background; drawn into ``image``
+    (uint8 RGB) in place.
+
+    The outline is the text's own anti-aliased strokes widened (dilated),
+    not the text drawn again thicker: OpenCV (5.1) draws any thickness
+    from 2 up as one bold weight, spaced wider than thickness 1 (8 px wider
+    over a 45-letter caption at scale 0.55). Drawn so, the outline drifted
+    off the text along the line, and its end, "(zoom 2.4x)", was
+    unreadable; at twice the frame size it was no wider than the text."""
+    text_alpha = np.zeros(image.shape[:2], np.uint8)
+    cv2.putText(text_alpha, text, origin, cv2.FONT_HERSHEY_SIMPLEX, scale, 255, thickness,
+                cv2.LINE_AA)
+    # A disc of radius thickness + 0.5 px (at 1 px, all 8 neighbours).
+    offsets = np.arange(-thickness, thickness + 1)
+    disc = (offsets[:, None] ** 2 + offsets[None, :] ** 2 <= (thickness + 0.5) ** 2)
+    outline_alpha = cv2.dilate(text_alpha, disc.astype(np.uint8))
+    for alpha, rgb in ((outline_alpha, (0, 0, 0)), (text_alpha, (255, 255, 255))):
+        rows, cols = np.nonzero(alpha)
+        if rows.size == 0:
+            continue
+        box = np.s_[rows.min():rows.max() + 1, cols.min():cols.max() + 1]
+        weight = alpha[box][..., None].astype(np.float32) / 255.0
+        blended = image[box] * (1.0 - weight) + np.asarray(rgb, np.float32) * weight
+        image[box] = np.rint(blended).astype(np.uint8)
+
+
 def focus_region(
     plan: GraspPlan, mask: np.ndarray
 ) -> tuple[float, float, float, float] | None:
@@ -164,8 +193,5 @@ def draw_plan(
     if region is not None:
         _draw_inset(image, frame, region, line)
         caption += f"  (zoom {zoom_factor:.1f}x)"
-    cv2.putText(image, caption, (8, 20 * line), cv2.FONT_HERSHEY_SIMPLEX, 0.55 * line,
-                (0, 0, 0), 3 * line, cv2.LINE_AA)
-    cv2.putText(image, caption, (8, 20 * line), cv2.FONT_HERSHEY_SIMPLEX, 0.55 * line,
-                (255, 255, 255), line, cv2.LINE_AA)
+    draw_caption(image, caption, (8, 20 * line), 0.55 * line, line)
     return image

@@ -3,12 +3,13 @@ object is cropped with a margin and scaled up, the whole frame an inset."""
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 from conftest import filled_ellipse_mask
 
 from fgm_drake import plan_grasp
-from fgm_drake.overlay import draw_plan, focus_region
+from fgm_drake.overlay import draw_caption, draw_plan, focus_region
 from fgm_drake.planner import GraspPlan
 from fgm_drake.synthetic import KINECT
 
@@ -80,3 +81,41 @@ def test_the_crop_keeps_the_frame_aspect_and_stays_inside_it():
     u0, v0, width, height = focus_region(plan, mask)
     assert width / height == pytest.approx(FRAME[1] / FRAME[0])
     assert u0 >= 0 and v0 >= 0 and u0 + width <= FRAME[1] + 1e-9 and v0 + height <= FRAME[0]
+
+
+def _white_far_from_black(picture, background, thickness=1):
+    """The number of white (text) pixels, and the share of them with no
+    dark (outline) pixel within ``thickness + 1`` px: white that meets the
+    background directly. A stroke is about ``thickness + 1`` px wide, its
+    outline ``thickness`` px, so each white pixel of an outlined text has
+    outline that close."""
+    grey = picture.min(axis=2)
+    size = 2 * (thickness + 1) + 1
+    darkest_around = cv2.erode(grey, np.ones((size, size), np.uint8))
+    white = grey >= 230
+    return int(white.sum()), float(np.mean(darkest_around[white] > background - 60))
+
+
+@pytest.mark.parametrize("thickness", [1, 2, 3])
+def test_the_caption_s_outline_follows_the_text_letter_for_letter(thickness):
+    # Drawn as the text again, thicker, the outline drifted along the line
+    # (OpenCV spaces bolder letters wider) and "(zoom 2.4x)" was unreadable
+    # (docs/plan_overlay.png): 10 % of the white met the background at
+    # thickness 1; at 2 and 3 (OpenCV draws 2, 6 and 9 alike) the white
+    # covered the whole outline, and all of it did.
+    caption = "K=2  S(R)=0.94  opening=78 mm  (zoom 2.4x)"
+    image = np.full((40 * thickness, 460 * thickness, 3), 150, np.uint8)
+    draw_caption(image, caption, (8, 20 * thickness), 0.55 * thickness, thickness)
+    white, bare = _white_far_from_black(image, 150, thickness)
+    assert white > 300 * thickness
+    assert bare < 0.01
+
+
+def test_the_plan_picture_s_caption_is_outlined():
+    mask, depth, color = _object(0.06, 0.03)
+    color[:] = 150
+    plan = plan_grasp(mask, depth, KINECT)
+    picture = draw_plan(plan, mask, color)
+    caption = picture[:30, :FRAME[1] - FRAME[1] // 4 - 12]
+    white, bare = _white_far_from_black(caption, 150)
+    assert white > 300 and bare < 0.01
