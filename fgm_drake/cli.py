@@ -11,7 +11,7 @@ preloaded when installed, which makes trials about 1.1-1.2x faster with the
 same results; ``FGM_DRAKE_MALLOC`` chooses (:mod:`fgm_drake.allocator`).
 
 Exit status: 0 done, 2 bad input (the message says what and where), 130
-Ctrl-C; ``trials`` also exits 1 when a trial ended in error.
+Ctrl-C; ``trials`` also exits 1 when a trial ended in error or physics_error.
 """
 
 from __future__ import annotations

@@ -26,6 +26,8 @@ from fgm_drake.systems.planner_names import PLANNERS
 from fgm_drake.systems.results import RESULTS_NAME, load_results, refuse_file_as_folder
 
 EXIT_TRIAL_ERRORS = 1
+# The outcomes of trials that did not run to a verdict: exit status 1.
+_UNFINISHED = ("error", "physics_error")
 EXIT_INTERRUPTED = 130
 
 
@@ -98,7 +100,8 @@ def _add_trials_command(commands: argparse._SubParsersAction) -> None:
         "resumes. Writes summary.md, summary.csv, plots, per-trial overlays and the report "
         "page index.html. The scenario and every object are checked before the first trial; "
         "one batch at a time may use a results folder.",
-        epilog="exit status: 0 every trial ran; 1 some trial ended in error (all results "
+        epilog="exit status: 0 every trial ran; 1 some trial ended in error or "
+        "physics_error (all results "
         "written); 2 bad input or the folder in use by another batch (nothing run); "
         "130 Ctrl-C (finished trials saved; run again to resume)",
     )
@@ -227,7 +230,7 @@ def run_trials_command(args: argparse.Namespace) -> int:
         if spec_one is not None:
             record = run_one(runner, spec_one)
             print(json.dumps(record, indent=2))
-            return 0 if record["outcome"] != "error" else EXIT_TRIAL_ERRORS
+            return EXIT_TRIAL_ERRORS if record["outcome"] in _UNFINISHED else 0
         return _run_batch_command(args, scenario, output, planners, specs, runner)
 
 
@@ -263,9 +266,11 @@ def _run_batch_command(args: argparse.Namespace, scenario, output: Path,
         print(f"replays: {output / 'replays'}")
     print(f"report page: {result.report}")
     wanted = {s.id for s in specs}
-    errors = [r["id"] for r in result.records if r["id"] in wanted and r["outcome"] == "error"]
+    errors = [r["id"] for r in result.records
+              if r["id"] in wanted and r["outcome"] in _UNFINISHED]
     if errors:
-        print(f"{len(errors)} of {_plural(len(wanted), 'trial')} ended in error "
+        print(f"{len(errors)} of {_plural(len(wanted), 'trial')} ended in error or "
+              "physics_error "
               f"({', '.join(errors[:5])}"
               f"{', ...' if len(errors) > 5 else ''}); see the Failures in "
               f"{result.summary_md}", file=sys.stderr)

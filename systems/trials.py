@@ -168,8 +168,9 @@ def parse_trial_id(scenario: Scenario, trial_id: str) -> TrialSpec:
         raise ValueError(f"object {name!r} is not in the scenario ({', '.join(labels)})")
     spec = TrialSpec(name, labels.index(name), int(number), planner)
     if spec.trial >= scenario.trials_per_object:
-        raise ValueError(f"trial {spec.trial} is beyond the scenario's "
-                         f"{scenario.trials_per_object} trials per object")
+        count = scenario.trials_per_object
+        raise ValueError(f"trial {spec.trial} is beyond the scenario's {count} "
+                         f"trial{'' if count == 1 else 's'} per object")
     return spec
 
 

@@ -210,22 +210,30 @@ def test_ctrl_c_saves_the_finished_trials_stops_the_workers_and_says_how_to_resu
         "workers outlived the interrupted batch"
 
 
-def test_a_batch_with_a_trial_in_error_exits_1_after_writing_everything(tmp_path, capsys):
-    # A trial whose worker died, as the batch records it; the rest of the
-    # batch (nothing here) runs, then the command says so and exits 1.
+@pytest.mark.parametrize("outcome, reason", [
+    ("error", "the worker running it died: BrokenProcessPool"),
+    ("physics_error", "the simulation blew up during the hold at t = 9.120 s: non-finite "
+     "state of glue::glue"),
+])
+def test_a_batch_with_a_trial_in_error_exits_1_after_writing_everything(
+        tmp_path, capsys, outcome, reason):
+    # A trial whose worker died, or whose simulation blew up, as the batch
+    # records it; the rest of the batch (nothing here) runs, then the
+    # command says so and exits 1.
     tmp_path.joinpath("trials.jsonl").write_text(json.dumps(
         {"id": "fgm/glue/000", "object": "glue", "trial": 0, "planner": "fgm",
-         "outcome": "error", "reason": "the worker running it died: BrokenProcessPool"}) + "\n")
+         "outcome": outcome, "reason": reason}) + "\n")
     code = main(["trials", str(PAPER), "--name", "default", "--objects", "glue", "--trials",
                  "1", "--output", str(tmp_path), "--no-progress"])
     captured = capsys.readouterr()
     assert code == 1
-    assert "1 of 1 trial ended in error (fgm/glue/000)" in captured.err
+    assert "1 of 1 trial ended in error or physics_error (fgm/glue/000)" in captured.err
     assert "ran 0 trials, skipped 1" in captured.out
-    assert "fgm/glue/000`: error: the worker running it died" in (
-        tmp_path / "summary.md").read_text()
+    summary = (tmp_path / "summary.md").read_text()
+    assert f"fgm/glue/000`: {outcome}: {reason}" in summary
+    assert f"| {outcome} |" in summary  # a column of the outcome table
     page = (tmp_path / "index.html").read_text()
-    assert 'class="trial outcome-error"' in page and "no picture" in page
+    assert f'class="trial outcome-{outcome}"' in page and "no picture" in page
     # Titled by the scenario, not by the folder (tmp_path's name); one trial, not "1 trials".
     assert "<title>Grasp trials: default</title>" in page
     assert "<h1>Grasp trials: default &middot; 1 trial</h1>" in page
