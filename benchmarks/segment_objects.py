@@ -20,6 +20,8 @@ labels, each with IoU >= 0.8. ``split_depth_step_m = 0`` (connected
 components only) is the baseline. Usage::
 
     python benchmarks/segment_objects.py [--scenes 8] [--seed 12] [--name table2]
+
+Writes ``results/segment_objects.md``.
 """
 
 from __future__ import annotations
@@ -258,7 +260,11 @@ def score(scene: Scene, config) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        epilog="Writes benchmarks/results/segment_objects.md (or --results).")
+    parser.add_argument("--results", default="segment_objects.md",
+                        help="file name of the saved table under benchmarks/results/")
     parser.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "paper.yaml")
     parser.add_argument("--name", default="table2")
     parser.add_argument("--scenes", type=int, default=8,
@@ -339,8 +345,7 @@ def main() -> None:
         f"{base.split_crease_curvature_m_per_px2 * 1000:g} mm/px^2.\n"
         f"- label count right: as many labels as visible objects.\n"
         f"- object draws seeded {args.seed}. The default split step was chosen on the "
-        f"draw seeded 7 (results/segment_objects_seed7.md); the draw seeded 12 "
-        f"(results/segment_objects.md) was not used to choose it.\n\n"
+        f"draw seeded 7; the draw seeded 12 (the default) was not used to choose it.\n\n"
     ) + markdown_table(columns, rows) + (
         f"\nsegment_objects takes {statistics.median(r['ms'] for r in results_of[default]):.0f} "
         f"ms per {scenes[0].color.shape[1]} x {scenes[0].color.shape[0]} view (median, "
@@ -348,8 +353,7 @@ def main() -> None:
         f"\nPer object, default method, all layouts:\n\n"
     ) + markdown_table(["object", "views", "IoU median", "IoU min"], object_rows)
     print(text)
-    name = "segment_objects.md" if args.seed == 12 else f"segment_objects_seed{args.seed}.md"
-    print(f"saved {save(name, text)}")
+    print(f"saved {save(args.results, text)}")
 
 
 if __name__ == "__main__":
