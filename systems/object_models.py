@@ -16,6 +16,10 @@ editing the user's files:
   piece, where
   Drake would take the hull of them all, and vertices closer than
   ``WELD_TOLERANCE`` of its size are welded;
+- a collision mesh as CAD programs and scanners write them (duplicate
+  vertices, zero-area faces, vertices along an edge, a hull face Drake's
+  hydroelastic contact refuses) is cleaned (:func:`_clean_surface`,
+  :func:`_mend_hull`), and what was cleaned is reported;
 - a ``scale`` other than 1 is applied to a copy of the model in that cache
   (meshes, primitive sizes, poses; inertia by scale squared, the declared
   mass kept);
@@ -73,10 +77,26 @@ CONVERTIBLE_MESH_SUFFIXES = (".stl", ".ply", ".glb", ".off", ".dae")
 # (sliver faces between them break Drake's hydroelastic contact: "Cannot
 # instantiate plane from normal").
 WELD_TOLERANCE = 1e-4
+# Drake's hydroelastic contact collides a compliant mesh as its convex hull:
+# qhull's, each face a polygon Drake fans out from its first vertex into
+# triangles, each the base of a tetrahedron about the hull's centroid. It
+# builds a plane from the cross product of each tetrahedron face's edges and
+# refuses one shorter than 1e-10 m^2 (drake/geometry/proximity/plane.cc:
+# "Cannot instantiate plane from normal"): a hull vertex a few nanometres off
+# a hull edge (vertices along an edge, stored in single precision, as CAD
+# exports leave them) or a hull face of vertices micrometres apart makes one.
+# Fan triangles below this (twice Drake's limit: the same arithmetic, with
+# room for rounding) are mended before Drake sees them.
+HULL_SLIVER_M2 = 2e-10
+# A face whose height over its longest edge is below this share of the
+# mesh's size (or trimesh's merge tolerance) has zero area.
+ZERO_AREA_TOLERANCE = 1e-7
 # An inertia this many times off that of its geometry cannot be right.
 INERTIA_TOLERANCE = 10.0
 # Bumped whenever preparation changes, so old cache entries are not reused.
-_PREPARATION_VERSION = "6"
+_PREPARATION_VERSION = "7"
+# What cleaning did to a prepared copy's meshes, kept beside it.
+_CLEANING_FILE = "cleaning.txt"
 _DRAKE_NS = "http://drake.mit.edu"
 ET.register_namespace("drake", _DRAKE_NS)
 _warned: set[str] = set()
@@ -173,6 +193,18 @@ def _replace_with_pieces(parent: ET.Element, holder: ET.Element, is_urdf: bool,
         parent.insert(index + i, element)
 
 
+def _mesh_scale(mesh: ET.Element, is_urdf: bool) -> tuple[float, float, float]:
+    """The scale a ``<mesh>`` element gives its file, per axis (1 if none)."""
+    text = mesh.get("scale") if is_urdf else (mesh.findtext("scale") or None)
+    try:
+        values = [float(v) for v in (text or "1").split()]
+    except ValueError:
+        values = []
+    if len(values) == 1:
+        values *= 3
+    return tuple(values) if len(values) == 3 else (1.0, 1.0, 1.0)
+
+
 def _resolve_reference(reference: str, model_dir: Path, package_map: PackageMap,
                        model_file: Path) -> Path:
     if not reference:
@@ -203,21 +235,51 @@ def _needs_pieces(path: Path) -> bool:
     if len(pieces) > 1:
         return True
     vertices = np.unique(pieces[0].vertices, axis=0)
-    size = np.linalg.norm(np.ptp(vertices, axis=0))
+    vertices = vertices[np.isfinite(vertices).all(axis=1)]
+    size = np.linalg.norm(np.ptp(vertices, axis=0)) if len(vertices) else 0.0
     return len(vertices) > 1 and bool(cKDTree(vertices).query_pairs(WELD_TOLERANCE * size))
 
 
-def _mesh_fix(path: Path, role: str) -> str | None:
-    """What a mesh needs before Drake can use it in ``role``: None (nothing),
-    "normals", "pieces" (one geometry per piece, close vertices welded) or
-    "convert". Raises ValueError for a file no one can read."""
+@cache
+def _needs_cleaning(path: Path, scale: tuple[float, float, float]) -> bool:
+    """Whether a one-piece collision OBJ has what :func:`_clean_surface` or
+    :func:`_mend_hull` remove: non-finite or unreferenced vertices, zero-area faces, faces
+    wound against their neighbours or inside out, or a convex hull (at
+    ``scale``) that Drake's hydroelastic contact refuses. Duplicate vertices
+    alone break nothing and are left."""
+    piece = _load_pieces(path)[0]
+    if not np.isfinite(piece.vertices).all():
+        return True
+    referenced = np.zeros(len(piece.vertices), dtype=bool)
+    referenced[piece.faces] = True
+    if not referenced.all() or _zero_area(piece, _size(piece.vertices)).any():
+        return True
+    merged = piece.copy()
+    merged.merge_vertices(merge_tex=True, merge_norm=True)
+    if not merged.is_winding_consistent or (merged.is_watertight and merged.volume < 0):
+        return True
+    from pydrake.geometry import Mesh as DrakeMesh
+
+    try:
+        return bool(_hull_slivers(DrakeMesh(str(path), np.array(scale)))[1])
+    except RuntimeError:  # no hull at all: let the cleaning say why
+        return True
+
+
+def _mesh_fix(path: Path, role: str, scale: tuple[float, float, float]) -> str | None:
+    """What a mesh needs before Drake can use it in ``role`` (at ``scale``,
+    per axis): None (nothing), "normals", "pieces" (one geometry per piece,
+    close vertices welded), "clean" (:func:`_needs_cleaning`) or "convert".
+    Raises ValueError for a file no one can read."""
     suffix = path.suffix.lower()
     if not path.is_file():
         raise ValueError(f"mesh file {path} does not exist")
     if suffix == ".obj":
         if role == "visual":
             return None if _obj_has_normals(path) else "normals"
-        return "pieces" if _needs_pieces(path) else None
+        if _needs_pieces(path):
+            return "pieces"
+        return "clean" if _needs_cleaning(path, scale) else None
     allowed = RENDER_MESH_SUFFIXES if role == "visual" else CONTACT_MESH_SUFFIXES
     if suffix in allowed:
         return None
@@ -258,12 +320,12 @@ def _load_mesh(path: Path):
     return mesh
 
 
-def _export_obj(mesh, target: Path) -> None:
+def _export_obj(mesh, target: Path, digits: int = 8) -> None:
     import trimesh
 
     text, files = trimesh.exchange.obj.export_obj(
         mesh, include_normals=True, include_texture=True, return_texture=True,
-        mtl_name=f"{target.stem}.mtl")
+        mtl_name=f"{target.stem}.mtl", digits=digits)
     target.write_text(text)
     for name, data in files.items():
         (target.parent / name).write_bytes(data)
@@ -282,26 +344,323 @@ def _write_visual_obj(source: Path, target: Path) -> list[Path]:
     return [target]
 
 
-def _write_collision_objs(source: Path, target: Path) -> list[Path]:
+# What :func:`_write_collision_objs` reports, per count.
+_CLEANING_NOTES = {
+    "non-finite faces": "dropped {:d} faces on non-finite vertices",
+    "unreferenced": "removed {:d} unreferenced vertices",
+    "duplicates": "merged {:d} duplicate vertices",
+    "flipped": "removed {:d} zero-area faces by turning the edge they lie along",
+    "zero-area": "dropped {:d} zero-area faces",
+    "turned": "turned {:d} faces wound against their neighbours",
+    "inverted": "turned {:d} faces of a mesh inside out",
+    "pieces without volume": "dropped {:d} pieces without volume",
+    "snapped": "moved {:d} vertices onto the hull edge they lie along",
+    "collapsed": "merged {:d} hull vertices micrometres apart",
+}
+
+
+def _write_collision_objs(source: Path, target: Path, scale: tuple[float, float, float]
+                          ) -> tuple[list[Path], list[str]]:
     """``source`` as one OBJ per piece (``target`` stem + index), each with
-    close vertices welded (``WELD_TOLERANCE``) and degenerate faces dropped,
-    so that contact sees the pieces, not their common hull."""
+    close vertices welded (``WELD_TOLERANCE``) and cleaned
+    (:func:`_clean_surface`, and :func:`_mend_hull` at ``scale``), so that contact sees the
+    pieces, not their common hull; returns the files and what cleaning did
+    (empty: nothing beyond the welding)."""
     loaded = _load_pieces(source)
-    size = np.linalg.norm(np.ptp(np.vstack([piece.vertices for piece in loaded]), axis=0))
+    size = _size(np.vstack([piece.vertices for piece in loaded]))
+    if not size > 0:
+        finite = any(np.isfinite(piece.vertices).all(axis=1).any() for piece in loaded)
+        raise ValueError(f"collision mesh {source} has "
+                         f"{'no extent' if finite else 'no finite vertices'}")
     digits = int(np.ceil(-np.log10(WELD_TOLERANCE * size)))
+    size_m = size * float(np.max(np.abs(scale)))
     pieces = []
+    counts: dict[str, float] = {}
+    lost_watertight = 0
     for piece in loaded:
-        piece = piece.copy()
-        piece.merge_vertices(digits_vertex=digits)
-        piece.update_faces(piece.nondegenerate_faces())
+        piece, piece_counts, was_watertight = _clean_surface(piece, digits, size)
         if len(piece.faces) < 4:  # a stray face or two: no volume to collide with
+            piece_counts["pieces without volume"] = 1
+            _add_counts(counts, piece_counts)
             continue
         path = target.with_name(f"{target.stem}_{len(pieces):02d}.obj")
-        _export_obj(piece, path)
+        _add_counts(piece_counts, _mend_hull(piece, path, np.array(scale), size_m, digits,
+                                             source))
+        lost_watertight += was_watertight and not piece.is_watertight
+        _add_counts(counts, piece_counts)
         pieces.append(path)
     if not pieces:
         raise ValueError(f"collision mesh {source} has no piece with a volume")
-    return pieces
+    notes = [_CLEANING_NOTES[key].format(value) for key, value in counts.items()
+             if value and key != "moved_m"]
+    if counts.get("moved_m"):
+        notes.append(f"no vertex moved more than {counts['moved_m']:.2g} m")
+    if lost_watertight:
+        notes.append(f"{lost_watertight} watertight piece(s) no longer watertight")
+    if notes == [_CLEANING_NOTES["duplicates"].format(counts["duplicates"])]:
+        notes = []  # only the welding: what reading an STL or welding pieces means
+    return pieces, notes
+
+
+def _add_counts(total: dict[str, float], more: dict[str, float]) -> None:
+    for key, value in more.items():
+        total[key] = max(total.get(key, 0), value) if key == "moved_m" else (
+            total.get(key, 0) + value)
+
+
+def _size(vertices: np.ndarray) -> float:
+    """The diagonal of the finite vertices' bounding box (0 for none)."""
+    finite = vertices[np.isfinite(vertices).all(axis=1)]
+    return float(np.linalg.norm(np.ptp(finite, axis=0))) if len(finite) else 0.0
+
+
+def _zero_area(mesh, size: float) -> np.ndarray:
+    """Which faces have (next to) zero area: a height over their longest
+    edge below ``ZERO_AREA_TOLERANCE`` of ``size`` or trimesh's merge
+    tolerance, whichever is larger (coincident vertices included)."""
+    import trimesh
+
+    triangles = mesh.vertices[mesh.faces]
+    longest = np.linalg.norm(np.roll(triangles, -1, axis=1) - triangles, axis=2).max(axis=1)
+    doubled_area = np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0],
+                                           triangles[:, 2] - triangles[:, 0]), axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        height = np.where(longest > 0, doubled_area / longest, 0.0)
+    return ~(height >= max(ZERO_AREA_TOLERANCE * size, trimesh.tol.merge))
+
+
+def _clean_surface(mesh, digits: int, size: float):
+    """``(mesh, counts, was_watertight)``: a copy of ``mesh`` with faces on
+    non-finite vertices dropped, vertices within ``10**-digits`` welded,
+    zero-area faces removed (a face with a vertex on its longest edge, as a
+    T-junction closed by a sliver leaves it, by turning that edge with the
+    face across it: the same surface, watertight where it was; any other
+    dropped), unreferenced vertices removed and faces wound consistently and
+    outwards. ``was_watertight``: the welded input was. Scale and origin
+    are kept; a clean mesh comes back with the same vertices and faces."""
+    import trimesh
+
+    counts: dict[str, float] = {}
+    mesh = mesh.copy()
+    finite = np.isfinite(mesh.vertices).all(axis=1)
+    if not finite.all():
+        keep = finite[mesh.faces].all(axis=1)
+        counts["non-finite faces"] = int((~keep).sum())
+        mesh.update_faces(keep)
+    referenced = np.zeros(len(mesh.vertices), dtype=bool)
+    referenced[mesh.faces] = True
+    counts["unreferenced"] = int((~referenced).sum())
+    if not referenced.all():
+        mesh.remove_unreferenced_vertices()
+    before = len(mesh.vertices)
+    # Positions only: a vertex repeated per face for its normal or texture
+    # coordinate is still one for contact.
+    mesh.merge_vertices(digits_vertex=digits, merge_tex=True, merge_norm=True)
+    counts["duplicates"] = before - len(mesh.vertices)
+    was_watertight = mesh.is_watertight
+    zero_area = _zero_area(mesh, size)
+    if zero_area.any():
+        faces, counts["flipped"] = _flip_zero_area_faces(
+            mesh.vertices, mesh.faces, zero_area, max(ZERO_AREA_TOLERANCE * size,
+                                                      trimesh.tol.merge))
+        mesh = trimesh.Trimesh(mesh.vertices, faces, process=False)
+    before = len(mesh.faces)
+    mesh.update_faces(mesh.nondegenerate_faces() & ~_zero_area(mesh, size))
+    counts["zero-area"] = before - len(mesh.faces)
+    if len(mesh.vertices) > 0 and len(mesh.faces) > 0:
+        mesh.remove_unreferenced_vertices()
+    if len(mesh.faces) and not mesh.is_winding_consistent:
+        faces = mesh.faces.copy()
+        trimesh.repair.fix_winding(mesh)
+        counts["turned"] = int((mesh.faces != faces).any(axis=1).sum())
+    if len(mesh.faces) and mesh.is_watertight and mesh.volume < 0:
+        mesh.invert()
+        counts["inverted"] = len(mesh.faces)
+    return mesh, counts, was_watertight
+
+
+def _flip_zero_area_faces(vertices: np.ndarray, faces: np.ndarray, zero_area: np.ndarray,
+                          tolerance: float) -> tuple[np.ndarray, int]:
+    """``(faces, flipped)``: each zero-area face ``(a, b, m)`` with ``m`` on
+    its longest edge ``a-b`` and a face ``(b, a, c)`` across it, both
+    replaced by ``(a, c, m)`` and ``(c, b, m)`` where neither has zero area
+    and the edge ``c-m`` is new. The rest are left (to be dropped)."""
+    faces = [list(face) for face in faces.tolist()]
+    across = {(f[i], f[(i + 1) % 3]): k for k, f in enumerate(faces) for i in range(3)}
+
+    def height(a, b, m):
+        ab = vertices[b] - vertices[a]
+        length = np.linalg.norm(ab)
+        return np.linalg.norm(np.cross(ab, vertices[m] - vertices[a])) / length if length else 0
+
+    flipped = 0
+    pending = [int(k) for k in np.flatnonzero(zero_area)]
+    while pending:
+        left = []
+        for k in pending:
+            face = faces[k]
+            if len(set(face)) < 3:  # coincident vertices: nothing to turn
+                continue
+            lengths = [np.linalg.norm(vertices[face[(i + 1) % 3]] - vertices[face[i]])
+                       for i in range(3)]
+            i = int(np.argmax(lengths))
+            a, b, m = face[i], face[(i + 1) % 3], face[(i + 2) % 3]
+            j = across.get((b, a))
+            if j is None or j == k:
+                continue
+            c = next(v for v in faces[j] if v not in (a, b))
+            if ((c, m) in across or (m, c) in across
+                    or min(height(a, c, m), height(c, b, m)) < tolerance):
+                left.append(k)
+                continue
+            for f in (faces[k], faces[j]):
+                for e in range(3):
+                    across.pop((f[e], f[(e + 1) % 3]), None)
+            faces[k], faces[j] = [a, c, m], [c, b, m]
+            for g in (k, j):
+                for e in range(3):
+                    across[faces[g][e], faces[g][(e + 1) % 3]] = g
+            flipped += 1
+        if len(left) == len(pending):
+            break
+        pending = left
+    return np.array(faces, dtype=np.int64).reshape(-1, 3), flipped
+
+
+def _hull_slivers(mesh: Mesh) -> tuple[np.ndarray, list[list[int]]]:
+    """``(vertices [m], faces)``: Drake's convex hull of ``mesh`` (what
+    compliant hydroelastic and point contact collide) and its faces whose
+    fan triangles have an edge cross product below ``HULL_SLIVER_M2``, each
+    as its hull vertex indices. Raises RuntimeError where Drake makes no
+    hull."""
+    hull = mesh.GetConvexHull()
+    vertices = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+    slivers = []
+    for f in range(hull.num_faces()):
+        polygon = hull.element(f)
+        indices = [polygon.vertex(k) for k in range(polygon.num_vertices())]
+        corners = vertices[indices]
+        crosses = np.cross(corners[1:-1] - corners[0], corners[2:] - corners[0])
+        if np.linalg.norm(crosses, axis=1).min() < HULL_SLIVER_M2:
+            slivers.append(indices)
+    return vertices, slivers
+
+
+def _mend_hull(mesh, path: Path, scale: np.ndarray, size_m: float, digits: int,
+               source: Path) -> dict[str, float]:
+    """Writes ``mesh`` to ``path`` and, while Drake's convex hull of it (at
+    ``scale``) has faces its hydroelastic contact refuses
+    (:func:`_hull_slivers`), mends them: hull vertices within
+    ``WELD_TOLERANCE`` of ``size_m`` of a hull edge's line are moved onto it
+    (:func:`_onto_hull_edges`; qhull then no longer makes them hull
+    vertices), or, where no vertex lies along an edge, each such face's
+    closest two vertices become one. Once a vertex has moved the file is
+    written with full precision. Returns what was done; raises ValueError if
+    the hull cannot be mended."""
+    from pydrake.geometry import Mesh as DrakeMesh
+    from scipy.spatial import cKDTree
+
+    counts: dict[str, float] = {}
+    snapped: set[int] = set()
+    precise = False
+    for _ in range(8):
+        _export_obj(mesh, path, digits=17 if precise else 8)
+        try:
+            hull_vertices, slivers = _hull_slivers(DrakeMesh(str(path), scale))
+        except RuntimeError as error:
+            raise ValueError(f"collision mesh {source}: Drake cannot make the convex hull of a "
+                             f"piece of it: {error}") from None
+        if not slivers:
+            return counts
+        vertices = mesh.vertices.copy()
+        nearest = cKDTree(vertices * scale).query(hull_vertices)[1]
+        targets = _onto_hull_edges(hull_vertices, slivers, WELD_TOLERANCE * size_m)
+        if targets:
+            snapped |= {int(nearest[k]) for k in targets}
+            counts["snapped"] = len(snapped)
+        else:  # no vertex along an edge: the faces are tiny; each one's closest two become one
+            for indices in slivers:
+                corners = hull_vertices[indices]
+                gaps = np.linalg.norm(np.roll(corners, -1, axis=0) - corners, axis=1)
+                i = int(np.argmin(gaps))
+                targets[indices[(i + 1) % len(indices)]] = corners[i]
+            counts["collapsed"] = counts.get("collapsed", 0) + len(slivers)
+        moved = 0.0
+        for k, point in targets.items():
+            moved = max(moved, float(np.linalg.norm(point - hull_vertices[k])))
+            vertices[nearest[k]] = point / scale
+        counts["moved_m"] = max(counts.get("moved_m", 0.0), moved)
+        mesh.vertices = vertices
+        if counts.get("collapsed"):
+            mesh.merge_vertices(digits_vertex=digits, merge_tex=True, merge_norm=True)
+            mesh.update_faces(mesh.nondegenerate_faces())
+            mesh.remove_unreferenced_vertices()
+        precise = True
+    raise ValueError(f"collision mesh {source}: the convex hull of a piece of it keeps faces "
+                     f"smaller than Drake's hydroelastic contact takes ({HULL_SLIVER_M2:g} m^2); "
+                     "simplify the mesh")
+
+
+def _onto_hull_edges(hull_vertices: np.ndarray, slivers: list[list[int]],
+                     tolerance: float) -> dict[int, np.ndarray]:
+    """Hull vertices along a hull edge, each mapped to its projection onto
+    that edge's line: on each sliver face, the runs of corners within
+    ``tolerance`` of the line through their neighbours, with the corners
+    either side (all of a face's corners where all are); runs sharing two
+    vertices lie on one line, which goes through the two farthest apart of
+    them and of the hull's other vertices within ``tolerance`` of it."""
+    runs = []
+    for indices in slivers:
+        corners = hull_vertices[indices]
+        n = len(corners)
+        heights = np.empty(n)
+        for i in range(n):
+            a, b = corners[i - 1], corners[(i + 1) % n]
+            length = np.linalg.norm(b - a)
+            heights[i] = (np.linalg.norm(np.cross(corners[i] - a, b - a)) / length if length
+                          else np.linalg.norm(corners[i] - a))
+        along = heights < tolerance
+        if along.all():
+            runs.append(set(indices))
+            continue
+        for k in np.flatnonzero(along):
+            lo, hi = k - 1, k + 1
+            while along[lo % n]:
+                lo -= 1
+            while along[hi % n]:
+                hi += 1
+            runs.append({indices[i % n] for i in range(lo, hi + 1)})
+    lines: list[set[int]] = []
+    for run in runs:
+        for line in [line for line in lines if len(line & run) >= 2]:
+            lines.remove(line)
+            run |= line
+        lines.append(run)
+    targets = {}
+    for line in lines:
+        ends = _farthest_pair(hull_vertices, line)
+        distance = _distance_to_line(hull_vertices, *hull_vertices[list(ends)])
+        near = set(np.flatnonzero(distance < tolerance).tolist())
+        if not line <= near:  # not one line after all
+            continue
+        ends = _farthest_pair(hull_vertices, near)
+        a, b = hull_vertices[list(ends)]
+        direction = (b - a) / np.linalg.norm(b - a)
+        for k in near - set(ends):
+            targets[k] = a + np.dot(hull_vertices[k] - a, direction) * direction
+    return targets
+
+
+def _farthest_pair(points: np.ndarray, indices: set[int]) -> tuple[int, int]:
+    chosen = sorted(indices)
+    gaps = np.linalg.norm(points[chosen][:, None] - points[chosen][None], axis=2)
+    i, j = np.unravel_index(int(np.argmax(gaps)), gaps.shape)
+    return chosen[i], chosen[j]
+
+
+def _distance_to_line(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    direction = (b - a) / np.linalg.norm(b - a)
+    return np.linalg.norm(np.cross(points - a, direction), axis=1)
 
 
 def _scale_numbers(text: str, factor: float, count: int | None = None) -> str:
@@ -387,29 +746,36 @@ def prepare_model(spec: str, scale: float = 1.0, name: str | None = None) -> Pre
     fixes = []
     for holder, mesh, role, reference in _mesh_elements(root, is_urdf):
         path = _resolve_reference(reference, model_dir, package_map, model_file)
-        fixes.append((holder, mesh, role, path, _mesh_fix(path, role)))
-    changes = sorted({f"{fix} {path.name}" for *_, path, fix in fixes if fix})
+        mesh_scale = tuple(scale * v for v in _mesh_scale(mesh, is_urdf))
+        fixes.append((holder, mesh, role, path, _mesh_fix(path, role, mesh_scale), mesh_scale))
+    changes = sorted({f"{fix} {path.name}" for _, _, _, path, fix, _ in fixes if fix})
     if scale != 1.0:
         changes.append(f"scale {scale:g}")
     if not changes:
         return PreparedModel(name, spec, url, file_name)
 
-    key = _content_key(model_file, sorted({path for *_, path, _ in fixes}), scale)
+    key = _content_key(model_file, sorted({fix[3] for fix in fixes}), scale)
     target_dir = cache_root() / "models" / f"{model_file.stem}-{key}"
     target = target_dir / model_file.name
     if not target.is_file():
         staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=_ensure(target_dir.parent)))
         try:
             converted: dict[tuple[Path, str], list[Path]] = {}
+            cleaning = []
             parents = {child: parent for parent in root.iter() for child in parent}
-            for holder, mesh, role, path, fix in fixes:
+            for holder, mesh, role, path, fix, mesh_scale in fixes:
                 if not fix:
                     _set_mesh_reference(mesh, is_urdf, path.resolve())
                     continue
                 if (path, role) not in converted:
                     target_file = staging / f"{len(converted):02d}_{role}_{path.stem}.obj"
-                    write = _write_visual_obj if role == "visual" else _write_collision_objs
-                    converted[path, role] = write(path, target_file)
+                    if role == "visual":
+                        converted[path, role] = _write_visual_obj(path, target_file)
+                    else:
+                        converted[path, role], notes = _write_collision_objs(
+                            path, target_file, mesh_scale)
+                        if notes:
+                            cleaning.append(f"cleaned {path.name} ({'; '.join(notes)})")
                 files = [target_dir / f.name for f in converted[path, role]]
                 if role == "collision":
                     _replace_with_pieces(parents[holder], holder, is_urdf, files)
@@ -418,6 +784,7 @@ def prepare_model(spec: str, scale: float = 1.0, name: str | None = None) -> Pre
             if scale != 1.0:
                 _apply_scale(root, is_urdf, scale)
             tree.write(staging / model_file.name, xml_declaration=True, encoding="utf-8")
+            (staging / _CLEANING_FILE).write_text("".join(f"{line}\n" for line in cleaning))
             try:
                 staging.rename(target_dir)
             except OSError:  # another process prepared it first
@@ -425,6 +792,9 @@ def prepare_model(spec: str, scale: float = 1.0, name: str | None = None) -> Pre
                     raise
         finally:
             shutil.rmtree(staging, ignore_errors=True)
+    cleaning_file = target_dir / _CLEANING_FILE
+    if cleaning_file.is_file():
+        changes += cleaning_file.read_text().splitlines()
     warn_once(str(model_file), f"object {name}: {model_file} needed {', '.join(changes)}; "
                f"using the prepared copy {target} (your file is unchanged)")
     return PreparedModel(name, spec, None, str(target), tuple(changes))

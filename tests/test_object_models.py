@@ -289,3 +289,212 @@ def test_an_origin_off_the_footprint_puts_the_footprint_at_the_sampled_place(blo
     np.testing.assert_allclose(
         MakeGraspStation(scenario, "hammer").resting_pose(0.7, 0.2, 1.0).translation()[:2],
         [0.7, 0.2])
+
+
+# --- Meshes as CAD programs and scanners write them -----------------------------
+
+# A 40 x 30 x 20 mm part, its origin at the centre, written in millimetres
+# and single precision (as STL stores them) and scaled by 1e-3 in the SDF.
+PART_MM = np.array([40.0, 30.0, 20.0])
+
+
+def _cad_part_mesh() -> tuple[np.ndarray, np.ndarray]:
+    """``(vertices [mm] float32, faces)`` of a box as CAD exports leave one:
+    each bottom edge carries two more vertices, which the bottom's
+    triangles use and the side's do not (a T-junction), closed by zero-area
+    faces along the edge; every vertex is repeated per face (duplicates).
+    The part is turned 0.3 rad about z in its file, so that single
+    precision puts the edge vertices a few nanometres off their edge: hull
+    vertices a hair outside the hull's edges."""
+    half = PART_MM / 2
+    corners = [(-1, -1), (1, -1), (1, 1), (-1, 1)]  # counter-clockwise from above
+    bottom, edge_points = [], []
+    for (ax, ay), (bx, by) in zip(corners, corners[1:] + corners[:1], strict=True):
+        a = np.array([ax * half[0], ay * half[1], -half[2]])
+        b = np.array([bx * half[0], by * half[1], -half[2]])
+        bottom.append(a)
+        edge_points.append([a + t * (b - a) for t in (1 / 3, 2 / 3)])
+    top = [np.array([x * half[0], y * half[1], half[2]]) for x, y in corners]
+    centre = np.array([0.0, 0.0, -half[2]])
+    vertices = [*bottom, *top, centre]
+    ring, chains = [], []  # the bottom's boundary; per edge (A, M1, M2, B)
+    for i in range(4):
+        m = [len(vertices), len(vertices) + 1]
+        vertices += edge_points[i]
+        ring += [i, *m]
+        chains.append((i, *m, (i + 1) % 4))
+    faces = []
+    for k in range(len(ring)):  # bottom: a fan about its centre, facing down
+        faces.append((8, ring[(k + 1) % len(ring)], ring[k]))
+    faces += [(4, 5, 6), (4, 6, 7)]  # top
+    for i, (a, m1, m2, b) in enumerate(chains):
+        at, bt = 4 + i, 4 + (i + 1) % 4
+        faces += [(a, b, bt), (a, bt, at)]  # the side, over the whole edge A-B
+        faces += [(a, m1, m2), (a, m2, b)]  # zero-area faces closing the T-junction
+    R = RotationMatrix.MakeZRotation(0.3).matrix()
+    vertices = (np.array(vertices) @ R.T).astype(np.float32)
+    faces = np.array(faces)
+    return vertices[faces.reshape(-1)], np.arange(faces.size).reshape(-1, 3)
+
+
+def _write_cad_part(folder: Path, suffix: str) -> Path:
+    """The part as ``part.<suffix>`` (OBJ or binary STL) in an SDF with no
+    contact properties and no inertia, as CAD-style models come."""
+    import trimesh
+
+    folder.mkdir(parents=True, exist_ok=True)
+    vertices, faces = _cad_part_mesh()
+    if suffix == "obj":  # with normals, so that Drake's renderer takes it as it is
+        normals = trimesh.Trimesh(vertices, faces, process=False).face_normals
+        (folder / "part.obj").write_text(
+            "".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in vertices.tolist())
+            + "".join(f"vn {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in normals)
+            + "".join(f"f {a + 1}//{i + 1} {b + 1}//{i + 1} {c + 1}//{i + 1}\n"
+                      for i, (a, b, c) in enumerate(faces)))
+    else:
+        trimesh.Trimesh(vertices, faces, process=False).export(folder / f"part.{suffix}")
+    mesh = f"<mesh><uri>part.{suffix}</uri><scale>0.001 0.001 0.001</scale></mesh>"
+    sdf = folder / "part.sdf"
+    sdf.write_text(f"""<?xml version="1.0"?>
+<sdf version="1.9">
+  <model name="part">
+    <link name="part">
+      <inertial><mass>0.05</mass></inertial>
+      <visual name="visual"><geometry>{mesh}</geometry></visual>
+      <collision name="collision"><geometry>{mesh}</geometry></collision>
+    </link>
+  </model>
+</sdf>
+""")
+    return sdf
+
+
+def _rest_on_the_table(station, seconds=0.2):
+    """Puts the object on the table and simulates; returns the context."""
+    context = station.create_context()
+    station.set_object_pose(context, station.resting_pose(0.7, 0.2, 0.4))
+    _settle(station, context, seconds)
+    return context
+
+
+def test_unprepared_cad_mesh_breaks_hydroelastic_contact(tmp_path, scenario, monkeypatch):
+    """The fixture is real: parsed as the user wrote it, Drake's
+    hydroelastic contact with the table refuses its convex hull."""
+    import fgm_drake.systems.station as station_module
+    from fgm_drake.systems.object_models import PreparedModel
+
+    sdf = _write_cad_part(tmp_path / "part", "obj")
+    monkeypatch.setattr(station_module, "prepare_model",
+                        lambda spec, scale, name: PreparedModel("part", spec, None, spec))
+    station = MakeGraspStation(scenario, str(sdf))
+    with pytest.raises(RuntimeError, match="Cannot instantiate plane from normal"):
+        _rest_on_the_table(station)
+
+
+@pytest.mark.parametrize("suffix", ["obj", "stl"])
+def test_cad_mesh_is_cleaned_and_rests_on_the_table(tmp_path, scenario, suffix):
+    sdf = _write_cad_part(tmp_path / "part", suffix)
+    station = MakeGraspStation(scenario, str(sdf))
+    context = _rest_on_the_table(station)
+    contacts = station.port("plant.contact_results").Eval(context)
+    assert contacts.num_hydroelastic_contacts() >= 1
+    assert contacts.num_point_pair_contacts() == 0
+    # It rests on its bottom, 10 mm under its centre.
+    assert station.object_pose(context).translation()[2] == pytest.approx(
+        TABLE_TOP_Z_M + PART_MM[2] / 2000, abs=1e-3)
+
+
+def _collision_meshes(prepared) -> list:
+    """The collision meshes of a prepared copy, as trimeshes, in file order."""
+    import trimesh
+
+    folder = Path(prepared.file_name).parent
+    paths = sorted(folder.glob("*_collision_*.obj"), key=lambda p: int(p.stem.rsplit("_", 1)[1]))
+    return [trimesh.load(path, process=False, force="mesh") for path in paths]
+
+
+def test_cleaning_keeps_the_part_watertight_in_place_and_says_what_it_did(tmp_path):
+    import trimesh
+    from pydrake.geometry import Mesh
+
+    from fgm_drake.systems.object_models import _hull_slivers, _zero_area
+
+    vertices, faces = _cad_part_mesh()
+    part = trimesh.Trimesh(vertices, faces, process=False)
+    part.merge_vertices()
+    assert part.is_watertight and len(part.vertices) == 17 and len(part.faces) == 30
+    assert _zero_area(part, 50.0).sum() == 8
+    sdf = _write_cad_part(tmp_path / "part", "obj")
+    # The file as written: Drake's hull of it has faces its contact refuses.
+    assert _hull_slivers(Mesh(str(sdf.with_suffix(".obj")), 0.001))[1]
+    prepared = prepare_model(str(sdf))
+    (report,) = [c for c in prepared.changes if c.startswith("cleaned")]
+    assert report.startswith("cleaned part.obj (merged 73 duplicate vertices; removed 8 "
+                             "zero-area faces by turning the edge they lie along; moved ")
+    (cleaned,) = _collision_meshes(prepared)
+    # One vertex per corner, no zero-area face, still closed; the same place and size.
+    assert (len(cleaned.vertices), len(cleaned.faces)) == (17, 30)
+    assert cleaned.is_watertight and cleaned.is_winding_consistent
+    assert not _zero_area(cleaned, 50.0).any()
+    np.testing.assert_allclose(cleaned.bounds, part.bounds, atol=1e-6)  # [mm]
+    assert cleaned.volume == pytest.approx(part.volume, rel=1e-7)
+    assert not _hull_slivers(Mesh(str(Path(prepared.file_name).parent
+                                      / "00_collision_part_00.obj"), 0.001))[1]
+
+
+def _third_party_development_set() -> list[Path]:
+    """The development objects benchmarks/third_party.py copied (ids not
+    ending in 0; never the held-back ones), where it has run."""
+    folder = Path.home() / ".cache" / "fgm_drake" / "third_party" / "development_scale0.010"
+    return sorted(p for p in folder.glob("*/*.urdf") if not p.stem.endswith("0"))
+
+
+def _source_pieces(urdf: Path) -> list:
+    from fgm_drake.systems.object_models import _load_pieces
+
+    return _load_pieces(urdf.with_suffix(".obj"))
+
+
+def test_clean_meshes_are_left_as_they_are(blob, tmp_path):
+    """Cleaning changes nothing in a mesh with nothing to clean: the same
+    vertices and faces, and nothing reported."""
+    import trimesh
+
+    prepared = prepare_model(str(blob))
+    assert not [c for c in prepared.changes if c.startswith("clean")]
+    assert ([(len(m.vertices), len(m.faces)) for m in _collision_meshes(prepared)]
+            == [(len(m.vertices), len(m.faces)) for m in _source_pieces(blob)])
+    shapes = {
+        "box": trimesh.creation.box((0.04, 0.03, 0.02)),
+        "cylinder": trimesh.creation.cylinder(0.02, 0.25, sections=32),
+        "ring": trimesh.creation.annulus(0.015, 0.03, 0.02, sections=32),
+        "plate": trimesh.creation.box((0.12, 0.08, 0.003)),
+    }
+    for name, shape in shapes.items():
+        shape.export(tmp_path / f"{name}.stl")  # STL: every vertex once per face
+        urdf = tmp_path / f"{name}.urdf"
+        urdf.write_text(BLOB.joinpath("blob.urdf").read_text()
+                        .replace('filename="blob.obj" scale="0.01 0.01 0.01"',
+                                 f'filename="{name}.stl"'))
+        prepared = prepare_model(str(urdf))
+        assert not [c for c in prepared.changes if c.startswith("clean")], name
+        (mesh,) = _collision_meshes(prepared)
+        assert (len(mesh.vertices), len(mesh.faces)) == (len(shape.vertices),
+                                                         len(shape.faces)), name
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not _third_party_development_set(),
+                    reason="no third-party development set (python benchmarks/third_party.py "
+                           "fetches it)")
+def test_third_party_development_objects_are_not_cleaned():
+    """No stored outcome of the development set moves: its meshes need no
+    cleaning, and their prepared pieces are those of the files."""
+    for urdf in _third_party_development_set():
+        prepared = prepare_model(str(urdf))
+        assert not [c for c in prepared.changes if c.startswith("clean")], urdf
+        meshes = _collision_meshes(prepared)
+        if meshes:  # split into its pieces (else the file itself is used)
+            pieces = [p for p in _source_pieces(urdf) if len(p.faces) >= 4]
+            assert ([(len(m.vertices), len(m.faces)) for m in meshes]
+                    == [(len(p.vertices), len(p.faces)) for p in pieces]), urdf
