@@ -594,6 +594,11 @@ def _mend_hull(mesh, path: Path, scale: np.ndarray, size_m: float, digits: int,
         if counts.get("collapsed"):
             mesh.merge_vertices(digits_vertex=digits, merge_tex=True, merge_norm=True)
             mesh.update_faces(mesh.nondegenerate_faces())
+            # Two faces on the same three vertices (back to back, where the
+            # merged two had a neighbour in common) enclose nothing: both go.
+            _, which, repeats = np.unique(np.sort(mesh.faces, axis=1), axis=0,
+                                          return_inverse=True, return_counts=True)
+            mesh.update_faces(repeats[which.reshape(-1)] == 1)
             mesh.remove_unreferenced_vertices()
         precise = True
     raise ValueError(f"collision mesh {source}: the convex hull of a piece of it keeps faces "

@@ -498,3 +498,50 @@ def test_third_party_development_objects_are_not_cleaned():
             pieces = [p for p in _source_pieces(urdf) if len(p.faces) >= 4]
             assert ([(len(m.vertices), len(m.faces)) for m in meshes]
                     == [(len(p.vertices), len(p.faces)) for p in pieces]), urdf
+
+
+def _write_cut_corner_box(folder: Path) -> Path:
+    """A 4 x 3 x 2 cm box whose bottom corner is cut by a triangle 7
+    micrometres wide (as a scanner or a fillet leaves one): a convex hull
+    face too small for Drake's hydroelastic contact, whose vertices are too
+    far apart to be welded."""
+    import trimesh
+
+    folder.mkdir(parents=True, exist_ok=True)
+    box = trimesh.creation.box((0.04, 0.03, 0.02))
+    corner = box.vertices[0]  # (-x, -y, -z)
+    cut = corner + 5e-6 * np.eye(3)
+    trimesh.Trimesh(np.vstack([box.vertices[1:], cut])).convex_hull.export(folder / "cut.obj")
+    urdf = folder / "cut.urdf"
+    urdf.write_text(BLOB.joinpath("blob.urdf").read_text()
+                    .replace('<mesh filename="blob.obj" scale="0.01 0.01 0.01"/>',
+                             '<box size="0.04 0.03 0.02"/>', 1)  # the visual
+                    .replace('filename="blob.obj" scale="0.01 0.01 0.01"', 'filename="cut.obj"'))
+    return urdf
+
+
+def test_a_hull_face_micrometres_wide_is_merged_away(tmp_path, scenario, monkeypatch):
+    import trimesh
+
+    import fgm_drake.systems.station as station_module
+    from fgm_drake.systems.object_models import PreparedModel
+
+    urdf = _write_cut_corner_box(tmp_path / "cut")
+    prepared = prepare_model(str(urdf))
+    (report,) = [c for c in prepared.changes if c.startswith("cleaned")]
+    assert "merged 1 hull vertices micrometres apart" in report
+    (cleaned,) = _collision_meshes(prepared)
+    assert cleaned.is_watertight
+    # One corner vertex moved by 5 micrometres: the volume within 0.1 %.
+    assert cleaned.volume == pytest.approx(0.04 * 0.03 * 0.02, rel=1e-3)
+    np.testing.assert_allclose(cleaned.bounds, [[-0.02, -0.015, -0.01], [0.02, 0.015, 0.01]],
+                               atol=1e-5)
+    station = MakeGraspStation(scenario, str(urdf))
+    assert station.port("plant.contact_results").Eval(
+        _rest_on_the_table(station)).num_hydroelastic_contacts() >= 1
+    # As the user wrote it, the box raises on the table.
+    assert trimesh.load(urdf.with_name("cut.obj"), force="mesh").is_watertight
+    monkeypatch.setattr(station_module, "prepare_model",
+                        lambda spec, scale, name: PreparedModel("cut", spec, None, spec))
+    with pytest.raises(RuntimeError, match="Cannot instantiate plane from normal"):
+        _rest_on_the_table(MakeGraspStation(scenario, str(urdf)))
