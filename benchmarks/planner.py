@@ -1,46 +1,36 @@
-"""Planner speed before and after, fuzzy EM against EM, and scikit-learn, in one run.
+"""Planner speed per view class, numpy against numba, fuzzy EM against EM, scikit-learn.
 
-1. **Before / after.** On every view (the simulated Kinect views of the Table 1
-   objects stored in ``tests/data/sim_views.npz``, scenario ``table1``; the
-   bundled example; an 11 cm tape ring seen from 0.8 m straight down; the
-   synthetic shapes at random poses) the planner of the reference commit
-   (the one ``tests/data/reference_plans.json`` was recorded on, imported by
-   ``benchmarks/_legacy.py``) and today's plan alternately, mask in, grasp
-   out, single-threaded; medians, their ratio, and whether both gave the
-   same K, rectangle and S(R). Each round then plans every view once more
-   with today's planner alone: the goal's figure. Beside the reference
-   planner, whose plans take 5-10x as long and sweep the caches, today's
-   plan runs 10-40 % slower than it does alone; both are printed.
-2. **Fuzzy EM against EM** at fixed K = 2, 3, 4 on the planner's points of
+1. **Speed per view class.** On every view (the simulated Kinect views of the
+   Table 1 objects stored in ``tests/data/sim_views.npz``, scenario
+   ``table1``; the bundled example; an 11 cm tape ring seen from 0.8 m
+   straight down; the synthetic shapes at random poses) the paper's planner
+   (fuzzy EM) and the scenarios' (``finger_check: hidden``, ``selection:
+   hold``, ``round_turns: 12``) plan alternately, mask in, grasp out,
+   single-threaded, ``--repeats`` rounds over all views: medians per view,
+   per view class (median and slowest view) and per stage.
+2. **numpy path against numba path** (``fgm_drake.kernels``): the same
+   planners on every view with the numpy code and with the compiled loops,
+   alternately; medians per view class and stage, and whether both gave the
+   same plans. The kernels are compiled (or loaded from numba's cache)
+   before the timing starts.
+3. **Fuzzy EM against EM** at fixed K = 2, 3, 4 on the planner's points of
    every view, from the same seeded k-means++ start: iterations and time at
    the planner's stopping rule, and the iterations each needs to come within
-   ``--quality-tol`` nats/point of EM's converged log-likelihood (equal fit
-   quality), where it gets there.
-3. **scikit-learn.** ``GaussianMixture`` (full covariances) fitted to the
+   ``--quality-tol`` nats/point of EM's converged log-likelihood.
+4. **scikit-learn.** ``GaussianMixture`` (full covariances) fitted to the
    same points from the same start with the same tol and reg_covar, beside
-   our EM (today's and the reference commit's).
-4. **Fuzziness sweep** (the measurement behind ``PlannerConfig.fuzziness``):
-   iterations and fit quality of fuzzy EM at several m against EM, at the
-   planner's tol and a tight one.
-5. **numpy path against numba path** (``fgm_drake.kernels``): today's
-   planner on every view with its numpy code and with its compiled loops,
-   alternately, the paper's planner and the scenarios' (``finger_check:
-   hidden``, ``selection: hold``, ``round_turns: 12``); medians per view
-   class and stage, and whether both gave the same plans. The kernels are
-   compiled (or loaded from numba's cache) before the timing starts.
+   our EM.
+5. **Fuzziness sweep** (the measurement behind ``PlannerConfig.fuzziness``):
+   iterations and fit quality of fuzzy EM at several m against EM.
 
-6. **This round of the numba path** (``--round-only`` runs it alone): the
-   planner of ``NUMBA_BASE`` (main before this round: ``NUMBA_BASE_IS``)
-   and today's, both on the numba path, alternately, the paper's planner
-   and the scenarios'.
-
-Sections 1-4 time today's planner on the active path (numba unless
-``FGM_DRAKE_KERNELS=numpy``).
-
+Section 1 and the fits time the active kernel path (numba unless
+``FGM_DRAKE_KERNELS=numpy``). ``--plans-only`` skips sections 3-5.
 Usage::
 
     python benchmarks/planner.py [--repeats 15] [--poses 3] [--quality-tol 0.005]
-                                 [--plans-only] [--kernels-only] [--round-only]
+                                 [--plans-only]
+
+Writes ``results/planner.md``.
 """
 
 from __future__ import annotations
@@ -59,7 +49,6 @@ from _report import header, markdown_table, save, single_threaded  # noqa: E402
 single_threaded()
 
 import numpy as np  # noqa: E402
-from _legacy import reference_commit, reference_module  # noqa: E402
 from sklearn.mixture import GaussianMixture  # noqa: E402
 
 from fgm_drake import (  # noqa: E402
@@ -84,9 +73,6 @@ SHAPES = {"stick": "screwdriver", "glue": "glue", "mouse": "mouse", "hammer": "h
 RING_11CM = Footprint("ring_11cm", (ellipse(0, 0, 0.055, 0.055),
                                     hole(ellipse(0, 0, 0.028, 0.028))), 0.03, (230, 200, 60))
 FUZZINESS = 1.2
-# Main before the speed work of issue 10's second round: the "before" of
-# the scenarios' planner (selection hold), which the reference commit lacks.
-HOLD_BASE = "68b035b4246e73dab461ed8fa0be3c096701df49"
 
 
 def _views(poses: int, seed: int) -> list[reference_cases.View]:
@@ -130,101 +116,6 @@ def _timed(fn) -> tuple[float, object]:
     return (time.perf_counter() - start) * 1e3, result
 
 
-def before_after(views, old_planner, repeats: int, methods=("fuzzy", "em")) -> tuple[str, dict]:
-    """Timed plans of the reference planner and today's, alternating, in
-    ``repeats`` rounds over all views: each view's samples are spread over
-    the whole run, so a burst of load from other jobs on the machine hits
-    a few samples of many views, not all samples of one."""
-    cases = [(view, method) for view in views for method in methods]
-    args = {}
-    plans = {}
-    for view, method in cases:
-        config = view.config.replace(mixture=method)
-        args[view.name, method] = (view.mask, view.depth, view.intrinsics, view.gripper, config)
-        plans[view.name, method] = (old_planner.plan_grasp(*args[view.name, method]),
-                                    new_planner.plan_grasp(*args[view.name, method]))
-    times, stages = _alternate(old_planner, new_planner, args, repeats, alone=True)
-    rows = []
-    medians = {"old": [], "new": [], "alone": [], "tags": [], "stages": {}}
-    for view in views:
-        row = [view.name]
-        for method in methods:
-            old_plan, new_plan = plans[view.name, method]
-            old_median = statistics.median(times[view.name, method][0])
-            new_median = statistics.median(times[view.name, method][1])
-            alone_median = statistics.median(times[view.name, method][2])
-            iters = sum(n for k, n in new_plan.iterations.items() if k >= 2)
-            row += [new_plan.k if new_plan.found else 0, iters, old_median, new_median,
-                    old_median / new_median, alone_median,
-                    "yes" if _same_plan(old_plan, new_plan) else "NO"]
-            if method == "fuzzy":
-                medians["old"].append(old_median)
-                medians["new"].append(new_median)
-                medians["alone"].append(alone_median)
-                medians["tags"].append(view.name)
-                medians["stages"][view.name] = stages[view.name, method]
-        rows.append(row)
-    columns = ["view"]
-    for method in methods:
-        columns += [f"K ({method})", f"iters K>=2 ({method})", f"before ms ({method})",
-                    f"after ms ({method})", f"speed-up ({method})",
-                    f"after alone ms ({method})", f"same plan ({method})"]
-    return markdown_table(columns, rows), medians
-
-
-def _alternate(old, new, args: dict, repeats: int, alone: bool = False
-               ) -> tuple[dict, dict]:
-    """Times ``old.plan_grasp`` and ``new.plan_grasp`` on every case of
-    ``args`` (key -> arguments) alternately, ``repeats`` rounds over all
-    cases: per key, the (old, new) lists of times [ms] and of the plans'
-    ``timing_ms`` stages. With ``alone``, each round then times ``new``
-    once more on every case, with no ``old`` plan between (a third list
-    of times per key): the same rounds, so the host's load and speed hit
-    both alike."""
-    times = {key: ([], [], []) for key in args}
-    stages = {key: ([], []) for key in args}
-    for _ in range(repeats):
-        for key, case_args in args.items():
-            for side, planner in enumerate((old, new)):
-                ms, plan = _timed(lambda a=case_args, p=planner: p.plan_grasp(*a))
-                times[key][side].append(ms)
-                stages[key][side].append(plan.timing_ms)
-        if alone:
-            for key, case_args in args.items():
-                ms, _ = _timed(lambda a=case_args: new.plan_grasp(*a))
-                times[key][2].append(ms)
-    return times, stages
-
-
-def hold_before_after(views, base_planner, repeats: int) -> tuple[str, dict]:
-    """The scenarios' planner (``finger_check="hidden"``, ``selection="hold"``,
-    the schema's default) on every view: main before the speed work of
-    issue 10 (``HOLD_BASE``; the reference commit has no ``selection``) and
-    today's, alternating as in :func:`before_after`."""
-    args = {}
-    plans = {}
-    for view in views:
-        config = view.config.replace(finger_check="hidden", selection="hold")
-        args[view.name] = (view.mask, view.depth, view.intrinsics, view.gripper, config)
-        plans[view.name] = (base_planner.plan_grasp(*args[view.name]),
-                            new_planner.plan_grasp(*args[view.name]))
-    times, stages = _alternate(base_planner, new_planner, args, repeats)
-    rows, medians = [], {"old": [], "new": [], "tags": [], "stages": {}}
-    for view in views:
-        old_plan, new_plan = plans[view.name]
-        old_median = statistics.median(times[view.name][0])
-        new_median = statistics.median(times[view.name][1])
-        rows.append([view.name, new_plan.k if new_plan.found else 0,
-                     ",".join(str(k) for k in new_plan.iterations), old_median, new_median,
-                     old_median / new_median, "yes" if _same_plan(old_plan, new_plan) else "NO"])
-        medians["old"].append(old_median)
-        medians["new"].append(new_median)
-        medians["tags"].append(view.name)
-        medians["stages"][view.name] = stages[view.name]
-    columns = ["view", "K chosen", "K fitted", "before ms", "after ms", "speed-up", "same plan"]
-    return markdown_table(columns, rows), medians
-
-
 def _view_classes(tags: list[str]) -> dict[str, list[int]]:
     """Indices of the views of each class the planner goal names."""
     return {
@@ -260,67 +151,6 @@ def class_summary(medians: dict, labels: tuple[str, str] = ("before", "after")) 
                           rows)
 
 
-def goal_summary(medians: dict) -> str:
-    """Per view class: the median of the views' medians before, after
-    (alternating with before) and after alone, and the slowest view's
-    median alone [ms]: the goal's table."""
-    rows = []
-    for name, index in _view_classes(medians["tags"]).items():
-        if not index:
-            continue
-        old, new, alone = ([medians[side][i] for i in index] for side in ("old", "new", "alone"))
-        rows.append([name, len(index), statistics.median(old), statistics.median(new),
-                     statistics.median(alone), max(alone),
-                     "yes" if max(alone) <= GOAL_MS else "no"])
-    return markdown_table(["views", "n", "median before ms", "median after ms",
-                           "median after alone ms", "slowest view after alone ms",
-                           f"<= {GOAL_MS:g} ms"], rows)
-
-
-# What issue 10 measured with the reference commit (the "before" here) on
-# its own machine [ms]: the K = 1 objects' medians 4.4-5.2, the tape 9.4
-# (benchmarks/table1.py, simulated Kinect views), the 11 cm ring 8.2.
-ISSUE_BEFORE_MS = {"simulated Table 1 views, K = 1 objects": (4.4, 5.2),
-                   "simulated Table 1 views, tape (K = 2)": (9.4, 9.4),
-                   "11 cm ring": (8.2, 8.2)}
-
-
-def _span(low: float, high: float, spec: str) -> str:
-    """``low-high`` in format ``spec``, or one number where they are equal."""
-    return format(low, spec) if low == high else f"{format(low, spec)}-{format(high, spec)}"
-
-
-def issue_machine_table(medians: dict) -> str:
-    """The goal's classes scaled to the machine issue 10 measured on: the
-    reference commit's plans, timed here beside today's, against what the
-    issue measured of the same code there give this host's slowness
-    (before here / before there, a range where the issue quotes one); today's
-    slowest view alone divided by it is what it would take there [ms]. An
-    estimate, not a measurement: it assumes both planners slow down alike,
-    and the reference plans here alternate with today's where the issue
-    timed them alone (beside other plans a plan runs slower, so the factor
-    may be high and the estimate low by as much)."""
-    rows = []
-    classes = _view_classes(medians["tags"])
-    for name, (low_ms, high_ms) in ISSUE_BEFORE_MS.items():
-        index = classes.get(name)
-        if not index:
-            continue
-        before = statistics.median(medians["old"][i] for i in index)
-        slowest = max(medians["alone"][i] for i in index)
-        slow_low, slow_high = before / high_ms, before / low_ms
-        there_low, there_high = slowest / slow_high, slowest / slow_low
-        rows.append([name, _span(low_ms, high_ms, "g"), before,
-                     _span(slow_low, slow_high, ".2f"), slowest,
-                     _span(there_low, there_high, ".2f"),
-                     "yes" if there_high <= GOAL_MS else "no"])
-    return markdown_table(["views", "before on the issue's machine ms",
-                           "median before here ms", "this host slower by",
-                           "slowest view after alone here ms",
-                           "slowest view after alone there ms (estimate)",
-                           f"<= {GOAL_MS:g} ms there"], rows)
-
-
 def stage_table(medians: dict, labels: tuple[str, str] = ("before", "after")) -> str:
     """Where a plan's time goes, per view class: the medians over the timed
     plans of each stage (``GraspPlan.timing_ms``: prepare = the scene,
@@ -343,16 +173,65 @@ def stage_table(medians: dict, labels: tuple[str, str] = ("before", "after")) ->
                            "total ms"], rows)
 
 
-# Issue 10's goal for a plan on every Table 1 object and the 11 cm ring [ms].
-GOAL_MS = 2.0
 # The scenarios' planner (the schema's defaults) beside the paper's.
 SCENARIO_PLANNER = {"finger_check": "hidden", "selection": "hold", "round_turns": 12}
-# Main before issue 10's fifth round: the numba path with the judging's
-# verdicts in numpy scalars and every opening width counted at once.
-NUMBA_BASE = "66810a4a103354fabcccd82e05673dcac650d0bb"
-NUMBA_BASE_IS = ("the numba path with the verdicts in numpy scalars, every opening width "
-                 "counted at once, numpy's two selections for an even median and the "
-                 "k-means++ start and EM as two calls")
+PLANNERS = (("paper", "the paper's planner (fuzzy EM)", {}),
+            ("scenarios", "the scenarios' planner (finger_check hidden, selection hold, "
+                          "round_turns 12)", SCENARIO_PLANNER))
+
+
+def speed_section(views, repeats: int) -> str:
+    """Section 1: the paper's planner and the scenarios' on every view,
+    alternately, in ``repeats`` rounds over all views (each view's samples
+    spread over the whole run, so a burst of load from other jobs hits a
+    few samples of many views): per view, per view class and per stage."""
+    args = {}
+    plans = {}
+    for view in views:
+        for planner, _, changes in PLANNERS:
+            args[view.name, planner] = (view.mask, view.depth, view.intrinsics, view.gripper,
+                                        view.config.replace(**changes))
+            plans[view.name, planner] = new_planner.plan_grasp(*args[view.name, planner])
+    times = {key: [] for key in args}
+    stages = {key: [] for key in args}
+    load_before = os.getloadavg()
+    for _ in range(repeats):
+        for key, case_args in args.items():
+            ms, plan = _timed(lambda a=case_args: new_planner.plan_grasp(*a))
+            times[key].append(ms)
+            stages[key].append(plan.timing_ms)
+    load_after = os.getloadavg()
+    rows = []
+    medians = {"old": [], "new": [], "tags": [], "stages": {}}
+    for view in views:
+        row = [view.name]
+        for side, (planner, _, _) in zip(("old", "new"), PLANNERS, strict=True):
+            plan = plans[view.name, planner]
+            median = statistics.median(times[view.name, planner])
+            iters = sum(n for k, n in plan.iterations.items() if k >= 2)
+            row += [plan.k if plan.found else 0, iters, median]
+            medians[side].append(median)
+        medians["tags"].append(view.name)
+        medians["stages"][view.name] = (stages[view.name, "paper"],
+                                        stages[view.name, "scenarios"])
+        rows.append(row)
+    columns = ["view"]
+    for planner, _, _ in PLANNERS:
+        columns += [f"K ({planner})", f"EM iters K>=2 ({planner})", f"ms ({planner})"]
+    labels = ("paper", "scenarios")
+    return (
+        "## Speed per view class\n\n"
+        f"{PLANNERS[0][1]} and {PLANNERS[1][1]}, alternately, in {repeats} rounds over all "
+        f"views; medians [ms]; single-threaded; the {kernels.active_kernels()} path. Load "
+        "average (1, 5, 15 min) when the timing started: "
+        f"{', '.join(f'{x:.2f}' for x in load_before)}; when it ended: "
+        f"{', '.join(f'{x:.2f}' for x in load_after)}.\n\n"
+        + class_summary(medians, labels) + "\n"
+        "Where the time goes (medians over the timed plans of each class; prepare = the "
+        "scene, fit = the mixtures, score = rectangles and their judging, rest = the pose, "
+        "the opening and the plan):\n\n" + stage_table(medians, labels) + "\n"
+        "Per view:\n\n" + markdown_table(columns, rows) + "\n"
+    )
 
 
 def numpy_vs_numba(views, repeats: int) -> tuple[str, dict[str, dict]]:
@@ -362,7 +241,7 @@ def numpy_vs_numba(views, repeats: int) -> tuple[str, dict[str, dict]]:
     scenarios'. Returns the per-view table and, per planner, the medians
     in the form :func:`class_summary` and :func:`stage_table` take (old =
     numpy, new = numba)."""
-    planners = {"paper": {}, "scenarios": SCENARIO_PLANNER}
+    planners = {planner: changes for planner, _, changes in PLANNERS}
     args, plans = {}, {}
     for view in views:
         for planner, changes in planners.items():
@@ -406,46 +285,6 @@ def numpy_vs_numba(views, repeats: int) -> tuple[str, dict[str, dict]]:
     return markdown_table(columns, rows), medians
 
 
-def numba_round_section(views, repeats: int) -> str:
-    """Section 6: ``NUMBA_BASE``'s planner and today's, both on the numba
-    path, alternating plan by plan in ``repeats`` rounds over all views
-    (the paper's planner and the scenarios'); per view class the medians,
-    their ratio and where the time goes, and whether the plans agree."""
-    base = reference_module("planner", NUMBA_BASE)
-    load_before = os.getloadavg()
-    sections = []
-    for planner, title in (("paper", "the paper's planner (fuzzy EM)"),
-                           ("scenarios", "the scenarios' planner (finger_check hidden, "
-                                         "selection hold, round_turns 12)")):
-        changes = SCENARIO_PLANNER if planner == "scenarios" else {}
-        args, plans = {}, {}
-        for view in views:
-            args[view.name] = (view.mask, view.depth, view.intrinsics, view.gripper,
-                               view.config.replace(**changes))
-            # The first plans also load (or compile) both commits' kernels.
-            plans[view.name] = (base.plan_grasp(*args[view.name]),
-                                new_planner.plan_grasp(*args[view.name]))
-        times, stages = _alternate(base, new_planner, args, repeats)
-        medians = {"old": [], "new": [], "tags": [], "stages": {}}
-        for view in views:
-            medians["old"].append(statistics.median(times[view.name][0]))
-            medians["new"].append(statistics.median(times[view.name][1]))
-            medians["tags"].append(view.name)
-            medians["stages"][view.name] = stages[view.name]
-        same = sum(_same_plan(*plans[view.name]) for view in views)
-        labels = (NUMBA_BASE[:7], "today")
-        sections.append(f"Per view class, {title}; the same plan on {same} of {len(views)} "
-                        "views:\n\n" + class_summary(medians, labels) + "\n"
-                        + stage_table(medians, labels) + "\n")
-    load_after = os.getloadavg()
-    return ("## This round of the numba path: " + NUMBA_BASE[:7] + " against today\n\n"
-            f"Main at {NUMBA_BASE} ({NUMBA_BASE_IS}) and this tree, both on the numba "
-            f"path, alternately, in {repeats} rounds over all views; medians [ms]; "
-            "single-threaded; 'same plan' as above. Load average (1, 5, 15 min) when the "
-            f"timing started: {', '.join(f'{x:.2f}' for x in load_before)}; when it "
-            f"ended: {', '.join(f'{x:.2f}' for x in load_after)}.\n\n" + "".join(sections))
-
-
 def _plan_on(path: str, case_args: tuple):
     with kernels.kernels(path):
         return new_planner.plan_grasp(*case_args)
@@ -465,9 +304,7 @@ def kernels_section(views, repeats: int) -> str:
         f"{', '.join(f'{x:.2f}' for x in load_before)}; when it ended: "
         f"{', '.join(f'{x:.2f}' for x in load_after)}.\n\n" + table + "\n"
     )
-    for planner, title in (("paper", "the paper's planner (fuzzy EM)"),
-                           ("scenarios", "the scenarios' planner (finger_check hidden, "
-                                         "selection hold, round_turns 12)")):
+    for planner, title, _ in PLANNERS:
         text += (f"Per view class, {title}:\n\n" + class_summary(medians[planner], labels)
                  + "\n" + stage_table(medians[planner], labels) + "\n")
     return text
@@ -539,11 +376,11 @@ def fuzzy_vs_em(point_sets, repeats: int, quality_tol: float, tol: float) -> str
     return markdown_table(columns, rows)
 
 
-def sklearn_comparison(point_sets, old_mixture, repeats: int, tol: float, reg_covar: float) -> str:
-    """EM from the same k-means++ start: scikit-learn, ours today, ours before."""
+def sklearn_comparison(point_sets, repeats: int, tol: float, reg_covar: float) -> str:
+    """EM from the same k-means++ start: scikit-learn and ours."""
     rows = []
     for k in (2, 3, 4):
-        ms = {"sklearn": [], "ours": [], "before": []}
+        ms = {"sklearn": [], "ours": []}
         iters = {"sklearn": [], "ours": []}
         gaps = []
         for points in point_sets:
@@ -569,129 +406,58 @@ def sklearn_comparison(point_sets, old_mixture, repeats: int, tol: float, reg_co
                 ms["ours"].append(t)
                 iters["ours"].append(fitted.n_iter_)
                 gaps.append(fitted.score(points) - fitted_sk.score(points))
-                before = old_mixture.FuzzyGaussianMixture(
-                    k, method="em", tol=tol, reg_covar=reg_covar, max_iter=5000,
-                    weights_init=weights, means_init=means, covariances_init=covs)
-                t, _ = _fit_time(lambda g=before, p=points: g.fit(p), repeats)
-                ms["before"].append(t)
         rows.append([k, statistics.median(iters["sklearn"]), statistics.median(iters["ours"]),
-                     statistics.median(ms["sklearn"]), statistics.median(ms["before"]),
-                     statistics.median(ms["ours"]),
+                     statistics.median(ms["sklearn"]), statistics.median(ms["ours"]),
                      statistics.median(ms["sklearn"]) / statistics.median(ms["ours"]),
                      float(np.max(np.abs(gaps)))])
-    columns = ["K", "iters sklearn", "iters ours", "sklearn fit ms", "our EM before ms",
-               "our EM after ms", "sklearn / ours", "max |log-lik difference| (nats/pt)"]
+    columns = ["K", "iters sklearn", "iters ours", "sklearn fit ms", "our EM ms",
+               "sklearn / ours", "max |log-lik difference| (nats/pt)"]
     return markdown_table(columns, rows)
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                     epilog="Writes benchmarks/results/planner.md.")
     parser.add_argument("--repeats", type=int, default=15, help="timed plans per view")
     parser.add_argument("--poses", type=int, default=3, help="random poses per synthetic shape")
     parser.add_argument("--quality-tol", type=float, default=0.005,
                         help="equal fit quality: within this of EM's best [nats/point]")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--plans-only", action="store_true",
-                        help="time the plans only (section 1, the hold table and section "
-                             "5), not the fits of sections 2-4, which take long on a "
-                             "loaded machine")
-    parser.add_argument("--kernels-only", action="store_true",
-                        help="run section 5 only (numpy path against numba path)")
-    parser.add_argument("--round-only", action="store_true",
-                        help="run section 6 only (this round of the numba path)")
+                        help="time the plans only (sections 1 and 2), not the fits of "
+                             "sections 3-5, which take long on a loaded machine")
     args = parser.parse_args()
-    for wanted, title, name, section in (
-            (args.round_only, "this round of the numba path", "planner_round.md",
-             numba_round_section),
-            (args.kernels_only, "numpy path against numba path", "planner_kernels.md",
-             kernels_section)):
-        if wanted:
-            views = _views(args.poses, args.seed)
-            text = header(f"Planner speed: {title}") + (
-                f"- views: as in planner.md ({len(views)} views).\n\n"
-                + section(views, args.repeats))
-            print(text)
-            print(f"saved {save(name, text)}")
-            return
-
-    commit = reference_commit()
-    old_planner = reference_module("planner", commit)
-    old_mixture = reference_module("mixture", commit)
-    base_planner = reference_module("planner", HOLD_BASE)
     views = _views(args.poses, args.seed)
-    load_before = os.getloadavg()
-    table, medians = before_after(views, old_planner, args.repeats)
-    hold_table, hold_medians = hold_before_after(views, base_planner, args.repeats)
-    load_after = os.getloadavg()
-    kernel_text = kernels_section(views, args.repeats) + numba_round_section(views, args.repeats)
-    sim = [i for i, tag in enumerate(medians["tags"]) if tag.startswith("sim/")]
-    ring = [i for i, tag in enumerate(medians["tags"]) if "11 cm" in tag]
-    summary = [[name, *(statistics.median(medians[side][i] for i in index)
-                        for side in ("old", "new", "alone")),
-                max(medians["alone"][i] for i in index)]
-               for name, index in (("all views", range(len(medians["tags"]))),
-                                   ("simulated Table 1 views", sim), ("11 cm ring", ring))]
     config = PlannerConfig()
-    point_sets = [
-        ObjectScene.from_mask(v.mask, v.depth, v.intrinsics, v.gripper, v.config).points_px
-        for v in views
-    ]
-    text = header("Planner speed: before and after, fuzzy EM against EM, scikit-learn") + (
-        f"- before: commit {commit[:10]} (the reference plans' commit), imported beside "
-        "today's code by benchmarks/_legacy.py; after: this tree. Both plan every view "
-        f"alternately, in {args.repeats} rounds over all views; medians [ms]; "
-        f"single-threaded; today's planner on its {kernels.active_kernels()} path "
-        "(fgm_drake.kernels; section 5 times both). "
-        "'same plan': same K, chosen rectangle within 1e-6 and S(R) within 1e-9.\n"
+    text = header("Planner speed per view class, numpy against numba, fuzzy EM against EM") + (
         "- views: simulated Kinect views of the Table 1 objects (scenario table1, stored in "
         "tests/data/sim_views.npz), the bundled example, an 11 cm ring top-down at 0.8 m, "
         f"and {args.poses} random poses of each synthetic shape (tilt 0-20 deg, Kinect "
-        "noise).\n\n"
-        f"- load average (1, 5, 15 min) when the timing started: "
-        f"{', '.join(f'{x:.2f}' for x in load_before)}; when it ended: "
-        f"{', '.join(f'{x:.2f}' for x in load_after)} (the machine is shared; "
-        "the before and after plans alternate, so load hits both alike).\n\n"
-        "## Before and after, per view\n\n" + table + "\n"
-        "## Summary (fuzzy EM, the planner's default)\n\n"
-        + markdown_table(["views", "median before ms", "median after ms",
-                          "median after alone ms", "slowest view's median after alone ms"],
-                         summary) + "\n"
-        f"Per view class (the goal: <= {GOAL_MS:g} ms on every Table 1 object and the 11 "
-        "cm ring). 'after' alternates with the before plans; 'after alone' is today's "
-        "planner in the same rounds with no before plan between (each round plans every "
-        "view once more), as a user's plans run:\n\n" + goal_summary(medians) + "\n"
-        "The same on the machine issue 10 measured on, estimated from the reference "
-        "commit's plans, timed here beside today's, and what the issue measured of them "
-        "there, alone (beside today's they may run slower, which would make these "
-        "estimates low; this host's absolute figures above are what the goal is judged on "
-        "here):"
-        "\n\n" + issue_machine_table(medians) + "\n"
-        "Where the time goes (medians over the timed plans of each class):\n\n"
-        + stage_table(medians) + "\n"
-        "## The scenarios' planner: finger_check hidden, selection hold\n\n"
-        f"Before: main at {HOLD_BASE} (before the speed work of issue 10); after: this "
-        "tree; fuzzy EM; 'K fitted' lists the K hold fitted.\n\n" + hold_table + "\n"
-        + class_summary(hold_medians) + "\n" + stage_table(hold_medians) + "\n"
+        f"noise): {len(views)} views. 'same plan': same K, chosen rectangle within 1e-6 px "
+        "and S(R) within 1e-9.\n\n"
+        + speed_section(views, args.repeats) + kernels_section(views, args.repeats)
     )
     if args.plans_only:
-        text += "Sections 2-4 (the fits) were not run (--plans-only).\n\n" + kernel_text
-        print(text)
-        print(f"saved {save('planner.md', text)}")
-        return
-    text += (
-        f"## Fuzzy EM (m = {FUZZINESS}) against EM, fixed K, same start, "
-        f"{len(point_sets)} point sets\n\n"
-        "Equal fit quality: the mean log-likelihood per point within the stated tolerance "
-        "of EM's converged optimum (EM run to tol 1e-9). Fuzzy EM converges to its own "
-        "fixed point, which may stay below that; the count says how often it gets "
-        "there within 200 iterations.\n\n"
-        + fuzzy_vs_em(point_sets, max(args.repeats // 3, 3), args.quality_tol, config.tol)
-        + "\n## scikit-learn GaussianMixture against our EM, same points and start, "
-        f"tol {config.tol:g}\n\n"
-        + sklearn_comparison(point_sets, old_mixture, max(args.repeats // 3, 3), config.tol,
-                             config.reg_covar)
-        + "\n" + fuzziness_sweep(point_sets) + "\n" + kernel_text
-    )
+        text += "Sections 3-5 (the fits) were not run (--plans-only).\n"
+    else:
+        point_sets = [
+            ObjectScene.from_mask(v.mask, v.depth, v.intrinsics, v.gripper, v.config).points_px
+            for v in views
+        ]
+        repeats = max(args.repeats // 3, 3)
+        text += (
+            f"## Fuzzy EM (m = {FUZZINESS}) against EM, fixed K, same start, "
+            f"{len(point_sets)} point sets\n\n"
+            "Equal fit quality: the mean log-likelihood per point within the stated tolerance "
+            "of EM's converged optimum (EM run to tol 1e-9). Fuzzy EM converges to its own "
+            "fixed point, which may stay below that; the count says how often it gets "
+            "there within 200 iterations.\n\n"
+            + fuzzy_vs_em(point_sets, repeats, args.quality_tol, config.tol)
+            + "\n## scikit-learn GaussianMixture against our EM, same points and start, "
+            f"tol {config.tol:g}\n\n"
+            + sklearn_comparison(point_sets, repeats, config.tol, config.reg_covar)
+            + "\n" + fuzziness_sweep(point_sets) + "\n"
+        )
     print(text)
     print(f"saved {save('planner.md', text)}")
 
