@@ -13,9 +13,9 @@ from fgm_drake.camera import CameraIntrinsics, back_project
 from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.grasp_plan import Candidate, Grasp, GraspPlan
 from fgm_drake.mixture import ConvergenceWarning, FuzzyGaussianMixture
+from fgm_drake.planner import plan_grasp
 from fgm_drake.rectangle import GraspRectangle, rectangle_from_gaussian
 from fgm_drake.scene import ObjectScene
-from fgm_drake.search import plan_grasp
 from fgm_drake.segmentation import intersection_over_union, segment, segment_objects
 
 __all__ = [

@@ -34,7 +34,9 @@ both paths use the same draws.
 The environment variable ``FGM_DRAKE_KERNELS=numpy|numba`` picks the path
 when ``fgm_drake`` is first imported; :func:`use_kernels` switches it at
 run time (tests, benchmarks). numba is imported at the first plan on its
-path; without numba installed the numpy path runs.
+path; without numba installed the numpy path runs. This module imports no
+stage of the planner: loading every kernel ahead of a plan's clock is
+``fgm_drake/compile_kernels.py``'s.
 """
 
 from __future__ import annotations
@@ -55,8 +57,6 @@ ENVIRONMENT_VARIABLE = "FGM_DRAKE_KERNELS"
 CHOICES = ("numba", "numpy")
 
 _active: str = "numpy"
-# Whether ready() has loaded the kernels in this process.
-_ready: bool = False
 _compiled: ModuleType | None = None
 
 
@@ -132,62 +132,6 @@ def compiled() -> ModuleType | None:
     if _compiled is None and _load_compiled() is None:
         _active = "numpy"
     return _compiled
-
-
-def compile_kernels() -> float:
-    """Compiles (or loads from numba's cache) every kernel the planner uses
-    (and the simulated Kinect's depth noise), by planning once on a
-    synthetic tape roll (``ring``) with the paper's planner and with the
-    scenarios' (``finger_check="hidden"``, ``selection="hold"``,
-    ``round_turns=12``), both mixtures; returns the seconds it took. A new
-    environment's first plan otherwise pays this (some 20-30 s on 2 cores);
-    ``make`` runs it once after installing. ImportError without numba."""
-    import time
-
-    import numpy as np
-
-    from fgm_drake.config import PlannerConfig
-    from fgm_drake.search import plan_grasp
-    from fgm_drake.segmentation import segment
-    from fgm_drake.synthetic import render
-
-    global _ready
-    _ready = True  # its own plans must not call it again
-    start = time.perf_counter()
-    with kernels("numba"):
-        scene = render("ring", depth_noise=True, seed=0)
-        mask = segment(scene.color, scene.depth, scene.background_color, scene.background_depth)
-        scenario_planner = PlannerConfig().replace(
-            finger_check="hidden", selection="hold", round_turns=12)
-        for config in (PlannerConfig(), scenario_planner):
-            for method in ("fuzzy", "em"):
-                plan_grasp(mask, scene.depth, scene.intrinsics,
-                           config=config.replace(mixture=method))
-        # The simulated Kinect's noise, on its float32 depth images.
-        from fgm_drake.kinect import KINECT_V1_NOISE
-
-        KINECT_V1_NOISE.apply(scene.depth.astype(np.float32), np.zeros(scene.depth.shape))
-    return time.perf_counter() - start
-
-
-def ready() -> None:
-    """Called before a plan starts its clock: on the numba path, the first
-    call in a process loads every kernel's machine code (compiling it, in a
-    new environment) through :func:`compile_kernels`, so no plan's
-    ``timing_ms`` includes that once-per-process cost; it is logged
-    instead. Later calls, and the numpy path, return at once."""
-    global _ready
-    if _ready or _active != "numba":
-        return
-    _ready = True
-    if compiled() is None:  # numba is not installed: the numpy path runs
-        return
-    seconds = compile_kernels()
-    if seconds > 5.0:
-        logger.warning("compiled the planner's numba kernels in %.1f s (once per environment; "
-                       "python -m fgm_drake.compile_kernels does it ahead)", seconds)
-    else:
-        logger.info("loaded the planner's numba kernels in %.2f s", seconds)
 
 
 def _from_environment() -> None:

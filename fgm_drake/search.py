@@ -31,7 +31,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fgm_drake import kernels
 from fgm_drake._seeded import fresh_rng
 from fgm_drake.camera import CameraIntrinsics
 from fgm_drake.config import GripperSpec, PlannerConfig
@@ -441,7 +440,10 @@ def plan_grasp(
     *,
     obstacles: np.ndarray | None = None,
 ) -> GraspPlan:
-    """Plans a parallel-jaw grasp on a segmented object.
+    """Plans a parallel-jaw grasp on a segmented object, with the kernels
+    of the active path as they are (:func:`fgm_drake.plan_grasp`,
+    ``fgm_drake/planner.py``, loads them first, so that no plan's clock
+    holds their loading).
 
     Parameters
     ----------
@@ -465,8 +467,6 @@ def plan_grasp(
         For inputs of the wrong type or shape, an empty mask, or no valid
         depth on the object.
     """
-    # Loading the compiled kernels is once per process, not part of a plan.
-    kernels.ready()
     start = time.perf_counter()
     config = config or PlannerConfig()
     scene = ObjectScene.from_mask(mask, depth, intrinsics, gripper, config, obstacles)

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
-from fgm_drake import kernels
+from fgm_drake import compile_kernels
 from fgm_drake.systems.scenario import Scenario
 from fgm_drake.systems.trials import TrialRecord, TrialRunner, TrialSpec
 
@@ -216,7 +216,7 @@ def run_in_processes(scenario: Scenario, pending: Iterable[TrialSpec],
     if workers > 1:
         # The planner's compiled kernels, into numba's cache once here: from a
         # cold cache every worker would otherwise compile them all at once.
-        kernels.ready()
+        compile_kernels.ready()
     # Fresh interpreters (spawn): pydrake must not be forked mid-flight.
     context = multiprocessing.get_context("spawn")
     others = set(multiprocessing.active_children())

@@ -878,12 +878,15 @@ def test_environment_rejects_another_path():
 
 
 def test_the_first_plan_in_a_process_loads_the_kernels_before_its_clock(monkeypatch):
-    # kernels.ready() runs compile_kernels once per process on the numba path
-    # (so no plan's timing_ms holds the loading), never on the numpy path.
+    # plan_grasp calls compile_kernels.ready(), which runs the warm-up once per
+    # process on the numba path (so no plan's timing_ms holds the loading),
+    # never on the numpy path.
+    from fgm_drake import compile_kernels
+
     view = next(iter(sim_views()))
     calls = []
-    monkeypatch.setattr(kernels, "_ready", False)
-    monkeypatch.setattr(kernels, "compile_kernels", lambda: calls.append(1) or 0.0)
+    monkeypatch.setattr(compile_kernels, "_ready", False)
+    monkeypatch.setattr(compile_kernels, "warm_up", lambda: calls.append(1) or 0.0)
     with kernels.kernels("numpy"):
         plan_grasp(view.mask, view.depth, view.intrinsics, view.gripper, view.config)
     assert calls == []
