@@ -1,17 +1,33 @@
-"""Our planner and its peers on the same rendered views: found, score, planning time.
+"""Our planner and its peers: on the same rendered views, and on the same trials.
 
-For each object of the scenario (Table 2's by default) one view is rendered
-from the first trial's draw (``setup_trial``: the trial's pose, the object
-let settle, depth noise and calibration error, the view the trial plans
-on), and every planner plans on the same observation
-(:func:`fgm_drake.systems.grasp_planners.make_grasp_planner`): ``fgm``,
-``antipodal`` and, where ``make peers`` built its environment,
+``peers.py views`` (the default): for each object of the scenario (Table 2's
+by default) one view is rendered from the first trial's draw
+(``setup_trial``: the trial's pose, the object let settle, depth noise and
+calibration error, the view the trial plans on), and every planner plans on
+the same observation (:func:`fgm_drake.systems.grasp_planners.make_grasp_planner`):
+``fgm``, ``antipodal`` and, where ``make peers`` built its environment,
 ``contact_graspnet``. Each plans ``--repeats`` times; the time is the median.
 ``crosses`` says whether the chosen grasp's closing line (5 mm above the
-fingertips, or at them) runs through the object's true geometry. Usage::
+fingertips, or at them) runs through the object's true geometry. Writes
+``results/peers.md``.
 
-    python benchmarks/peers.py [--scenario scenarios/paper.yaml] [--name table2]
-        [--planners fgm antipodal contact_graspnet] [--repeats 3] [--objects glue tape ...]
+``peers.py table2`` and ``peers.py third_party``: all five planners (``fgm``,
+``antipodal``, ``contact_graspnet``, ``single_gaussian``, ``exhaustive``; needs
+``make peers``) on the same trials of Table 2 (``fgm-drake trials --name
+table2 --planners ...``) or of the third-party development set
+(``third_party.py``'s objects, variant ``all``), in a fresh working folder;
+the records and summaries go to ``results/peers_table2/`` or
+``results/peers_third_party/``, and the report from them (success and
+outcomes per planner, trial by trial against ``fgm``, failures with their
+reasons, closing directions; :mod:`_peer_records`) to
+``results/peers_table2.md`` or ``results/peers_third_party.md``.
+``--records-only`` writes the report from the stored records without running.
+Usage::
+
+    python benchmarks/peers.py [views] [--name table2] [--planners fgm antipodal contact_graspnet]
+        [--repeats 3] [--objects glue tape ...]
+    python benchmarks/peers.py table2 [--workers 2] [--records-only]
+    python benchmarks/peers.py third_party [--workers 2] [--records-only]
 """
 
 from __future__ import annotations
@@ -22,9 +38,14 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import header, markdown_table, save, single_threaded  # noqa: E402
+from _report import RESULTS, header, markdown_table, save, single_threaded  # noqa: E402
 
 single_threaded()
+
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
+
+from _peer_records import records_report  # noqa: E402
 
 from fgm_drake.systems.contact_graspnet import peers_environment_missing  # noqa: E402
 from fgm_drake.systems.grasp_planners import (  # noqa: E402
@@ -37,6 +58,66 @@ from fgm_drake.systems.station import MakeGraspStation  # noqa: E402
 from fgm_drake.systems.trials import TrialSpec, setup_trial  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+ALL_PLANNERS = ["fgm", "antipodal", "contact_graspnet", "single_gaussian", "exhaustive"]
+KEPT = ("trials.jsonl", "summary.md", "summary.csv")
+TITLES = {"table2": "Five planners on Table 2's trials, one run (the same draws and views)",
+          "third_party": "Five planners on the third-party development set, one run "
+                         "(the same draws and views)"}
+
+
+def _keep(output: Path, target: Path) -> None:
+    """Copies a batch's records and summaries from ``output`` to ``target``."""
+    if target.exists():
+        shutil.rmtree(target)
+    target.mkdir(parents=True)
+    for kept in KEPT:
+        if (output / kept).exists():
+            shutil.copy2(output / kept, target / kept)
+
+
+def trials_main(args) -> None:
+    """``peers.py table2`` / ``third_party``: the batch, then its report."""
+    target = RESULTS / f"peers_{args.what}"
+    output = args.work / f"peers_{args.what}"
+    if args.what == "table2":
+        note = ("one run: fgm-drake trials --name table2 --planners "
+                f"{' '.join(ALL_PLANNERS)} --workers {args.workers}")
+    else:
+        note = ("one run: third_party.py's development set (90 pybullet random objects "
+                "drawn with seed 0, mesh scale 0.010, variant all), one trial each on the "
+                f"table2 setup, planners {' '.join(ALL_PLANNERS)}, {args.workers} workers")
+    if not args.records_only:
+        if output.exists():
+            shutil.rmtree(output)
+        if args.what == "table2":
+            command = [str(Path(sys.executable).with_name("fgm-drake")), "trials", "--name",
+                       "table2", "--planners", *ALL_PLANNERS, "--workers", str(args.workers),
+                       "--output", str(output), "--no-progress"]
+            done = subprocess.run(command, cwd=ROOT, check=False)
+            if done.returncode not in (0, 1):
+                raise SystemExit(f"{' '.join(command)} exited {done.returncode}")
+            _keep(output, target)
+        else:
+            import third_party
+
+            from fgm_drake.systems.batch import run_batch
+            from fgm_drake.systems.scenario import with_changes
+
+            cache = third_party.default_cache()
+            urdfs = third_party.development_set(third_party.fetch_random_objects(cache), cache,
+                                                90, 0)
+            base = with_changes(load_scenario(args.scenario, "table2"),
+                                objects=[str(u) for u in urdfs], trials_per_object=1)
+            run_batch(third_party.variant_scenario(base, "all"), output,
+                      workers=args.workers, planners=tuple(ALL_PLANNERS), overlays=True)
+            _keep(output, target)
+    text = records_report(target, TITLES[args.what], note=note,
+                          per_object=args.what == "table2",
+                          closing_lines_of=("contact_graspnet", 12)
+                          if args.what == "table2" else None,
+                          scenario_file=args.scenario, name="table2")
+    print(text)
+    print(f"saved {save(f'peers_{args.what}.md', text)}")
 
 
 def _crosses(planned, observation, grasp) -> bool:
@@ -46,7 +127,20 @@ def _crosses(planned, observation, grasp) -> bool:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        epilog="Writes benchmarks/results/peers.md (views), or peers_table2/ and "
+               "peers_table2.md (table2), or peers_third_party/ and peers_third_party.md "
+               "(third_party).")
+    parser.add_argument("what", nargs="?", default="views",
+                        choices=["views", "table2", "third_party"],
+                        help="the same views (default), or the same trials of Table 2 or "
+                             "of the third-party development set")
+    parser.add_argument("--workers", type=int, default=2, help="trials: worker processes")
+    parser.add_argument("--work", type=Path, default=ROOT / "trials_output",
+                        help="trials: where the batch runs (peers_<what>/, made fresh)")
+    parser.add_argument("--records-only", action="store_true",
+                        help="trials: only the report, from the stored records")
     parser.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "paper.yaml")
     parser.add_argument("--name", default="table2")
     parser.add_argument("--planners", nargs="*",
@@ -54,6 +148,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="plans per view, timed")
     parser.add_argument("--objects", nargs="*", help="default: the scenario's objects")
     args = parser.parse_args()
+    if args.what != "views":
+        trials_main(args)
+        return
 
     scenario = load_scenario(args.scenario, args.name)
     planners = list(args.planners)

@@ -1,27 +1,20 @@
-"""Planners side by side on the same trials: one batch's records, per planner.
+"""Planners side by side on the same trials, from one batch's records (for ``peers.py``).
 
-Reads a results folder that ``fgm-drake trials --planners ...`` (or
-``third_party.py --planners ...``) wrote and saves, under
-``benchmarks/results/``: success %, outcome counts and the median planning
-time per planner; success per object (with ``--per-object``); the trials
-one planner won and ``fgm`` lost, and the reverse; and every planner's
-failures grouped by outcome with their reasons.
-
-Usage::
-
-    python benchmarks/peer_trials.py trials_output/peers_table2 --results peers_table2.md \\
-        --title "Peers on Table 2" --per-object
+:func:`records_report` gives, per planner, success %, outcome counts and the
+median planning time; success per object (optional); the trials one planner
+won and ``fgm`` lost, and the reverse; every planner's failures grouped by
+outcome with their reasons; the spread of the closing direction; and where a
+planner's missed grasps closed (optional, sets the trials up again).
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections import Counter, defaultdict
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import header, markdown_table, save  # noqa: E402
+from _report import header, markdown_table  # noqa: E402
 
 from fgm_drake.systems.batch_report import outcome_table, summarise, timing_table
 from fgm_drake.systems.results import RESULTS_NAME, load_results
@@ -167,32 +160,20 @@ def _shortened(reason: str, limit: int = 160) -> str:
     return reason if len(reason) <= limit else reason[:limit] + " ..."
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("folder", type=Path, help="a batch's results folder")
-    parser.add_argument("--results", required=True,
-                        help="file name of the saved table under benchmarks/results/")
-    parser.add_argument("--title", default="Planners on the same trials")
-    parser.add_argument("--per-object", action="store_true",
-                        help="also the success per object (Table 2 layout)")
-    parser.add_argument("--note", default="", help="a line on how the batch was run")
-    parser.add_argument("--closing-lines", nargs=2, metavar=("PLANNER", "COUNT"),
-                        help="measure the closing line of PLANNER's first COUNT missed trials "
-                        "against the object's true geometry (sets the trials up again)")
-    parser.add_argument("--scenario", type=Path, default=Path(__file__).resolve().parents[1]
-                        / "scenarios" / "paper.yaml", help="for --closing-lines")
-    parser.add_argument("--name", default="table2", help="scenario name, for --closing-lines")
-    args = parser.parse_args()
-
-    records = load_results(args.folder / RESULTS_NAME)
+def records_report(folder: Path, title: str, note: str = "", per_object: bool = False,
+                   closing_lines_of: tuple[str, int] | None = None,
+                   scenario_file: Path | None = None, name: str = "table2") -> str:
+    """The report of the batch in ``folder`` (its ``trials.jsonl``), headed
+    with :func:`_report.header`."""
+    records = load_results(folder / RESULTS_NAME)
     if not records:
-        raise SystemExit(f"no records in {args.folder / RESULTS_NAME}")
-    text = header(args.title)
-    if args.note:
-        text += f"- {args.note}\n"
-    text += f"- records: {args.folder / RESULTS_NAME} ({len(records)} trials)\n\n"
+        raise SystemExit(f"no records in {folder / RESULTS_NAME}")
+    text = header(title)
+    if note:
+        text += f"- {note}\n"
+    text += f"- records: {folder / RESULTS_NAME} ({len(records)} trials)\n\n"
     text += markdown_table(*planner_table(records)) + "\n"
-    if args.per_object:
+    if per_object:
         text += "\n## Success per object\n\n" + markdown_table(*summarise(records)) + "\n"
     text += f"\n## Against {OURS}, trial by trial\n\n" + "\n".join(head_to_head(records)) + "\n"
     text += "\n## Failures and their reasons\n\n" + "\n".join(failures(records)) + "\n"
@@ -202,17 +183,12 @@ def main() -> None:
              "object's shape spreads widely over all trials (the objects lie at any yaw) "
              "and little against each object's own yaw.\n\n"
              + markdown_table(*closing_yaw(records)) + "\n")
-    if args.closing_lines:
-        planner, count = args.closing_lines[0], int(args.closing_lines[1])
+    if closing_lines_of:
+        planner, count = closing_lines_of
         text += (f"\n## Where {planner}'s missed grasps closed\n\n"
                  "How deep the line between the pads runs inside the object's true geometry "
                  "(`closing_line_depth_m`; negative: how far above or beside it the line "
                  "passes), at heights above the fingertips, on the trial set up again:\n\n"
-                 + "\n".join(closing_lines(records, args.scenario, args.name, planner, count))
+                 + "\n".join(closing_lines(records, scenario_file, name, planner, count))
                  + "\n")
-    print(text)
-    print(f"saved {save(args.results, text)}")
-
-
-if __name__ == "__main__":
-    main()
+    return text
