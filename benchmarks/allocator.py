@@ -64,8 +64,11 @@ def _run(args, library: Path | None) -> list[dict]:
     return [json.loads(line) for line in result.stdout.splitlines() if line.startswith("{")]
 
 
+WRITES = ("Writes benchmarks/results/allocator.md.")
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], epilog=WRITES)
     parser.add_argument("--name", default="table2")
     parser.add_argument("--objects", nargs="+", default=["tape", "glue", "mouse", "scissors"])
     parser.add_argument("--trials", type=int, default=2, help="timed trials per object")

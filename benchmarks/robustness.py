@@ -51,8 +51,12 @@ def variant_scenario(base, variant, translation_mm, rotation_deg):
     return with_changes(base, calibration_error=error, planner=planner)
 
 
+WRITES = ("Writes benchmarks/results/robustness.md (or --results), its plot robustness.png "
+          "and the batches under benchmarks/results/robustness/.")
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], epilog=WRITES)
     parser.add_argument("--trials", type=int, default=2, help="trials per object per cell")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))

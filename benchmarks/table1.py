@@ -66,8 +66,11 @@ def _iters(plan):
     return sum(n for k, n in plan.iterations.items() if k >= 2)
 
 
+WRITES = ("Writes benchmarks/results/table1.md and table1_planning_time.png.")
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], epilog=WRITES)
     parser.add_argument("--poses", type=int, default=5)
     parser.add_argument("--repeats", type=int, default=10)
     args = parser.parse_args()

@@ -134,8 +134,12 @@ def variant_scenario(base, variant: str):
     return scenario
 
 
+WRITES = ("Writes benchmarks/results/third_party.md (or --results); the batches' records "
+          "stay under --output.")
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], epilog=WRITES)
     parser.add_argument("--count", type=int, default=90, help="objects in the set")
     parser.add_argument("--seed", type=int, default=0, help="seed of the draw")
     parser.add_argument("--workers", type=int, default=2)
