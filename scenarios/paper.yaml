@@ -60,20 +60,17 @@ _setup: &setup
     k_max: 6
     # Beyond the paper: the fingers must also clear the space the camera
     # cannot see behind the object (down its rays to the table), opening up
-    # to 2 cm wider to do so. Measured on the same draws: table2 92.7 %
-    # with no collision (points only: 90.9 %, 2 collisions), third-party
-    # development set 98.9 % (92.2 %).
+    # to 2 cm wider to do so: a grasp planned on visible points alone can
+    # close a finger onto an overhang the camera does not see.
     finger_check: hidden
     # Beyond the paper: the feasible rectangles of the first feasible K and
     # the next two are ranked, grasps at the gripper's full opening (across
     # the widest part: the scissors' loops, the pliers' handles) last, the
-    # rest in the paper's order. Measured on the same draws: table2 98.2 %
-    # (paper's selection 92.7 %), table2_calibration_error_corrected 97.3 %
-    # (94.5 %); benchmarks/results/table2_selection.md.
+    # rest in the paper's order: an object gripped across its widest part
+    # at the full opening (blade-heavy scissors by their loops) swings out.
     selection: hold
     # Beyond the paper: a round Gaussian (axis ratio >= 0.9) has no minor
     # axis to close along; its rectangle is also judged at every 15 deg.
-    # Measured on the same draws: see benchmarks/results/table2_round.md.
     round_turns: 12
     round_axis_ratio: 0.9
 
@@ -111,8 +108,6 @@ table2_calibration_error:
 # sees the robot's own arm at a known pose; its depth, registered onto the
 # arm's expected view and the table top onto the known level plane at
 # 0.76 m, estimates the error, which the robot takes out of its belief.
-# Measured on the same draws: 94.5 %, no collision (table_plane alone:
-# 81.8 %, 13 collisions; benchmarks/results/self_calibration.md).
 table2_calibration_error_corrected:
   <<: *setup
   objects: [tape, screwdriver, glue, mouse, pliers, scissors, stapler, flashlight, clip, pen,
