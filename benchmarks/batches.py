@@ -20,8 +20,9 @@ table2_calibration_error_corrected     fgm, single_gaussian
 clutter                                fgm (25 scenes of 4 objects into the bin)
 =====================================  =========================================
 
-Each is 110 trials per planner (clutter: 25 scenes), 20-40 min per planner on
-2 workers. Usage::
+Each is 110 trials per planner (clutter: 25 scenes of up to 8 picks); on 2
+workers of a 2-core machine a few minutes per planner, the exhaustive
+planner's several times that, clutter tens of minutes. Usage::
 
     python benchmarks/batches.py [--names table2 clutter] [--workers 2]
 
