@@ -1235,7 +1235,7 @@ def scene_in_plane(object_points: np.ndarray, heights: np.ndarray, normal: np.nd
 def _count_strips(centers, cos, sin, widths, rect_heights, narrow, extras, px_per_m, top,
                   fingertips, wanted, hits, areas, normal, offset_m, basis, fx, fy, cx, cy,
                   grid, pixels_per_point, finger_thickness_m, finger_margin_m):
-    """The finger test of :func:`measure_rectangles` at the widths
+    """The finger test of :func:`count_openings` at the widths
     ``wanted[i, j]`` (n_narrow, steps) not yet counted (``hits`` -1) of the
     narrow rectangles ``narrow`` (their rows of ``extras`` [m] beyond their
     own width, at ``px_per_m``): writes the object's pixels under both
@@ -1314,64 +1314,43 @@ def scene_from_pixels(mask_uv: np.ndarray, mask_depth: np.ndarray, object_index:
 
 
 @numba.njit(cache=True, nogil=True)
-def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
-                       widths: np.ndarray, rect_heights: np.ndarray, object_uv: np.ndarray,
-                       object_heights: np.ndarray, normal: np.ndarray, offset_m: float,
-                       basis: np.ndarray, fx: float, fy: float, cx: float, cy: float,
-                       points: np.ndarray, point_heights: np.ndarray,
-                       grid_starts: np.ndarray, grid_xy: np.ndarray, grid_heights: np.ndarray,
-                       low_x: float, scale_x: float, n_x: int, low_y: float, scale_y: float,
-                       n_y: int, have_grid: bool, pixels_per_point: float,
-                       grasp_depth_m: float, min_clearance_m: float, max_opening_m: float,
-                       opening_margin_m: float, finger_thickness_m: float,
-                       finger_margin_m: float, max_overlap: float, opening_steps: int
-                       ) -> tuple:
-    """``ObjectScene.measure`` of R rectangles (``centers`` (R, 2),
-    ``cos``, ``sin``, ``widths``, ``rect_heights`` (R,) [px]) with the 3-D
-    finger test (``finger_check`` "points" or "hidden"), in one call: the
-    top and fingertip heights (R,) [m] (``median_heights``), the widths
-    (R,) [m] (``closing_widths``), and for the rectangles no wider than
-    the gripper the objects' pixels under the finger strips and the
-    strips' area (R,) [px] and the opening (R,) [m] the candidate would
-    command (``ObjectScene.fingers_and_openings``'s numbers: the widest of
-    ``opening_steps`` widths whose strips clear, counted in two batches,
-    :func:`_count_strips`: each rectangle's own width and the widest
-    first, the widths between only where the widest lands); 0, 0 and NaN
-    for the others. The finger test counts ``points`` (M, 2) [m] in the
-    plane with ``point_heights`` (M,) [m] in their :func:`grid_points`
-    grid (given when ``have_grid``, else made here when first needed).
-    Returns the six measures and the grid (its nine parts), for the caller
-    to keep. The same numbers as numpy's stages, to rounding where theirs
-    are."""
+def count_openings(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
+                   widths: np.ndarray, rect_heights: np.ndarray, top: np.ndarray,
+                   fingertips: np.ndarray, width_m: np.ndarray, narrow: np.ndarray,
+                   extras: np.ndarray, normal: np.ndarray, offset_m: float,
+                   basis: np.ndarray, fx: float, fy: float, cx: float, cy: float,
+                   grid_starts: np.ndarray, grid_xy: np.ndarray, grid_heights: np.ndarray,
+                   low_x: float, scale_x: float, n_x: int, low_y: float, scale_y: float,
+                   n_y: int, pixels_per_point: float, finger_thickness_m: float,
+                   finger_margin_m: float, max_overlap: float) -> tuple:
+    """The 3-D finger test of ``ObjectScene.measure`` (``finger_check``
+    "points" or "hidden") for the rectangles ``narrow`` (n,) of R
+    (``centers`` (R, 2), ``cos``, ``sin``, ``widths``, ``rect_heights`` (R,)
+    [px]) with their ``top``, ``fingertips`` and ``width_m`` (R,) [m]: the
+    objects' pixels under the finger strips and the strips' area (R,) [px]
+    at each one's own width, and the opening (R,) [m] it would command
+    (``ObjectScene.fingers_and_openings``'s numbers: the widest of the
+    widths ``extras`` (n, steps) [m] beyond its own,
+    ``fgm_drake.opening.opening_extras``, whose strips clear, counted in
+    two batches, :func:`_count_strips`: each rectangle's own width and the
+    widest first, the widths between only where the widest lands); 0, 0
+    and NaN for the others. The finger test counts the points of the
+    :func:`grid_points` grid. The same numbers as numpy's stages, to
+    rounding where theirs are."""
     n_rects = centers.shape[0]
-    medians = median_heights(object_uv, object_heights, centers, cos, sin, widths,
-                             rect_heights)
-    top = np.maximum(medians, 0.0)
-    fingertips = np.maximum(top - grasp_depth_m, min_clearance_m)
-    width_m = closing_widths(centers, cos, sin, widths, top, normal, offset_m, fx, fy, cx, cy)
     overlap = np.zeros(n_rects, np.int64)
     strip_area = np.zeros(n_rects, np.int64)
     openings = np.full(n_rects, np.nan)
-    narrow = np.flatnonzero(width_m <= max_opening_m)
-    n_narrow = narrow.shape[0]
-    grid = (grid_starts, grid_xy, grid_heights, low_x, scale_x, n_x, low_y, scale_y, n_y)
+    n_narrow, opening_steps = extras.shape
     if n_narrow == 0:
-        return top, fingertips, width_m, overlap, strip_area, openings, grid
-    if not have_grid:
-        grid = grid_points(points, point_heights)
-    # Each narrow rectangle at opening_steps widths (np.linspace(limit, 0)
-    # beyond its own, the last 0). The opening is the widest that clears, so
-    # the widest and its own come first; the ones between only for the
-    # rectangles whose widest lands.
-    extras = np.empty((n_narrow, opening_steps))
+        return overlap, strip_area, openings
+    grid = (grid_starts, grid_xy, grid_heights, low_x, scale_x, n_x, low_y, scale_y, n_y)
     px_per_m = np.empty(n_narrow)
     for i in range(n_narrow):
         r = narrow[i]
         px_per_m[i] = widths[r] / width_m[r] if width_m[r] > 0 else 0.0
-        limit = min(opening_margin_m, max_opening_m - width_m[r])
-        step = (0.0 - limit) / (opening_steps - 1)
-        for j in range(opening_steps):
-            extras[i, j] = 0.0 if j == opening_steps - 1 else np.float64(j) * step + limit
+    # The opening is the widest that clears, so the widest and its own come
+    # first; the ones between only for the rectangles whose widest lands.
     hits = np.full((n_narrow, opening_steps), -1, np.int64)
     areas = np.zeros((n_narrow, opening_steps), np.int64)
     wanted = np.zeros((n_narrow, opening_steps), np.bool_)
@@ -1396,7 +1375,7 @@ def measure_rectangles(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
         last = opening_steps - 1
         overlap[r], strip_area[r] = hits[i, last], areas[i, last]
         openings[r] = width_m[r] + (extras[i, widest] if widest >= 0 else 0.0)
-    return top, fingertips, width_m, overlap, strip_area, openings, grid
+    return overlap, strip_area, openings
 
 
 @numba.njit(cache=True, nogil=True)

@@ -8,6 +8,7 @@ fills them (``fgm_drake/search.py``), from the measurements of
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,7 +28,10 @@ class Candidate:
     ``finger_overlap_px`` the object pixels under the finger strips (0 when
     not checked; at most ``max_finger_overlap`` of their area is allowed);
     ``quality`` is S(R), None when an earlier rule failed;
-    ``rejected`` is None for a feasible candidate, else the reason.
+    ``rejected`` is None for a feasible candidate, else the reason;
+    ``opening_m`` the opening its grasp would command [m], as judged (NaN
+    where not measured: the plan's grasp carries the chosen one's; not in
+    :meth:`to_dict`).
     """
 
     k: int
@@ -39,6 +43,7 @@ class Candidate:
     top_height_m: float
     fingertip_height_m: float
     rejected: str | None
+    opening_m: float = math.nan
 
     @property
     def feasible(self) -> bool:

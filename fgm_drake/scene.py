@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import sys
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -33,9 +34,11 @@ from fgm_drake.geometry import (
     support_plane_and_heights,
 )
 from fgm_drake.grasp_plan import Candidate, Grasp
+from fgm_drake.opening import OPENING_STEPS, opening_extras
 from fgm_drake.quality import (
     MaskWindow,
     batch_finger_strips,
+    batch_quality,
     count_points_above_in_quads,
     finger_overlap_px,
     finger_strips_area,
@@ -54,8 +57,6 @@ _FINGER_HEIGHT_MARGIN_M = 0.002
 # The space hidden behind a visible point is sampled down its camera ray at
 # this height step [m] (finger_check="hidden").
 HIDDEN_STEP_M = 0.003
-# Widths tried when the opening is widened beyond the rectangle.
-OPENING_STEPS = 5
 # No pixel is excluded from the ring (the compiled pass's empty exclusion).
 _NOWHERE = np.zeros((0, 0), np.uint8)
 # No grid yet (the compiled finger test's grid of points, not made).
@@ -128,6 +129,22 @@ def _subsample(count: int, limit: int, rng: np.random.Generator) -> np.ndarray |
     if count <= limit:
         return slice(None)
     return rng.choice(count, limit, replace=False)
+
+
+class Measures(NamedTuple):
+    """What :meth:`ObjectScene.measure` gives rectangles (R,): the heights
+    of their top surfaces and fingertips above the support [m], their
+    widths [m], the object's pixels under their finger strips and the
+    strips' area [px] (0 and 0 for those wider than the gripper), and the
+    opening each would command [m] (NaN where not measured: the wider ones,
+    and every one with ``finger_check="pixels"``)."""
+
+    top_m: np.ndarray
+    fingertips_m: np.ndarray
+    width_m: np.ndarray
+    overlap_px: np.ndarray
+    strip_area_px: np.ndarray
+    opening_m: np.ndarray
 
 
 class ObjectScene:
@@ -261,8 +278,6 @@ class ObjectScene:
         self._grid: tuple | None = None
         self.pixels_per_point = n_with_depth / n_kept
         self.window = MaskWindow.from_crop(mask_c, origin, config.normal_smoothing_px)
-        # free_opening's answers, per candidate and finger rule.
-        self._free_openings: dict[tuple, float] = {}
 
     def _set_up_numpy(self, mask_px: np.ndarray, mask_c: np.ndarray, depth: np.ndarray,
                       depth_c: np.ndarray, origin: tuple[int, int],
@@ -561,14 +576,17 @@ class ObjectScene:
         return self._grid
 
     def grasp(self, candidate: Candidate, config: PlannerConfig) -> Grasp:
-        """The chosen candidate as a gripper configuration: pose and opening."""
+        """The chosen candidate as a gripper configuration: pose and opening
+        (the candidate's, as judged; measured by :meth:`free_opening` for a
+        candidate without one)."""
         X_CG = self.pose(candidate.rectangle, candidate.top_height_m,
                          candidate.fingertip_height_m)
-        return Grasp(candidate, X_CG, self.free_opening(candidate, config))
+        opening = candidate.opening_m
+        if math.isnan(opening):
+            opening = self.free_opening(candidate, config)
+        return Grasp(candidate, X_CG, opening)
 
-    def measure(self, rects: RectangleBatch, config: PlannerConfig
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                           np.ndarray]:
+    def measure(self, rects: RectangleBatch, config: PlannerConfig) -> Measures:
         """What the grasp search judges rectangles (R,) on, all at once:
         their top and fingertip heights (R,) [m] (:meth:`heights`), their
         widths (R,) [m] (:meth:`widths_m`) and, for those no wider than the
@@ -576,14 +594,17 @@ class ObjectScene:
         object's pixels under the finger strips and the strips' area (R,)
         [px], and (3-D tests) the opening each would command as a
         candidate (R,) [m] (:meth:`fingers_and_openings`); 0, 0 and NaN
-        for the wider ones. On the numba path with a 3-D test, one
-        compiled call (``_compiled.measure_rectangles``)."""
-        compiled = kernels.compiled()
-        if compiled is not None and config.finger_check != "pixels":
-            return self._measure_compiled(compiled, rects, config)
+        for the wider ones. On the numba path with a 3-D test, the finger
+        test and the openings in one compiled call
+        (``_compiled.count_openings``)."""
         top, fingertips = self.heights(rects)
         width_m = self.widths_m(rects, top)
         narrow = np.flatnonzero(width_m <= self.gripper.max_opening_m)
+        compiled = kernels.compiled()
+        if compiled is not None and config.finger_check != "pixels":
+            return Measures(top, fingertips, width_m,
+                            *self._openings_compiled(compiled, rects, top, fingertips, width_m,
+                                                     narrow, config))
         overlap = np.zeros(len(rects), dtype=np.int64)
         strip_area = np.zeros(len(rects), dtype=np.int64)
         openings = np.full(len(rects), np.nan)
@@ -602,30 +623,26 @@ class ObjectScene:
                 overlap[narrow], strip_area[narrow], openings[narrow] = (
                     self.fingers_and_openings(sub, narrow_m, top[narrow], fingertips[narrow],
                                               config))
-        return top, fingertips, width_m, overlap, strip_area, openings
+        return Measures(top, fingertips, width_m, overlap, strip_area, openings)
 
-    def _measure_compiled(self, compiled, rects: RectangleBatch, config: PlannerConfig
-                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                     np.ndarray, np.ndarray]:
-        """:meth:`measure` in one compiled call, which also puts the finger
-        test's points in their grid when first needed (kept, as
-        :meth:`_finger_grid` keeps it)."""
+    def _openings_compiled(self, compiled, rects: RectangleBatch, top: np.ndarray,
+                           fingertips: np.ndarray, width_m: np.ndarray, narrow: np.ndarray,
+                           config: PlannerConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`measure`'s finger test and openings of the rectangles
+        ``narrow`` in one compiled call, at the widths
+        :func:`~fgm_drake.opening.opening_extras` gives (the finger test's
+        points put in their grid when first needed, :meth:`_finger_grid`)."""
         gripper, intrinsics, plane = self.gripper, self.intrinsics, self.plane
-        have_grid = self._grid is not None
-        *measured, grid = compiled.measure_rectangles(
+        extras = opening_extras(width_m[narrow], gripper.opening_margin_m,
+                                gripper.max_opening_m)
+        return compiled.count_openings(
             rects.centers_px, rects.cos, rects.sin, rects.widths_px, rects.heights_px,
-            self.object_uv, self.object_heights, plane.normal_C,
+            top, fingertips, width_m, narrow, extras, plane.normal_C,
             float(plane.offset_m), self.plane_basis, float(intrinsics.fx),
             float(intrinsics.fy), float(intrinsics.cx), float(intrinsics.cy),
-            self._finger_points, self._finger_heights,
-            *(self._grid if have_grid else _NO_GRID), have_grid,
-            float(self.pixels_per_point), float(gripper.grasp_depth_m),
-            float(gripper.min_clearance_m), float(gripper.max_opening_m),
-            float(gripper.opening_margin_m), float(gripper.finger_thickness_m),
-            _FINGER_HEIGHT_MARGIN_M, float(config.max_finger_overlap), OPENING_STEPS)
-        if not have_grid and grid[0].shape[0] > 1:
-            self._grid = grid
-        return tuple(measured)
+            *(self._finger_grid() if narrow.size else _NO_GRID),
+            float(self.pixels_per_point), float(gripper.finger_thickness_m),
+            _FINGER_HEIGHT_MARGIN_M, float(config.max_finger_overlap))
 
     def fingers_and_openings(self, rects: RectangleBatch, width_m: np.ndarray,
                              top_m: np.ndarray, fingertips_m: np.ndarray,
@@ -633,18 +650,15 @@ class ObjectScene:
                              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`finger_overlaps` of rectangles (R,) at their widths ``width_m``
         [m] (with the fingers ``config.finger_check`` asks for), and the
-        opening :meth:`free_opening` would give each as a candidate [m], from
-        one finger test of all the widths. Returns overlap, strip area (R,)
-        [px] and openings (R,) [m]."""
+        opening each would command as a candidate [m] (:meth:`free_opening`),
+        from one finger test of all the widths
+        :func:`~fgm_drake.opening.opening_extras` gives. Returns overlap,
+        strip area (R,) [px] and openings (R,) [m]."""
         gripper = self.gripper
         px_per_m = np.where(width_m > 0, rects.widths_px / np.where(width_m > 0, width_m, 1.0),
                             0.0)
         finger_px = gripper.finger_thickness_m * px_per_m
-        # np.linspace(limit, 0, OPENING_STEPS) per rectangle, the last 0: its own width.
-        limit = np.minimum(gripper.opening_margin_m, gripper.max_opening_m - width_m)
-        extras_m = np.arange(float(OPENING_STEPS)) * ((0.0 - limit) / (OPENING_STEPS - 1))[:, None]
-        extras_m += limit[:, None]
-        extras_m[:, -1] = 0.0
+        extras_m = opening_extras(width_m, gripper.opening_margin_m, gripper.max_opening_m)
         widths_px = extras_m * px_per_m[:, None]
         widths_px += rects.widths_px[:, None]
         wider = rects.repeated(OPENING_STEPS, widths_px.reshape(-1))
@@ -658,46 +672,30 @@ class ObjectScene:
                                       extras_m[np.arange(len(rects)), widest], 0.0)
         return overlap[:, -1].copy(), area[:, -1].copy(), openings
 
-    def remember_free_opening(self, candidate: Candidate, config: PlannerConfig,
-                              opening_m: float) -> None:
-        """Keeps ``opening_m``, from :meth:`fingers_and_openings`, as the
-        candidate's :meth:`free_opening`."""
-        self._free_openings[self._opening_key(candidate, config)] = opening_m
-
-    @staticmethod
-    def _opening_key(candidate: Candidate, config: PlannerConfig) -> tuple:
-        return (candidate.rectangle, candidate.width_m, candidate.top_height_m,
-                candidate.fingertip_height_m, config.finger_check, config.max_finger_overlap)
-
     def free_opening(self, candidate: Candidate, config: PlannerConfig) -> float:
         """The opening to command [m]: the rectangle's width plus as much of
         the gripper's ``opening_margin_m`` as keeps both widened finger
         strips clear (the rectangle's own width was checked already), within
-        the gripper's maximum. Clearance absorbs pose error; a finger inside
-        a tape roll's hole gets only what the hole allows. The widths tried
-        are judged together; the widest clear one wins."""
-        key = self._opening_key(candidate, config)
-        opening = self._free_openings.get(key)
-        if opening is None:
-            opening = self._free_openings[key] = self._free_opening(candidate, config)
-        return opening
+        the gripper's maximum (:func:`~fgm_drake.opening.opening_extras`).
+        Clearance absorbs pose error; a finger inside a tape roll's hole gets
+        only what the hole allows. The widths tried are judged together; the
+        widest clear one wins. Measured afresh (the judge gives it for the
+        candidates it keeps, ``Candidate.opening_m``)."""
+        *_, openings = self.fingers_and_openings(
+            RectangleBatch.of([candidate.rectangle]), np.array([candidate.width_m]),
+            np.array([candidate.top_height_m]), np.array([candidate.fingertip_height_m]),
+            config)
+        return float(openings[0])
 
-    def _free_opening(self, candidate: Candidate, config: PlannerConfig) -> float:
-        """:meth:`free_opening`, measured (it keeps what it measured)."""
-        rect, gripper = candidate.rectangle, self.gripper
-        px_per_m = rect.width_px / candidate.width_m if candidate.width_m > 0 else 0.0
-        finger_px = gripper.finger_thickness_m * px_per_m
-        limit = min(gripper.opening_margin_m, gripper.max_opening_m - candidate.width_m)
-        extras_m = np.linspace(limit, 0.0, OPENING_STEPS)
-        wider = RectangleBatch.widths_of(rect, rect.width_px + extras_m * px_per_m)
-        overlap, area = self.finger_overlaps(
-            wider, np.full(OPENING_STEPS, finger_px),
-            np.full(OPENING_STEPS, candidate.top_height_m),
-            np.full(OPENING_STEPS, candidate.fingertip_height_m), config.finger_check)
-        clear = np.flatnonzero(overlap <= config.max_finger_overlap * area)
-        if clear.size:
-            return candidate.width_m + float(extras_m[clear[0]])
-        return candidate.width_m
+    def qualities(self, rects: RectangleBatch, top_m: np.ndarray,
+                  rngs: list[np.random.Generator | tuple[int, ...]],
+                  config: PlannerConfig) -> np.ndarray:
+        """S(R) (R,) of rectangles whose top surfaces lie ``top_m`` (R,) [m]
+        above the support (:func:`~fgm_drake.quality.batch_quality`, with
+        ``config.n_pairs`` pairs drawn from ``rngs[i]``, a generator or the
+        seed of a fresh one, and ``config.contact_model``)."""
+        return batch_quality(rects, self.window, self.plane, top_m, self.intrinsics,
+                             config.n_pairs, rngs, config.contact_model)
 
     def centroid_offsets_m(self, rects: RectangleBatch, heights_m: np.ndarray) -> np.ndarray:
         """Distances (R,) [m], in the support plane, from each rectangle's

@@ -14,17 +14,19 @@ best grasping rectangle and its 7-D gripper configuration out.
 - ``search="exhaustive"``: the sliding-window baseline, every rectangle of
   a grid judged by the same rules and S(R).
 
-Both judge rectangles in batches with :func:`_judge` (one height, width
-and finger test, one S(R) over all rectangles and pairs, with the same
-numbers as judging them one by one, ``tests/test_reference_plans.py``),
-pick the best feasible one with :func:`_best`, time the stages with
-:class:`_StageClock` and assemble the plan with :func:`_assemble`.
+Both judge rectangles in batches with :func:`fgm_drake.judge.judge` (one
+height, width and finger test, one S(R) over all rectangles and pairs, with
+the same numbers as judging them one by one,
+``tests/test_reference_plans.py``), which gives a verdict per rectangle,
+the opening to command included; the search only selects among them: it
+picks the best feasible one with :func:`_best` (or :func:`_best_holding`),
+times the stages with :class:`_StageClock` and assembles the plan with
+:func:`_assemble`. The scene is measured once and only read.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -35,12 +37,12 @@ from fgm_drake._seeded import fresh_rng
 from fgm_drake.camera import CameraIntrinsics
 from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.grasp_plan import Candidate, GraspPlan, MixtureFit
+from fgm_drake.judge import judge
 from fgm_drake.mixture import (
     FuzzyGaussianMixture,
     _single_gaussian,
     split_widest,
 )
-from fgm_drake.quality import batch_quality
 from fgm_drake.rectangle import (
     GraspRectangle,
     RectangleBatch,
@@ -48,7 +50,7 @@ from fgm_drake.rectangle import (
     rectangles_from_gaussians,
     turned_rectangles,
 )
-from fgm_drake.scene import OPENING_STEPS, ObjectScene
+from fgm_drake.scene import ObjectScene
 
 logger = logging.getLogger(__name__)
 
@@ -114,7 +116,7 @@ def _holds_short_of_full(scene: ObjectScene, config: PlannerConfig,
     gripper's maximum (by more than ``config.full_opening_tolerance_m``):
     then ``selection="hold"`` takes one of the lowest feasible K, the best
     of those short of full, and more K cannot change that."""
-    return any(scene.gripper.max_opening_m - scene.free_opening(c, config)
+    return any(scene.gripper.max_opening_m - c.opening_m
                > config.full_opening_tolerance_m for c in candidates if c.feasible)
 
 
@@ -128,8 +130,7 @@ def hold_measures(scene: ObjectScene, config: PlannerConfig,
     offsets_m = scene.centroid_offsets_m(
         RectangleBatch.of([c.rectangle for c in candidates]),
         np.array([c.top_height_m for c in candidates]))
-    margins_m = np.array([scene.gripper.max_opening_m - scene.free_opening(c, config)
-                          for c in candidates])
+    margins_m = np.array([scene.gripper.max_opening_m - c.opening_m for c in candidates])
     return offsets_m, margins_m
 
 
@@ -202,103 +203,16 @@ def _judge(
     config: PlannerConfig,
     rngs: list[np.random.Generator | tuple[int, ...]],
     components: Sequence[int],
+    *,
+    openings: bool = True,
 ) -> list[Candidate]:
-    """Every rule of Eq. 25 on rectangles ``rects`` (component
-    ``components[i]`` of K = ``k``)
-    at once: the widths, one finger test for those narrow enough, one S(R)
-    for those whose fingers are clear (pairs drawn from ``rngs[i]``, a
-    generator or the seed of a fresh one)."""
-    batch = RectangleBatch.of(rects)
-    top, fingertips, width_m, overlap, strip_area, openings = scene.measure(batch, config)
-    max_opening = scene.gripper.max_opening_m
-    # The verdicts in Python numbers: R is a handful, and numpy's per-element
-    # calls cost more than the comparisons.
-    widths = width_m.tolist()
-    narrow = [i for i, width in enumerate(widths) if width <= max_opening]
-    given = rects
-    if config.finger_check == "hidden" and narrow:
-        widened = _widen_to_clear(rects, width_m, np.array(narrow), overlap, strip_area, top,
-                                  fingertips, scene, config)
-        if any(a is not b for a, b in zip(widened, rects, strict=True)):
-            rects, batch = widened, RectangleBatch.of(widened)
-            widths = width_m.tolist()
-    overlaps, areas = overlap.tolist(), strip_area.tolist()
-    limit = config.max_finger_overlap
-    clear = [i for i in narrow if overlaps[i] <= limit * areas[i]]
-    qualities: list[float | None] = [None] * len(rects)
-    if clear:
-        every = len(clear) == len(rects)
-        clear_quality = batch_quality(
-            batch if every else batch.take(np.array(clear)), scene.window, scene.plane,
-            top if every else top[clear], scene.intrinsics, config.n_pairs,
-            [rngs[i] for i in clear], config.contact_model)
-        for i, q in zip(clear, clear_quality.tolist(), strict=True):
-            qualities[i] = q
-    tops, tips, opening_list = top.tolist(), fingertips.tolist(), openings.tolist()
-    candidates = []
-    for i, rect in enumerate(rects):
-        q = qualities[i]
-        if widths[i] > max_opening:
-            rejected = (
-                f"too wide: {widths[i] * 1000:.1f} mm > gripper opening "
-                f"{max_opening * 1000:.1f} mm"
-            )
-        elif overlaps[i] > limit * areas[i]:
-            rejected = (
-                f"finger lands on the object ({overlaps[i]} of {areas[i]} px under the "
-                "finger strips)"
-            )
-        else:
-            # Not measured (a width that is no number): S(R) NaN, as rejected.
-            q = math.nan if q is None else q
-            rejected = (
-                None
-                if q > config.quality_threshold
-                else f"quality S(R) = {q:.3f} <= {config.quality_threshold:.2f}"
-            )
-        candidate = Candidate(k, components[i], rect, widths[i], q, overlaps[i], tops[i],
-                              tips[i], rejected)
-        if rejected is None and rect is given[i] and not math.isnan(opening_list[i]):
-            scene.remember_free_opening(candidate, config, opening_list[i])
-        candidates.append(candidate)
-    return candidates
-
-
-def _widen_to_clear(rects, width_m, narrow, overlap, strip_area, top, fingertips,
-                    scene: ObjectScene, config: PlannerConfig) -> list[GraspRectangle]:
-    """Opens wider, by up to the gripper's ``opening_margin_m`` in
-    ``OPENING_STEPS`` steps and within its maximum, the rectangles among
-    ``narrow`` whose fingers land (finger_check="hidden": the hidden space
-    beside an object is often only its unseen far side). The first width
-    that clears replaces the rectangle; ``width_m``, ``overlap`` and
-    ``strip_area`` (R,) are updated in place. Returns the rectangles."""
-    rects = list(rects)
-    gripper = scene.gripper
-    limit = config.max_finger_overlap
-    landed = narrow[overlap[narrow] > limit * strip_area[narrow]]
-    if not landed.size:
-        return rects
-    px_per_m = np.array([r.width_px for r in rects]) / np.where(width_m > 0, width_m, 1.0)
-    # Every landed rectangle at every wider width within the gripper's
-    # maximum, judged together; the narrowest that clears wins.
-    extras_m = np.linspace(0.0, gripper.opening_margin_m, OPENING_STEPS)[1:]
-    tried = [(i, extra_m) for i in landed for extra_m in extras_m
-             if width_m[i] + extra_m <= gripper.max_opening_m]
-    if not tried:
-        return rects
-    which = np.array([i for i, _ in tried])
-    wider = [rects[i].widened(extra_m * px_per_m[i]) for i, extra_m in tried]
-    new_overlap, new_area = scene.finger_overlaps(
-        RectangleBatch.of(wider), gripper.finger_thickness_m * px_per_m[which],
-        top[which], fingertips[which], config.finger_check)
-    done: set[int] = set()
-    for j in np.flatnonzero(new_overlap <= limit * new_area):
-        i = int(which[j])
-        if i not in done:
-            done.add(i)
-            rects[i], width_m[i] = wider[j], width_m[i] + tried[j][1]
-            overlap[i], strip_area[i] = new_overlap[j], new_area[j]
-    return rects
+    """The candidates of rectangles ``rects`` (component ``components[i]``
+    of K = ``k``): their verdicts (:func:`~fgm_drake.judge.judge`, all at
+    once; ``openings`` as it takes it), with K and component."""
+    return [Candidate(k, component, v.rectangle, v.width_m, v.quality, v.finger_overlap_px,
+                      v.top_height_m, v.fingertip_height_m, v.rejected, v.opening_m)
+            for component, v in zip(components, judge(scene, rects, config, rngs,
+                                                      openings=openings), strict=True)]
 
 
 def _exhaustive_rectangles(scene: ObjectScene, config: PlannerConfig) -> list[GraspRectangle]:
@@ -335,7 +249,9 @@ def _search_exhaustive(scene: ObjectScene, config: PlannerConfig,
     for first in range(0, len(rectangles), _EXHAUSTIVE_BATCH):
         chunk = rectangles[first:first + _EXHAUSTIVE_BATCH]
         rngs = [np.random.default_rng([config.seed, 0, first + i]) for i in range(len(chunk))]
-        judged += _judge(0, chunk, scene, config, rngs, range(first, first + len(chunk)))
+        # Only the best's opening is needed: the grasp measures it.
+        judged += _judge(0, chunk, scene, config, rngs, range(first, first + len(chunk)),
+                         openings=False)
     clock.score_s = time.perf_counter() - clock.prepared
     feasible = [c for c in judged if c.feasible]
     best = _best(feasible)

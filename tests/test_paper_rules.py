@@ -24,7 +24,7 @@ import pytest
 from conftest import filled_ellipse_mask
 
 from fgm_drake import PlannerConfig, plan_grasp
-from fgm_drake import search as search_module
+from fgm_drake import scene as scene_module
 from fgm_drake.kernels import kernels
 from fgm_drake.segmentation import _foreground, foreground_distance
 from fgm_drake.synthetic import KINECT
@@ -86,7 +86,7 @@ def test_the_default_tau_is_the_papers_0_7(monkeypatch, score, feasible):
                                contact_model):
         return np.full(len(rngs), score)
 
-    monkeypatch.setattr(search_module, "batch_quality", every_rectangle_scores)
+    monkeypatch.setattr(scene_module, "batch_quality", every_rectangle_scores)
     mask, depth = _ellipse_scene()
     plan = plan_grasp(mask, depth, KINECT, config=PlannerConfig(k_max=1))
     assert plan.candidates[0].quality == score
