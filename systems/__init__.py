@@ -18,7 +18,12 @@ The public names are handed on here, as ``pydrake.systems.sensors`` does::
   planner (``make_grasp_planner``), ours and the peers
   (:mod:`~fgm_drake.systems.antipodal`, :mod:`~fgm_drake.systems.contact_graspnet`).
 - :mod:`~fgm_drake.systems.motion`, :mod:`~fgm_drake.systems.trials`,
-  :mod:`~fgm_drake.systems.batch`: grasp motions, trials and batches; a batch
+  :mod:`~fgm_drake.systems.batch`: grasp motions, trials and batches. A
+  trial's spec and record are :mod:`~fgm_drake.systems.trial_records`', its
+  simulated steps (settle, approach, lift, hold, judge: shared with a
+  clutter scene, :mod:`~fgm_drake.systems.clutter`)
+  :mod:`~fgm_drake.systems.grasp_play`'s, and
+  :mod:`~fgm_drake.systems.runner` runs trials and scenes; a batch
   keeps its records with :mod:`~fgm_drake.systems.results`, runs trials with
   :mod:`~fgm_drake.systems.executors` and reports with
   :mod:`~fgm_drake.systems.batch_report`.
@@ -71,15 +76,17 @@ _EXPORTS = {
     "plan_grasp_motion": "motion",
     "GraspMotion": "motion",
     "Unreachable": "motion",
-    "TrialRunner": "trials",
+    "TrialRunner": "runner",
     "TrialSetup": "trials",
-    "TrialRecord": "trials",
-    "Attempt": "trials",
+    "TrialRecord": "trial_records",
+    "Attempt": "trial_records",
     "setup_trial": "trials",
     "run_trial": "trials",
-    "TrialSpec": "trials",
-    "trial_specs": "trials",
-    "OUTCOMES": "trials",
+    "TrialSpec": "trial_records",
+    "trial_specs": "trial_records",
+    "OUTCOMES": "trial_records",
+    "GraspPlay": "grasp_play",
+    "play_grasp": "grasp_play",
     "run_batch": "batch",
     "BatchResult": "batch",
     "BatchInUse": "results",

@@ -43,8 +43,9 @@ from fgm_drake.systems.results import (
     batch_lock,
     load_results,
 )
+from fgm_drake.systems.runner import TrialRunner
 from fgm_drake.systems.scenario import Scenario
-from fgm_drake.systems.trials import TrialRunner, TrialSpec, trial_specs
+from fgm_drake.systems.trial_records import TrialSpec, trial_specs
 from fgm_drake.systems.validation import validate_trials
 
 # Handed on for the callers of this module from before its split.

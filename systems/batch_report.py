@@ -23,7 +23,7 @@ from fgm_drake.systems.clutter import (
     pick_outcome_table,
 )
 from fgm_drake.systems.planner_names import PLANNERS
-from fgm_drake.systems.trials import OUTCOMES
+from fgm_drake.systems.trial_records import OUTCOMES
 
 
 def _rate(records: list[dict]) -> float:

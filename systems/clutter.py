@@ -46,6 +46,8 @@ from fgm_drake.models.dimensions import (
 from fgm_drake.overlay import draw_plan
 from fgm_drake.planner import GraspPlan
 from fgm_drake.report import markdown_table
+from fgm_drake.systems import grasp_play
+from fgm_drake.systems.grasp_play import NOT_LIFTED_M, judge_lift
 from fgm_drake.systems.motion import (
     TOOL_FRAME,
     Unreachable,
@@ -62,16 +64,7 @@ from fgm_drake.systems.station import (
     sample_calibration_error,
     sample_object_pose,
 )
-from fgm_drake.systems.trials import (
-    NOT_LIFTED_M,
-    SCENE,
-    ContactWatch,
-    TrialSpec,
-    approach_from,
-    go_home,
-    judge_lift,
-    settle_objects,
-)
+from fgm_drake.systems.trial_records import SCENE, TrialSpec
 
 logger = logging.getLogger(__name__)
 
@@ -361,7 +354,7 @@ class _ClearingRun:
         simulator = Simulator(station.diagram, context)
         ApplySimulatorConfig(scenario.simulator_config, simulator)
         simulator.Initialize()
-        settle_objects(station, simulator)
+        grasp_play.settle_objects(station, simulator)
         station.capture_background(context, int(rng.integers(0, 2**31)), label=False)
 
         failures: Counter[int] = Counter()
@@ -510,26 +503,26 @@ class _ClearingRun:
             raise _SimulationFailed(pick, error) from error
 
     def _play(self, simulator: Simulator, motion, target: int, pick: Pick) -> None:
+        """One play of the grasp (:func:`~fgm_drake.systems.grasp_play.play_grasp`)
+        on object ``target``; a lift with both fingers on it is carried to
+        the bin and released, any other ends with the robot going home."""
         station = self.station
         context = simulator.get_context()
         scenario = station.scenario
-        z_rest = station.object_pose(context, target).translation()[2]
-        t0 = station.start_robot_trajectory(context, motion.trajectory)
-        touched = approach_from(station, simulator, motion, t0, target)
-        if touched:
-            pick.outcome = "collision"
-            pick.reason = f"{touched} at t = {context.get_time():.2f} s on the approach"
-            go_home(station, simulator)
+        played = grasp_play.play_grasp(station, simulator, motion, target)
+        if played.touched:
+            pick.outcome, pick.reason = "collision", played.collision_reason
+            grasp_play.go_home(station, simulator)
             return
-        advance_to(simulator, station.plant, t0 + motion.hold_end_s, "lift and hold")
-        rise = station.object_pose(context, target).translation()[2] - z_rest
-        fingers = ContactWatch(station, target).fingers_holding(context)
+        rise, fingers = played.rise_at_hold_end_m, played.fingers_holding
         logger.debug("lifted %s by %.3f m with %d fingers", station.objects[target].name, rise,
                      fingers)
         if rise < NOT_LIFTED_M or fingers < 2:
+            # Judged by the rise after the hold alone: a scene's lift is not
+            # the paper's 10 cm; reaching the bin is its success.
             pick.outcome, pick.reason = judge_lift(rise, rise, fingers,
                                                    scenario.control.hold_duration_s)
-            go_home(station, simulator)
+            grasp_play.go_home(station, simulator)
             return
         X_WTool = station.plant.GetFrameByName(TOOL_FRAME, station.robot).CalcPoseInWorld(
             station.plant.GetMyContextFromRoot(context))
@@ -541,11 +534,11 @@ class _ClearingRun:
                                         X_WOver, X_WRelease, home_positions(), scenario.control)
         except Unreachable as error:
             pick.outcome, pick.reason = "unreachable", f"cannot carry to the bin: {error}"
-            go_home(station, simulator)
+            grasp_play.go_home(station, simulator)
             return
         t1 = station.start_robot_trajectory(context, carry)
         advance_to(simulator, station.plant, t1 + carry_s, "carry to the bin")
-        settle_objects(station, simulator)
+        grasp_play.settle_objects(station, simulator)
         p_WO = station.object_pose(context, target).translation()
         if _in_bin(p_WO):
             pick.outcome, pick.reason = "success", "lifted, carried and dropped into the bin"

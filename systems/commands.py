@@ -167,8 +167,9 @@ def run_trials_command(args: argparse.Namespace) -> int:
     # Drake loads here, when trials run, not when the parser is built.
     from fgm_drake.systems.executors import run_one
     from fgm_drake.systems.meshcat_view import make_meshcat
+    from fgm_drake.systems.runner import TrialRunner
     from fgm_drake.systems.scenario import load_scenario
-    from fgm_drake.systems.trials import TrialRunner, first_trials, parse_trial_id, trial_specs
+    from fgm_drake.systems.trial_records import first_trials, parse_trial_id, trial_specs
     from fgm_drake.systems.validation import validate_trials
 
     _resolve_scenario_name(args)

@@ -7,7 +7,7 @@ only the trial it was running: its record is :func:`crash_record`. Worker
 processes that die as they start fail no trial: the batch stops with
 :class:`WorkersDoNotStart`.
 Workers get the scenario as YAML text and keep one
-:class:`~fgm_drake.systems.trials.TrialRunner` per scenario.
+:class:`~fgm_drake.systems.runner.TrialRunner` per scenario.
 """
 
 from __future__ import annotations
@@ -24,8 +24,9 @@ from pathlib import Path
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
 from fgm_drake import compile_kernels
+from fgm_drake.systems.runner import TrialRunner
 from fgm_drake.systems.scenario import Scenario
-from fgm_drake.systems.trials import TrialRecord, TrialRunner, TrialSpec
+from fgm_drake.systems.trial_records import TrialRecord, TrialSpec
 
 # Called in the batch process with each finished trial's record.
 Finished = Callable[[dict], None]

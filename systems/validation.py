@@ -20,7 +20,7 @@ from fgm_drake.systems.station import (
     check_placement_on_table,
     resolve_object,
 )
-from fgm_drake.systems.trials import TrialSpec
+from fgm_drake.systems.trial_records import TrialSpec
 
 logger = logging.getLogger(__name__)
 
@@ -52,7 +52,7 @@ def validate_trials(scenario: Scenario, specs: Iterable[TrialSpec], *,
     """:func:`validate_scenario` for the objects that the trials ``specs``
     build (:func:`objects_to_check`); returns their stations keyed by their
     index in ``scenario.objects``, what
-    :meth:`~fgm_drake.systems.trials.TrialRunner.adopt_stations` takes."""
+    :meth:`~fgm_drake.systems.runner.TrialRunner.adopt_stations` takes."""
     checked = objects_to_check(scenario, specs)
     stations = validate_scenario(scenario, source=source,
                                  objects=[scenario.objects[i] for i in checked])
@@ -69,7 +69,7 @@ def validate_scenario(
     on bad input rather than on the grasp itself; returns the stations it
     built, one per object entry checked, in their order (a caller that runs
     the trials in this process hands them to
-    :meth:`~fgm_drake.systems.trials.TrialRunner.adopt_stations` rather than
+    :meth:`~fgm_drake.systems.runner.TrialRunner.adopt_stations` rather than
     building them again).
 
     Parameters

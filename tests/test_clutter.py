@@ -182,3 +182,33 @@ def test_objects_flag_on_a_clutter_scenario_is_a_clear_error(tmp_path, capsys):
                  "--output", str(output)]) == 2
     assert "--objects picks the objects of one-object trials" in capsys.readouterr().err
     assert not output.exists()
+
+
+def _systems_imports(module: str) -> set[str]:
+    """The ``fgm_drake.systems`` modules that ``systems/<module>.py`` imports
+    anywhere in it (module level or inside a function)."""
+    import ast
+
+    tree = ast.parse((ROOT / "systems" / f"{module}.py").read_text())
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names = [node.module] + [f"{node.module}.{alias.name}" for alias in node.names]
+        elif isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        else:
+            continue
+        found.update(name.split(".")[2] for name in names
+                     if name.startswith("fgm_drake.systems.") and len(name.split(".")) > 2)
+    return found
+
+
+def test_clutter_and_single_trials_share_the_play_without_importing_each_other():
+    # Both play grasps through grasp_play; the runner alone imports both.
+    assert {"grasp_play", "trial_records"} <= _systems_imports("clutter")
+    assert not {"trials", "runner"} & _systems_imports("clutter")
+    assert "grasp_play" in _systems_imports("trials")
+    assert not {"clutter"} & _systems_imports("trials")
+    assert not {"trials", "runner", "clutter"} & (_systems_imports("grasp_play")
+                                                  | _systems_imports("trial_records"))
+    assert {"trials", "clutter"} <= _systems_imports("runner")

@@ -10,12 +10,13 @@ from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.analysis import Simulator
 
 from fgm_drake.systems import clutter as clutter_module
-from fgm_drake.systems import trials
+from fgm_drake.systems import grasp_play
 from fgm_drake.systems.batch_report import outcome_table
 from fgm_drake.systems.clutter import pick_outcome_table, run_scene
 from fgm_drake.systems.physics import PHYSICS_ERROR, PhysicsError, advance_to
+from fgm_drake.systems.runner import TrialRunner
 from fgm_drake.systems.scenario import load_scenario, with_changes
-from fgm_drake.systems.trials import OUTCOMES, SCENE, TrialRunner, TrialSpec
+from fgm_drake.systems.trial_records import OUTCOMES, SCENE, TrialSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.yaml"
@@ -76,13 +77,13 @@ def test_other_simulation_errors_are_not_physics_errors(scenario):
 
 
 def test_a_trial_that_blows_up_on_the_approach_is_a_physics_error(scenario, monkeypatch):
-    approach_from = trials.approach_from
+    approach_from = grasp_play.approach_from
 
     def blow_up(station, simulator, motion, t0, target=0):
         _poison(station, simulator.get_context(), target)
         return approach_from(station, simulator, motion, t0, target)
 
-    monkeypatch.setattr(trials, "approach_from", blow_up)
+    monkeypatch.setattr(grasp_play, "approach_from", blow_up)
     record = TrialRunner(scenario).run(TrialSpec("glue", 0, 0)).to_json()
     assert record["outcome"] == PHYSICS_ERROR
     assert record["physics_error"]["attempt"] == 0
@@ -96,16 +97,16 @@ def test_a_trial_that_blows_up_on_the_approach_is_a_physics_error(scenario, monk
 
 
 def test_a_retry_that_raises_leaves_the_first_attempt_standing(soap, monkeypatch):
-    go_home = trials.go_home
+    go_home = grasp_play.go_home
     calls = []
 
     def crash(station, simulator):
         calls.append(simulator.get_context().get_time())
         raise RuntimeError("injected: the way home failed")
 
-    monkeypatch.setattr(trials, "go_home", crash)
+    monkeypatch.setattr(grasp_play, "go_home", crash)
     record = TrialRunner(soap).run(TrialSpec(soap.objects[0], 0, 0)).to_json()
-    monkeypatch.setattr(trials, "go_home", go_home)
+    monkeypatch.setattr(grasp_play, "go_home", go_home)
     assert len(calls) == 1  # a crashed retry ends the retries
     assert record["outcome"] == "missed"  # the first attempt stands
     first, second = record["attempts"]
@@ -118,13 +119,13 @@ def test_a_retry_that_raises_leaves_the_first_attempt_standing(soap, monkeypatch
 
 def test_a_retry_that_blows_up_is_its_physics_error_and_the_first_attempt_stands(
         soap, monkeypatch):
-    go_home = trials.go_home
+    go_home = grasp_play.go_home
 
     def blow_up(station, simulator):
         _poison(station, simulator.get_context())
         go_home(station, simulator)
 
-    monkeypatch.setattr(trials, "go_home", blow_up)
+    monkeypatch.setattr(grasp_play, "go_home", blow_up)
     record = TrialRunner(soap).run(TrialSpec(soap.objects[0], 0, 0)).to_json()
     assert record["outcome"] == "missed"
     assert [a["outcome"] for a in record["attempts"]] == ["missed", PHYSICS_ERROR]
@@ -151,6 +152,6 @@ def test_a_scene_that_blows_up_keeps_its_picks_and_says_where(monkeypatch):
     assert [p["outcome"] for p in record["picks"]] == ["success", PHYSICS_ERROR]
     assert len(record["objects_cleared"]) == 1
     assert record["physics_error"]["pick"] == 1
-    assert record["physics_error"]["phase"] in ("approach", "lift and hold")
+    assert record["physics_error"]["phase"] in ("approach", "lift", "hold")
     columns, rows = pick_outcome_table([record])
     assert rows[0][columns.index(PHYSICS_ERROR)] == 1 and rows[0][columns.index("error")] == 0
