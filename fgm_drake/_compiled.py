@@ -1314,6 +1314,25 @@ def scene_from_pixels(mask_uv: np.ndarray, mask_depth: np.ndarray, object_index:
 
 
 @numba.njit(cache=True, nogil=True)
+def heights_and_widths(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
+                       widths: np.ndarray, rect_heights: np.ndarray, object_uv: np.ndarray,
+                       object_heights: np.ndarray, normal: np.ndarray, offset_m: float,
+                       fx: float, fy: float, cx: float, cy: float, grasp_depth_m: float,
+                       min_clearance_m: float, max_opening_m: float) -> tuple:
+    """The first measures of ``ObjectScene.measure`` of R rectangles
+    (``centers`` (R, 2), ``cos``, ``sin``, ``widths``, ``rect_heights`` (R,)
+    [px]) in one call: their top and fingertip heights (R,) [m]
+    (``ObjectScene.heights``: :func:`median_heights`), their widths (R,)
+    [m] (:func:`closing_widths`) and the indices of those no wider than the
+    gripper opens (n,)."""
+    top = np.maximum(median_heights(object_uv, object_heights, centers, cos, sin, widths,
+                                    rect_heights), 0.0)
+    fingertips = np.maximum(top - grasp_depth_m, min_clearance_m)
+    width_m = closing_widths(centers, cos, sin, widths, top, normal, offset_m, fx, fy, cx, cy)
+    return top, fingertips, width_m, np.flatnonzero(width_m <= max_opening_m)
+
+
+@numba.njit(cache=True, nogil=True)
 def count_openings(centers: np.ndarray, cos: np.ndarray, sin: np.ndarray,
                    widths: np.ndarray, rect_heights: np.ndarray, top: np.ndarray,
                    fingertips: np.ndarray, width_m: np.ndarray, narrow: np.ndarray,

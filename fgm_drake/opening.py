@@ -24,6 +24,7 @@ import numpy as np
 
 # Widths tried when the opening is widened beyond the rectangle.
 OPENING_STEPS = 5
+_STEPS = np.arange(float(OPENING_STEPS))
 
 
 def opening_extras(width_m: np.ndarray, margin_m: float, max_opening_m: float) -> np.ndarray:
@@ -32,8 +33,9 @@ def opening_extras(width_m: np.ndarray, margin_m: float, max_opening_m: float) -
     first: ``np.linspace(limit, 0, OPENING_STEPS)`` per rectangle, ``limit``
     the margin or what the gripper's maximum leaves of it; the last, 0, is
     the rectangle's own width."""
-    limit = np.minimum(margin_m, max_opening_m - width_m)
-    extras = np.arange(float(OPENING_STEPS)) * ((0.0 - limit) / (OPENING_STEPS - 1))[:, None]
+    limit = np.minimum(max_opening_m - width_m, margin_m)
+    # j (0 - limit) / (steps - 1) + limit, as np.linspace computes it.
+    extras = np.multiply.outer(limit / (1 - OPENING_STEPS), _STEPS)
     extras += limit[:, None]
     extras[:, -1] = 0.0
     return extras

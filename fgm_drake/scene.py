@@ -595,16 +595,24 @@ class ObjectScene:
         [px], and (3-D tests) the opening each would command as a
         candidate (R,) [m] (:meth:`fingers_and_openings`); 0, 0 and NaN
         for the wider ones. On the numba path with a 3-D test, the finger
-        test and the openings in one compiled call
-        (``_compiled.count_openings``)."""
-        top, fingertips = self.heights(rects)
-        width_m = self.widths_m(rects, top)
-        narrow = np.flatnonzero(width_m <= self.gripper.max_opening_m)
+        heights and widths in one compiled call
+        (``_compiled.heights_and_widths``), the finger test and the openings
+        in another (``_compiled.count_openings``)."""
         compiled = kernels.compiled()
         if compiled is not None and config.finger_check != "pixels":
+            gripper, intrinsics, plane = self.gripper, self.intrinsics, self.plane
+            top, fingertips, width_m, narrow = compiled.heights_and_widths(
+                rects.centers_px, rects.cos, rects.sin, rects.widths_px, rects.heights_px,
+                self.object_uv, self.object_heights, plane.normal_C, float(plane.offset_m),
+                float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
+                float(intrinsics.cy), float(gripper.grasp_depth_m),
+                float(gripper.min_clearance_m), float(gripper.max_opening_m))
             return Measures(top, fingertips, width_m,
                             *self._openings_compiled(compiled, rects, top, fingertips, width_m,
                                                      narrow, config))
+        top, fingertips = self.heights(rects)
+        width_m = self.widths_m(rects, top)
+        narrow = np.flatnonzero(width_m <= self.gripper.max_opening_m)
         overlap = np.zeros(len(rects), dtype=np.int64)
         strip_area = np.zeros(len(rects), dtype=np.int64)
         openings = np.full(len(rects), np.nan)
