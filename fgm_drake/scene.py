@@ -8,9 +8,14 @@ It then measures rectangles on them, in batches: heights (top and
 fingertips), widths in metres, the fingers' overlap with the object, the
 opening to command and the gripper pose ``X_CG``.
 
-Everything is computed once per plan on a crop around the mask.
-``ObjectScene.from_mask`` is the public seam, mask in, points out, that
-:func:`fgm_drake.plan_grasp`, tests and benchmarks share.
+Everything is computed once per plan on a crop around the mask, and only
+read after that: measuring rectangles changes nothing the next measure
+reads (the scene keeps only indexes of its own points, sorted or in a grid,
+made when first needed). The verdicts on rectangles are
+``fgm_drake/judge.py``'s; the widths tried beyond a rectangle's own are
+``fgm_drake/opening.py``'s. ``ObjectScene.from_mask`` is the public seam,
+mask in, points out, that :func:`fgm_drake.plan_grasp`, tests and
+benchmarks share.
 """
 
 from __future__ import annotations
