@@ -11,7 +11,7 @@ PYTHON312 := $(shell for p in python3.12 $$(pyenv root 2>/dev/null)/versions/3.1
 	"$$p" -c 'import sys; assert sys.version_info[:2] == (3, 12)' >/dev/null 2>&1 && { echo "$$p"; break; }; \
 	done)
 
-.PHONY: demo test lint bench peers clean
+.PHONY: demo test test-fast lint bench peers clean
 
 # Both virtual environments (.venv and the peers' .venv-peers).
 %/bin/python:
@@ -36,8 +36,14 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest $(PYTEST_ARGS)
 
+# The numpy core and the quick system tests, in under a minute on 2 cores:
+# all but the tests marked slow (over a few seconds), browser (Chromium) and
+# peers (.venv-peers); the markers are in pyproject.toml and tests/conftest.py.
+test-fast: $(STAMP)
+	$(VENV)/bin/python -m pytest -m "not slow and not browser and not peers" $(PYTEST_ARGS)
+
 lint: $(STAMP)
-	$(VENV)/bin/ruff check fgm_drake systems tests benchmarks tools
+	$(VENV)/bin/ruff check fgm_drake systems tests benchmarks tools examples
 
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/planner.py

@@ -127,6 +127,7 @@ def test_a_lock_from_another_host_is_respected(tmp_path):
 # --- Whole batches --------------------------------------------------------------
 
 
+@pytest.mark.browser
 @needs_browser
 def test_a_second_batch_on_the_same_folder_refuses_and_the_report_page_draws(
         tmp_path, capsys):

@@ -1,5 +1,6 @@
 """The scripts in examples/ run as a user runs them: each in a fresh
-interpreter, in an empty folder, and says and writes what it promises."""
+interpreter, in an empty folder, and says and writes what it promises
+(3-10 s each: marked slow, so ``make test`` runs them, not ``test-fast``)."""
 
 import json
 import re
@@ -38,6 +39,7 @@ def test_every_example_has_a_docstring_saying_how_to_run_it():
         assert f"python examples/{script.name}" in source.split('"""')[1], script.name
 
 
+@pytest.mark.slow
 def test_plan_from_images_on_the_bundled_example(tmp_path):
     printed = run_example("plan_from_images.py", tmp_path, "--output", tmp_path / "out")
     # The same plan as the core's run_plan (what `fgm-drake demo` does).
@@ -63,6 +65,7 @@ def test_plan_from_images_on_the_bundled_example(tmp_path):
     assert np.all(picture == (255, 255, 0), axis=2).sum() > 20
 
 
+@pytest.mark.slow
 def test_plan_from_images_on_files_of_your_own(tmp_path):
     scene = render("hammer", yaw_rad=0.6, seed=21)
     write_color(tmp_path / "c.png", scene.color)
@@ -79,6 +82,7 @@ def test_plan_from_images_on_files_of_your_own(tmp_path):
     assert read_color(tmp_path / "plan_output" / "overlay.png").shape == scene.color.shape
 
 
+@pytest.mark.slow
 @pytest.mark.sim
 def test_compose_diagram_prints_a_gripper_pose_on_the_object(tmp_path):
     printed = run_example("compose_diagram.py", tmp_path)
@@ -96,6 +100,7 @@ def test_compose_diagram_prints_a_gripper_pose_on_the_object(tmp_path):
     assert rows[2][2] == pytest.approx(-1.0, abs=0.02)
 
 
+@pytest.mark.slow
 @pytest.mark.sim
 def test_bring_your_object_runs_a_trial_on_a_bar_it_makes(tmp_path):
     printed = run_example("bring_your_object.py", tmp_path, "--output", "out")

@@ -239,6 +239,7 @@ def test_contact_graspnet_without_its_environment_says_run_make_peers(glue, monk
 
 
 @pytest.mark.slow
+@pytest.mark.peers
 @pytest.mark.skipif(peers_environment_missing() is not None,
                     reason="Contact-GraspNet's environment .venv-peers is missing "
                            "(`make peers`, ~5 GB)")
@@ -265,6 +266,7 @@ def test_contact_graspnet_grasps_the_rendered_glue_repeatably(glue):
 
 
 @pytest.mark.slow
+@pytest.mark.peers
 @pytest.mark.skipif(peers_environment_missing() is not None,
                     reason="Contact-GraspNet's environment .venv-peers is missing "
                            "(`make peers`, ~5 GB)")
@@ -342,6 +344,7 @@ print("ok")
 """
 
 
+@pytest.mark.peers
 @pytest.mark.skipif(peers_environment_missing() is not None,
                     reason="Contact-GraspNet's environment .venv-peers is missing "
                            "(`make peers`, ~5 GB)")

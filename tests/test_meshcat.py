@@ -60,6 +60,7 @@ def test_meshcat_listens_on_localhost_only(shown):
     assert meshcat.web_url().startswith("http://localhost:")
 
 
+@pytest.mark.browser
 @needs_browser
 def test_live_meshcat_page_draws_the_scene(shown, tmp_path):
     meshcat, planned = shown
@@ -77,6 +78,7 @@ def test_live_meshcat_page_draws_the_scene(shown, tmp_path):
     assert changed.mean() > 0.005
 
 
+@pytest.mark.browser
 @needs_browser
 def test_show_command_saves_html_that_opens_without_a_server(tmp_path):
     html = tmp_path / "scene.html"

@@ -55,6 +55,7 @@ def test_without_drake_the_simulation_commands_say_what_they_need(command):
 
 
 @pytest.mark.slow
+@pytest.mark.sim  # imports the station
 def test_plain_install_is_importable_from_any_directory(tmp_path):
     target = tmp_path / "site"
     subprocess.run(
@@ -82,6 +83,7 @@ def test_plain_install_is_importable_from_any_directory(tmp_path):
     subprocess.run([sys.executable, "-c", code], cwd=elsewhere, env=env, check=True)
 
 
+@pytest.mark.sim  # loads every public name, pydrake with them
 def test_the_systems_package_hands_on_its_public_names_without_loading_drake():
     code = (
         "import sys, importlib\n"

@@ -67,6 +67,7 @@ def test_contact_graspnet_without_its_environment_stops_before_the_batch(
 
 
 @pytest.mark.slow
+@pytest.mark.peers
 @pytest.mark.skipif(peers_environment_missing() is not None,
                     reason="Contact-GraspNet's environment .venv-peers is missing "
                            "(`make peers`, ~5 GB)")
