@@ -300,21 +300,17 @@ class _Candidate:
 
 
 def run_scene(scenario: Scenario, spec: TrialSpec, *, meshcat: Meshcat | None = None,
-              overlay_dir: Path | None = None, simulation_context: bool = True
-              ) -> SceneRecord:
+              overlay_dir: Path | None = None) -> SceneRecord:
     """Runs one scene of a clutter scenario (``objects_per_scene`` > 1) and
     returns its record; never raises for the scene's own failures (an
     exception is outcome ``error``, the picks so far kept). ``overlay_dir``
     receives a picture of the first look with each object's plan. The
     scene is simulated in a context without render engines, its views and
-    plans made in the station's perception context;
-    ``simulation_context=False`` renders in the simulated context itself,
-    its engines kept throughout (the way before 2026-12-18, the same
-    record)."""
+    plans made in the station's perception context."""
     record = SceneRecord(id=spec.id, trial=spec.trial, planner=spec.planner,
                          seed=scenario.random_seed)
     try:
-        _ClearingRun(scenario, spec, meshcat, overlay_dir).clear(record, simulation_context)
+        _ClearingRun(scenario, spec, meshcat, overlay_dir).clear(record)
     except PhysicsError as error:
         # The simulation cannot go on: the scene ends with what it cleared.
         record.outcome, record.reason = PHYSICS_ERROR, str(error)
@@ -341,12 +337,11 @@ class _ClearingRun:
                                         meshcat=meshcat)
         self.names = [item.name for item in self.station.objects]
 
-    def clear(self, record: SceneRecord, simulation_context: bool = True) -> None:
+    def clear(self, record: SceneRecord) -> None:
         station, rng, names = self.station, self.rng, self.names
         scenario = station.scenario
         record.objects_placed = names
-        context = (station.simulation_context() if simulation_context
-                   else station.create_context())
+        context = station.simulation_context()
         place_apart(station, context, rng)
         X_CCb = sample_calibration_error(scenario, rng)
         station.to_gripper_pose.set_calibration_error(

@@ -7,9 +7,9 @@ desired-state port; :class:`GravityCompensation` feeds the actuation port
 with the torques that hold the robot up against gravity.
 
 The station uses Drake's C++ ``TrajectorySource`` and ``InverseDynamics``
-(gravity compensation) for the same commands by default: these Python
-systems run at every time step and cost about 9 % of a trial. They stay for
-``MakeGraspStation(..., python_controllers=True)``, to compare against.
+(gravity compensation) for the same commands (these Python systems, run at
+every time step, would cost about 9 % of a trial); they are here for a
+diagram of your own, and the tests check that both give the same commands.
 """
 
 from __future__ import annotations

@@ -11,7 +11,6 @@ other), so there is no import circle.
 
 from __future__ import annotations
 
-import copy
 import logging
 import time
 from collections.abc import Iterator
@@ -50,17 +49,9 @@ class TrialRunner:
     the peers' too.
 
     ``overlay_dir`` receives a picture of each trial's plan; ``html_dir`` a
-    Meshcat replay of each trial (needs ``meshcat``). ``reference=True`` runs
-    trials the slower way they ran before (our Python trajectory player and
-    gravity compensation, label images rendered, render engines kept through
-    the simulation, the plant's output ports sampled at every step): the
-    same physics and records, kept to measure against
-    (``benchmarks/trials.py``). Trials simulate in contexts without render
-    engines (:meth:`GraspStation.simulation_context`, views and plans in
-    the station's perception context); ``simulation_contexts=False``
-    renders in each trial's own context instead, made with its engines
-    and stripped of them after the plan (the way before 2026-12-18, the
-    same records; for the same comparison).
+    Meshcat replay of each trial (needs ``meshcat``). Trials simulate in
+    contexts without render engines (:meth:`GraspStation.simulation_context`,
+    views and plans in the station's perception context).
     """
 
     def __init__(
@@ -70,8 +61,6 @@ class TrialRunner:
         meshcat: Meshcat | None = None,
         overlay_dir: Path | None = None,
         html_dir: Path | None = None,
-        reference: bool = False,
-        simulation_contexts: bool = True,
     ) -> None:
         scenario.validate()
         self.scenario = scenario
@@ -80,8 +69,6 @@ class TrialRunner:
         self.html_dir = html_dir
         if html_dir is not None and meshcat is None:
             raise ValueError("HTML replays need a Meshcat instance")
-        self.reference = reference
-        self.simulation_contexts = simulation_contexts and not reference
         self._stations: dict[tuple[str, str], GraspStation] = {}
         self._peers: dict[str, GraspPlanner] = {}
 
@@ -89,12 +76,8 @@ class TrialRunner:
         key = (spec.object, "fgm" if spec.planner in PEER_PLANNERS else spec.planner)
         if key not in self._stations:
             scenario = planner_scenario(self.scenario, spec.planner)
-            if self.reference:
-                scenario = copy.deepcopy(scenario)
-                scenario.plant_config.use_sampled_output_ports = True
             self._stations[key] = MakeGraspStation(
-                scenario, scenario.objects[spec.object_index], meshcat=self.meshcat,
-                python_controllers=self.reference)
+                scenario, scenario.objects[spec.object_index], meshcat=self.meshcat)
         return self._stations[key]
 
     def adopt_stations(self, stations: dict[int, GraspStation]) -> None:
@@ -102,9 +85,9 @@ class TrialRunner:
         (keyed by their index in ``scenario.objects``; what
         :func:`~fgm_drake.systems.validation.validate_trials` returns), so
         that the trials of our planner do not build them again. Ignored where
-        the runner builds stations of its own kind: with a Meshcat, on the
-        reference path, for scenes of several objects."""
-        if self.meshcat is not None or self.reference or self.scenario.objects_per_scene > 1:
+        the runner builds stations of its own kind: with a Meshcat, for
+        scenes of several objects."""
+        if self.meshcat is not None or self.scenario.objects_per_scene > 1:
             return
         labels = self.scenario.object_labels()
         for index, station in stations.items():
@@ -141,18 +124,15 @@ class TrialRunner:
                 if self.scenario.objects_per_scene > 1:
                     # A scene of several objects (systems/clutter.py).
                     record = run_scene(planner_scenario(self.scenario, spec.planner), spec,
-                                       meshcat=self.meshcat, overlay_dir=self.overlay_dir,
-                                       simulation_context=self.simulation_contexts)
+                                       meshcat=self.meshcat, overlay_dir=self.overlay_dir)
                     record.wall_time_s = time.perf_counter() - wall_start
                     return record
-                setup = setup_trial(self.station(spec), spec, labels=self.reference,
-                                    renderers=not self.simulation_contexts)
+                setup = setup_trial(self.station(spec), spec, renderers=False)
                 self._write_overlay(setup)
                 if self.meshcat is not None:
                     target = setup.X_WO_rest.translation()
                     self.meshcat.SetCameraPose(target + np.array([0.6, 0.5, 0.45]), target)
-                record = run_trial(setup, keep_renderers=self.reference,
-                                   peer=self.peer(spec.planner))
+                record = run_trial(setup, peer=self.peer(spec.planner))
         except PhysicsError as error:  # while settling, before the first attempt
             logger.warning("trial %s: %s", spec.id, error)
             record = TrialRecord.of(spec, self.scenario.random_seed).failed(error)

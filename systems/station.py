@@ -62,7 +62,7 @@ from fgm_drake.models.dimensions import (
 )
 from fgm_drake.planner import GraspPlan
 from fgm_drake.systems.background import BackgroundCache
-from fgm_drake.systems.control import GravityCompensation, JointTrajectoryPlayer, hold_trajectory
+from fgm_drake.systems.control import hold_trajectory
 from fgm_drake.systems.motion import GraspMotion, plan_grasp_motion
 from fgm_drake.systems.object_models import (  # noqa: F401 - object_catalogue re-exported
     PreparedModel,
@@ -281,9 +281,9 @@ class GraspStation:
         return self.diagram.GetSubsystemByName("depth_noise")
 
     @property
-    def player(self) -> TrajectorySource | JointTrajectoryPlayer:
-        """The robot's desired state: Drake's TrajectorySource (the default)
-        or, built with ``python_controllers=True``, our JointTrajectoryPlayer."""
+    def player(self) -> TrajectorySource:
+        """The robot's desired state: Drake's TrajectorySource, which keeps
+        its trajectory in the system (:meth:`set_robot_trajectory`)."""
         return self.diagram.GetSubsystemByName("joint_trajectory_player")
 
     @property
@@ -293,10 +293,8 @@ class GraspStation:
     def create_context(self) -> Context:
         """A default context with the arm at home and the gripper open (and
         its trajectory source holding home)."""
-        player = self.player
-        if isinstance(player, TrajectorySource):
-            # The source keeps its trajectory in the system, not the context.
-            player.UpdateTrajectory(hold_trajectory(home_positions()))
+        # The source keeps its trajectory in the system, not the context.
+        self.player.UpdateTrajectory(hold_trajectory(home_positions()))
         context = self.diagram.CreateDefaultContext()
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
         self.plant.SetPositions(plant_context, self.robot, home_positions())
@@ -317,9 +315,7 @@ class GraspStation:
         if self._simulation_template is None:
             self._simulation_template = self.create_context()
             self.remove_renderers(self._simulation_template)
-        player = self.player
-        if isinstance(player, TrajectorySource):
-            player.UpdateTrajectory(hold_trajectory(home_positions()))
+        self.player.UpdateTrajectory(hold_trajectory(home_positions()))
         return self._simulation_template.Clone()
 
     def has_renderers(self, context: Context) -> bool:
@@ -407,14 +403,10 @@ class GraspStation:
         """Makes the robot's PD actuators follow ``trajectory`` (9 rows: arm
         [rad], fingers [m]; time [s] on the context's clock) from now on,
         holding its end points outside its time span."""
-        player = self.player
-        if isinstance(player, JointTrajectoryPlayer):
-            player.set_trajectory(player.GetMyMutableContextFromRoot(context), trajectory)
-            return
         if trajectory.rows() != len(home_positions()):
             raise ValueError(f"the trajectory has {trajectory.rows()} rows; expected "
                              f"{len(home_positions())}")
-        player.UpdateTrajectory(trajectory)
+        self.player.UpdateTrajectory(trajectory)
         # The source's output is cached against the context's time, which the
         # new trajectory does not change: setting the time anew discards it.
         context.SetTime(context.get_time())
@@ -484,7 +476,7 @@ class GraspStation:
         return CapturedView(color, depth, label_image)
 
     def capture_background(self, context: Context, seed: int, *,
-                           label: bool = True, reuse: bool = True) -> CapturedView:
+                           label: bool = True) -> CapturedView:
         """Takes the background view with every object parked out of sight
         and fixes the segmenter's background inputs with it; the objects
         return to where they were. ``label=False`` skips the label image.
@@ -492,15 +484,14 @@ class GraspStation:
         Without labels, while no robot geometry can be seen, the clean
         images of the station's first such background are used again with
         this view's depth noise (:mod:`~fgm_drake.systems.background`): the
-        images a render gives, without its two renders; ``reuse=False``
-        renders it every time, as before 2026-12-18."""
+        images a render gives, without its two renders."""
         poses = [self.object_pose(context, index) for index in range(len(self.objects))]
         for index in range(len(self.objects)):
             self.set_object_pose(context, X_W_PARKED, index)
         self.set_noise_seed(context, seed)
         if self._background is None:
             self._background = BackgroundCache(self)
-        static = reuse and not label and self._background.moving_geometry_unseen(context)
+        static = not label and self._background.moving_geometry_unseen(context)
         kept = self._background.images(context) if static else None
         perception = self.perception_context(context)
         if kept is not None:
@@ -619,7 +610,7 @@ def _simulated_inertia(plant: MultibodyPlant, scene_graph: SceneGraph, scenario:
 
 def MakeGraspStation(
     scenario: Scenario, objects: str | ObjectModel | Sequence[str | ObjectModel], *,
-    meshcat: Meshcat | None = None, python_controllers: bool = False,
+    meshcat: Meshcat | None = None,
 ) -> GraspStation:
     """Builds the station diagram for a scenario's world and its objects
     (each a catalogue name, a model file, or an :class:`ObjectModel` with a
@@ -628,10 +619,7 @@ def MakeGraspStation(
     The robot's commands come from Drake's own C++ systems: a
     ``TrajectorySource`` (positions and velocities) for the PD actuators'
     desired state and ``InverseDynamics`` in gravity-compensation mode for
-    the actuation. They run at every time step; ``python_controllers=True``
-    uses our Python :class:`JointTrajectoryPlayer` and
-    :class:`GravityCompensation` instead (the same commands, slower; kept to
-    compare against).
+    the actuation; they run at every time step.
 
     Raises ValueError for an unknown object, a missing or unreadable model
     or mesh file, a model with other than one body, directives without the
@@ -711,23 +699,17 @@ def MakeGraspStation(
     builder.Connect(planner.GetOutputPort("grasp_plan"), to_pose.GetInputPort("grasp_plan"))
     builder.Connect(sensor.GetOutputPort("body_pose_in_world"), to_pose.GetInputPort("X_WC"))
 
-    if python_controllers:
-        player = builder.AddNamedSystem("joint_trajectory_player",
-                                        JointTrajectoryPlayer(home_positions()))
-        gravity = builder.AddNamedSystem("gravity_compensation",
-                                         GravityCompensation(controller_plant))
-    else:
-        # [q_d, v_d], the velocities zero outside the trajectory's span, as
-        # JointTrajectoryPlayer gives them.
-        player = builder.AddNamedSystem("joint_trajectory_player", TrajectorySource(
-            hold_trajectory(home_positions()), output_derivative_order=1,
-            zero_derivatives_beyond_limits=True))
-        if not np.array_equal(controller_plant.MakeActuationMatrix(),
-                              np.eye(controller_plant.num_velocities())):
-            raise ValueError("the robot's actuators must drive its joints one to one, in order")
-        # -tau_g, which with an identity actuation matrix is the actuation.
-        gravity = builder.AddNamedSystem("gravity_compensation", InverseDynamics(
-            controller_plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
+    # [q_d, v_d], the velocities zero outside the trajectory's span, as
+    # control.JointTrajectoryPlayer gives them.
+    player = builder.AddNamedSystem("joint_trajectory_player", TrajectorySource(
+        hold_trajectory(home_positions()), output_derivative_order=1,
+        zero_derivatives_beyond_limits=True))
+    if not np.array_equal(controller_plant.MakeActuationMatrix(),
+                          np.eye(controller_plant.num_velocities())):
+        raise ValueError("the robot's actuators must drive its joints one to one, in order")
+    # -tau_g, which with an identity actuation matrix is the actuation.
+    gravity = builder.AddNamedSystem("gravity_compensation", InverseDynamics(
+        controller_plant, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
     builder.Connect(player.get_output_port(), plant.get_desired_state_input_port(robot))
     builder.Connect(plant.get_state_output_port(robot), gravity.get_input_port())
     builder.Connect(gravity.get_output_port(), plant.get_actuation_input_port(robot))

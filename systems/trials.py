@@ -245,8 +245,7 @@ def play_attempt(setup: TrialSetup, motion: GraspMotion, attempt: Attempt) -> No
     attempt.judged(*played.judged(setup.station.scenario.control.hold_duration_s))
 
 
-def run_trial(setup: TrialSetup, *, keep_renderers: bool = False,
-              peer: GraspPlanner | None = None) -> TrialRecord:
+def run_trial(setup: TrialSetup, *, peer: GraspPlanner | None = None) -> TrialRecord:
     """Runs a set-up trial to its end: the grasp of its plan (with ``peer``,
     the peer's grasps on the same views instead of the station's plan) and,
     with the scenario's ``max_attempts`` > 1, the retries after a failed
@@ -261,7 +260,7 @@ def run_trial(setup: TrialSetup, *, keep_renderers: bool = False,
     if setup.X_CCb_estimate is not None:
         record.calibration_estimate = PoseRecord.of(setup.X_CCb_estimate)
     # A single attempt renders nothing more after its views.
-    remove_renderers = not keep_renderers and scenario.max_attempts == 1
+    remove_renderers = scenario.max_attempts == 1
     try:
         try:
             if peer is None:

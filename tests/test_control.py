@@ -1,5 +1,6 @@
-"""Drake's C++ robot commands against our Python ones, and trials that skip
-what the judge does not need (label images, render engines)."""
+"""Drake's C++ robot commands (the station's) against our Python systems,
+and trials that skip what the judge does not need (label images, render
+engines)."""
 
 from pathlib import Path
 
@@ -8,9 +9,11 @@ import pytest
 from pydrake.trajectories import PiecewisePolynomial
 
 from fgm_drake.systems.control import GravityCompensation, JointTrajectoryPlayer
+from fgm_drake.systems.runner import TrialRunner
 from fgm_drake.systems.scenario import load_scenario
 from fgm_drake.systems.station import MakeGraspStation, home_positions, make_robot_plant
-from fgm_drake.systems.trials import TrialRunner, TrialSpec
+from fgm_drake.systems.trial_records import TrialSpec
+from fgm_drake.systems.trials import run_trial, setup_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.yaml"
@@ -22,9 +25,8 @@ def scenario():
 
 
 @pytest.fixture(scope="module")
-def stations(scenario):
-    return (MakeGraspStation(scenario, "glue"),
-            MakeGraspStation(scenario, "glue", python_controllers=True))
+def station(scenario):
+    return MakeGraspStation(scenario, "glue")
 
 
 def _commands(station, context):
@@ -35,28 +37,41 @@ def _commands(station, context):
     return np.asarray(desired), np.asarray(actuation)
 
 
-def test_drake_and_python_commands_agree_along_a_trajectory(stations):
-    drake_station, python_station = stations
-    assert not isinstance(drake_station.player, JointTrajectoryPlayer)
-    assert isinstance(python_station.player, JointTrajectoryPlayer)
+def _python_commands(player, gravity, contexts, station, context):
+    """What our JointTrajectoryPlayer and GravityCompensation (each in its
+    own context) command for the station's robot state in ``context``."""
+    player_context, gravity_context = contexts
+    player_context.SetTime(context.get_time())
+    state = station.plant.GetPositionsAndVelocities(
+        station.plant.GetMyContextFromRoot(context), station.robot)
+    gravity.get_input_port().FixValue(gravity_context, state)
+    return (np.asarray(player.get_output_port().Eval(player_context)),
+            np.asarray(gravity.get_output_port().Eval(gravity_context)))
+
+
+def test_drake_and_python_commands_agree_along_a_trajectory(station):
+    assert not isinstance(station.player, JointTrajectoryPlayer)
+    player = JointTrajectoryPlayer(home_positions())
+    gravity = GravityCompensation(station.controller_plant)
+    python_contexts = (player.CreateDefaultContext(), gravity.CreateDefaultContext())
     rng = np.random.default_rng(3)
     knots = home_positions()[:, None] + rng.uniform(-0.3, 0.3, (9, 4))
     knots[7:] = np.clip(knots[7:], 0.0, 0.05)
     trajectory = PiecewisePolynomial.CubicShapePreserving([1.0, 1.5, 2.5, 3.0], knots, True)
-    contexts = [station.create_context() for station in stations]
-    for station, context in zip(stations, contexts, strict=True):
-        # Evaluated once at t = 0 on the hold, so a stale cache would show.
-        _commands(station, context)
-        station.set_robot_trajectory(context, trajectory)
+    context = station.create_context()
+    # Evaluated once at t = 0 on the hold, so a stale cache would show.
+    _commands(station, context)
+    _python_commands(player, gravity, python_contexts, station, context)
+    station.set_robot_trajectory(context, trajectory)
+    player.set_trajectory(python_contexts[0], trajectory)
     for t in (0.0, 1.0, 1.2, 2.0, 2.9, 3.0, 4.0):
         q = home_positions() + np.r_[rng.uniform(-0.2, 0.2, 7), 0.0, 0.0]
-        results = []
-        for station, context in zip(stations, contexts, strict=True):
-            context.SetTime(t)
-            station.plant.SetPositions(station.plant.GetMyMutableContextFromRoot(context),
-                                       station.robot, q)
-            results.append(_commands(station, context))
-        (desired_a, actuation_a), (desired_b, actuation_b) = results
+        context.SetTime(t)
+        station.plant.SetPositions(station.plant.GetMyMutableContextFromRoot(context),
+                                   station.robot, q)
+        desired_a, actuation_a = _commands(station, context)
+        desired_b, actuation_b = _python_commands(player, gravity, python_contexts, station,
+                                                  context)
         np.testing.assert_allclose(desired_a, desired_b, rtol=0, atol=1e-12)
         np.testing.assert_allclose(actuation_a, actuation_b, rtol=0, atol=1e-9)
         # The hold's end points, with zero velocity outside the span.
@@ -80,8 +95,7 @@ def test_python_gravity_compensation_cancels_gravity():
                                -plant.CalcGravityGeneralizedForces(plant_context))
 
 
-def test_a_new_context_holds_home_after_a_trial_trajectory(stations):
-    station = stations[0]
+def test_a_new_context_holds_home_after_a_trial_trajectory(station):
     context = station.create_context()
     far = PiecewisePolynomial(np.zeros((9, 1)))
     station.set_robot_trajectory(context, far)
@@ -92,8 +106,7 @@ def test_a_new_context_holds_home_after_a_trial_trajectory(stations):
         station.set_robot_trajectory(fresh, PiecewisePolynomial(np.zeros((7, 1))))
 
 
-def test_without_renderers_a_context_cannot_render(stations):
-    station = stations[0]
+def test_without_renderers_a_context_cannot_render(station):
     context = station.create_context()
     assert station.capture(context, label=False).label is None
     station.remove_renderers(context)
@@ -105,8 +118,7 @@ def test_without_renderers_a_context_cannot_render(stations):
     assert station.capture(station.create_context()).label is not None
 
 
-def test_a_simulation_context_renders_segments_and_plans_as_a_full_one(stations):
-    station = stations[0]
+def test_a_simulation_context_renders_segments_and_plans_as_a_full_one(station):
     simulation, full = station.simulation_context(), station.create_context()
     assert not station.has_renderers(simulation) and station.has_renderers(full)
     with pytest.raises(RuntimeError, match="No renderer exists"):
@@ -140,10 +152,15 @@ def test_a_simulation_context_renders_segments_and_plans_as_a_full_one(stations)
     assert station.X_WG(simulation).IsExactlyEqualTo(station.X_WG(full))
 
 
-def test_trials_give_the_same_records_as_the_reference_path(scenario):
+def test_trials_give_the_same_records_with_labels_and_render_engines_kept(scenario):
+    # The runner's trial (a simulation context, no label images) against one
+    # set up in a context with its render engines, label images rendered.
     spec = TrialSpec("glue", 0, 1)
     fast = TrialRunner(scenario).run(spec).to_json()
-    slow = TrialRunner(scenario, reference=True).run(spec).to_json()
+    station = MakeGraspStation(scenario, "glue")
+    setup = setup_trial(station, spec, labels=True, renderers=True)
+    assert setup.view.label is not None and station.has_renderers(setup.context)
+    slow = run_trial(setup).to_json()
     assert fast["outcome"] == slow["outcome"] == "success"
     for key in ("rise_at_lift_end_m", "rise_at_hold_end_m", "tool_error_at_grasp_m",
                 "sim_time_s", "settle_s", "motion_s", "X_WG", "object_pose", "fingers_holding"):

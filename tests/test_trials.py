@@ -390,7 +390,3 @@ def test_a_runner_takes_the_stations_that_validation_built(scenario):
     assert runner.station(spec) is stations[0]
     adopted = runner.run(spec).to_json()
     assert without_clocks(adopted) == without_clocks(TrialRunner(scenario).run(spec).to_json())
-    # The reference path builds its own kind of station.
-    reference = TrialRunner(scenario, reference=True)
-    reference.adopt_stations({0: stations[0]})
-    assert reference.station(spec) is not stations[0]
