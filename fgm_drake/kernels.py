@@ -7,7 +7,9 @@ hidden space, the support plane's fit, and the mixture's k-means++ start
 and EM iterations; beside them the simulated Kinect's depth noise):
 
 - ``"numba"`` (the default when numba imports): compiled loops,
-  ``fgm_drake/_compiled.py``, one call per stage instead of dozens of
+  ``fgm_drake/_compiled.py``, which gathers them from three files by stage
+  (``_geometry_kernels.py``, ``_mixture_kernels.py``,
+  ``_image_kernels.py``), one call per stage instead of dozens of
   small array operations; early exits where numpy must compute every
   sample, and a grid filled by counting where numpy sorts.
 - ``"numpy"``: the array code, the reference the compiled loops are
@@ -58,6 +60,9 @@ CHOICES = ("numba", "numpy")
 
 _active: str = "numpy"
 _compiled: ModuleType | None = None
+# fgm_drake._compiled and the files by stage it gathers.
+_COMPILED_MODULES = ("fgm_drake._compiled", "fgm_drake._geometry_kernels",
+                     "fgm_drake._mixture_kernels", "fgm_drake._image_kernels")
 
 
 def _load_compiled() -> ModuleType | None:
@@ -80,7 +85,8 @@ def _load_compiled() -> ModuleType | None:
         except RuntimeError as error:
             if "cannot cache" not in str(error):
                 raise
-            sys.modules.pop("fgm_drake._compiled", None)
+            for name in _COMPILED_MODULES:
+                sys.modules.pop(name, None)
             cache = tempfile.mkdtemp(prefix="fgm_drake-numba-")
             atexit.register(shutil.rmtree, cache, ignore_errors=True)
             numba.core.config.CACHE_DIR = cache
