@@ -111,3 +111,19 @@ def test_the_core_has_no_import_circle():
 def test_the_cycle_check_finds_a_circle():
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert _cycle({"a": {"b"}, "b": set(), "c": {"a", "b"}}) is None
+
+
+def test_no_compiled_loop_calls_a_loop_of_another_file():
+    # numba's cache notices a change to the file of the function it compiled,
+    # not to another file whose functions that one calls: each file of
+    # kernels calls only its own, and imports nothing of the core.
+    files = sorted(CORE.glob("_*_kernels.py"))
+    assert len(files) >= 3
+    defined = {path.stem: {node.name for node in ast.parse(path.read_text()).body
+                           if isinstance(node, ast.FunctionDef)} for path in files}
+    for path in files:
+        others = set().union(*(names for stem, names in defined.items() if stem != path.stem))
+        called = {node.func.id for node in ast.walk(ast.parse(path.read_text()))
+                  if isinstance(node, ast.Call) and isinstance(node.func, ast.Name)}
+        assert not called & others, f"{path.name} calls {sorted(called & others)}"
+        assert _imported_core_modules(path) == set(), f"{path.name} imports the core"
