@@ -3,8 +3,9 @@ of the tests that need Drake.
 
 Markers (registered in pyproject.toml): ``sim`` is given here to every test
 of a module that imports pydrake or fgm_drake.systems at its top level,
-itself or through a helper module of tests/ (drake_images.py); a test of
-another module that needs Drake (a subprocess that loads it, an example)
+itself or through a helper module of tests/ (drake_images.py), and to a
+test whose function, or a fixture of its module it uses, imports one; a
+test that needs Drake otherwise (a subprocess that loads it, an example)
 carries ``@pytest.mark.sim`` itself. ``slow`` (over about a second) is given
 here to the test functions listed in ``SLOW`` (every parameter of each),
 measured in one ``--durations=0`` run of the whole suite, and written on a
@@ -57,7 +58,9 @@ def filled_ellipse_mask(shape, center, a, b, angle_rad):
 # module: the seconds its slowest test took in the calibrating run, on 2
 # cores shared with other work (2-3x what an idle machine takes). Each took
 # more than a second; a module-scoped fixture's cost shows on the first test
-# that uses it.
+# that uses it. Kept fast although it took 1.3 s: test_packaging.py's
+# test_core_never_imports_pydrake, the core's one check of that in test-fast
+# (test_imports.py checks each module alone, 27 interpreters, slow).
 SLOW = {
     "test_allocator.py": {
         "test_an_unknown_choice_is_a_clear_error_and_nothing_runs": 1.4,
@@ -133,7 +136,6 @@ SLOW = {
         "test_obj_without_normals_renders_and_user_files_stay": 1.8,
     },
     "test_packaging.py": {
-        "test_core_never_imports_pydrake": 1.3,
         "test_the_core_commands_run_without_loading_drake": 3.7,
         "test_the_systems_package_hands_on_its_public_names_without_loading_drake": 4.7,
         "test_without_drake_the_simulation_commands_say_what_they_need": 1.1,
@@ -194,6 +196,10 @@ _DRAKE_MODULES = ("pydrake", "fgm_drake.systems")
 _TESTS = Path(__file__).resolve().parent
 
 
+def _is_drake(name: str) -> bool:
+    return any(name == m or name.startswith(m + ".") for m in _DRAKE_MODULES)
+
+
 def _imported_names(tree: ast.Module):
     """The modules a file imports at its top level (not inside functions)."""
     statements = list(tree.body)
@@ -215,7 +221,7 @@ def imports_drake(path: Path) -> bool:
     """Whether the Python file at ``path`` imports pydrake or
     fgm_drake.systems at its top level, or a helper module of tests/ that does."""
     for name in _imported_names(ast.parse(path.read_text(), str(path))):
-        if any(name == m or name.startswith(m + ".") for m in _DRAKE_MODULES):
+        if _is_drake(name):
             return True
         helper = _TESTS / f"{name}.py"
         if helper.is_file() and helper != path and imports_drake(helper):
@@ -223,12 +229,37 @@ def imports_drake(path: Path) -> bool:
     return False
 
 
+@cache
+def functions_importing_drake(path: Path) -> frozenset[str]:
+    """The names of the module-level functions (tests, fixtures) of the file
+    at ``path`` that import pydrake or fgm_drake.systems in their body."""
+    tree = ast.parse(path.read_text(), str(path))
+    names = set()
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef):
+            for inner in ast.walk(node):
+                imported = ([alias.name for alias in inner.names]
+                            if isinstance(inner, ast.Import) else
+                            [inner.module or ""] if isinstance(inner, ast.ImportFrom) else [])
+                if any(_is_drake(name) for name in imported):
+                    names.add(node.name)
+    return frozenset(names)
+
+
+def _needs_drake(item, path: Path) -> bool:
+    if imports_drake(path):
+        return True
+    functions = functions_importing_drake(path)
+    return bool(functions) and bool(
+        functions & {getattr(item, "originalname", item.name), *item.fixturenames})
+
+
 @pytest.hookimpl(tryfirst=True)  # before -m deselects
 def pytest_collection_modifyitems(config, items):
     listed = set()
     for item in items:
         path = Path(str(item.path))
-        if path.suffix == ".py" and imports_drake(path):
+        if path.suffix == ".py" and _needs_drake(item, path):
             item.add_marker(pytest.mark.sim)
         function = getattr(item, "originalname", item.name)
         if function in SLOW.get(path.name, ()):
