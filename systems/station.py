@@ -332,12 +332,17 @@ class GraspStation:
     def perception_context(self, context: Context) -> Context:
         """The context to render, segment and plan in for ``context``: the
         context itself where it holds the render engines, else the
-        station's perception context, brought to ``context``'s time, the
-        plant's positions and velocities and the perception systems'
-        parameters (the noise seed, the planner's label, the calibration
-        error) where any of them changed, so that what it computed stands
-        until then. The images are those ``context`` would render: the
-        same poses give the same pixels in any context."""
+        station's perception context, a mirror of ``context``: its time,
+        and the state and parameters of every system of the diagram but
+        SceneGraph (whose geometry state holds the mirror's render engines;
+        its poses follow the plant's state), each system's copied where it
+        changed since the last call, so that what the mirror computed
+        stands until then. No list of systems is kept in step: a system
+        added to the station is mirrored as well. (Parameters pydrake cannot
+        read, such as some of the plant's, are copied with the system's
+        other state and parameters, and on a new simulation context.) The
+        images are those ``context`` would render: the same poses give the
+        same pixels in any context."""
         if self.has_renderers(context):
             return context
         if self._perception is None:
@@ -358,27 +363,15 @@ class GraspStation:
         if perceived.get("time") != context.get_time():
             perception.SetTime(context.get_time())
             perceived["time"] = context.get_time()
-        plant_state = self.plant.GetPositionsAndVelocities(
-            self.plant.GetMyContextFromRoot(context))
-        if perceived.get("plant") != plant_state.tobytes():
-            self.plant.SetPositionsAndVelocities(
-                self.plant.GetMyMutableContextFromRoot(perception), plant_state)
-            perceived["plant"] = plant_state.tobytes()
-        for system in self._perception_systems():
-            values = system.GetMyContextFromRoot(context).get_parameters()
-            key = _parameters_key(values)
-            if perceived.get(system.get_name()) != key:
-                system.GetMyMutableContextFromRoot(perception).get_mutable_parameters().SetFrom(
-                    values)
-                perceived[system.get_name()] = key
+        for index, system in enumerate(self.diagram.GetSystems()):
+            if isinstance(system, SceneGraph):
+                continue
+            source = system.GetMyContextFromRoot(context)
+            key = _context_key(source)
+            if perceived.get(index) != key:
+                system.GetMyMutableContextFromRoot(perception).SetStateAndParametersFrom(source)
+                perceived[index] = key
         return perception
-
-    def _perception_systems(self) -> list:
-        """The systems between the camera and the grasp pose whose
-        parameters the perception context copies."""
-        return [self.diagram.GetSubsystemByName(name)
-                for name in ("depth_noise", "segmenter", "planner", "grasp_to_gripper_pose")
-                if self.diagram.HasSubsystemNamed(name)]
 
     def resting_pose(self, x_m: float, y_m: float, yaw_rad: float,
                      R_face: RotationMatrix | None = None, index: int = 0) -> RigidTransform:
@@ -546,14 +539,24 @@ class GraspStation:
         return self.port("grasp_to_gripper_pose.X_WG").Eval(self.perception_context(context))
 
 
-def _parameters_key(parameters) -> tuple:
-    """A system's parameters (Drake ``Parameters``) as a comparable tuple:
-    the numeric groups' values and each abstract value (a pose by its
-    matrix, a number or string as itself, anything else by its repr)."""
-    key = [parameters.get_numeric_parameter(i).value().tobytes()
-           for i in range(parameters.num_numeric_parameter_groups())]
+def _context_key(context: Context) -> tuple:
+    """A system's state and parameters in ``context`` as a comparable tuple:
+    its continuous and discrete state vectors, its numeric parameter
+    groups, and each abstract parameter (a pose by its matrix, a number,
+    string or flag as itself, one pydrake cannot read as None, anything
+    else by its repr)."""
+    key = [context.get_continuous_state_vector().CopyToVector().tobytes()]
+    key += [context.get_discrete_state(i).value().tobytes()
+            for i in range(context.num_discrete_state_groups())]
+    parameters = context.get_parameters()
+    key += [parameters.get_numeric_parameter(i).value().tobytes()
+            for i in range(parameters.num_numeric_parameter_groups())]
     for i in range(parameters.num_abstract_parameters()):
-        value = parameters.get_abstract_parameter(i).get_value()
+        try:
+            value = parameters.get_abstract_parameter(i).get_value()
+        except RuntimeError:  # a C++ type without Python bindings
+            key.append(None)
+            continue
         if isinstance(value, RigidTransform):
             key.append(value.GetAsMatrix34().tobytes())
         elif isinstance(value, int | float | str | bool):

@@ -11,7 +11,12 @@ from pydrake.trajectories import PiecewisePolynomial
 from fgm_drake.systems.control import GravityCompensation, JointTrajectoryPlayer
 from fgm_drake.systems.runner import TrialRunner
 from fgm_drake.systems.scenario import load_scenario
-from fgm_drake.systems.station import MakeGraspStation, home_positions, make_robot_plant
+from fgm_drake.systems.station import (
+    MakeGraspStation,
+    _context_key,
+    home_positions,
+    make_robot_plant,
+)
 from fgm_drake.systems.trial_records import TrialSpec
 from fgm_drake.systems.trials import run_trial, setup_trial
 
@@ -150,6 +155,17 @@ def test_a_simulation_context_renders_segments_and_plans_as_a_full_one(station):
                                   station.capture(full, label=False).depth)
     assert not np.array_equal(station.capture(simulation, label=False).depth, views[0].depth)
     assert station.X_WG(simulation).IsExactlyEqualTo(station.X_WG(full))
+    # The perception context mirrors every system but SceneGraph, with no
+    # list of them: here even the plant's parameters (an object's mass).
+    body = station.object.body
+    body.SetMass(station.plant.GetMyMutableContextFromRoot(simulation), 0.123)
+    perception = station.perception_context(simulation)
+    assert body.get_mass(station.plant.GetMyContextFromRoot(perception)) == 0.123
+    for system in station.diagram.GetSystems():
+        if system is not station.scene_graph:
+            assert (_context_key(system.GetMyContextFromRoot(perception))
+                    == _context_key(system.GetMyContextFromRoot(simulation))), system.get_name()
+    assert station.has_renderers(perception) and not station.has_renderers(simulation)
 
 
 def test_trials_give_the_same_records_with_labels_and_render_engines_kept(scenario):
