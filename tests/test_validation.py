@@ -10,7 +10,7 @@ import pytest
 from cli_environment import cli_environment
 
 from fgm_drake.cli import main
-from fgm_drake.systems import trials, validation
+from fgm_drake.systems import runner, validation
 from fgm_drake.systems.batch import run_batch
 from fgm_drake.systems.scenario import load_scenario, with_changes
 from fgm_drake.systems.validation import ScenarioError, validate_scenario
@@ -206,7 +206,7 @@ def test_a_batch_run_from_python_runs_on_the_stations_it_validated(tmp_path, mon
         monkeypatch.setattr(module, "MakeGraspStation", wrapped)
 
     counting(validation, "validation")
-    counting(trials, "runner")
+    counting(runner, "runner")
     result = run_batch(_default_with(objects=["glue"], trials_per_object=1), tmp_path,
                        progress=False, overlays=False)
     assert [r["id"] for r in result.records] == ["fgm/glue/000"]
