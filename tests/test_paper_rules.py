@@ -2,7 +2,11 @@
 
 - Eq. 25: a rectangle is feasible only when ``S(R) > tau``, strictly, with
   ``tau = 0.7``: a rectangle scoring exactly tau is rejected, one a float
-  above it is accepted.
+  above it is accepted; its width may equal the gripper's opening, not
+  exceed it; fingers on no object pixel pass the paper's zero overlap.
+- Eq. 23-24: the pairs are drawn over the whole outer thirds S1 and S3;
+  one pair is the nominal one at -w/3 and w/3.
+- Sect. 4.2: the planner's m, tol, max_iter and reg_covar reach its fit.
 - Eq. 3: ``||w * (I4 - B4)||_2 > tau`` with the paper's weights, 0.6 for
   each colour channel and 0.4 for depth, on both kernel paths; pixels whose
   distance is worked out by hand fall on the side the weights put them, and
@@ -12,8 +16,13 @@
 
 The numbers are literals, not the modules' constants, so a changed constant
 fails here. Each test was checked against a hand-made single-point bug
-(``q > tau`` -> ``q >= tau``; ``LIFT_SUCCESS_M`` 0.10 -> 0.01; the weights
-swapped in ``PlannerConfig`` and, separately, in the compiled call).
+(``q > tau`` -> ``q >= tau``; ``width <= opening`` -> ``<``; the overlap's
+``<=`` -> ``<``; a third of the width -> a quarter; a mixture setting not
+passed on; ``LIFT_SUCCESS_M`` 0.10 -> 0.01, ``NOT_LIFTED_M`` 0.02 -> 0.01;
+the weights swapped in ``PlannerConfig`` and, separately, in each path).
+The tests from the Eq. 25 width rule on were added for mutants that survived
+mutmut 3.10 run over search.py, quality.py, segmentation.py's Eq. 2-3
+functions and judge_lift with the numpy kernels (issue 29, item 7).
 """
 
 import math
@@ -23,9 +32,11 @@ import numpy as np
 import pytest
 from conftest import filled_ellipse_mask
 
-from fgm_drake import PlannerConfig, plan_grasp
+from fgm_drake import GripperSpec, PlannerConfig, plan_grasp
 from fgm_drake import scene as scene_module
 from fgm_drake.kernels import kernels
+from fgm_drake.quality import _batch_pair_coordinates, sample_contact_pairs
+from fgm_drake.rectangle import GraspRectangle, RectangleBatch
 from fgm_drake.segmentation import _foreground, foreground_distance
 from fgm_drake.synthetic import KINECT
 
@@ -106,6 +117,76 @@ def test_a_rejected_quality_moves_on_to_k_plus_1(path):
     assert {c.k for c in plan.candidates[1:]} == {2}
     if plan.found:
         assert plan.k == 2 and plan.grasp.candidate.quality > q
+
+
+def test_a_rectangle_as_wide_as_the_gripper_opens_is_feasible_a_float_wider_is_not(path):
+    """Eq. 25's first rule: the width is *at most* the maximum opening."""
+    mask, depth = _ellipse_scene()
+    config = PlannerConfig(k_max=1)
+    width = plan_grasp(mask, depth, KINECT, config=config).candidates[0].width_m
+    exactly = plan_grasp(mask, depth, KINECT, GripperSpec(max_opening_m=width), config)
+    assert exactly.found and exactly.candidates[0].width_m == width
+    narrower = GripperSpec(max_opening_m=math.nextafter(width, -math.inf))
+    too_wide = plan_grasp(mask, depth, KINECT, narrower, config)
+    assert not too_wide.found
+    assert too_wide.candidates[0].rejected.startswith("too wide: ")
+
+
+def test_fingers_on_no_object_pixel_pass_the_papers_zero_overlap(path):
+    """Eq. 25's second rule as the paper states it (no object pixel under a
+    finger, ``max_finger_overlap=0``): a rectangle whose finger strips cover
+    0 object pixels is feasible."""
+    mask, depth = _ellipse_scene()
+    plan = plan_grasp(mask, depth, KINECT, config=PlannerConfig(k_max=1, max_finger_overlap=0.0))
+    assert plan.candidates[0].finger_overlap_px == 0
+    assert plan.found and plan.candidates[0].rejected is None
+
+
+# --- Eq. 23-24: pairs drawn in S1 and S3, the outer thirds ---------------------
+
+def test_pairs_fill_the_outer_thirds_s1_and_s3():
+    """A rectangle 60 px wide and 30 px long at (100, 50), closing along u:
+    S1 is u in [70, 90], S3 u in [110, 130], both the whole jaw length v in
+    [35, 65]; 2000 draws reach within 0.5 px of every edge."""
+    rect = GraspRectangle((100.0, 50.0), 0.0, 60.0, 30.0)
+    p1, p2 = sample_contact_pairs(rect, 2000, np.random.default_rng(1))
+    batch = RectangleBatch.of([rect])
+    s, t = _batch_pair_coordinates(batch, 2000, [(0, 1, 0)])
+    b1, b2 = batch.to_image(s, t)[0]
+    for first, third in ((p1, p2), (b1, b2)):
+        for pixels, (low, high) in ((first, (70.0, 90.0)), (third, (110.0, 130.0))):
+            assert low <= pixels[:, 0].min() < low + 0.5
+            assert high - 0.5 < pixels[:, 0].max() <= high
+            assert 35.0 <= pixels[:, 1].min() < 35.5
+            assert 64.5 < pixels[:, 1].max() <= 65.0
+
+
+def test_one_pair_of_a_batch_is_the_nominal_pair():
+    """N = 1: the middles of S1 and S3 on the centre line, s = -w/3 and w/3."""
+    batch = RectangleBatch.of([GraspRectangle((100.0, 50.0), 0.0, 60.0, 30.0),
+                               GraspRectangle((10.0, 20.0), 0.3, 30.0, 15.0)])
+    s, t = _batch_pair_coordinates(batch, 1, [(0,), (1,)])
+    np.testing.assert_allclose(s[:, :, 0], [[-20.0, 20.0], [-10.0, 10.0]])
+    np.testing.assert_array_equal(t, np.zeros((2, 2, 1)))
+
+
+# --- Sect. 4.2: the fit the planner makes uses the planner's settings ----------
+
+@pytest.mark.parametrize("setting", [dict(max_iter=1), dict(tol=1e-9), dict(fuzziness=1.5),
+                                     dict(reg_covar=50.0)], ids=str)
+def test_the_planners_mixture_settings_reach_the_fit(setting):
+    """m, tol, max_iter and reg_covar given to the planner change its K = 2
+    fit (the defaults, m = 1.2, tol 1e-3, 100 iterations and 1e-3 px^2,
+    converge in 2 iterations here): the fit is seeded, so one that ignored
+    the setting would be the default's to the last bit."""
+    mask, depth = _ellipse_scene()
+    config = PlannerConfig(k_min=2, k_max=2)
+    default = plan_grasp(mask, depth, KINECT, config=config).fits[0]
+    changed = plan_grasp(mask, depth, KINECT, config=config.replace(**setting)).fits[0]
+    assert (changed.n_iter != default.n_iter
+            or np.abs(changed.covariances - default.covariances).max() > 1e-6)
+    if "max_iter" in setting:
+        assert changed.n_iter == 1 and not changed.converged
 
 
 # --- Eq. 3: ||w * (I4 - B4)|| > tau ----------------------------------------------
@@ -227,7 +308,7 @@ def test_eq2_colour_only_ignores_depth(path):
 @pytest.fixture(scope="module")
 def judge_lift():
     pytest.importorskip("pydrake")
-    from fgm_drake.systems.trials import judge_lift
+    from fgm_drake.systems.grasp_play import judge_lift
 
     return judge_lift
 
@@ -254,8 +335,8 @@ def test_judge_lift_outcomes(judge_lift, rise_at_lift, rise, fingers, outcome):
 
 def test_judge_lift_reasons_give_the_rises_in_cm(judge_lift):
     assert judge_lift(0.12, 0.104, 2, 3.0) == ("success", "lifted 10.4 cm and held for 3 s")
-    assert judge_lift(0.012, 0.0, 2, 3.0) == (
-        "missed", "the gripper rose without the object (it rose 1.2 cm)")
+    assert judge_lift(0.0194, 0.0, 2, 3.0) == (
+        "missed", "the gripper rose without the object (it rose 1.9 cm)")
     assert judge_lift(0.09, 0.01, 0, 3.0) == (
         "dropped", "lifted 9.0 cm, then fell during the 3 s hold")
     assert judge_lift(0.09, 0.05, 1, 3.0) == (
