@@ -342,12 +342,12 @@ def test_the_batch_process_loads_the_kernels_before_it_spawns_workers(monkeypatc
                                                                       warmed):
     # From a cold numba cache each worker would compile every kernel at once;
     # the batch process fills the cache first (a worker then only loads it).
-    from fgm_drake import kernels
+    from fgm_drake import compile_kernels
     from fgm_drake.systems import executors
     from fgm_drake.systems.scenario import load_scenario
 
     calls = []
-    monkeypatch.setattr(kernels, "ready", lambda: calls.append(True))
+    monkeypatch.setattr(compile_kernels, "ready", lambda: calls.append(True))
     executors.run_in_processes(load_scenario(PAPER, "default"), [], None, workers,
                                lambda record: None)
     assert bool(calls) == warmed
