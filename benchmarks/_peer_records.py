@@ -134,8 +134,10 @@ def closing_lines(records: list[dict], scenario_file: Path, name: str, planner: 
     from pydrake.math import RigidTransform, RollPitchYaw
 
     from fgm_drake.systems.grasp_planners import closing_line_depth_m
+    from fgm_drake.systems.runner import TrialRunner
     from fgm_drake.systems.scenario import load_scenario
-    from fgm_drake.systems.trials import TrialRunner, TrialSpec, setup_trial
+    from fgm_drake.systems.trial_records import TrialSpec
+    from fgm_drake.systems.trials import setup_trial
 
     scenario = load_scenario(scenario_file, name)
     labels = scenario.object_labels()

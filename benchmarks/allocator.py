@@ -34,8 +34,9 @@ ROOT = Path(__file__).resolve().parents[1]
 def _child(args) -> None:
     """Runs the trials in this process and prints one JSON line per timed trial."""
     single_threaded()
+    from fgm_drake.systems.runner import TrialRunner
     from fgm_drake.systems.scenario import load_scenario
-    from fgm_drake.systems.trials import TrialRunner, TrialSpec
+    from fgm_drake.systems.trial_records import TrialSpec
 
     scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", args.name)
     runner = TrialRunner(scenario)
