@@ -96,9 +96,9 @@ class PlannerConfig:
     # Eq. 2 threshold on the colour distance (colour in [0, 1]).
     color_threshold: float = 0.12
     # Height change that counts as a full unit of normalised depth [m]: a
-    # 1 cm tall object moves D' as much as a full colour change. Measured on
-    # the simulated Kinect (benchmarks/sim_perception.py): 1 cm keeps thin
-    # objects (pliers, scissors) that 1.5 cm loses, with no noise speckle.
+    # 1 cm tall object moves D' as much as a full colour change. On the
+    # simulated Kinect's views 1 cm keeps thin objects (pliers, scissors)
+    # that 1.5 cm loses, with no noise speckle.
     depth_scale_m: float = 0.01
     # Radius of the morphological opening that removes speckle [px]; 0 = off.
     # Off by default: it erases parts under 3 px wide (wire handles, blades,
@@ -150,7 +150,7 @@ class PlannerConfig:
     reg_covar: float = 1e-3
     # "kmeans++" seeds every K afresh; "split" warm-starts K from the K - 1
     # fit by splitting its widest component. On the 20 reference views
-    # (benchmarks/paper_readings.py) "split" finds the same K and grasps
+    # (tests/reference_cases.py) "split" finds the same K and grasps
     # as often, at a lower median S(R) (0.911 against 0.929), and saves no
     # time (fewer EM iterations with the 10 cm gripper, more with a 5 cm one).
     init: str = "kmeans++"
@@ -178,7 +178,7 @@ class PlannerConfig:
     # sees a hole's inner wall), "hidden" also the space the camera cannot
     # see behind them (along its rays, down to the support), "pixels" the
     # paper's test in the image (the same grasp as "points" or the views'
-    # "hidden" on all 20 reference views, benchmarks/paper_readings.py).
+    # "hidden" on all 20 reference views, tests/reference_cases.py).
     finger_check: str = "points"
     # Share of the finger strips' area that may lie on object pixels: the
     # paper allows none; one pixel of segmentation noise along a strip's
@@ -193,7 +193,7 @@ class PlannerConfig:
     # "line": the jaws close along the line through p1 and p2 from outside
     # the rectangle (see fgm_drake.quality); "segment": from p1 and p2, the
     # paper's reading (a different grasp on 5 of the 20 reference views,
-    # median S(R) 0.911 against 0.929; benchmarks/paper_readings.py).
+    # median S(R) 0.911 against 0.929).
     contact_model: str = "line"
     # Standard deviation of the Gaussian that smooths the mask before its
     # gradient gives contact normals [px].

@@ -225,8 +225,7 @@ def estimate_calibration_error(
     interchangeable with a shift (every arm point is about as far away);
     the table top, which spans a wide range of distances, tells them apart.
 
-    ``use_table_plane=False`` registers the arm alone (measured:
-    ``benchmarks/results/self_calibration.md``). The robot's joint positions
+    ``use_table_plane=False`` registers the arm alone. The robot's joint positions
     in ``context`` are restored before it returns; the depth noise seed
     stays ``noise_seed``. Raises ValueError when the arm is not in view.
     """
