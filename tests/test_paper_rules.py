@@ -10,7 +10,8 @@
 - Eq. 3: ``||w * (I4 - B4)||_2 > tau`` with the paper's weights, 0.6 for
   each colour channel and 0.4 for depth, on both kernel paths; pixels whose
   distance is worked out by hand fall on the side the weights put them, and
-  swapped weights (0.4 / 0.6) flip some of them.
+  swapped weights (0.4 / 0.6) flip some of them; a pixel exactly at tau
+  stays out (Eq. 2 and 3 alike).
 - Sect. 5 (lift it up and keep it stable): ``judge_lift``'s 10 cm success
   rise with both fingers on the object, and its 2 cm "not lifted" line.
 
@@ -18,11 +19,12 @@ The numbers are literals, not the modules' constants, so a changed constant
 fails here. Each test was checked against a hand-made single-point bug
 (``q > tau`` -> ``q >= tau``; ``width <= opening`` -> ``<``; the overlap's
 ``<=`` -> ``<``; a third of the width -> a quarter; a mixture setting not
-passed on; ``LIFT_SUCCESS_M`` 0.10 -> 0.01, ``NOT_LIFTED_M`` 0.02 -> 0.01;
-the weights swapped in ``PlannerConfig`` and, separately, in each path).
-The tests from the Eq. 25 width rule on were added for mutants that survived
-mutmut 3.10 run over search.py, quality.py, segmentation.py's Eq. 2-3
-functions and judge_lift with the numpy kernels (issue 29, item 7).
+passed on; the foreground's ``>`` -> ``>=``; ``LIFT_SUCCESS_M`` 0.10 -> 0.01;
+``NOT_LIFTED_M`` 0.02 -> 0.01; the weights swapped in ``PlannerConfig`` and,
+separately, in each path). The tests of the width, the overlap, the thirds,
+the mixture settings and the pixel at tau were added for mutants that
+survived mutmut 3.10 run over search.py, quality.py, segmentation.py's Eq.
+2-3 functions and judge_lift with the numpy kernels (issue 29, item 7).
 """
 
 import math
@@ -283,6 +285,24 @@ def test_eq3_with_the_weights_swapped_flips_verdicts(path):
     config = PlannerConfig().replace(color_weight=0.4, depth_weight=0.6)
     assert _foreground(*_pixels(cases), config)[0].tolist() == swapped
     assert swapped != [verdict for _, verdict, _ in EQ3_CASES]
+
+
+@pytest.mark.parametrize("segmentation", ["rgbd", "color"])
+def test_a_pixel_exactly_at_tau_is_background(segmentation):
+    """Eq. 2 and 3 keep pixels whose distance *exceeds* tau: with tau set to
+    a pixel's own distance (a float32, so exactly), it stays out, and one
+    float32 below it, it is in. On the numpy path, whose distances
+    ``foreground_distance`` gives; the compiled path returns only verdicts."""
+    images = _pixels([((128, 0, 0), 0.0, True)])
+    config = PlannerConfig(segmentation=segmentation)
+    distance = foreground_distance(*images, config)[0, 0]
+    assert distance == pytest.approx(0.6 * 128 / 255 if segmentation == "rgbd" else 128 / 255,
+                                     rel=1e-6)
+    name = "rgbd_threshold" if segmentation == "rgbd" else "color_threshold"
+    below = float(np.nextafter(distance, np.float32(-np.inf)))
+    with kernels("numpy"):
+        assert not _foreground(*images, config.replace(**{name: float(distance)}))[0, 0]
+        assert _foreground(*images, config.replace(**{name: below}))[0, 0]
 
 
 def test_eq3_caps_the_depth_term_at_one_depth_scale(path):
