@@ -356,33 +356,10 @@ def plan_grasp(
     *,
     obstacles: np.ndarray | None = None,
 ) -> GraspPlan:
-    """Plans a parallel-jaw grasp on a segmented object, with the kernels
-    of the active path as they are (:func:`fgm_drake.plan_grasp`,
-    ``fgm_drake/planner.py``, loads them first, so that no plan's clock
-    holds their loading).
-
-    Parameters
-    ----------
-    mask : (H, W) bool object mask (from :func:`fgm_drake.segment`).
-    depth : (H, W) float depth image [m]; 0, NaN or inf where invalid.
-    intrinsics : the camera that took ``depth``.
-    gripper : opening, finger thickness, grasp depth [m].
-    config : planner parameters; the defaults are the paper's.
-    obstacles : optional (H, W) bool pixels of other objects (a neighbour in
-        clutter): where their 3-D points, and with ``finger_check="hidden"``
-        the space hidden behind them, lie under a finger, it lands there too.
-
-    Returns
-    -------
-    A :class:`GraspPlan`. ``found`` is False, with every candidate's reason,
-    when no K up to ``config.k_max`` gives a feasible rectangle.
-
-    Raises
-    ------
-    ValueError
-        For inputs of the wrong type or shape, an empty mask, or no valid
-        depth on the object.
-    """
+    """:func:`fgm_drake.plan_grasp` (``fgm_drake/planner.py``: the same
+    parameters, return value and errors) with the kernels of the active
+    path as they are: the entry point loads them first, so that no plan's
+    clock holds their loading."""
     start = time.perf_counter()
     config = config or PlannerConfig()
     scene = ObjectScene.from_mask(mask, depth, intrinsics, gripper, config, obstacles)
