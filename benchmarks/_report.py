@@ -5,6 +5,7 @@ from __future__ import annotations
 import datetime
 import os
 import platform
+import shutil
 import sys
 from pathlib import Path
 
@@ -78,3 +79,14 @@ def save(name: str, text: str) -> Path:
     path = RESULTS / name
     path.write_text(text)
     return path
+
+
+def keep_batch_files(output: Path, target: Path, names: tuple[str, ...]) -> None:
+    """Copies the files ``names`` of a batch's folder ``output`` (those it
+    has) into ``target``, which is made anew."""
+    if target.exists():
+        shutil.rmtree(target)
+    target.mkdir(parents=True)
+    for name in names:
+        if (output / name).exists():
+            shutil.copy2(output / name, target / name)

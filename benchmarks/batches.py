@@ -38,7 +38,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import RESULTS, header  # noqa: E402
+from _report import RESULTS, header, keep_batch_files  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -66,12 +66,7 @@ def run(name: str, workers: int, work: Path) -> Path:
     if done.returncode not in (0, 1):  # 1: some trial ended in error; all written
         raise SystemExit(f"{' '.join(command)} exited {done.returncode}")
     target = RESULTS / name
-    if target.exists():
-        shutil.rmtree(target)
-    target.mkdir(parents=True)
-    for kept in KEPT:
-        if (output / kept).exists():
-            shutil.copy2(output / kept, target / kept)
+    keep_batch_files(output, target, KEPT)
     summary = target / "summary.md"
     summary.write_text(header(f"Batch: scenario {name}") + (
         f"- `fgm-drake trials --name {name} --planners {' '.join(PLANNERS[name])} "

@@ -38,7 +38,14 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _report import RESULTS, header, markdown_table, save, single_threaded  # noqa: E402
+from _report import (  # noqa: E402
+    RESULTS,
+    header,
+    keep_batch_files,
+    markdown_table,
+    save,
+    single_threaded,
+)
 
 single_threaded()
 
@@ -65,16 +72,6 @@ TITLES = {"table2": "Five planners on Table 2's trials, one run (the same draws 
                          "(the same draws and views)"}
 
 
-def _keep(output: Path, target: Path) -> None:
-    """Copies a batch's records and summaries from ``output`` to ``target``."""
-    if target.exists():
-        shutil.rmtree(target)
-    target.mkdir(parents=True)
-    for kept in KEPT:
-        if (output / kept).exists():
-            shutil.copy2(output / kept, target / kept)
-
-
 def trials_main(args) -> None:
     """``peers.py table2`` / ``third_party``: the batch, then its report."""
     target = RESULTS / f"peers_{args.what}"
@@ -96,7 +93,7 @@ def trials_main(args) -> None:
             done = subprocess.run(command, cwd=ROOT, check=False)
             if done.returncode not in (0, 1):
                 raise SystemExit(f"{' '.join(command)} exited {done.returncode}")
-            _keep(output, target)
+            keep_batch_files(output, target, KEPT)
         else:
             import third_party
 
@@ -110,7 +107,7 @@ def trials_main(args) -> None:
                                 objects=[str(u) for u in urdfs], trials_per_object=1)
             run_batch(third_party.variant_scenario(base, "all"), output,
                       workers=args.workers, planners=tuple(ALL_PLANNERS), overlays=True)
-            _keep(output, target)
+            keep_batch_files(output, target, KEPT)
     text = records_report(target, TITLES[args.what], note=note,
                           per_object=args.what == "table2",
                           closing_lines_of=("contact_graspnet", 12)
