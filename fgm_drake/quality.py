@@ -79,23 +79,6 @@ class MaskWindow:
         )
         return cls(crop, smooth, origin_px)
 
-    def lookup(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Nearest crop indices of pixels ``uv`` (..., 2) and whether each lies
-        inside the crop: ``(index (..., 2) [row, col], inside (...))``."""
-        col = np.rint(uv[..., 0]).astype(np.int64) - self.origin_px[0]
-        row = np.rint(uv[..., 1]).astype(np.int64) - self.origin_px[1]
-        inside = (row >= 0) & (row < self.mask.shape[0]) & (col >= 0) & (col < self.mask.shape[1])
-        return np.stack([np.where(inside, row, 0), np.where(inside, col, 0)], axis=-1), inside
-
-    def is_object(self, uv: np.ndarray) -> np.ndarray:
-        """Whether each pixel ``uv`` (..., 2) is an object pixel."""
-        return self.is_object_at(uv[..., 0], uv[..., 1])
-
-    def is_object_at(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Whether each pixel at columns ``u`` and rows ``v`` (same shapes) [px]
-        is an object pixel."""
-        return self._padded[self.padded_index(u, v)]
-
     @property
     def padded_mask(self) -> np.ndarray:
         """The mask with a background border one pixel wide, flattened
@@ -119,14 +102,10 @@ class MaskWindow:
         row += col
         return row
 
-    def normals(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Outward image normals (N, 2), unit length, at pixels ``uv`` (N, 2),
-        and whether each is defined (the gradient there is not ~0)."""
-        index, inside = self.lookup(uv)
-        return self._normals(index[:, 0], index[:, 1], inside)
-
     def normals_at(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`normals` at the pixels of :meth:`padded_index` ``index`` (N,)."""
+        """Outward image normals (N, 2), unit length, at the pixels of
+        :meth:`padded_index` ``index`` (N,), and whether each is defined (on
+        the crop, and the gradient there is not ~0)."""
         height, width = self.mask.shape
         row, col = np.divmod(index.view(np.int64), width + 2)
         row -= 1
