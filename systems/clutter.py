@@ -346,7 +346,7 @@ class _ClearingRun:
         X_CCb = sample_calibration_error(scenario, rng)
         station.to_gripper_pose.set_calibration_error(
             station.to_gripper_pose.GetMyMutableContextFromRoot(context), X_CCb)
-        simulator = Simulator(station.diagram, context)
+        simulator = Simulator(station, context)
         ApplySimulatorConfig(scenario.simulator_config, simulator)
         simulator.Initialize()
         grasp_play.settle_objects(station, simulator)

@@ -245,7 +245,7 @@ def transfer_kinematically(station: GraspStation, simulator: Simulator,
         plant.SetPositionsAndVelocities(plant_context, station.robot, np.concatenate(
             [trajectory.value(time_s).ravel(), trajectory.EvalDerivative(time_s, 1).ravel()]))
         if station.meshcat is not None:
-            station.diagram.ForcedPublish(context)
+            station.ForcedPublish(context)
         touches = watch.robot_touches(context, geometry=True)
         if touches:
             touched = touches[0]
@@ -292,7 +292,7 @@ def _approach(station: GraspStation, simulator: Simulator, end_s: float,
                        else before_step)
             if touches:
                 touched.extend(touches)
-                return EventStatus.ReachedTermination(station.diagram, touches[0])
+                return EventStatus.ReachedTermination(station, touches[0])
         if not sampled:
             # The next call comes at most a step later.
             before_step = watch.robot_touches(context) if due(now + 1.25 * step_s) else None

@@ -141,7 +141,7 @@ def draw_gripper_target(meshcat: Meshcat, X_WG: RigidTransform, opening_m: float
 def show_view(meshcat: Meshcat, station: GraspStation, context, view: CapturedView,
               plan: GraspPlan) -> None:
     """Publishes the scene and draws everything about one planned view."""
-    station.diagram.ForcedPublish(context)
+    station.ForcedPublish(context)
     X_WC = station.X_WC(context)
     draw_frustum(meshcat, station, X_WC)
     mask = station.mask(context)

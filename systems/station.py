@@ -1,6 +1,8 @@
 """The grasp station: a scenario turned into a named Diagram.
 
-``MakeGraspStation(scenario, objects)`` builds the plant from the
+``MakeGraspStation(scenario, objects)`` returns the Diagram (a
+:class:`GraspStation`, which adds look-ups and the trial's steps to it). It
+builds the plant from the
 scenario's model directives (the Baxter-like robot, the table and, where a
 scenario asks for it, the bin), adds the free objects, the scene graph, a
 VTK ``RgbdSensor`` from the scenario's ``CameraConfig`` (headless),
@@ -28,7 +30,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -214,36 +216,48 @@ class StationObject:
     model: PreparedModel
 
 
-@dataclass
-class GraspStation:
-    """The station's Diagram and what scripts need to find in it: its
-    subsystems are named (``plant``, ``scene_graph``, ``segmenter``,
-    ``planner``, ``grasp_to_gripper_pose``, ``depth_noise``,
-    ``joint_trajectory_player``, ``rgbd_sensor_<camera>``), its ports are
-    exported as ``"<system>.<port>"`` (module docstring)."""
+class GraspStation(Diagram):
+    """The station: the Diagram itself, built by :func:`MakeGraspStation`,
+    with what scripts need to find in it. Its subsystems are named
+    (``plant``, ``scene_graph``, ``segmenter``, ``planner``,
+    ``grasp_to_gripper_pose``, ``depth_noise``, ``joint_trajectory_player``,
+    ``rgbd_sensor_<camera>``), its ports are exported as
+    ``"<system>.<port>"`` (module docstring); simulate it as any Diagram
+    (``Simulator(station, station.create_context())``).
 
-    scenario: Scenario
-    diagram: Diagram
-    plant: MultibodyPlant
-    scene_graph: SceneGraph
-    robot: ModelInstanceIndex
-    objects: tuple[StationObject, ...]
-    # The robot alone, for IK and gravity compensation.
-    controller_plant: MultibodyPlant
-    camera_info: CameraInfo
-    meshcat: Meshcat | None
-    # The context the camera renders in for simulation contexts, which hold
-    # no render engines (perception_context), made on first use; the
-    # simulation context it was last brought up to, and what of it.
-    _perception: Context | None = field(default=None, init=False, repr=False)
-    _perceived_context: Context | None = field(default=None, init=False, repr=False)
-    _perceived: dict = field(default_factory=dict, init=False, repr=False)
-    # create_context()'s context with its render engines removed, which
-    # simulation_context() clones.
-    _simulation_template: Context | None = field(default=None, init=False, repr=False)
-    # The clean background images, kept while the robot is out of view
-    # (capture_background), made on first use.
-    _background: BackgroundCache | None = field(default=None, init=False, repr=False)
+    ``plant``, ``scene_graph``, ``robot`` and ``objects`` are its parts;
+    ``controller_plant`` the robot alone (IK, gravity compensation);
+    ``camera_info`` the camera's intrinsics; ``meshcat`` the viewer it
+    publishes to, or None."""
+
+    def __init__(self, builder: DiagramBuilder, name: str, *, scenario: Scenario,
+                 plant: MultibodyPlant, scene_graph: SceneGraph, robot: ModelInstanceIndex,
+                 objects: tuple[StationObject, ...], controller_plant: MultibodyPlant,
+                 camera_info: CameraInfo, meshcat: Meshcat | None) -> None:
+        Diagram.__init__(self)
+        builder.BuildInto(self)
+        self.set_name(name)
+        self.scenario = scenario
+        self.plant, self.scene_graph, self.robot = plant, scene_graph, robot
+        self.objects = objects
+        self.controller_plant = controller_plant
+        self.camera_info = camera_info
+        self.meshcat = meshcat
+        # The context the camera renders in for simulation contexts, which
+        # hold no render engines (perception_context), made on first use;
+        # the simulation context it was last brought up to, and what of it.
+        self._perception: Context | None = None
+        self._perceived_context: Context | None = None
+        self._perceived: dict = {}
+        # create_context()'s context with its render engines removed, which
+        # simulation_context() clones.
+        self._simulation_template: Context | None = None
+        # The clean background images, kept while the robot is out of view
+        # (capture_background), made on first use.
+        self._background: BackgroundCache | None = None
+
+    def __repr__(self) -> str:
+        return f"GraspStation({self.get_name()!r})"
 
     @property
     def object(self) -> StationObject:
@@ -260,42 +274,42 @@ class GraspStation:
         camera's."""
         if "." not in name:
             name = f"{self.camera}.{name}"
-        return self.diagram.GetOutputPort(name)
+        return self.GetOutputPort(name)
 
     @property
     def segmenter(self) -> RgbdSegmenter:
-        return self.diagram.GetSubsystemByName("segmenter")
+        return self.GetSubsystemByName("segmenter")
 
     @property
     def planner(self) -> FuzzyGmmGraspPlanner:
-        return self.diagram.GetSubsystemByName("planner")
+        return self.GetSubsystemByName("planner")
 
     @property
     def to_gripper_pose(self) -> GraspToGripperPose:
-        return self.diagram.GetSubsystemByName("grasp_to_gripper_pose")
+        return self.GetSubsystemByName("grasp_to_gripper_pose")
 
     @property
     def depth_noise(self) -> KinectDepthNoise | None:
-        if not self.diagram.HasSubsystemNamed("depth_noise"):
+        if not self.HasSubsystemNamed("depth_noise"):
             return None
-        return self.diagram.GetSubsystemByName("depth_noise")
+        return self.GetSubsystemByName("depth_noise")
 
     @property
     def player(self) -> TrajectorySource:
         """The robot's desired state: Drake's TrajectorySource, which keeps
         its trajectory in the system (:meth:`set_robot_trajectory`)."""
-        return self.diagram.GetSubsystemByName("joint_trajectory_player")
+        return self.GetSubsystemByName("joint_trajectory_player")
 
     @property
     def sensor(self):
-        return self.diagram.GetSubsystemByName(f"rgbd_sensor_{self.camera}")
+        return self.GetSubsystemByName(f"rgbd_sensor_{self.camera}")
 
     def create_context(self) -> Context:
         """A default context with the arm at home and the gripper open (and
         its trajectory source holding home)."""
         # The source keeps its trajectory in the system, not the context.
         self.player.UpdateTrajectory(hold_trajectory(home_positions()))
-        context = self.diagram.CreateDefaultContext()
+        context = self.CreateDefaultContext()
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
         self.plant.SetPositions(plant_context, self.robot, home_positions())
         for item in self.objects:
@@ -353,7 +367,7 @@ class GraspStation:
             # none (the segmenter then refuses to run, as it would on it).
             self._perceived_context, self._perceived = context, {}
             for name in _BACKGROUND_INPUTS:
-                port = self.diagram.GetInputPort(name)
+                port = self.GetInputPort(name)
                 port.FixValue(perception, port.Eval(context) if port.HasValue(context)
                               else _NO_BACKGROUND[name])
         # Each part set only where it changed: setting one invalidates
@@ -363,7 +377,7 @@ class GraspStation:
         if perceived.get("time") != context.get_time():
             perception.SetTime(context.get_time())
             perceived["time"] = context.get_time()
-        for index, system in enumerate(self.diagram.GetSystems()):
+        for index, system in enumerate(self.GetSystems()):
             if isinstance(system, SceneGraph):
                 continue
             source = system.GetMyContextFromRoot(context)
@@ -502,9 +516,9 @@ class GraspStation:
                 self._background.keep(context, values[0], self.sensor.GetOutputPort(
                     "depth_image_32f").Eval(self.sensor.GetMyContextFromRoot(perception)))
         for name, value in zip(_BACKGROUND_INPUTS, values, strict=True):
-            self.diagram.GetInputPort(name).FixValue(context, value)
+            self.GetInputPort(name).FixValue(context, value)
             if perception is not context:
-                self.diagram.GetInputPort(name).FixValue(perception, value)
+                self.GetInputPort(name).FixValue(perception, value)
         for index, X_WO in enumerate(poses):
             self.set_object_pose(context, X_WO, index)
         return view
@@ -615,9 +629,9 @@ def MakeGraspStation(
     scenario: Scenario, objects: str | ObjectModel | Sequence[str | ObjectModel], *,
     meshcat: Meshcat | None = None,
 ) -> GraspStation:
-    """Builds the station diagram for a scenario's world and its objects
-    (each a catalogue name, a model file, or an :class:`ObjectModel` with a
-    scale; one or several).
+    """Builds the station, a Diagram (:class:`GraspStation`), for a
+    scenario's world and its objects (each a catalogue name, a model file,
+    or an :class:`ObjectModel` with a scale; one or several).
 
     The robot's commands come from Drake's own C++ systems: a
     ``TrajectorySource`` (positions and velocities) for the PD actuators'
@@ -739,9 +753,8 @@ def MakeGraspStation(
         ApplyVisualizationConfig(scenario.visualization, builder, meshcat=meshcat,
                                  lcm_buses=lcm_buses)
 
-    diagram = builder.Build()
-    diagram.set_name(f"grasp_station_{'_'.join(item.name for item in station_objects)}")
-    return GraspStation(scenario=scenario, diagram=diagram, plant=plant, scene_graph=scene_graph,
+    name = f"grasp_station_{'_'.join(item.name for item in station_objects)}"
+    return GraspStation(builder, name, scenario=scenario, plant=plant, scene_graph=scene_graph,
                         robot=robot, objects=tuple(station_objects),
                         controller_plant=controller_plant, camera_info=camera_info,
                         meshcat=meshcat)

@@ -156,7 +156,7 @@ def setup_trial(station: GraspStation, spec: TrialSpec, *, simulate: bool = True
     noise_seeds = rng.integers(0, 2**31, size=2)
     simulator, settle_s = None, None
     if simulate:
-        simulator = Simulator(station.diagram, context)
+        simulator = Simulator(station, context)
         ApplySimulatorConfig(scenario.simulator_config, simulator)
         simulator.Initialize()
         settle_s = grasp_play.settle_objects(station, simulator)

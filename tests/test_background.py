@@ -47,7 +47,7 @@ def test_a_box_is_unseen_only_wholly_outside_one_plane_of_the_frustum():
 def _background_both_ways(station, setup, seed):
     """The setup's background view kept (label=False) and rendered (label=True)."""
     kept = station.capture_background(setup.context, seed, label=False)
-    inputs = [station.diagram.GetInputPort(name).Eval(setup.context).data.copy()
+    inputs = [station.GetInputPort(name).Eval(setup.context).data.copy()
               for name in ("segmenter.background_color_image",
                            "segmenter.background_depth_image")]
     rendered = station.capture_background(setup.context, seed, label=True)

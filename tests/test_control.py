@@ -161,7 +161,7 @@ def test_a_simulation_context_renders_segments_and_plans_as_a_full_one(station):
     body.SetMass(station.plant.GetMyMutableContextFromRoot(simulation), 0.123)
     perception = station.perception_context(simulation)
     assert body.get_mass(station.plant.GetMyContextFromRoot(perception)) == 0.123
-    for system in station.diagram.GetSystems():
+    for system in station.GetSystems():
         if system is not station.scene_graph:
             assert (_context_key(system.GetMyContextFromRoot(perception))
                     == _context_key(system.GetMyContextFromRoot(simulation))), system.get_name()

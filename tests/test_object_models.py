@@ -54,7 +54,7 @@ def _digest(folder: Path) -> dict[str, str]:
 
 
 def _settle(station, context, seconds=1.5):
-    simulator = Simulator(station.diagram, context)
+    simulator = Simulator(station, context)
     simulator.Initialize()
     simulator.AdvanceTo(seconds)
     return simulator

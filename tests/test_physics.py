@@ -48,7 +48,7 @@ def soap(scenario):
 def test_a_non_finite_state_stops_the_simulation_with_the_phase_time_and_body(scenario):
     station = TrialRunner(scenario).station(TrialSpec("glue", 0, 0))
     context = station.create_context()
-    simulator = Simulator(station.diagram, context)
+    simulator = Simulator(station, context)
     simulator.Initialize()
     advance_to(simulator, station.plant, 0.02, "settling")  # a finite state passes
     name = _poison(station, context)
@@ -64,7 +64,7 @@ def test_a_non_finite_state_stops_the_simulation_with_the_phase_time_and_body(sc
 
 def test_other_simulation_errors_are_not_physics_errors(scenario):
     station = TrialRunner(scenario).station(TrialSpec("glue", 0, 0))
-    simulator = Simulator(station.diagram, station.create_context())
+    simulator = Simulator(station, station.create_context())
     simulator.Initialize()
 
     def refuse(context):

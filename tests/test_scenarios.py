@@ -35,7 +35,7 @@ def test_every_scenario_loads_and_builds(filename, name):
     context = station.create_context()
     view = station.capture(context)
     assert view.color.shape == (scenario.camera.height, scenario.camera.width, 3)
-    assert station.diagram.get_name() == f"grasp_station_{station.object.name}"
+    assert station.get_name() == f"grasp_station_{station.object.name}"
 
 
 def _write(tmp_path, text):
