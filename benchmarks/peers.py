@@ -62,7 +62,8 @@ from fgm_drake.systems.grasp_planners import (  # noqa: E402
 )
 from fgm_drake.systems.scenario import load_scenario  # noqa: E402
 from fgm_drake.systems.station import MakeGraspStation  # noqa: E402
-from fgm_drake.systems.trials import TrialSpec, setup_trial  # noqa: E402
+from fgm_drake.systems.trial_records import TrialSpec  # noqa: E402
+from fgm_drake.systems.trials import setup_trial  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 ALL_PLANNERS = ["fgm", "antipodal", "contact_graspnet", "single_gaussian", "exhaustive"]

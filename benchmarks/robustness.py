@@ -27,7 +27,7 @@ from _report import RESULTS, header, markdown_table, save  # noqa: E402
 
 from fgm_drake.systems.batch import run_batch  # noqa: E402
 from fgm_drake.systems.scenario import CalibrationError, load_scenario, with_changes  # noqa: E402
-from fgm_drake.systems.trials import TrialSpec  # noqa: E402
+from fgm_drake.systems.trial_records import TrialSpec  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TRANSLATIONS_MM = (0, 2, 5, 10)

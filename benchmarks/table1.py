@@ -31,7 +31,8 @@ from fgm_drake import GripperSpec, plan_grasp  # noqa: E402
 from fgm_drake.systems.perception import intrinsics_from_camera_info  # noqa: E402
 from fgm_drake.systems.scenario import load_scenario  # noqa: E402
 from fgm_drake.systems.station import MakeGraspStation  # noqa: E402
-from fgm_drake.systems.trials import TrialSpec, setup_trial  # noqa: E402
+from fgm_drake.systems.trial_records import TrialSpec  # noqa: E402
+from fgm_drake.systems.trials import setup_trial  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 # Table 1 of the paper: running time [s] with normal EM and fuzzy EM, and K.

@@ -156,7 +156,7 @@ def main() -> None:
 
     from fgm_drake.systems.batch import run_batch
     from fgm_drake.systems.scenario import load_scenario, with_changes
-    from fgm_drake.systems.trials import OUTCOMES
+    from fgm_drake.systems.trial_records import OUTCOMES
 
     urdfs = development_set(fetch_random_objects(args.cache), args.cache, args.count,
                             args.seed)

@@ -9,7 +9,8 @@ from pathlib import Path
 from fgm_drake.systems.meshcat_view import make_meshcat, show_view
 from fgm_drake.systems.scenario import load_scenario
 from fgm_drake.systems.station import MakeGraspStation
-from fgm_drake.systems.trials import TrialSpec, setup_trial
+from fgm_drake.systems.trial_records import TrialSpec
+from fgm_drake.systems.trials import setup_trial
 from fgm_drake.systems.validation import validate_scenario
 
 logger = logging.getLogger(__name__)

@@ -17,9 +17,6 @@ station's own planner ports. A peer (``antipodal``, ``contact_graspnet``)
 plans on the same views through the common interface
 (:mod:`fgm_drake.systems.grasp_planners`): its ranked grasps are tried in
 order until IK reaches one, and that one is played.
-
-The names of the records and the steps are handed on here too, as they
-were when this module held them all.
 """
 
 from __future__ import annotations
@@ -35,19 +32,6 @@ from pydrake.systems.framework import Context
 
 from fgm_drake.planner import GraspPlan
 from fgm_drake.systems import grasp_play
-from fgm_drake.systems.grasp_play import (  # noqa: F401 - handed on
-    LIFT_SUCCESS_M,
-    NOT_LIFTED_M,
-    SETTLE_MAX_S,
-    ContactWatch,
-    GraspPlay,
-    approach,
-    approach_from,
-    go_home,
-    judge_lift,
-    settle_objects,
-    transfer_kinematically,
-)
 from fgm_drake.systems.motion import GraspMotion, Unreachable
 from fgm_drake.systems.physics import PhysicsError
 from fgm_drake.systems.scenario import Scenario, with_changes
@@ -58,17 +42,7 @@ from fgm_drake.systems.station import (
     sample_calibration_error,
     sample_object_pose,
 )
-from fgm_drake.systems.trial_records import (  # noqa: F401 - handed on
-    OUTCOMES,
-    SCENE,
-    Attempt,
-    PoseRecord,
-    TrialRecord,
-    TrialSpec,
-    first_trials,
-    parse_trial_id,
-    trial_specs,
-)
+from fgm_drake.systems.trial_records import Attempt, PoseRecord, TrialRecord, TrialSpec
 
 if TYPE_CHECKING:
     from fgm_drake.systems.grasp_planners import GraspObservation, GraspPlanner, RankedGrasps
@@ -333,12 +307,3 @@ def try_again(setup: TrialSetup, record: TrialRecord,
         attempts.append(attempt)
     return attempts
 
-
-def __getattr__(name: str):
-    # TrialRunner lives in systems/runner.py, which imports this module and
-    # clutter's; handed on here on first use, so this module imports neither.
-    if name == "TrialRunner":
-        from fgm_drake.systems.runner import TrialRunner
-
-        return TrialRunner
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

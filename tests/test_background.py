@@ -9,8 +9,10 @@ from pydrake.math import RigidTransform
 from pydrake.systems.sensors import CameraInfo
 
 from fgm_drake.systems.background import boxes_outside, frustum_planes
+from fgm_drake.systems.runner import TrialRunner
 from fgm_drake.systems.scenario import load_scenario
-from fgm_drake.systems.trials import TrialRunner, TrialSpec, setup_trial
+from fgm_drake.systems.trial_records import TrialSpec
+from fgm_drake.systems.trials import setup_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -27,7 +27,7 @@ from fgm_drake.systems.batch import (
     batch_lock,
     load_results,
 )
-from fgm_drake.systems.trials import TrialSpec
+from fgm_drake.systems.trial_records import TrialSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.yaml"

@@ -25,7 +25,7 @@ from fgm_drake.systems.scenario import (
     with_changes,
 )
 from fgm_drake.systems.station import MakeGraspStation
-from fgm_drake.systems.trials import (
+from fgm_drake.systems.trial_records import (
     SCENE,
     TrialSpec,
     first_trials,

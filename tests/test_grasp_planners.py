@@ -33,7 +33,8 @@ from fgm_drake.systems.grasp_planners import (
 )
 from fgm_drake.systems.scenario import load_scenario
 from fgm_drake.systems.station import MakeGraspStation
-from fgm_drake.systems.trials import TrialSpec, setup_trial
+from fgm_drake.systems.trial_records import TrialSpec
+from fgm_drake.systems.trials import setup_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = load_scenario(ROOT / "scenarios" / "paper.yaml", "table2")

@@ -13,7 +13,8 @@ from test_scenarios import ROOT
 from fgm_drake.systems.meshcat_view import make_meshcat, show_view
 from fgm_drake.systems.scenario import load_scenario
 from fgm_drake.systems.station import MakeGraspStation
-from fgm_drake.systems.trials import TrialSpec, setup_trial
+from fgm_drake.systems.trial_records import TrialSpec
+from fgm_drake.systems.trials import setup_trial
 
 BROWSER = next((b for b in ("chromium", "chromium-browser", "google-chrome")
                 if shutil.which(b)), None)

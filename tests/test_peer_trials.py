@@ -7,8 +7,9 @@ import pytest
 
 from fgm_drake.cli import main
 from fgm_drake.systems.contact_graspnet import PEERS_PYTHON_VARIABLE, peers_environment_missing
+from fgm_drake.systems.runner import TrialRunner
 from fgm_drake.systems.scenario import load_scenario
-from fgm_drake.systems.trials import TrialRunner, TrialSpec
+from fgm_drake.systems.trial_records import TrialSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.yaml"

@@ -8,7 +8,8 @@ from pydrake.common.yaml import yaml_load_typed
 
 from fgm_drake.systems.scenario import Scenario, load_scenario, scenario_names, with_changes
 from fgm_drake.systems.station import MakeGraspStation
-from fgm_drake.systems.trials import TrialSpec, setup_trial
+from fgm_drake.systems.trial_records import TrialSpec
+from fgm_drake.systems.trials import setup_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO_FILES = sorted((ROOT / "scenarios").glob("*.yaml"))

@@ -13,7 +13,8 @@ from fgm_drake.systems.self_calibration import (
     self_calibrate,
 )
 from fgm_drake.systems.station import MakeGraspStation, X_W_object
-from fgm_drake.systems.trials import TrialSpec, setup_trial
+from fgm_drake.systems.trial_records import TrialSpec
+from fgm_drake.systems.trials import setup_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.yaml"

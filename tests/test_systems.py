@@ -19,7 +19,8 @@ from fgm_drake.systems.perception import (
 )
 from fgm_drake.systems.scenario import load_scenario
 from fgm_drake.systems.station import MakeGraspStation, object_catalogue
-from fgm_drake.systems.trials import TrialSpec, setup_trial
+from fgm_drake.systems.trial_records import TrialSpec
+from fgm_drake.systems.trials import setup_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -15,18 +15,13 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from fgm_drake import GripperSpec
 from fgm_drake.systems.batch import attempts_table, load_results, run_batch
+from fgm_drake.systems.grasp_play import transfer_kinematically
 from fgm_drake.systems.motion import Unreachable, max_joint_speed_ratio, plan_grasp_motion
+from fgm_drake.systems.runner import TrialRunner
 from fgm_drake.systems.scenario import CalibrationError, Scenario, load_scenario, with_changes
 from fgm_drake.systems.station import home_positions, make_robot_plant
-from fgm_drake.systems.trials import (
-    OUTCOMES,
-    TrialRunner,
-    TrialSpec,
-    parse_trial_id,
-    setup_trial,
-    transfer_kinematically,
-    trial_specs,
-)
+from fgm_drake.systems.trial_records import OUTCOMES, TrialSpec, parse_trial_id, trial_specs
+from fgm_drake.systems.trials import setup_trial
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper.yaml"

@@ -37,7 +37,8 @@ def render_sim_views() -> None:
     from fgm_drake.systems.perception import intrinsics_from_camera_info
     from fgm_drake.systems.scenario import load_scenario
     from fgm_drake.systems.station import MakeGraspStation
-    from fgm_drake.systems.trials import TrialSpec, setup_trial
+    from fgm_drake.systems.trial_records import TrialSpec
+    from fgm_drake.systems.trials import setup_trial
 
     scenario = load_scenario(ROOT / "scenarios" / "paper.yaml", "table1")
     margin = reference_cases.SIM_CROP_MARGIN_PX
