@@ -18,6 +18,7 @@ from contextlib import contextmanager
 from typing import TYPE_CHECKING
 
 import numpy as np
+from pydrake.multibody.tree import JointIndex
 
 if TYPE_CHECKING:
     from pydrake.multibody.plant import MultibodyPlant
@@ -59,18 +60,12 @@ def nonfinite_bodies(plant: MultibodyPlant, plant_context: Context) -> list[str]
     v_bad = ~np.isfinite(state[plant.num_positions():])
     names = []
     for index in range(plant.num_joints()):
-        joint = plant.get_joint(_joint_index(index))
+        joint = plant.get_joint(JointIndex(index))
         q = slice(joint.position_start(), joint.position_start() + joint.num_positions())
         v = slice(joint.velocity_start(), joint.velocity_start() + joint.num_velocities())
         if q_bad[q].any() or v_bad[v].any():
             names.append(joint.child_body().scoped_name().to_string())
     return names or ["the plant"]
-
-
-def _joint_index(index: int):
-    from pydrake.multibody.tree import JointIndex
-
-    return JointIndex(index)
 
 
 @contextmanager
