@@ -82,7 +82,10 @@ class PlannerConfig:
     """
 
     # --- Segmentation (paper Sect. 3.2) -----------------------------------
-    # "rgbd" is Eq. 3 (colour and depth, weighted); "color" is Eq. 2.
+    # "rgbd" is Eq. 3 (colour and depth, weighted); "color" is Eq. 2;
+    # "plane" (not in the paper) needs no background images: objects are
+    # what stands above the support plane fitted to the depth image
+    # (fgm_drake/support_segmentation.py).
     segmentation: str = "rgbd"
     # Eq. 3 weight of each colour channel (colour in [0, 1]).
     color_weight: float = 0.6
@@ -133,6 +136,19 @@ class PlannerConfig:
     # objects right in 52 of 72 scenes (49 without); 1 mm/px^2 cuts single
     # objects on noise (23 of 72), 3 mm/px^2 split 62 %.
     split_crease_curvature_m_per_px2: float = 0.002
+    # segmentation="plane": a pixel is object where its depth is nearer
+    # than the support plane's along its ray by more than
+    # plane_min_height_m + plane_height_per_m2 * z^2 [m] (z its depth [m];
+    # depth noise grows with z^2): 6 mm at 1 m, where the simulated Kinect's
+    # table pixels reach 5.3 mm in 1 % of cases; 4.4 mm at 0.45 m (a
+    # RealSense D435's table within 2 mm). A thin object's parts (the
+    # 7 mm wrench: median 7 mm, a quarter under 5 mm) need colour too.
+    plane_min_height_m: float = 0.004
+    plane_height_per_m2: float = 0.002
+    # segmentation="plane" with colour: a pixel half that high counts too
+    # where its colour is this far from the table's (colour in [0, 1], as
+    # Eq. 2) and it joins a pixel above the full height; 0 = depth alone.
+    plane_color_threshold: float = 0.12
 
     # --- Shape approximation (Sect. 4.2-4.3) --------------------------------
     # "fuzzy" is the paper's fuzzy EM (Eq. 13-18), "em" the normal EM (Eq. 9-12).
@@ -234,7 +250,8 @@ class PlannerConfig:
 
     def validate(self) -> None:
         """Raises ValueError naming the first field out of range."""
-        _require_choice("PlannerConfig.segmentation", self.segmentation, ("rgbd", "color"))
+        _require_choice("PlannerConfig.segmentation", self.segmentation,
+                        ("rgbd", "color", "plane"))
         _require_choice("PlannerConfig.mixture", self.mixture, ("fuzzy", "em"))
         _require_choice("PlannerConfig.init", self.init, ("kmeans++", "split"))
         _require_choice("PlannerConfig.contact_model", self.contact_model, ("line", "segment"))
@@ -244,6 +261,8 @@ class PlannerConfig:
         _require_choice("PlannerConfig.selection", self.selection,
                         ("paper", "hold", "hold_centroid"))
         _require_choice("PlannerConfig.split_edges", self.split_edges, ("hysteresis", "jumps"))
+        for name in ("plane_min_height_m", "plane_height_per_m2", "plane_color_threshold"):
+            _require_nonnegative(f"PlannerConfig.{name}", getattr(self, name))
         for name in ("exhaustive_angle_step_deg", "exhaustive_width_step_m"):
             _require_positive(f"PlannerConfig.{name}", getattr(self, name))
         for name in ("color_weight", "depth_weight", "reg_covar", "tol", "max_finger_overlap",

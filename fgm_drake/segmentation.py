@@ -27,11 +27,13 @@ from fgm_drake import kernels
 from fgm_drake._validation import (
     as_color,
     as_depth,
+    as_mask,
     require_same_shape,
     require_some_valid_depth,
 )
 from fgm_drake.camera import valid_depth
 from fgm_drake.config import PlannerConfig
+from fgm_drake.support_segmentation import PlaneForeground, plane_foreground
 
 logger = logging.getLogger(__name__)
 
@@ -179,11 +181,13 @@ def _usual_rgbd(color, depth, background_color, background_depth) -> bool:
 def segment(
     color: np.ndarray,
     depth: np.ndarray | None,
-    background_color: np.ndarray,
-    background_depth: np.ndarray | None,
+    background_color: np.ndarray | None = None,
+    background_depth: np.ndarray | None = None,
     config: PlannerConfig | None = None,
+    *,
+    workspace: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Segments the object from a background image pair.
+    """Segments the object from a background image pair, or without one.
 
     Parameters
     ----------
@@ -192,15 +196,67 @@ def segment(
     depth, background_depth : (H, W) float depth images [m] (0, NaN or inf
         where the sensor has no reading); may be None with
         ``config.segmentation == "color"``.
-    config : thresholds, weights and clean-up sizes.
+    config : thresholds, weights and clean-up sizes. With
+        ``segmentation="plane"``, or both background images None, the
+        object is what stands above the support plane fitted to ``depth``
+        (:mod:`fgm_drake.support_segmentation`) and the backgrounds are
+        not read.
+    workspace : optional (H, W) bool: no object pixel outside it.
 
     Returns
     -------
-    (H, W) bool mask of the object; all False when no object is found.
+    (H, W) bool mask of the object (the largest one in view); all False when
+    no object is found.
     """
     config = config or PlannerConfig()
-    return clean_mask(_foreground(color, depth, background_color, background_depth, config),
-                      config)
+    raw, _ = _raw_foreground(color, depth, background_color, background_depth, config,
+                             workspace)
+    return clean_mask(raw, config)
+
+
+def uses_plane(config: PlannerConfig, background_color: np.ndarray | None,
+               background_depth: np.ndarray | None) -> bool:
+    """Whether segmentation goes without a background: ``segmentation="plane"``,
+    or no background image given at all. Raises ValueError for half a
+    background pair, or colour-only segmentation with no background colour."""
+    if config.segmentation == "plane":
+        return True
+    if background_color is None and background_depth is None:
+        if config.segmentation == "color":
+            raise ValueError(
+                "colour-only segmentation (Eq. 2) needs a background colour image; give one, "
+                "or segment without a background with PlannerConfig(segmentation='plane')")
+        return True
+    if background_color is None:
+        raise ValueError("background_depth was given without background_color: give both "
+                         "background images, or neither to segment without a background")
+    # A background colour without its depth: foreground_distance says what
+    # RGB-D segmentation needs.
+    return False
+
+
+def _raw_foreground(color, depth, background_color, background_depth, config: PlannerConfig,
+                    workspace: np.ndarray | None) -> tuple[np.ndarray, PlaneForeground | None]:
+    """The foreground before clean-up, (H, W) bool, and, without a
+    background, what :func:`plane_foreground` found (None with a background
+    pair: every foreground pixel counts for split lines)."""
+    if uses_plane(config, background_color, background_depth):
+        if depth is None:
+            raise ValueError("segmentation without a background needs the depth image")
+        if color is not None:
+            color = np.asarray(color)
+            as_color(color, "color")
+            require_same_shape({"color": color, "depth": as_depth(depth, "depth")})
+            if color.dtype != np.uint8:
+                color = None  # the table's colour model reads 8-bit colour only
+        found = plane_foreground(depth, config, workspace, color)
+        return found.foreground, found
+    foreground = _foreground(color, depth, background_color, background_depth, config)
+    if workspace is not None:
+        workspace = as_mask(workspace, "workspace mask")
+        require_same_shape({"color": foreground, "workspace mask": workspace})
+        foreground &= workspace
+    return foreground, None
 
 
 def depth_jump_edges(
@@ -383,11 +439,13 @@ def split_touching_objects(
 def segment_objects(
     color: np.ndarray,
     depth: np.ndarray | None,
-    background_color: np.ndarray,
-    background_depth: np.ndarray | None,
+    background_color: np.ndarray | None = None,
+    background_depth: np.ndarray | None = None,
     config: PlannerConfig | None = None,
+    *,
+    workspace: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Segments every object in view from a background image pair.
+    """Segments every object in view, from a background image pair or without one.
 
     The foreground is thresholded as in :func:`segment` (Eq. 2 or 3, the
     same opening); each connected component of at least
@@ -411,7 +469,14 @@ def segment_objects(
     depth, background_depth : (H, W) float depth images [m] (0, NaN or inf
         where the sensor has no reading); may be None with
         ``config.segmentation == "color"``.
-    config : thresholds, weights, clean-up sizes and the split step.
+    config : thresholds, weights, clean-up sizes and the split step. With
+        ``segmentation="plane"``, or both background images None, the
+        foreground is what stands above the support plane fitted to
+        ``depth`` (:func:`fgm_drake.support_segmentation.plane_foreground`:
+        holes the object surrounds filled, flying pixels dropped), split the
+        same way; the backgrounds are not read.
+    workspace : optional (H, W) bool: no object pixel outside it (a
+        workspace mask of the camera's own, the table's region).
 
     Returns
     -------
@@ -421,12 +486,16 @@ def segment_objects(
     mask.
     """
     config = config or PlannerConfig()
-    raw = _open(_foreground(color, depth, background_color, background_depth, config)
-                .astype(np.uint8), config.opening_radius_px)
+    foreground, found = _raw_foreground(color, depth, background_color, background_depth,
+                                        config, workspace)
+    raw = _open(foreground.astype(np.uint8), config.opening_radius_px)
     count, components, stats, _ = cv2.connectedComponentsWithStats(raw, connectivity=8)
     keep = stats[:, cv2.CC_STAT_AREA] >= config.min_object_area_px
     keep[0] = False
     unfilled = keep[components]
+    if found is not None:
+        # Depth holes filled into the objects have no depth to split on.
+        unfilled &= found.measured
     mask = np.zeros(raw.shape, dtype=np.uint8)
     for component in np.flatnonzero(keep):
         # Holes are filled per component, exactly as segment() fills its one.
@@ -436,7 +505,8 @@ def segment_objects(
         window = (slice(y0, y + h + 1), slice(x0, x + w + 1))
         own = (components[window] == component).astype(np.uint8)
         mask[window] |= _fill_small_holes(own, config.max_hole_area_px)
-    if config.segmentation == "color" or config.split_depth_step_m == 0 or depth is None:
+    if (config.segmentation == "color" and found is None or config.split_depth_step_m == 0
+            or depth is None):
         edges = np.zeros(mask.shape, dtype=bool)
     else:
         # Filled holes hold the table's depth: they must not draw edges.
@@ -447,6 +517,9 @@ def segment_objects(
             edges |= concave_crease_edges(
                 depth, config.split_crease_curvature_m_per_px2, unfilled
             )
+        if found is not None:
+            # A flying pixel is a depth jump the camera smeared: a split line.
+            edges |= found.jumps
     labels = split_touching_objects(mask.astype(bool), edges, config.min_object_area_px)
     logger.debug("segment_objects: %d objects", int(labels.max()))
     return labels

@@ -49,7 +49,7 @@ _setup: &setup
   plant_config:
     time_step: 0.004
     discrete_contact_approximation: lagged
-  planner:
+  planner: &setup_planner
     # The paper's values: f = 2.5, N = 100, tau = 0.7, K from 1; fuzzy EM.
     mixture: fuzzy
     fuzziness: 1.2
@@ -92,6 +92,18 @@ table2:
   objects: [tape, screwdriver, glue, mouse, pliers, scissors, stapler, flashlight, clip, pen,
             wrench]
   trials_per_object: 10
+
+# Table 2 segmented without the background view (not in the paper): the
+# objects are what stands above the table plane fitted to the depth image
+# itself, as on a real camera's frame with no picture of the empty table.
+table2_no_background:
+  <<: *setup
+  objects: [tape, screwdriver, glue, mouse, pliers, scissors, stapler, flashlight, clip, pen,
+            wrench]
+  trials_per_object: 10
+  planner:
+    <<: *setup_planner
+    segmentation: plane
 
 # Table 2 with camera-to-robot calibration error, where the paper blamed
 # its failures: 5 mm and 1 degree standard deviation per axis.

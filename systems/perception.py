@@ -79,6 +79,10 @@ class RgbdSegmenter(LeafSystem):
 
     Where either depth image has no valid pixel at all, the colour-only rule
     (Eq. 2) is used instead of failing (and nothing is split).
+
+    With ``PlannerConfig(segmentation="plane")`` no background is read: the
+    objects are what stands above the support plane fitted to the depth
+    image (:mod:`fgm_drake.support_segmentation`).
     """
 
     def __init__(self, config: PlannerConfig | None = None) -> None:
@@ -113,6 +117,11 @@ class RgbdSegmenter(LeafSystem):
         hint = "capture a background view without the object first"
         color = color_array(_input_value(self._color_port, context, "the camera's colour"))
         depth = depth_array(_input_value(self._depth_port, context, "the camera's depth"))
+        if self._config.segmentation == "plane":
+            # No background: the support plane is fitted to this depth
+            # image (fgm_drake.support_segmentation); the background ports
+            # are not read and may stay unconnected.
+            return color, depth, None, None, self._config
         background_color = color_array(
             _input_value(self._background_color_port, context, hint)
         )
