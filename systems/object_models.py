@@ -16,6 +16,11 @@ editing the user's files:
   piece, where
   Drake would take the hull of them all, and vertices closer than
   ``WELD_TOLERANCE`` of its size are welded;
+- a closed collision piece that is not convex (its volume below
+  ``CONVEX_VOLUME_RATIO`` of its hull's: Drake would collide the hull,
+  filling a cup's cavity) is decomposed into convex pieces with CoACD
+  (:func:`convex_decomposition`), once per mesh content, in the same cache;
+  ``collision="hull"`` keeps the hull;
 - a collision mesh as CAD programs and scanners write them (duplicate
   vertices, zero-area faces, vertices along an edge, a hull face Drake's
   hydroelastic contact refuses) is cleaned (:func:`_clean_surface`,
@@ -25,6 +30,10 @@ editing the user's files:
   mass kept);
 - an inertia that cannot be right is replaced by that of the collision
   geometry at the declared mass (:func:`checked_inertia`);
+- a mesh file alone (OBJ, STL, PLY, GLB, glTF, DAE, OFF) becomes a
+  one-body SDF model in the cache (:func:`_model_from_mesh`): visual and
+  collision from the mesh, inertia from its geometry at the given mass or
+  density;
 - :func:`geometry_bounds` lets the station put the lowest point of the
   collision geometry, not the model's origin, on the table.
 
@@ -37,8 +46,10 @@ import copy
 import hashlib
 import logging
 import os
+import re
 import shutil
 import tempfile
+import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import cache
@@ -93,8 +104,26 @@ HULL_SLIVER_M2 = 2e-10
 ZERO_AREA_TOLERANCE = 1e-7
 # An inertia this many times off that of its geometry cannot be right.
 INERTIA_TOLERANCE = 10.0
+# A closed collision piece whose volume is below this share of its convex
+# hull's is not convex: Drake collides a mesh as its hull (point contact and
+# compliant hydroelastic), so a cup's cavity would be solid. Such a piece is
+# decomposed; above it (a box with rounded-off corners, a scan's bumps) the
+# hull is as good and costs one geometry.
+CONVEX_VOLUME_RATIO = 0.9
+# What ``collision`` may ask of a non-convex collision mesh: convex pieces
+# of its true shape, or Drake's own hull of it.
+COLLISION_MODES = ("decomposed", "hull")
+# CoACD's settings: its defaults (concavity threshold 0.05, 2000 samples),
+# seeded so the pieces depend on the mesh alone (measured: the same bytes
+# on every run and thread count).
+_COACD_OPTIONS = {"threshold": 0.05, "seed": 0}
+# A mesh file given alone: what the station makes a one-body model of.
+MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf", ".dae", ".off")
+# The density a mesh entry without a mass is given [kg/m^3] (water: most
+# plastics are 900-1400).
+DEFAULT_DENSITY_KG_M3 = 1000.0
 # Bumped whenever preparation changes, so old cache entries are not reused.
-_PREPARATION_VERSION = "7"
+_PREPARATION_VERSION = "8"
 # What cleaning did to a prepared copy's meshes, kept beside it.
 _CLEANING_FILE = "cleaning.txt"
 _DRAKE_NS = "http://drake.mit.edu"
@@ -130,9 +159,14 @@ def resolve_object(spec: str) -> tuple[str, str]:
         if not path.is_file():
             raise ValueError(f"object model file {path} does not exist")
         return path.stem, str(path.resolve())
+    if path.suffix.lower() in MESH_SUFFIXES:
+        if not path.is_file():
+            raise ValueError(f"mesh file {path} does not exist; check the path "
+                             "(relative paths are from the working directory)")
+        return path.stem, str(path.resolve())
     raise ValueError(
-        f"unknown object {spec!r}: give one of {', '.join(sorted(catalogue))} "
-        "or the path of an .sdf/.urdf file"
+        f"unknown object {spec!r}: give one of {', '.join(sorted(catalogue))}, "
+        f"the path of an .sdf/.urdf file or of a mesh ({', '.join(MESH_SUFFIXES)})"
     )
 
 
@@ -266,21 +300,29 @@ def _needs_cleaning(path: Path, scale: tuple[float, float, float]) -> bool:
         return True
 
 
-def _mesh_fix(path: Path, role: str, scale: tuple[float, float, float]) -> str | None:
+def _mesh_fix(path: Path, role: str, scale: tuple[float, float, float],
+              collision: str = "decomposed") -> str | None:
     """What a mesh needs before Drake can use it in ``role`` (at ``scale``,
-    per axis): None (nothing), "normals", "pieces" (one geometry per piece,
-    close vertices welded), "clean" (:func:`_needs_cleaning`) or "convert".
-    Raises ValueError for a file no one can read."""
+    per axis): None (nothing), "normals", "decompose" (a piece is not
+    convex, :func:`_is_concave`, and ``collision`` is "decomposed"), "pieces"
+    (one geometry per piece, close vertices welded), "clean"
+    (:func:`_needs_cleaning`) or "convert". Raises ValueError for a file no
+    one can read."""
     suffix = path.suffix.lower()
     if not path.is_file():
         raise ValueError(f"mesh file {path} does not exist")
+    decompose = role == "collision" and collision == "decomposed"
     if suffix == ".obj":
         if role == "visual":
             return None if _obj_has_normals(path) else "normals"
+        if decompose and any(_is_concave(piece) for piece in _load_pieces(path)):
+            return "decompose"
         if _needs_pieces(path):
             return "pieces"
         return "clean" if _needs_cleaning(path, scale) else None
     allowed = RENDER_MESH_SUFFIXES if role == "visual" else CONTACT_MESH_SUFFIXES
+    if decompose and suffix == ".gltf" and any(_is_concave(p) for p in _load_pieces(path)):
+        return "decompose"
     if suffix in allowed:
         return None
     if suffix in CONVERTIBLE_MESH_SUFFIXES:
@@ -305,6 +347,73 @@ def _load_pieces(path: Path) -> list:
     if not pieces:
         raise ValueError(f"mesh {path} has no faces")
     return pieces
+
+
+def _is_concave(piece) -> bool:
+    """Whether a collision piece (a trimesh) is closed and not convex: its
+    volume, once coincident vertices are welded, below
+    ``CONVEX_VOLUME_RATIO`` of its convex hull's. An open surface has no
+    volume to compare: its hull is kept."""
+    merged = piece.copy()
+    merged.merge_vertices(merge_tex=True, merge_norm=True)
+    if not (merged.is_watertight and merged.is_winding_consistent):
+        return False
+    try:
+        hull_volume = merged.convex_hull.volume
+    except Exception:  # noqa: BLE001 - qhull refuses flat or degenerate input
+        return False
+    return bool(hull_volume > 0 and abs(merged.volume) < CONVEX_VOLUME_RATIO * hull_volume)
+
+
+def convex_decomposition(mesh) -> tuple[list, float | None]:
+    """``(pieces, seconds)``: the convex pieces (trimeshes, in the mesh's own
+    units and frame) CoACD makes of a closed ``mesh``, and how long it took
+    (None when they came from the cache, ``$FGM_DRAKE_CACHE/convex``, keyed
+    by the vertices, faces, CoACD's version and settings). Deterministic:
+    the same mesh gives the same pieces."""
+    import coacd
+    import trimesh
+
+    vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    version = _coacd_version()
+    digest = hashlib.sha256(f"{version}\n{sorted(_COACD_OPTIONS.items())!r}\n".encode())
+    digest.update(vertices.tobytes())
+    digest.update(faces.tobytes())
+    stored = cache_root() / "convex" / f"{digest.hexdigest()[:20]}.npz"
+    if stored.is_file():
+        with np.load(stored) as data:
+            count = len(data.files) // 2
+            return [trimesh.Trimesh(data[f"v{i}"], data[f"f{i}"], process=False)
+                    for i in range(count)], None
+    # CoACD logs every step to stdout at "info" (set on import): only its
+    # errors, which also raise, are worth a line.
+    coacd.set_log_level("error")
+    start = time.perf_counter()
+    try:
+        parts = coacd.run_coacd(coacd.Mesh(vertices, faces), **_COACD_OPTIONS)
+    except Exception as error:  # noqa: BLE001 - its C++ errors come as RuntimeError or worse
+        raise ValueError(f"CoACD cannot decompose the mesh: {error}") from None
+    seconds = time.perf_counter() - start
+    arrays = {}
+    for i, (part_vertices, part_faces) in enumerate(parts):
+        arrays[f"v{i}"] = np.asarray(part_vertices, dtype=np.float64)
+        arrays[f"f{i}"] = np.asarray(part_faces, dtype=np.int64)
+    if not arrays:
+        raise ValueError("CoACD made no convex pieces of the mesh")
+    _ensure(stored.parent)
+    with tempfile.NamedTemporaryFile(dir=stored.parent, suffix=".npz", delete=False) as out:
+        np.savez(out, **arrays)
+    os.replace(out.name, stored)  # whole or not at all, should another process read it
+    return [trimesh.Trimesh(arrays[f"v{i}"], arrays[f"f{i}"], process=False)
+            for i in range(len(parts))], seconds
+
+
+@cache
+def _coacd_version() -> str:
+    from importlib.metadata import version
+
+    return version("coacd")
 
 
 @cache
@@ -359,14 +468,33 @@ _CLEANING_NOTES = {
 }
 
 
-def _write_collision_objs(source: Path, target: Path, scale: tuple[float, float, float]
-                          ) -> tuple[list[Path], list[str]]:
+def _write_collision_objs(source: Path, target: Path, scale: tuple[float, float, float],
+                          decompose: bool = False) -> tuple[list[Path], list[str]]:
     """``source`` as one OBJ per piece (``target`` stem + index), each with
     close vertices welded (``WELD_TOLERANCE``) and cleaned
     (:func:`_clean_surface`, and :func:`_mend_hull` at ``scale``), so that contact sees the
-    pieces, not their common hull; returns the files and what cleaning did
+    pieces, not their common hull; with ``decompose``, a piece that is not
+    convex (:func:`_is_concave`) is replaced by its convex pieces
+    (:func:`convex_decomposition`). Returns the files and what was done
     (empty: nothing beyond the welding)."""
-    loaded = _load_pieces(source)
+    loaded = []
+    decomposed = []
+    for piece in _load_pieces(source):
+        if decompose and _is_concave(piece):
+            merged = piece.copy()
+            merged.merge_vertices(merge_tex=True, merge_norm=True)
+            try:
+                parts, seconds = convex_decomposition(merged)
+            except ValueError as error:
+                raise ValueError(f"collision mesh {source}: {error}; give the object "
+                                 "collision: hull to collide its convex hull") from None
+            if seconds is not None:
+                logger.info("decomposed a piece of %s into %d convex pieces in %.1f s (CoACD)",
+                            source, len(parts), seconds)
+            decomposed.append((len(parts), seconds))
+            loaded += parts
+        else:
+            loaded.append(piece)
     size = _size(np.vstack([piece.vertices for piece in loaded]))
     if not size > 0:
         finite = any(np.isfinite(piece.vertices).all(axis=1).any() for piece in loaded)
@@ -399,6 +527,10 @@ def _write_collision_objs(source: Path, target: Path, scale: tuple[float, float,
         notes.append(f"{lost_watertight} watertight piece(s) no longer watertight")
     if notes == [_CLEANING_NOTES["duplicates"].format(counts["duplicates"])]:
         notes = []  # only the welding: what reading an STL or welding pieces means
+    for count, seconds in decomposed:
+        took = "from the cache" if seconds is None else f"in {seconds:.1f} s"
+        notes.append(f"decomposed a non-convex piece into {count} convex pieces (CoACD, "
+                     f"{took}; collision: hull keeps the hull)")
     return pieces, notes
 
 
@@ -715,21 +847,53 @@ def _apply_scale(root: ET.Element, is_urdf: bool, s: float) -> None:
             element.text = _scale_numbers(element.text, s * s)
 
 
-def _content_key(model_file: Path, meshes: list[Path], scale: float) -> str:
-    digest = hashlib.sha256(f"{_PREPARATION_VERSION}\n{scale!r}\n".encode())
+def _content_key(model_file: Path, meshes: list[Path], scale: float,
+                 collision: str = "decomposed") -> str:
+    digest = hashlib.sha256(f"{_PREPARATION_VERSION}\n{scale!r}\n{collision}\n".encode())
     for path in (model_file, *meshes):
         digest.update(str(path).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:20]
 
 
-def prepare_model(spec: str, scale: float = 1.0, name: str | None = None) -> PreparedModel:
+def prepare_object(model, default_collision: str = "decomposed") -> PreparedModel:
+    """:func:`prepare_model` for a scenario's object entry (an
+    ``fgm_drake.systems.scenario.ObjectModel``, checked here): its file or
+    mesh, units and scale, name, mass or density, and its ``collision`` or
+    else ``default_collision``."""
+    model.validate()
+    return prepare_model(model.file or model.mesh, model.total_scale, model.name or None,
+                         collision=model.collision or default_collision,
+                         mass_kg=model.total_mass_kg, density_kg_m3=model.density_kg_m3)
+
+
+def prepare_model(spec: str, scale: float = 1.0, name: str | None = None, *,
+                  collision: str = "decomposed", mass_kg: float | None = None,
+                  density_kg_m3: float | None = None) -> PreparedModel:
     """Resolves an object and prepares what Drake needs of it (see the module
-    docstring). Raises ValueError naming the file for anything unusable."""
+    docstring). Raises ValueError naming the file for anything unusable.
+
+    ``scale``: uniform, applied to the model's geometry and poses.
+    ``collision``: "decomposed" (non-convex collision pieces become convex
+    pieces) or "hull" (Drake collides each piece's convex hull).
+    ``mass_kg`` [kg] or ``density_kg_m3`` [kg/m^3]: for a mesh file given
+    alone (default ``DEFAULT_DENSITY_KG_M3``); a model file declares its own.
+    """
     if not (np.isfinite(scale) and scale > 0):
         raise ValueError(f"object {spec!r}: scale must be > 0, got {scale}")
+    if collision not in COLLISION_MODES:
+        raise ValueError(f"object {spec!r}: collision must be one of "
+                         f"{', '.join(COLLISION_MODES)}, got {collision!r}")
     resolved_name, location = resolve_object(spec)
     name = name or resolved_name
+    made_from = None
+    if not location.startswith("package://") and Path(location).suffix.lower() in MESH_SUFFIXES:
+        made_from = Path(location)
+        location = str(_model_from_mesh(made_from, name, scale, mass_kg, density_kg_m3))
+        scale = 1.0  # the made model has it already
+    elif mass_kg is not None or density_kg_m3 is not None:
+        raise ValueError(f"object {name}: a mass or density is for a mesh given alone; "
+                         f"{location} is a model file, which declares its own mass")
     package_map = PackageMap()
     package_map.AddPackageXml(str(package_xml()))
     model_file = Path(package_map.ResolveUrl(location) if location.startswith("package://")
@@ -752,14 +916,20 @@ def prepare_model(spec: str, scale: float = 1.0, name: str | None = None) -> Pre
     for holder, mesh, role, reference in _mesh_elements(root, is_urdf):
         path = _resolve_reference(reference, model_dir, package_map, model_file)
         mesh_scale = tuple(scale * v for v in _mesh_scale(mesh, is_urdf))
-        fixes.append((holder, mesh, role, path, _mesh_fix(path, role, mesh_scale), mesh_scale))
+        fixes.append((holder, mesh, role, path, _mesh_fix(path, role, mesh_scale, collision),
+                      mesh_scale))
     changes = sorted({f"{fix} {path.name}" for _, _, _, path, fix, _ in fixes if fix})
     if scale != 1.0:
         changes.append(f"scale {scale:g}")
+    # What messages call the user's file: the mesh, for a model made of one.
+    shown = made_from or model_file
     if not changes:
+        if made_from is not None:
+            logger.info("object %s: a model made of the mesh %s: %s", name, made_from,
+                        model_file)
         return PreparedModel(name, spec, url, file_name)
 
-    key = _content_key(model_file, sorted({fix[3] for fix in fixes}), scale)
+    key = _content_key(model_file, sorted({fix[3] for fix in fixes}), scale, collision)
     target_dir = cache_root() / "models" / f"{model_file.stem}-{key}"
     target = target_dir / model_file.name
     if not target.is_file():
@@ -778,9 +948,11 @@ def prepare_model(spec: str, scale: float = 1.0, name: str | None = None) -> Pre
                         converted[path, role] = _write_visual_obj(path, target_file)
                     else:
                         converted[path, role], notes = _write_collision_objs(
-                            path, target_file, mesh_scale)
-                        if notes:
-                            cleaning.append(f"cleaned {path.name} ({'; '.join(notes)})")
+                            path, target_file, mesh_scale, collision == "decomposed")
+                        cleaned = [n for n in notes if not n.startswith("decomposed")]
+                        if cleaned:
+                            cleaning.append(f"cleaned {path.name} ({'; '.join(cleaned)})")
+                        cleaning += [f"{path.name}: {n}" for n in notes if n not in cleaned]
                 files = [target_dir / f.name for f in converted[path, role]]
                 if role == "collision":
                     _replace_with_pieces(parents[holder], holder, is_urdf, files)
@@ -800,9 +972,100 @@ def prepare_model(spec: str, scale: float = 1.0, name: str | None = None) -> Pre
     cleaning_file = target_dir / _CLEANING_FILE
     if cleaning_file.is_file():
         changes += cleaning_file.read_text().splitlines()
-    warn_once(str(model_file), f"object {name}: {model_file} needed {', '.join(changes)}; "
-               f"using the prepared copy {target} (your file is unchanged)")
+    warn_once(f"{shown} {collision}", f"object {name}: {shown} needed {', '.join(changes)}; "
+              f"using the prepared copy {target} (your file is unchanged)")
     return PreparedModel(name, spec, None, str(target), tuple(changes))
+
+
+def _model_from_mesh(mesh_file: Path, name: str, scale: float, mass_kg: float | None,
+                     density_kg_m3: float | None) -> Path:
+    """A one-body SDF model of a mesh file, in the cache (keyed by the mesh's
+    content, ``scale``, mass and density): the mesh, scaled by ``scale``, as
+    visual and collision geometry (no contact properties: the scenario's
+    defaults apply), the body's origin the mesh's, and the inertia of the
+    closed mesh (its convex hull's if it is open) at ``mass_kg`` [kg], or at
+    ``density_kg_m3`` [kg/m^3] (default ``DEFAULT_DENSITY_KG_M3``) times its
+    volume. Raises ValueError naming the object and the mesh for a mass or
+    density that is not positive, or a mesh that cannot be read."""
+    import trimesh
+
+    for label, value in (("mass_kg", mass_kg), ("density_kg_m3", density_kg_m3)):
+        if value is not None and not (np.isfinite(value) and value > 0):
+            raise ValueError(f"object {name}: {label} is {value}; give a value > 0")
+    try:
+        pieces = _load_pieces(mesh_file)
+    except ValueError as error:
+        raise ValueError(f"object {name}: {error}; export the mesh again as "
+                         f"{', '.join(MESH_SUFFIXES)}") from None
+    mesh = trimesh.util.concatenate([piece.copy() for piece in pieces])
+    mesh.merge_vertices(merge_tex=True, merge_norm=True)
+    if not np.isfinite(mesh.vertices).all():
+        raise ValueError(f"object {name}: mesh {mesh_file} has non-finite vertices; "
+                         "export it again")
+    mesh.apply_scale(scale)
+    solid = mesh if mesh.is_watertight and mesh.is_winding_consistent else None
+    if solid is not None and solid.volume < 0:
+        solid = solid.copy()
+        solid.invert()
+    if solid is None or not solid.volume > 0:
+        try:
+            solid = mesh.convex_hull
+        except Exception:  # noqa: BLE001 - qhull refuses flat or degenerate input
+            solid = None
+        if solid is None or not solid.volume > 0:
+            raise ValueError(f"object {name}: mesh {mesh_file} encloses no volume (flat or "
+                             "degenerate); give a closed mesh")
+        warn_once(f"open {mesh_file}", f"object {name}: mesh {mesh_file} is not closed; its "
+                  "inertia (and volume, for a density) is that of its convex hull")
+    volume_m3 = float(solid.volume)
+    if mass_kg is None:
+        mass_kg = (density_kg_m3 or DEFAULT_DENSITY_KG_M3) * volume_m3
+        if density_kg_m3 is None:
+            warn_once(f"density {mesh_file}", (
+                f"object {name}: no mass given for mesh {mesh_file}; {mass_kg:.3g} kg at "
+                f"{DEFAULT_DENSITY_KG_M3:g} kg/m^3 (give mass_kg or density_kg_m3)"))
+    com = np.asarray(solid.center_mass, dtype=float)
+    # trimesh's inertia is about the centre of mass at density 1 (its mass
+    # the volume): scaled to the object's mass.
+    inertia = np.asarray(solid.moment_inertia, dtype=float) * (mass_kg / volume_m3)
+    key = hashlib.sha256(f"{_PREPARATION_VERSION}\n{scale!r}\n{mass_kg!r}\n".encode())
+    key.update(str(mesh_file).encode())
+    key.update(mesh_file.read_bytes())
+    stem = re.sub(r"[^A-Za-z0-9_]", "_", mesh_file.stem) or "mesh"
+    target = cache_root() / "meshes" / f"{stem}-{key.hexdigest()[:20]}" / f"{stem}.sdf"
+    if target.is_file():
+        return target
+    uri = str(mesh_file)
+    scale_text = " ".join([f"{scale:.9g}"] * 3)
+    geometry = (f"<geometry><mesh><uri>{_xml_text(uri)}</uri><scale>{scale_text}</scale>"
+                "</mesh></geometry>")
+    numbers = dict(zip(("ixx", "iyy", "izz"), np.diag(inertia), strict=True))
+    numbers.update(ixy=inertia[0, 1], ixz=inertia[0, 2], iyz=inertia[1, 2])
+    text = f"""<?xml version="1.0"?>
+<!-- Made by fgm_drake from the mesh {_xml_text(uri)} (that file is unchanged). -->
+<sdf version="1.9">
+  <model name="{stem}">
+    <link name="{stem}">
+      <inertial>
+        <pose>{" ".join(f"{v:.9g}" for v in com)} 0 0 0</pose>
+        <mass>{mass_kg:.9g}</mass>
+        <inertia>{"".join(f"<{k}>{v:.9g}</{k}>" for k, v in numbers.items())}</inertia>
+      </inertial>
+      <visual name="visual">{geometry}</visual>
+      <collision name="collision">{geometry}</collision>
+    </link>
+  </model>
+</sdf>
+"""
+    _ensure(target.parent)
+    with tempfile.NamedTemporaryFile("w", dir=target.parent, suffix=".sdf", delete=False) as out:
+        out.write(text)
+    os.replace(out.name, target)
+    return target
+
+
+def _xml_text(text: str) -> str:
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
 
 
 def _ensure(path: Path) -> Path:

@@ -29,6 +29,7 @@ from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.kinect import KINECT_V1_INTRINSICS, KINECT_V1_NOISE
 from fgm_drake.models import PACKAGE_NAME
 from fgm_drake.models.dimensions import BIN_WELD_XYZ, FINGER_SPEED_LIMIT_M_PER_S, TABLE_WELD_XYZ
+from fgm_drake.systems.object_models import COLLISION_MODES
 
 # The scenario the demo runs when none is named.
 DEFAULT_SCENARIO = "default"
@@ -88,22 +89,86 @@ def _kinect_camera() -> CameraConfig:
     return config
 
 
+# A mesh entry's length units, as metres per unit.
+MESH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+# What an object's collision may be: "decomposed" (a non-convex collision
+# mesh becomes convex pieces of its true shape) or "hull" (Drake's own hull).
+OBJECT_COLLISIONS = COLLISION_MODES
+
+
 @dataclass
 class ObjectModel:
-    """An object given by file, with what the file itself cannot say."""
+    """An object given by file or by a mesh alone, with what the file itself
+    cannot say."""
 
     # A catalogue name, or the path / package:// URL of an SDF or URDF file
-    # holding one free body.
+    # holding one free body (or of a mesh, as `mesh` takes).
     file: str = ""
+    # Or a mesh alone (OBJ, STL, PLY, GLB, glTF, DAE, OFF): the object is
+    # made of it, visual and collision, its inertia from the geometry.
+    # (Checks and records then name the entry by it: `file` takes its value.)
+    mesh: str = ""
     # Uniform scale applied to the model's geometry and poses (the file is
     # not edited; its declared mass is kept, its inertia scales by scale^2).
     scale: float = 1.0
+    # The length unit of the file's numbers: m, cm or mm (a factor on top of
+    # `scale`); empty: metres.
+    units: str = ""
+    # A mesh's mass [kg] (`mass` is the same, as the issue's example spells
+    # it; give one). Neither: its volume at `density_kg_m3`.
+    mass_kg: float | None = None
+    mass: float | None = None
+    # A mesh's density [kg/m^3] when no mass is given (null: 1000).
+    density_kg_m3: float | None = None
+    # "decomposed" or "hull" (see OBJECT_COLLISIONS); empty: the scenario's
+    # object_collision.
+    collision: str = ""
     # The object's name in records; default: the file's stem.
     name: str = ""
 
     @property
     def label(self) -> str:
-        return self.name or Path(self.file).stem
+        return self.name or Path(self.file or self.mesh).stem
+
+    @property
+    def total_scale(self) -> float:
+        """``scale`` times the units' metres per unit."""
+        return self.scale * MESH_UNITS.get(self.units or "m", math.nan)
+
+    @property
+    def total_mass_kg(self) -> float | None:
+        """The mass given [kg] (``mass_kg`` or ``mass``), None for none."""
+        return self.mass_kg if self.mass_kg is not None else self.mass
+
+    def validate(self) -> None:
+        """Raises ValueError naming the entry and the field that makes no
+        sense. A mesh entry's ``file`` becomes its ``mesh``, so that every
+        check and record names it."""
+        label = self.label or "an entry"
+        if self.mesh:
+            if self.file and self.file != self.mesh:
+                raise ValueError(f"scenario.objects: {label} gives both file {self.file!r} and "
+                                 f"mesh {self.mesh!r}; keep one")
+            self.file = self.mesh
+        if not self.file:
+            raise ValueError("scenario.objects has an entry with no file (give file: or mesh:)")
+        if self.units and self.units not in MESH_UNITS:
+            raise ValueError(f"scenario.objects: {label} has units {self.units!r}; give one of "
+                             f"{', '.join(MESH_UNITS)} (or a scale)")
+        if not (math.isfinite(self.scale) and self.scale > 0):
+            raise ValueError(f"scenario.objects: {label} has scale {self.scale}; "
+                             "give a scale > 0")
+        if self.mass_kg is not None and self.mass is not None:
+            raise ValueError(f"scenario.objects: {label} gives both mass_kg and mass; keep one")
+        for field_name in ("mass_kg", "mass", "density_kg_m3"):
+            value = getattr(self, field_name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ValueError(f"scenario.objects: {label} has {field_name} {value}; give a "
+                                 f"value > 0 ({'kg/m^3' if 'density' in field_name else 'kg'})"
+                                 " or leave it out")
+        if self.collision and self.collision not in OBJECT_COLLISIONS:
+            raise ValueError(f"scenario.objects: {label} has collision {self.collision!r}; "
+                             f"give one of {', '.join(OBJECT_COLLISIONS)}")
 
 
 def _default_scene_graph_config() -> SceneGraphConfig:
@@ -239,8 +304,9 @@ class Scenario:
     # The objects to try: names from models/objects/objects.yaml (tape,
     # screwdriver, glue, mouse, pliers, scissors, stapler, flashlight, clip,
     # pen, wrench, hammer, umbrella) or paths / package:// URLs of any SDF
-    # or URDF file holding one free body.
-    # An entry may also be a mapping {file: ..., scale: 0.67, name: ...}.
+    # or URDF file holding one free body, or of a mesh.
+    # An entry may also be a mapping {file: ..., scale: 0.67, name: ...} or
+    # {mesh: ~/cad/mug.stl, mass_kg: 0.25, units: mm} (see ObjectModel).
     objects: list[ObjectModel | str] = field(default_factory=lambda: ["glue", "tape"])
     # Trials per object.
     trials_per_object: int = 2
@@ -299,6 +365,11 @@ class Scenario:
     # Contact properties for geometry whose model declares none (Drake's
     # SceneGraphConfig.default_proximity_properties).
     scene_graph_config: SceneGraphConfig = field(default_factory=_default_scene_graph_config)
+    # Non-convex collision meshes of the objects (a volume below 0.9 of
+    # their convex hull's): "decomposed" into convex pieces (CoACD, cached
+    # per mesh) or "hull" (Drake's convex hull of each, as before).
+    # An object entry's own `collision` overrides it.
+    object_collision: str = "decomposed"
     # The objects' inertia: "checked" (replaced by that of the collision
     # geometry at the declared mass, with a warning, where it is not
     # physically valid or more than 10x off) or "file" (as declared).
@@ -312,13 +383,10 @@ class Scenario:
         """Raises ValueError naming the first field that makes no sense."""
         if not self.objects:
             raise ValueError("scenario.objects is empty; name at least one object")
+        for model in self.object_models():
+            model.validate()
         labels = [model.label for model in self.object_models()]
         for model in self.object_models():
-            if not model.file:
-                raise ValueError("scenario.objects has an entry with no file")
-            if not (math.isfinite(model.scale) and model.scale > 0):
-                raise ValueError(f"scenario.objects: {model.label} has scale {model.scale}; "
-                                 "give a scale > 0")
             if labels.count(model.label) > 1:
                 raise ValueError(f"scenario.objects names {model.label!r} twice; give the "
                                  "entries different files or a name each ({file: ..., name: ...})")
@@ -328,6 +396,9 @@ class Scenario:
         if self.placement.support not in ("geometry", "origin"):
             raise ValueError("scenario.placement.support must be 'geometry' or 'origin', got "
                              f"{self.placement.support!r}")
+        if self.object_collision not in OBJECT_COLLISIONS:
+            raise ValueError("scenario.object_collision must be one of "
+                             f"{', '.join(OBJECT_COLLISIONS)}, got {self.object_collision!r}")
         if self.object_inertia not in ("checked", "file"):
             raise ValueError("scenario.object_inertia must be 'checked' or 'file', got "
                              f"{self.object_inertia!r}")

@@ -71,7 +71,7 @@ from fgm_drake.systems.object_models import (  # noqa: F401 - object_catalogue r
     checked_inertia,
     geometry_bounds,
     object_catalogue,
-    prepare_model,
+    prepare_object,
     resolve_object,
     warn_once,
 )
@@ -594,10 +594,10 @@ def _object_render_label(plant: MultibodyPlant, scene_graph, body: RigidBody) ->
     return labels.pop()
 
 
-def _add_object(parser: Parser, model: ObjectModel) -> tuple[PreparedModel, ModelInstanceIndex,
-                                                             RigidBody]:
+def _add_object(parser: Parser, model: ObjectModel, scenario: Scenario
+                ) -> tuple[PreparedModel, ModelInstanceIndex, RigidBody]:
     """Parses one object model (prepared first where Drake cannot use it)."""
-    prepared = prepare_model(model.file, model.scale, model.name or None)
+    prepared = prepare_object(model, scenario.object_collision)
     try:
         if prepared.url is not None:
             instances = parser.AddModels(url=prepared.url)
@@ -642,7 +642,7 @@ def MakeGraspStation(
     or mesh file, a model with other than one body, directives without the
     robot, or a placement off the table. Meshes Drake cannot use and scaled
     models are prepared first
-    (:func:`fgm_drake.systems.object_models.prepare_model`).
+    (:func:`fgm_drake.systems.object_models.prepare_object`).
     """
     scenario.validate()
     check_placement_on_table(scenario)
@@ -666,7 +666,7 @@ def MakeGraspStation(
         raise ValueError(f"scenario.directives: {error}") from None
     robot = plant.GetModelInstanceByName(ROBOT_MODEL)
     parser.SetAutoRenaming(True)
-    added = [_add_object(parser, model) for model in models]
+    added = [_add_object(parser, model, scenario) for model in models]
     _set_pd_gains(plant, robot, scenario)
     plant.Finalize()
     station_objects = []

@@ -384,8 +384,9 @@ def test_unprepared_cad_mesh_breaks_hydroelastic_contact(tmp_path, scenario, mon
     from fgm_drake.systems.object_models import PreparedModel
 
     sdf = _write_cad_part(tmp_path / "part", "obj")
-    monkeypatch.setattr(station_module, "prepare_model",
-                        lambda spec, scale, name: PreparedModel("part", spec, None, spec))
+    monkeypatch.setattr(station_module, "prepare_object",
+                        lambda model, collision: PreparedModel("part", model.file, None,
+                                                               model.file))
     station = MakeGraspStation(scenario, str(sdf))
     with pytest.raises(RuntimeError, match="Cannot instantiate plane from normal"):
         _rest_on_the_table(station)
@@ -476,7 +477,8 @@ def test_clean_meshes_are_left_as_they_are(blob, tmp_path):
         urdf.write_text(BLOB.joinpath("blob.urdf").read_text()
                         .replace('filename="blob.obj" scale="0.01 0.01 0.01"',
                                  f'filename="{name}.stl"'))
-        prepared = prepare_model(str(urdf))
+        # The hull: the ring is not convex, and cleaning alone is checked here.
+        prepared = prepare_model(str(urdf), collision="hull")
         assert not [c for c in prepared.changes if c.startswith("clean")], name
         (mesh,) = _collision_meshes(prepared)
         assert (len(mesh.vertices), len(mesh.faces)) == (len(shape.vertices),
@@ -541,7 +543,8 @@ def test_a_hull_face_micrometres_wide_is_merged_away(tmp_path, scenario, monkeyp
         _rest_on_the_table(station)).num_hydroelastic_contacts() >= 1
     # As the user wrote it, the box raises on the table.
     assert trimesh.load(urdf.with_name("cut.obj"), force="mesh").is_watertight
-    monkeypatch.setattr(station_module, "prepare_model",
-                        lambda spec, scale, name: PreparedModel("cut", spec, None, spec))
+    monkeypatch.setattr(station_module, "prepare_object",
+                        lambda model, collision: PreparedModel("cut", model.file, None,
+                                                               model.file))
     with pytest.raises(RuntimeError, match="Cannot instantiate plane from normal"):
         _rest_on_the_table(MakeGraspStation(scenario, str(urdf)))
