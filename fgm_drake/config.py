@@ -59,6 +59,16 @@ class GripperSpec:
     # The fingers open up to this much wider than the grasping rectangle
     # where the object leaves room [m], for pose error.
     opening_margin_m: float = 0.02
+    # Width of a finger pad across the closing direction [m]: the band of
+    # the object the pads close on (PlannerConfig.width_rule = "grip").
+    pad_width_m: float = 0.0135
+    # How far the palm lies above the fingertips [m] (the pads' length):
+    # an object part higher than that under the palm stops the gripper
+    # short of its grasp (PlannerConfig.palm_check).
+    finger_length_m: float = 0.09
+    # The palm's footprint [m]: along the closing direction, and across it.
+    palm_length_m: float = 0.15
+    palm_width_m: float = 0.05
 
     def __post_init__(self) -> None:
         self.validate()
@@ -66,6 +76,8 @@ class GripperSpec:
     def validate(self) -> None:
         """Raises ValueError naming the first field out of range."""
         _require_positive("GripperSpec.max_opening_m", self.max_opening_m)
+        for name in ("pad_width_m", "finger_length_m", "palm_length_m", "palm_width_m"):
+            _require_positive(f"GripperSpec.{name}", getattr(self, name))
         _require_positive("GripperSpec.finger_thickness_m", self.finger_thickness_m)
         _require_nonnegative("GripperSpec.grasp_depth_m", self.grasp_depth_m)
         _require_nonnegative("GripperSpec.min_clearance_m", self.min_clearance_m)
@@ -180,6 +192,28 @@ class PlannerConfig:
     width_scale: float = 2.5
     # height = height_ratio * width.
     height_ratio: float = 0.5
+    # What a rectangle's width is judged and commanded on: "ellipse" is the
+    # paper's (Eq. 21, f sigma: about 1.45 times a square's side, plus the
+    # side faces the camera sees); "grip" (ours) also refits each rectangle
+    # the paper's rules refuse before S(R) (too wide, a finger on the
+    # object) to what the pads would close on: the object's points above
+    # the fingertips within the pads' band along its closing line, split
+    # where a finger fits between them (a cup's wall, a U's arm); their
+    # span and, when several, each part is a rectangle judged beside it
+    # (ObjectScene.grip_rectangles). Rectangles the paper accepts stand:
+    # refitting those too moved 99 of table2's 110 grasps (narrower
+    # rectangles score lower S(R) on the same line; the scissors then held
+    # at K = 1 across the pivot and dropped, 3 of 4).
+    width_rule: str = "ellipse"
+    # Beyond the paper: a rectangle whose palm would meet the object (a
+    # part higher than the fingers are long, under the palm's footprint)
+    # is rejected: a tall box's front face, grasped at its middle.
+    palm_check: bool = False
+    # Beyond the paper: when no rectangle of the whole mask is feasible, the
+    # search is run again on its top layer, the mask's pixels within
+    # top_layer_depth_m of the object's top (a tall box's top face, a cup's
+    # rim without its inside), on the same support plane; 0 = off [m].
+    top_layer_depth_m: float = 0.0
 
     # Beyond the paper: a Gaussian whose axis ratio sqrt(lambda_2 / lambda_1)
     # is at least round_axis_ratio has no meaningful minor axis (a binder
@@ -258,6 +292,7 @@ class PlannerConfig:
         _require_choice("PlannerConfig.finger_check", self.finger_check,
                         ("points", "hidden", "pixels"))
         _require_choice("PlannerConfig.search", self.search, ("mixture", "exhaustive"))
+        _require_choice("PlannerConfig.width_rule", self.width_rule, ("ellipse", "grip"))
         _require_choice("PlannerConfig.selection", self.selection,
                         ("paper", "hold", "hold_centroid"))
         _require_choice("PlannerConfig.split_edges", self.split_edges, ("hysteresis", "jumps"))
@@ -267,7 +302,7 @@ class PlannerConfig:
             _require_positive(f"PlannerConfig.{name}", getattr(self, name))
         for name in ("color_weight", "depth_weight", "reg_covar", "tol", "max_finger_overlap",
                      "split_depth_step_m", "split_crease_curvature_m_per_px2",
-                     "full_opening_tolerance_m"):
+                     "full_opening_tolerance_m", "top_layer_depth_m"):
             _require_nonnegative(f"PlannerConfig.{name}", getattr(self, name))
         for name in (
             "rgbd_threshold",
@@ -291,6 +326,8 @@ class PlannerConfig:
             0.0 <= self.quality_threshold < 1.0,
             f"PlannerConfig.quality_threshold must be in [0, 1), got {self.quality_threshold!r}",
         )
+        _require(isinstance(self.palm_check, bool),
+                 f"PlannerConfig.palm_check must be true or false, got {self.palm_check!r}")
         for name in ("opening_radius_px", "max_hole_area_px", "min_object_area_px",
                      "hold_extra_k"):
             value = getattr(self, name)

@@ -2,7 +2,8 @@
 :func:`judge` returns a :class:`Verdict` per rectangle.
 
 The rules are checked in the paper's order and stop at the first failure:
-(1) the width at the object's top within the gripper's opening, (2) the
+(1) the width at the object's top within the gripper's opening, (1b) with
+``config.palm_check``, the palm clear of the object, (2) the
 fingers clear of the object (``config.finger_check``; with ``"hidden"`` a
 rectangle whose fingers land is first widened until they clear,
 :func:`~fgm_drake.opening.widening_extras`), (3) ``S(R) > tau``. All
@@ -78,6 +79,13 @@ def judge(scene: ObjectScene, rects: Sequence[GraspRectangle], config: PlannerCo
     widths = measured.width_m.tolist()
     overlaps, areas = measured.overlap_px.tolist(), measured.strip_area_px.tolist()
     narrow = [i for i, width in enumerate(widths) if width <= max_opening]
+    palm = [False] * len(given)
+    if config.palm_check and narrow:
+        hits = scene.palm_hits(given_batch.take(np.array(narrow)), measured.top_m[narrow],
+                               measured.fingertips_m[narrow])
+        for i, hit in zip(narrow, hits.tolist(), strict=True):
+            palm[i] = hit
+        narrow = [i for i in narrow if not palm[i]]
     judged = given
     if config.finger_check == "hidden":
         landed = [i for i in narrow if overlaps[i] > limit * areas[i]]
@@ -106,6 +114,11 @@ def judge(scene: ObjectScene, rects: Sequence[GraspRectangle], config: PlannerCo
             rejected = (
                 f"too wide: {widths[i] * 1000:.1f} mm > gripper opening "
                 f"{max_opening * 1000:.1f} mm"
+            )
+        elif palm[i]:
+            rejected = (
+                f"palm meets the object (a part over {scene.gripper.finger_length_m * 1000:.0f}"
+                " mm above the fingertips under the palm)"
             )
         elif overlaps[i] > limit * areas[i]:
             rejected = (

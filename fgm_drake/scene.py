@@ -34,6 +34,7 @@ from fgm_drake.camera import CameraIntrinsics, back_project_pixels, valid_depth
 from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.geometry import (
     MIN_PLANE_POINTS,
+    SupportPlane,
     accepted_support,
     fallback_support,
     support_plane_and_heights,
@@ -48,7 +49,7 @@ from fgm_drake.quality import (
     finger_overlap_px,
     finger_strips_area,
 )
-from fgm_drake.rectangle import GraspRectangle, RectangleBatch
+from fgm_drake.rectangle import GraspRectangle, RectangleBatch, normalize_axis_angle
 
 # The support plane is fitted to valid depth this far outside the mask [px].
 _RING_INNER_PX = 4
@@ -62,6 +63,22 @@ _FINGER_HEIGHT_MARGIN_M = 0.002
 # The space hidden behind a visible point is sampled down its camera ray at
 # this height step [m] (finger_check="hidden").
 HIDDEN_STEP_M = 0.003
+# width_rule="grip": the pads stand this far outside what they close on [m].
+GRIP_CLEARANCE_M = 0.005
+# ... and the band they close on reaches this far beyond the pad's half
+# width on either side, for pose error [m].
+_GRIP_BAND_MARGIN_M = 0.005
+# A gap along the closing line splits the grip where a finger fits into it
+# with this much room on either side [m].
+_GAP_ROOM_M = 0.002
+# A part of the grip needs this many object points (fewer: depth noise).
+_MIN_GRIP_POINTS = 3
+# The palm meets the object where more than this many of its points stand
+# higher than the fingers reach (flying pixels stay below it).
+_PALM_POINTS = 3
+# The object's top, for its top layer: this quantile of its heights (a
+# speck of depth noise above it does not count).
+_TOP_QUANTILE = 0.98
 # No pixel is excluded from the ring (the compiled pass's empty exclusion).
 _NOWHERE = np.zeros((0, 0), np.uint8)
 # No grid yet (the compiled finger test's grid of points, not made).
@@ -182,11 +199,14 @@ class ObjectScene:
         gripper: GripperSpec | None = None,
         config: PlannerConfig | None = None,
         obstacles: np.ndarray | None = None,
+        support: SupportPlane | None = None,
     ) -> ObjectScene:
         """The scene of one object, as :func:`fgm_drake.plan_grasp` measures it
         from the same arguments (mask (H, W) bool, depth (H, W) [m], and
         ``obstacles`` (H, W) bool, the pixels of other objects), with the
-        subsamples drawn from ``config.seed``.
+        subsamples drawn from ``config.seed``. ``support``, when given, is
+        the support plane to measure heights from (the whole object's, for
+        its top layer) instead of the one fitted around the mask.
 
         Raises ValueError, as ``plan_grasp`` does, for inputs of the wrong
         type or shape, a mask under ``config.min_object_area_px`` pixels, or
@@ -217,7 +237,7 @@ class ObjectScene:
             obstacles = as_mask(obstacles, "obstacles")
             require_same_shape({"mask": mask, "obstacles": obstacles})
         return cls(mask, depth, intrinsics, gripper, config, fresh_rng(config.seed),
-                   obstacles, mask_px, box)
+                   obstacles, mask_px, box, support)
 
     def __init__(
         self,
@@ -230,6 +250,7 @@ class ObjectScene:
         obstacles: np.ndarray | None = None,
         mask_px: np.ndarray | None = None,
         box: tuple[int, int, int, int] | None = None,
+        support: SupportPlane | None = None,
     ) -> None:
         self.intrinsics = intrinsics
         self.gripper = gripper
@@ -260,6 +281,13 @@ class ObjectScene:
         set_up = self._set_up_compiled if compiled is not None else self._set_up_numpy
         object_points, n_with_depth, n_kept = set_up(
             mask_px, mask_c, depth, depth_c, origin, near_obstacle, config, rng)
+        if support is not None:
+            # Heights from the plane given, and everything measured on them.
+            self.plane = support
+            self.object_heights = support.height(object_points)
+            self._by_height = np.argsort(self.object_heights)
+            self._in_plane(object_points, config)
+        self.object_points_C = object_points
         self.object_depths_m = object_points[:, 2]
         if obstacles is not None:
             # Other objects within the fingers' reach are occupied too, and
@@ -323,6 +351,20 @@ class ObjectScene:
             _ring_points(mask_c, ring_valid, depth_c, origin, intrinsics, rng), object_points
         )
         self._by_height = by_height
+        self._in_plane(object_points, config)
+        return object_points, n_with_depth, obj_index.size
+
+    def _in_plane(self, object_points: np.ndarray, config: PlannerConfig) -> None:
+        """The plane's axes, the object's points (n, 3) [m] in them, their
+        centroid and the finger test's points, on the support plane and
+        heights already set (``_compiled.scene_in_plane`` on the numba path)."""
+        compiled = kernels.compiled()
+        if compiled is not None:
+            (self.plane_basis, self.object_in_plane, self.centroid_in_plane,
+             self._finger_points, self._finger_heights) = compiled.scene_in_plane(
+                object_points, self.object_heights, self.plane.normal_C,
+                config.finger_check == "hidden", HIDDEN_STEP_M)
+            return
         # Object points in the support plane (for the 3-D finger test).
         self.plane_basis = _plane_basis(self.plane.normal_C)
         self.object_in_plane = object_points @ self.plane_basis
@@ -339,7 +381,6 @@ class ObjectScene:
             heights = np.concatenate([heights, hidden_heights])
         self._finger_points = np.ascontiguousarray(in_plane)
         self._finger_heights = heights
-        return object_points, n_with_depth, obj_index.size
 
     def _set_up_compiled(self, mask_px: np.ndarray | None, mask_c: np.ndarray, depth: np.ndarray,
                          depth_c: np.ndarray, origin: tuple[int, int],
@@ -580,6 +621,127 @@ class ObjectScene:
                                                         self._finger_heights)
         return self._grid
 
+    def _plane_lines(self, rects: RectangleBatch, top_m: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each rectangle's centre (R, 2) [m] in the support plane's axes, in
+        the plane ``top_m`` (R,) [m] above the support, with its closing
+        axis (R, 2) there (unit) and the metres per pixel (R,) along it."""
+        n = len(rects)
+        axis = np.stack([rects.cos, rects.sin], axis=1)
+        uv = np.concatenate([rects.centers_px, rects.centers_px + axis])
+        q = self.plane.intersect(uv, np.concatenate([top_m, top_m]),
+                                 self.intrinsics) @ self.plane_basis
+        along = q[n:] - q[:n]
+        m_per_px = np.linalg.norm(along, axis=1)
+        return q[:n], along / m_per_px[:, None], m_per_px
+
+    def _plane_to_image(self, q: np.ndarray, height_m: float) -> np.ndarray:
+        """Pixels (N, 2) of points ``q`` (N, 2) [m] in the plane's axes, at
+        ``height_m`` [m] above the support."""
+        normal = self.plane.normal_C
+        p_C = q @ self.plane_basis.T + (height_m - self.plane.offset_m) * normal
+        return self.intrinsics.project(p_C)
+
+    def grip_rectangles(self, rects: list[GraspRectangle], config: PlannerConfig
+                        ) -> list[tuple[int, GraspRectangle]]:
+        """``width_rule="grip"``: each rectangle refitted to what the pads
+        would close on. Along its closing line (in the plane of its top,
+        :meth:`heights`), within the pads' band (``GripperSpec.pad_width_m``
+        and a margin), the object's visible points above its fingertips,
+        up to the gripper's opening from its centre, fall into parts
+        separated by gaps a finger fits into (a cup's wall and its inside,
+        a U's arms). The parts the rectangle covers give the refitted
+        rectangle: their span, ``GRIP_CLEARANCE_M`` beyond it on either
+        side, and, when they are several, each part on its own too (one
+        finger in the gap), with the pads' band as their height. A
+        rectangle over no part is kept as it is. Returns ``(index of the
+        source rectangle, rectangle)`` pairs, in the sources' order."""
+        if not rects:
+            return []
+        gripper = self.gripper
+        batch = RectangleBatch.of(rects)
+        top, fingertips = self.heights(batch)
+        centres, axes, m_per_px = self._plane_lines(batch, top)
+        band_m = gripper.pad_width_m / 2 + _GRIP_BAND_MARGIN_M
+        gap_m = gripper.finger_thickness_m + 2 * _GAP_ROOM_M
+        points, heights = self.object_in_plane, self.object_heights
+        out: list[tuple[int, GraspRectangle]] = []
+        for i, rect in enumerate(rects):
+            offset = points - centres[i]
+            s = offset @ axes[i]
+            t = offset[:, 0] * -axes[i, 1] + offset[:, 1] * axes[i, 0]
+            near = ((np.abs(t) <= band_m) & (heights > fingertips[i])
+                    & (np.abs(s) <= gripper.max_opening_m))
+            parts = _parts(np.sort(s[near]), gap_m)
+            half = rect.width_px * m_per_px[i] / 2
+            covered = [(lo, hi) for lo, hi in parts if hi >= -half and lo <= half]
+            if not covered:
+                out.append((i, rect))
+                continue
+            span = (covered[0][0], covered[-1][1])
+            pieces = [span] + (covered if len(covered) > 1 else [])
+            for j, (lo, hi) in enumerate(pieces):
+                ends = centres[i] + np.outer([lo - GRIP_CLEARANCE_M, hi + GRIP_CLEARANCE_M],
+                                             axes[i])
+                uv = self._plane_to_image(ends, float(top[i]))
+                delta = uv[1] - uv[0]
+                width_px = float(math.hypot(delta[0], delta[1]))
+                height_px = rect.height_px
+                if j > 0:
+                    height_px = min(height_px, 2 * band_m / m_per_px[i])
+                centre = (uv[0] + uv[1]) / 2
+                out.append((i, GraspRectangle(
+                    (float(centre[0]), float(centre[1])),
+                    normalize_axis_angle(math.atan2(delta[1], delta[0])), width_px,
+                    float(height_px))))
+        return out
+
+    def palm_hits(self, rects: RectangleBatch, top_m: np.ndarray,
+                  fingertips_m: np.ndarray) -> np.ndarray:
+        """``palm_check``: whether the palm of each rectangle's grasp (R,)
+        would meet the object: more than a few of the finger test's points
+        (the object's, its neighbours', and with ``finger_check="hidden"``
+        the space behind them) under the palm's footprint stand higher than
+        ``GripperSpec.finger_length_m`` above the fingertips ``fingertips_m``
+        (R,) [m]. The footprint is centred on the rectangle's centre in the
+        plane of its top ``top_m`` (R,) [m], its length along the closing
+        axis."""
+        gripper = self.gripper
+        centres, axes, _ = self._plane_lines(rects, top_m)
+        across = np.stack([-axes[:, 1], axes[:, 0]], axis=1)
+        s = gripper.palm_length_m / 2 * np.array([-1.0, 1.0, 1.0, -1.0])
+        t = gripper.palm_width_m / 2 * np.array([-1.0, -1.0, 1.0, 1.0])
+        corners = (centres[:, None] + s[None, :, None] * axes[:, None]
+                   + t[None, :, None] * across[:, None])
+        floor = fingertips_m + gripper.finger_length_m
+        if kernels.compiled() is not None:
+            hits = count_points_above_in_quads(self._finger_points, corners,
+                                               self._finger_heights, floor,
+                                               grid=self._finger_grid())
+        else:
+            points, heights, xs = self._sorted_by_x()
+            hits = count_points_above_in_quads(points, corners, heights, floor, xs,
+                                               self._points_by_y)
+        return hits > _PALM_POINTS
+
+    def top_layer(self, mask: np.ndarray, depth: np.ndarray, depth_m: float) -> np.ndarray:
+        """The mask's (H, W) pixels within ``depth_m`` [m] of the object's
+        top (the ``_TOP_QUANTILE`` of its heights), measured on this scene's
+        support plane: a tall box's top face with the upper edge of its
+        sides, a cup's rim and the top of its walls. Pixels without depth
+        stay out."""
+        top = float(np.quantile(self.object_heights, _TOP_QUANTILE))
+        rows, cols = np.nonzero(mask)
+        z = depth[rows, cols]
+        valid = valid_depth(z)
+        rows, cols, z = rows[valid], cols[valid], z[valid]
+        uv = np.stack([cols, rows], axis=1).astype(float)
+        heights = self.plane.height(back_project_pixels(uv, z, self.intrinsics))
+        keep = heights >= top - depth_m
+        layer = np.zeros_like(mask, dtype=bool)
+        layer[rows[keep], cols[keep]] = True
+        return layer
+
     def grasp(self, candidate: Candidate, config: PlannerConfig) -> Grasp:
         """The chosen candidate as a gripper configuration: pose and opening
         (the candidate's, as judged; measured by :meth:`free_opening` for a
@@ -778,3 +940,16 @@ class ObjectScene:
         X_CG[:3, 2] = z
         X_CG[:3, 3] = p_CG
         return X_CG
+
+
+def _parts(s_sorted: np.ndarray, gap_m: float) -> list[tuple[float, float]]:
+    """Runs ``(lo, hi)`` [m] of sorted positions (N,) [m] split where
+    neighbours lie more than ``gap_m`` apart; runs of fewer than
+    ``_MIN_GRIP_POINTS`` positions (depth noise) are dropped."""
+    if s_sorted.size == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(s_sorted) > gap_m)
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks, [s_sorted.size - 1]])
+    return [(float(s_sorted[a]), float(s_sorted[b])) for a, b in zip(starts, ends, strict=True)
+            if b - a + 1 >= _MIN_GRIP_POINTS]

@@ -295,6 +295,42 @@ def _mixture_rectangles(fit: MixtureFit, config: PlannerConfig
     return rects, components, seeds
 
 
+def _with_grips(k: int, judged: list[Candidate], rects: list[GraspRectangle],
+                components: list[int], seeds: list[tuple[int, ...]], scene: ObjectScene,
+                config: PlannerConfig) -> list[Candidate]:
+    """``width_rule="grip"``: the rectangles ``rects`` (as ``judged``) that
+    a rule before S(R) refused (too wide, the palm or a finger on the
+    object) refitted to what the pads would close on
+    (:meth:`ObjectScene.grip_rectangles`) and judged; each refit follows
+    its source's candidate, with its component. The first refit of a
+    source keeps its S(R) seed, the others (one finger in a gap) extend it.
+    A rectangle the paper's rules accept stands as it is: refitting those
+    too moved 99 of table2's 110 grasps."""
+    refused = [i for i, c in enumerate(judged) if c.quality is None]
+    if not refused:
+        return judged
+    grips: list[GraspRectangle] = []
+    sources: list[int] = []
+    grip_seeds: list[tuple[int, ...]] = []
+    count: dict[int, int] = {}
+    for j, rect in scene.grip_rectangles([rects[i] for i in refused], config):
+        i = refused[j]
+        if rect == rects[i]:
+            continue  # nothing to close on along its line
+        n = count.get(i, 0)
+        count[i] = n + 1
+        grips.append(rect)
+        sources.append(i)
+        grip_seeds.append(seeds[i] if n == 0 else (*seeds[i], 1000 + n))
+    if not grips:
+        return judged
+    refits = _judge(k, grips, scene, config, grip_seeds, [components[i] for i in sources])
+    after: dict[int, list[Candidate]] = {}
+    for i, candidate in zip(sources, refits, strict=True):
+        after.setdefault(i, []).append(candidate)
+    return [c for i, source in enumerate(judged) for c in (source, *after.get(i, ()))]
+
+
 def _search_mixture(scene: ObjectScene, config: PlannerConfig,
                     clock: _StageClock) -> GraspPlan:
     """The paper's search: K from ``k_min`` up, until some component's
@@ -316,6 +352,8 @@ def _search_mixture(scene: ObjectScene, config: PlannerConfig,
         clock.fit_s += tock - tick
         rects, components, rngs = _mixture_rectangles(fit, config)
         judged = _judge(k, rects, scene, config, rngs, components)
+        if config.width_rule == "grip":
+            judged = _with_grips(k, judged, rects, components, rngs, scene, config)
         candidates.extend(judged)
         clock.score_s += time.perf_counter() - tock
         if first_feasible_k is None and _best(judged) is not None:
@@ -366,4 +404,36 @@ def plan_grasp(
     clock = _StageClock(start, prepared=time.perf_counter())
     if config.search == "exhaustive":
         return _search_exhaustive(scene, config, clock)
-    return _search_mixture(scene, config, clock)
+    plan = _search_mixture(scene, config, clock)
+    if plan.found or config.top_layer_depth_m <= 0:
+        return plan
+    return _on_top_layer(plan, scene, mask, depth, intrinsics, gripper, config, obstacles,
+                         clock)
+
+
+def _on_top_layer(plan: GraspPlan, scene: ObjectScene, mask: np.ndarray, depth: np.ndarray,
+                  intrinsics: CameraIntrinsics, gripper: GripperSpec | None,
+                  config: PlannerConfig, obstacles: np.ndarray | None,
+                  clock: _StageClock) -> GraspPlan:
+    """``top_layer_depth_m``: the search again on the object's top layer
+    (:meth:`ObjectScene.top_layer`: a tall box's top face, a cup's rim), on
+    the whole object's support plane, the rest of the object an obstacle
+    the fingers must clear. Returns the plan ``plan`` of the whole mask
+    when the layer is the whole mask, too small, or holds no grasp either
+    (its reasons then follow the whole mask's)."""
+    mask = np.asarray(mask, dtype=bool)
+    layer = scene.top_layer(mask, np.asarray(depth, dtype=float), config.top_layer_depth_m)
+    n_layer = int(np.count_nonzero(layer))
+    if n_layer < config.min_object_area_px or n_layer == int(np.count_nonzero(mask)):
+        return plan
+    rest = mask & ~layer
+    occupied = rest if obstacles is None else (rest | np.asarray(obstacles, dtype=bool))
+    top = ObjectScene.from_mask(layer, depth, intrinsics, gripper, config, occupied,
+                                support=scene.plane)
+    layer_plan = _search_mixture(top, config, clock)
+    if layer_plan.found:
+        layer_plan.reason = f"top layer ({n_layer} px): {layer_plan.reason}"
+        return layer_plan
+    plan.reason += f"; top layer ({n_layer} px): {layer_plan.reason}"
+    plan.timing_ms = clock.timing_ms()
+    return plan

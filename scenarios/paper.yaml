@@ -73,6 +73,16 @@ _setup: &setup
     # axis to close along; its rectangle is also judged at every 15 deg.
     round_turns: 12
     round_axis_ratio: 0.9
+    # Beyond the paper: a rectangle the paper's rules refuse (too wide, a
+    # finger on the object) is tried again refitted to what the pads would
+    # close on (the object's extent along its closing line above the
+    # fingertips, not its ellipse's width; a finger may go into a gap, such
+    # as a cup's inside); a grasp whose palm would meet the object is
+    # refused; and when the whole outline holds no grasp, its top layer
+    # (the top 2.5 cm: a tall box's top face, a cup's rim) is searched.
+    width_rule: grip
+    palm_check: true
+    top_layer_depth_m: 0.025
 
 # The main job's short batch: three objects, two trials each.
 default:
