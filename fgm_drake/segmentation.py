@@ -33,7 +33,15 @@ from fgm_drake._validation import (
 )
 from fgm_drake.camera import valid_depth
 from fgm_drake.config import PlannerConfig
-from fgm_drake.support_segmentation import PlaneForeground, plane_foreground
+from fgm_drake.support_segmentation import (
+    SPLIT_AREA_SHARE,
+    PlaneForeground,
+    drop_edge_structure,
+    height_above,
+    join_across_holes,
+    plane_foreground,
+    split_by_height,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -382,6 +390,73 @@ def concave_crease_edges(
     return cv2.dilate(creases, square).astype(bool) & within
 
 
+def _seed_boundaries(seeds: np.ndarray) -> np.ndarray:
+    """(H, W) bool pixels of a seed image (H, W) int (0 none) whose right or
+    lower neighbour holds another seed (both sides marked: a 4-connected
+    region cannot cross it)."""
+    edges = np.zeros(seeds.shape, dtype=bool)
+    for axis in (0, 1):
+        a = seeds[1:] if axis == 0 else seeds[:, 1:]
+        b = seeds[:-1] if axis == 0 else seeds[:, :-1]
+        differ = (a != b) & (a > 0) & (b > 0)
+        if axis == 0:
+            edges[1:] |= differ
+            edges[:-1] |= differ
+        else:
+            edges[:, 1:] |= differ
+            edges[:, :-1] |= differ
+    return edges
+
+
+def _split_above_plane(mask: np.ndarray, depth: np.ndarray, found: PlaneForeground,
+                       config: PlannerConfig) -> np.ndarray:
+    """Labels (H, W) int32 of the objects in ``mask`` (H, W) bool, found
+    above the support plane (``found``; ``depth`` (H, W) [m]).
+
+    Objects are the peaks of the height above the plane with deep saddles
+    between them (:func:`split_by_height`); every other pixel of a
+    component goes to the nearest peak, split lines being flying pixels,
+    depth jumps of more than ``config.split_depth_step_m`` (objects touching
+    at different heights, :func:`object_split_edges`) and the lines where
+    two peaks meet (:func:`split_touching_objects`; a region between them
+    is an object with at least ``SPLIT_AREA_SHARE`` of the image's
+    pixels). A component with no peak above ``FIRST_SPLIT_LEVEL_M`` (8 mm:
+    depth noise on the table, far from the camera) is dropped. Labels split
+    through a depth hole are joined again where both sides stand at one
+    height (:func:`join_across_holes`: a drill's black chuck band). Labels
+    that touch the edge of the image or of the workspace (``found.edge``),
+    and the low pieces beside them, are dropped (a robot's base plate, an
+    object cut by the frame; :func:`drop_edge_structure`).
+    """
+    if found.plane is None or not mask.any():
+        return np.zeros(mask.shape, dtype=np.int32)
+    heights = height_above(depth, found.plane.depth(depth.shape), found.measured)
+    split_area = max(config.min_object_area_px, int(SPLIT_AREA_SHARE * mask.size))
+    seeds = split_by_height(heights, config.min_object_area_px, split_area)
+    # Components holding no seed pixel have no peak: gone before the split.
+    count, components = cv2.connectedComponents(mask.view(np.uint8), connectivity=8)
+    has_peak = np.zeros(count, dtype=bool)
+    has_peak[np.unique(components[seeds > 0])] = True
+    has_peak[0] = False
+    mask = has_peak[components]
+    edges = found.jumps | _seed_boundaries(seeds) | (mask & (seeds == 0))
+    if config.split_depth_step_m > 0:
+        # Two objects touching at different heights with no saddle between
+        # them (a glue stick against a mouse's side): the depth jumps.
+        edges |= object_split_edges(depth, config.split_depth_step_m, within=found.measured)
+    # A region cut off by flying pixels alone (a box's side face, a cap)
+    # is an object of its own only as large as a seed kept apart.
+    labels = split_touching_objects(mask, edges, split_area)
+    if labels.max() > 0:
+        labels = join_across_holes(labels, heights, found.foreground & ~found.measured)
+        labels = drop_edge_structure(labels, found.edge, heights)
+    # 1..M again, in the order they had.
+    lookup = np.zeros(int(labels.max()) + 1, dtype=np.int32)
+    present = np.unique(labels[labels > 0])
+    lookup[present] = np.arange(1, present.size + 1, dtype=np.int32)
+    return lookup[labels]
+
+
 def split_touching_objects(
     mask: np.ndarray, edges: np.ndarray, min_area_px: int
 ) -> np.ndarray:
@@ -505,22 +580,22 @@ def segment_objects(
         window = (slice(y0, y + h + 1), slice(x0, x + w + 1))
         own = (components[window] == component).astype(np.uint8)
         mask[window] |= _fill_small_holes(own, config.max_hole_area_px)
-    if (config.segmentation == "color" and found is None or config.split_depth_step_m == 0
-            or depth is None):
-        edges = np.zeros(mask.shape, dtype=bool)
+    if found is not None:
+        labels = _split_above_plane(mask.astype(bool), as_depth(depth, "depth"), found, config)
     else:
-        # Filled holes hold the table's depth: they must not draw edges.
-        find_edges = object_split_edges if config.split_edges == "hysteresis" else depth_jump_edges
-        depth = as_depth(depth, "depth")
-        edges = find_edges(depth, config.split_depth_step_m, within=unfilled)
-        if config.split_crease_curvature_m_per_px2 > 0:
-            edges |= concave_crease_edges(
-                depth, config.split_crease_curvature_m_per_px2, unfilled
-            )
-        if found is not None:
-            # A flying pixel is a depth jump the camera smeared: a split line.
-            edges |= found.jumps
-    labels = split_touching_objects(mask.astype(bool), edges, config.min_object_area_px)
+        if config.segmentation == "color" or config.split_depth_step_m == 0 or depth is None:
+            edges = np.zeros(mask.shape, dtype=bool)
+        else:
+            # Filled holes hold the table's depth: they must not draw edges.
+            find_edges = (object_split_edges if config.split_edges == "hysteresis"
+                          else depth_jump_edges)
+            depth = as_depth(depth, "depth")
+            edges = find_edges(depth, config.split_depth_step_m, within=unfilled)
+            if config.split_crease_curvature_m_per_px2 > 0:
+                edges |= concave_crease_edges(
+                    depth, config.split_crease_curvature_m_per_px2, unfilled
+                )
+        labels = split_touching_objects(mask.astype(bool), edges, config.min_object_area_px)
     logger.debug("segment_objects: %d objects", int(labels.max()))
     return labels
 

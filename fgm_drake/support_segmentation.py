@@ -18,6 +18,11 @@ stands above it.
   pixels, the mixed readings between a near edge and the far surface behind
   it, are dropped (:func:`flying_pixels`); a workspace mask, when given,
   keeps only its pixels.
+- Instances: one per peak of the height above the plane with a deep saddle
+  around it (:func:`split_by_height`); pieces of one object cut apart by a
+  depth hole are joined again (:func:`join_across_holes`); what the edge of
+  the view cuts, and the low pieces beside it, is structure, not an object
+  (:func:`drop_edge_structure`).
 
 :func:`fgm_drake.segmentation.segment_objects` and
 :func:`fgm_drake.segmentation.segment` use these with
@@ -79,14 +84,6 @@ class InverseDepthPlane:
             return np.where(inverse > 0, 1.0 / inverse, np.inf).astype(np.float32)
 
 
-def _plane_through(uvw: np.ndarray) -> np.ndarray | None:
-    """(a, b, c) of ``w = a u + b v + c`` through three points (3, 3) (u, v, w)."""
-    system = np.column_stack([uvw[:, 0], uvw[:, 1], np.ones(3)])
-    if abs(np.linalg.det(system)) < 1e-9:
-        return None
-    return np.linalg.solve(system, uvw[:, 2])
-
-
 def fit_support_plane(
     depth: np.ndarray, within: np.ndarray | None = None, seed: int = 0
 ) -> InverseDepthPlane | None:
@@ -120,22 +117,18 @@ def fit_support_plane(
     z = depth[rows[pick], cols[pick]].astype(float)
     uvw = np.column_stack([u, v, 1.0 / z])
     triples = rng.integers(0, u.size, size=(RANSAC_ITERATIONS, 3))
-    best, best_count = None, -1
     design = np.column_stack([u, v, np.ones_like(u)])
-    for triple in triples:
-        coefficients = _plane_through(uvw[triple])
-        if coefficients is None:
-            continue
-        inverse = design @ coefficients
-        # |z - z_plane| = |1/w - 1/w_plane| ~ z z_plane |w - w_plane|
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inlier = np.abs(z - 1.0 / inverse) < RANSAC_INLIER_M
-        inlier &= inverse > 0
-        count = int(np.count_nonzero(inlier))
-        if count > best_count:
-            best, best_count = coefficients, count
-    if best is None:
+    # Every hypothesis at once: the plane through each triple of points.
+    systems = design[triples]  # (iterations, 3, 3)
+    solvable = np.abs(np.linalg.det(systems)) >= 1e-9
+    if not solvable.any():
         return None
+    hypotheses = np.linalg.solve(systems[solvable], uvw[triples[solvable], 2][..., None])[..., 0]
+    inverse = hypotheses @ design.T  # (hypotheses, points) [1/m]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inliers = (np.abs(z - 1.0 / inverse) < RANSAC_INLIER_M) & (inverse > 0)
+    # The first of the best, as a loop over the hypotheses would keep.
+    best = hypotheses[int(np.argmax(np.count_nonzero(inliers, axis=1)))]
     coefficients = best
     for _ in range(2):
         # Weighted least squares on the inliers: an inverse-depth residual
@@ -212,30 +205,31 @@ class PlaneForeground:
     ``measured``: those of them with a depth reading (split lines are drawn
     there); ``jumps``: flying pixels, which lie on a depth jump (objects are
     split along them too); ``plane``: the support (None when none fitted,
-    and then nothing is found).
+    and then nothing is found); ``edge``: the image's border pixels and the
+    workspace mask's outline (what touches them is cut by the view).
     """
 
     foreground: np.ndarray
     measured: np.ndarray
     jumps: np.ndarray
     plane: InverseDepthPlane | None
+    # The image's border pixels and the workspace's outline inside it.
+    edge: np.ndarray
 
 
-def _table_color_distance(color: np.ndarray, on_plane: np.ndarray,
-                          config: PlannerConfig) -> tuple[np.ndarray, float]:
-    """Per-pixel distance (H, W) float32 of ``color`` (H, W, 3) uint8 from
-    the median colour of the ``on_plane`` pixels (colour in [0, 1], as in
-    Eq. 2), and the threshold above which a pixel is not the table's: the
-    larger of ``config.plane_color_threshold`` and three times the on-plane
-    pixels' median distance (a textured or unevenly lit table)."""
+def _table_color_threshold(color: np.ndarray, on_plane: np.ndarray,
+                           config: PlannerConfig) -> tuple[np.ndarray, float]:
+    """The table's colour, the median of ``color`` (H, W, 3) uint8 over the
+    ``on_plane`` (H, W) bool pixels, (3,) float32 [0, 255], and the distance
+    from it (colour in [0, 1], as in Eq. 2) beyond which a pixel is not the
+    table's: the larger of ``config.plane_color_threshold`` and three times
+    the on-plane pixels' median distance (a textured or unevenly lit table)."""
     rows, cols = np.nonzero(on_plane)
     step = max(1, rows.size // 20000)
     sample = color[rows[::step], cols[::step]].astype(np.float32)
     table = np.median(sample, axis=0)
     spread = float(np.median(np.linalg.norm(sample - table, axis=1))) / 255.0
-    difference = color.astype(np.float32) - table
-    distance = np.sqrt(np.einsum("ijk,ijk->ij", difference, difference)) / np.float32(255.0)
-    return distance, max(config.plane_color_threshold, 3.0 * spread)
+    return table, max(config.plane_color_threshold, 3.0 * spread)
 
 
 def plane_foreground(
@@ -276,7 +270,7 @@ def plane_foreground(
     empty = np.zeros(depth.shape, dtype=bool)
     if plane is None:
         logger.info("no support plane: fewer than %d pixels with depth", MIN_PLANE_PIXELS)
-        return PlaneForeground(empty, empty, empty, None)
+        return PlaneForeground(empty, empty, empty, None, _edge(workspace, depth.shape))
     clean = np.where(readable, depth, np.float32(0))
     plane_depth = plane.depth(depth.shape)
     measured = above_plane(clean, plane_depth, config)
@@ -284,8 +278,13 @@ def plane_foreground(
         low = above_plane(clean, plane_depth, config, share=0.5)
         with np.errstate(invalid="ignore"):
             on_plane = readable & (np.abs(plane_depth - clean) < 0.5 * RANSAC_INLIER_M)
-        distance, threshold = _table_color_distance(color, on_plane, config)
-        candidate = (measured | (low & (distance > threshold))).astype(np.uint8)
+        table, threshold = _table_color_threshold(color, on_plane, config)
+        # Colour is compared only where it decides.
+        rows, cols = np.nonzero(low & ~measured)
+        difference = color[rows, cols].astype(np.float32) - table
+        unlike = np.einsum("ij,ij->i", difference, difference) > (255.0 * threshold) ** 2
+        candidate = measured.astype(np.uint8)
+        candidate[rows[unlike], cols[unlike]] = 1
         count, pieces = cv2.connectedComponents(candidate, connectivity=8)
         seeded = np.zeros(count, dtype=bool)
         seeded[np.unique(pieces[measured])] = True
@@ -295,4 +294,258 @@ def plane_foreground(
     foreground = fill_depth_holes(measured, no_depth)
     logger.debug("support plane: %.0f %% of pixels within %.0f mm; %d above it",
                  100 * plane.inliers, 1000 * RANSAC_INLIER_M, int(np.count_nonzero(measured)))
-    return PlaneForeground(foreground, measured, flying & foreground, plane)
+    return PlaneForeground(foreground, measured, flying & foreground, plane,
+                           _edge(workspace, depth.shape))
+
+
+def _edge(workspace: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray:
+    """(H, W) bool: the image's border pixels, and with a workspace mask
+    (H, W) bool its pixels next to one outside it."""
+    edge = np.zeros(shape, dtype=bool)
+    edge[0, :] = edge[-1, :] = edge[:, 0] = edge[:, -1] = True
+    if workspace is not None:
+        inside = workspace.view(np.uint8)
+        edge |= workspace & ~cv2.erode(inside, np.ones((3, 3), np.uint8),
+                                       borderType=cv2.BORDER_REPLICATE).astype(bool)
+    return edge
+
+
+# Height levels of split_by_height [m]: from the first up by this factor.
+FIRST_SPLIT_LEVEL_M = 0.008
+SPLIT_LEVEL_FACTOR = 1.25
+# Two peaks stay apart where the saddle between them is at most this share
+# of the lower peak's height (a drill's handle between its body and battery
+# dips less; two lying cans touch near the table).
+SADDLE_SHARE = 0.5
+# ... and where the lower peak rises at least this far above the saddle [m]
+# (a lying bottle's 16 mm cap above the 8 mm shoulder joins the bottle).
+MIN_PROMINENCE_M = 0.01
+
+
+def height_above(depth: np.ndarray, plane_depth: np.ndarray,
+                 measured: np.ndarray) -> np.ndarray:
+    """(H, W) float32 depth below the plane's along each ray [m] (a height
+    seen from the camera) on the ``measured`` pixels, 0 elsewhere."""
+    with np.errstate(invalid="ignore"):
+        return np.where(measured, plane_depth - depth, np.float32(0)).astype(np.float32)
+
+
+# Two objects that meet across a depth hole are one where the mean heights
+# of their pixels just around the hole differ by less than this [m]: a
+# drill's black chuck band has the chuck (3.7 cm) on one side and the body
+# (about 4 cm) on the other; a shadow strip between a 16 cm box and a
+# robot's 3 cm base joins nothing.
+HOLE_JOIN_M = 0.015
+
+
+def join_across_holes(labels: np.ndarray, heights: np.ndarray, holes: np.ndarray) -> np.ndarray:
+    """``labels`` (H, W) int32 (0 none) with the labels that meet across a
+    run of ``holes`` (H, W) bool at one height (``HOLE_JOIN_M``; heights
+    (H, W) float32 [m] above the support) given one number, the lower of
+    the two (numbers may then be missing)."""
+    count, runs = cv2.connectedComponents(holes.astype(np.uint8), connectivity=8)
+    n_labels = int(labels.max(initial=0)) + 1
+    if count <= 1 or n_labels <= 2:
+        return labels
+    grown = cv2.dilate(runs.astype(np.float32), np.ones((3, 3), np.uint8)).astype(np.int64)
+    ring = (runs == 0) & (grown > 0) & (labels > 0)
+    key = grown[ring] * n_labels + labels[ring]
+    keys, inverse = np.unique(key, return_inverse=True)
+    mean = (np.bincount(inverse, weights=heights[ring].astype(np.float64))
+            / np.bincount(inverse))
+    run_of, label_of = keys // n_labels, keys % n_labels
+    root = np.arange(n_labels)
+
+    def find(a: int) -> int:
+        while root[a] != a:
+            root[a] = root[root[a]]
+            a = root[a]
+        return a
+
+    # Keys are sorted by run: each run's labels are one slice.
+    starts = np.flatnonzero(np.r_[True, run_of[1:] != run_of[:-1]])
+    ends = np.r_[starts[1:], run_of.size]
+    for start, end in zip(starts, ends, strict=True):
+        for i in range(start, end):
+            for j in range(i + 1, end):
+                if abs(mean[i] - mean[j]) < HOLE_JOIN_M:
+                    a, b = find(int(label_of[i])), find(int(label_of[j]))
+                    root[max(a, b)] = min(a, b)
+    final = np.array([find(a) for a in range(n_labels)], dtype=np.int32)
+    return final[labels]
+
+
+# drop_edge_structure: labels this close [px] are neighbours.
+STRUCTURE_GAP_PX = 2
+
+
+def drop_edge_structure(labels: np.ndarray, edge: np.ndarray,
+                        heights: np.ndarray) -> np.ndarray:
+    """``labels`` (H, W) int32 without those that touch the edge of the
+    view (``edge`` (H, W) bool, :attr:`PlaneForeground.edge`): a robot's
+    base, a shelf, an object the frame cuts (a grasp would be planned on
+    the part of it in view); nor those within ``STRUCTURE_GAP_PX`` of a
+    dropped one whose mean height is no more than ``MIN_PROMINENCE_M``
+    above the mean height of the dropped one's pixels near them (the same
+    structure, broken into pieces by holes and flying pixels).
+    ``heights`` (H, W) float32 [m] above the support; an object standing
+    on or beside the structure, rising well above it, stays."""
+    n_labels = int(labels.max(initial=0)) + 1
+    dropped = np.zeros(n_labels, dtype=bool)
+    dropped[np.unique(labels[edge])] = True
+    dropped[0] = False
+    if not dropped.any():
+        return labels
+    # Pairs of labels within STRUCTURE_GAP_PX of each other (a line of
+    # flying pixels or holes between two pieces), as seen from each pixel
+    # of one: the highest and the lowest other label around it.
+    square = np.ones((2 * STRUCTURE_GAP_PX + 1,) * 2, np.uint8)
+    highest = cv2.dilate(labels.astype(np.float32), square)
+    lowest = cv2.erode(np.where(labels > 0, labels, n_labels).astype(np.float32), square)
+    sides, others, side_heights = [], [], []
+    for around in (highest, lowest):
+        meet = (labels > 0) & (around != labels) & (around > 0) & (around < n_labels)
+        sides.append(labels[meet])
+        others.append(around[meet].astype(np.int64))
+        side_heights.append(heights[meet])
+    side = np.concatenate(sides).astype(np.int64)
+    if side.size == 0:
+        return np.where(dropped[labels], 0, labels)
+    keys, inverse = np.unique(side * n_labels + np.concatenate(others), return_inverse=True)
+    # The mean height of label `side`'s pixels near label `other`.
+    boundary = (np.bincount(inverse, weights=np.concatenate(side_heights).astype(np.float64))
+                / np.bincount(inverse))
+    key_side, key_other = keys // n_labels, keys % n_labels
+    # A label's mean height: its highest pixel may be a flying one.
+    mean = np.bincount(labels.ravel(), weights=heights.ravel().astype(np.float64),
+                       minlength=n_labels) / np.maximum(np.bincount(labels.ravel(),
+                                                                    minlength=n_labels), 1)
+    while True:
+        spread = dropped[key_side] & ~dropped[key_other] & (
+            mean[key_other] <= boundary + MIN_PROMINENCE_M)
+        if not spread.any():
+            break
+        dropped[key_other[spread]] = True
+    return np.where(dropped[labels], 0, labels)
+
+
+def _root(parent: list[int], seed: int) -> int:
+    """The seed that ``seed`` joined, directly or through others."""
+    while parent[seed] != seed:
+        seed = parent[seed]
+    return seed
+
+
+# A seed is kept apart from another in its region only with at least this
+# share of the image's pixels (460 px of a 1280 x 720 frame, 154 of a
+# 640 x 480 one): a few flying pixels left on a can's rim or a bottle's cap
+# stand high but are no object.
+SPLIT_AREA_SHARE = 1 / 2000
+
+# split_by_height works on an image at most this wide [px] (a 1280 x 720
+# frame at half size: its seeds need not be exact to the pixel).
+SPLIT_WIDTH_PX = 640
+
+
+def split_by_height(heights: np.ndarray, min_area_px: int,
+                    split_area_px: int | None = None) -> np.ndarray:
+    """Seeds of the objects in a height image, (H, W) int32 (0 none).
+
+    The pixels above each of a series of heights (``FIRST_SPLIT_LEVEL_M``
+    up by ``SPLIT_LEVEL_FACTOR``) are taken from the top down, as a
+    component tree: a region of at least ``min_area_px`` [px] with no seed
+    becomes one, a region holding one seed becomes that seed, and a region
+    holding several keeps apart those whose peak is at least ``1 /
+    SADDLE_SHARE`` times its level and ``MIN_PROMINENCE_M`` above it (a
+    deep saddle: two objects that touch near the table) and that has grown
+    to ``split_area_px``; one with a lower peak or fewer pixels joins the
+    highest of them (one object's two bumps; a few flying pixels left on a
+    can's rim). A seed's peak is the highest height of its region when it
+    appeared. Pixels below the first level, and those of regions holding
+    several seeds, are left 0 for the caller to share out.
+
+    Parameters
+    ----------
+    heights : (H, W) float32 height above the support [m] (0 where none).
+    min_area_px : fewest pixels of a new seed [px], at full size (a
+        component's only seed needs no more).
+    split_area_px : fewest pixels [px], at full size, of a seed kept apart
+        from another; default ``min_area_px`` or ``SPLIT_AREA_SHARE`` of
+        the image's pixels, the larger.
+    """
+    out = np.zeros(heights.shape, dtype=np.int32)
+    raised = heights > FIRST_SPLIT_LEVEL_M
+    if not raised.any():
+        return out
+    x, y, w, h = cv2.boundingRect(raised.view(np.uint8))
+    crop = heights[y:y + h, x:x + w]
+    step = max(1, -(-heights.shape[1] // SPLIT_WIDTH_PX))
+    # Each block's lowest height: a gap between two objects stays open.
+    small = np.ascontiguousarray(
+        cv2.erode(crop, np.ones((step, step), np.uint8), anchor=(0, 0))[::step, ::step]
+        if step > 1 else crop)
+    min_area = max(1, min_area_px // (step * step))
+    if split_area_px is None:
+        split_area_px = max(min_area_px, int(SPLIT_AREA_SHARE * heights.size))
+    split_area = max(min_area, split_area_px // (step * step))
+    top = float(small.max(initial=0.0))
+    levels = []
+    level = FIRST_SPLIT_LEVEL_M
+    while level < top:
+        levels.append(level)
+        level *= SPLIT_LEVEL_FACTOR
+    seeds = np.zeros(small.shape, dtype=np.int32)
+    # Per seed: its peak [m], one of its pixels (flat index), what it joined.
+    peaks, pixels, parent = [0.0], [0], [0]
+    for level in reversed(levels):
+        count, regions, stats, _ = cv2.connectedComponentsWithStats(
+            (small > level).astype(np.uint8), connectivity=8)
+        if count <= 1:
+            continue
+        holding: dict[int, list[int]] = {}
+        for seed in range(1, len(peaks)):
+            if parent[seed] == seed:
+                # A seed lies within one region of every lower level.
+                holding.setdefault(int(regions.flat[pixels[seed]]), []).append(seed)
+        owner = np.zeros(count, dtype=np.int32)
+        area = None
+        for region, held in holding.items():
+            held.sort(key=lambda s: -peaks[s])
+            if len(held) > 1 and area is None:
+                # Each seed's pixels so far, those of the seeds it took in
+                # included (theirs keep their own number until regrown).
+                own = np.bincount(seeds.ravel(), minlength=len(peaks))
+                area = np.zeros(len(peaks), dtype=np.int64)
+                for seed in range(1, len(peaks)):
+                    area[_root(parent, seed)] += own[seed]
+            kept = [s for s in held if peaks[s] * SADDLE_SHARE >= level
+                    and peaks[s] - level >= MIN_PROMINENCE_M
+                    and (len(held) == 1 or area[s] >= split_area)] or held[:1]
+            for seed in held:
+                if seed not in kept:
+                    parent[seed] = kept[0]
+            if len(kept) == 1:
+                owner[region] = kept[0]
+        areas = stats[:, cv2.CC_STAT_AREA]
+        new = [region for region in np.flatnonzero(areas >= min_area)
+               if region > 0 and region not in holding]
+        for region in new:
+            left, top_row, width, height = (int(v) for v in stats[region, :4])
+            box = (slice(top_row, top_row + height), slice(left, left + width))
+            own = regions[box] == region
+            # Its peak: a region may have stood above higher levels too small
+            # to seed.
+            peaks.append(float(small[box][own].max()))
+            # Its first pixel: on the top row of its bounding box.
+            pixels.append(top_row * small.shape[1] + left + int(np.flatnonzero(own[0])[0]))
+            parent.append(len(peaks) - 1)
+            owner[region] = len(peaks) - 1
+        grow = owner[regions]
+        seeds = np.where(grow > 0, grow, seeds)
+    # Seeds that joined another take its number.
+    root = np.array([_root(parent, seed) for seed in range(len(parent))], dtype=np.int32)
+    seeds = root[seeds]
+    big = cv2.resize(seeds, (small.shape[1] * step, small.shape[0] * step),
+                     interpolation=cv2.INTER_NEAREST)[:h, :w]
+    out[y:y + h, x:x + w] = np.where(crop > FIRST_SPLIT_LEVEL_M, big, 0)
+    return out
