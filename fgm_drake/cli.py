@@ -1,6 +1,8 @@
 """The ``fgm-drake`` command line.
 
-``fgm-drake plan`` plans a grasp from RGB-D image files; ``fgm-drake demo``
+``fgm-drake plan`` plans a grasp from RGB-D image files (with a background
+pair on the largest object; without one on every object in view, one JSON
+and one overlay for all, :func:`fgm_drake.plan_scene`); ``fgm-drake demo``
 plans one on the bundled example and says where the results are. The
 simulation's commands (``fgm-drake show``: plan on a simulated view and show
 it in Meshcat; ``fgm-drake trials``: grasp trials) are declared by
@@ -34,9 +36,10 @@ from fgm_drake.camera import CameraIntrinsics
 from fgm_drake.config import GripperSpec, PlannerConfig
 from fgm_drake.io import read_color, read_depth, write_color
 from fgm_drake.overlay import draw_plan
+from fgm_drake.plan_scene import ScenePlan, draw_scene, plan_scene, read_camera_file
 from fgm_drake.planner import GraspPlan, plan_grasp
 from fgm_drake.scenarios import default_scenario_file  # noqa: F401 - callers import it here
-from fgm_drake.segmentation import segment
+from fgm_drake.segmentation import segment, segment_objects
 
 logger = logging.getLogger("fgm_drake")
 
@@ -65,6 +68,30 @@ def _intrinsics(text: str) -> CameraIntrinsics:
         return CameraIntrinsics.from_string(text)
     except ValueError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def _camera(text: str) -> tuple[CameraIntrinsics, float | None]:
+    """``--intrinsics``: four numbers fx,fy,cx,cy, or a camera file
+    (:func:`fgm_drake.plan_scene.read_camera_file`: meta.mat, .json,
+    .intr), with the depth scale the file gives (None when none)."""
+    if "," in text and not Path(text).is_file():
+        return _intrinsics(text), None
+    try:
+        return read_camera_file(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(
+            f"{error} (or give four numbers fx,fy,cx,cy)") from None
+
+
+def read_workspace(path: Path) -> np.ndarray:
+    """A workspace mask image as (H, W) bool: its non-zero pixels."""
+    if not path.is_file():
+        raise ValueError(f"workspace mask {path} does not exist")
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise ValueError(f"cannot read {path} as an image; give a PNG whose non-zero pixels "
+                         "are the workspace")
+    return (image if image.ndim == 2 else image.max(axis=2)) > 0
 
 
 def refuse_unwritable(path: Path, what: str) -> None:
@@ -97,36 +124,45 @@ def run_plan(
     *,
     color: Path,
     depth: Path,
-    background_color: Path,
-    background_depth: Path,
+    background_color: Path | None,
+    background_depth: Path | None,
     intrinsics: CameraIntrinsics,
     depth_scale: float = 0.001,
     config: PlannerConfig | None = None,
     gripper: GripperSpec | None = None,
     output: Path | None = None,
     overlay: Path | None = None,
+    workspace: Path | None = None,
 ) -> tuple[GraspPlan, dict]:
-    """Reads the four images, segments, plans, and writes what was asked.
+    """Reads the images, segments the object (against the background pair,
+    :func:`fgm_drake.segment`; or, both None, the largest label of
+    :func:`fgm_drake.segment_objects` without a background), plans, and
+    writes what was asked.
 
     Returns the plan and its JSON-ready dict (with the mask's pixel count).
     Both destinations are checked before anything is read or written, so a
     bad one raises ValueError with neither file written.
     """
-    if output is not None:
-        refuse_unwritable(output, "--output")
-    if overlay is not None:
-        refuse_unwritable(overlay, "--overlay")
-        if not cv2.haveImageWriter(str(overlay)):
-            raise ValueError(f"--overlay {overlay}: no image type is known by the name "
-                             f"{overlay.suffix or overlay.name!r}: give a .png (or .jpg) file")
+    _check_destinations(output, overlay)
     config = config or PlannerConfig()
     color_image = read_color(color)
     depth_image = read_depth(depth, depth_scale)
-    background_color_image = read_color(background_color)
-    background_depth_image = read_depth(background_depth, depth_scale)
-    mask = segment(
-        color_image, depth_image, background_color_image, background_depth_image, config
-    )
+    background_color_image = (None if background_color is None
+                              else read_color(background_color))
+    background_depth_image = (None if background_depth is None
+                              else read_depth(background_depth, depth_scale))
+    workspace_mask = None if workspace is None else read_workspace(workspace)
+    if background_color_image is None and background_depth_image is None:
+        # Without a background the largest connected component may be a
+        # robot's base plate or two objects touching: the largest object.
+        labels = segment_objects(color_image, depth_image, config=config,
+                                 workspace=workspace_mask)
+        areas = np.bincount(labels.ravel())
+        mask = (labels == int(np.argmax(areas[1:])) + 1 if areas.size > 1
+                else np.zeros(labels.shape, dtype=bool))
+    else:
+        mask = segment(color_image, depth_image, background_color_image,
+                       background_depth_image, config, workspace=workspace_mask)
     plan = plan_grasp(mask, depth_image, intrinsics, gripper, config)
     result = plan.to_dict()
     result["mask_pixels"] = int(np.count_nonzero(mask))
@@ -137,6 +173,76 @@ def run_plan(
         _write(overlay, "--overlay",
                lambda path: write_color(path, draw_plan(plan, mask, color_image)))
     return plan, result
+
+
+def run_plan_scene(
+    *,
+    color: Path,
+    depth: Path,
+    intrinsics: CameraIntrinsics,
+    depth_scale: float = 0.001,
+    background_color: Path | None = None,
+    background_depth: Path | None = None,
+    workspace: Path | None = None,
+    config: PlannerConfig | None = None,
+    gripper: GripperSpec | None = None,
+    output: Path | None = None,
+    overlay: Path | None = None,
+) -> tuple[ScenePlan, dict]:
+    """Reads the images, plans on every object in view
+    (:func:`fgm_drake.plan_scene`: against the background pair, or without
+    one when both are None), and writes what was asked: one JSON with a
+    plan or the reason for none per object, one overlay with all.
+
+    Returns the scene plan and its JSON-ready dict. Both destinations are
+    checked before anything is read or written (ValueError, neither file
+    written).
+    """
+    _check_destinations(output, overlay)
+    if (background_color is None) != (background_depth is None):
+        given = "--background-color" if background_depth is None else "--background-depth"
+        raise ValueError(f"{given} was given alone: give both background images, or neither "
+                         "to segment without a background")
+    color_image = read_color(color)
+    depth_image = read_depth(depth, depth_scale)
+    backgrounds = {}
+    if background_color is not None:
+        backgrounds = {"background_color": read_color(background_color),
+                       "background_depth": read_depth(background_depth, depth_scale)}
+    workspace_mask = None if workspace is None else read_workspace(workspace)
+    scene = plan_scene(color_image, depth_image, intrinsics, workspace=workspace_mask,
+                       gripper=gripper, config=config, **backgrounds)
+    result = scene.to_dict()
+    if output is not None:
+        _write(output, "--output", lambda path: path.write_text(json.dumps(result, indent=2)
+                                                                 + "\n"))
+    if overlay is not None:
+        _write(overlay, "--overlay",
+               lambda path: write_color(path, draw_scene(scene, color_image)))
+    return scene, result
+
+
+def _check_destinations(output: Path | None, overlay: Path | None) -> None:
+    """ValueError, nothing created, when ``--output`` or ``--overlay``
+    cannot be written (or the overlay's name is no image type)."""
+    if output is not None:
+        refuse_unwritable(output, "--output")
+    if overlay is not None:
+        refuse_unwritable(overlay, "--overlay")
+        if not cv2.haveImageWriter(str(overlay)):
+            raise ValueError(f"--overlay {overlay}: no image type is known by the name "
+                             f"{overlay.suffix or overlay.name!r}: give a .png (or .jpg) file")
+
+
+def _scene_summary(scene: ScenePlan) -> str:
+    lines = [f"{len(scene.objects)} objects ({scene.segmentation} segmentation), "
+             f"{scene.grasps} grasps, in {scene.timing_ms['total']:.1f} ms"]
+    for obj in scene.objects:
+        u, v = obj.centroid_px
+        where = f"object {obj.label} at ({u:.0f}, {v:.0f}) px, {obj.area_px} px"
+        lines.append(f"  {where}: " + (_summary(obj.plan) if obj.found else
+                                       f"no grasp: {obj.reason}"))
+    return "\n".join(lines)
 
 
 def _summary(plan: GraspPlan) -> str:
@@ -154,20 +260,46 @@ def _summary(plan: GraspPlan) -> str:
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    plan, result = run_plan(
-        color=args.color,
-        depth=args.depth,
-        background_color=args.background_color,
-        background_depth=args.background_depth,
-        intrinsics=args.intrinsics,
-        depth_scale=args.depth_scale,
-        output=args.output,
-        overlay=args.overlay,
-    )
+    intrinsics, file_scale = args.intrinsics
+    # The depth unit: --depth-scale, else the camera file's, else millimetres.
+    depth_scale = args.depth_scale or file_scale or 0.001
+    with_background = args.background_color is not None or args.background_depth is not None
+    which = args.object or ("largest" if with_background else "all")
+    if which == "largest":
+        if with_background and (args.background_color is None or args.background_depth is None):
+            given = ("--background-color" if args.background_depth is None
+                     else "--background-depth")
+            raise ValueError(f"{given} was given alone: give both background images, or "
+                             "neither to segment without a background")
+        plan, result = run_plan(
+            color=args.color,
+            depth=args.depth,
+            background_color=args.background_color,
+            background_depth=args.background_depth,
+            intrinsics=intrinsics,
+            depth_scale=depth_scale,
+            workspace=args.workspace,
+            output=args.output,
+            overlay=args.overlay,
+        )
+        summary = _summary(plan)
+    else:
+        scene, result = run_plan_scene(
+            color=args.color,
+            depth=args.depth,
+            intrinsics=intrinsics,
+            depth_scale=depth_scale,
+            background_color=args.background_color,
+            background_depth=args.background_depth,
+            workspace=args.workspace,
+            output=args.output,
+            overlay=args.overlay,
+        )
+        summary = _scene_summary(scene)
     if args.output is None:
         json.dump(result, sys.stdout, indent=2)
         sys.stdout.write("\n")
-    print(_summary(plan), file=sys.stderr if args.output is None else sys.stdout)
+    print(summary, file=sys.stderr if args.output is None else sys.stdout)
     return 0
 
 
@@ -228,20 +360,33 @@ def build_parser() -> argparse.ArgumentParser:
 
     plan = commands.add_parser(
         "plan",
-        help="plan a grasp from RGB-D image files",
-        description="Segment the object against a background pair and plan a grasp.",
+        help="plan grasps from RGB-D image files",
+        description="Segment the objects (against a background pair, or without one: above "
+        "the support plane fitted to the depth image) and plan a grasp. With a background "
+        "pair, on the largest object (as before); without one, on every object in view: one "
+        "JSON with a plan, or the reason for none, per object, and one overlay with all. "
+        "--object chooses either way.",
     )
     plan.add_argument("--color", type=Path, required=True, help="colour image (PNG/JPEG)")
     plan.add_argument("--depth", type=Path, required=True,
                       help="depth image: 16-bit PNG in depth-scale units, or .npy metres")
-    plan.add_argument("--background-color", type=Path, required=True,
-                      help="colour image of the scene without the object")
-    plan.add_argument("--background-depth", type=Path, required=True,
-                      help="depth image of the scene without the object")
-    plan.add_argument("--intrinsics", type=_intrinsics, required=True,
-                      help="camera intrinsics fx,fy,cx,cy in pixels, e.g. 525,525,319.5,239.5")
-    plan.add_argument("--depth-scale", type=_positive_float, default=0.001,
-                      help="metres per depth unit of PNG depth files (default 0.001: mm)")
+    plan.add_argument("--background-color", type=Path,
+                      help="colour image of the scene without the objects (omit both "
+                      "backgrounds to segment without one)")
+    plan.add_argument("--background-depth", type=Path,
+                      help="depth image of the scene without the objects")
+    plan.add_argument("--intrinsics", type=_camera, required=True,
+                      help="camera intrinsics fx,fy,cx,cy in pixels (e.g. 525,525,319.5,239.5), "
+                      "or a camera file: meta.mat (intrinsic_matrix, factor_depth), .json or "
+                      ".intr (fx, fy, cx, cy)")
+    plan.add_argument("--depth-scale", type=_positive_float, default=None,
+                      help="metres per depth unit of PNG depth files (default: the camera "
+                      "file's factor_depth or depth_scale, else 0.001: millimetres)")
+    plan.add_argument("--workspace", type=Path,
+                      help="workspace mask image: objects only on its non-zero pixels")
+    plan.add_argument("--object", choices=("largest", "all"), default=None,
+                      help="plan on the largest object or on all (default: largest with a "
+                      "background pair, all without)")
     plan.add_argument("--output", type=Path, help="write the plan as JSON here (else stdout)")
     plan.add_argument("--overlay", type=Path, help="write a picture of the plan here (PNG)")
     plan.set_defaults(handler=_cmd_plan)
