@@ -59,7 +59,10 @@ class Unreachable(Exception):
 
 
 def _solve_ik(plant: MultibodyPlant, X_WG: RigidTransform, q_seed: np.ndarray,
-              fingers_m: float) -> np.ndarray | None:
+              fingers_m: float, guess: np.ndarray | None = None) -> np.ndarray | None:
+    """Joint positions (9,) that put the tool at ``X_WG``, the arm as near
+    ``q_seed`` (9,) as may be, the fingers at ``fingers_m`` [m] each; the
+    solver starts from ``guess`` (9,), default ``q_seed``. None if it fails."""
     context = plant.CreateDefaultContext()
     ik = InverseKinematics(plant, context, with_joint_limits=True)
     tool = plant.GetFrameByName(TOOL_FRAME)
@@ -75,9 +78,9 @@ def _solve_ik(plant: MultibodyPlant, X_WG: RigidTransform, q_seed: np.ndarray,
     # The fingers hold their commanded opening.
     prog.AddBoundingBoxConstraint(fingers_m, fingers_m, q[7:9])
     prog.AddQuadraticErrorCost(np.eye(7), q_seed[:7], q[:7])
-    guess = q_seed.copy()
-    guess[7:9] = fingers_m
-    prog.SetInitialGuess(q, guess)
+    start = (q_seed if guess is None else guess).copy()
+    start[7:9] = fingers_m
+    prog.SetInitialGuess(q, start)
     result = Solve(prog)
     if not result.is_success():
         return None
@@ -140,6 +143,48 @@ def plan_grasp_motion(
              for turn in (0.0, math.pi)]
     X_WPres = [_pregrasp_pose(X_WG_turned, control) for X_WG_turned in turns]
     pregrasps = [_solve_ik(plant, X_WPre, q_start, open_each) for X_WPre in X_WPres]
+    candidates, failures = _candidates(plant, q_start, pregrasps, X_WPres, turns, open_each,
+                                       control)
+    if not candidates and control.ik_restarts > 0:
+        # The solver, started from home, can miss a pre-grasp pose the arm
+        # reaches (a local method); started elsewhere it finds it. Only
+        # then: a motion found from home stays the one planned.
+        pregrasps = [_restarted_ik(plant, X_WPre, q_start, open_each, control)
+                     for X_WPre in X_WPres]
+        candidates, failures = _candidates(plant, q_start, pregrasps, X_WPres, turns,
+                                           open_each, control)
+        failures = {i: f"{reason} (IK started from home and from {control.ik_restarts} "
+                       "other arm positions)" for i, reason in failures.items()}
+    if not candidates:
+        raise Unreachable(failures[min(failures)])
+    # The least motion; of equal ones the first turn, as min over the turns in order.
+    i, _, (pregrasp, descent, lift) = min(candidates, key=lambda c: (c[1], c[0]))
+    return _time_motion(q_start, pregrasp, descent, lift, open_each, plant, control,
+                        turns[i])
+
+
+def _restarted_ik(plant: MultibodyPlant, X_WPre: RigidTransform, q_start: np.ndarray,
+                  fingers_m: float, control: RobotControl) -> np.ndarray | None:
+    """IK for ``X_WPre`` started from ``control.ik_restarts`` arm positions
+    drawn uniformly within the joint limits (seeded by
+    ``control.ik_restart_seed``), still as near ``q_start`` (9,) as may be:
+    the first solution, or None."""
+    rng = np.random.default_rng(control.ik_restart_seed)
+    low = plant.GetPositionLowerLimits()[:7]
+    high = plant.GetPositionUpperLimits()[:7]
+    for _ in range(control.ik_restarts):
+        guess = q_start.copy()
+        guess[:7] = rng.uniform(low, high)
+        solution = _solve_ik(plant, X_WPre, q_start, fingers_m, guess)
+        if solution is not None:
+            return solution
+    return None
+
+
+def _candidates(plant, q_start, pregrasps, X_WPres, turns, open_each, control):
+    """The whole motions ``(turn, joint motion, waypoints)`` of the turns
+    whose pre-grasp IK solved (``pregrasps``, None where it failed), and
+    each failed turn's reason."""
     # The turn whose pre-grasp is nearer is planned first; the other stops
     # once its joints move more than that one's whole path (it cannot be
     # the shorter): the same choice for fewer IK solves.
@@ -160,12 +205,7 @@ def plan_grasp_motion(
             pregrasp, descent, lift = waypoints
             candidates.append((i, _joint_motion([q_start, pregrasp, *descent, *lift]),
                                waypoints))
-    if not candidates:
-        raise Unreachable(failures[min(failures)])
-    # The least motion; of equal ones the first turn, as min over the turns in order.
-    i, _, (pregrasp, descent, lift) = min(candidates, key=lambda c: (c[1], c[0]))
-    return _time_motion(q_start, pregrasp, descent, lift, open_each, plant, control,
-                        turns[i])
+    return candidates, failures
 
 
 def plan_return_home(plant: MultibodyPlant, q_start: np.ndarray, q_home: np.ndarray,

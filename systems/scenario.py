@@ -290,6 +290,11 @@ class RobotControl:
     finger_speed_m_per_s: float = 0.1
     # Height of the pre-grasp pose above the grasp, along the approach [m].
     pregrasp_height_m: float = 0.10
+    # Where IK started from home finds no pre-grasp pose (a local solver can
+    # miss one the arm reaches), it is started again from this many arm
+    # positions drawn within the joint limits with this seed (0 = never).
+    ik_restarts: int = 8
+    ik_restart_seed: int = 0
     # How far the lift raises the gripper [m].
     lift_height_m: float = 0.15
     # How long the gripper closes, and how long the object is held up [s].
@@ -464,6 +469,11 @@ class Scenario:
                 f"scenario.control.finger_speed_m_per_s must be in (0, "
                 f"{FINGER_SPEED_LIMIT_M_PER_S}] (the finger joints' limit), got "
                 f"{control.finger_speed_m_per_s}")
+        for name in ("ik_restarts", "ik_restart_seed"):
+            value = getattr(control, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f"scenario.control.{name} must be a whole number >= 0, "
+                                 f"got {value!r}")
         self.gripper.validate()
         self.planner.validate()
 

@@ -103,6 +103,33 @@ def test_ik_reports_an_unreachable_target_and_respects_speed_limits(scenario):
     np.testing.assert_allclose(tool.translation(), [0.68, 0.2, 0.78 + 0.15], atol=0.002)
 
 
+def test_a_pre_grasp_ik_misses_from_home_is_found_from_other_starts(scenario):
+    # A grasp on a cup (concave development set, trial 5): a vertical
+    # approach the arm reaches, but IK started from home fails for both turns.
+    plant = make_robot_plant()
+    X_WG = RigidTransform(RollPitchYaw(np.radians([-179.97, -0.139, -4.65])),
+                          [0.69365, 0.14585, 0.80303])
+    without = replace(scenario.control, ik_restarts=0)
+    with pytest.raises(Unreachable, match="pre-grasp"):
+        plan_grasp_motion(plant, home_positions(), X_WG, 0.1, without, 0.1)
+    motion = plan_grasp_motion(plant, home_positions(), X_WG, 0.1, scenario.control, 0.1)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, motion.trajectory.value(motion.lift_end_s)[:, 0])
+    tool = plant.GetFrameByName("left_gripper_tool").CalcPoseInWorld(context)
+    np.testing.assert_allclose(tool.translation(), X_WG.translation() + [0, 0, 0.15],
+                               atol=0.002)
+    # The same starts each time: the same motion.
+    again = plan_grasp_motion(plant, home_positions(), X_WG, 0.1, scenario.control, 0.1)
+    np.testing.assert_array_equal(again.trajectory.value(again.lift_end_s),
+                                  motion.trajectory.value(motion.lift_end_s))
+
+
+def test_ik_restart_settings_are_checked(scenario):
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="ik_restarts must be a whole number"):
+            with_changes(scenario, control=replace(scenario.control, ik_restarts=bad))
+
+
 def test_the_grasp_motion_takes_the_turn_the_full_search_takes(scenario, monkeypatch):
     # plan_grasp_motion stops planning a turn once its joints move more than
     # the other turn's whole path; planning both turns in full (the search
