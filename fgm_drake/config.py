@@ -214,6 +214,14 @@ class PlannerConfig:
     # top_layer_depth_m of the object's top (a tall box's top face, a cup's
     # rim without its inside), on the same support plane; 0 = off [m].
     top_layer_depth_m: float = 0.0
+    # Beyond the paper: a feasible rectangle whose pads would hold less than
+    # this much of the object's side (its top above the fingertips, which
+    # stay min_clearance_m above the support) comes after every other one,
+    # and the search goes on up to k_max for one that holds more: a 3 mm
+    # blade gives the pads 1 mm and slips out (a spatula is held by its
+    # handle); 0 = off [m]. A part this thin and nothing thicker is still
+    # tried.
+    min_grip_height_m: float = 0.0
 
     # Beyond the paper: a Gaussian whose axis ratio sqrt(lambda_2 / lambda_1)
     # is at least round_axis_ratio has no meaningful minor axis (a binder
@@ -302,7 +310,7 @@ class PlannerConfig:
             _require_positive(f"PlannerConfig.{name}", getattr(self, name))
         for name in ("color_weight", "depth_weight", "reg_covar", "tol", "max_finger_overlap",
                      "split_depth_step_m", "split_crease_curvature_m_per_px2",
-                     "full_opening_tolerance_m", "top_layer_depth_m"):
+                     "full_opening_tolerance_m", "top_layer_depth_m", "min_grip_height_m"):
             _require_nonnegative(f"PlannerConfig.{name}", getattr(self, name))
         for name in (
             "rgbd_threshold",

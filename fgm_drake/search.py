@@ -87,18 +87,29 @@ def _best(candidates: list[Candidate]) -> Candidate | None:
     return max(feasible, key=lambda c: c.quality or 0.0) if feasible else None
 
 
+def _holds_enough(candidate: Candidate, config: PlannerConfig) -> bool:
+    """Whether the pads would hold at least ``config.min_grip_height_m`` of
+    the object's side: its top above the fingertips (always, when 0)."""
+    return (config.min_grip_height_m <= 0 or candidate.top_height_m
+            - candidate.fingertip_height_m >= config.min_grip_height_m)
+
+
 def _best_holding(scene: ObjectScene, config: PlannerConfig,
                   feasible: list[Candidate]) -> Candidate:
     """The feasible candidate (of several K) most likely to hold once lifted.
 
-    A commanded opening at the gripper's maximum (within
-    ``config.full_opening_tolerance_m``) is the sign of a grasp across an object's
-    widest part: the scissors' finger loops, with the heavy blades free to
-    swing out, the pliers' spread handles. Such grasps come last. Among
-    the others, ``selection="hold"`` keeps the paper's order (lowest K,
-    then best S(R)); ``"hold_centroid"`` takes the closing line nearest
-    the visible centroid (best S(R) among equals).
+    Grasps on a part too thin for the pads (``config.min_grip_height_m``)
+    come after all others. A commanded opening at the gripper's maximum
+    (within ``config.full_opening_tolerance_m``) is the sign of a grasp
+    across an object's widest part: the scissors' finger loops, with the
+    heavy blades free to swing out, the pliers' spread handles. Such
+    grasps come next to last. Among the others, ``selection="hold"`` keeps
+    the paper's order (lowest K, then best S(R)); ``"hold_centroid"``
+    takes the closing line nearest the visible centroid (best S(R) among
+    equals).
     """
+    thick = [c for c in feasible if _holds_enough(c, config)]
+    feasible = thick or feasible
     offsets_m, margins_m = hold_measures(scene, config, feasible)
     pool = np.flatnonzero(margins_m > config.full_opening_tolerance_m)
     if not pool.size:
@@ -342,6 +353,7 @@ def _search_mixture(scene: ObjectScene, config: PlannerConfig,
     # "hold" looks this many K beyond the first with a feasible rectangle.
     extra_k = 0 if config.selection == "paper" else config.hold_extra_k
     first_feasible_k: int | None = None
+    first_any_k: int | None = None
     k = config.k_min
     for k in range(config.k_min, config.k_max + 1):
         tick = time.perf_counter()
@@ -356,14 +368,23 @@ def _search_mixture(scene: ObjectScene, config: PlannerConfig,
             judged = _with_grips(k, judged, rects, components, rngs, scene, config)
         candidates.extend(judged)
         clock.score_s += time.perf_counter() - tock
-        if first_feasible_k is None and _best(judged) is not None:
+        if first_any_k is None and _best(judged) is not None:
+            first_any_k = k
+        # "hold" with min_grip_height_m counts only grasps the pads hold by
+        # enough: until one is found the search goes on.
+        holding = [c for c in judged if c.feasible and
+                   (config.selection == "paper" or _holds_enough(c, config))]
+        if first_feasible_k is None and holding:
             first_feasible_k = k
-            if config.selection == "hold" and _holds_short_of_full(scene, config, judged):
+            if config.selection == "hold" and _holds_short_of_full(scene, config, holding):
                 # A K further only adds candidates after these in hold's order.
                 break
         if first_feasible_k is not None and k >= first_feasible_k + extra_k:
             break
 
+    if first_feasible_k is None:
+        # Nothing held by enough: the thin grasps of the first feasible K on.
+        first_feasible_k = first_any_k
     if first_feasible_k is not None:
         if config.selection != "paper":
             best = _best_holding(scene, config, [c for c in candidates if c.feasible])

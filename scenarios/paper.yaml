@@ -83,6 +83,10 @@ _setup: &setup
     width_rule: grip
     palm_check: true
     top_layer_depth_m: 0.025
+    # Beyond the paper: grasps whose pads would hold less than 2.5 mm of the
+    # object's side (a 3 mm blade, the fingertips 2 mm above the table)
+    # come last, the search going on for a thicker part (a spatula's handle).
+    min_grip_height_m: 0.0025
 
 # The main job's short batch: three objects, two trials each.
 default:

@@ -139,3 +139,41 @@ def test_grip_settings_are_checked() -> None:
         PlannerConfig(top_layer_depth_m=-0.01)
     with pytest.raises(ValueError, match="finger_length_m"):
         GripperSpec(finger_length_m=0.0)
+
+
+def _spatula_view():
+    """A spatula lying flat: a 6 x 8 cm blade and a neck 3 mm thick, a
+    handle 2.2 x 12 cm and 16 mm thick (the concave set's spatula)."""
+    blade = Footprint("blade", (box(-0.065, 0, 0.08, 0.06), box(-0.01, 0, 0.03, 0.015)),
+                      0.003, (220, 120, 20))
+    handle = Footprint("handle", (box(0.055, 0, 0.12, 0.022),), 0.016, (220, 120, 20))
+    return render_objects([Placement(blade), Placement(handle)], tilt_rad=0.5,
+                          depth_noise=True, seed=7)
+
+
+def test_a_thin_blade_comes_after_a_handle_the_pads_can_hold() -> None:
+    view = _spatula_view()
+    mask = view.true_labels > 0
+    held = OURS.replace(min_grip_height_m=0.0025)
+    plan = plan_grasp(mask, view.depth, view.intrinsics, config=held)
+    assert plan.found, plan.reason
+    grasp = plan.grasp.candidate
+    assert grasp.top_height_m - grasp.fingertip_height_m >= 0.0025
+    # The grasp is on the handle: 16 mm tall, so the fingertips 1.5 cm below it.
+    assert grasp.top_height_m > 0.012
+    X_WG = view.X_WC @ plan.grasp.X_CG
+    assert X_WG[0, 3] > 0.0
+    # Without the rule the search keeps a grasp the pads hold by about 1 mm
+    # (its first feasible K holds one; the handle comes later).
+    thin = plan_grasp(mask, view.depth, view.intrinsics, config=OURS).grasp.candidate
+    assert thin.top_height_m - thin.fingertip_height_m < 0.0025
+
+
+def test_a_part_too_thin_everywhere_is_still_tried() -> None:
+    plate = Footprint("plate", (box(0, 0, 0.12, 0.05),), 0.003, (220, 120, 20))
+    view = render(plate, tilt_rad=0.5, depth_noise=True, seed=8)
+    held = OURS.replace(min_grip_height_m=0.0025)
+    plan = plan_grasp(view.true_mask, view.depth, view.intrinsics, config=held)
+    same = plan_grasp(view.true_mask, view.depth, view.intrinsics, config=OURS)
+    assert plan.found and same.found
+    assert plan.grasp.candidate == same.grasp.candidate
