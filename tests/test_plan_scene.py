@@ -5,7 +5,7 @@ FGM_DRAKE_GRASPNET_EXAMPLE names a folder holding it (its licence forbids
 copying it here; tests/data/graspnet_example/README.md says how to fetch it).
 
 Each frame's objects were counted by eye on its colour image; a pixel on
-each is written below.
+each is in the frame's objects.json.
 """
 
 import json
@@ -28,26 +28,18 @@ from fgm_drake.io import read_color, read_depth
 
 DATA = Path(__file__).parent / "data"
 CLUTTER = DATA / "gqcnn_clutter"
-# A pixel (u, v) on each of the five objects of the Primesense frame.
-CLUTTER_OBJECTS = {
-    "flashlight": (300, 160),
-    "red-cap bottle": (360, 176),
-    "green bottle": (300, 228),
-    "shark": (306, 285),
-    "clamp": (386, 326),
-}
-# ... and on each of the nine of GraspNet's example frame (1280 x 720).
-GRASPNET_OBJECTS = {
-    "toy elephant": (627, 120),
-    "banana": (513, 247),
-    "white bottle": (407, 280),
-    "cup (its rim)": (607, 323),
-    "blue part": (373, 387),
-    "soup can": (547, 447),
-    "red-cap bottle": (687, 427),
-    "cracker box": (827, 413),
-    "drill": (440, 533),
-}
+
+
+def _objects(folder):
+    """The objects counted in a frame: name -> a pixel (u, v) on it."""
+    return {name: tuple(uv) for name, uv in
+            json.loads((folder / "objects.json").read_text())["objects"].items()}
+
+
+# A pixel on each of the five objects of the Primesense frame, and of the
+# nine of GraspNet's example frame (1280 x 720).
+CLUTTER_OBJECTS = _objects(CLUTTER)
+GRASPNET_OBJECTS = _objects(DATA / "graspnet_example")
 GRASPNET = os.environ.get("FGM_DRAKE_GRASPNET_EXAMPLE")
 needs_graspnet = pytest.mark.skipif(
     not GRASPNET or not (Path(GRASPNET) / "meta.mat").is_file(),

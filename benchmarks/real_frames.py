@@ -1,0 +1,234 @@
+"""Every object in view on real camera frames, with no background image.
+
+Frames (each with the objects a person counts in it, a pixel on each, in
+the frame folder's ``objects.json``):
+
+- GraspNet-1Billion's example scene (``graspnet/graspnet-baseline``,
+  ``doc/example_data/``: RealSense D435, 1280 x 720, millimetre PNG depth,
+  ``meta.mat`` intrinsics), planned without and with its workspace mask.
+  Its licence forbids copying it into this repository: give its folder with
+  ``--graspnet DIR`` or ``FGM_DRAKE_GRASPNET_EXAMPLE``
+  (tests/data/graspnet_example/README.md); without it the row says so.
+- A Primesense frame of clutter from Berkeley AUTOLAB's ``gqcnn``
+  (``tests/data/gqcnn_clutter``, 640 x 480).
+
+Per frame: objects counted, labels found, objects found alone (the label
+at the object's pixel holds no other counted object's pixel and no other
+label has it: neither merged nor missing), labels on no counted object,
+grasps found, and the planning time of the whole frame (segment and plan
+every object, :func:`fgm_drake.plan_scene`), the median of ``--repeats``
+runs after one warm-up, single-threaded, wall and CPU time, with the
+machine's load average.
+Writes the Primesense frame's overlay into ``docs/real_frames.png`` and
+``benchmarks/results/real_frames.md``. GraspNet's overlay is a derivative
+of its image, which its licence forbids distributing: it goes to
+``--private-overlays`` (default: the system's temporary folder), never into
+the repository. Usage::
+
+    python benchmarks/real_frames.py [--graspnet DIR] [--repeats 9] [--private-overlays DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _report import header, load_average, markdown_table, save, single_threaded  # noqa: E402
+
+single_threaded()
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from fgm_drake import draw_scene, plan_scene, read_camera_file  # noqa: E402
+from fgm_drake.io import read_color, read_depth, write_color  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tests" / "data"
+DOCS = ROOT / "docs"
+# Planning the whole frame should take less than this [ms] (issue 33).
+GOAL_MS = 100.0
+
+
+@dataclass
+class Frame:
+    """One real frame: its images, camera and counted objects."""
+
+    name: str
+    folder: Path
+    color: str
+    depth: str
+    camera: str
+    workspace: str | None
+    # The overlay's file name, and whether it may go into docs/ (the
+    # frame's licence lets it be distributed) or only into a private folder.
+    overlay: str | None
+    distributable: bool
+
+
+def _frames(graspnet: Path | None) -> list[Frame | str]:
+    """The frames to run, or for one not available the reason."""
+    frames: list[Frame | str] = []
+    if graspnet is not None and (graspnet / "meta.mat").is_file():
+        frames.append(Frame("GraspNet example, no workspace mask", graspnet, "color.png",
+                            "depth.png", "meta.mat", None, None, False))
+        frames.append(Frame("GraspNet example, its workspace mask", graspnet, "color.png",
+                            "depth.png", "meta.mat", "workspace_mask.png",
+                            "fgm_drake_real_frames_graspnet.png", False))
+    else:
+        frames.append("GraspNet example: not run (give --graspnet DIR or "
+                      "FGM_DRAKE_GRASPNET_EXAMPLE; tests/data/graspnet_example/README.md)")
+    frames.append(Frame("gqcnn Primesense clutter, frame 0", DATA / "gqcnn_clutter",
+                        "color.png", "depth.png", "camera.json", None,
+                        "real_frames.png", True))
+    return frames
+
+
+def _counted(frame: Frame) -> dict[str, tuple[int, int]]:
+    """The counted objects: name -> pixel (u, v). GraspNet's come from
+    tests/data/graspnet_example (the frame's own folder holds none)."""
+    for folder in (frame.folder, DATA / "graspnet_example"):
+        path = folder / "objects.json"
+        if path.is_file() and (folder == frame.folder or frame.camera == "meta.mat"):
+            data = json.loads(path.read_text())
+            return {name: tuple(uv) for name, uv in data["objects"].items()}
+    raise SystemExit(f"no objects.json for {frame.name}")
+
+
+def _alone(labels: np.ndarray, counted: dict[str, tuple[int, int]]) -> tuple[int, int, list]:
+    """How many counted objects have a label of their own, how many labels
+    hold no counted object, and the names of those not alone with why."""
+    at = {name: int(labels[v, u]) for name, (u, v) in counted.items()}
+    holders = list(at.values())
+    alone = [name for name, label in at.items() if label > 0 and holders.count(label) == 1]
+    problems = []
+    for name, label in at.items():
+        if label == 0:
+            problems.append(f"{name}: no label")
+        elif holders.count(label) > 1:
+            others = [n for n, k in at.items() if k == label and n != name]
+            problems.append(f"{name}: shares label {label} with {', '.join(others)}")
+    spare = sorted(set(range(1, int(labels.max()) + 1)) - set(holders))
+    if spare:
+        problems.append(f"labels on no counted object: {spare}")
+    return len(alone), len(spare), problems
+
+
+def _first_reason(reason: str | None) -> str:
+    """A planner's reason for no grasp, to its first candidate's verdict."""
+    reason = reason or ""
+    head, _, rest = reason.partition(": ")
+    return f"{head}: {rest.split(';')[0]} ..." if rest else reason
+
+
+def _run(frame: Frame, repeats: int, private: Path) -> dict:
+    intrinsics, depth_scale = read_camera_file(frame.folder / frame.camera)
+    color = read_color(frame.folder / frame.color)
+    depth = read_depth(frame.folder / frame.depth, depth_scale or 0.001)
+    workspace = None
+    if frame.workspace:
+        workspace = cv2.imread(str(frame.folder / frame.workspace), cv2.IMREAD_UNCHANGED) > 0
+    scene = plan_scene(color, depth, intrinsics, workspace=workspace)  # warm-up
+    totals, cpu, segments = [], [], []
+    for _ in range(repeats):
+        start, start_cpu = time.perf_counter(), time.process_time()
+        scene = plan_scene(color, depth, intrinsics, workspace=workspace)
+        totals.append(1000 * (time.perf_counter() - start))
+        cpu.append(1000 * (time.process_time() - start_cpu))
+        segments.append(scene.timing_ms["segment"])
+    counted = _counted(frame)
+    alone, spare, problems = _alone(scene.labels, counted)
+    overlay = None
+    if frame.overlay:
+        overlay = (DOCS if frame.distributable else private) / frame.overlay
+        write_color(overlay, draw_scene(scene, color))
+    names = {int(scene.labels[v, u]): name for name, (u, v) in counted.items()}
+    no_grasp = [f"{names.get(obj.label, 'label')} ({obj.label}): {_first_reason(obj.reason)}"
+                for obj in scene.objects if not obj.found]
+    return {
+        "frame": frame.name,
+        "size": f"{depth.shape[1]} x {depth.shape[0]}",
+        "counted": len(counted),
+        "labels": len(scene.objects),
+        "alone": alone,
+        "spare": spare,
+        "grasps": scene.grasps,
+        "total_ms": statistics.median(totals),
+        "cpu_ms": statistics.median(cpu),
+        "segment_ms": statistics.median(segments),
+        "problems": problems,
+        "no_grasp": no_grasp,
+        "overlay": overlay,
+        "distributable": frame.distributable,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    default = os.environ.get("FGM_DRAKE_GRASPNET_EXAMPLE")
+    parser.add_argument("--graspnet", type=Path, default=Path(default) if default else None,
+                        help="folder of GraspNet's example frame (color.png, depth.png, "
+                        "meta.mat, workspace_mask.png)")
+    parser.add_argument("--repeats", type=int, default=9,
+                        help="timed runs per frame, after one warm-up (default 9)")
+    parser.add_argument("--private-overlays", type=Path, default=Path(tempfile.gettempdir()),
+                        help="folder for the overlays of frames whose licence forbids "
+                        "distributing them (GraspNet's; default: the temporary folder)")
+    args = parser.parse_args()
+    load_before = load_average()
+    rows, skipped = [], []
+    for frame in _frames(args.graspnet):
+        if isinstance(frame, str):
+            skipped.append(frame)
+            continue
+        rows.append(_run(frame, args.repeats, args.private_overlays))
+        print(f"{frame.name}: {rows[-1]['alone']}/{rows[-1]['counted']} objects alone, "
+              f"{rows[-1]['grasps']} grasps, {rows[-1]['total_ms']:.0f} ms"
+              + (f"; overlay {rows[-1]['overlay']}" if rows[-1]["overlay"] else ""), flush=True)
+    load_after = load_average()
+    table = markdown_table(
+        ["frame", "size px", "objects counted", "labels found", "objects alone",
+         "labels on no object", "grasps found", "whole frame ms (median)", "of it segmenting ms",
+         "whole frame CPU ms (median)"],
+        [[r["frame"], r["size"], r["counted"], r["labels"], r["alone"], r["spare"], r["grasps"],
+          f"{r['total_ms']:.0f}", f"{r['segment_ms']:.0f}", f"{r['cpu_ms']:.0f}"] for r in rows])
+    print(table)
+    lines = [header("Real frames: every object in view, no background image"), ""]
+    lines.append(
+        f"{args.repeats} timed runs of `plan_scene` per frame after one warm-up, "
+        f"single-threaded, default PlannerConfig (segmentation without a background: the "
+        f"support plane fitted to the depth image); goal: under {GOAL_MS:.0f} ms a frame. "
+        f"Load average (1, 5, 15 min) before: {load_before}; after: {load_after} (other "
+        f"work shared the 2 cores: wall times are upper bounds; the CPU time, "
+        f"time.process_time, is this process's own). 'objects alone': the label at "
+        f"the counted object's pixel holds no other counted object's pixel.")
+    lines += ["", table, ""]
+    for frame in skipped:
+        lines.append(f"- {frame}")
+    for r in rows:
+        lines.append(f"\n## {r['frame']}\n")
+        if r["overlay"] and r["distributable"]:
+            name = r["overlay"].name
+            lines.append(f"Overlay: [docs/{name}](../../docs/{name}).\n")
+        elif r["overlay"]:
+            lines.append("Overlay: written outside the repository (its licence forbids "
+                         "distributing the frame or derivatives of it).\n")
+        lines.append("Segmentation: " + ("; ".join(r["problems"]) if r["problems"]
+                                         else "every counted object alone, no other label")
+                     + ".\n")
+        lines.append("No grasp: " + ("; ".join(r["no_grasp"]) if r["no_grasp"] else "none")
+                     + ".")
+    path = save("real_frames.md", "\n".join(lines) + "\n")
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
