@@ -421,7 +421,8 @@ def _split_above_plane(mask: np.ndarray, depth: np.ndarray, found: PlaneForegrou
     two peaks meet (:func:`split_touching_objects`; a region between them
     is an object with at least ``SPLIT_AREA_SHARE`` of the image's
     pixels). A component with no peak above ``FIRST_SPLIT_LEVEL_M`` (8 mm:
-    depth noise on the table, far from the camera) is dropped. Labels split
+    depth noise on the table, far from the camera), or smaller than that
+    share, is dropped. Labels split
     through a depth hole are joined again where both sides stand at one
     height (:func:`join_across_holes`: a drill's black chuck band). Labels
     that touch the edge of the image or of the workspace (``found.edge``),
@@ -433,12 +434,16 @@ def _split_above_plane(mask: np.ndarray, depth: np.ndarray, found: PlaneForegrou
     heights = height_above(depth, found.plane.depth(depth.shape), found.measured)
     split_area = max(config.min_object_area_px, int(SPLIT_AREA_SHARE * mask.size))
     seeds = split_by_height(heights, config.min_object_area_px, split_area)
-    # Components holding no seed pixel have no peak: gone before the split.
-    count, components = cv2.connectedComponents(mask.view(np.uint8), connectivity=8)
-    has_peak = np.zeros(count, dtype=bool)
-    has_peak[np.unique(components[seeds > 0])] = True
-    has_peak[0] = False
-    mask = has_peak[components]
+    # Components holding no seed pixel have no peak, and those smaller than
+    # a seed kept apart are specks (a stain, the table's rim): gone before
+    # the split.
+    count, components, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8),
+                                                                   connectivity=8)
+    kept = np.zeros(count, dtype=bool)
+    kept |= np.bincount(components[seeds > 0], minlength=count) > 0
+    kept &= stats[:, cv2.CC_STAT_AREA] >= split_area
+    kept[0] = False
+    mask = kept[components]
     edges = found.jumps | _seed_boundaries(seeds) | (mask & (seeds == 0))
     if config.split_depth_step_m > 0:
         # Two objects touching at different heights with no saddle between
@@ -452,7 +457,7 @@ def _split_above_plane(mask: np.ndarray, depth: np.ndarray, found: PlaneForegrou
         labels = drop_edge_structure(labels, found.edge, heights)
     # 1..M again, in the order they had.
     lookup = np.zeros(int(labels.max()) + 1, dtype=np.int32)
-    present = np.unique(labels[labels > 0])
+    present = np.flatnonzero(np.bincount(labels.ravel(), minlength=lookup.size)[1:]) + 1
     lookup[present] = np.arange(1, present.size + 1, dtype=np.int32)
     return lookup[labels]
 

@@ -49,6 +49,10 @@ logger = logging.getLogger(__name__)
 RANSAC_POINTS = 4000
 RANSAC_ITERATIONS = 128
 RANSAC_INLIER_M = 0.006
+# Hypotheses are scored on this many of the points; frames of more pixels
+# than RANSAC_GRID_PX are sampled on every other row and column.
+RANSAC_SCORE_POINTS = 1000
+RANSAC_GRID_PX = 640 * 480
 # Fewest valid pixels a plane is fitted to.
 MIN_PLANE_PIXELS = 500
 # A run of invalid depth becomes object where at least this share of the
@@ -84,6 +88,14 @@ class InverseDepthPlane:
             return np.where(inverse > 0, 1.0 / inverse, np.inf).astype(np.float32)
 
 
+def _within_band(z: np.ndarray, inverse: np.ndarray) -> np.ndarray:
+    """Whether depths ``z`` [m] lie within ``RANSAC_INLIER_M`` of a plane's
+    depth ``1 / inverse`` [m] in front of the camera (``inverse`` > 0),
+    elementwise (broadcast): ``|z - 1/w| < band`` as ``|z w - 1| < band w``,
+    with no division."""
+    return np.abs(z * inverse - 1.0) < RANSAC_INLIER_M * inverse
+
+
 def fit_support_plane(
     depth: np.ndarray, within: np.ndarray | None = None, seed: int = 0
 ) -> InverseDepthPlane | None:
@@ -99,7 +111,8 @@ def fit_support_plane(
     -------
     The plane with the most pixels within ``RANSAC_INLIER_M`` [m] of it
     (depth along the ray) among ``RANSAC_ITERATIONS`` hypotheses through
-    three of ``RANSAC_POINTS`` subsampled pixels, refitted by least squares
+    three of ``RANSAC_POINTS`` subsampled pixels (scored on
+    ``RANSAC_SCORE_POINTS`` of them), refitted by least squares
     in inverse depth on its inliers, each weighted by ``z^2`` so that the
     fit minimises depth [m] rather than inverse-depth error; None when fewer
     than ``MIN_PLANE_PIXELS`` pixels have valid depth.
@@ -108,9 +121,13 @@ def fit_support_plane(
     valid = valid_depth(depth)
     if within is not None:
         valid &= within
-    rows, cols = np.nonzero(valid)
-    if rows.size < MIN_PLANE_PIXELS:
+    # Every other pixel of a large frame is sample enough (and a quarter of
+    # the work of finding them).
+    step = 2 if valid.size > RANSAC_GRID_PX else 1
+    rows, cols = np.nonzero(valid[::step, ::step])
+    if rows.size * step * step < MIN_PLANE_PIXELS:
         return None
+    rows, cols = rows * step, cols * step
     rng = np.random.default_rng(seed)
     pick = rng.choice(rows.size, size=min(RANSAC_POINTS, rows.size), replace=False)
     u, v = cols[pick].astype(float), rows[pick].astype(float)
@@ -124,26 +141,23 @@ def fit_support_plane(
     if not solvable.any():
         return None
     hypotheses = np.linalg.solve(systems[solvable], uvw[triples[solvable], 2][..., None])[..., 0]
-    inverse = hypotheses @ design.T  # (hypotheses, points) [1/m]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inliers = (np.abs(z - 1.0 / inverse) < RANSAC_INLIER_M) & (inverse > 0)
+    # Hypotheses are scored on the first points of the (random) pick.
+    scored = slice(0, RANSAC_SCORE_POINTS)
+    inverse = hypotheses @ design[scored].T  # (hypotheses, points) [1/m]
+    inliers = _within_band(z[scored], inverse)
     # The first of the best, as a loop over the hypotheses would keep.
     best = hypotheses[int(np.argmax(np.count_nonzero(inliers, axis=1)))]
     coefficients = best
     for _ in range(2):
         # Weighted least squares on the inliers: an inverse-depth residual
         # dw is a depth residual of about z^2 dw.
-        inverse = design @ coefficients
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inlier = (np.abs(z - 1.0 / inverse) < RANSAC_INLIER_M) & (inverse > 0)
+        inlier = _within_band(z, design @ coefficients)
         if np.count_nonzero(inlier) < 3:
             break
         weight = z[inlier] ** 2
         coefficients, *_ = np.linalg.lstsq(design[inlier] * weight[:, None],
                                            uvw[inlier, 2] * weight, rcond=None)
-    inverse = design @ coefficients
-    with np.errstate(divide="ignore", invalid="ignore"):
-        share = float(np.mean((np.abs(z - 1.0 / inverse) < RANSAC_INLIER_M) & (inverse > 0)))
+    share = float(np.mean(_within_band(z, design @ coefficients)))
     return InverseDepthPlane(float(coefficients[0]), float(coefficients[1]),
                              float(coefficients[2]), share)
 
@@ -287,7 +301,7 @@ def plane_foreground(
         candidate[rows[unlike], cols[unlike]] = 1
         count, pieces = cv2.connectedComponents(candidate, connectivity=8)
         seeded = np.zeros(count, dtype=bool)
-        seeded[np.unique(pieces[measured])] = True
+        seeded |= np.bincount(pieces[measured], minlength=count) > 0
         seeded[0] = False
         measured = seeded[pieces]
     no_depth = ~readable if workspace is None else ~readable & workspace
@@ -400,14 +414,20 @@ def drop_edge_structure(labels: np.ndarray, edge: np.ndarray,
     # flying pixels or holes between two pieces), as seen from each pixel
     # of one: the highest and the lowest other label around it.
     square = np.ones((2 * STRUCTURE_GAP_PX + 1,) * 2, np.uint8)
-    highest = cv2.dilate(labels.astype(np.float32), square)
-    lowest = cv2.erode(np.where(labels > 0, labels, n_labels).astype(np.float32), square)
+    x, y, w, h = cv2.boundingRect((labels > 0).view(np.uint8))
+    box = (slice(max(y - STRUCTURE_GAP_PX, 0), y + h + STRUCTURE_GAP_PX),
+           slice(max(x - STRUCTURE_GAP_PX, 0), x + w + STRUCTURE_GAP_PX))
+    inside, inside_heights = labels[box], heights[box]
+    # 16-bit labels: OpenCV's morphology takes them, and at half the bytes.
+    kind = np.uint16 if n_labels < 65535 else np.float32
+    highest = cv2.dilate(inside.astype(kind), square)
+    lowest = cv2.erode(np.where(inside > 0, inside, n_labels).astype(kind), square)
     sides, others, side_heights = [], [], []
     for around in (highest, lowest):
-        meet = (labels > 0) & (around != labels) & (around > 0) & (around < n_labels)
-        sides.append(labels[meet])
+        meet = (inside > 0) & (around != inside) & (around > 0) & (around < n_labels)
+        sides.append(inside[meet])
         others.append(around[meet].astype(np.int64))
-        side_heights.append(heights[meet])
+        side_heights.append(inside_heights[meet])
     side = np.concatenate(sides).astype(np.int64)
     if side.size == 0:
         return np.where(dropped[labels], 0, labels)
