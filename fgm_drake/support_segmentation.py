@@ -504,6 +504,8 @@ def split_by_height(heights: np.ndarray, min_area_px: int,
     small = np.ascontiguousarray(
         cv2.erode(crop, np.ones((step, step), np.uint8), anchor=(0, 0))[::step, ::step]
         if step > 1 else crop)
+    # A 3 x 3 median: a peak is the top of an object, not its noisiest pixel.
+    small = cv2.medianBlur(small, 3)
     min_area = max(1, min_area_px // (step * step))
     if split_area_px is None:
         split_area_px = max(min_area_px, int(SPLIT_AREA_SHARE * heights.size))
