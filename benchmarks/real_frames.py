@@ -19,6 +19,15 @@ grasps found, and the planning time of the whole frame (segment and plan
 every object, :func:`fgm_drake.plan_scene`), the median of ``--repeats``
 runs after one warm-up, single-threaded, wall and CPU time, with the
 machine's load average.
+With ``--sim-trials N`` (default 2; 0 skips it), the same on simulated
+Table 2 views (scenario ``table2`` of scenarios/paper.yaml, the first N
+trials of each object: the object dropped at the trial's pose and settled,
+the Kinect-like camera's noisy view and its background view), planned both
+ways, with the background pair (paper Eq. 3) and without: per way, the
+views whose true object is one label of its own (IoU >= 0.8 against the
+render's label image), labels on nothing, grasps found and the median
+time. This part needs Drake.
+
 Writes the Primesense frame's overlay into ``docs/real_frames.png`` and
 ``benchmarks/results/real_frames.md``. GraspNet's overlay is a derivative
 of its image, which its licence forbids distributing: it goes to
@@ -171,6 +180,57 @@ def _run(frame: Frame, repeats: int, private: Path) -> dict:
     }
 
 
+def _simulated(trials_per_object: int, repeats: int) -> list[dict]:
+    """plan_scene on simulated Table 2 views, with and without the
+    background pair: one row per way."""
+    from dataclasses import replace
+
+    from fgm_drake.scenarios import default_scenario_file
+    from fgm_drake.segmentation import object_ious
+    from fgm_drake.systems.perception import intrinsics_from_camera_info
+    from fgm_drake.systems.scenario import load_scenario
+    from fgm_drake.systems.station import MakeGraspStation
+    from fgm_drake.systems.trial_records import TrialSpec
+    from fgm_drake.systems.trials import setup_trial
+
+    scenario = load_scenario(default_scenario_file(), "table2")
+    ways = {"with the background pair": replace(scenario.planner, segmentation="rgbd"),
+            "without a background": replace(scenario.planner, segmentation="plane")}
+    found = {way: {"views": 0, "alone": 0, "spare": 0, "grasps": 0, "ms": [], "misses": []}
+             for way in ways}
+    for index, name in enumerate(scenario.object_labels()):
+        station = MakeGraspStation(scenario, scenario.objects[index])
+        intrinsics = intrinsics_from_camera_info(station.camera_info)
+        for trial in range(trials_per_object):
+            setup = setup_trial(station, TrialSpec(name, index, trial), labels=True)
+            view, background = setup.view, setup.background
+            truth = station.object_mask(view).astype(np.int32)
+            for way, config in ways.items():
+                pair = ({"background_color": background.color,
+                         "background_depth": background.depth}
+                        if config.segmentation == "rgbd" else {})
+                times = []
+                for _ in range(repeats):
+                    start = time.perf_counter()
+                    scene = plan_scene(view.color, view.depth, intrinsics,
+                                       gripper=scenario.gripper, config=config, **pair)
+                    times.append(1000 * (time.perf_counter() - start))
+                row = found[way]
+                row["views"] += 1
+                iou = float(object_ious(scene.labels, truth)[0])
+                row["alone"] += iou >= 0.8
+                if iou < 0.8:
+                    row["misses"].append(f"{name}/{trial} (IoU {iou:.2f})")
+                best = np.bincount(scene.labels[truth > 0], minlength=2)[1:]
+                owner = int(np.argmax(best)) + 1 if best.any() else 0
+                row["spare"] += len(scene.objects) - (owner > 0)
+                row["grasps"] += bool(owner and scene.objects[owner - 1].found)
+                row["ms"].append(statistics.median(times))
+        print(f"simulated {name}: {trials_per_object} views", flush=True)
+    return [{"way": way, **row, "ms": statistics.median(row["ms"])}
+            for way, row in found.items()]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     default = os.environ.get("FGM_DRAKE_GRASPNET_EXAMPLE")
@@ -179,6 +239,9 @@ def main() -> None:
                         "meta.mat, workspace_mask.png)")
     parser.add_argument("--repeats", type=int, default=9,
                         help="timed runs per frame, after one warm-up (default 9)")
+    parser.add_argument("--sim-trials", type=int, default=2,
+                        help="simulated Table 2 views per object, planned with and without "
+                        "the background pair (default 2; 0 skips them; needs Drake)")
     parser.add_argument("--private-overlays", type=Path, default=Path(tempfile.gettempdir()),
                         help="folder for the overlays of frames whose licence forbids "
                         "distributing them (GraspNet's; default: the temporary folder)")
@@ -193,6 +256,7 @@ def main() -> None:
         print(f"{frame.name}: {rows[-1]['alone']}/{rows[-1]['counted']} objects alone, "
               f"{rows[-1]['grasps']} grasps, {rows[-1]['total_ms']:.0f} ms"
               + (f"; overlay {rows[-1]['overlay']}" if rows[-1]["overlay"] else ""), flush=True)
+    simulated = _simulated(args.sim_trials, max(1, args.repeats // 3)) if args.sim_trials else []
     load_after = load_average()
     table = markdown_table(
         ["frame", "size px", "objects counted", "labels found", "objects alone",
@@ -213,6 +277,23 @@ def main() -> None:
     lines += ["", table, ""]
     for frame in skipped:
         lines.append(f"- {frame}")
+    if simulated:
+        sim_table = markdown_table(
+            ["segmentation", "views", "object one label of its own (IoU >= 0.8)",
+             "labels on nothing", "grasps on the object", "median ms a view"],
+            [[r["way"], r["views"], r["alone"], r["spare"], r["grasps"], f"{r['ms']:.0f}"]
+             for r in simulated])
+        print(sim_table)
+        lines += ["", "## Simulated Table 2 views, both ways", "",
+                  f"Scenario table2 (scenarios/paper.yaml), the first {args.sim_trials} trials "
+                  "of each object: the object settled at the trial's pose, the Kinect-like "
+                  "camera's noisy view and background view; plan_scene with the scenario's "
+                  "planner, against the background pair (segmentation rgbd) and without it "
+                  f"(plane); times the median of {max(1, args.repeats // 3)} runs a view.",
+                  "", sim_table, ""]
+        for r in simulated:
+            lines.append(f"- {r['way']}: object not one label of its own in "
+                         + (", ".join(r["misses"]) if r["misses"] else "no view") + ".")
     for r in rows:
         lines.append(f"\n## {r['frame']}\n")
         if r["overlay"] and r["distributable"]:
