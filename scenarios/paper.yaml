@@ -195,3 +195,46 @@ clutter:
       X_PC: {translation: [0.66, 0.58, 0.76]}
   - add_model: {name: floor, file: package://fgm_drake_models/floor/floor.sdf}
   - add_weld: {parent: world, child: floor::floor}
+
+# Clearing a pile (not in the paper; issue 31): 20 piles, each 10 of the
+# Table 2 objects (drawn per pile) dropped one after another over a 20 x 20
+# cm region, each from 5-25 cm above what lies under it, in a random
+# orientation, so that they fall on each other; the simulation decides the
+# heap (systems/pile.py). An object that ends off the table while the pile
+# is made is dropped again; one the robot knocks off later is lost. The
+# robot clears the heap as it clears `clutter`.
+pile:
+  <<: *setup
+  objects: [tape, screwdriver, glue, mouse, pliers, scissors, stapler, flashlight, clip, pen,
+            wrench]
+  objects_per_scene: 10
+  scenes: 20
+  placement:
+    # Around the middle of the camera's view of the table, clear of the bin.
+    x_m: [0.58, 0.78]
+    y_m: [0.10, 0.30]
+    yaw_deg: [-180, 180]
+    arrangement: dropped
+    drop_height_m: [0.05, 0.25]
+  control:
+    # Each pick is judged by where the object lands: no 3 s hold.
+    hold_duration_s: 0.5
+  plant_config:
+    # Objects land on objects, rigid on rigid (point contact), as in clutter.
+    time_step: 0.002
+    discrete_contact_approximation: lagged
+  directives:
+  - add_model: {name: baxter_like, file: package://fgm_drake_models/baxter_like/baxter_like.sdf}
+  - add_weld: {parent: world, child: baxter_like::base}
+  - add_model: {name: table, file: package://fgm_drake_models/table/table.sdf}
+  - add_weld:
+      parent: world
+      child: table::table
+      X_PC: {translation: [0.75, 0.20, 0.0]}
+  - add_model: {name: bin, file: package://fgm_drake_models/bin/bin.sdf}
+  - add_weld:
+      parent: world
+      child: bin::bin
+      X_PC: {translation: [0.66, 0.58, 0.76]}
+  - add_model: {name: floor, file: package://fgm_drake_models/floor/floor.sdf}
+  - add_weld: {parent: world, child: floor::floor}

@@ -19,8 +19,11 @@ from fgm_drake.report_page import write_report_page
 from fgm_drake.systems.clutter import (
     clearing_summary,
     clearing_table,
+    is_pile_record,
     is_scene_record,
+    per_pile_table,
     pick_outcome_table,
+    pile_table,
 )
 from fgm_drake.systems.planner_names import PLANNERS
 from fgm_drake.systems.trial_records import OUTCOMES
@@ -224,14 +227,19 @@ def write_report(records: list[dict], output: Path, *, name: str | None = None
 
 def _write_clearing_report(records: list[dict], output: Path, name: str
                            ) -> tuple[Path, Path, list[Path], Path]:
-    """The report of a clutter batch (scene records, systems/clutter.py)."""
+    """The report of a clutter batch (scene records, systems/clutter.py);
+    of piles, with their tables first."""
     summary_md, summary_csv = output / "summary.md", output / "summary.csv"
     summary_md.write_text(clearing_summary(records))
     columns, rows = clearing_table(records)
     _write_csv(summary_csv, columns, rows)
+    piles = any(is_pile_record(r) for r in records)
+    tables = [("Objects cleared", columns, rows), ("Picks by outcome",
+                                                   *pick_outcome_table(records))]
+    if piles:
+        tables = [("Piles", *pile_table(records)), ("Each pile", *per_pile_table(records)),
+                  *tables]
     report = write_report_page(
-        output, records, title=f"Clearing a cluttered table: {name}",
-        tables=[("Objects cleared", columns, rows), ("Picks by outcome",
-                                                      *pick_outcome_table(records))],
-        plots=[])
+        output, records, title=f"Clearing {'a pile' if piles else 'a cluttered table'}: {name}",
+        tables=tables, plots=[])
     return summary_md, summary_csv, [], report

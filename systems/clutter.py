@@ -12,6 +12,14 @@ grasps whose fingers or palm would come down on a neighbour (its 3-D
 points and the space hidden behind them), take the best reachable one,
 lift, carry to the bin, release, go home.
 
+With ``placement.arrangement: dropped`` the scene is a pile instead
+(:mod:`fgm_drake.systems.pile`): the objects are dropped one after another
+over the placement region and the simulation decides the heap; the same
+loop clears it. A pile's record also says which objects were knocked off
+the table (``objects_lost``), the pushes (none yet), the robot's simulated
+time from the first look to the end, the objects redrawn while dropping
+and the pairs touching in the settled heap; its summary has a row per pile.
+
 Which object a segment is, and whether it reached the bin, is judged from
 the simulator's truth (the label image and the poses); the robot knows
 only what its camera saw.
@@ -55,6 +63,7 @@ from fgm_drake.systems.motion import (
 )
 from fgm_drake.systems.perception import intrinsics_from_camera_info
 from fgm_drake.systems.physics import PHYSICS_ERROR, PhysicsError, advance_to
+from fgm_drake.systems.pile import drop_pile
 from fgm_drake.systems.scenario import Scenario
 from fgm_drake.systems.station import (
     CapturedView,
@@ -137,6 +146,21 @@ class SceneRecord:
     sim_time_s: float | None = None
     wall_time_s: float | None = None
     physics_error: dict | None = None  # pick (index, or None), phase, time [s], bodies
+    # A pile's alone (placement.arrangement: dropped; None, so left out, for
+    # objects placed apart): the objects knocked off the table (neither on
+    # it nor in the bin at the end), the pushes made, the simulated time
+    # from the first look to the end [s], the simulated time the pile took
+    # to drop and settle [s], whether it came to rest within the settling
+    # limit (pile.PILE_SETTLE_MAX_S: a rocking or rolling object may not),
+    # each object redrawn while dropping (object, where it lay p_WO [m],
+    # its redraw's number) and the pairs of objects touching in the pile.
+    objects_lost: list[str] | None = None
+    pushes: int | None = None
+    robot_time_s: float | None = None
+    drop_s: float | None = None
+    settled: bool | None = None
+    redraws: list[dict] | None = None
+    touching: list[list[str]] | None = None
 
     def to_json(self) -> dict:
         record = asdict(self)
@@ -304,7 +328,8 @@ def run_scene(scenario: Scenario, spec: TrialSpec, *, meshcat: Meshcat | None = 
     """Runs one scene of a clutter scenario (``objects_per_scene`` > 1) and
     returns its record; never raises for the scene's own failures (an
     exception is outcome ``error``, the picks so far kept). ``overlay_dir``
-    receives a picture of the first look with each object's plan. The
+    receives a picture of the first look with each object's plan (a pile's
+    also one of the table at the end, ``<id>_end.png``). The
     scene is simulated in a context without render engines, its views and
     plans made in the station's perception context."""
     record = SceneRecord(id=spec.id, trial=spec.trial, planner=spec.planner,
@@ -342,15 +367,26 @@ class _ClearingRun:
         scenario = station.scenario
         record.objects_placed = names
         context = station.simulation_context()
-        place_apart(station, context, rng)
+        pile = scenario.placement.arrangement == "dropped"
+        if not pile:
+            place_apart(station, context, rng)
+        # A pile's is drawn before its drops, whatever number of redraws they take.
         X_CCb = sample_calibration_error(scenario, rng)
         station.to_gripper_pose.set_calibration_error(
             station.to_gripper_pose.GetMyMutableContextFromRoot(context), X_CCb)
         simulator = Simulator(station, context)
         ApplySimulatorConfig(scenario.simulator_config, simulator)
         simulator.Initialize()
-        grasp_play.settle_objects(station, simulator)
+        if pile:
+            dropped = drop_pile(station, simulator, rng, _on_table)
+            record.drop_s, record.settled = dropped.drop_s, dropped.still
+            record.redraws = [asdict(r) for r in dropped.redraws]
+            record.touching = dropped.touching
+            record.objects_lost, record.pushes = [], 0
+        else:
+            grasp_play.settle_objects(station, simulator)
         station.capture_background(context, int(rng.integers(0, 2**31)), label=False)
+        clearing_start_s = context.get_time()
 
         failures: Counter[int] = Counter()
         picks_made = 0
@@ -377,7 +413,12 @@ class _ClearingRun:
                         failures[i] += 1
         finally:
             record.sim_time_s = context.get_time()
+            if pile:
+                record.robot_time_s = context.get_time() - clearing_start_s
+                record.objects_lost = self._lost_now(context)
         record.objects_cleared = self._in_bin_now(context)
+        if pile:
+            self._write_overlay(station.capture(context, label=False), None, [], suffix="_end")
         left = len(names) - len(record.objects_cleared)
         record.outcome = "success" if left == 0 else "not_cleared"
         record.reason = (f"cleared {len(record.objects_cleared)} of {len(names)} objects in "
@@ -387,6 +428,17 @@ class _ClearingRun:
         """The objects lying in the bin (by the simulator's truth)."""
         return [item.name for i, item in enumerate(self.station.objects)
                 if _in_bin(self.station.object_pose(context, i).translation())]
+
+    def _lost_now(self, context) -> list[str]:
+        """The objects neither on the table nor in the bin (knocked off, by
+        the simulator's truth); an object whose pose is not finite (the
+        simulation blew up) is not judged."""
+        lost = []
+        for i, item in enumerate(self.station.objects):
+            p_WO = self.station.object_pose(context, i).translation()
+            if np.all(np.isfinite(p_WO)) and not _on_table(p_WO) and not _in_bin(p_WO):
+                lost.append(item.name)
+        return lost
 
     def _candidates(self, context, view: CapturedView, labels: np.ndarray,
                     intrinsics) -> list[_Candidate]:
@@ -542,15 +594,17 @@ class _ClearingRun:
             pick.reason = (f"lifted, then lost on the way to the bin (it lies at "
                            f"({p_WO[0]:.2f}, {p_WO[1]:.2f}, {p_WO[2]:.2f}) m)")
 
-    def _write_overlay(self, view: CapturedView, labels: np.ndarray,
-                       candidates: list[_Candidate]) -> None:
+    def _write_overlay(self, view: CapturedView, labels: np.ndarray | None,
+                       candidates: list[_Candidate], suffix: str = "") -> None:
+        """Writes ``view``'s colour image with each candidate's plan on its
+        segment of ``labels`` ((H, W) int) as ``<scene id><suffix>.png``."""
         if self.overlay_dir is None:
             return
         image = view.color
         for c in candidates:
             image = draw_plan(c.plan, labels == c.label, image, zoom=False)
         self.overlay_dir.mkdir(parents=True, exist_ok=True)
-        write_color(self.overlay_dir / f"{self.spec.id.replace('/', '_')}.png", image)
+        write_color(self.overlay_dir / f"{self.spec.id.replace('/', '_')}{suffix}.png", image)
 
 
 def is_scene_record(record: dict) -> bool:
@@ -598,20 +652,104 @@ def pick_outcome_table(records: list[dict]) -> tuple[list[str], list[list[object
     return ["planner", *kinds], rows
 
 
+def is_pile_record(record: dict) -> bool:
+    """A pile's scene record (placement.arrangement: dropped)."""
+    return is_scene_record(record) and "objects_lost" in record
+
+
+def _executed(record: dict) -> list[dict]:
+    return [p for p in record.get("picks", []) if Pick(**p).executed]
+
+
+def pile_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
+    """Per planner, over its piles: objects placed, cleared, lost (knocked
+    off the table), cleared %, picks (the grasps the robot moved for), pick
+    success % (picks that put an object in the bin, over all picks), pushes,
+    the robot's simulated time [h] and picks per hour (objects into the bin
+    per hour of it)."""
+    columns = ["planner", "piles", "objects placed", "objects cleared", "objects lost",
+               "cleared %", "picks", "pick success %", "pushes", "robot time h",
+               "picks per hour"]
+    rows = []
+    for planner in dict.fromkeys(r["planner"] for r in records):
+        chosen = [r for r in records if r["planner"] == planner and is_pile_record(r)]
+        if not chosen:
+            continue
+        placed = sum(len(r.get("objects_placed", [])) for r in chosen)
+        cleared = sum(len(r.get("objects_cleared", [])) for r in chosen)
+        lost = sum(len(r.get("objects_lost", [])) for r in chosen)
+        picks = [p for r in chosen for p in _executed(r)]
+        into_bin = sum(p["outcome"] == "success" for p in picks)
+        hours = sum(r.get("robot_time_s") or 0.0 for r in chosen) / 3600.0
+        rows.append([planner, len(chosen), placed, cleared, lost,
+                     round(100.0 * cleared / placed, 1) if placed else "-", len(picks),
+                     round(100.0 * into_bin / len(picks), 1) if picks else "-",
+                     sum(r.get("pushes") or 0 for r in chosen), round(hours, 3),
+                     round(into_bin / hours) if hours > 0 else "-"])
+    return columns, rows
+
+
+def per_pile_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
+    """One row per pile: objects placed, cleared, lost, the picks the robot
+    moved for and those that put an object in the bin, the looks with
+    nothing to pick, pushes, objects redrawn while dropping, pairs touching
+    in the settled pile, the robot's simulated time [s], the outcome."""
+    columns = ["pile", "placed", "cleared", "lost", "picks", "into the bin",
+               "nothing to pick", "pushes", "redrawn", "touching pairs", "robot time s",
+               "outcome"]
+    rows = []
+    for r in sorted((r for r in records if is_pile_record(r)), key=lambda r: r["id"]):
+        picks = _executed(r)
+        robot_s = r.get("robot_time_s")
+        rows.append([r["id"], len(r.get("objects_placed", [])),
+                     len(r.get("objects_cleared", [])), len(r.get("objects_lost", [])),
+                     len(picks), sum(p["outcome"] == "success" for p in picks),
+                     len(r.get("picks", [])) - len(picks), r.get("pushes") or 0,
+                     len(r.get("redraws") or []), len(r.get("touching") or []),
+                     round(robot_s, 1) if robot_s is not None else "-", r["outcome"]])
+    return columns, rows
+
+
+_CLUTTER_INTRO = (
+    "# Clearing a cluttered table\n\n"
+    "Each scene places its objects apart on the table; the robot picks them one by one "
+    "into the bin until the table is empty, each remaining object has failed twice, or "
+    "2 N picks were made. Cleared: the object lies in the bin at the end. A pick is a "
+    "grasp the robot moved for; no_grasp and blocked (every grasp's fingers or palm "
+    "would land on a neighbour) are looks with nothing to pick.\n\n")
+_PILE_INTRO = (
+    "# Clearing a pile\n\n"
+    "Each pile's objects are dropped one after another over a small region, so that they "
+    "fall on each other, and settle (an object that ends off the table while the pile is "
+    "made is dropped again); then the robot picks them one by one into the bin until the "
+    "table is empty, each remaining object has failed twice, or 2 N picks were made. "
+    "Cleared: the object lies in the bin at the end; lost: knocked off the table (not "
+    "cleared). A pick is a grasp the robot moved for; no_grasp and blocked (every grasp's "
+    "fingers or palm would land on a neighbour) are looks with nothing to pick. Pick "
+    "success: picks that put an object in the bin, over all picks. Robot time: simulated, "
+    "from the first look to the end; picks per hour: objects into the bin per hour of "
+    "it.\n\n")
+
+
 def clearing_summary(records: list[dict]) -> str:
-    """The markdown of a clutter batch's summary.md."""
+    """The markdown of a clutter batch's summary.md; a batch of piles
+    (:func:`is_pile_record`) starts with their table and a row per pile."""
     columns, rows = clearing_table(records)
     pick_columns, pick_rows = pick_outcome_table(records)
     failures = [(r["id"], p) for r in records for p in r.get("picks", [])
                 if p["outcome"] != "success"]
     errors = [r for r in records if r["outcome"] in ("error", PHYSICS_ERROR)]
+    if any(is_pile_record(r) for r in records):
+        lost = [(r["id"], name) for r in records for name in r.get("objects_lost") or []]
+        head = (_PILE_INTRO + markdown_table(*pile_table(records))
+                + "\n## Each pile\n\n" + markdown_table(*per_pile_table(records))
+                + "\n## Objects knocked off the table\n\n"
+                + ("".join(f"- `{scene}`: {name}\n" for scene, name in lost) or "None.\n")
+                + "\n## Clearing\n\n")
+    else:
+        head = _CLUTTER_INTRO
     return (
-        "# Clearing a cluttered table\n\n"
-        "Each scene places its objects apart on the table; the robot picks them one by one "
-        "into the bin until the table is empty, each remaining object has failed twice, or "
-        "2 N picks were made. Cleared: the object lies in the bin at the end. A pick is a "
-        "grasp the robot moved for; no_grasp and blocked (every grasp's fingers or palm "
-        "would land on a neighbour) are looks with nothing to pick.\n\n"
+        head
         + markdown_table(columns, rows)
         + "\n## Picks by outcome\n\n" + markdown_table(pick_columns, pick_rows)
         + "\n## Picks that failed\n\n"

@@ -191,6 +191,10 @@ def _default_scene_graph_config() -> SceneGraphConfig:
     return config
 
 
+# How a scene's objects are laid out (ObjectPlacement.arrangement).
+ARRANGEMENTS = ("apart", "dropped")
+
+
 @dataclass
 class ObjectPlacement:
     """Where objects are placed on the table, drawn uniformly per trial."""
@@ -209,6 +213,15 @@ class ObjectPlacement:
     # collision geometry, wherever the model's origin is) or "origin" (the
     # model's origin, for models whose origin is their base).
     support: str = "geometry"
+    # How a scene of several objects (objects_per_scene > 1) is laid out:
+    # "apart" (each put down on the table at least 1 cm from the others) or
+    # "dropped" (a pile: one after another, each at x_m, y_m in a uniformly
+    # random orientation, its lowest point drop_height_m above the highest
+    # object beneath it, and left to fall and settle; systems/pile.py).
+    arrangement: str = "apart"
+    # Range [min, max] of a dropped object's fall: its lowest point's height
+    # above the highest point of the objects under it, or the table [m].
+    drop_height_m: list[float] = field(default_factory=lambda: [0.05, 0.25])
 
 
 @dataclass
@@ -401,6 +414,19 @@ class Scenario:
         if self.placement.support not in ("geometry", "origin"):
             raise ValueError("scenario.placement.support must be 'geometry' or 'origin', got "
                              f"{self.placement.support!r}")
+        if self.placement.arrangement not in ARRANGEMENTS:
+            raise ValueError("scenario.placement.arrangement must be one of "
+                             f"{', '.join(map(repr, ARRANGEMENTS))}, got "
+                             f"{self.placement.arrangement!r}")
+        if self.placement.arrangement == "dropped" and self.objects_per_scene < 2:
+            raise ValueError("scenario.placement.arrangement 'dropped' makes a pile of a "
+                             "scene's objects; set objects_per_scene >= 2 (or arrangement: "
+                             "apart)")
+        drop = self.placement.drop_height_m
+        if not (len(drop) == 2 and all(math.isfinite(h) for h in drop)
+                and 0 <= drop[0] <= drop[1]):
+            raise ValueError("scenario.placement.drop_height_m must be [min, max] [m] with "
+                             f"0 <= min <= max, got {drop}")
         if self.object_collision not in OBJECT_COLLISIONS:
             raise ValueError("scenario.object_collision must be one of "
                              f"{', '.join(OBJECT_COLLISIONS)}, got {self.object_collision!r}")

@@ -212,3 +212,14 @@ def test_clutter_and_single_trials_share_the_play_without_importing_each_other()
     assert not {"trials", "runner", "clutter"} & (_systems_imports("grasp_play")
                                                   | _systems_imports("trial_records"))
     assert {"trials", "clutter"} <= _systems_imports("runner")
+
+
+def test_a_clutter_scene_record_has_none_of_a_piles_fields():
+    # Objects placed apart keep their records as they were (systems/pile.py
+    # adds these fields to piles alone).
+    from fgm_drake.systems.clutter import SceneRecord, is_pile_record
+
+    data = SceneRecord(id="fgm/scene/000", trial=0, planner="fgm", seed=1).to_json()
+    assert not {"objects_lost", "pushes", "robot_time_s", "drop_s", "settled", "redraws",
+                "touching"} & set(data)
+    assert not is_pile_record(data)
