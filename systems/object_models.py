@@ -465,6 +465,7 @@ _CLEANING_NOTES = {
     "pieces without volume": "dropped {:d} pieces without volume",
     "snapped": "moved {:d} vertices onto the hull edge they lie along",
     "collapsed": "merged {:d} hull vertices micrometres apart",
+    "coarse hulls": "replaced {:d} convex pieces by their hull on coarser vertices",
 }
 
 
@@ -479,6 +480,8 @@ def _write_collision_objs(source: Path, target: Path, scale: tuple[float, float,
     (empty: nothing beyond the welding)."""
     loaded = []
     decomposed = []
+    # The decomposition's pieces: convex, so a hull of them is their shape.
+    convex_parts: set[int] = set()
     for piece in _load_pieces(source):
         if decompose and _is_concave(piece):
             merged = piece.copy()
@@ -493,6 +496,7 @@ def _write_collision_objs(source: Path, target: Path, scale: tuple[float, float,
                             source, len(parts), seconds)
             decomposed.append((len(parts), seconds))
             loaded += parts
+            convex_parts.update(id(part) for part in parts)
         else:
             loaded.append(piece)
     size = _size(np.vstack([piece.vertices for piece in loaded]))
@@ -506,14 +510,23 @@ def _write_collision_objs(source: Path, target: Path, scale: tuple[float, float,
     counts: dict[str, float] = {}
     lost_watertight = 0
     for piece in loaded:
+        convex = id(piece) in convex_parts
         piece, piece_counts, was_watertight = _clean_surface(piece, digits, size)
         if len(piece.faces) < 4:  # a stray face or two: no volume to collide with
             piece_counts["pieces without volume"] = 1
             _add_counts(counts, piece_counts)
             continue
         path = target.with_name(f"{target.stem}_{len(pieces):02d}.obj")
-        _add_counts(piece_counts, _mend_hull(piece, path, np.array(scale), size_m, digits,
-                                             source))
+        try:
+            mended = _mend_hull(piece.copy() if convex else piece, path, np.array(scale),
+                                size_m, digits, source)
+        except ValueError:
+            if not convex:
+                raise
+            # A convex piece whose hull keeps slivers: its hull on coarser
+            # vertices, which is still its shape to within the move.
+            piece, mended = _coarse_hull(piece, path, np.array(scale), size_m, source)
+        _add_counts(piece_counts, mended)
         lost_watertight += was_watertight and not piece.is_watertight
         _add_counts(counts, piece_counts)
         pieces.append(path)
@@ -736,6 +749,45 @@ def _mend_hull(mesh, path: Path, scale: np.ndarray, size_m: float, digits: int,
     raise ValueError(f"collision mesh {source}: the convex hull of a piece of it keeps faces "
                      f"smaller than Drake's hydroelastic contact takes ({HULL_SLIVER_M2:g} m^2); "
                      "simplify the mesh")
+
+
+# _coarse_hull's vertex grids, as shares of the object's size.
+COARSE_HULL_CELLS = (1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3)
+
+
+def _coarse_hull(mesh, path: Path, scale: np.ndarray, size_m: float, source: Path):
+    """``(hull, counts)``: the convex hull of ``mesh``'s vertices snapped to
+    the first grid of ``COARSE_HULL_CELLS`` (times ``size_m`` [m], in the
+    file's units through ``scale``) whose Drake hull has no face its
+    hydroelastic contact refuses, written to ``path``; ``counts`` says how
+    far a vertex moved [m]. For a convex piece (of a decomposition) only,
+    where :func:`_mend_hull` cannot mend the hull. Raises ValueError if no
+    grid does."""
+    import trimesh
+    from pydrake.geometry import Mesh as DrakeMesh
+
+    unit = float(np.max(np.abs(scale)))
+    for share in COARSE_HULL_CELLS:
+        cell = share * size_m / unit
+        snapped = np.round(mesh.vertices / cell) * cell
+        try:
+            hull = trimesh.Trimesh(vertices=np.unique(snapped, axis=0)).convex_hull
+        except Exception:  # qhull: too few or flat points on this grid
+            continue
+        if len(hull.faces) < 4:
+            continue
+        _export_obj(hull, path, digits=17)
+        try:
+            _, slivers = _hull_slivers(DrakeMesh(str(path), scale))
+        except RuntimeError:
+            continue
+        if not slivers:
+            moved = float(np.max(np.linalg.norm(snapped - mesh.vertices, axis=1))) * unit
+            return hull, {"coarse hulls": 1, "moved_m": moved}
+    raise ValueError(f"collision mesh {source}: the convex hull of a piece of it keeps faces "
+                     f"smaller than Drake's hydroelastic contact takes ({HULL_SLIVER_M2:g} m^2), "
+                     "on vertices moved up to "
+                     f"{COARSE_HULL_CELLS[-1] * size_m * 1000:.1f} mm; simplify the mesh")
 
 
 def _onto_hull_edges(hull_vertices: np.ndarray, slivers: list[list[int]],

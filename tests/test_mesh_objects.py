@@ -375,3 +375,37 @@ def test_errors_reach_the_caller_as_scenario_errors_before_any_station(tmp_path,
 def test_prepare_object_checks_the_entry(mug_stl):
     with pytest.raises(ValueError, match="has units 'ft'"):
         prepare_object(ObjectModel(mesh=str(mug_stl), units="ft"))
+
+
+def test_a_convex_piece_whose_hull_cannot_be_mended_gets_its_hull_on_coarser_vertices(
+        mug_stl, tmp_path, monkeypatch):
+    # Some of CoACD's pieces of a CAD mug keep hull faces below Drake's
+    # hydroelastic limit after mending (seen on a 9.5 cm mug in mm); here
+    # every piece's mending fails, as it did for that one.
+    import fgm_drake.systems.object_models as object_models
+    from pydrake.geometry import Mesh as DrakeMesh
+
+    def unmendable(mesh, path, scale, size_m, digits, source):
+        raise ValueError(f"collision mesh {source}: the convex hull of a piece of it keeps "
+                         "faces smaller than Drake's hydroelastic contact takes")
+
+    monkeypatch.setattr(object_models, "_mend_hull", unmendable)
+    scale = (0.001, 0.001, 0.001)
+    pieces, notes = object_models._write_collision_objs(mug_stl, tmp_path / "mug.obj", scale,
+                                                       decompose=True)
+    assert len(pieces) > 1
+    assert any(f"replaced {len(pieces)} convex pieces by their hull" in note for note in notes)
+    corners = []
+    for path in pieces:
+        vertices, slivers = object_models._hull_slivers(DrakeMesh(str(path), 0.001))
+        assert not slivers
+        corners.append(vertices)
+    # Together the pieces still span the mug, to within the vertices' move.
+    corners = np.vstack(corners)
+    np.testing.assert_allclose(corners.min(axis=0), [-R_MM / 1000, -R_MM / 1000, 0], atol=0.002)
+    np.testing.assert_allclose(corners.max(axis=0), [R_MM / 1000, R_MM / 1000, H_MM / 1000],
+                               atol=0.002)
+    # A piece of the model's own (not of a decomposition) is not replaced:
+    # its hull would not be its shape.
+    with pytest.raises(ValueError, match="keeps faces smaller"):
+        object_models._write_collision_objs(mug_stl, tmp_path / "whole.obj", scale)
