@@ -215,8 +215,9 @@ class PlannerConfig:
     # rim without its inside), on the same support plane; 0 = off [m].
     top_layer_depth_m: float = 0.0
     # Beyond the paper: a feasible rectangle whose pads would hold less than
-    # this much of the object's side (its top above the fingertips, which
-    # stay min_clearance_m above the support) comes after every other one,
+    # this much of the object's side (the median height of its points along
+    # the closing line, in the pads' band, above the fingertips, which stay
+    # min_clearance_m above the support) comes after every other one,
     # and the search goes on up to k_max for one that holds more: a 3 mm
     # blade gives the pads 1 mm and slips out (a spatula is held by its
     # handle); 0 = off [m]. A part this thin and nothing thicker is still

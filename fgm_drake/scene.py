@@ -696,6 +696,29 @@ class ObjectScene:
                     float(height_px))))
         return out
 
+    def held_heights(self, rects: RectangleBatch, top_m: np.ndarray,
+                     fingertips_m: np.ndarray) -> np.ndarray:
+        """How much of the object's side the pads of each rectangle's grasp
+        would hold (R,) [m]: the median height of the object's visible points
+        in the pads' band along its closing line (``GripperSpec.pad_width_m``
+        and a margin, within the rectangle's width; in the plane of its top
+        ``top_m`` (R,) [m]) above its fingertips ``fingertips_m`` (R,) [m];
+        0 where no point lies in the band. The rectangle's own median height
+        (:meth:`heights`) mixes what lies beside the line: a spatula's
+        handle beside the 3 mm neck the pads close on."""
+        centres, axes, m_per_px = self._plane_lines(rects, top_m)
+        band_m = self.gripper.pad_width_m / 2 + _GRIP_BAND_MARGIN_M
+        points, heights = self.object_in_plane, self.object_heights
+        held = np.zeros(len(rects))
+        for i in range(len(rects)):
+            offset = points - centres[i]
+            s = offset @ axes[i]
+            t = offset[:, 0] * -axes[i, 1] + offset[:, 1] * axes[i, 0]
+            near = (np.abs(t) <= band_m) & (np.abs(s) <= rects.widths_px[i] * m_per_px[i] / 2)
+            if near.any():
+                held[i] = max(float(np.median(heights[near])) - float(fingertips_m[i]), 0.0)
+        return held
+
     def palm_hits(self, rects: RectangleBatch, top_m: np.ndarray,
                   fingertips_m: np.ndarray) -> np.ndarray:
         """``palm_check``: whether the palm of each rectangle's grasp (R,)

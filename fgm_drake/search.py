@@ -87,11 +87,17 @@ def _best(candidates: list[Candidate]) -> Candidate | None:
     return max(feasible, key=lambda c: c.quality or 0.0) if feasible else None
 
 
-def _holds_enough(candidate: Candidate, config: PlannerConfig) -> bool:
-    """Whether the pads would hold at least ``config.min_grip_height_m`` of
-    the object's side: its top above the fingertips (always, when 0)."""
-    return (config.min_grip_height_m <= 0 or candidate.top_height_m
-            - candidate.fingertip_height_m >= config.min_grip_height_m)
+def _holding_enough(scene: ObjectScene, config: PlannerConfig,
+                    candidates: list[Candidate]) -> list[Candidate]:
+    """Those of ``candidates`` whose pads would hold at least
+    ``config.min_grip_height_m`` of the object's side
+    (:meth:`ObjectScene.held_heights`); all of them when that is 0."""
+    if config.min_grip_height_m <= 0 or not candidates:
+        return list(candidates)
+    held = scene.held_heights(RectangleBatch.of([c.rectangle for c in candidates]),
+                              np.array([c.top_height_m for c in candidates]),
+                              np.array([c.fingertip_height_m for c in candidates]))
+    return [c for c, h in zip(candidates, held) if h >= config.min_grip_height_m]
 
 
 def _best_holding(scene: ObjectScene, config: PlannerConfig,
@@ -108,8 +114,7 @@ def _best_holding(scene: ObjectScene, config: PlannerConfig,
     takes the closing line nearest the visible centroid (best S(R) among
     equals).
     """
-    thick = [c for c in feasible if _holds_enough(c, config)]
-    feasible = thick or feasible
+    feasible = _holding_enough(scene, config, feasible) or feasible
     offsets_m, margins_m = hold_measures(scene, config, feasible)
     pool = np.flatnonzero(margins_m > config.full_opening_tolerance_m)
     if not pool.size:
@@ -372,8 +377,9 @@ def _search_mixture(scene: ObjectScene, config: PlannerConfig,
             first_any_k = k
         # "hold" with min_grip_height_m counts only grasps the pads hold by
         # enough: until one is found the search goes on.
-        holding = [c for c in judged if c.feasible and
-                   (config.selection == "paper" or _holds_enough(c, config))]
+        holding = [c for c in judged if c.feasible]
+        if config.selection != "paper":
+            holding = _holding_enough(scene, config, holding)
         if first_feasible_k is None and holding:
             first_feasible_k = k
             if config.selection == "hold" and _holds_short_of_full(scene, config, holding):

@@ -151,22 +151,31 @@ def _spatula_view():
                           depth_noise=True, seed=7)
 
 
+def _held_m(scene: ObjectScene, candidate) -> float:
+    """What the pads of ``candidate``'s grasp hold of the object's side [m]."""
+    (held,) = scene.held_heights(RectangleBatch.of([candidate.rectangle]),
+                                 np.array([candidate.top_height_m]),
+                                 np.array([candidate.fingertip_height_m]))
+    return float(held)
+
+
 def test_a_thin_blade_comes_after_a_handle_the_pads_can_hold() -> None:
     view = _spatula_view()
     mask = view.true_labels > 0
     held = OURS.replace(min_grip_height_m=0.0025)
+    scene = ObjectScene.from_mask(mask, view.depth, view.intrinsics, config=held)
     plan = plan_grasp(mask, view.depth, view.intrinsics, config=held)
     assert plan.found, plan.reason
     grasp = plan.grasp.candidate
-    assert grasp.top_height_m - grasp.fingertip_height_m >= 0.0025
-    # The grasp is on the handle: 16 mm tall, so the fingertips 1.5 cm below it.
-    assert grasp.top_height_m > 0.012
+    assert _held_m(scene, grasp) >= 0.0025
+    # The grasp is on the handle: 16 mm tall, the fingertips 2 mm above the table.
+    assert _held_m(scene, grasp) > 0.01
     X_WG = view.X_WC @ plan.grasp.X_CG
     assert X_WG[0, 3] > 0.0
     # Without the rule the search keeps a grasp the pads hold by about 1 mm
     # (its first feasible K holds one; the handle comes later).
     thin = plan_grasp(mask, view.depth, view.intrinsics, config=OURS).grasp.candidate
-    assert thin.top_height_m - thin.fingertip_height_m < 0.0025
+    assert _held_m(scene, thin) < 0.0025
 
 
 def test_a_part_too_thin_everywhere_is_still_tried() -> None:
