@@ -14,6 +14,7 @@ working folder.
 scenario                               planners
 =====================================  =========================================
 table2                                 fgm, single_gaussian, exhaustive
+table2_no_background                   fgm (segmented without the background pair)
 table2_calibration_error               fgm, single_gaussian (``--baseline``)
 table2_calibration_error_table_plane   fgm, single_gaussian
 table2_calibration_error_corrected     fgm, single_gaussian
@@ -44,6 +45,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 PLANNERS = {
     "table2": ["fgm", "single_gaussian", "exhaustive"],
+    "table2_no_background": ["fgm"],
     "table2_calibration_error": ["fgm", "single_gaussian"],
     "table2_calibration_error_table_plane": ["fgm", "single_gaussian"],
     "table2_calibration_error_corrected": ["fgm", "single_gaussian"],
