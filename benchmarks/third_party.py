@@ -178,7 +178,10 @@ def main() -> None:
         f"- {args.count} objects drawn with seed {args.seed} from the ids not ending in 0, "
         f"mesh scale {DEV_SCALE}, one trial each on the `{args.name}` setup "
         f"(planner finger_check: {base.planner.finger_check}, selection: "
-        f"{base.planner.selection}, round_turns: {base.planner.round_turns}), "
+        f"{base.planner.selection}, round_turns: {base.planner.round_turns}, width_rule: "
+        f"{base.planner.width_rule}, palm_check: {str(base.planner.palm_check).lower()}, "
+        f"top_layer_depth_m: {base.planner.top_layer_depth_m:g}, min_grip_height_m: "
+        f"{base.planner.min_grip_height_m:g}), "
         f"{args.workers} workers; "
         f"records under {args.output}.\n\n"
     ) + markdown_table(["variant", "planner", "success %", "trials", *OUTCOMES], rows)
