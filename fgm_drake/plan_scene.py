@@ -21,6 +21,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from fgm_drake._validation import as_depth, require_same_shape
 from fgm_drake.camera import CameraIntrinsics, valid_depth
@@ -144,8 +145,13 @@ def plan_scene(
     labels = segment_objects(color, depth, background_color, background_depth, config,
                              workspace=workspace)
     segmented = time.perf_counter()
-    objects = [_plan_object(labels, label, depth, intrinsics, gripper, config)
-               for label in range(1, int(labels.max(initial=0)) + 1)]
+    # Each label's bounding box in one pass; each object is then measured
+    # inside its box, and the label image read whole only once more (the
+    # other objects' pixels).
+    boxes = ndimage.find_objects(labels)
+    occupied = labels > 0
+    objects = [_plan_object(labels, label, box, occupied, depth, intrinsics, gripper, config)
+               for label, box in enumerate(boxes, start=1) if box is not None]
     done = time.perf_counter()
     how = "plane" if uses_plane(config, background_color, background_depth) else (
         config.segmentation)
@@ -156,31 +162,40 @@ def plan_scene(
     })
 
 
-def _plan_object(labels: np.ndarray, label: int, depth: np.ndarray,
-                 intrinsics: CameraIntrinsics, gripper: GripperSpec,
-                 config: PlannerConfig) -> ObjectPlan:
-    """The :class:`ObjectPlan` of ``label`` in the (H, W) label image."""
-    mask = labels == label
-    rows, cols = np.nonzero(mask)
+def _plan_object(labels: np.ndarray, label: int, box: tuple[slice, slice],
+                 occupied: np.ndarray, depth: np.ndarray, intrinsics: CameraIntrinsics,
+                 gripper: GripperSpec, config: PlannerConfig) -> ObjectPlan:
+    """The :class:`ObjectPlan` of ``label`` in the (H, W) label image, whose
+    pixels lie within ``box`` (rows, columns; :func:`scipy.ndimage.find_objects`);
+    ``occupied`` (H, W) bool is ``labels > 0``."""
+    own = labels[box] == label
+    rows, cols = np.nonzero(own)
+    v0, u0 = box[0].start, box[1].start
+    rows += v0
+    cols += u0
     area = int(rows.size)
     with_depth = int(np.count_nonzero(valid_depth(depth[rows, cols])))
-    box = (int(cols.min()), int(rows.min()), int(cols.max()) + 1, int(rows.max()) + 1)
+    box_px = (int(cols.min()), int(rows.min()), int(cols.max()) + 1, int(rows.max()) + 1)
     centroid = (float(cols.mean()), float(rows.mean()))
 
     def skipped(reason: str) -> ObjectPlan:
-        return ObjectPlan(label, area, with_depth, box, centroid, None, reason)
+        return ObjectPlan(label, area, with_depth, box_px, centroid, None, reason)
 
     if with_depth < config.min_object_area_px:
         return skipped(f"skipped: {with_depth} of its {area} pixels have a depth reading, "
                        f"fewer than min_object_area_px = {config.min_object_area_px}")
-    obstacles = (labels > 0) & ~mask
+    # The full-size masks the planner takes: this object's, and every other's.
+    mask = np.zeros(labels.shape, dtype=bool)
+    mask[box] = own
+    obstacles = occupied.copy()
+    obstacles[box] &= ~own
     try:
         plan = plan_grasp(mask, depth, intrinsics, gripper, config, obstacles=obstacles)
     except ValueError as error:
         # The images were checked once for the scene: what remains is this
         # object's own (its depth, its size).
         return skipped(f"skipped: {error}")
-    return ObjectPlan(label, area, with_depth, box, centroid, plan,
+    return ObjectPlan(label, area, with_depth, box_px, centroid, plan,
                       None if plan.found else plan.reason)
 
 

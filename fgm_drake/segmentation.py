@@ -36,6 +36,7 @@ from fgm_drake.config import PlannerConfig
 from fgm_drake.support_segmentation import (
     SPLIT_AREA_SHARE,
     PlaneForeground,
+    connected_components,
     drop_edge_structure,
     height_above,
     join_across_holes,
@@ -107,10 +108,10 @@ def clean_mask(raw: np.ndarray, config: PlannerConfig) -> np.ndarray:
     """
     mask = _open(raw.astype(np.uint8), config.opening_radius_px)
 
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    count, labels, areas = connected_components(mask, connectivity=8)
     if count <= 1:
         return np.zeros(raw.shape, dtype=bool)
-    areas = stats[1:, cv2.CC_STAT_AREA].astype(np.int64)
+    areas = areas[1:]
     best = int(np.argmax(areas))
     if areas[best] < config.min_object_area_px:
         logger.info(
@@ -138,12 +139,10 @@ def _fill_small_holes(mask: np.ndarray, max_hole_area_px: int) -> np.ndarray:
     [px] filled (in place); 0 = no filling."""
     if max_hole_area_px > 0:
         # Holes are background components that do not touch the border.
-        hole_count, hole_labels, hole_stats, _ = cv2.connectedComponentsWithStats(
-            1 - mask, connectivity=4
-        )
-        height, width = mask.shape
-        x, y, w, h, area = (hole_stats[:, i] for i in range(5))
-        touches_border = (x == 0) | (y == 0) | (x + w == width) | (y + h == height)
+        hole_count, hole_labels, area = connected_components(1 - mask, connectivity=4)
+        touches_border = np.zeros(hole_count, dtype=bool)
+        for side in (hole_labels[0], hole_labels[-1], hole_labels[:, 0], hole_labels[:, -1]):
+            touches_border[side] = True
         fill = ~touches_border & (area <= max_hole_area_px)
         fill[0] = False  # label 0 is the object itself
         mask[fill[hole_labels]] = 1
@@ -280,26 +279,40 @@ def depth_jump_edges(
     4-connected regions cannot leak across it. Invalid depth (0, NaN, inf)
     never makes an edge.
     """
+    return _jump_edges(depth, (step_m,), within)[0]
+
+
+def _jump_edges(depth: np.ndarray, steps_m: tuple[float, ...],
+                within: np.ndarray | None) -> list[np.ndarray]:
+    """:func:`depth_jump_edges` for each step of ``steps_m`` [m], (H, W)
+    bool each, from one pass over the depth differences; only the bounding
+    box of ``within`` is read (no jump lies outside it)."""
     depth = np.asarray(depth, dtype=np.float32)
     valid = valid_depth(depth)
+    box = (slice(None), slice(None))
     if within is not None:
-        valid &= np.asarray(within, dtype=bool)
-    filled = np.where(valid, depth, 0.0)
-    edges = np.zeros(depth.shape, dtype=bool)
-    for axis in (0, 1):
-        # Jumps between each pixel and its next neighbour along the axis.
-        jump = np.abs(np.diff(filled, axis=axis)) > step_m
-        jump &= np.logical_and(
-            valid[1:] if axis == 0 else valid[:, 1:],
-            valid[:-1] if axis == 0 else valid[:, :-1],
-        )
-        if axis == 0:
-            edges[1:] |= jump
-            edges[:-1] |= jump
-        else:
-            edges[:, 1:] |= jump
-            edges[:, :-1] |= jump
-    return edges
+        within = np.asarray(within, dtype=bool)
+        valid &= within
+        x, y, w, h = cv2.boundingRect(valid.view(np.uint8))
+        box = (slice(y, y + h), slice(x, x + w))
+    inner_valid = valid[box]
+    filled = np.where(inner_valid, depth[box], np.float32(0))
+    # Per axis, each pixel's difference from its next neighbour, and whether
+    # both readings count.
+    steps = [np.abs(np.diff(filled, axis=axis)) for axis in (0, 1)]
+    both = [inner_valid[1:] & inner_valid[:-1], inner_valid[:, 1:] & inner_valid[:, :-1]]
+    out = []
+    for step_m in steps_m:
+        edges = np.zeros(depth.shape, dtype=bool)
+        inner = edges[box]
+        down = (steps[0] > step_m) & both[0]
+        inner[1:] |= down
+        inner[:-1] |= down
+        across = (steps[1] > step_m) & both[1]
+        inner[:, 1:] |= across
+        inner[:, :-1] |= across
+        out.append(edges)
+    return out
 
 
 # Hysteresis of the split edges: a jump of at least this share of
@@ -322,14 +335,20 @@ def object_split_edges(
     ``within`` so that single-pixel gaps left by depth noise close. Isolated
     weak jumps (noise) are dropped.
     """
-    strong = depth_jump_edges(depth, step_m, within)
-    weak = depth_jump_edges(depth, WEAK_JUMP_RATIO * step_m, within)
-    count, pieces = cv2.connectedComponents(weak.astype(np.uint8), connectivity=8)
+    strong, weak = _jump_edges(depth, (step_m, WEAK_JUMP_RATIO * step_m), within)
+    # Every jump lies on a weak one: the rest is read on their bounding
+    # box, one pixel wider for the thickening.
+    x, y, w, h = cv2.boundingRect(weak.view(np.uint8))
+    edges = np.zeros(weak.shape, dtype=bool)
+    if w == 0:
+        return edges
+    box = (slice(max(y - 1, 0), y + h + 1), slice(max(x - 1, 0), x + w + 1))
+    count, pieces = cv2.connectedComponents(weak[box].view(np.uint8), connectivity=8)
     continues_strong = np.zeros(count, dtype=bool)
-    continues_strong[np.unique(pieces[strong])] = True
+    continues_strong[np.unique(pieces[strong[box]])] = True
     continues_strong[0] = False
-    edges = cv2.dilate(continues_strong[pieces].astype(np.uint8), np.ones((3, 3), np.uint8))
-    edges = edges.astype(bool)
+    edges[box] = cv2.dilate(continues_strong[pieces].view(np.uint8),
+                            np.ones((3, 3), np.uint8)).view(bool)
     if within is not None:
         edges &= np.asarray(within, dtype=bool)
     return edges
@@ -431,17 +450,16 @@ def _split_above_plane(mask: np.ndarray, depth: np.ndarray, found: PlaneForegrou
     """
     if found.plane is None or not mask.any():
         return np.zeros(mask.shape, dtype=np.int32)
-    heights = height_above(depth, found.plane.depth(depth.shape), found.measured)
+    heights = height_above(depth, found.plane_depth, found.measured)
     split_area = max(config.min_object_area_px, int(SPLIT_AREA_SHARE * mask.size))
     seeds = split_by_height(heights, config.min_object_area_px, split_area)
     # Components holding no seed pixel have no peak, and those smaller than
     # a seed kept apart are specks (a stain, the table's rim): gone before
     # the split.
-    count, components, stats, _ = cv2.connectedComponentsWithStats(mask.view(np.uint8),
-                                                                   connectivity=8)
+    count, components, areas = connected_components(mask.view(np.uint8), connectivity=8)
     kept = np.zeros(count, dtype=bool)
     kept |= np.bincount(components[seeds > 0], minlength=count) > 0
-    kept &= stats[:, cv2.CC_STAT_AREA] >= split_area
+    kept &= areas >= split_area
     kept[0] = False
     mask = kept[components]
     edges = found.jumps | _seed_boundaries(seeds) | (mask & (seeds == 0))
@@ -457,7 +475,7 @@ def _split_above_plane(mask: np.ndarray, depth: np.ndarray, found: PlaneForegrou
         labels = drop_edge_structure(labels, found.edge, heights)
     # 1..M again, in the order they had.
     lookup = np.zeros(int(labels.max()) + 1, dtype=np.int32)
-    present = np.flatnonzero(np.bincount(labels.ravel(), minlength=lookup.size)[1:]) + 1
+    present = np.flatnonzero(np.bincount(labels[labels > 0], minlength=lookup.size)[1:]) + 1
     lookup[present] = np.arange(1, present.size + 1, dtype=np.int32)
     return lookup[labels]
 
@@ -485,18 +503,16 @@ def split_touching_objects(
     component with no region large enough stays one object.
     """
     mask_u8 = mask.astype(np.uint8)
-    count, components, stats, _ = cv2.connectedComponentsWithStats(mask_u8, connectivity=8)
+    _, components = cv2.connectedComponents(mask_u8, connectivity=8)
     labels = np.zeros(mask.shape, dtype=np.int32)
     next_label = 1
-    for component in range(1, count):
-        x, y, w, h = (int(stats[component, i]) for i in range(4))
-        window = (slice(y, y + h), slice(x, x + w))
+    for component, window in enumerate(ndimage.find_objects(components), start=1):
         inside = components[window] == component
         # Regions between the edges, 4-connected so they cannot cross an edge.
-        region_count, regions, region_stats, _ = cv2.connectedComponentsWithStats(
+        region_count, regions, region_areas = connected_components(
             (inside & ~edges[window]).astype(np.uint8), connectivity=4
         )
-        large = np.flatnonzero(region_stats[1:, cv2.CC_STAT_AREA] >= min_area_px) + 1
+        large = np.flatnonzero(region_areas[1:] >= min_area_px) + 1
         out = labels[window]
         if large.size <= 1:
             out[inside] = next_label
@@ -507,8 +523,8 @@ def split_touching_objects(
         seeds = np.zeros(region_count, dtype=np.int32)
         seeds[large] = np.arange(next_label, next_label + large.size)
         seed_image = seeds[regions]
-        _, (nearest_row, nearest_col) = ndimage.distance_transform_edt(
-            seed_image == 0, return_indices=True
+        nearest_row, nearest_col = ndimage.distance_transform_edt(
+            seed_image == 0, return_distances=False, return_indices=True
         )
         grown = seed_image[nearest_row, nearest_col]
         out[inside] = grown[inside]
@@ -569,17 +585,19 @@ def segment_objects(
     foreground, found = _raw_foreground(color, depth, background_color, background_depth,
                                         config, workspace)
     raw = _open(foreground.astype(np.uint8), config.opening_radius_px)
-    count, components, stats, _ = cv2.connectedComponentsWithStats(raw, connectivity=8)
-    keep = stats[:, cv2.CC_STAT_AREA] >= config.min_object_area_px
+    count, components, areas = connected_components(raw, connectivity=8)
+    keep = areas >= config.min_object_area_px
     keep[0] = False
     unfilled = keep[components]
     if found is not None:
         # Depth holes filled into the objects have no depth to split on.
         unfilled &= found.measured
     mask = np.zeros(raw.shape, dtype=np.uint8)
+    boxes = ndimage.find_objects(components) if keep.any() else []
     for component in np.flatnonzero(keep):
         # Holes are filled per component, exactly as segment() fills its one.
-        x, y, w, h = (int(stats[component, i]) for i in range(4))
+        rows, cols = boxes[component - 1]
+        x, y, w, h = cols.start, rows.start, cols.stop - cols.start, rows.stop - rows.start
         # One pixel of margin so the hole test sees the outside of the box.
         y0, x0 = max(y - 1, 0), max(x - 1, 0)
         window = (slice(y0, y + h + 1), slice(x0, x + w + 1))

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from fgm_drake._validation import as_depth, as_mask, require_same_shape
 from fgm_drake.camera import valid_depth
@@ -61,6 +62,18 @@ HOLE_SURROUND_SHARE = 0.6
 # Flying pixels: a reading this much nearer than the farthest and farther
 # than the nearest of its 3 x 3 neighbours [m], both.
 FLYING_STEP_M = 0.008
+
+
+def connected_components(mask: np.ndarray, connectivity: int = 8
+                         ) -> tuple[int, np.ndarray, np.ndarray]:
+    """The connected components of a (H, W) uint8 mask (non-zero pixels):
+    their count (the background, 0, included), the (H, W) int32 label image
+    and each label's area (count,) int64 [px]. The labels and areas of
+    ``cv2.connectedComponentsWithStats`` (the same algorithm), at a
+    fraction of its time: its statistics pass costs several times the
+    labelling."""
+    count, labels = cv2.connectedComponents(mask, connectivity=connectivity)
+    return count, labels, np.bincount(labels.ravel(), minlength=count)
 
 
 @dataclass(frozen=True)
@@ -229,6 +242,9 @@ class PlaneForeground:
     plane: InverseDepthPlane | None
     # The image's border pixels and the workspace's outline inside it.
     edge: np.ndarray
+    # The plane's depth [m] at every pixel (InverseDepthPlane.depth), None
+    # with no plane.
+    plane_depth: np.ndarray | None = None
 
 
 def _table_color_threshold(color: np.ndarray, on_plane: np.ndarray,
@@ -309,7 +325,7 @@ def plane_foreground(
     logger.debug("support plane: %.0f %% of pixels within %.0f mm; %d above it",
                  100 * plane.inliers, 1000 * RANSAC_INLIER_M, int(np.count_nonzero(measured)))
     return PlaneForeground(foreground, measured, flying & foreground, plane,
-                           _edge(workspace, depth.shape))
+                           _edge(workspace, depth.shape), plane_depth)
 
 
 def _edge(workspace: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray:
@@ -357,13 +373,21 @@ def join_across_holes(labels: np.ndarray, heights: np.ndarray, holes: np.ndarray
     run of ``holes`` (H, W) bool at one height (``HOLE_JOIN_M``; heights
     (H, W) float32 [m] above the support) given one number, the lower of
     the two (numbers may then be missing)."""
-    count, runs = cv2.connectedComponents(holes.astype(np.uint8), connectivity=8)
     n_labels = int(labels.max(initial=0)) + 1
-    if count <= 1 or n_labels <= 2:
+    if n_labels <= 2:
         return labels
-    grown = cv2.dilate(runs.astype(np.float32), np.ones((3, 3), np.uint8)).astype(np.int64)
-    ring = (runs == 0) & (grown > 0) & (labels > 0)
-    key = grown[ring] * n_labels + labels[ring]
+    count, runs = cv2.connectedComponents(holes.astype(np.uint8), connectivity=8)
+    if count <= 1:
+        return labels
+    # The ring pixels lie on labels: the rest is read on the labels'
+    # bounding box, one pixel wider (the runs' numbers are the whole image's).
+    x, y, w, h = cv2.boundingRect((labels > 0).view(np.uint8))
+    box = (slice(max(y - 1, 0), y + h + 1), slice(max(x - 1, 0), x + w + 1))
+    runs, inside, heights = runs[box], labels[box], heights[box]
+    kind = np.uint16 if count < 65535 else np.float32
+    grown = cv2.dilate(runs.astype(kind), np.ones((3, 3), np.uint8)).astype(np.int64)
+    ring = (runs == 0) & (grown > 0) & (inside > 0)
+    key = grown[ring] * n_labels + inside[ring]
     keys, inverse = np.unique(key, return_inverse=True)
     mean = (np.bincount(inverse, weights=heights[ring].astype(np.float64))
             / np.bincount(inverse))
@@ -437,8 +461,9 @@ def drop_edge_structure(labels: np.ndarray, edge: np.ndarray,
                 / np.bincount(inverse))
     key_side, key_other = keys // n_labels, keys % n_labels
     # A label's mean height: its highest pixel may be a flying one.
-    mean = np.bincount(labels.ravel(), weights=heights.ravel().astype(np.float64),
-                       minlength=n_labels) / np.maximum(np.bincount(labels.ravel(),
+    # (Labels lie within the box: the sums over it are the image's.)
+    mean = np.bincount(inside.ravel(), weights=inside_heights.ravel().astype(np.float64),
+                       minlength=n_labels) / np.maximum(np.bincount(inside.ravel(),
                                                                     minlength=n_labels), 1)
     while True:
         spread = dropped[key_side] & ~dropped[key_other] & (
@@ -449,11 +474,16 @@ def drop_edge_structure(labels: np.ndarray, edge: np.ndarray,
     return np.where(dropped[labels], 0, labels)
 
 
-def _root(parent: list[int], seed: int) -> int:
-    """The seed that ``seed`` joined, directly or through others."""
-    while parent[seed] != seed:
-        seed = parent[seed]
-    return seed
+def _roots(parent: np.ndarray) -> np.ndarray:
+    """For each seed (index of ``parent``, (N,) int, ``parent[s] == s`` for
+    a seed that joined none), the seed it joined, directly or through
+    others, (N,) int."""
+    root = parent
+    while True:
+        up = root[root]
+        if np.array_equal(up, root):
+            return root
+        root = up
 
 
 # A seed is kept apart from another in its region only with at least this
@@ -517,56 +547,68 @@ def split_by_height(heights: np.ndarray, min_area_px: int,
         levels.append(level)
         level *= SPLIT_LEVEL_FACTOR
     seeds = np.zeros(small.shape, dtype=np.int32)
-    # Per seed: its peak [m], one of its pixels (flat index), what it joined.
-    peaks, pixels, parent = [0.0], [0], [0]
+    # Per seed: its peak [m], one of its pixels (row, column of ``small``),
+    # what it joined (seed 0 is none).
+    peaks, pixel_rows, pixel_cols, parent = [0.0], [0], [0], [0]
     for level in reversed(levels):
-        count, regions, stats, _ = cv2.connectedComponentsWithStats(
-            (small > level).astype(np.uint8), connectivity=8)
+        above = (small > level).view(np.uint8)
+        # The pixels above a high level are few: each level is labelled on
+        # their bounding box.
+        bx, by, bw, bh = cv2.boundingRect(above)
+        if bw == 0:
+            continue
+        box = (slice(by, by + bh), slice(bx, bx + bw))
+        count, regions = cv2.connectedComponents(above[box], connectivity=8)
         if count <= 1:
             continue
-        holding: dict[int, list[int]] = {}
-        for seed in range(1, len(peaks)):
-            if parent[seed] == seed:
-                # A seed lies within one region of every lower level.
-                holding.setdefault(int(regions.flat[pixels[seed]]), []).append(seed)
+        areas = np.bincount(regions.ravel(), minlength=count)
+        parents = np.asarray(parent)
+        alive = np.flatnonzero(parents == np.arange(parents.size))[1:]
+        # A seed lies within one region of every lower level.
+        region_of = regions[np.asarray(pixel_rows)[alive] - by,
+                            np.asarray(pixel_cols)[alive] - bx]
+        held_count = np.bincount(region_of, minlength=count)
         owner = np.zeros(count, dtype=np.int32)
-        area = None
-        for region, held in holding.items():
-            held.sort(key=lambda s: -peaks[s])
-            if len(held) > 1 and area is None:
-                # Each seed's pixels so far, those of the seeds it took in
-                # included (theirs keep their own number until regrown).
-                own = np.bincount(seeds.ravel(), minlength=len(peaks))
-                area = np.zeros(len(peaks), dtype=np.int64)
-                for seed in range(1, len(peaks)):
-                    area[_root(parent, seed)] += own[seed]
+        alone = held_count[region_of] == 1
+        owner[region_of[alone]] = alive[alone]
+        shared = np.flatnonzero(held_count > 1)
+        if shared.size:
+            # Each seed's pixels so far, those of the seeds it took in
+            # included (theirs keep their own number until regrown).
+            own = np.bincount(seeds.ravel(), minlength=parents.size)
+            area = np.bincount(_roots(parents), weights=own, minlength=parents.size)
+        for region in shared:
+            held = sorted(alive[region_of == region].tolist(), key=lambda s: -peaks[s])
             kept = [s for s in held if peaks[s] * SADDLE_SHARE >= level
                     and peaks[s] - level >= MIN_PROMINENCE_M
-                    and (len(held) == 1 or area[s] >= split_area)] or held[:1]
+                    and area[s] >= split_area] or held[:1]
             for seed in held:
                 if seed not in kept:
                     parent[seed] = kept[0]
             if len(kept) == 1:
                 owner[region] = kept[0]
-        areas = stats[:, cv2.CC_STAT_AREA]
-        new = [region for region in np.flatnonzero(areas >= min_area)
-               if region > 0 and region not in holding]
-        for region in new:
-            left, top_row, width, height = (int(v) for v in stats[region, :4])
-            box = (slice(top_row, top_row + height), slice(left, left + width))
-            own = regions[box] == region
-            # Its peak: a region may have stood above higher levels too small
-            # to seed.
-            peaks.append(float(small[box][own].max()))
-            # Its first pixel: on the top row of its bounding box.
-            pixels.append(top_row * small.shape[1] + left + int(np.flatnonzero(own[0])[0]))
-            parent.append(len(peaks) - 1)
-            owner[region] = len(peaks) - 1
+        fresh = areas >= min_area
+        fresh[0] = False
+        fresh[region_of] = False
+        new = np.flatnonzero(fresh)
+        if new.size:
+            boxes = ndimage.find_objects(regions)
+            crop_small = small[box]
+            for region in new:
+                rows, cols = boxes[region - 1]
+                own = regions[rows, cols] == region
+                # Its peak: a region may have stood above higher levels too
+                # small to seed.
+                peaks.append(float(crop_small[rows, cols][own].max()))
+                # Its first pixel: on the top row of its bounding box.
+                pixel_rows.append(by + rows.start)
+                pixel_cols.append(bx + cols.start + int(np.flatnonzero(own[0])[0]))
+                parent.append(len(peaks) - 1)
+                owner[region] = len(peaks) - 1
         grow = owner[regions]
-        seeds = np.where(grow > 0, grow, seeds)
+        np.copyto(seeds[box], grow, where=grow > 0)
     # Seeds that joined another take its number.
-    root = np.array([_root(parent, seed) for seed in range(len(parent))], dtype=np.int32)
-    seeds = root[seeds]
+    seeds = _roots(np.asarray(parent)).astype(np.int32)[seeds]
     big = cv2.resize(seeds, (small.shape[1] * step, small.shape[0] * step),
                      interpolation=cv2.INTER_NEAREST)[:h, :w]
     out[y:y + h, x:x + w] = np.where(crop > FIRST_SPLIT_LEVEL_M, big, 0)
