@@ -148,8 +148,11 @@ def plan_scene(
     # Each label's bounding box in one pass; each object is then measured
     # inside its box, and the label image read whole only once more (the
     # other objects' pixels).
-    boxes = ndimage.find_objects(labels)
     occupied = labels > 0
+    x, y, w, h = cv2.boundingRect(occupied.view(np.uint8))
+    boxes = [None if box is None else (slice(box[0].start + y, box[0].stop + y),
+                                       slice(box[1].start + x, box[1].stop + x))
+             for box in ndimage.find_objects(labels[y:y + h, x:x + w])]
     objects = [_plan_object(labels, label, box, occupied, depth, intrinsics, gripper, config)
                for label, box in enumerate(boxes, start=1) if box is not None]
     done = time.perf_counter()

@@ -36,6 +36,7 @@ from fgm_drake.config import PlannerConfig
 from fgm_drake.support_segmentation import (
     SPLIT_AREA_SHARE,
     PlaneForeground,
+    components_with_boxes,
     connected_components,
     drop_edge_structure,
     height_above,
@@ -503,10 +504,12 @@ def split_touching_objects(
     component with no region large enough stays one object.
     """
     mask_u8 = mask.astype(np.uint8)
-    _, components = cv2.connectedComponents(mask_u8, connectivity=8)
+    count, components, stats = components_with_boxes(mask_u8)
     labels = np.zeros(mask.shape, dtype=np.int32)
     next_label = 1
-    for component, window in enumerate(ndimage.find_objects(components), start=1):
+    for component in range(1, count):
+        x, y, w, h = (int(stats[component, i]) for i in range(4))
+        window = (slice(y, y + h), slice(x, x + w))
         inside = components[window] == component
         # Regions between the edges, 4-connected so they cannot cross an edge.
         region_count, regions, region_areas = connected_components(
@@ -585,24 +588,25 @@ def segment_objects(
     foreground, found = _raw_foreground(color, depth, background_color, background_depth,
                                         config, workspace)
     raw = _open(foreground.astype(np.uint8), config.opening_radius_px)
-    count, components, areas = connected_components(raw, connectivity=8)
-    keep = areas >= config.min_object_area_px
+    count, components, stats = components_with_boxes(raw)
+    keep = stats[:, cv2.CC_STAT_AREA] >= config.min_object_area_px
     keep[0] = False
     unfilled = keep[components]
     if found is not None:
         # Depth holes filled into the objects have no depth to split on.
         unfilled &= found.measured
     mask = np.zeros(raw.shape, dtype=np.uint8)
-    boxes = ndimage.find_objects(components) if keep.any() else []
     for component in np.flatnonzero(keep):
         # Holes are filled per component, exactly as segment() fills its one.
-        rows, cols = boxes[component - 1]
-        x, y, w, h = cols.start, rows.start, cols.stop - cols.start, rows.stop - rows.start
+        x, y, w, h = (int(stats[component, i]) for i in range(4))
         # One pixel of margin so the hole test sees the outside of the box.
         y0, x0 = max(y - 1, 0), max(x - 1, 0)
         window = (slice(y0, y + h + 1), slice(x0, x + w + 1))
         own = (components[window] == component).astype(np.uint8)
-        mask[window] |= _fill_small_holes(own, config.max_hole_area_px)
+        if w >= 3 and h >= 3:
+            # (Narrower, it encloses no hole.)
+            own = _fill_small_holes(own, config.max_hole_area_px)
+        mask[window] |= own
     if found is not None:
         labels = _split_above_plane(mask.astype(bool), as_depth(depth, "depth"), found, config)
     else:

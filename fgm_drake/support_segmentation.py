@@ -36,7 +36,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy import ndimage
 
 from fgm_drake._validation import as_depth, as_mask, require_same_shape
 from fgm_drake.camera import valid_depth
@@ -74,6 +73,19 @@ def connected_components(mask: np.ndarray, connectivity: int = 8
     labelling."""
     count, labels = cv2.connectedComponents(mask, connectivity=connectivity)
     return count, labels, np.bincount(labels.ravel(), minlength=count)
+
+
+def components_with_boxes(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """The 8-connected components of a (H, W) uint8 mask with their
+    statistics: the count (the background, 0, included), the (H, W) int32
+    label image and (count, 5) int32 ``cv2.CC_STAT_*`` rows (left, top,
+    width, height, area [px]). The labels of ``cv2.connectedComponents``;
+    the block-based algorithm (Grana's BBDT) labels them alike and
+    gathers the statistics in half the time of the default one, a third of
+    the labelling, areas and ``scipy.ndimage.find_objects`` boxes apart."""
+    count, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
+        mask, 8, cv2.CV_32S, cv2.CCL_BBDT)
+    return count, labels, stats
 
 
 @dataclass(frozen=True)
@@ -215,8 +227,10 @@ def fill_depth_holes(foreground: np.ndarray, no_depth: np.ndarray,
         return foreground
     # Each pixel just outside a run takes the run's number (the largest of
     # its neighbours', where two runs are near).
-    grown = cv2.dilate(runs.astype(np.float32), np.ones((3, 3), np.uint8)).astype(np.int64)
+    kind = np.uint16 if count < 65535 else np.float32
+    grown = cv2.dilate(runs.astype(kind), np.ones((3, 3), np.uint8))
     ring = (runs == 0) & (grown > 0)
+    grown = grown.astype(np.int64) if kind is np.float32 else grown
     around = np.bincount(grown[ring], minlength=count)
     on_object = np.bincount(grown[ring & foreground], minlength=count)
     take = on_object >= share * np.maximum(around, 1)
@@ -233,7 +247,9 @@ class PlaneForeground:
     there); ``jumps``: flying pixels, which lie on a depth jump (objects are
     split along them too); ``plane``: the support (None when none fitted,
     and then nothing is found); ``edge``: the image's border pixels and the
-    workspace mask's outline (what touches them is cut by the view).
+    workspace mask's outline (what touches them is cut by the view);
+    ``plane_depth``: the plane's depth [m] at every pixel, (H, W) float32
+    (:meth:`InverseDepthPlane.depth`; None with no plane).
     """
 
     foreground: np.ndarray
@@ -242,8 +258,6 @@ class PlaneForeground:
     plane: InverseDepthPlane | None
     # The image's border pixels and the workspace's outline inside it.
     edge: np.ndarray
-    # The plane's depth [m] at every pixel (InverseDepthPlane.depth), None
-    # with no plane.
     plane_depth: np.ndarray | None = None
 
 
@@ -254,9 +268,9 @@ def _table_color_threshold(color: np.ndarray, on_plane: np.ndarray,
     from it (colour in [0, 1], as in Eq. 2) beyond which a pixel is not the
     table's: the larger of ``config.plane_color_threshold`` and three times
     the on-plane pixels' median distance (a textured or unevenly lit table)."""
-    rows, cols = np.nonzero(on_plane)
-    step = max(1, rows.size // 20000)
-    sample = color[rows[::step], cols[::step]].astype(np.float32)
+    on = np.flatnonzero(on_plane)
+    step = max(1, on.size // 20000)
+    sample = color.reshape(-1, 3)[on[::step]].astype(np.float32)
     table = np.median(sample, axis=0)
     spread = float(np.median(np.linalg.norm(sample - table, axis=1))) / 255.0
     return table, max(config.plane_color_threshold, 3.0 * spread)
@@ -303,23 +317,35 @@ def plane_foreground(
         return PlaneForeground(empty, empty, empty, None, _edge(workspace, depth.shape))
     clean = np.where(readable, depth, np.float32(0))
     plane_depth = plane.depth(depth.shape)
-    measured = above_plane(clean, plane_depth, config)
+    # above_plane(clean, plane_depth, config) and its half-threshold twin,
+    # from one height and one threshold image (``readable`` is where
+    # ``clean`` is valid; halving a float32 is exact).
+    with np.errstate(invalid="ignore"):
+        height = plane_depth - clean
+        threshold = np.float32(config.plane_min_height_m) + np.float32(
+            config.plane_height_per_m2) * clean * clean
+        measured = readable & (height > threshold)
     if color is not None and config.plane_color_threshold > 0:
-        low = above_plane(clean, plane_depth, config, share=0.5)
         with np.errstate(invalid="ignore"):
-            on_plane = readable & (np.abs(plane_depth - clean) < 0.5 * RANSAC_INLIER_M)
-        table, threshold = _table_color_threshold(color, on_plane, config)
+            threshold *= np.float32(0.5)
+            low = readable & (height > threshold)
+            on_plane = readable & (np.abs(height) < 0.5 * RANSAC_INLIER_M)
+        table, color_threshold = _table_color_threshold(color, on_plane, config)
         # Colour is compared only where it decides.
         rows, cols = np.nonzero(low & ~measured)
         difference = color[rows, cols].astype(np.float32) - table
-        unlike = np.einsum("ij,ij->i", difference, difference) > (255.0 * threshold) ** 2
+        unlike = np.einsum("ij,ij->i", difference, difference) > (255.0 * color_threshold) ** 2
+        rows, cols = rows[unlike], cols[unlike]
         candidate = measured.astype(np.uint8)
-        candidate[rows[unlike], cols[unlike]] = 1
+        candidate[rows, cols] = 1
         count, pieces = cv2.connectedComponents(candidate, connectivity=8)
         seeded = np.zeros(count, dtype=bool)
         seeded |= np.bincount(pieces[measured], minlength=count) > 0
         seeded[0] = False
-        measured = seeded[pieces]
+        # The pieces of the measured pixels are all seeded: only the
+        # colour's pixels are added.
+        take = seeded[pieces[rows, cols]]
+        measured[rows[take], cols[take]] = True
     no_depth = ~readable if workspace is None else ~readable & workspace
     foreground = fill_depth_holes(measured, no_depth)
     logger.debug("support plane: %.0f %% of pixels within %.0f mm; %d above it",
@@ -360,6 +386,23 @@ def height_above(depth: np.ndarray, plane_depth: np.ndarray,
         return np.where(measured, plane_depth - depth, np.float32(0)).astype(np.float32)
 
 
+# _mean_by_key counts keys in a table up to this size, else sorts them.
+_KEY_TABLE_SIZE = 1 << 22
+
+
+def _mean_by_key(key: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct values of ``key`` (N,) int64 >= 0, ascending, and the
+    mean of ``values`` (N,) over each, in float64 (each sum taken in the
+    arrays' order, as ``np.unique`` with ``np.bincount`` gives it)."""
+    weights = values.astype(np.float64)
+    if key.size and int(key.max()) < _KEY_TABLE_SIZE:
+        counts = np.bincount(key)
+        keys = np.flatnonzero(counts)
+        return keys, np.bincount(key, weights=weights)[keys] / counts[keys]
+    keys, inverse = np.unique(key, return_inverse=True)
+    return keys, np.bincount(inverse, weights=weights) / np.bincount(inverse)
+
+
 # Two objects that meet across a depth hole are one where the mean heights
 # of their pixels just around the hole differ by less than this [m]: a
 # drill's black chuck band has the chuck (3.7 cm) on one side and the body
@@ -387,10 +430,7 @@ def join_across_holes(labels: np.ndarray, heights: np.ndarray, holes: np.ndarray
     kind = np.uint16 if count < 65535 else np.float32
     grown = cv2.dilate(runs.astype(kind), np.ones((3, 3), np.uint8)).astype(np.int64)
     ring = (runs == 0) & (grown > 0) & (inside > 0)
-    key = grown[ring] * n_labels + inside[ring]
-    keys, inverse = np.unique(key, return_inverse=True)
-    mean = (np.bincount(inverse, weights=heights[ring].astype(np.float64))
-            / np.bincount(inverse))
+    keys, mean = _mean_by_key(grown[ring] * n_labels + inside[ring], heights[ring])
     run_of, label_of = keys // n_labels, keys % n_labels
     root = np.arange(n_labels)
 
@@ -455,10 +495,9 @@ def drop_edge_structure(labels: np.ndarray, edge: np.ndarray,
     side = np.concatenate(sides).astype(np.int64)
     if side.size == 0:
         return np.where(dropped[labels], 0, labels)
-    keys, inverse = np.unique(side * n_labels + np.concatenate(others), return_inverse=True)
     # The mean height of label `side`'s pixels near label `other`.
-    boundary = (np.bincount(inverse, weights=np.concatenate(side_heights).astype(np.float64))
-                / np.bincount(inverse))
+    keys, boundary = _mean_by_key(side * n_labels + np.concatenate(others),
+                                  np.concatenate(side_heights))
     key_side, key_other = keys // n_labels, keys % n_labels
     # A label's mean height: its highest pixel may be a flying one.
     # (Labels lie within the box: the sums over it are the image's.)
@@ -497,6 +536,20 @@ SPLIT_AREA_SHARE = 1 / 2000
 SPLIT_WIDTH_PX = 640
 
 
+def _block_minimum(image: np.ndarray, step: int) -> np.ndarray:
+    """(ceil(H / step), ceil(W / step)) float32: the lowest value of each
+    ``step`` x ``step`` block of ``image`` (H, W) float32 (blocks cut by
+    the image's edge: of their pixels inside it)."""
+    height, width = image.shape
+    padded = cv2.copyMakeBorder(image, 0, -height % step, 0, -width % step,
+                                cv2.BORDER_CONSTANT, value=float(np.inf))
+    lowest = padded[::step, ::step].copy()
+    for row in range(step):
+        for col in range(step):
+            np.minimum(lowest, padded[row::step, col::step], out=lowest)
+    return lowest
+
+
 def split_by_height(heights: np.ndarray, min_area_px: int,
                     split_area_px: int | None = None) -> np.ndarray:
     """Seeds of the objects in a height image, (H, W) int32 (0 none).
@@ -531,9 +584,7 @@ def split_by_height(heights: np.ndarray, min_area_px: int,
     crop = heights[y:y + h, x:x + w]
     step = max(1, -(-heights.shape[1] // SPLIT_WIDTH_PX))
     # Each block's lowest height: a gap between two objects stays open.
-    small = np.ascontiguousarray(
-        cv2.erode(crop, np.ones((step, step), np.uint8), anchor=(0, 0))[::step, ::step]
-        if step > 1 else crop)
+    small = _block_minimum(crop, step) if step > 1 else np.ascontiguousarray(crop)
     # A 3 x 3 median: a peak is the top of an object, not its noisiest pixel.
     small = cv2.medianBlur(small, 3)
     min_area = max(1, min_area_px // (step * step))
@@ -591,22 +642,25 @@ def split_by_height(heights: np.ndarray, min_area_px: int,
         fresh[0] = False
         fresh[region_of] = False
         new = np.flatnonzero(fresh)
-        if new.size:
-            boxes = ndimage.find_objects(regions)
-            crop_small = small[box]
-            for region in new:
-                rows, cols = boxes[region - 1]
-                own = regions[rows, cols] == region
-                # Its peak: a region may have stood above higher levels too
-                # small to seed.
-                peaks.append(float(crop_small[rows, cols][own].max()))
-                # Its first pixel: on the top row of its bounding box.
-                pixel_rows.append(by + rows.start)
-                pixel_cols.append(bx + cols.start + int(np.flatnonzero(own[0])[0]))
-                parent.append(len(peaks) - 1)
-                owner[region] = len(peaks) - 1
+        first_new = len(peaks)
+        owner[new] = np.arange(first_new, first_new + new.size)
         grow = owner[regions]
         np.copyto(seeds[box], grow, where=grow > 0)
+        if new.size:
+            # The new seeds' pixels, in row-major order, grouped by seed.
+            at = np.flatnonzero(grow >= first_new)
+            which = grow.ravel()[at]
+            order = np.argsort(which, kind="stable")
+            at, which = at[order], which[order]
+            starts = np.flatnonzero(np.r_[True, which[1:] != which[:-1]])
+            # Each one's peak (a region may have stood above higher levels
+            # too small to seed) and its first pixel.
+            region_peaks = np.maximum.reduceat(small[box].ravel()[at], starts)
+            first_rows, first_cols = np.divmod(at[starts], bw)
+            peaks.extend(region_peaks.astype(float).tolist())
+            pixel_rows.extend((first_rows + by).tolist())
+            pixel_cols.extend((first_cols + bx).tolist())
+            parent.extend(range(first_new, first_new + new.size))
     # Seeds that joined another take its number.
     seeds = _roots(np.asarray(parent)).astype(np.int32)[seeds]
     big = cv2.resize(seeds, (small.shape[1] * step, small.shape[0] * step),
