@@ -591,10 +591,6 @@ def segment_objects(
     count, components, stats = components_with_boxes(raw)
     keep = stats[:, cv2.CC_STAT_AREA] >= config.min_object_area_px
     keep[0] = False
-    unfilled = keep[components]
-    if found is not None:
-        # Depth holes filled into the objects have no depth to split on.
-        unfilled &= found.measured
     mask = np.zeros(raw.shape, dtype=np.uint8)
     for component in np.flatnonzero(keep):
         # Holes are filled per component, exactly as segment() fills its one.
@@ -608,8 +604,9 @@ def segment_objects(
             own = _fill_small_holes(own, config.max_hole_area_px)
         mask[window] |= own
     if found is not None:
-        labels = _split_above_plane(mask.astype(bool), as_depth(depth, "depth"), found, config)
+        labels = _split_above_plane(mask.view(bool), as_depth(depth, "depth"), found, config)
     else:
+        unfilled = keep[components]
         if config.segmentation == "color" or config.split_depth_step_m == 0 or depth is None:
             edges = np.zeros(mask.shape, dtype=bool)
         else:

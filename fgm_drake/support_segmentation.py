@@ -336,16 +336,21 @@ def plane_foreground(
         difference = color[rows, cols].astype(np.float32) - table
         unlike = np.einsum("ij,ij->i", difference, difference) > (255.0 * color_threshold) ** 2
         rows, cols = rows[unlike], cols[unlike]
-        candidate = measured.astype(np.uint8)
-        candidate[rows, cols] = 1
-        count, pieces = cv2.connectedComponents(candidate, connectivity=8)
-        seeded = np.zeros(count, dtype=bool)
-        seeded |= np.bincount(pieces[measured], minlength=count) > 0
-        seeded[0] = False
-        # The pieces of the measured pixels are all seeded: only the
-        # colour's pixels are added.
-        take = seeded[pieces[rows, cols]]
-        measured[rows[take], cols[take]] = True
+        if rows.size:
+            # A piece of the colour's pixels joins the object where one of
+            # its pixels touches a measured one (8-connected): its piece of
+            # the two together then holds a measured pixel. Read on the
+            # bounding box of the colour's pixels, one pixel wider.
+            top, left = max(int(rows.min()) - 1, 0), max(int(cols.min()) - 1, 0)
+            box = (slice(top, int(rows.max()) + 2), slice(left, int(cols.max()) + 2))
+            colour = np.zeros(measured[box].shape, dtype=np.uint8)
+            colour[rows - top, cols - left] = 1
+            count, pieces = cv2.connectedComponents(colour, connectivity=8)
+            touching = cv2.dilate(measured[box].view(np.uint8), np.ones((3, 3), np.uint8))
+            seeded = np.zeros(count, dtype=bool)
+            seeded[pieces[rows - top, cols - left][touching[rows - top, cols - left] > 0]] = True
+            take = seeded[pieces[rows - top, cols - left]]
+            measured[rows[take], cols[take]] = True
     no_depth = ~readable if workspace is None else ~readable & workspace
     foreground = fill_depth_holes(measured, no_depth)
     logger.debug("support plane: %.0f %% of pixels within %.0f mm; %d above it",
@@ -484,17 +489,24 @@ def drop_edge_structure(labels: np.ndarray, edge: np.ndarray,
     inside, inside_heights = labels[box], heights[box]
     # 16-bit labels: OpenCV's morphology takes them, and at half the bytes.
     kind = np.uint16 if n_labels < 65535 else np.float32
-    highest = cv2.dilate(inside.astype(kind), square)
-    lowest = cv2.erode(np.where(inside > 0, inside, n_labels).astype(kind), square)
+    narrow = inside.astype(kind)
+    labelled = narrow > 0
+    highest = cv2.dilate(narrow, square)
+    lowest = cv2.erode(np.where(labelled, narrow, kind(n_labels)), square)
     sides, others, side_heights = [], [], []
     for around in (highest, lowest):
-        meet = (inside > 0) & (around != inside) & (around > 0) & (around < n_labels)
+        # Around a labelled pixel the highest label is its own or higher,
+        # the lowest its own or lower (and neither none): another label
+        # is near where they differ from its own.
+        meet = labelled & (around != narrow)
         sides.append(inside[meet])
         others.append(around[meet].astype(np.int64))
         side_heights.append(inside_heights[meet])
     side = np.concatenate(sides).astype(np.int64)
+    kept = np.arange(n_labels, dtype=labels.dtype)
     if side.size == 0:
-        return np.where(dropped[labels], 0, labels)
+        kept[dropped] = 0
+        return kept[labels]
     # The mean height of label `side`'s pixels near label `other`.
     keys, boundary = _mean_by_key(side * n_labels + np.concatenate(others),
                                   np.concatenate(side_heights))
@@ -510,7 +522,8 @@ def drop_edge_structure(labels: np.ndarray, edge: np.ndarray,
         if not spread.any():
             break
         dropped[key_other[spread]] = True
-    return np.where(dropped[labels], 0, labels)
+    kept[dropped] = 0
+    return kept[labels]
 
 
 def _roots(parent: np.ndarray) -> np.ndarray:
