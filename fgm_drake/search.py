@@ -97,7 +97,7 @@ def _holding_enough(scene: ObjectScene, config: PlannerConfig,
     held = scene.held_heights(RectangleBatch.of([c.rectangle for c in candidates]),
                               np.array([c.top_height_m for c in candidates]),
                               np.array([c.fingertip_height_m for c in candidates]))
-    return [c for c, h in zip(candidates, held) if h >= config.min_grip_height_m]
+    return [c for c, h in zip(candidates, held, strict=True) if h >= config.min_grip_height_m]
 
 
 def _best_holding(scene: ObjectScene, config: PlannerConfig,

@@ -382,8 +382,9 @@ def test_a_convex_piece_whose_hull_cannot_be_mended_gets_its_hull_on_coarser_ver
     # Some of CoACD's pieces of a CAD mug keep hull faces below Drake's
     # hydroelastic limit after mending (seen on a 9.5 cm mug in mm); here
     # every piece's mending fails, as it did for that one.
-    import fgm_drake.systems.object_models as object_models
     from pydrake.geometry import Mesh as DrakeMesh
+
+    import fgm_drake.systems.object_models as object_models
 
     def unmendable(mesh, path, scale, size_m, digits, source):
         raise ValueError(f"collision mesh {source}: the convex hull of a piece of it keeps "
