@@ -345,8 +345,7 @@ def object_split_edges(
         return edges
     box = (slice(max(y - 1, 0), y + h + 1), slice(max(x - 1, 0), x + w + 1))
     count, pieces = cv2.connectedComponents(weak[box].view(np.uint8), connectivity=8)
-    continues_strong = np.zeros(count, dtype=bool)
-    continues_strong[np.unique(pieces[strong[box]])] = True
+    continues_strong = np.bincount(pieces[strong[box]], minlength=count) > 0
     continues_strong[0] = False
     edges[box] = cv2.dilate(continues_strong[pieces].view(np.uint8),
                             np.ones((3, 3), np.uint8)).view(bool)
@@ -587,7 +586,8 @@ def segment_objects(
     config = config or PlannerConfig()
     foreground, found = _raw_foreground(color, depth, background_color, background_depth,
                                         config, workspace)
-    raw = _open(foreground.astype(np.uint8), config.opening_radius_px)
+    raw = _open(np.ascontiguousarray(foreground, dtype=bool).view(np.uint8),
+                config.opening_radius_px)
     count, components, stats = components_with_boxes(raw)
     keep = stats[:, cv2.CC_STAT_AREA] >= config.min_object_area_px
     keep[0] = False

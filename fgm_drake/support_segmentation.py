@@ -622,10 +622,16 @@ def split_by_height(heights: np.ndarray, min_area_px: int,
         if bw == 0:
             continue
         box = (slice(by, by + bh), slice(bx, bx + bw))
-        count, regions = cv2.connectedComponents(above[box], connectivity=8)
+        # 8-connected regions are at most one a 2 x 2 block: 16-bit labels
+        # number them when the box has fewer blocks, and OpenCV's histogram
+        # then counts their areas (exactly: float32 counts to 2^24).
+        narrow = -(-bw // 2) * -(-bh // 2) < 65535
+        count, regions = cv2.connectedComponents(
+            above[box], connectivity=8, ltype=cv2.CV_16U if narrow else cv2.CV_32S)
         if count <= 1:
             continue
-        areas = np.bincount(regions.ravel(), minlength=count)
+        areas = (cv2.calcHist([regions], [0], None, [count], [0, count]).ravel().astype(
+            np.int64) if narrow else np.bincount(regions.ravel(), minlength=count))
         parents = np.asarray(parent)
         alive = np.flatnonzero(parents == np.arange(parents.size))[1:]
         # A seed lies within one region of every lower level.
