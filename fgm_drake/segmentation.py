@@ -140,10 +140,14 @@ def _fill_small_holes(mask: np.ndarray, max_hole_area_px: int) -> np.ndarray:
     [px] filled (in place); 0 = no filling."""
     if max_hole_area_px > 0:
         # Holes are background components that do not touch the border.
-        hole_count, hole_labels, area = connected_components(1 - mask, connectivity=4)
+        hole_count, hole_labels = cv2.connectedComponents(1 - mask, connectivity=4)
         touches_border = np.zeros(hole_count, dtype=bool)
         for side in (hole_labels[0], hole_labels[-1], hole_labels[:, 0], hole_labels[:, -1]):
             touches_border[side] = True
+        if touches_border[1:].all():
+            # No background region inside: no hole.
+            return mask
+        area = np.bincount(hole_labels.ravel(), minlength=hole_count)
         fill = ~touches_border & (area <= max_hole_area_px)
         fill[0] = False  # label 0 is the object itself
         mask[fill[hole_labels]] = 1
@@ -528,8 +532,10 @@ def split_touching_objects(
         nearest_row, nearest_col = ndimage.distance_transform_edt(
             seed_image == 0, return_distances=False, return_indices=True
         )
-        grown = seed_image[nearest_row, nearest_col]
-        out[inside] = grown[inside]
+        # Each pixel of the component takes its nearest seed pixel's number.
+        nearest = nearest_row[inside] * seed_image.shape[1]
+        nearest += nearest_col[inside]
+        out[inside] = seed_image.ravel()[nearest]
         next_label += large.size
     return labels
 
