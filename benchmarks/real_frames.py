@@ -28,25 +28,39 @@ views whose true object is one label of its own (IoU >= 0.8 against the
 render's label image), labels on nothing, grasps found and the median
 time. This part needs Drake.
 
-Writes the Primesense frame's overlay into ``docs/real_frames.png`` and
-``benchmarks/results/real_frames.md``. GraspNet's overlay is a derivative
-of its image, which its licence forbids distributing: it goes to
+With ``--baseline REV`` (default ``4244a30``, before the speed-ups of
+issue 33's goal; ``none`` skips it), the same frames are also timed with
+the package as it was at git revision REV (``git archive`` into the
+temporary folder, run in a child process), frame by frame in turn with
+the current code, so that both see the same load; and the time of each
+stage of the segmentation and planning (CPU ms a frame, from wrappers
+around the stages' functions, in separate runs) for both.
+
+Writes the Primesense frame's overlay into ``docs/real_frames.png``,
+``benchmarks/results/real_frames.md`` and the time figures of
+``docs/real_frames.md`` (between its ``real_frames.py`` markers).
+GraspNet's overlay is a derivative of its image, which its licence
+forbids distributing: it goes to
 ``--private-overlays`` (default: the system's temporary folder), never into
 the repository. Usage::
 
     python benchmarks/real_frames.py [--graspnet DIR] [--repeats 9] [--private-overlays DIR]
+        [--baseline REV]
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
+import functools
 import json
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -65,6 +79,28 @@ DATA = ROOT / "tests" / "data"
 DOCS = ROOT / "docs"
 # Planning the whole frame should take less than this [ms] (issue 33).
 GOAL_MS = 100.0
+# The revision timed beside the current code by default: the last before
+# the speed-ups toward GOAL_MS.
+BASELINE = "4244a30"
+# The stages timed: (module, function, name in the table). The
+# segmentation's are the functions segment_objects calls on the way
+# without a background (fgm_drake.segmentation imports them by name, so
+# they are wrapped there); the rest of segment_objects is its own.
+STAGES = (
+    ("fgm_drake.segmentation", "plane_foreground",
+     "foreground: plane fit, flying pixels, colour, holes"),
+    ("fgm_drake.segmentation", "split_by_height", "split_by_height"),
+    ("fgm_drake.segmentation", "object_split_edges", "depth-jump split lines"),
+    ("fgm_drake.segmentation", "split_touching_objects", "split_touching_objects"),
+    ("fgm_drake.segmentation", "join_across_holes", "join_across_holes"),
+    ("fgm_drake.segmentation", "drop_edge_structure", "drop_edge_structure"),
+    ("fgm_drake.plan_scene", "segment_objects", "segmentation, all"),
+    ("fgm_drake.plan_scene", "_plan_object", "plans, all objects"),
+)
+# docs/real_frames.md: the figures this script writes lie between these.
+DOC = DOCS / "real_frames.md"
+DOC_BEGIN = "<!-- real_frames.py: time figures -->"
+DOC_END = "<!-- /real_frames.py -->"
 
 
 @dataclass
@@ -138,13 +174,24 @@ def _first_reason(reason: str | None) -> str:
     return f"{head}: {rest.split(';')[0]} ..." if rest else reason
 
 
-def _run(frame: Frame, repeats: int, private: Path) -> dict:
+def _load(frame: Frame) -> tuple:
+    """The frame's colour (H, W, 3) uint8, depth (H, W) [m], intrinsics and
+    workspace mask (H, W) bool or None."""
     intrinsics, depth_scale = read_camera_file(frame.folder / frame.camera)
     color = read_color(frame.folder / frame.color)
     depth = read_depth(frame.folder / frame.depth, depth_scale or 0.001)
     workspace = None
     if frame.workspace:
         workspace = cv2.imread(str(frame.folder / frame.workspace), cv2.IMREAD_UNCHANGED) > 0
+    return color, depth, intrinsics, workspace
+
+
+def _time_frame(frame: Frame, repeats: int) -> tuple[dict, object]:
+    """Medians of ``repeats`` runs of plan_scene on the frame after one
+    warm-up (wall and CPU ms of the whole frame, wall ms of its
+    segmentation), then the CPU ms a frame of each of STAGES over as many
+    runs with the stages wrapped; and the last run's ScenePlan."""
+    color, depth, intrinsics, workspace = _load(frame)
     scene = plan_scene(color, depth, intrinsics, workspace=workspace)  # warm-up
     totals, cpu, segments = [], [], []
     for _ in range(repeats):
@@ -153,6 +200,67 @@ def _run(frame: Frame, repeats: int, private: Path) -> dict:
         totals.append(1000 * (time.perf_counter() - start))
         cpu.append(1000 * (time.process_time() - start_cpu))
         segments.append(scene.timing_ms["segment"])
+    spent = collections.defaultdict(list)
+    originals = []
+    for module_name, name, stage in STAGES:
+        module = sys.modules[module_name]
+        if not hasattr(module, name):
+            continue  # a revision without this stage
+        original = getattr(module, name)
+        originals.append((module, name, original))
+
+        @functools.wraps(original)
+        def timed(*args, _original=original, _stage=stage, **kwargs):
+            start = time.process_time()
+            try:
+                return _original(*args, **kwargs)
+            finally:
+                spent[_stage].append(time.process_time() - start)
+
+        setattr(module, name, timed)
+    try:
+        for _ in range(repeats):
+            plan_scene(color, depth, intrinsics, workspace=workspace)
+    finally:
+        for module, name, original in originals:
+            setattr(module, name, original)
+    stages = {stage: 1000 * sum(times) / repeats for stage, times in spent.items()}
+    return {"total_ms": statistics.median(totals), "cpu_ms": statistics.median(cpu),
+            "segment_ms": statistics.median(segments), "stages": stages}, scene
+
+
+def _baseline_package(revision: str) -> Path:
+    """A folder holding fgm_drake as it was at git ``revision`` (extracted
+    once into the temporary folder and kept: its numba kernels are compiled
+    there on first use)."""
+    sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short=12", revision],
+                         check=True, capture_output=True, text=True).stdout.strip()
+    folder = Path(tempfile.gettempdir()) / f"fgm_drake-{sha}"
+    if not (folder / "fgm_drake" / "__init__.py").is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", sha, "fgm_drake"],
+                                 check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
+    return folder
+
+
+def _time_baseline(package: Path, frame: Frame, repeats: int) -> dict:
+    """_time_frame of ``frame`` in a child process importing fgm_drake from
+    ``package``."""
+    env = dict(os.environ, PYTHONPATH=str(package))
+    out = subprocess.run(
+        [sys.executable, str(Path(__file__).resolve()), "--time-frame",
+         json.dumps(asdict(frame), default=str), "--repeats", str(repeats)],
+        check=True, capture_output=True, text=True, env=env, cwd=str(package)).stdout
+    timing = json.loads(out.strip().splitlines()[-1])
+    if Path(timing["package"]).resolve() != (package / "fgm_drake").resolve():
+        raise SystemExit(f"the baseline run imported {timing['package']}, not {package}")
+    return timing
+
+
+def _run(frame: Frame, repeats: int, private: Path) -> dict:
+    timing, scene = _time_frame(frame, repeats)
+    color = read_color(frame.folder / frame.color)
     counted = _counted(frame)
     alone, spare, problems = _alone(scene.labels, counted)
     overlay = None
@@ -164,15 +272,13 @@ def _run(frame: Frame, repeats: int, private: Path) -> dict:
                 for obj in scene.objects if not obj.found]
     return {
         "frame": frame.name,
-        "size": f"{depth.shape[1]} x {depth.shape[0]}",
+        "size": f"{scene.labels.shape[1]} x {scene.labels.shape[0]}",
         "counted": len(counted),
         "labels": len(scene.objects),
         "alone": alone,
         "spare": spare,
         "grasps": scene.grasps,
-        "total_ms": statistics.median(totals),
-        "cpu_ms": statistics.median(cpu),
-        "segment_ms": statistics.median(segments),
+        **timing,
         "problems": problems,
         "no_grasp": no_grasp,
         "overlay": overlay,
@@ -245,13 +351,31 @@ def main() -> None:
     parser.add_argument("--private-overlays", type=Path, default=Path(tempfile.gettempdir()),
                         help="folder for the overlays of frames whose licence forbids "
                         "distributing them (GraspNet's; default: the temporary folder)")
+    parser.add_argument("--baseline", default=BASELINE,
+                        help=f"git revision whose fgm_drake is timed on the same frames, in "
+                        f"turn with the current code (default {BASELINE}; 'none' skips it)")
+    parser.add_argument("--time-frame", help=argparse.SUPPRESS)  # the child's frame, JSON
     args = parser.parse_args()
+    if args.time_frame:
+        # The child process of --baseline: one frame's timing as JSON.
+        import fgm_drake
+
+        fields = json.loads(args.time_frame)
+        frame = Frame(**{**fields, "folder": Path(fields["folder"])})
+        timing, _ = _time_frame(frame, args.repeats)
+        print(json.dumps({**timing, "package": str(Path(fgm_drake.__file__).parent)}))
+        return
+    baseline = None if args.baseline.lower() == "none" else args.baseline
+    package = _baseline_package(baseline) if baseline else None
     load_before = load_average()
-    rows, skipped = [], []
+    rows, skipped, before = [], [], []
     for frame in _frames(args.graspnet):
         if isinstance(frame, str):
             skipped.append(frame)
             continue
+        if package is not None:
+            before.append(_time_baseline(package, frame, args.repeats))
+            print(f"{frame.name} at {baseline}: {before[-1]['cpu_ms']:.0f} ms CPU", flush=True)
         rows.append(_run(frame, args.repeats, args.private_overlays))
         print(f"{frame.name}: {rows[-1]['alone']}/{rows[-1]['counted']} objects alone, "
               f"{rows[-1]['grasps']} grasps, {rows[-1]['total_ms']:.0f} ms"
@@ -277,6 +401,27 @@ def main() -> None:
     lines += ["", table, ""]
     for frame in skipped:
         lines.append(f"- {frame}")
+    if before:
+        lines += ["", f"## Before and after: revision {baseline} and this one", "",
+                  f"The same frames timed in turn, frame by frame, with fgm_drake as it was at "
+                  f"{baseline} (a child process) and as it is: CPU ms, the median of "
+                  f"{args.repeats} runs after one warm-up; the stages' CPU ms a frame from "
+                  f"{args.repeats} further runs with each stage's function wrapped (the "
+                  f"segmentation's named stages are those of the way without a background; "
+                  f"'segmentation, all' holds them).", ""]
+        lines.append(markdown_table(
+            ["frame", f"whole frame CPU ms at {baseline}", "whole frame CPU ms now",
+             f"of it segmenting ms (wall) at {baseline}", "of it segmenting ms (wall) now"],
+            [[r["frame"], f"{b['cpu_ms']:.0f}", f"{r['cpu_ms']:.0f}", f"{b['segment_ms']:.0f}",
+              f"{r['segment_ms']:.0f}"] for b, r in zip(before, rows, strict=True)]))
+        stages = [stage for _, _, stage in STAGES]
+        lines += ["", markdown_table(
+            ["stage (CPU ms a frame)"] + [f"{r['frame']}: {when}" for r in rows
+                                          for when in (baseline, "now")],
+            [[stage] + [f"{t['stages'][stage]:.1f}" if stage in t["stages"] else "-"
+                        for b, r in zip(before, rows, strict=True) for t in (b, r)]
+             for stage in stages])]
+        print(lines[-1])
     if simulated:
         sim_table = markdown_table(
             ["segmentation", "views", "object one label of its own (IoU >= 0.8)",
@@ -309,6 +454,50 @@ def main() -> None:
                      + ".")
     path = save("real_frames.md", "\n".join(lines) + "\n")
     print(f"wrote {path}")
+    _write_doc_figures(rows, simulated)
+
+
+def _write_doc_figures(rows: list[dict], simulated: list[dict]) -> None:
+    """docs/real_frames.md's time figures, from this run, between its
+    DOC_BEGIN and DOC_END markers."""
+    text = DOC.read_text()
+    if DOC_BEGIN not in text or DOC_END not in text:
+        print(f"{DOC}: no {DOC_BEGIN} ... {DOC_END} markers; its figures not written")
+        return
+
+    def cpu(name: str) -> str:
+        found = [r["cpu_ms"] for r in rows if r["frame"].startswith(name)]
+        return "-".join(f"{ms:.0f}" for ms in sorted(found)) if found else "(not run)"
+
+    figures = (
+        f"- Time (CPU, the median of the last run, {_today()}): a whole GraspNet "
+        f"frame, 1280 x 720, {cpu('GraspNet')} ms with and without its mask (the goal is "
+        f"{GOAL_MS:.0f} ms), the 640 x 480 Primesense frame {cpu('gqcnn')} ms")
+    if simulated:
+        ways = {r["way"]: r["ms"] for r in simulated}
+        figures += (f", a simulated Table 2 view {ways['without a background']:.0f} ms "
+                    f"without a background and {ways['with the background pair']:.0f} ms "
+                    "with the pair (wall)")
+    figures += (". Each stage's share, and the same frames timed at an earlier revision, "
+                "are in the results file.")
+    head, rest = text.split(DOC_BEGIN, 1)
+    _, tail = rest.split(DOC_END, 1)
+    DOC.write_text(f"{head}{DOC_BEGIN}\n{_wrap(figures)}\n{DOC_END}{tail}")
+    print(f"wrote the time figures of {DOC}")
+
+
+def _today() -> str:
+    """Today's date, UTC, as 2026-12-22."""
+    import datetime
+
+    return f"{datetime.datetime.now(datetime.UTC):%Y-%m-%d}"
+
+
+def _wrap(bullet: str, width: int = 78) -> str:
+    """A markdown bullet wrapped to ``width`` columns, continued under its text."""
+    import textwrap
+
+    return "\n".join(textwrap.wrap(bullet, width=width, subsequent_indent="  "))
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from fgm_drake import (
     CameraIntrinsics,
     PlannerConfig,
     draw_scene,
+    plan_grasp,
     plan_scene,
     read_camera_file,
 )
@@ -236,3 +237,22 @@ def test_every_object_of_graspnet_s_example_frame_is_its_own_label():
         assert without == {"cracker box"} if mask is not None else (
             {"cracker box"} <= without <= {"cracker box", "red-cap bottle"}), without
         _check_grasps_cross_their_objects(scene)
+
+
+def test_each_object_s_measures_are_its_label_s(clutter):
+    # plan_scene measures each object inside its box: the figures must be
+    # those of the whole label image, and the plan that of the full mask.
+    color, depth, intrinsics, scene = clutter
+    labels = scene.labels
+    assert [obj.label for obj in scene.objects] == list(range(1, int(labels.max()) + 1))
+    for obj in scene.objects:
+        rows, cols = np.nonzero(labels == obj.label)
+        assert obj.area_px == rows.size
+        assert obj.depth_px == int(np.count_nonzero(depth[rows, cols] > 0))
+        assert obj.box_px == (cols.min(), rows.min(), cols.max() + 1, rows.max() + 1)
+        assert obj.centroid_px == (cols.mean(), rows.mean())
+    first = scene.objects[0]
+    mask = labels == first.label
+    alone = plan_grasp(mask, depth, intrinsics, obstacles=(labels > 0) & ~mask)
+    assert alone.found and first.found
+    np.testing.assert_array_equal(alone.grasp.X_CG, first.plan.grasp.X_CG)

@@ -3,12 +3,17 @@ support plane fitted to the depth image, objects as what stands above it,
 on synthetic frames with the artefacts of a real depth camera (holes,
 flying pixels, noise growing with distance) and known label images."""
 
+import cv2
 import numpy as np
 import pytest
 
 from fgm_drake import PlannerConfig, segment, segment_objects
 from fgm_drake.segmentation import object_ious
 from fgm_drake.support_segmentation import (
+    _block_minimum,
+    _mean_by_key,
+    components_with_boxes,
+    connected_components,
     fit_support_plane,
     flying_pixels,
     plane_foreground,
@@ -165,3 +170,54 @@ def test_no_plane_no_objects_and_bad_input_is_a_clear_error():
         segment(color, depth, None, depth)
     with pytest.raises(ValueError, match="workspace"):
         segment_objects(color, depth + 0.8, config=PLANE, workspace=np.ones((4, 4), bool))
+
+
+def _random_masks():
+    """Seeded (H, W) uint8 masks from sparse specks to one large blob, odd
+    sizes included."""
+    rng = np.random.default_rng(3)
+    masks = [(rng.random((97, 131)) > p).astype(np.uint8) for p in (0.2, 0.5, 0.8, 0.97)]
+    blobs = cv2.GaussianBlur(rng.random((240, 321)).astype(np.float32), (0, 0), 4)
+    masks.append((blobs > np.median(blobs)).astype(np.uint8))
+    return masks
+
+
+def test_components_and_their_statistics_are_opencv_s():
+    # The fast labelling must give what cv2.connectedComponentsWithStats
+    # gives (its labels number the objects, its areas and boxes decide).
+    for mask in _random_masks():
+        for connectivity in (4, 8):
+            count, labels, stats, _ = cv2.connectedComponentsWithStats(
+                mask, connectivity=connectivity)
+            got_count, got_labels, areas = connected_components(mask, connectivity)
+            assert got_count == count
+            np.testing.assert_array_equal(got_labels, labels)
+            np.testing.assert_array_equal(areas, stats[:, cv2.CC_STAT_AREA])
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        got_count, got_labels, got_stats = components_with_boxes(mask)
+        assert got_count == count
+        np.testing.assert_array_equal(got_labels, labels)
+        np.testing.assert_array_equal(got_stats, stats)
+
+
+def test_block_minimum_is_the_erosion_of_each_block():
+    rng = np.random.default_rng(4)
+    for shape in ((10, 14), (11, 15), (7, 9)):
+        image = rng.random(shape).astype(np.float32)
+        for step in (2, 3):
+            eroded = cv2.erode(image, np.ones((step, step), np.uint8), anchor=(0, 0))
+            np.testing.assert_array_equal(_block_minimum(image, step),
+                                          eroded[::step, ::step])
+
+
+def test_means_by_key_are_those_of_np_unique_to_the_bit():
+    rng = np.random.default_rng(5)
+    values = rng.random(5000).astype(np.float32)
+    for high in (50, 1 << 23):  # counted in a table, and sorted
+        key = rng.integers(0, high, 5000)
+        expected_keys, inverse = np.unique(key, return_inverse=True)
+        expected = (np.bincount(inverse, weights=values.astype(np.float64))
+                    / np.bincount(inverse))
+        keys, means = _mean_by_key(key, values)
+        np.testing.assert_array_equal(keys, expected_keys)
+        np.testing.assert_array_equal(means, expected)
