@@ -82,20 +82,24 @@ GOAL_MS = 100.0
 # The revision timed beside the current code by default: the last before
 # the speed-ups toward GOAL_MS.
 BASELINE = "4244a30"
-# The stages timed: (module, function, name in the table). The
-# segmentation's are the functions segment_objects calls on the way
-# without a background (fgm_drake.segmentation imports them by name, so
-# they are wrapped there); the rest of segment_objects is its own.
+# The stages timed: (module, the function's names, name in the table);
+# the first of the names the module has is wrapped (a stage's function may
+# be named otherwise at another revision). The segmentation's are the
+# functions segment_objects calls on the way without a background
+# (fgm_drake.segmentation imports them by name, so they are wrapped
+# there); the rest of segment_objects is its own.
 STAGES = (
-    ("fgm_drake.segmentation", "plane_foreground",
+    ("fgm_drake.segmentation", ("plane_foreground",),
      "foreground: plane fit, flying pixels, colour, holes"),
-    ("fgm_drake.segmentation", "split_by_height", "split_by_height"),
-    ("fgm_drake.segmentation", "object_split_edges", "depth-jump split lines"),
-    ("fgm_drake.segmentation", "split_touching_objects", "split_touching_objects"),
-    ("fgm_drake.segmentation", "join_across_holes", "join_across_holes"),
-    ("fgm_drake.segmentation", "drop_edge_structure", "drop_edge_structure"),
-    ("fgm_drake.plan_scene", "segment_objects", "segmentation, all"),
-    ("fgm_drake.plan_scene", "_plan_object", "plans, all objects"),
+    ("fgm_drake.segmentation", ("split_by_height",), "split_by_height"),
+    ("fgm_drake.segmentation", ("object_split_edges",), "depth-jump split lines"),
+    ("fgm_drake.segmentation", ("split_touching_objects",), "split_touching_objects"),
+    ("fgm_drake.segmentation", ("_hole_join_table", "join_across_holes"),
+     "join across holes"),
+    ("fgm_drake.segmentation", ("_edge_structure", "drop_edge_structure"),
+     "structure at the edge dropped"),
+    ("fgm_drake.plan_scene", ("segment_objects",), "segmentation, all"),
+    ("fgm_drake.plan_scene", ("_plan_object",), "plans, all objects"),
 )
 # docs/real_frames.md: the figures this script writes lie between these.
 DOC = DOCS / "real_frames.md"
@@ -202,9 +206,10 @@ def _time_frame(frame: Frame, repeats: int) -> tuple[dict, object]:
         segments.append(scene.timing_ms["segment"])
     spent = collections.defaultdict(list)
     originals = []
-    for module_name, name, stage in STAGES:
+    for module_name, names, stage in STAGES:
         module = sys.modules[module_name]
-        if not hasattr(module, name):
+        name = next((name for name in names if hasattr(module, name)), None)
+        if name is None:
             continue  # a revision without this stage
         original = getattr(module, name)
         originals.append((module, name, original))

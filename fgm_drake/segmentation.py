@@ -36,11 +36,11 @@ from fgm_drake.config import PlannerConfig
 from fgm_drake.support_segmentation import (
     SPLIT_AREA_SHARE,
     PlaneForeground,
+    _edge_structure,
+    _hole_join_table,
     components_with_boxes,
     connected_components,
-    drop_edge_structure,
     height_above,
-    join_across_holes,
     plane_foreground,
     split_by_height,
 )
@@ -474,13 +474,25 @@ def _split_above_plane(mask: np.ndarray, depth: np.ndarray, found: PlaneForegrou
     # A region cut off by flying pixels alone (a box's side face, a cap)
     # is an object of its own only as large as a seed kept apart.
     labels = split_touching_objects(mask, edges, split_area)
-    if labels.max() > 0:
-        labels = join_across_holes(labels, heights, found.foreground & ~found.measured)
-        labels = drop_edge_structure(labels, found.edge, heights)
+    n_labels = int(labels.max()) + 1
+    if n_labels == 1:
+        return labels
+    # The joins and drops as tables over the labels (join_across_holes,
+    # drop_edge_structure), and one pass over the image at the end. Every
+    # label of the split holds pixels; after the joins, those that others
+    # joined.
+    present = np.ones(n_labels, dtype=bool)
+    joined = _hole_join_table(labels, heights, found.foreground & ~found.measured)
+    if joined is not None:
+        labels = joined[labels]
+        present[:] = False
+        present[joined] = True
+    dropped = _edge_structure(labels, found.edge, heights)
+    present[:dropped.size] &= ~dropped
+    present[0] = False
     # 1..M again, in the order they had.
-    lookup = np.zeros(int(labels.max()) + 1, dtype=np.int32)
-    present = np.flatnonzero(np.bincount(labels[labels > 0], minlength=lookup.size)[1:]) + 1
-    lookup[present] = np.arange(1, present.size + 1, dtype=np.int32)
+    lookup = np.zeros(n_labels, dtype=np.int32)
+    lookup[present] = np.arange(1, np.count_nonzero(present) + 1, dtype=np.int32)
     return lookup[labels]
 
 

@@ -110,7 +110,8 @@ class InverseDepthPlane:
         v = np.arange(height, dtype=np.float32) * np.float32(self.b)
         inverse = v[:, None] + u[None, :] + np.float32(self.c)
         with np.errstate(divide="ignore"):
-            return np.where(inverse > 0, 1.0 / inverse, np.inf).astype(np.float32)
+            return np.where(inverse > 0, 1.0 / inverse, np.float32(np.inf)).astype(
+                np.float32, copy=False)
 
 
 def _within_band(z: np.ndarray, inverse: np.ndarray) -> np.ndarray:
@@ -143,13 +144,13 @@ def fit_support_plane(
     than ``MIN_PLANE_PIXELS`` pixels have valid depth.
     """
     depth = np.asarray(depth, dtype=np.float32)
-    valid = valid_depth(depth)
-    if within is not None:
-        valid &= within
     # Every other pixel of a large frame is sample enough (and a quarter of
     # the work of finding them).
-    step = 2 if valid.size > RANSAC_GRID_PX else 1
-    rows, cols = np.nonzero(valid[::step, ::step])
+    step = 2 if depth.size > RANSAC_GRID_PX else 1
+    valid = valid_depth(depth[::step, ::step])
+    if within is not None:
+        valid &= within[::step, ::step]
+    rows, cols = np.nonzero(valid)
     if rows.size * step * step < MIN_PLANE_PIXELS:
         return None
     rows, cols = rows * step, cols * step
@@ -194,13 +195,20 @@ def flying_pixels(depth: np.ndarray, step_m: float = FLYING_STEP_M) -> np.ndarra
     or stereo pixel that saw both). The near edge and the far surface
     themselves are never marked, nor is a steady slope (a pixel has a
     neighbour on its own surface)."""
-    depth = np.asarray(depth, dtype=np.float32)
+    return _flying_and_valid(np.asarray(depth, dtype=np.float32), step_m)[0]
+
+
+def _flying_and_valid(depth: np.ndarray, step_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`flying_pixels` of ``depth`` (H, W) float32 [m], and its valid
+    readings (:func:`fgm_drake.camera.valid_depth`), both (H, W) bool."""
     valid = valid_depth(depth)
     square = np.ones((3, 3), np.uint8)
     readings = np.where(valid, depth, np.float32(0))
     nearest = cv2.erode(np.where(valid, depth, np.float32(np.inf)), square)
     farthest = cv2.dilate(readings, square)
-    return valid & (readings - nearest > step_m) & (farthest - readings > step_m)
+    flying = valid & (readings - nearest > step_m)
+    flying &= farthest - readings > step_m
+    return flying, valid
 
 
 def above_plane(
@@ -306,8 +314,10 @@ def plane_foreground(
     if workspace is not None:
         workspace = as_mask(workspace, "workspace mask")
         require_same_shape({"depth": depth, "workspace mask": workspace})
-    flying = flying_pixels(depth)
-    readable = valid_depth(depth) & ~flying
+    flying, readable = _flying_and_valid(np.asarray(depth, dtype=np.float32), FLYING_STEP_M)
+    if depth.dtype != np.float32:
+        readable = valid_depth(depth)  # the readings of the depth as given
+    readable &= ~flying
     if workspace is not None:
         readable &= workspace
     plane = fit_support_plane(depth, readable, config.seed)
@@ -421,12 +431,21 @@ def join_across_holes(labels: np.ndarray, heights: np.ndarray, holes: np.ndarray
     run of ``holes`` (H, W) bool at one height (``HOLE_JOIN_M``; heights
     (H, W) float32 [m] above the support) given one number, the lower of
     the two (numbers may then be missing)."""
+    final = _hole_join_table(labels, heights, holes)
+    return labels if final is None else final[labels]
+
+
+def _hole_join_table(labels: np.ndarray, heights: np.ndarray,
+                     holes: np.ndarray) -> np.ndarray | None:
+    """:func:`join_across_holes` as a table: each label's new number,
+    (labels.max() + 1,) int32; None where no label changes for want of
+    two labels or of holes."""
     n_labels = int(labels.max(initial=0)) + 1
     if n_labels <= 2:
-        return labels
+        return None
     count, runs = cv2.connectedComponents(holes.astype(np.uint8), connectivity=8)
     if count <= 1:
-        return labels
+        return None
     # The ring pixels lie on labels: the rest is read on the labels'
     # bounding box, one pixel wider (the runs' numbers are the whole image's).
     x, y, w, h = cv2.boundingRect((labels > 0).view(np.uint8))
@@ -454,8 +473,7 @@ def join_across_holes(labels: np.ndarray, heights: np.ndarray, holes: np.ndarray
                 if abs(mean[i] - mean[j]) < HOLE_JOIN_M:
                     a, b = find(int(label_of[i])), find(int(label_of[j]))
                     root[max(a, b)] = min(a, b)
-    final = np.array([find(a) for a in range(n_labels)], dtype=np.int32)
-    return final[labels]
+    return np.array([find(a) for a in range(n_labels)], dtype=np.int32)
 
 
 # drop_edge_structure: labels this close [px] are neighbours.
@@ -473,12 +491,23 @@ def drop_edge_structure(labels: np.ndarray, edge: np.ndarray,
     structure, broken into pieces by holes and flying pixels).
     ``heights`` (H, W) float32 [m] above the support; an object standing
     on or beside the structure, rising well above it, stays."""
+    dropped = _edge_structure(labels, edge, heights)
+    if not dropped.any():
+        return labels
+    kept = np.arange(dropped.size, dtype=labels.dtype)
+    kept[dropped] = 0
+    return kept[labels]
+
+
+def _edge_structure(labels: np.ndarray, edge: np.ndarray, heights: np.ndarray) -> np.ndarray:
+    """:func:`drop_edge_structure` as a table: whether each label is
+    dropped, (labels.max() + 1,) bool (0, none, never)."""
     n_labels = int(labels.max(initial=0)) + 1
     dropped = np.zeros(n_labels, dtype=bool)
     dropped[np.unique(labels[edge])] = True
     dropped[0] = False
     if not dropped.any():
-        return labels
+        return dropped
     # Pairs of labels within STRUCTURE_GAP_PX of each other (a line of
     # flying pixels or holes between two pieces), as seen from each pixel
     # of one: the highest and the lowest other label around it.
@@ -503,10 +532,8 @@ def drop_edge_structure(labels: np.ndarray, edge: np.ndarray,
         others.append(around[meet].astype(np.int64))
         side_heights.append(inside_heights[meet])
     side = np.concatenate(sides).astype(np.int64)
-    kept = np.arange(n_labels, dtype=labels.dtype)
     if side.size == 0:
-        kept[dropped] = 0
-        return kept[labels]
+        return dropped
     # The mean height of label `side`'s pixels near label `other`.
     keys, boundary = _mean_by_key(side * n_labels + np.concatenate(others),
                                   np.concatenate(side_heights))
@@ -522,8 +549,7 @@ def drop_edge_structure(labels: np.ndarray, edge: np.ndarray,
         if not spread.any():
             break
         dropped[key_other[spread]] = True
-    kept[dropped] = 0
-    return kept[labels]
+    return dropped
 
 
 def _roots(parent: np.ndarray) -> np.ndarray:
