@@ -307,8 +307,8 @@ def _simulated(trials_per_object: int, repeats: int) -> list[dict]:
     scenario = load_scenario(default_scenario_file(), "table2")
     ways = {"with the background pair": replace(scenario.planner, segmentation="rgbd"),
             "without a background": replace(scenario.planner, segmentation="plane")}
-    found = {way: {"views": 0, "alone": 0, "spare": 0, "grasps": 0, "ms": [], "misses": []}
-             for way in ways}
+    found = {way: {"views": 0, "alone": 0, "spare": 0, "grasps": 0, "ms": [], "cpu_ms": [],
+                   "misses": []} for way in ways}
     for index, name in enumerate(scenario.object_labels()):
         station = MakeGraspStation(scenario, scenario.objects[index])
         intrinsics = intrinsics_from_camera_info(station.camera_info)
@@ -320,12 +320,13 @@ def _simulated(trials_per_object: int, repeats: int) -> list[dict]:
                 pair = ({"background_color": background.color,
                          "background_depth": background.depth}
                         if config.segmentation == "rgbd" else {})
-                times = []
+                times, cpu = [], []
                 for _ in range(repeats):
-                    start = time.perf_counter()
+                    start, start_cpu = time.perf_counter(), time.process_time()
                     scene = plan_scene(view.color, view.depth, intrinsics,
                                        gripper=scenario.gripper, config=config, **pair)
                     times.append(1000 * (time.perf_counter() - start))
+                    cpu.append(1000 * (time.process_time() - start_cpu))
                 row = found[way]
                 row["views"] += 1
                 iou = float(object_ious(scene.labels, truth)[0])
@@ -337,9 +338,10 @@ def _simulated(trials_per_object: int, repeats: int) -> list[dict]:
                 row["spare"] += len(scene.objects) - (owner > 0)
                 row["grasps"] += bool(owner and scene.objects[owner - 1].found)
                 row["ms"].append(statistics.median(times))
+                row["cpu_ms"].append(statistics.median(cpu))
         print(f"simulated {name}: {trials_per_object} views", flush=True)
-    return [{"way": way, **row, "ms": statistics.median(row["ms"])}
-            for way, row in found.items()]
+    return [{"way": way, **row, "ms": statistics.median(row["ms"]),
+             "cpu_ms": statistics.median(row["cpu_ms"])} for way, row in found.items()]
 
 
 def main() -> None:
@@ -430,9 +432,10 @@ def main() -> None:
     if simulated:
         sim_table = markdown_table(
             ["segmentation", "views", "object one label of its own (IoU >= 0.8)",
-             "labels on nothing", "grasps on the object", "median ms a view"],
-            [[r["way"], r["views"], r["alone"], r["spare"], r["grasps"], f"{r['ms']:.0f}"]
-             for r in simulated])
+             "labels on nothing", "grasps on the object", "median ms a view",
+             "median CPU ms a view"],
+            [[r["way"], r["views"], r["alone"], r["spare"], r["grasps"], f"{r['ms']:.0f}",
+              f"{r['cpu_ms']:.0f}"] for r in simulated])
         print(sim_table)
         lines += ["", "## Simulated Table 2 views, both ways", "",
                   f"Scenario table2 (scenarios/paper.yaml), the first {args.sim_trials} trials "
@@ -479,10 +482,10 @@ def _write_doc_figures(rows: list[dict], simulated: list[dict]) -> None:
         f"frame, 1280 x 720, {cpu('GraspNet')} ms with and without its mask (the goal is "
         f"{GOAL_MS:.0f} ms), the 640 x 480 Primesense frame {cpu('gqcnn')} ms")
     if simulated:
-        ways = {r["way"]: r["ms"] for r in simulated}
+        ways = {r["way"]: r["cpu_ms"] for r in simulated}
         figures += (f", a simulated Table 2 view {ways['without a background']:.0f} ms "
                     f"without a background and {ways['with the background pair']:.0f} ms "
-                    "with the pair (wall)")
+                    "with the pair")
     figures += (". Each stage's share, and the same frames timed at an earlier revision, "
                 "are in the results file.")
     head, rest = text.split(DOC_BEGIN, 1)
