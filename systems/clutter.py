@@ -95,6 +95,10 @@ NEIGHBOUR_CLEARANCE_M = 0.005
 NEIGHBOUR_POINTS_ALLOWED = 3
 # The hidden space behind a visible point is sampled this finely [m].
 _HIDDEN_STEP_M = 0.005
+# An object at rest over the bin counts as in it up to this far above the
+# rim: a pile's ten objects heap above its 10 cm walls (the first 5 piles
+# judged 4 objects on that heap "dropped", 2-4 cm above the rim) [m].
+BIN_HEAP_ABOVE_RIM_M = 0.15
 # Segments this close to the bin (or in it) are not planned on [m].
 BIN_SKIP_MARGIN_M = 0.03
 # Segments smaller than this many pixels are not planned on.
@@ -204,9 +208,12 @@ def place_apart(station: GraspStation, context, rng: np.random.Generator) -> Non
 
 
 def _in_bin(p_WO: np.ndarray) -> bool:
+    """An object's origin [m, world] over the bin's footprint, below its rim
+    or at most ``BIN_HEAP_ABOVE_RIM_M`` above it (at rest there, it lies on
+    the objects already in the bin)."""
     half = np.array(BIN_OUTER_SIZE_M[:2]) / 2
     return bool(np.all(np.abs(p_WO[:2] - np.array(BIN_WELD_XYZ[:2])) < half)
-                and p_WO[2] < BIN_WELD_XYZ[2] + BIN_OUTER_SIZE_M[2])
+                and p_WO[2] < BIN_WELD_XYZ[2] + BIN_OUTER_SIZE_M[2] + BIN_HEAP_ABOVE_RIM_M)
 
 
 def _over_table(p_W: np.ndarray) -> bool:

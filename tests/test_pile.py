@@ -224,3 +224,17 @@ def test_a_clutter_summary_has_no_pile_tables():
     assert "pile" not in summary
     assert pile_table(records) == (pile_table([])[0], [])
     assert clearing_table(records)[1] == [["fgm", 1, 1, 1, 100.0, 1.0, 100.0, 1]]
+
+
+def test_an_object_on_the_heap_in_the_bin_is_in_the_bin():
+    from fgm_drake.models.dimensions import BIN_OUTER_SIZE_M, BIN_WELD_XYZ
+    from fgm_drake.systems.clutter import BIN_HEAP_ABOVE_RIM_M, _in_bin
+
+    x, y, z = BIN_WELD_XYZ
+    rim = z + BIN_OUTER_SIZE_M[2]
+    assert _in_bin(np.array([x, y, z + 0.03]))
+    # On the objects already in it, 3 cm above the rim (a full bin) ...
+    assert _in_bin(np.array([x + 0.05, y, rim + 0.03]))
+    # ... but not held high above it, nor beside it.
+    assert not _in_bin(np.array([x, y, rim + BIN_HEAP_ABOVE_RIM_M + 0.01]))
+    assert not _in_bin(np.array([x + BIN_OUTER_SIZE_M[0], y, z + 0.03]))
