@@ -79,10 +79,10 @@ def components_with_boxes(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray
     """The 8-connected components of a (H, W) uint8 mask with their
     statistics: the count (the background, 0, included), the (H, W) int32
     label image and (count, 5) int32 ``cv2.CC_STAT_*`` rows (left, top,
-    width, height, area [px]). The labels of ``cv2.connectedComponents``;
-    the block-based algorithm (Grana's BBDT) labels them alike and
-    gathers the statistics in half the time of the default one, a third of
-    the labelling, areas and ``scipy.ndimage.find_objects`` boxes apart."""
+    width, height, area [px]). The labels of ``cv2.connectedComponents``:
+    the block-based algorithm (Grana's BBDT) numbers them alike, and
+    gathers the statistics in less time than the default algorithm, or
+    than labelling, counting areas and finding boxes one after another."""
     count, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
         mask, 8, cv2.CV_32S, cv2.CCL_BBDT)
     return count, labels, stats
