@@ -19,6 +19,7 @@ table2_calibration_error               fgm, single_gaussian (``--baseline``)
 table2_calibration_error_table_plane   fgm, single_gaussian
 table2_calibration_error_corrected     fgm, single_gaussian
 clutter                                fgm (25 scenes of 4 objects into the bin)
+pile                                   fgm (20 piles of 10 objects dropped into a heap)
 =====================================  =========================================
 
 Each is 110 trials per planner (clutter: 25 scenes of up to 8 picks); on 2
@@ -50,6 +51,7 @@ PLANNERS = {
     "table2_calibration_error_table_plane": ["fgm", "single_gaussian"],
     "table2_calibration_error_corrected": ["fgm", "single_gaussian"],
     "clutter": ["fgm"],
+    "pile": ["fgm"],
 }
 KEPT = ("trials.jsonl", "summary.md", "summary.csv", "success_per_object.png",
         "planning_time_per_object.png")

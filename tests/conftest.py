@@ -86,6 +86,11 @@ SLOW = {
         "test_a_two_object_scene_is_cleared_into_the_bin": 27.5,
         "test_objects_are_placed_apart_by_their_collision_geometry": 1.1,
     },
+    "test_pile.py": {
+        "test_an_object_that_falls_off_the_table_while_dropping_is_dropped_again": 3.5,
+        "test_an_object_that_keeps_falling_off_gives_the_pile_up": 2.5,
+        "test_waiting_objects_rest_apart_on_the_floor_out_of_the_cameras_view": 1.4,
+    },
     "test_control.py": {
         "test_a_simulation_context_renders_segments_and_plans_as_a_full_one": 1.4,
         "test_drake_and_python_commands_agree_along_a_trajectory": 1.2,
