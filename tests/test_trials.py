@@ -80,8 +80,10 @@ def test_the_approach_check_does_not_depend_on_sampled_output_ports():
 
 
 def test_no_grasp_when_the_object_is_wider_than_the_gripper(scenario):
+    # The 2.5 cm glue stick in a 2 cm gripper: no part of it is narrower
+    # (the tape roll's wall would be: the grip rule grasps it there).
     narrow = with_changes(scenario, gripper=GripperSpec(max_opening_m=0.02))
-    record = TrialRunner(narrow).run(TrialSpec("tape", 1, 0)).to_json()
+    record = TrialRunner(narrow).run(TrialSpec("glue", 0, 0)).to_json()
     assert record["outcome"] == "no_grasp"
     assert "no feasible grasp" in record["reason"]
 
