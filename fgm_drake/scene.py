@@ -667,9 +667,7 @@ class ObjectScene:
         points, heights = self.object_in_plane, self.object_heights
         out: list[tuple[int, GraspRectangle]] = []
         for i, rect in enumerate(rects):
-            offset = points - centres[i]
-            s = offset @ axes[i]
-            t = offset[:, 0] * -axes[i, 1] + offset[:, 1] * axes[i, 0]
+            s, t = _line_coordinates(points, centres[i], axes[i])
             near = ((np.abs(t) <= band_m) & (heights > fingertips[i])
                     & (np.abs(s) <= gripper.max_opening_m))
             parts = _parts(np.sort(s[near]), gap_m)
@@ -711,9 +709,7 @@ class ObjectScene:
         points, heights = self.object_in_plane, self.object_heights
         held = np.zeros(len(rects))
         for i in range(len(rects)):
-            offset = points - centres[i]
-            s = offset @ axes[i]
-            t = offset[:, 0] * -axes[i, 1] + offset[:, 1] * axes[i, 0]
+            s, t = _line_coordinates(points, centres[i], axes[i])
             near = (np.abs(t) <= band_m) & (np.abs(s) <= rects.widths_px[i] * m_per_px[i] / 2)
             if near.any():
                 held[i] = max(float(np.median(heights[near])) - float(fingertips_m[i]), 0.0)
@@ -963,6 +959,15 @@ class ObjectScene:
         X_CG[:3, 2] = z
         X_CG[:3, 3] = p_CG
         return X_CG
+
+
+def _line_coordinates(points: np.ndarray, centre: np.ndarray, axis: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Coordinates of plane points (N, 2) [m] along a closing line through
+    ``centre`` (2,) [m] with unit direction ``axis`` (2,), and across it
+    (N,) each [m]."""
+    offset = points - centre
+    return offset @ axis, offset[:, 0] * -axis[1] + offset[:, 1] * axis[0]
 
 
 def _parts(s_sorted: np.ndarray, gap_m: float) -> list[tuple[float, float]]:

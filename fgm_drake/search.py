@@ -101,7 +101,7 @@ def _holding_enough(scene: ObjectScene, config: PlannerConfig,
 
 
 def _best_holding(scene: ObjectScene, config: PlannerConfig,
-                  feasible: list[Candidate]) -> Candidate:
+                  feasible: list[Candidate], holding: list[Candidate]) -> Candidate:
     """The feasible candidate (of several K) most likely to hold once lifted.
 
     Grasps on a part too thin for the pads (``config.min_grip_height_m``)
@@ -112,9 +112,10 @@ def _best_holding(scene: ObjectScene, config: PlannerConfig,
     grasps come next to last. Among the others, ``selection="hold"`` keeps
     the paper's order (lowest K, then best S(R)); ``"hold_centroid"``
     takes the closing line nearest the visible centroid (best S(R) among
-    equals).
+    equals). ``holding`` are those of ``feasible`` that hold by enough
+    (:func:`_holding_enough`, as the search loop found them).
     """
-    feasible = _holding_enough(scene, config, feasible) or feasible
+    feasible = holding or feasible
     offsets_m, margins_m = hold_measures(scene, config, feasible)
     pool = np.flatnonzero(margins_m > config.full_opening_tolerance_m)
     if not pool.size:
@@ -352,6 +353,7 @@ def _search_mixture(scene: ObjectScene, config: PlannerConfig,
     """The paper's search: K from ``k_min`` up, until some component's
     rectangle is feasible; the best of that K wins."""
     candidates: list[Candidate] = []
+    held_enough: list[Candidate] = []
     fits: list[MixtureFit] = []
     best: Candidate | None = None
     previous: MixtureFit | None = None
@@ -380,6 +382,7 @@ def _search_mixture(scene: ObjectScene, config: PlannerConfig,
         holding = [c for c in judged if c.feasible]
         if config.selection != "paper":
             holding = _holding_enough(scene, config, holding)
+            held_enough.extend(holding)
         if first_feasible_k is None and holding:
             first_feasible_k = k
             if config.selection == "hold" and _holds_short_of_full(scene, config, holding):
@@ -393,7 +396,8 @@ def _search_mixture(scene: ObjectScene, config: PlannerConfig,
         first_feasible_k = first_any_k
     if first_feasible_k is not None:
         if config.selection != "paper":
-            best = _best_holding(scene, config, [c for c in candidates if c.feasible])
+            best = _best_holding(scene, config, [c for c in candidates if c.feasible],
+                                 held_enough)
         else:
             best = _best([c for c in candidates if c.k == first_feasible_k])
     if best is None:
