@@ -172,7 +172,9 @@ def _plan_object(labels: np.ndarray, label: int, box: tuple[slice, slice],
     pixels lie within ``box`` (rows, columns; :func:`scipy.ndimage.find_objects`);
     ``occupied`` (H, W) bool is ``labels > 0``."""
     own = labels[box] == label
-    rows, cols = np.nonzero(own)
+    # OpenCV lists the pixels in np.nonzero's order, in a fraction of its time.
+    found = cv2.findNonZero(own.view(np.uint8)).reshape(-1, 2)
+    rows, cols = found[:, 1], found[:, 0]
     v0, u0 = box[0].start, box[1].start
     rows += v0
     cols += u0

@@ -447,7 +447,8 @@ class ObjectScene:
         reach = int(math.ceil(self.gripper.max_opening_m * max(intrinsics.fx, intrinsics.fy) / z))
         v0, v1 = max(v0 - reach, 0), min(v1 + reach, obstacles.shape[0])
         u0, u1 = max(u0 - reach, 0), min(u1 + reach, obstacles.shape[1])
-        rows, cols = np.nonzero(obstacles[v0:v1, u0:u1] & valid_depth(depth[v0:v1, u0:u1]))
+        found = _mask_pixels(obstacles[v0:v1, u0:u1] & valid_depth(depth[v0:v1, u0:u1]))
+        rows, cols = found[:, 1], found[:, 0]
         pick = _subsample(rows.size, _MAX_OBJECT_POINTS, rng)
         rows, cols = rows[pick] + v0, cols[pick] + u0
         uv = np.stack([cols, rows], axis=1).astype(float)

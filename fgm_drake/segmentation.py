@@ -35,6 +35,7 @@ from fgm_drake.camera import valid_depth
 from fgm_drake.config import PlannerConfig
 from fgm_drake.support_segmentation import (
     SPLIT_AREA_SHARE,
+    STRUCTURE_GAP_PX,
     PlaneForeground,
     _edge_structure,
     _hole_join_table,
@@ -248,10 +249,13 @@ def uses_plane(config: PlannerConfig, background_color: np.ndarray | None,
 
 
 def _raw_foreground(color, depth, background_color, background_depth, config: PlannerConfig,
-                    workspace: np.ndarray | None) -> tuple[np.ndarray, PlaneForeground | None]:
+                    workspace: np.ndarray | None, origin: tuple[int, int] = (0, 0),
+                    frame_size: int | None = None
+                    ) -> tuple[np.ndarray, PlaneForeground | None]:
     """The foreground before clean-up, (H, W) bool, and, without a
     background, what :func:`plane_foreground` found (None with a background
-    pair: every foreground pixel counts for split lines)."""
+    pair: every foreground pixel counts for split lines); the images the
+    part of a frame from ``origin`` on (:func:`plane_foreground`)."""
     if uses_plane(config, background_color, background_depth):
         if depth is None:
             raise ValueError("segmentation without a background needs the depth image")
@@ -261,7 +265,8 @@ def _raw_foreground(color, depth, background_color, background_depth, config: Pl
             require_same_shape({"color": color, "depth": as_depth(depth, "depth")})
             if color.dtype != np.uint8:
                 color = None  # the table's colour model reads 8-bit colour only
-        found = plane_foreground(depth, config, workspace, color)
+        found = plane_foreground(depth, config, workspace, color, origin=origin,
+                                 frame_size=frame_size)
         return found.foreground, found
     foreground = _foreground(color, depth, background_color, background_depth, config)
     if workspace is not None:
@@ -432,9 +437,12 @@ def _seed_boundaries(seeds: np.ndarray) -> np.ndarray:
 
 
 def _split_above_plane(mask: np.ndarray, depth: np.ndarray, found: PlaneForeground,
-                       config: PlannerConfig) -> np.ndarray:
+                       config: PlannerConfig, frame_shape: tuple[int, int] | None = None
+                       ) -> np.ndarray:
     """Labels (H, W) int32 of the objects in ``mask`` (H, W) bool, found
-    above the support plane (``found``; ``depth`` (H, W) [m]).
+    above the support plane (``found``; ``depth`` (H, W) [m]), the images
+    part of a frame of ``frame_shape`` (default their own): the sizes
+    below are the frame's shares.
 
     Objects are the peaks of the height above the plane with deep saddles
     between them (:func:`split_by_height`); every other pixel of a
@@ -455,15 +463,18 @@ def _split_above_plane(mask: np.ndarray, depth: np.ndarray, found: PlaneForegrou
     if found.plane is None or not mask.any():
         return np.zeros(mask.shape, dtype=np.int32)
     heights = height_above(depth, found.plane_depth, found.measured)
-    split_area = max(config.min_object_area_px, int(SPLIT_AREA_SHARE * mask.size))
-    seeds = split_by_height(heights, config.min_object_area_px, split_area)
+    frame_height, frame_width = frame_shape or mask.shape
+    split_area = max(config.min_object_area_px,
+                     int(SPLIT_AREA_SHARE * frame_height * frame_width))
+    seeds = split_by_height(heights, config.min_object_area_px, split_area,
+                            frame_width_px=frame_width)
     # Components holding no seed pixel have no peak, and those smaller than
     # a seed kept apart are specks (a stain, the table's rim): gone before
     # the split.
-    count, components, areas = connected_components(mask.view(np.uint8), connectivity=8)
+    count, components, stats = components_with_boxes(mask.view(np.uint8))
     kept = np.zeros(count, dtype=bool)
     kept |= np.bincount(components[seeds > 0], minlength=count) > 0
-    kept &= areas >= split_area
+    kept &= stats[:, cv2.CC_STAT_AREA] >= split_area
     kept[0] = False
     mask = kept[components]
     edges = found.jumps | _seed_boundaries(seeds) | (mask & (seeds == 0))
@@ -473,7 +484,10 @@ def _split_above_plane(mask: np.ndarray, depth: np.ndarray, found: PlaneForegrou
         edges |= object_split_edges(depth, config.split_depth_step_m, within=found.measured)
     # A region cut off by flying pixels alone (a box's side face, a cap)
     # is an object of its own only as large as a seed kept apart.
-    labels = split_touching_objects(mask, edges, split_area)
+    # The kept components, numbered in the same scan order as those of
+    # ``mask`` alone: split as split_touching_objects(mask, edges,
+    # split_area) splits them.
+    labels = _split_components(components, stats, np.flatnonzero(kept), edges, split_area)
     n_labels = int(labels.max()) + 1
     if n_labels == 1:
         return labels
@@ -518,11 +532,19 @@ def split_touching_objects(
     OpenCV meets them scanning rows from the top (deterministic). A
     component with no region large enough stays one object.
     """
-    mask_u8 = mask.astype(np.uint8)
-    count, components, stats = components_with_boxes(mask_u8)
-    labels = np.zeros(mask.shape, dtype=np.int32)
+    count, components, stats = components_with_boxes(mask.astype(np.uint8))
+    return _split_components(components, stats, range(1, count), edges, min_area_px)
+
+
+def _split_components(components: np.ndarray, stats: np.ndarray, chosen, edges: np.ndarray,
+                      min_area_px: int) -> np.ndarray:
+    """:func:`split_touching_objects` of the ``chosen`` components (label
+    numbers, ascending) of the (H, W) int32 image ``components``, with
+    their ``cv2.CC_STAT_*`` rows ``stats`` (:func:`components_with_boxes`);
+    the others stay 0."""
+    labels = np.zeros(components.shape, dtype=np.int32)
     next_label = 1
-    for component in range(1, count):
+    for component in chosen:
         x, y, w, h = (int(stats[component, i]) for i in range(4))
         window = (slice(y, y + h), slice(x, x + w))
         inside = components[window] == component
@@ -602,8 +624,61 @@ def segment_objects(
     mask.
     """
     config = config or PlannerConfig()
+    if workspace is not None and depth is not None and uses_plane(
+            config, background_color, background_depth):
+        # No object lies outside the workspace: the frame is segmented on
+        # the workspace's bounding box, as the whole frame would be.
+        depth = as_depth(depth, "depth")
+        workspace = as_mask(workspace, "workspace mask")
+        require_same_shape({"depth": depth, "workspace mask": workspace})
+        crop = _workspace_crop(workspace)
+        if crop is not None:
+            rows, cols = crop
+            if color is not None:
+                color = np.asarray(color)
+                as_color(color, "color")
+                require_same_shape({"color": color, "depth": depth})
+                color = color[crop]
+            labels = np.zeros(depth.shape, dtype=np.int32)
+            labels[crop] = _segment_objects(color, depth[crop], None, None, config,
+                                            workspace[crop], (cols.start, rows.start),
+                                            depth.shape)
+            return labels
+    return _segment_objects(color, depth, background_color, background_depth, config,
+                            workspace)
+
+
+# The workspace's bounding box is segmented with this margin [px]: the 3 x 3
+# flying-pixel test, the jump edges and drop_edge_structure's neighbourhood
+# of the pixels inside it see what they see in the whole frame.
+_CROP_MARGIN_PX = STRUCTURE_GAP_PX + 2
+
+
+def _workspace_crop(workspace: np.ndarray) -> tuple[slice, slice] | None:
+    """The (rows, columns) of a workspace mask's (H, W) bool bounding box,
+    ``_CROP_MARGIN_PX`` wider on each side within the frame and starting at
+    an even row and column (the plane fit's every-other-pixel grid stays
+    the frame's); None when that is the whole frame or the mask is empty."""
+    x, y, w, h = cv2.boundingRect(workspace.view(np.uint8))
+    if w == 0:
+        return None
+    height, width = workspace.shape
+    x0, y0 = max(x - _CROP_MARGIN_PX, 0) // 2 * 2, max(y - _CROP_MARGIN_PX, 0) // 2 * 2
+    x1, y1 = min(x + w + _CROP_MARGIN_PX, width), min(y + h + _CROP_MARGIN_PX, height)
+    if (x1 - x0) * (y1 - y0) == height * width:
+        return None
+    return slice(y0, y1), slice(x0, x1)
+
+
+def _segment_objects(color, depth, background_color, background_depth, config: PlannerConfig,
+                     workspace: np.ndarray | None, origin: tuple[int, int] = (0, 0),
+                     frame_shape: tuple[int, int] | None = None) -> np.ndarray:
+    """:func:`segment_objects` on images that are the part of a frame of
+    ``frame_shape`` from pixel ``origin`` ``(u0, v0)`` on (default: the
+    whole frame)."""
+    frame_size = None if frame_shape is None else frame_shape[0] * frame_shape[1]
     foreground, found = _raw_foreground(color, depth, background_color, background_depth,
-                                        config, workspace)
+                                        config, workspace, origin, frame_size)
     raw = _open(np.ascontiguousarray(foreground, dtype=bool).view(np.uint8),
                 config.opening_radius_px)
     count, components, stats = components_with_boxes(raw)
@@ -622,7 +697,8 @@ def segment_objects(
             own = _fill_small_holes(own, config.max_hole_area_px)
         mask[window] |= own
     if found is not None:
-        labels = _split_above_plane(mask.view(bool), as_depth(depth, "depth"), found, config)
+        labels = _split_above_plane(mask.view(bool), as_depth(depth, "depth"), found, config,
+                                    frame_shape)
     else:
         unfilled = keep[components]
         if config.segmentation == "color" or config.split_depth_step_m == 0 or depth is None:

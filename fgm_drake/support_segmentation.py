@@ -75,6 +75,16 @@ def connected_components(mask: np.ndarray, connectivity: int = 8
     return count, labels, np.bincount(labels.ravel(), minlength=count)
 
 
+def _nonzero(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.nonzero`` of a (H, W) bool mask, rows and columns (N,) int32 in
+    its order (row after row), from OpenCV in a fraction of its time."""
+    found = cv2.findNonZero(np.ascontiguousarray(mask).view(np.uint8))
+    if found is None:
+        return np.empty(0, np.int32), np.empty(0, np.int32)
+    found = found.reshape(-1, 2)
+    return found[:, 1], found[:, 0]
+
+
 def components_with_boxes(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
     """The 8-connected components of a (H, W) uint8 mask with their
     statistics: the count (the background, 0, included), the (H, W) int32
@@ -101,13 +111,16 @@ class InverseDepthPlane:
     c: float
     inliers: float
 
-    def depth(self, shape: tuple[int, int]) -> np.ndarray:
+    def depth(self, shape: tuple[int, int], origin: tuple[int, int] = (0, 0)) -> np.ndarray:
         """The plane's depth [m] at every pixel of an (H, W) image, (H, W)
         float32; +inf where the plane lies behind the camera (its horizon
-        and beyond)."""
+        and beyond). ``origin`` ``(u0, v0)`` [px]: the image is the part of
+        the camera's frame from that pixel on (the same values as the whole
+        frame's there)."""
         height, width = shape
-        u = np.arange(width, dtype=np.float32) * np.float32(self.a)
-        v = np.arange(height, dtype=np.float32) * np.float32(self.b)
+        u0, v0 = origin
+        u = np.arange(u0, u0 + width, dtype=np.float32) * np.float32(self.a)
+        v = np.arange(v0, v0 + height, dtype=np.float32) * np.float32(self.b)
         inverse = v[:, None] + u[None, :] + np.float32(self.c)
         with np.errstate(divide="ignore"):
             return np.where(inverse > 0, 1.0 / inverse, np.float32(np.inf)).astype(
@@ -123,7 +136,8 @@ def _within_band(z: np.ndarray, inverse: np.ndarray) -> np.ndarray:
 
 
 def fit_support_plane(
-    depth: np.ndarray, within: np.ndarray | None = None, seed: int = 0
+    depth: np.ndarray, within: np.ndarray | None = None, seed: int = 0, *,
+    origin: tuple[int, int] = (0, 0), frame_size: int | None = None,
 ) -> InverseDepthPlane | None:
     """The dominant plane of a depth image (the table), or None.
 
@@ -132,6 +146,11 @@ def fit_support_plane(
     depth : (H, W) float depth [m]; 0, NaN or inf where there is no reading.
     within : optional (H, W) bool: only these pixels are fitted.
     seed : the RANSAC draws' seed (the same image gives the same plane).
+    origin, frame_size : ``depth`` is the part of a frame of ``frame_size``
+        pixels (default its own) from pixel ``origin`` ``(u0, v0)`` [px] on,
+        both even: the plane is the frame's, in its pixel coordinates, the
+        one the whole frame gives when ``within`` holds no pixel outside
+        the part.
 
     Returns
     -------
@@ -146,17 +165,17 @@ def fit_support_plane(
     depth = np.asarray(depth, dtype=np.float32)
     # Every other pixel of a large frame is sample enough (and a quarter of
     # the work of finding them).
-    step = 2 if depth.size > RANSAC_GRID_PX else 1
+    step = 2 if (depth.size if frame_size is None else frame_size) > RANSAC_GRID_PX else 1
     valid = valid_depth(depth[::step, ::step])
     if within is not None:
         valid &= within[::step, ::step]
-    rows, cols = np.nonzero(valid)
+    rows, cols = _nonzero(valid)
     if rows.size * step * step < MIN_PLANE_PIXELS:
         return None
     rows, cols = rows * step, cols * step
     rng = np.random.default_rng(seed)
     pick = rng.choice(rows.size, size=min(RANSAC_POINTS, rows.size), replace=False)
-    u, v = cols[pick].astype(float), rows[pick].astype(float)
+    u, v = (cols[pick] + origin[0]).astype(float), (rows[pick] + origin[1]).astype(float)
     z = depth[rows[pick], cols[pick]].astype(float)
     uvw = np.column_stack([u, v, 1.0 / z])
     triples = rng.integers(0, u.size, size=(RANSAC_ITERATIONS, 3))
@@ -289,6 +308,9 @@ def plane_foreground(
     config: PlannerConfig,
     workspace: np.ndarray | None = None,
     color: np.ndarray | None = None,
+    *,
+    origin: tuple[int, int] = (0, 0),
+    frame_size: int | None = None,
 ) -> PlaneForeground:
     """What stands above the support plane of one depth image.
 
@@ -309,6 +331,9 @@ def plane_foreground(
     workspace : optional (H, W) bool: pixels outside it are never object
         (nor fitted).
     color : optional (H, W, 3) uint8 RGB of the same view.
+    origin, frame_size : the images are the part of a frame of
+        ``frame_size`` pixels from pixel ``origin`` on (even; see
+        :func:`fit_support_plane`): the plane is the frame's.
     """
     depth = as_depth(depth, "depth")
     if workspace is not None:
@@ -320,13 +345,14 @@ def plane_foreground(
     readable &= ~flying
     if workspace is not None:
         readable &= workspace
-    plane = fit_support_plane(depth, readable, config.seed)
+    plane = fit_support_plane(depth, readable, config.seed, origin=origin,
+                              frame_size=frame_size)
     empty = np.zeros(depth.shape, dtype=bool)
     if plane is None:
         logger.info("no support plane: fewer than %d pixels with depth", MIN_PLANE_PIXELS)
         return PlaneForeground(empty, empty, empty, None, _edge(workspace, depth.shape))
     clean = np.where(readable, depth, np.float32(0))
-    plane_depth = plane.depth(depth.shape)
+    plane_depth = plane.depth(depth.shape, origin)
     # above_plane(clean, plane_depth, config) and its half-threshold twin,
     # from one height and one threshold image (``readable`` is where
     # ``clean`` is valid; halving a float32 is exact).
@@ -342,7 +368,7 @@ def plane_foreground(
             on_plane = readable & (np.abs(height) < 0.5 * RANSAC_INLIER_M)
         table, color_threshold = _table_color_threshold(color, on_plane, config)
         # Colour is compared only where it decides.
-        rows, cols = np.nonzero(low & ~measured)
+        rows, cols = _nonzero(low & ~measured)
         difference = color[rows, cols].astype(np.float32) - table
         unlike = np.einsum("ij,ij->i", difference, difference) > (255.0 * color_threshold) ** 2
         rows, cols = rows[unlike], cols[unlike]
@@ -590,7 +616,8 @@ def _block_minimum(image: np.ndarray, step: int) -> np.ndarray:
 
 
 def split_by_height(heights: np.ndarray, min_area_px: int,
-                    split_area_px: int | None = None) -> np.ndarray:
+                    split_area_px: int | None = None, *,
+                    frame_width_px: int | None = None) -> np.ndarray:
     """Seeds of the objects in a height image, (H, W) int32 (0 none).
 
     The pixels above each of a series of heights (``FIRST_SPLIT_LEVEL_M``
@@ -614,6 +641,8 @@ def split_by_height(heights: np.ndarray, min_area_px: int,
     split_area_px : fewest pixels [px], at full size, of a seed kept apart
         from another; default ``min_area_px`` or ``SPLIT_AREA_SHARE`` of
         the image's pixels, the larger.
+    frame_width_px : the width [px] of the frame ``heights`` is part of
+        (default its own): the seeds are found at the frame's scale.
     """
     out = np.zeros(heights.shape, dtype=np.int32)
     raised = heights > FIRST_SPLIT_LEVEL_M
@@ -621,7 +650,7 @@ def split_by_height(heights: np.ndarray, min_area_px: int,
         return out
     x, y, w, h = cv2.boundingRect(raised.view(np.uint8))
     crop = heights[y:y + h, x:x + w]
-    step = max(1, -(-heights.shape[1] // SPLIT_WIDTH_PX))
+    step = max(1, -(-(frame_width_px or heights.shape[1]) // SPLIT_WIDTH_PX))
     # Each block's lowest height: a gap between two objects stays open.
     small = _block_minimum(crop, step) if step > 1 else np.ascontiguousarray(crop)
     # A 3 x 3 median: a peak is the top of an object, not its noisiest pixel.

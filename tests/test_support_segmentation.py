@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from fgm_drake import PlannerConfig, segment, segment_objects
-from fgm_drake.segmentation import object_ious
+from fgm_drake.segmentation import _segment_objects, object_ious
 from fgm_drake.support_segmentation import (
     _block_minimum,
     _mean_by_key,
@@ -129,6 +129,27 @@ def test_a_workspace_mask_keeps_objects_inside_it(camera_frame):
     assert labels.max() == len(inside)
     assert np.all(object_ious(labels, np.where(np.isin(truth, inside), truth, 0))[
         np.array(inside) - 1] > 0.85)
+
+
+@pytest.mark.parametrize("scale", [1, 2])
+def test_a_frame_segmented_on_its_workspace_s_box_is_the_whole_frame_segmented(
+        camera_frame, scale):
+    # segment_objects works on the workspace's bounding box; the labels must
+    # be those of the whole frame segmented with the same mask, to the pixel.
+    # Scale 2 (1280 x 960) samples the plane fit on every other pixel.
+    scene, depth, _, _ = camera_frame
+    color = cv2.resize(scene.color, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    depth = cv2.resize(depth, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    height, width = depth.shape
+    workspace = np.zeros(depth.shape, np.uint8)
+    # An ellipse at odd offsets, not touching the frame's edge.
+    cv2.ellipse(workspace, (width // 2 + 7, height // 2 - 3), (width * 6 // 25 + 1, height // 3),
+                10, 0, 360, 1, -1)
+    workspace = workspace.astype(bool)
+    cropped = segment_objects(color, depth, config=PLANE, workspace=workspace)
+    whole = _segment_objects(color, depth, None, None, PLANE, workspace)
+    assert cropped.max() >= 3
+    np.testing.assert_array_equal(cropped, whole)
 
 
 def test_structure_at_the_edge_of_the_view_is_not_an_object():
