@@ -8,6 +8,9 @@ trial (:mod:`fgm_drake.systems.trials`) and a clutter scene
   (:func:`approach_from`: the transfer, kinematic where the scenario says
   so, then the descent, stopping at the robot's first contact), the close
   and lift, the hold; what it measured comes back as a :class:`GraspPlay`;
+- :func:`play_push`: a push motion played from now: the approach as a
+  grasp's (any contact ends it), the push (a contact with anything but the
+  objects ends it: the table, the bin), the lift and the return home;
 - :func:`judge_lift`: the paper's rule on a lift (success, missed, slipped,
   dropped);
 - :class:`ContactWatch`: which robot bodies touch what, and the fingers on
@@ -16,7 +19,7 @@ trial (:mod:`fgm_drake.systems.trials`) and a clutter scene
 Every simulated step advances through :mod:`fgm_drake.systems.physics`
 (``advance_to`` / ``watching``), so a simulation that blows up raises
 ``PhysicsError`` naming the phase ("settling", "return home", "approach",
-"lift", "hold").
+"lift", "hold", "push").
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context, EventStatus
 
-from fgm_drake.systems.motion import TOOL_FRAME, GraspMotion, plan_return_home
+from fgm_drake.systems.motion import TOOL_FRAME, GraspMotion, PushMotion, plan_return_home
 from fgm_drake.systems.physics import advance_to, watching
 from fgm_drake.systems.station import FINGER_JOINTS, GraspStation, home_positions
 
@@ -308,6 +311,64 @@ def _approach(station: GraspStation, simulator: Simulator, end_s: float,
     if status.reason() == status.ReturnReason.kReachedTerminationCondition:
         return "a contact"
     return None
+
+
+def play_push(station: GraspStation, simulator: Simulator, motion: PushMotion) -> str | None:
+    """Plays ``motion`` (:func:`~fgm_drake.systems.motion.plan_push`'s, its
+    clock starting at 0) from now: the move above the push's start and the
+    descent, stopped at the robot's first contact with anything (the
+    fingers would come down on an object); the push, stopped at the
+    robot's first contact with anything but the station's objects (the
+    table or the bin: a push that scrapes the table is no push); then the
+    lift and the return home, and the objects settle. Returns the contact
+    that stopped it, or None; a stopped push takes the robot home."""
+    context = simulator.get_context()
+    t0 = station.start_robot_trajectory(context, motion.trajectory)
+    touched = approach_from(station, simulator, motion, t0)
+    if not touched:
+        with watching(station.plant, context, "push"):
+            touched = _advance_unless_touching(station, simulator, t0 + motion.push_end_s,
+                                               {int(o.body.index()) for o in station.objects})
+    if touched:
+        go_home(station, simulator)
+        return touched
+    advance_to(simulator, station.plant, t0 + motion.end_s, "return home")
+    settle_objects(station, simulator)
+    return None
+
+
+def _advance_unless_touching(station: GraspStation, simulator: Simulator, end_s: float,
+                             allowed: set[int]) -> str | None:
+    """Advances to ``end_s`` [s] unless a robot body touches a body whose
+    index is not in ``allowed`` (checked every ``_CONTACT_CHECK_S``);
+    returns the first such contact's description, or None."""
+    watch = ContactWatch(station)
+    plant = station.plant
+    touched: list[str] = []
+    last_check = -math.inf
+
+    def monitor(context: Context):
+        nonlocal last_check
+        now = context.get_time()
+        if now - last_check < _CONTACT_CHECK_S:
+            return EventStatus.Succeeded()
+        last_check = now
+        for a, b in watch.pairs(context):
+            if (a in watch.robot_bodies) == (b in watch.robot_bodies):
+                continue
+            robot, other = (a, b) if a in watch.robot_bodies else (b, a)
+            if other not in allowed:
+                touched.append(f"{plant.get_body(BodyIndex(robot)).name()} touched "
+                               f"{plant.get_body(BodyIndex(other)).name()}")
+                return EventStatus.ReachedTermination(station, touched[0])
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(monitor)
+    try:
+        simulator.AdvanceTo(end_s)
+    finally:
+        simulator.clear_monitor()
+    return touched[0] if touched else None
 
 
 def judge_lift(rise_at_lift_m: float, rise_m: float, fingers: int,

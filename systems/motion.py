@@ -1,10 +1,14 @@
-"""Inverse kinematics and joint trajectories for a top-down grasp.
+"""Inverse kinematics and joint trajectories for a top-down grasp and a push.
 
 ``plan_grasp_motion`` solves IK (Drake's ``InverseKinematics`` with joint
 limits, each solve seeded from the previous one) for the pre-grasp pose above
 the object, a straight descent to the grasp pose, and a straight lift, then
 times a smooth joint trajectory (``PiecewisePolynomial``) within the joint
 velocity limits: approach, descend, close, lift, hold.
+
+``plan_push`` does the same for a push with the closed fingers: above the
+push's start, straight down to just above the table, straight along the
+table at ``PUSH_SPEED_M_PER_S``, straight up, home.
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.solvers import Solve
@@ -89,14 +93,14 @@ def _solve_ik(plant: MultibodyPlant, X_WG: RigidTransform, q_seed: np.ndarray,
 
 def _straight_line(plant: MultibodyPlant, start: RigidTransform, end: RigidTransform,
                    q_start: np.ndarray, fingers_m: float,
-                   go_on=None) -> list[np.ndarray] | None:
-    """IK at evenly spaced poses from ``start`` to ``end`` (same rotation).
-    ``go_on(solutions)``, when given, is asked after each solve whether to
-    go on; the solutions so far are returned where it says no."""
+                   go_on=None, steps: int = _STRAIGHT_STEPS) -> list[np.ndarray] | None:
+    """IK at ``steps`` evenly spaced poses from ``start`` to ``end`` (same
+    rotation). ``go_on(solutions)``, when given, is asked after each solve
+    whether to go on; the solutions so far are returned where it says no."""
     solutions = []
     q = q_start
-    for step in range(1, _STRAIGHT_STEPS + 1):
-        s = step / _STRAIGHT_STEPS
+    for step in range(1, steps + 1):
+        s = step / steps
         p = (1 - s) * start.translation() + s * end.translation()
         q = _solve_ik(plant, RigidTransform(end.rotation(), p), q, fingers_m)
         if q is None:
@@ -381,3 +385,155 @@ def plan_carry(plant: MultibodyPlant, q_start: np.ndarray, X_WOver: RigidTransfo
         times.append(times[-1] + _segment_time(a, b, limits, minimum))
     trajectory = PiecewisePolynomial.CubicShapePreserving(times, np.column_stack(knots), True)
     return trajectory, times[-1]
+
+
+# A push: the closed fingertips move this far above the table top (low
+# enough for a 2 cm box, high enough to clear the table under the PD
+# actuators' sag) [m] ...
+PUSH_HEIGHT_M = 0.015
+# ... at this tool speed along the table, slow enough that a pushed object
+# slides instead of tumbling [m/s] ...
+PUSH_SPEED_M_PER_S = 0.05
+# ... with one IK solve every this far along it, so the joint-space
+# interpolation between solves stays close to the straight line [m].
+_PUSH_STEP_M = 0.02
+# The longest push planned [m].
+PUSH_MAX_LENGTH_M = 0.20
+
+
+@dataclass
+class PushMotion:
+    """The timed joint trajectory of one push (9 rows: 7 arm [rad], 2
+    fingers [m], the fingers closed) and its phase boundaries [s] after the
+    trajectory start: the transfer from the start configuration to the
+    pose above the push's start, the descent to the start (together the
+    approach, named as :class:`GraspMotion`'s, so the grasp's approach
+    play plays it), the push, the lift, the return home."""
+
+    trajectory: PiecewisePolynomial
+    transfer_end_s: float
+    approach_end_s: float
+    push_end_s: float
+    lift_end_s: float
+    end_s: float
+    X_WStart: RigidTransform   # the tool at the push's start and end (world)
+    X_WEnd: RigidTransform
+
+
+def push_rotation(direction_W: np.ndarray, turn_rad: float = 0.0) -> RotationMatrix:
+    """The tool's orientation R_WG for a push along the horizontal
+    ``direction_W`` (3,): the approach +z_G straight down, +x_G along the
+    push (the closed fingers' 2 cm wide face leads), turned ``turn_rad``
+    about z_G (half a turn gives the same closed fingers)."""
+    x = np.array([direction_W[0], direction_W[1], 0.0])
+    x /= np.linalg.norm(x)
+    z = np.array([0.0, 0.0, -1.0])
+    y = np.cross(z, x)
+    R_WG = RotationMatrix(np.column_stack([x, y, z]))
+    return R_WG.multiply(RotationMatrix.MakeZRotation(turn_rad))
+
+
+def plan_push(plant: MultibodyPlant, q_start: np.ndarray, p_WStart: np.ndarray,
+              direction_W: np.ndarray, length_m: float, control: RobotControl,
+              q_home: np.ndarray) -> PushMotion:
+    """The push motion from ``q_start`` (9,): the fingers close on the way
+    to the pose ``control.pregrasp_height_m`` above ``p_WStart`` (3,) [m,
+    world: where the tool frame, between the fingertips, starts the push],
+    the tool comes straight down to it, moves straight along the unit
+    horizontal ``direction_W`` (3,) for ``length_m`` [m] at
+    ``PUSH_SPEED_M_PER_S`` (slower where a joint's speed limit says so),
+    straight up by the same height, and the arm returns to ``q_home`` (9,),
+    the fingers opening to its opening. Of the two tool turns about the
+    vertical the one with the smaller joint motion is used.
+
+    Raises
+    ------
+    ValueError
+        A direction that is not horizontal and unit, a length not in (0,
+        ``PUSH_MAX_LENGTH_M``].
+    Unreachable
+        Naming the pose IK could not reach.
+    """
+    direction_W = np.asarray(direction_W, dtype=float)
+    p_WStart = np.asarray(p_WStart, dtype=float)
+    if (direction_W.shape != (3,) or abs(direction_W[2]) > 1e-9
+            or abs(np.linalg.norm(direction_W) - 1.0) > 1e-6):
+        raise ValueError(f"a push's direction must be a horizontal unit vector, got {direction_W}")
+    if not 0 < length_m <= PUSH_MAX_LENGTH_M:
+        raise ValueError(f"a push's length must be in (0, {PUSH_MAX_LENGTH_M}] m, got {length_m}")
+    above = np.array([0.0, 0.0, control.pregrasp_height_m])
+    p_WEnd = p_WStart + length_m * direction_W
+    steps = max(2, math.ceil(length_m / _PUSH_STEP_M))
+    failures = []
+    paths = []
+    for turn in (0.0, math.pi):
+        R_WG = push_rotation(direction_W, turn)
+        X_WStart, X_WEnd = RigidTransform(R_WG, p_WStart), RigidTransform(R_WG, p_WEnd)
+        X_WAbove = RigidTransform(R_WG, p_WStart + above)
+        pre = _solve_ik(plant, X_WAbove, q_start, 0.0)
+        if pre is None and control.ik_restarts > 0:
+            pre = _restarted_ik(plant, X_WAbove, q_start, 0.0, control)
+        if pre is None:
+            failures.append(f"no IK solution for the pose above the push at {p_WStart + above}")
+            continue
+        descent = _straight_line(plant, X_WAbove, X_WStart, pre, 0.0)
+        if descent is None:
+            failures.append(f"no IK solution on the descent to the push's start at {p_WStart}")
+            continue
+        push = _straight_line(plant, X_WStart, X_WEnd, descent[-1], 0.0, steps=steps)
+        if push is None:
+            failures.append(f"no IK solution along the push from {p_WStart} to {p_WEnd}")
+            continue
+        lift = _straight_line(plant, X_WEnd, RigidTransform(R_WG, p_WEnd + above), push[-1],
+                              0.0)
+        if lift is None:
+            failures.append(f"no IK solution on the lift from the push's end at {p_WEnd}")
+            continue
+        path = (pre, descent, push, lift)
+        paths.append((_joint_motion([q_start, pre, *descent, *push, *lift]), turn, path,
+                      X_WStart, X_WEnd))
+    if not paths:
+        raise Unreachable(failures[0])
+    _, _, (pre, descent, push, lift), X_WStart, X_WEnd = min(paths, key=lambda p: p[:2])
+    return _time_push(plant, control, q_start, pre, descent, push, lift, q_home, length_m,
+                      X_WStart, X_WEnd)
+
+
+def _time_push(plant, control, q_start, pre, descent, push, lift, q_home, length_m,
+               X_WStart, X_WEnd) -> PushMotion:
+    """Times the push's waypoints (each (9,), the fingers closed) within the
+    speed limits, as :func:`_time_motion` times a grasp."""
+    transfer_limits, limits = _speed_limits(plant, control)
+    times, knots = [0.0], [q_start]
+
+    def add(q, minimum=_MIN_SEGMENT_S, duration=None, limits=limits):
+        dt = duration if duration is not None else _segment_time(knots[-1], q, limits, minimum)
+        times.append(times[-1] + dt)
+        knots.append(q)
+
+    add(pre, minimum=_MIN_TRANSFER_S, limits=transfer_limits)
+    transfer_end = times[-1]
+    descend_s = _segment_time(pre, descent[-1], limits, _MIN_DESCENT_S)
+    for q in descent:
+        add(q, duration=descend_s / len(descent))
+    approach_end = times[-1]
+    push_s = max(length_m / PUSH_SPEED_M_PER_S, _segment_time(descent[-1], push[-1], limits,
+                                                              _MIN_SEGMENT_S))
+    for q in push:
+        add(q, duration=push_s / len(push))
+    push_end = times[-1]
+    lift_s = _segment_time(push[-1], lift[-1], limits, _MIN_LIFT_S)
+    for q in lift:
+        add(q, duration=lift_s / len(lift))
+    lift_end = times[-1]
+    add(q_home, minimum=_MIN_RETURN_S)
+    q = np.column_stack(knots)
+    trajectory = PiecewisePolynomial.CubicShapePreserving(times, q, True)
+    samples = np.linspace(0.0, times[-1], 600)
+    ratio = _speed_ratio(trajectory, samples, samples <= transfer_end, transfer_limits, limits)
+    marks = [transfer_end, approach_end, push_end, lift_end, times[-1]]
+    if ratio > 1.0:
+        trajectory = PiecewisePolynomial.CubicShapePreserving([t * ratio for t in times], q,
+                                                              True)
+        marks = [t * ratio for t in marks]
+    return PushMotion(trajectory, *marks, X_WStart, X_WEnd)

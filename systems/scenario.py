@@ -313,6 +313,10 @@ class RobotControl:
     # How long the gripper closes, and how long the object is held up [s].
     close_duration_s: float = 0.8
     hold_duration_s: float = 3.0
+    # Clearing a table (objects_per_scene > 1): when a look finds nothing
+    # to pick, the robot pushes a blocked object clear of its neighbours
+    # with its closed fingers, at most this many times a scene (0 = never).
+    max_pushes: int = 3
 
 
 @dataclass
@@ -495,7 +499,7 @@ class Scenario:
                 f"scenario.control.finger_speed_m_per_s must be in (0, "
                 f"{FINGER_SPEED_LIMIT_M_PER_S}] (the finger joints' limit), got "
                 f"{control.finger_speed_m_per_s}")
-        for name in ("ik_restarts", "ik_restart_seed"):
+        for name in ("ik_restarts", "ik_restart_seed", "max_pushes"):
             value = getattr(control, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ValueError(f"scenario.control.{name} must be a whole number >= 0, "
