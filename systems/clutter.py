@@ -9,14 +9,19 @@ the table is empty, each remaining object has failed twice, or 2N picks
 were made: look (a new view), split the mask into objects
 (:func:`fgm_drake.segment_objects`), plan on every object in view, skip the
 grasps whose fingers or palm would come down on a neighbour (its 3-D
-points and the space hidden behind them), take the best reachable one,
-lift, carry to the bin, release, go home.
+points and the space hidden behind them), take the first reachable one in
+the pick order (:func:`heap_position`: objects on top and free of
+neighbours first, then by grasp quality), lift, carry to the bin, release,
+go home. A look with nothing to pick is followed by a push, at most
+``control.max_pushes`` a scene (:func:`push_choices`): the closed fingers
+slide a blocked object along its nearest neighbour, out from beside it;
+then the robot looks again.
 
 With ``placement.arrangement: dropped`` the scene is a pile instead
 (:mod:`fgm_drake.systems.pile`): the objects are dropped one after another
 over the placement region and the simulation decides the heap; the same
 loop clears it. A pile's record also says which objects were knocked off
-the table (``objects_lost``), the pushes (none yet), the robot's simulated
+the table (``objects_lost``), the robot's simulated
 time from the first look to the end, the objects redrawn while dropping
 and the pairs touching in the settled heap; its summary has a row per pile.
 
@@ -36,6 +41,7 @@ import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from scipy.spatial import cKDTree
 
 from fgm_drake.camera import back_project_pixels, valid_depth
 from fgm_drake.geometry import SupportPlane
@@ -57,9 +63,13 @@ from fgm_drake.report import markdown_table
 from fgm_drake.systems import grasp_play
 from fgm_drake.systems.grasp_play import NOT_LIFTED_M, judge_lift
 from fgm_drake.systems.motion import (
+    PUSH_HEIGHT_M,
+    PUSH_MAX_LENGTH_M,
     TOOL_FRAME,
     Unreachable,
     plan_carry,
+    plan_push,
+    push_rotation,
 )
 from fgm_drake.systems.perception import intrinsics_from_camera_info
 from fgm_drake.systems.physics import PHYSICS_ERROR, PhysicsError, advance_to
@@ -103,6 +113,25 @@ BIN_HEAP_ABOVE_RIM_M = 0.15
 BIN_SKIP_MARGIN_M = 0.03
 # Segments smaller than this many pixels are not planned on.
 _MIN_SEGMENT_PX = 150
+# The pick order: a neighbour's point within this horizontal distance of
+# one of an object's points is beside it [m] ...
+BESIDE_M = 0.015
+# ... and over it (the object lies under that neighbour) when it is this
+# much higher than that point [m].
+UNDER_STEP_M = 0.01
+# The heap's shape is read from every this many depth rows and columns.
+_HEAP_STRIDE_PX = 2
+# A push starts with the closed fingers' leading face this far short of
+# the pushed object (nearest point along the push) [m] ...
+PUSH_STANDOFF_M = 0.02
+# ... and goes on until the object's middle is this far past its
+# neighbour's far side (a finger closing on the middle then clears the
+# neighbour by the pad's half width and a margin) [m].
+PUSH_CLEARANCE_M = 0.03
+# Pushes planned (IK) at most per look before the look gives up pushing.
+_PUSH_PLAN_TRIES = 6
+# An object that moved more than this in a push was moved by it [m].
+PUSH_MOVED_M = 0.01
 
 
 def scene_objects(scenario: Scenario, scene: int) -> tuple[list[int], np.random.Generator]:
@@ -158,8 +187,11 @@ class SceneRecord:
     # limit (pile.PILE_SETTLE_MAX_S: a rocking or rolling object may not),
     # each object redrawn while dropping (object, where it lay p_WO [m],
     # its redraw's number) and the pairs of objects touching in the pile.
+    # The pushes (:meth:`_ClearingRun._push_once`, their dicts), a pile's
+    # always, objects placed apart's once one is made (records written
+    # before pushes were built hold their count, 0).
     objects_lost: list[str] | None = None
-    pushes: int | None = None
+    pushes: list[dict] | None = None
     robot_time_s: float | None = None
     drop_s: float | None = None
     settled: bool | None = None
@@ -314,6 +346,113 @@ def points_in_gripper(p_C: np.ndarray, X_CG: np.ndarray, opening_m: float,
     return int(inside.sum())
 
 
+def heap_points_W(depth: np.ndarray, labels: np.ndarray, intrinsics,
+                  X_WC: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
+    """The visible points of every segment of ``labels`` ((H, W) int, 0:
+    none) in the (H, W) depth [m], every ``_HEAP_STRIDE_PX`` rows and
+    columns, in the world through the camera pose ``X_WC`` (the one the
+    robot believes): (N, 3) points [m] and (N,) their labels."""
+    sampled = np.zeros(labels.shape, bool)
+    sampled[::_HEAP_STRIDE_PX, ::_HEAP_STRIDE_PX] = True
+    rows, cols = np.nonzero(sampled & (labels > 0) & valid_depth(depth))
+    if rows.size == 0:
+        return np.zeros((0, 3)), np.zeros(0, int)
+    p_C = back_project_pixels(np.column_stack([cols, rows]).astype(float), depth[rows, cols],
+                              intrinsics)
+    return X_WC.multiply(p_C.T).T, labels[rows, cols]
+
+
+def heap_position(points_W: np.ndarray, point_labels: np.ndarray,
+                  label: int) -> tuple[bool, bool]:
+    """Where segment ``label`` lies in the heap seen as ``points_W`` (N, 3)
+    [m, world] with their (N,) labels (:func:`heap_points_W`): ``(under,
+    beside)``. Under: more than ``NEIGHBOUR_POINTS_ALLOWED`` points of
+    other segments lie within ``BESIDE_M`` horizontally of one of its
+    points and more than ``UNDER_STEP_M`` above it (a neighbour lies on it
+    or leans over its edge). Beside: that many lie within ``BESIDE_M`` at
+    all (it touches a neighbour).
+
+    The pick order sorts by (under, beside, -quality): lifting an object
+    from under another drags that one along or drops it off the heap, and
+    a grasp beside a neighbour may push it; an object on top and free is
+    picked without disturbing the rest, and picking it may free the
+    others. The view alone decides (the depth and the segments), not the
+    simulator's truth."""
+    own = points_W[point_labels == label]
+    others = points_W[point_labels != label]
+    if len(own) == 0 or len(others) == 0:
+        return False, False
+    distance, nearest = cKDTree(own[:, :2]).query(others[:, :2], distance_upper_bound=BESIDE_M)
+    near = np.isfinite(distance)
+    over = others[near, 2] > own[nearest[near], 2] + UNDER_STEP_M
+    return (int(over.sum()) > NEIGHBOUR_POINTS_ALLOWED,
+            int(near.sum()) > NEIGHBOUR_POINTS_ALLOWED)
+
+
+@dataclass
+class PushChoice:
+    """A push planned from a view: slide segment ``label`` along
+    ``direction_W`` (unit, horizontal, (3,)) for ``length_m`` [m], the tool
+    (between the closed fingertips) starting at ``p_WStart`` (3,) [m,
+    world], ``PUSH_HEIGHT_M`` above the table; ``neighbour`` is the segment
+    it is pushed out from beside."""
+
+    label: int
+    neighbour: int
+    p_WStart: np.ndarray
+    direction_W: np.ndarray
+    length_m: float
+
+
+def push_choices(points_W: np.ndarray, point_labels: np.ndarray, targets: list[int],
+                 max_length_m: float) -> list[PushChoice]:
+    """The pushes worth trying on the heap seen as ``points_W`` (N, 3) [m,
+    world] with their (N,) labels (:func:`heap_points_W`), for the
+    segments ``targets`` in order (those with no free grasp), each
+    target's two in the order of their length.
+
+    The rule: a target is pushed out from beside its nearest neighbour
+    (the segment with the point nearest to one of its points): along the
+    horizontal line across the line between their centroids (a push
+    straight away from the neighbour would need the fingers in the gap
+    that is not there), through the target's centroid (it slides rather
+    than turns), starting ``PUSH_STANDOFF_M`` before its nearest point,
+    and long enough for its centroid to pass the neighbour's far side by
+    ``PUSH_CLEARANCE_M`` (a grasp on its middle then clears the
+    neighbour). Pushes longer than ``max_length_m`` [m] are cut to it."""
+    choices = []
+    for label in targets:
+        own = points_W[point_labels == label]
+        others = point_labels != label
+        if len(own) == 0 or not others.any():
+            continue
+        distance, _ = cKDTree(own[:, :2]).query(points_W[others, :2])
+        neighbour = int(point_labels[others][np.argmin(distance)])
+        theirs = points_W[point_labels == neighbour]
+        c_own, c_theirs = own[:, :2].mean(axis=0), theirs[:, :2].mean(axis=0)
+        between = c_theirs - c_own
+        if np.linalg.norm(between) < 1e-6:
+            continue
+        between /= np.linalg.norm(between)
+        across = np.array([-between[1], between[0]])
+        options = []
+        for direction in (across, -across):
+            own_along = own[:, :2] @ direction
+            travel = float((theirs[:, :2] @ direction).max() - c_own @ direction
+                           + PUSH_CLEARANCE_M)
+            start_along = float(own_along.min()) - PUSH_STANDOFF_M
+            # The fingers' face meets the object after about the standoff.
+            length = min(max_length_m, PUSH_STANDOFF_M + travel)
+            if travel <= 0 or length <= 0:
+                continue
+            p_start = c_own + (start_along - c_own @ direction) * direction
+            options.append(PushChoice(label, neighbour,
+                                      np.array([*p_start, TABLE_TOP_Z_M + PUSH_HEIGHT_M]),
+                                      np.array([*direction, 0.0]), length))
+        choices.extend(sorted(options, key=lambda c: c.length_m))
+    return choices
+
+
 class _SimulationFailed(RuntimeError):
     """The simulation blew up (``error``) during ``pick``."""
 
@@ -328,6 +467,21 @@ class _Candidate:
     object_index: int | None  # which object the segment is (truth), None: none
     plan: GraspPlan
     X_WG: RigidTransform | None
+
+
+@dataclass
+class _Look:
+    """What a look with nothing to pick saw, for the push after it: the
+    (H, W) depth [m] and segments, the heap's points (:func:`heap_points_W`),
+    the candidates and, per label, why it was not picked."""
+
+    depth: np.ndarray
+    labels: np.ndarray
+    intrinsics: object
+    points_W: np.ndarray
+    point_labels: np.ndarray
+    candidates: list[_Candidate]
+    outcomes: dict[int, str]
 
 
 def run_scene(scenario: Scenario, spec: TrialSpec, *, meshcat: Meshcat | None = None,
@@ -368,6 +522,8 @@ class _ClearingRun:
         self.station = MakeGraspStation(scenario, [scenario.objects[i] for i in indices],
                                         meshcat=meshcat)
         self.names = [item.name for item in self.station.objects]
+        # The last look with nothing to pick (for the push after it).
+        self._look: _Look | None = None
 
     def clear(self, record: SceneRecord) -> None:
         station, rng, names = self.station, self.rng, self.names
@@ -389,7 +545,7 @@ class _ClearingRun:
             record.drop_s, record.settled = dropped.drop_s, dropped.still
             record.redraws = [asdict(r) for r in dropped.redraws]
             record.touching = dropped.touching
-            record.objects_lost, record.pushes = [], 0
+            record.objects_lost, record.pushes = [], []
         else:
             grasp_play.settle_objects(station, simulator)
         station.capture_background(context, int(rng.integers(0, 2**31)), label=False)
@@ -413,6 +569,13 @@ class _ClearingRun:
                 record.picks.append(pick)
                 picks_made += executed
                 record.objects_cleared = self._in_bin_now(context)
+                if (not executed and self._look is not None
+                        and len(record.pushes or []) < scenario.control.max_pushes):
+                    push = self._push_once(simulator, len(record.picks) - 1)
+                    if push is not None:
+                        # Pushed: the objects left get a fresh look, not a failure.
+                        record.pushes = [*(record.pushes or []), push]
+                        continue
                 if pick.outcome != "success":
                     failed = names.index(pick.object) if pick.object in names else None
                     # A round with nothing to pick counts against every object left.
@@ -488,6 +651,7 @@ class _ClearingRun:
         context = simulator.get_context()
         scenario = station.scenario
         # One look: the view, its segments and every plan on them.
+        self._look = None
         view = station.capture(context, label=True)
         labels = station.labels(context)
         intrinsics = intrinsics_from_camera_info(station.camera_info)
@@ -522,7 +686,11 @@ class _ClearingRun:
                                     c.plan.timing_ms.get("total")))
                 continue
             choices.append(c)
-        choices.sort(key=lambda c: -c.plan.grasp.candidate.quality)
+        # Objects on top and free of neighbours first (heap_position says why).
+        points_W, point_labels = heap_points_W(depth, labels, intrinsics,
+                                               station.X_WC_believed(context))
+        choices.sort(key=lambda c: (*heap_position(points_W, point_labels, c.label),
+                                    -c.plan.grasp.candidate.quality))
         q_now = station.robot_positions(context)
         for c in choices:
             name = names[c.object_index] if c.object_index is not None else "-"
@@ -538,6 +706,12 @@ class _ClearingRun:
             target = c.object_index if c.object_index is not None else 0
             self._execute(simulator, motion, target, pick)
             return pick, True
+        outcomes = {}
+        for c in candidates:
+            name = names[c.object_index] if c.object_index is not None else "-"
+            outcomes[c.label] = next((p.outcome for p in blocked if p.object == name), "no_grasp")
+        self._look = _Look(depth, labels, intrinsics, points_W, point_labels, candidates,
+                           outcomes)
         if blocked:
             # Nothing pickable: the first reason stands for the round.
             first = blocked[0]
@@ -546,6 +720,85 @@ class _ClearingRun:
                     f"{p.object}: {p.outcome}" for p in blocked))
             return first, False
         return Pick("-", "no_grasp", "no feasible grasp on any object"), False
+
+    def _push_once(self, simulator: Simulator, after_pick: int) -> dict | None:
+        """Pushes one object of the last look (:meth:`_pick_once`'s with
+        nothing to pick) out from beside its neighbour and returns the
+        push's record, or None when no push could be planned (nothing was
+        moved). The targets: the segments whose grasps a neighbour blocks,
+        then those without a grasp, then the unreachable ones, in a seeded
+        random order within each kind (the scene's rng); of their
+        :func:`push_choices` the first whose start is free in the view
+        (the closed fingers' descent lands on nothing, its hidden space
+        included), whose start and end lie over the table, and that IK
+        reaches is played (:func:`~fgm_drake.systems.grasp_play.play_push`).
+
+        The record: the pick it followed (``after_pick``, an index into
+        the scene's picks), the object pushed and its neighbour (by the
+        simulator's truth, "-" for none), the tool's start [m, world], the
+        unit direction, the length [m], the outcome (``pushed``, or
+        ``collision`` when the robot touched something other than the
+        objects: the push was stopped), its reason, the push's planned
+        duration [s], and the objects that moved more than
+        ``PUSH_MOVED_M`` (by the simulator's truth)."""
+        look, station = self._look, self.station
+        context = simulator.get_context()
+        control = station.scenario.control
+        kinds = ("blocked", "no_grasp", "unreachable")
+        order = self.rng.permutation(len(look.candidates))
+        ranked = sorted((look.candidates[i] for i in order),
+                        key=lambda c: kinds.index(look.outcomes.get(c.label, "no_grasp")))
+        choices = push_choices(look.points_W, look.point_labels, [c.label for c in ranked],
+                               PUSH_MAX_LENGTH_M)
+        support = next((c.plan.support_plane for c in look.candidates
+                        if c.plan.support_plane is not None), None)
+        occupied_C = occupied_points_C(look.depth, look.labels > 0, look.intrinsics, support)
+        X_CW = station.X_WC_believed(context).inverse()
+        q_now = station.robot_positions(context)
+        tries = 0
+        for choice in choices:
+            end = choice.p_WStart + choice.length_m * choice.direction_W
+            if not (_over_table(choice.p_WStart) and _over_table(end)):
+                continue
+            X_CStart = X_CW.multiply(RigidTransform(push_rotation(choice.direction_W),
+                                                    choice.p_WStart)).GetAsMatrix4()
+            if points_in_gripper(occupied_C, X_CStart, 0.0,
+                                 control.pregrasp_height_m) > NEIGHBOUR_POINTS_ALLOWED:
+                continue
+            tries += 1
+            if tries > _PUSH_PLAN_TRIES:
+                break
+            try:
+                motion = plan_push(station.controller_plant, q_now, choice.p_WStart,
+                                   choice.direction_W, choice.length_m, control,
+                                   home_positions())
+            except Unreachable as error:
+                logger.debug("push %s unreachable: %s", choice, error)
+                continue
+            before = [station.object_pose(context, i).translation()
+                      for i in range(len(self.names))]
+            touched = grasp_play.play_push(station, simulator, motion)
+            moved = [name for i, name in enumerate(self.names)
+                     if np.linalg.norm(station.object_pose(context, i).translation()
+                                       - before[i]) > PUSH_MOVED_M]
+            return {"after_pick": after_pick,
+                    "object": self._segment_name(look, choice.label),
+                    "neighbour": self._segment_name(look, choice.neighbour),
+                    "start_W": [round(float(x), 4) for x in choice.p_WStart],
+                    "direction_W": [round(float(x), 4) for x in choice.direction_W],
+                    "length_m": round(float(choice.length_m), 4),
+                    "outcome": "collision" if touched else "pushed",
+                    "reason": (f"{touched} during the push" if touched
+                               else "pushed along the table"),
+                    "duration_s": round(float(motion.end_s), 2),
+                    "moved": moved}
+        return None
+
+    def _segment_name(self, look: _Look, label: int) -> str:
+        """The object segment ``label`` of ``look`` mostly shows (the
+        simulator's truth, for the record), "-" for none."""
+        index = next((c.object_index for c in look.candidates if c.label == label), None)
+        return self.names[index] if index is not None else "-"
 
     def _execute(self, simulator: Simulator, motion, target: int, pick: Pick) -> None:
         """Plays the pick into ``pick``; a simulation that blows up on the
@@ -616,6 +869,15 @@ class _ClearingRun:
 
 def is_scene_record(record: dict) -> bool:
     return record.get("object") == SCENE
+
+
+def push_count(record: dict) -> int:
+    """How many pushes a scene record holds: its list's length (an older
+    record's ``pushes`` is the count itself; none: 0)."""
+    pushes = record.get("pushes")
+    if isinstance(pushes, list):
+        return len(pushes)
+    return int(pushes or 0)
 
 
 def clearing_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
@@ -691,7 +953,7 @@ def pile_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
         rows.append([planner, len(chosen), placed, cleared, lost,
                      round(100.0 * cleared / placed, 1) if placed else "-", len(picks),
                      round(100.0 * into_bin / len(picks), 1) if picks else "-",
-                     sum(r.get("pushes") or 0 for r in chosen), round(hours, 3),
+                     sum(push_count(r) for r in chosen), round(hours, 3),
                      round(into_bin / hours) if hours > 0 else "-"])
     return columns, rows
 
@@ -711,7 +973,7 @@ def per_pile_table(records: list[dict]) -> tuple[list[str], list[list[object]]]:
         rows.append([r["id"], len(r.get("objects_placed", [])),
                      len(r.get("objects_cleared", [])), len(r.get("objects_lost", [])),
                      len(picks), sum(p["outcome"] == "success" for p in picks),
-                     len(r.get("picks", [])) - len(picks), r.get("pushes") or 0,
+                     len(r.get("picks", [])) - len(picks), push_count(r),
                      len(r.get("redraws") or []), len(r.get("touching") or []),
                      round(robot_s, 1) if robot_s is not None else "-", r["outcome"]])
     return columns, rows
@@ -746,6 +1008,8 @@ def clearing_summary(records: list[dict]) -> str:
     failures = [(r["id"], p) for r in records for p in r.get("picks", [])
                 if p["outcome"] != "success"]
     errors = [r for r in records if r["outcome"] in ("error", PHYSICS_ERROR)]
+    pushes = [(r["id"], push) for r in records if isinstance(r.get("pushes"), list)
+              for push in r["pushes"]]
     if any(is_pile_record(r) for r in records):
         lost = [(r["id"], name) for r in records for name in r.get("objects_lost") or []]
         head = (_PILE_INTRO + markdown_table(*pile_table(records))
@@ -762,6 +1026,11 @@ def clearing_summary(records: list[dict]) -> str:
         + "\n## Picks that failed\n\n"
         + ("".join(f"- `{scene}`: {p['object']}: {p['outcome']}: {p['reason']}\n"
                    for scene, p in failures) or "None.\n")
+        + ("\n## Pushes\n\n" + "".join(
+            f"- `{scene}`: {push['object']} from beside {push['neighbour']}, "
+            f"{push['length_m'] * 100:.0f} cm: {push['outcome']}; moved "
+            f"{', '.join(push['moved']) or 'nothing'}\n" for scene, push in pushes)
+           if pushes else "")
         + ("\n## Scenes that raised\n\n"
            + "".join(f"- `{r['id']}`: {r.get('reason', '')}\n" for r in errors)
            if errors else "")

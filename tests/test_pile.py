@@ -173,7 +173,14 @@ def test_a_three_object_heap_is_dropped_and_cleared_into_the_bin(piles, tmp_path
     assert sum(p["outcome"] == "success" for p in picks) == len(cleared)
     assert len(cleared) >= 2, data["picks"]
     assert data["outcome"] == ("success" if len(cleared) == 3 else "not_cleared")
-    assert data["pushes"] == 0
+    # Pushes, when a look found nothing to pick: each with where, which
+    # way, how far and what moved; at most control.max_pushes.
+    assert isinstance(data["pushes"], list)
+    assert len(data["pushes"]) <= scenario.control.max_pushes
+    for push in data["pushes"]:
+        assert {"start_W", "direction_W", "length_m", "moved", "outcome"} <= set(push)
+        assert data["picks"][push["after_pick"]]["outcome"] in ("no_grasp", "blocked",
+                                                                "unreachable")
     assert 0 < data["robot_time_s"] < data["sim_time_s"]
     # Pictures of the heap at the first look (with the plans) and at the end.
     assert (tmp_path / "fgm_scene_000.png").stat().st_size > 10_000
