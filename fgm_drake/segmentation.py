@@ -436,6 +436,14 @@ def _seed_boundaries(seeds: np.ndarray) -> np.ndarray:
     return edges
 
 
+def _split_area_px(config: PlannerConfig, frame_shape: tuple[int, int]) -> int:
+    """The fewest pixels [px] of an object split off another above the
+    plane: ``SPLIT_AREA_SHARE`` of a frame of ``frame_shape``, at least
+    ``config.min_object_area_px``."""
+    return max(config.min_object_area_px,
+               int(SPLIT_AREA_SHARE * frame_shape[0] * frame_shape[1]))
+
+
 def _split_above_plane(mask: np.ndarray, depth: np.ndarray, found: PlaneForeground,
                        config: PlannerConfig, frame_shape: tuple[int, int] | None = None
                        ) -> np.ndarray:
@@ -463,11 +471,10 @@ def _split_above_plane(mask: np.ndarray, depth: np.ndarray, found: PlaneForegrou
     if found.plane is None or not mask.any():
         return np.zeros(mask.shape, dtype=np.int32)
     heights = height_above(depth, found.plane_depth, found.measured)
-    frame_height, frame_width = frame_shape or mask.shape
-    split_area = max(config.min_object_area_px,
-                     int(SPLIT_AREA_SHARE * frame_height * frame_width))
+    frame_shape = frame_shape or mask.shape
+    split_area = _split_area_px(config, frame_shape)
     seeds = split_by_height(heights, config.min_object_area_px, split_area,
-                            frame_width_px=frame_width)
+                            frame_width_px=frame_shape[1])
     # Components holding no seed pixel have no peak, and those smaller than
     # a seed kept apart are specks (a stain, the table's rim): gone before
     # the split.
@@ -563,15 +570,25 @@ def _split_components(components: np.ndarray, stats: np.ndarray, chosen, edges: 
         seeds = np.zeros(region_count, dtype=np.int32)
         seeds[large] = np.arange(next_label, next_label + large.size)
         seed_image = seeds[regions]
-        nearest_row, nearest_col = ndimage.distance_transform_edt(
-            seed_image == 0, return_distances=False, return_indices=True
-        )
-        # Each pixel of the component takes its nearest seed pixel's number.
-        nearest = nearest_row[inside] * seed_image.shape[1]
-        nearest += nearest_col[inside]
-        out[inside] = seed_image.ravel()[nearest]
+        out[inside] = _nearest_seed(seed_image)[inside]
         next_label += large.size
     return labels
+
+
+def _nearest_seed(seed_image: np.ndarray) -> np.ndarray:
+    """Each pixel of ``seed_image`` (H, W) int32 (0 where no seed) given the
+    number of its nearest seed pixel, (H, W) int32: OpenCV's 5 x 5 chamfer
+    distance, within 2 % of the straight-line one (a pixel almost as near
+    to two seeds may go to the farther), in a fifth of the time of SciPy's
+    exact transform on a frame's largest component."""
+    seeded = seed_image != 0
+    _, nearest = cv2.distanceTransformWithLabels(
+        (~seeded).view(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+    # DIST_LABEL_PIXEL numbers the seed pixels 1.. row after row.
+    cols_rows = cv2.findNonZero(seeded.view(np.uint8)).reshape(-1, 2)
+    number = np.zeros(cols_rows.shape[0] + 1, dtype=np.int32)
+    number[1:] = seed_image[cols_rows[:, 1], cols_rows[:, 0]]
+    return number[nearest]
 
 
 def segment_objects(
@@ -683,6 +700,11 @@ def _segment_objects(color, depth, background_color, background_depth, config: P
                 config.opening_radius_px)
     count, components, stats = components_with_boxes(raw)
     keep = stats[:, cv2.CC_STAT_AREA] >= config.min_object_area_px
+    if found is not None:
+        # A component whose box holds fewer pixels than a seed kept apart
+        # is dropped by the split, its holes filled or not: not filled.
+        keep &= (stats[:, cv2.CC_STAT_WIDTH] * stats[:, cv2.CC_STAT_HEIGHT]
+                 >= _split_area_px(config, frame_shape or raw.shape))
     keep[0] = False
     mask = np.zeros(raw.shape, dtype=np.uint8)
     for component in np.flatnonzero(keep):

@@ -565,10 +565,12 @@ def _edge_structure(labels: np.ndarray, edge: np.ndarray, heights: np.ndarray) -
                                   np.concatenate(side_heights))
     key_side, key_other = keys // n_labels, keys % n_labels
     # A label's mean height: its highest pixel may be a flying one.
-    # (Labels lie within the box: the sums over it are the image's.)
-    mean = np.bincount(inside.ravel(), weights=inside_heights.ravel().astype(np.float64),
-                       minlength=n_labels) / np.maximum(np.bincount(inside.ravel(),
-                                                                    minlength=n_labels), 1)
+    # (Labels lie within the box: the sums over its labelled pixels, in the
+    # image's order, are the image's.)
+    which = inside[labelled]
+    mean = np.bincount(which, weights=inside_heights[labelled].astype(np.float64),
+                       minlength=n_labels) / np.maximum(np.bincount(which, minlength=n_labels),
+                                                        1)
     while True:
         spread = dropped[key_side] & ~dropped[key_other] & (
             mean[key_other] <= boundary + MIN_PROMINENCE_M)
@@ -700,7 +702,8 @@ def split_by_height(heights: np.ndarray, min_area_px: int,
         if shared.size:
             # Each seed's pixels so far, those of the seeds it took in
             # included (theirs keep their own number until regrown).
-            own = np.bincount(seeds.ravel(), minlength=parents.size)
+            # (Every seed pixel so far lies above this level: in its box.)
+            own = np.bincount(seeds[box].ravel(), minlength=parents.size)
             area = np.bincount(_roots(parents), weights=own, minlength=parents.size)
         for region in shared:
             held = sorted(alive[region_of == region].tolist(), key=lambda s: -peaks[s])
