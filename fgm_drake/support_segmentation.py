@@ -295,9 +295,10 @@ def _table_color_threshold(color: np.ndarray, on_plane: np.ndarray,
     from it (colour in [0, 1], as in Eq. 2) beyond which a pixel is not the
     table's: the larger of ``config.plane_color_threshold`` and three times
     the on-plane pixels' median distance (a textured or unevenly lit table)."""
-    on = np.flatnonzero(on_plane)
-    step = max(1, on.size // 20000)
-    sample = color.reshape(-1, 3)[on[::step]].astype(np.float32)
+    rows, cols = _nonzero(on_plane)
+    step = max(1, rows.size // 20000)
+    # (Read pixel by pixel: ``color`` may be a view of a larger image.)
+    sample = color[rows[::step], cols[::step]].astype(np.float32)
     table = np.median(sample, axis=0)
     spread = float(np.median(np.linalg.norm(sample - table, axis=1))) / 255.0
     return table, max(config.plane_color_threshold, 3.0 * spread)
