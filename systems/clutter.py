@@ -128,8 +128,14 @@ PUSH_STANDOFF_M = 0.02
 # neighbour's far side (a finger closing on the middle then clears the
 # neighbour by the pad's half width and a margin) [m].
 PUSH_CLEARANCE_M = 0.03
+# A push away from a neighbour moves the object this far [m] ...
+PUSH_AWAY_M = 0.06
+# ... and the bin's walls are the neighbour labelled this.
+FIXTURE = -1
 # Pushes planned (IK) at most per look before the look gives up pushing.
 _PUSH_PLAN_TRIES = 6
+# A push starts and ends this far inside the table's edges [m].
+PUSH_EDGE_MARGIN_M = 0.05
 # An object that moved more than this in a push was moved by it [m].
 PUSH_MOVED_M = 0.01
 
@@ -257,6 +263,19 @@ def _over_table(p_W: np.ndarray) -> bool:
     return bool(TABLE_TOP_X_M[0] <= p_W[0] <= TABLE_TOP_X_M[1]
                 and TABLE_TOP_Y_M[0] <= p_W[1] <= TABLE_TOP_Y_M[1]
                 and p_W[2] > TABLE_TOP_Z_M - 0.02 and not near_bin)
+
+
+def _push_room(p_W: np.ndarray) -> bool:
+    """A point [m, world] a push may start or end at: over the table top
+    at least ``PUSH_EDGE_MARGIN_M`` inside its edges (the pushed object
+    stays on it) and off the bin's footprint (the fingers stay out of it;
+    beside it is where a push away from its walls starts)."""
+    margin = PUSH_EDGE_MARGIN_M
+    over_bin = np.all(np.abs(p_W[:2] - np.array(BIN_WELD_XYZ[:2]))
+                      < np.array(BIN_OUTER_SIZE_M[:2]) / 2)
+    return bool(TABLE_TOP_X_M[0] + margin <= p_W[0] <= TABLE_TOP_X_M[1] - margin
+                and TABLE_TOP_Y_M[0] + margin <= p_W[1] <= TABLE_TOP_Y_M[1] - margin
+                and not over_bin)
 
 
 def _on_table(p_WO: np.ndarray) -> bool:
@@ -404,22 +423,46 @@ class PushChoice:
     length_m: float
 
 
-def push_choices(points_W: np.ndarray, point_labels: np.ndarray, targets: list[int],
-                 max_length_m: float) -> list[PushChoice]:
-    """The pushes worth trying on the heap seen as ``points_W`` (N, 3) [m,
-    world] with their (N,) labels (:func:`heap_points_W`), for the
-    segments ``targets`` in order (those with no free grasp), each
-    target's two in the order of their length.
+def _push_along(own_W: np.ndarray, label: int, neighbour: int, direction: np.ndarray,
+                travel_m: float, max_length_m: float) -> PushChoice:
+    """The push of segment ``label`` (its points ``own_W`` (N, 3) [m,
+    world]) along the horizontal unit ``direction`` (2,) that moves it
+    ``travel_m`` [m]: along the line through its centroid, starting
+    ``PUSH_STANDOFF_M`` before its nearest point, at most ``max_length_m``."""
+    c_own = own_W[:, :2].mean(axis=0)
+    start_along = float((own_W[:, :2] @ direction).min()) - PUSH_STANDOFF_M
+    p_start = c_own + (start_along - c_own @ direction) * direction
+    # The fingers' face meets the object after about the standoff.
+    return PushChoice(label, neighbour, np.array([*p_start, TABLE_TOP_Z_M + PUSH_HEIGHT_M]),
+                      np.array([*direction, 0.0]), min(max_length_m, PUSH_STANDOFF_M + travel_m))
 
-    The rule: a target is pushed out from beside its nearest neighbour
-    (the segment with the point nearest to one of its points): along the
-    horizontal line across the line between their centroids (a push
-    straight away from the neighbour would need the fingers in the gap
-    that is not there), through the target's centroid (it slides rather
-    than turns), starting ``PUSH_STANDOFF_M`` before its nearest point,
-    and long enough for its centroid to pass the neighbour's far side by
-    ``PUSH_CLEARANCE_M`` (a grasp on its middle then clears the
-    neighbour). Pushes longer than ``max_length_m`` [m] are cut to it."""
+
+def push_choices(points_W: np.ndarray, point_labels: np.ndarray, targets: list[int],
+                 max_length_m: float,
+                 fixture_W: np.ndarray | None = None) -> list[PushChoice]:
+    """The pushes worth trying on the heap seen as ``points_W`` (N, 3) [m,
+    world] with their (N,) labels (:func:`heap_points_W`; segments on the
+    table only), beside the fixture ``fixture_W`` (M, 3) [m, world] (the
+    bin's walls: label ``FIXTURE``), for the segments ``targets`` in order
+    (those with no free grasp).
+
+    The rule: a target is pushed clear of its nearest neighbour (the
+    segment or fixture with the point nearest to one of its points). From
+    a segment it is first slid across the horizontal line between their
+    centroids (a push straight away from the neighbour needs the fingers
+    in a gap that is seldom there), either way, the shorter first, along
+    the line through its centroid (it slides rather than turns), starting
+    ``PUSH_STANDOFF_M`` before its nearest point, long enough for its
+    centroid to pass the neighbour's far side by ``PUSH_CLEARANCE_M`` (a
+    grasp on its middle then clears the neighbour); then, and from a
+    fixture only, it is pushed straight away from where they meet (the
+    middle of the neighbour's points within ``BESIDE_M`` of its nearest
+    distance to the target) by ``PUSH_AWAY_M`` (the fingers come down in the gap, if the
+    view shows one). Pushes longer than ``max_length_m`` [m] are cut to
+    it."""
+    if fixture_W is not None and len(fixture_W):
+        points_W = np.vstack([points_W, fixture_W])
+        point_labels = np.r_[point_labels, np.full(len(fixture_W), FIXTURE)]
     choices = []
     for label in targets:
         own = points_W[point_labels == label]
@@ -427,29 +470,33 @@ def push_choices(points_W: np.ndarray, point_labels: np.ndarray, targets: list[i
         if len(own) == 0 or not others.any():
             continue
         distance, _ = cKDTree(own[:, :2]).query(points_W[others, :2])
-        neighbour = int(point_labels[others][np.argmin(distance)])
-        theirs = points_W[point_labels == neighbour]
-        c_own, c_theirs = own[:, :2].mean(axis=0), theirs[:, :2].mean(axis=0)
-        between = c_theirs - c_own
-        if np.linalg.norm(between) < 1e-6:
-            continue
-        between /= np.linalg.norm(between)
-        across = np.array([-between[1], between[0]])
+        nearest = int(np.argmin(distance))
+        neighbour = int(point_labels[others][nearest])
+        theirs_mask = point_labels[others] == neighbour
+        theirs = points_W[others][theirs_mask]
+        # Where they meet: the neighbour's points within BESIDE_M of the nearest.
+        meeting = distance[theirs_mask] <= distance[nearest] + BESIDE_M
+        p_near = theirs[meeting, :2].mean(axis=0)
+        c_own = own[:, :2].mean(axis=0)
+
+        def push(direction, travel, own=own, label=label, neighbour=neighbour):
+            return _push_along(own, label, neighbour, direction, travel, max_length_m)
+
         options = []
-        for direction in (across, -across):
-            own_along = own[:, :2] @ direction
-            travel = float((theirs[:, :2] @ direction).max() - c_own @ direction
-                           + PUSH_CLEARANCE_M)
-            start_along = float(own_along.min()) - PUSH_STANDOFF_M
-            # The fingers' face meets the object after about the standoff.
-            length = min(max_length_m, PUSH_STANDOFF_M + travel)
-            if travel <= 0 or length <= 0:
-                continue
-            p_start = c_own + (start_along - c_own @ direction) * direction
-            options.append(PushChoice(label, neighbour,
-                                      np.array([*p_start, TABLE_TOP_Z_M + PUSH_HEIGHT_M]),
-                                      np.array([*direction, 0.0]), length))
-        choices.extend(sorted(options, key=lambda c: c.length_m))
+        between = theirs[:, :2].mean(axis=0) - c_own
+        if neighbour != FIXTURE and np.linalg.norm(between) > 1e-6:
+            between /= np.linalg.norm(between)
+            across = np.array([-between[1], between[0]])
+            for direction in (across, -across):
+                travel = float((theirs[:, :2] @ direction).max() - c_own @ direction
+                               + PUSH_CLEARANCE_M)
+                if travel > 0:
+                    options.append(push(direction, travel))
+            options.sort(key=lambda c: c.length_m)
+        away = c_own - p_near
+        if np.linalg.norm(away) > 1e-6:
+            options.append(push(away / np.linalg.norm(away), PUSH_AWAY_M))
+        choices.extend(options)
     return choices
 
 
@@ -658,6 +705,8 @@ class _ClearingRun:
         candidates = self._candidates(context, view, labels, intrinsics)
         if first:
             self._write_overlay(view, labels, candidates)
+        # The heap's segments: those over the table (not the bin's contents).
+        on_table = np.where(np.isin(labels, [c.label for c in candidates]), labels, 0)
         candidates = [c for c in candidates if c.object_index is None or c.object_index in active]
         if not candidates:
             return Pick("-", "no_grasp", "no object segment in view"), False
@@ -687,7 +736,7 @@ class _ClearingRun:
                 continue
             choices.append(c)
         # Objects on top and free of neighbours first (heap_position says why).
-        points_W, point_labels = heap_points_W(depth, labels, intrinsics,
+        points_W, point_labels = heap_points_W(depth, on_table, intrinsics,
                                                station.X_WC_believed(context))
         choices.sort(key=lambda c: (*heap_position(points_W, point_labels, c.label),
                                     -c.plan.grasp.candidate.quality))
@@ -730,8 +779,10 @@ class _ClearingRun:
         random order within each kind (the scene's rng); of their
         :func:`push_choices` the first whose start is free in the view
         (the closed fingers' descent lands on nothing, its hidden space
-        included), whose start and end lie over the table, and that IK
+        included), whose start and end lie over the table and off the bin
+        (:func:`_push_room`), and that IK
         reaches is played (:func:`~fgm_drake.systems.grasp_play.play_push`).
+        The bin's walls, a fixture the robot knows, are a neighbour too.
 
         The record: the pick it followed (``after_pick``, an index into
         the scene's picks), the object pushed and its neighbour (by the
@@ -749,16 +800,18 @@ class _ClearingRun:
         ranked = sorted((look.candidates[i] for i in order),
                         key=lambda c: kinds.index(look.outcomes.get(c.label, "no_grasp")))
         choices = push_choices(look.points_W, look.point_labels, [c.label for c in ranked],
-                               PUSH_MAX_LENGTH_M)
+                               PUSH_MAX_LENGTH_M, BIN_WALL_POINTS_W)
         support = next((c.plan.support_plane for c in look.candidates
                         if c.plan.support_plane is not None), None)
-        occupied_C = occupied_points_C(look.depth, look.labels > 0, look.intrinsics, support)
         X_CW = station.X_WC_believed(context).inverse()
+        occupied_C = np.vstack([
+            occupied_points_C(look.depth, look.labels > 0, look.intrinsics, support),
+            X_CW.multiply(BIN_WALL_POINTS_W.T).T])
         q_now = station.robot_positions(context)
         tries = 0
         for choice in choices:
             end = choice.p_WStart + choice.length_m * choice.direction_W
-            if not (_over_table(choice.p_WStart) and _over_table(end)):
+            if not (_push_room(choice.p_WStart) and _push_room(end)):
                 continue
             X_CStart = X_CW.multiply(RigidTransform(push_rotation(choice.direction_W),
                                                     choice.p_WStart)).GetAsMatrix4()
@@ -796,7 +849,10 @@ class _ClearingRun:
 
     def _segment_name(self, look: _Look, label: int) -> str:
         """The object segment ``label`` of ``look`` mostly shows (the
-        simulator's truth, for the record), "-" for none."""
+        simulator's truth, for the record), "bin" for the fixture, "-" for
+        none."""
+        if label == FIXTURE:
+            return "bin"
         index = next((c.object_index for c in look.candidates if c.label == label), None)
         return self.names[index] if index is not None else "-"
 

@@ -424,7 +424,8 @@ def push_rotation(direction_W: np.ndarray, turn_rad: float = 0.0) -> RotationMat
     """The tool's orientation R_WG for a push along the horizontal
     ``direction_W`` (3,): the approach +z_G straight down, +x_G along the
     push (the closed fingers' 2 cm wide face leads), turned ``turn_rad``
-    about z_G (half a turn gives the same closed fingers)."""
+    about z_G (half a turn gives the same closed fingers; a quarter turn
+    leads with their 1.35 cm wide side)."""
     x = np.array([direction_W[0], direction_W[1], 0.0])
     x /= np.linalg.norm(x)
     z = np.array([0.0, 0.0, -1.0])
@@ -443,8 +444,10 @@ def plan_push(plant: MultibodyPlant, q_start: np.ndarray, p_WStart: np.ndarray,
     horizontal ``direction_W`` (3,) for ``length_m`` [m] at
     ``PUSH_SPEED_M_PER_S`` (slower where a joint's speed limit says so),
     straight up by the same height, and the arm returns to ``q_home`` (9,),
-    the fingers opening to its opening. Of the two tool turns about the
-    vertical the one with the smaller joint motion is used.
+    the fingers opening to its opening. Of the four quarter turns of the
+    tool about the vertical (the closed fingers' 2 cm or 1.35 cm wide face
+    leading, either way round: a far pose may be reachable in one only)
+    the one with the smallest joint motion is used.
 
     Raises
     ------
@@ -466,7 +469,7 @@ def plan_push(plant: MultibodyPlant, q_start: np.ndarray, p_WStart: np.ndarray,
     steps = max(2, math.ceil(length_m / _PUSH_STEP_M))
     failures = []
     paths = []
-    for turn in (0.0, math.pi):
+    for turn in (0.0, math.pi, math.pi / 2, -math.pi / 2):
         R_WG = push_rotation(direction_W, turn)
         X_WStart, X_WEnd = RigidTransform(R_WG, p_WStart), RigidTransform(R_WG, p_WEnd)
         X_WAbove = RigidTransform(R_WG, p_WStart + above)

@@ -13,6 +13,8 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from fgm_drake.models.dimensions import TABLE_TOP_Z_M
 from fgm_drake.systems import grasp_play
 from fgm_drake.systems.clutter import (
+    FIXTURE,
+    PUSH_AWAY_M,
     PUSH_CLEARANCE_M,
     PUSH_STANDOFF_M,
     _ClearingRun,
@@ -67,8 +69,9 @@ def test_the_pick_order_puts_an_object_beside_a_higher_neighbour_after_it():
 def test_a_push_slides_the_object_out_from_beside_its_neighbour():
     points, labels = _two_slabs()
     choices = push_choices(points, labels, [1], PUSH_MAX_LENGTH_M)
-    assert len(choices) == 2 and all(c.label == 1 and c.neighbour == 2 for c in choices)
-    for choice in choices:
+    assert len(choices) == 3 and all(c.label == 1 and c.neighbour == 2 for c in choices)
+    across, away = choices[:2], choices[2]
+    for choice in across:
         # Across the line between the centroids (along x), through the
         # object's centroid (y 0.1775), the fingertips PUSH_HEIGHT_M up.
         assert abs(choice.direction_W[0]) == pytest.approx(1.0)
@@ -80,10 +83,19 @@ def test_a_push_slides_the_object_out_from_beside_its_neighbour():
         assert choice.p_WStart[0] == pytest.approx(near_side - choice.direction_W[0]
                                                    * PUSH_STANDOFF_M)
         assert choice.length_m == pytest.approx(PUSH_STANDOFF_M + 0.06 + PUSH_CLEARANCE_M)
+    # Last, straight away from the neighbour (-y), from the gap's side.
+    assert away.direction_W == pytest.approx([0.0, -1.0, 0.0], abs=1e-6)
+    assert away.p_WStart[1] == pytest.approx(0.195 + PUSH_STANDOFF_M)
+    assert away.length_m == pytest.approx(PUSH_STANDOFF_M + PUSH_AWAY_M)
     # Capped at the longest push asked for.
     assert all(c.length_m == 0.05 for c in push_choices(points, labels, [1, 2], 0.05))
     # Nothing beside it: nothing to push from.
     assert push_choices(points[labels == 1], labels[labels == 1], [1], 0.2) == []
+    # Beside a fixture (a wall at y = 0.21), only away from it.
+    wall = _slab(0.5, 0.9, 0.21, 0.21, 0.80)
+    (beside_wall,) = push_choices(points[labels == 1], labels[labels == 1], [1], 0.2, wall)
+    assert beside_wall.neighbour == FIXTURE
+    assert beside_wall.direction_W == pytest.approx([0.0, -1.0, 0.0], abs=1e-6)
 
 
 def test_bad_push_settings_are_clear_errors():
