@@ -31,7 +31,7 @@ from pydrake.systems.framework import Context
 from fgm_drake.models.dimensions import TABLE_TOP_Z_M
 from fgm_drake.systems import grasp_play
 from fgm_drake.systems.object_models import geometry_bounds
-from fgm_drake.systems.physics import advance_to
+from fgm_drake.systems.physics import PhysicsError, advance_to
 from fgm_drake.systems.station import GraspStation
 
 logger = logging.getLogger(__name__)
@@ -63,12 +63,16 @@ PoseSampler = Callable[[GraspStation, Context, np.random.Generator, int, list[in
 
 @dataclass
 class Redraw:
-    """An object that ended off the table once the pile had settled, and
-    was dropped again."""
+    """An object that ended off the table once the pile had settled, or
+    whose fall blew the simulation up, and was dropped again."""
 
     object: str
-    p_WO: list[float]  # where it lay [m, world]
+    p_WO: list[float]  # where it lay [m, world] (where it was let go, for a blow-up)
     redraw: int        # 1 its first redraw, 2 its second, ...
+    # Why: "off the table", or "blew up" (the simulation's state stopped
+    # being finite while it fell or the heap settled: the state before its
+    # drop is restored and it is drawn again).
+    reason: str = "off the table"
 
 
 @dataclass
@@ -178,9 +182,16 @@ def drop_pile(station: GraspStation, simulator: Simulator, rng: np.random.Genera
     back to waiting and is dropped again in the same way, until none has
     fallen. Returns what happened.
 
-    Raises RuntimeError when an object has fallen more than
+    A fall that blows the simulation up (:class:`PhysicsError`: a thin pen
+    landing edge-on at speed) is undone: the state before that object was
+    let go is restored and the object drawn again (a redraw, ``reason``
+    "blew up"); a blow-up while the heap settles undoes the last object's
+    drop the same way.
+
+    Raises RuntimeError when an object has been redrawn more than
     ``MAX_REDRAWS_PER_OBJECT`` times: the drop region (``placement.x_m``,
-    ``y_m``) is too near the table's edge or the bin for a pile."""
+    ``y_m``) is too near the table's edge or the bin for a pile, or its
+    falls blow the simulation up each time."""
     context = simulator.get_context()
     count = len(station.objects)
     for index in range(count):
@@ -190,28 +201,44 @@ def drop_pile(station: GraspStation, simulator: Simulator, rng: np.random.Genera
     pending = list(range(count))
     dropped: list[int] = []
     redraws = [0] * count
+
+    def redrawn(index: int, p_WO: np.ndarray, reason: str) -> None:
+        name = station.objects[index].name
+        redraws[index] += 1
+        if redraws[index] > MAX_REDRAWS_PER_OBJECT:
+            where = f"last at ({p_WO[0]:.2f}, {p_WO[1]:.2f}, {p_WO[2]:.2f}) m"
+            raise RuntimeError(
+                f"the pile cannot be made: {name} was dropped again {redraws[index]} times "
+                f"({reason}, {where}); move scenario.placement's x_m and y_m away from the "
+                "table's edges and the bin, or lower drop_height_m")
+        logger.debug("%s %s at %s: dropped again", name, reason, p_WO)
+        result.redraws.append(Redraw(name, p_WO.tolist(), redraws[index], reason))
+
     while pending:
-        for index in pending:
-            station.set_object_pose(
-                context, sample_pose(station, context, rng, index, dropped), index)
+        queue = list(pending)
+        while queue:
+            index = queue[0]
+            # The state before this drop: restored if the fall blows up.
+            before = context.Clone()
+            X_WO = sample_pose(station, context, rng, index, dropped)
+            station.set_object_pose(context, X_WO, index)
+            try:
+                advance_to(simulator, station.plant, context.get_time() + DROP_INTERVAL_S,
+                           "dropping")
+                if len(queue) == 1:
+                    # The last drop of the round: the heap settles as part of it.
+                    result.still = settle_heap(station, simulator)
+            except PhysicsError as error:
+                context.SetTimeStateAndParametersFrom(before)
+                simulator.Initialize()
+                redrawn(index, X_WO.translation(), f"blew up ({error})")
+                continue
             dropped.append(index)
-            advance_to(simulator, station.plant, context.get_time() + DROP_INTERVAL_S,
-                       "dropping")
-        result.still = settle_heap(station, simulator)
+            queue.pop(0)
         pending = [i for i in sorted(dropped)
                    if not lies_on_table(station.object_pose(context, i).translation())]
         for i in pending:
-            name = station.objects[i].name
-            p_WO = station.object_pose(context, i).translation()
-            redraws[i] += 1
-            if redraws[i] > MAX_REDRAWS_PER_OBJECT:
-                raise RuntimeError(
-                    f"the pile cannot be made: {name} ended off the table "
-                    f"{redraws[i]} times (last at ({p_WO[0]:.2f}, {p_WO[1]:.2f}, "
-                    f"{p_WO[2]:.2f}) m); move scenario.placement's x_m and y_m away from "
-                    "the table's edges and the bin, or lower drop_height_m")
-            logger.debug("%s ended off the table at %s: dropped again", name, p_WO)
-            result.redraws.append(Redraw(name, p_WO.tolist(), redraws[i]))
+            redrawn(i, station.object_pose(context, i).translation(), "off the table")
             station.set_object_pose(context, waiting_pose(station, i), i)
             dropped.remove(i)
     result.drop_s = context.get_time() - start_s

@@ -136,6 +136,35 @@ def test_an_object_that_falls_off_the_table_while_dropping_is_dropped_again(pile
     assert result.drop_s > 3 * pile.DROP_INTERVAL_S
 
 
+def test_a_fall_that_blows_the_simulation_up_is_undone_and_drawn_again(piles):
+    scenario = _tight(piles, ["mouse", "tape"])
+    station = MakeGraspStation(scenario, scenario.objects)
+    simulator = _simulator(station, scenario)
+    context = simulator.get_context()
+    # The mouse's first drop puts it at a non-finite position: the state
+    # stops being finite at once, as after a real blow-up.
+    calls = []
+
+    def non_finite_first(station, context, rng, index, below):
+        calls.append(index)
+        if len(calls) == 1:
+            return RigidTransform([np.nan, 0.2, TABLE_TOP_Z_M + 0.05])
+        return pile.sample_drop_pose(station, context, rng, index, below)
+
+    start_s = context.get_time()
+    result = pile.drop_pile(station, simulator, np.random.default_rng(0), _on_table,
+                            sample_pose=non_finite_first)
+    assert calls == [0, 0, 1]
+    assert [(r.object, r.redraw) for r in result.redraws] == [("mouse", 1)]
+    assert result.redraws[0].reason.startswith("blew up (the simulation blew up during the "
+                                               "dropping")
+    # The state before the failed drop came back: time went on from there.
+    assert all(_on_table(station.object_pose(context, i).translation()) for i in range(2))
+    assert np.all(np.isfinite(station.plant.GetPositions(
+        station.plant.GetMyContextFromRoot(context))))
+    assert context.get_time() - start_s == pytest.approx(result.drop_s)
+
+
 def test_an_object_that_keeps_falling_off_gives_the_pile_up(piles, monkeypatch):
     monkeypatch.setattr(pile, "MAX_REDRAWS_PER_OBJECT", 1)
     monkeypatch.setattr(pile, "PILE_SETTLE_MAX_S", 1.0)
@@ -148,8 +177,8 @@ def test_an_object_that_keeps_falling_off_gives_the_pile_up(piles, monkeypatch):
             return RigidTransform([TABLE_TOP_X_M[1] + 0.15, 0.2, TABLE_TOP_Z_M + 0.05])
         return pile.sample_drop_pose(station, context, rng, index, below)
 
-    with pytest.raises(RuntimeError, match="the pile cannot be made: tape ended off the "
-                                           "table 2 times .* move scenario.placement"):
+    with pytest.raises(RuntimeError, match=r"the pile cannot be made: tape was dropped again "
+                                           r"2 times \(off the table, .* move scenario.placement"):
         pile.drop_pile(station, simulator, np.random.default_rng(0), _on_table,
                        sample_pose=always_over_the_edge)
 
