@@ -93,7 +93,8 @@ STAGES = (
      "foreground: plane fit, flying pixels, colour, holes"),
     ("fgm_drake.segmentation", ("split_by_height",), "split_by_height"),
     ("fgm_drake.segmentation", ("object_split_edges",), "depth-jump split lines"),
-    ("fgm_drake.segmentation", ("split_touching_objects",), "split_touching_objects"),
+    ("fgm_drake.segmentation", ("_split_components", "split_touching_objects"),
+     "split_touching_objects"),
     ("fgm_drake.segmentation", ("_hole_join_table", "join_across_holes"),
      "join across holes"),
     ("fgm_drake.segmentation", ("_edge_structure", "drop_edge_structure"),
@@ -479,8 +480,9 @@ def _write_doc_figures(rows: list[dict], simulated: list[dict]) -> None:
 
     figures = (
         f"- Time (CPU, the median of the last run, {_today()}): a whole GraspNet "
-        f"frame, 1280 x 720, {cpu('GraspNet')} ms with and without its mask (the goal is "
-        f"{GOAL_MS:.0f} ms), the 640 x 480 Primesense frame {cpu('gqcnn')} ms")
+        f"frame, 1280 x 720, {cpu('GraspNet example, its workspace mask')} ms with its "
+        f"workspace mask and {cpu('GraspNet example, no workspace mask')} ms without (the "
+        f"goal is {GOAL_MS:.0f} ms), the 640 x 480 Primesense frame {cpu('gqcnn')} ms")
     if simulated:
         ways = {r["way"]: r["cpu_ms"] for r in simulated}
         figures += (f", a simulated Table 2 view {ways['without a background']:.0f} ms "

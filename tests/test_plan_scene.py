@@ -231,10 +231,10 @@ def test_every_object_of_graspnet_s_example_frame_is_its_own_label():
         assert sorted(at.values()) == list(range(1, len(GRASPNET_OBJECTS) + 1)), at
         assert len(scene.objects) == len(GRASPNET_OBJECTS)
         # Every object the 10 cm gripper can hold has a grasp across it; the
-        # cracker box (16 x 21 cm, standing 6 cm) fits it nowhere. (Known:
-        # without the mask the box's label reaches onto the table beside
-        # the red-cap bottle, 5-7 mm above the fitted plane, and every
-        # finger placement of the bottle lands on it.)
+        # cracker box (16 x 21 cm, standing 6 cm) fits it nowhere. (Without
+        # the mask the box's label reaches onto the table beside the red-cap
+        # bottle, 5-7 mm above the fitted plane: a few pixels more of it
+        # and no finger placement of the bottle is free.)
         without = {name for name, label in at.items() if not scene.objects[label - 1].found}
         assert without == {"cracker box"} if mask is not None else (
             {"cracker box"} <= without <= {"cracker box", "red-cap bottle"}), without
