@@ -219,6 +219,12 @@ pile:
   control:
     # Each pick is judged by where the object lands: no 3 s hold.
     hold_duration_s: 0.5
+    # Throughput (picks per hour): the move to the pre-grasp pose through
+    # free space and the carry to the bin at the arm's own joint speed
+    # limits (a pick's motions 13.7 -> 10.1 s; the descent, close and lift
+    # stay at half).
+    transfer_velocity_fraction: 1.0
+    carry_velocity_fraction: 1.0
   plant_config:
     # Objects land on objects, rigid on rigid (point contact), as in clutter.
     time_step: 0.002
