@@ -148,6 +148,28 @@ class PlannerConfig:
     # objects right in 52 of 72 scenes (49 without); 1 mm/px^2 cuts single
     # objects on noise (23 of 72), 3 mm/px^2 split 62 %.
     split_crease_curvature_m_per_px2: float = 0.002
+    # segmentation="rgbd": segment_objects also splits each object along
+    # colour edges that are a change of material and a depth step (an
+    # object lying on another with a step under split_depth_step_m; see
+    # fgm_drake.segmentation.split_color_boundaries). Off by default; on in
+    # the pile scenario, where on its first 20 piles it took objects at IoU
+    # >= 0.8 from 44 % to 54 % and touching pairs split right from 26 to
+    # 45 of 206 (benchmarks/segment_piles.py); on 18 scenes of 2-4 objects
+    # (benchmarks/segment_objects.py --scenes 2) 7 -> 8 of 13 pairs split
+    # right, 3 -> 1 merged, one object's IoU 0.64 -> 0.51.
+    split_color_edges: bool = False
+    # A colour edge: neighbouring pixels differing by more than this in a
+    # channel (colour in [0, 1]; 9 / 255). The simulated camera's colour has
+    # no noise and shading changes by 1-2 counts a pixel; 0.05 kept the
+    # dark blue of a flashlight and a wrench's dark grey together in
+    # places (52 % at IoU >= 0.8, 37 pairs split), 0.025 cut more noise
+    # (52 %, 45) than 0.035 (54 %, 45).
+    split_color_edge_step: float = 0.035
+    # ... split where the depth steps across it by at least this [m]
+    # (median over the boundary of the two sides' local planes carried to
+    # it): two-coloured objects' own boundaries measured under 4 mm on the
+    # piles; 3 mm gave 52 % at IoU >= 0.8, 5 mm 52 %, 4 mm 54 %.
+    split_color_depth_step_m: float = 0.004
     # segmentation="plane": a pixel is object where its depth is nearer
     # than the support plane's along its ray by more than
     # plane_min_height_m + plane_height_per_m2 * z^2 [m] (z its depth [m];
@@ -305,6 +327,17 @@ class PlannerConfig:
         _require_choice("PlannerConfig.selection", self.selection,
                         ("paper", "hold", "hold_centroid"))
         _require_choice("PlannerConfig.split_edges", self.split_edges, ("hysteresis", "jumps"))
+        _require(isinstance(self.split_color_edges, bool),
+                 f"PlannerConfig.split_color_edges must be true or false, "
+                 f"got {self.split_color_edges!r}")
+        _require(
+            isinstance(self.split_color_edge_step, (int, float))
+            and not isinstance(self.split_color_edge_step, bool)
+            and 0.0 < self.split_color_edge_step < 1.0,
+            "PlannerConfig.split_color_edge_step must be a number in (0, 1) (a colour "
+            f"difference, colour in [0, 1]), got {self.split_color_edge_step!r}",
+        )
+        _require_positive("PlannerConfig.split_color_depth_step_m", self.split_color_depth_step_m)
         for name in ("plane_min_height_m", "plane_height_per_m2", "plane_color_threshold"):
             _require_nonnegative(f"PlannerConfig.{name}", getattr(self, name))
         for name in ("exhaustive_angle_step_deg", "exhaustive_width_step_m"):

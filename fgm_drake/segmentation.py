@@ -613,7 +613,11 @@ def segment_objects(
     and along concave creases of the depth (one object's side rising from
     another with no jump; :func:`concave_crease_edges`, with
     ``config.split_crease_curvature_m_per_px2`` > 0). Objects that touch
-    with neither between them stay one label. Colour-only segmentation
+    with neither between them stay one label. With
+    ``config.split_color_edges`` (RGB-D with a background pair), each label
+    is also split where a colour boundary between materials is a depth step
+    of at least ``config.split_color_depth_step_m`` (an object lying on
+    another; :func:`split_color_boundaries`). Colour-only segmentation
     (``config.segmentation == "color"``) or ``split_depth_step_m == 0``
     splits nothing: each component is one object.
 
@@ -736,8 +740,314 @@ def _segment_objects(color, depth, background_color, background_depth, config: P
                     depth, config.split_crease_curvature_m_per_px2, unfilled
                 )
         labels = split_touching_objects(mask.astype(bool), edges, config.min_object_area_px)
+        if config.split_color_edges and config.segmentation == "rgbd" and depth is not None:
+            labels = split_color_boundaries(labels, color, depth, config)
     logger.debug("segment_objects: %d objects", int(labels.max()))
     return labels
+
+
+# --- Colour boundaries inside a depth label (PlannerConfig.split_color_edges) ---
+#
+# In a heap, a thin object lying on another (a wrench under a flashlight,
+# a pen on a scissors' blade) steps the depth by less than
+# split_depth_step_m, but its outline is a change of colour. Colour edges
+# alone cut two-coloured objects (a flashlight's cap, the pliers' handles),
+# and depth steps alone cut one object's own parts (a stapler's arm over
+# its base). Split where both say so: a change of material and a step in
+# depth along the same boundary. Parameters chosen on the first looks of
+# the pile scenario's 20 piles (benchmarks/segment_piles.py; sweep in the
+# commit that added them).
+
+# Half-width of the window a side's local depth plane is fitted in [px]
+# (7 x 7 pixels, a side's own only): 54 % of the objects at IoU >= 0.8;
+# 2 px let Kinect noise through (50 %), 4 px blurred thin parts (52 %).
+COLOR_SPLIT_PLANE_RADIUS_PX = 3
+# A boundary measured on fewer pixel pairs than this [px] is too short to
+# tell a step from noise, and is not merged over: 45 touching pairs of 206
+# split right, 41 merging over every boundary, 41 at 10 px.
+COLOR_SPLIT_MIN_BOUNDARY_PX = 5
+# Two sides are of different materials when their mean colours differ in
+# direction (chromaticity) by at least this [deg]: one grey object's faces
+# under different light differ by under 1 deg, a flashlight's blue body
+# from its black cap by 25-33 deg, objects on each other 2-60 deg; 5 deg
+# let blue scissors on grey metal merge (52 %), 2 deg no better (54 %).
+MATERIAL_ANGLE_DEG = 3.0
+# ... or in brightness by at least this ratio (brighter over darker mean
+# colour): shading alone made up to 3.0 on the piles (a stapler's side and
+# top, a tape's inside), black on grey (a clip on a stapler) 3.9-10; without
+# this test 53 %, at 2.5 53 %.
+MATERIAL_BRIGHTNESS_RATIO = 3.3
+
+
+def color_edges(color: np.ndarray, step: float, within: np.ndarray | None = None
+                ) -> np.ndarray:
+    """Pixels on a colour edge, (H, W) bool.
+
+    A pixel is marked where one of its four neighbours differs from it by
+    more than ``step`` in some channel (colour in [0, 1]); both sides are
+    marked, so 4-connected regions cannot cross the edge (as
+    :func:`depth_jump_edges`). With ``within`` ((H, W) bool), only pairs of
+    pixels both inside it count.
+
+    Parameters
+    ----------
+    color : (H, W, 3) uint8 RGB image.
+    step : the largest per-channel difference that is no edge, in (0, 1].
+    """
+    as_color(color, "color")  # the checks; the differences are taken on the uint8 counts
+    color = np.asarray(color)
+    edges = np.zeros(color.shape[:2], dtype=bool)
+    box = (slice(None), slice(None))
+    if within is not None:
+        within = np.asarray(within, dtype=bool)
+        require_same_shape({"color": edges, "within": within})
+        x, y, w, h = cv2.boundingRect(within.view(np.uint8))
+        if w == 0:
+            return edges
+        box = (slice(y, y + h), slice(x, x + w))
+        within = within[box]
+    counts = color[box].astype(np.int16)
+    inner = edges[box]
+    largest_count = step * 255.0
+    for axis in (0, 1):
+        change = np.abs(np.diff(counts, axis=axis))
+        differ = (change[..., 0] > largest_count) | (change[..., 1] > largest_count) | (
+            change[..., 2] > largest_count)
+        if within is not None:
+            differ &= (within[1:] & within[:-1]) if axis == 0 else (
+                within[:, 1:] & within[:, :-1])
+        if axis == 0:
+            inner[1:] |= differ
+            inner[:-1] |= differ
+        else:
+            inner[:, 1:] |= differ
+            inner[:, :-1] |= differ
+    return edges
+
+
+def _label_stats(labels: np.ndarray) -> np.ndarray:
+    """(M + 1, 4) int rows ``x, y, w, h`` of each label's bounding box in
+    the (H, W) int32 image ``labels`` (as ``cv2.CC_STAT_*``; zeros for a
+    number with no pixel)."""
+    stats = np.zeros((int(labels.max()) + 1, 4), dtype=np.int64)
+    for index, box in enumerate(ndimage.find_objects(labels)):
+        if box is not None:
+            stats[index + 1] = (box[1].start, box[0].start, box[1].stop - box[1].start,
+                                box[0].stop - box[0].start)
+    return stats
+
+
+def _boundary_pairs(fragments: np.ndarray):
+    """The 4-neighbour pixel pairs on the boundaries between fragments:
+    per axis (rows, then columns), the flat indices of the first pixel of
+    each pair (the second is the next pixel along the axis)."""
+    height, width = fragments.shape
+    index = np.arange(height * width).reshape(height, width)
+    pairs = []
+    for axis in (0, 1):
+        first = fragments[:-1] if axis == 0 else fragments[:, :-1]
+        second = fragments[1:] if axis == 0 else fragments[:, 1:]
+        differ = (first != second) & (first > 0) & (second > 0)
+        pairs.append((index[:-1] if axis == 0 else index[:, :-1])[differ])
+    return pairs
+
+
+def _local_planes(depth: np.ndarray, fragments: np.ndarray, at: np.ndarray,
+                  radius_px: int) -> np.ndarray:
+    """Each pixel of the (H, W) bool ``at`` given the depth plane of its own
+    fragment around it: ``(z, dz/du, dz/dv)`` [m, m/px] fitted by least
+    squares to the valid depth of that fragment's pixels in the
+    ``2 * radius_px + 1`` square window centred on it, (H, W, 3) float64
+    (NaN elsewhere). The slopes are held towards 0 by a ridge of one
+    pixel's weight, so a strip one pixel wide still gets a level."""
+    valid = valid_depth(depth)
+    out = np.full(depth.shape + (3,), np.nan)
+    size = (2 * radius_px + 1,) * 2
+    height, width = depth.shape
+
+    def window_sum(image):
+        return cv2.boxFilter(image, -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
+
+    for index, box in enumerate(ndimage.find_objects(np.where(at, fragments, 0))):
+        if box is None:
+            continue
+        fragment = index + 1
+        rows = slice(max(box[0].start - radius_px, 0), min(box[0].stop + radius_px, height))
+        cols = slice(max(box[1].start - radius_px, 0), min(box[1].stop + radius_px, width))
+        own = fragments[rows, cols] == fragment
+        weight = (own & valid[rows, cols]).astype(np.float64)
+        z = np.where(weight > 0, depth[rows, cols], 0.0).astype(np.float64)
+        v, u = np.mgrid[0:weight.shape[0], 0:weight.shape[1]].astype(np.float64)
+        # Window sums of the weighted moments, then centred on each pixel.
+        s, su, sv, sz = (window_sum(weight * a) for a in (1.0, u, v, z))
+        suu, suv, svv, suz, svz = (window_sum(weight * a)
+                                   for a in (u * u, u * v, v * v, u * z, v * z))
+        solve = at[rows, cols] & own & (s > 0)
+        u, v = u[solve], v[solve]
+        s, su, sv, sz = s[solve], su[solve], sv[solve], sz[solve]
+        cu, cv = su - u * s, sv - v * s
+        normal = np.zeros((u.size, 3, 3))
+        normal[:, 0, 0] = s
+        normal[:, 0, 1] = normal[:, 1, 0] = cu
+        normal[:, 0, 2] = normal[:, 2, 0] = cv
+        normal[:, 1, 1] = suu[solve] - 2 * u * su + u * u * s + 1.0
+        normal[:, 2, 2] = svv[solve] - 2 * v * sv + v * v * s + 1.0
+        normal[:, 1, 2] = normal[:, 2, 1] = (suv[solve] - u * sv - v * su + u * v * s)
+        rhs = np.stack([sz, suz[solve] - u * sz, svz[solve] - v * sz], axis=1)
+        out[rows, cols][solve] = np.linalg.solve(normal, rhs[..., None])[..., 0]
+    return out
+
+
+def boundary_depth_steps(depth: np.ndarray, fragments: np.ndarray,
+                         radius_px: int = COLOR_SPLIT_PLANE_RADIUS_PX
+                         ) -> dict[tuple[int, int], tuple[float, int]]:
+    """The depth step across each boundary between two fragments.
+
+    At each pair of 4-neighbours ``p`` (fragment ``a``) and ``q`` (fragment
+    ``b``), each side's local plane (:func:`_local_planes`, its own pixels
+    only) is carried to the point between them; the step there is
+    ``z_a - z_b``. A surface that continues across the boundary (a painted
+    band, a fold of one object) gives steps about 0 however steep it is;
+    an object lying on another, its height over the other.
+
+    Parameters
+    ----------
+    depth : (H, W) float depth [m]; invalid readings ignored.
+    fragments : (H, W) int32, 0 none, 1..F regions.
+
+    Returns
+    -------
+    ``{(a, b): (|median step| [m], pixel pairs)}`` for ``a < b``, over the
+    pairs where both sides have a plane.
+    """
+    depth = np.asarray(depth, dtype=np.float32)
+    pairs = _boundary_pairs(fragments)
+    at = np.zeros(fragments.size, dtype=bool)
+    width = fragments.shape[1]
+    for axis, first in enumerate(pairs):
+        at[first] = True
+        at[first + (width if axis == 0 else 1)] = True
+    planes = _local_planes(depth, fragments, at.reshape(fragments.shape), radius_px)
+    planes = planes.reshape(-1, 3)
+    flat = fragments.ravel()
+    keys, steps = [], []
+    for axis, first in enumerate(pairs):
+        second = first + (width if axis == 0 else 1)
+        slope = 2 if axis == 0 else 1  # dz/dv down the rows, dz/du along them
+        z_first = planes[first, 0] + 0.5 * planes[first, slope]
+        z_second = planes[second, 0] - 0.5 * planes[second, slope]
+        a, b = flat[first], flat[second]
+        step = np.where(a < b, z_first - z_second, z_second - z_first)
+        keys.append(np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1))
+        steps.append(step)
+    keys, steps = np.concatenate(keys), np.concatenate(steps)
+    measured = np.isfinite(steps)
+    keys, steps = keys[measured], steps[measured]
+    if steps.size == 0:
+        return {}
+    unique, inverse = np.unique(keys, axis=0, return_inverse=True)
+    order = np.argsort(inverse.ravel(), kind="stable")
+    groups = np.split(steps[order], np.cumsum(np.bincount(inverse.ravel()))[:-1])
+    return {(int(a), int(b)): (abs(float(np.median(group))), group.size)
+            for (a, b), group in zip(unique, groups, strict=True)}
+
+
+def materials_differ(mean_a: np.ndarray, mean_b: np.ndarray) -> bool:
+    """Whether two mean colours (3,) [0-255 RGB] are of different materials
+    rather than one lit differently: their directions differ by at least
+    ``MATERIAL_ANGLE_DEG``, or their brightness by a ratio of at least
+    ``MATERIAL_BRIGHTNESS_RATIO``. One count is added to each channel so
+    that black has a direction."""
+    a, b = np.asarray(mean_a, float) + 1.0, np.asarray(mean_b, float) + 1.0
+    cosine = float(a @ b) / (np.linalg.norm(a) * np.linalg.norm(b))
+    angle = np.degrees(np.arccos(min(max(cosine, -1.0), 1.0)))
+    ratio = max(a.sum(), b.sum()) / min(a.sum(), b.sum())
+    return bool(angle >= MATERIAL_ANGLE_DEG or ratio >= MATERIAL_BRIGHTNESS_RATIO)
+
+
+def split_color_boundaries(labels: np.ndarray, color: np.ndarray, depth: np.ndarray,
+                           config: PlannerConfig) -> np.ndarray:
+    """Splits each object label along colour boundaries that are also
+    depth steps (objects lying on each other with a step under
+    ``config.split_depth_step_m``).
+
+    Each label is cut along colour edges (:func:`color_edges`, per-channel
+    step ``config.split_color_edge_step``) into fragments of at least
+    ``config.min_object_area_px`` pixels (smaller pieces and the edge
+    pixels go to the nearest fragment of the label, as in
+    :func:`split_touching_objects`). Two neighbouring fragments stay apart
+    when the depth steps between them by at least
+    ``config.split_color_depth_step_m`` (:func:`boundary_depth_steps`) and
+    they are of different materials (:func:`materials_differ`); fragments
+    are then joined again over the other boundaries measured on at least
+    ``COLOR_SPLIT_MIN_BOUNDARY_PX`` pixel pairs, the smallest step first,
+    never joining two groups that hold a pair kept apart. Labels are only
+    ever split, never joined to another.
+
+    Parameters
+    ----------
+    labels : (H, W) int32, 0 background, 1..M objects.
+    color : (H, W, 3) uint8 RGB image.
+    depth : (H, W) float depth [m].
+    config : ``split_color_edge_step``, ``split_color_depth_step_m``,
+        ``min_object_area_px``.
+
+    Returns
+    -------
+    (H, W) int32 labels, 0 background, 1..M' objects numbered in the order
+    a row-by-row scan from the top meets them.
+    """
+    labels = np.asarray(labels, dtype=np.int32)
+    if labels.max(initial=0) == 0:
+        return labels.copy()
+    edges = color_edges(color, config.split_color_edge_step, within=labels > 0)
+    stats = _label_stats(labels)
+    fragments = _split_components(labels, stats, np.flatnonzero(stats[:, 2] > 0), edges,
+                                  config.min_object_area_px)
+    count = int(fragments.max()) + 1
+    flat = fragments.ravel()
+    owner = np.zeros(count, dtype=np.int32)
+    owner[flat] = labels.ravel()
+    # Only boundaries inside one label: the depth split's own stay.
+    steps = {pair: step for pair, step in
+             boundary_depth_steps(as_depth(depth, "depth"), fragments,
+                                  COLOR_SPLIT_PLANE_RADIUS_PX).items()
+             if owner[pair[0]] == owner[pair[1]]}
+    area = np.bincount(flat, minlength=count)
+    colors = np.asarray(color).reshape(-1, 3).astype(np.float64)
+    means = np.stack([np.bincount(flat, colors[:, c], minlength=count) for c in range(3)],
+                     axis=1) / np.maximum(area, 1)[:, None]
+    apart = {pair for pair, (step, _) in steps.items()
+             if step >= config.split_color_depth_step_m and materials_differ(*means[list(pair)])}
+    # Union of fragments, the smallest step first; a group's members are
+    # checked against the pairs kept apart before each join.
+    root = np.arange(count)
+    members = {fragment: {fragment} for fragment in range(count)}
+
+    def find(fragment: int) -> int:
+        while root[fragment] != fragment:
+            root[fragment] = root[root[fragment]]
+            fragment = int(root[fragment])
+        return fragment
+
+    for pair, (_, pairs_measured) in sorted(steps.items(), key=lambda item: item[1][0]):
+        if pair in apart or pairs_measured < COLOR_SPLIT_MIN_BOUNDARY_PX:
+            continue
+        group_a, group_b = find(pair[0]), find(pair[1])
+        if group_a == group_b or any((min(a, b), max(a, b)) in apart
+                                     for a in members[group_a] for b in members[group_b]):
+            continue
+        root[group_a] = group_b
+        members[group_b] |= members.pop(group_a)
+    groups = np.array([find(fragment) for fragment in range(count)])
+    merged = groups[fragments]
+    # Renumber 1.. in scan order (0 stays the background: fragment 0's group).
+    present, first_seen = np.unique(merged, return_index=True)
+    kept = present > 0
+    present, first_seen = present[kept], first_seen[kept]
+    lookup = np.zeros(count, dtype=np.int32)
+    lookup[present[np.argsort(first_seen)]] = np.arange(1, present.size + 1, dtype=np.int32)
+    return lookup[merged]
 
 
 def intersection_over_union(mask: np.ndarray, truth: np.ndarray) -> float:
