@@ -15,7 +15,11 @@ or one label (merged). Ways:
 - ``no background``: what stands above the support plane fitted to the
   depth image, split at the peaks of the height with deep saddles between
   them, along depth jumps and flying pixels
-  (:mod:`fgm_drake.support_segmentation`).
+  (:mod:`fgm_drake.support_segmentation`);
+- ``background pair + colour boundaries``: the background pair's labels
+  split further where a colour boundary between materials is also a depth
+  step of a few millimetres (``PlannerConfig.split_color_edges``;
+  :func:`fgm_drake.segmentation.split_color_boundaries`).
 
 The views are cached (``--cache``, an .npz per pile) so that another run
 scores them without dropping the piles again. Usage::
@@ -116,8 +120,10 @@ def main() -> None:
         print(f"pile {pile + 1}/{args.piles}: {time.perf_counter() - start:.0f} s",
               file=sys.stderr)
     base = scenario.planner
-    ways = [("background pair", base.replace(segmentation="rgbd")),
-            ("no background", base.replace(segmentation="plane"))]
+    ways = [("background pair", base.replace(segmentation="rgbd", split_color_edges=False)),
+            ("no background", base.replace(segmentation="plane", split_color_edges=False)),
+            ("background pair + colour boundaries",
+             base.replace(segmentation="rgbd", split_color_edges=True))]
     rows, per_object = [], {}
     for way, config in ways:
         results = [score(scene, config) for scene in scenes]

@@ -216,6 +216,13 @@ pile:
     yaw_deg: [-180, 180]
     arrangement: dropped
     drop_height_m: [0.05, 0.25]
+  planner:
+    <<: *setup_planner
+    # Objects lying on each other split where a colour boundary between
+    # materials is also a depth step of 4 mm or more (a wrench under a
+    # flashlight): on the first looks of the first 20 piles 54 % of objects
+    # at IoU >= 0.8 against 44 % (benchmarks/results/segment_piles.md).
+    split_color_edges: true
   control:
     # Each pick is judged by where the object lands: no 3 s hold.
     hold_duration_s: 0.5
