@@ -15,7 +15,8 @@ neighbours first, then by grasp quality), lift, carry to the bin, release,
 go home. A look with nothing to pick is followed by a push, at most
 ``control.max_pushes`` a scene (:func:`push_choices`): the closed fingers
 slide a blocked object along its nearest neighbour, out from beside it;
-then the robot looks again.
+then the robot looks again. Each push is recorded beside the picks
+(``pushes``: where it started, which way, how far, what it moved).
 
 With ``placement.arrangement: dropped`` the scene is a pile instead
 (:mod:`fgm_drake.systems.pile`): the objects are dropped one after another
@@ -121,8 +122,9 @@ BESIDE_M = 0.015
 UNDER_STEP_M = 0.01
 # The heap's shape is read from every this many depth rows and columns.
 _HEAP_STRIDE_PX = 2
-# A push starts with the closed fingers' leading face this far short of
-# the pushed object (nearest point along the push) [m] ...
+# A push starts with the tool (between the closed fingertips, whose
+# leading face is 7-10 mm ahead of it) this far short of the pushed
+# object's nearest point along the push [m] ...
 PUSH_STANDOFF_M = 0.02
 # ... and goes on until the object's middle is this far past its
 # neighbour's far side (a finger closing on the middle then clears the

@@ -63,6 +63,12 @@ class ContactWatch:
         self._plant = plant
         self._inspector = station.scene_graph.model_inspector()
         self.robot_bodies = {int(i) for i in plant.GetBodyIndices(station.robot)}
+        # The robot's bodies welded to the world (base and pedestal on the
+        # floor, torso, head, the still right arm): an object knocked off
+        # the table may come to rest against them, which is no contact of
+        # the moving robot (before, every later approach "touched" it).
+        self.fixed_robot_bodies = self.robot_bodies & {
+            int(body.index()) for body in plant.GetBodiesWeldedTo(plant.world_body())}
         self.fingers = {int(plant.GetBodyByName(j.replace("_joint", ""), station.robot).index())
                         for j in FINGER_JOINTS}
         self.object = int(station.objects[target].body.index())
@@ -107,13 +113,16 @@ class ContactWatch:
         return pairs
 
     def robot_touches(self, context: Context, *, geometry: bool = False) -> list[str]:
-        """Names of 'robot body - other body' contacts (robot-robot
-        excluded), from the contact results or (``geometry``) the geometry."""
+        """Names of 'robot body - other body' contacts (robot-robot and
+        those of the robot's bodies welded to the world excluded), from the
+        contact results or (``geometry``) the geometry."""
         touching = []
         for a, b in (self.geometry_pairs(context) if geometry else self.pairs(context)):
             if (a in self.robot_bodies) == (b in self.robot_bodies):
                 continue
             robot, other = (a, b) if a in self.robot_bodies else (b, a)
+            if robot in self.fixed_robot_bodies:
+                continue
             touching.append(f"{self._plant.get_body(BodyIndex(robot)).name()} touched "
                             f"{self._plant.get_body(BodyIndex(other)).name()}")
         return sorted(touching)
@@ -357,7 +366,7 @@ def _advance_unless_touching(station: GraspStation, simulator: Simulator, end_s:
             if (a in watch.robot_bodies) == (b in watch.robot_bodies):
                 continue
             robot, other = (a, b) if a in watch.robot_bodies else (b, a)
-            if other not in allowed:
+            if other not in allowed and robot not in watch.fixed_robot_bodies:
                 touched.append(f"{plant.get_body(BodyIndex(robot)).name()} touched "
                                f"{plant.get_body(BodyIndex(other)).name()}")
                 return EventStatus.ReachedTermination(station, touched[0])
