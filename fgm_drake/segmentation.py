@@ -755,8 +755,8 @@ def _segment_objects(color, depth, background_color, background_depth, config: P
 # and depth steps alone cut one object's own parts (a stapler's arm over
 # its base). Split where both say so: a change of material and a step in
 # depth along the same boundary. Parameters chosen on the first looks of
-# the pile scenario's 20 piles (benchmarks/segment_piles.py; sweep in the
-# commit that added them).
+# the pile scenario's 20 piles (benchmarks/segment_piles.py); each one's
+# comment gives the share of objects at IoU >= 0.8 its neighbours gave.
 
 # Half-width of the window a side's local depth plane is fitted in [px]
 # (7 x 7 pixels, a side's own only): 54 % of the objects at IoU >= 0.8;
