@@ -114,6 +114,9 @@ BIN_HEAP_ABOVE_RIM_M = 0.15
 BIN_SKIP_MARGIN_M = 0.03
 # Segments smaller than this many pixels are not planned on.
 _MIN_SEGMENT_PX = 150
+# An object covers a segment with at least this share of its pixels (and
+# _MIN_SEGMENT_PX of them).
+COVER_SHARE = 0.1
 # The pick order: a neighbour's point within this horizontal distance of
 # one of an object's points is beside it [m] ...
 BESIDE_M = 0.015
@@ -516,6 +519,18 @@ class _Candidate:
     object_index: int | None  # which object the segment is (truth), None: none
     plan: GraspPlan
     X_WG: RigidTransform | None
+    # Every object the segment covers (truth): a merged segment is still
+    # to be cleared while one of them is.
+    covers: tuple[int, ...] = ()
+
+
+def still_to_clear(candidates: list[_Candidate], active: list[int]) -> list[_Candidate]:
+    """The candidates whose segments hold an object still to be tried (of
+    ``active``, by index), or no known object: a segment stays while any
+    object it covers does (pliers that failed twice must not hide the
+    screwdriver merged with them in one segment)."""
+    return [c for c in candidates if c.object_index is None
+            or any(i in active for i in (c.covers or (c.object_index,)))]
 
 
 @dataclass
@@ -682,13 +697,18 @@ class _ClearingRun:
             if not _over_table(X_WCb.multiply(np.median(p_C, axis=0))):
                 continue
             truth = Counter(view.label[segment].tolist()).most_common()
-            object_index = next((i for value, _ in truth for i, item in enumerate(station.objects)
-                                 if item.render_label == value), None)
+            index_of = {item.render_label: i for i, item in enumerate(station.objects)}
+            object_index = next((index_of[value] for value, _ in truth if value in index_of),
+                                None)
+            # The objects with a share of the segment (a heap's merged segment).
+            share = max(_MIN_SEGMENT_PX, COVER_SHARE * int(segment.sum()))
+            covers = tuple(index_of[value] for value, count in truth
+                           if value in index_of and count >= share)
             station.planner.set_label(planner_context, label)
             plan = station.plan(context)
             # A copy: Eval returns the cache entry, which the next label's plan overwrites.
             X_WG = RigidTransform(station.X_WG(context)) if plan.found else None
-            candidates.append(_Candidate(label, object_index, plan, X_WG))
+            candidates.append(_Candidate(label, object_index, plan, X_WG, covers))
         station.planner.set_label(planner_context, 0)
         return candidates
 
@@ -709,7 +729,7 @@ class _ClearingRun:
             self._write_overlay(view, labels, candidates)
         # The heap's segments: those over the table (not the bin's contents).
         on_table = np.where(np.isin(labels, [c.label for c in candidates]), labels, 0)
-        candidates = [c for c in candidates if c.object_index is None or c.object_index in active]
+        candidates = still_to_clear(candidates, active)
         if not candidates:
             return Pick("-", "no_grasp", "no object segment in view"), False
         depth = view.depth

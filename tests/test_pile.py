@@ -274,3 +274,16 @@ def test_an_object_on_the_heap_in_the_bin_is_in_the_bin():
     # ... but not held high above it, nor beside it.
     assert not _in_bin(np.array([x, y, rim + BIN_HEAP_ABOVE_RIM_M + 0.01]))
     assert not _in_bin(np.array([x + BIN_OUTER_SIZE_M[0], y, z + 0.03]))
+
+
+def test_a_merged_segment_stays_while_one_of_its_objects_is_still_tried():
+    from fgm_drake.systems.clutter import _Candidate, still_to_clear
+
+    merged = _Candidate(1, 3, None, None, covers=(3, 5))   # pliers (3) with a screwdriver (5)
+    alone = _Candidate(2, 4, None, None, covers=(4,))
+    unknown = _Candidate(3, None, None, None)
+    # The pliers failed twice (not active); the screwdriver in their segment has not.
+    assert still_to_clear([merged, alone, unknown], active=[4, 5]) == [merged, alone, unknown]
+    assert still_to_clear([merged, alone, unknown], active=[4]) == [alone, unknown]
+    # A segment recorded without what it covers is its own object's.
+    assert still_to_clear([_Candidate(4, 3, None, None)], active=[5]) == []
