@@ -165,6 +165,9 @@ class Pick:
     k: int | None = None
     quality: float | None = None   # S(R)
     planning_ms: float | None = None  # this object's plan [ms]
+    # The objects the picked segment covered (truth; more than ``object``
+    # where a heap's segment held several): a failed pick counts against each.
+    covered: list[str] | None = None
 
     @property
     def executed(self) -> bool:
@@ -641,9 +644,10 @@ class _ClearingRun:
                         record.pushes = [*(record.pushes or []), push]
                         continue
                 if pick.outcome != "success":
-                    failed = names.index(pick.object) if pick.object in names else None
+                    failed = [names.index(name) for name in (pick.covered or [pick.object])
+                              if name in names]
                     # A round with nothing to pick counts against every object left.
-                    for i in ([failed] if failed is not None else active):
+                    for i in (failed or active):
                         failures[i] += 1
         finally:
             record.sim_time_s = context.get_time()
@@ -775,6 +779,8 @@ class _ClearingRun:
                                     plan.grasp.candidate.quality, plan.timing_ms.get("total")))
                 continue
             target = c.object_index if c.object_index is not None else 0
+            if len(c.covers) > 1:
+                pick.covered = [names[i] for i in c.covers]
             self._execute(simulator, motion, target, pick)
             return pick, True
         outcomes = {}
