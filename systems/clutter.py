@@ -133,6 +133,9 @@ PUSH_STANDOFF_M = 0.02
 # neighbour's far side (a finger closing on the middle then clears the
 # neighbour by the pad's half width and a margin) [m].
 PUSH_CLEARANCE_M = 0.03
+# A push through the heap starts before what lies within this of its
+# line behind the object (the closed fingers' half width and a margin) [m].
+PUSH_CORRIDOR_M = 0.025
 # A push away from a neighbour moves the object this far [m] ...
 PUSH_AWAY_M = 0.06
 # ... and the bin's walls are the neighbour labelled this.
@@ -432,17 +435,23 @@ class PushChoice:
 
 
 def _push_along(own_W: np.ndarray, label: int, neighbour: int, direction: np.ndarray,
-                travel_m: float, max_length_m: float) -> PushChoice:
+                travel_m: float, max_length_m: float,
+                behind_W: np.ndarray | None = None) -> PushChoice:
     """The push of segment ``label`` (its points ``own_W`` (N, 3) [m,
     world]) along the horizontal unit ``direction`` (2,) that moves it
     ``travel_m`` [m]: along the line through its centroid, starting
-    ``PUSH_STANDOFF_M`` before its nearest point, at most ``max_length_m``."""
+    ``PUSH_STANDOFF_M`` before its nearest point (before the nearest of
+    ``behind_W`` (M, 3) [m, world] when given: what the push sweeps ahead
+    of it), at most ``max_length_m``."""
     c_own = own_W[:, :2].mean(axis=0)
-    start_along = float((own_W[:, :2] @ direction).min()) - PUSH_STANDOFF_M
+    own_start = float((own_W[:, :2] @ direction).min())
+    first = own_start if behind_W is None else float((behind_W[:, :2] @ direction).min())
+    start_along = min(own_start, first) - PUSH_STANDOFF_M
     p_start = c_own + (start_along - c_own @ direction) * direction
-    # The fingers' face meets the object after about the standoff.
+    # The fingers' face meets the object after about the distance to it.
     return PushChoice(label, neighbour, np.array([*p_start, TABLE_TOP_Z_M + PUSH_HEIGHT_M]),
-                      np.array([*direction, 0.0]), min(max_length_m, PUSH_STANDOFF_M + travel_m))
+                      np.array([*direction, 0.0]),
+                      min(max_length_m, own_start - start_along + travel_m))
 
 
 def push_choices(points_W: np.ndarray, point_labels: np.ndarray, targets: list[int],
@@ -465,9 +474,12 @@ def push_choices(points_W: np.ndarray, point_labels: np.ndarray, targets: list[i
     grasp on its middle then clears the neighbour); then, and from a
     fixture only, it is pushed straight away from where they meet (the
     middle of the neighbour's points within ``BESIDE_M`` of its nearest
-    distance to the target) by ``PUSH_AWAY_M`` (the fingers come down in the gap, if the
-    view shows one). Pushes longer than ``max_length_m`` [m] are cut to
-    it."""
+    distance to the target) by ``PUSH_AWAY_M`` (the fingers come down in
+    the gap, if the view shows one); last, the pushes across again, each
+    started before whatever lies behind the target within
+    ``PUSH_CORRIDOR_M`` of its line (through the heap: the fingers come
+    down on free table and sweep those along, spreading the heap). Pushes
+    longer than ``max_length_m`` [m] are cut to it."""
     if fixture_W is not None and len(fixture_W):
         points_W = np.vstack([points_W, fixture_W])
         point_labels = np.r_[point_labels, np.full(len(fixture_W), FIXTURE)]
@@ -490,7 +502,7 @@ def push_choices(points_W: np.ndarray, point_labels: np.ndarray, targets: list[i
         def push(direction, travel, own=own, label=label, neighbour=neighbour):
             return _push_along(own, label, neighbour, direction, travel, max_length_m)
 
-        options = []
+        options, through = [], []
         between = theirs[:, :2].mean(axis=0) - c_own
         if neighbour != FIXTURE and np.linalg.norm(between) > 1e-6:
             between /= np.linalg.norm(between)
@@ -498,13 +510,26 @@ def push_choices(points_W: np.ndarray, point_labels: np.ndarray, targets: list[i
             for direction in (across, -across):
                 travel = float((theirs[:, :2] @ direction).max() - c_own @ direction
                                + PUSH_CLEARANCE_M)
-                if travel > 0:
-                    options.append(push(direction, travel))
+                if travel <= 0:
+                    continue
+                options.append(push(direction, travel))
+                # The same line from outside the heap: the fingers come
+                # down on free table and sweep what lies behind the
+                # object along with it (the heap spreads).
+                heap = (point_labels != label) & (point_labels != FIXTURE)
+                offset = points_W[heap, :2] - c_own
+                behind = heap.copy()
+                behind[heap] = ((np.abs(offset @ between) < PUSH_CORRIDOR_M)
+                                & (offset @ direction < 0))
+                if behind.any():
+                    through.append(_push_along(own, label, neighbour, direction, travel,
+                                               max_length_m, points_W[behind]))
             options.sort(key=lambda c: c.length_m)
+            through.sort(key=lambda c: c.length_m)
         away = c_own - p_near
         if np.linalg.norm(away) > 1e-6:
             options.append(push(away / np.linalg.norm(away), PUSH_AWAY_M))
-        choices.extend(options)
+        choices.extend(options + through)
     return choices
 
 

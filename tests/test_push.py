@@ -98,6 +98,25 @@ def test_a_push_slides_the_object_out_from_beside_its_neighbour():
     assert beside_wall.direction_W == pytest.approx([0.0, -1.0, 0.0], abs=1e-6)
 
 
+def test_a_push_through_the_heap_starts_before_what_lies_behind_the_object():
+    points, labels = _two_slabs()
+    # A third object 2 cm behind the lower slab along +x (x 0.56-0.60):
+    # the fingers cannot come down between them.
+    third = _slab(0.56, 0.60, 0.165, 0.19, 0.79)
+    points, labels = np.vstack([points, third]), np.r_[labels, np.full(len(third), 3)]
+    choices = push_choices(points, labels, [1], PUSH_MAX_LENGTH_M)
+    assert len(choices) == 4
+    through = choices[3]
+    assert through.direction_W == pytest.approx([1.0, 0.0, 0.0], abs=1e-6)
+    # It starts before the third object and moves the slab as far as the
+    # push across does (its middle 3 cm past the neighbour's far side).
+    assert through.p_WStart[0] == pytest.approx(0.56 - PUSH_STANDOFF_M)
+    assert through.length_m == pytest.approx(0.62 - 0.56 + PUSH_STANDOFF_M + 0.06
+                                             + PUSH_CLEARANCE_M)
+    plain = next(c for c in choices[:2] if c.direction_W[0] > 0)
+    assert plain.p_WStart[0] == pytest.approx(0.62 - PUSH_STANDOFF_M)
+
+
 def test_bad_push_settings_are_clear_errors():
     clutter = load_scenario(PAPER, "clutter")
     for bad in (-1, 1.5, True):
