@@ -10,8 +10,8 @@ pair of objects that touch in the image (their regions within one pixel),
 whether the two got different labels each with IoU >= 0.8 (split right)
 or one label (merged). Ways:
 
-- ``background pair``: the scenario's segmentation (paper Eq. 3, split
-  along depth jumps and creases);
+- ``background pair``: paper Eq. 3, split along depth jumps and creases
+  (the ``clutter`` scenario's segmentation);
 - ``no background``: what stands above the support plane fitted to the
   depth image, split at the peaks of the height with deep saddles between
   them, along depth jumps and flying pixels
@@ -19,7 +19,8 @@ or one label (merged). Ways:
 - ``background pair + colour boundaries``: the background pair's labels
   split further where a colour boundary between materials is also a depth
   step of a few millimetres (``PlannerConfig.split_color_edges``;
-  :func:`fgm_drake.segmentation.split_color_boundaries`).
+  :func:`fgm_drake.segmentation.split_color_boundaries`; the ``pile``
+  scenario's).
 
 The views are cached (``--cache``, an .npz per pile) so that another run
 scores them without dropping the piles again. Usage::
