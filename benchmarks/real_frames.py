@@ -250,23 +250,33 @@ def _baseline_package(revision: str) -> Path:
     return folder
 
 
-def _time_baseline(package: Path, frame: Frame, repeats: int) -> dict:
+def _time_baseline(package: Path | None, frame: Frame, repeats: int) -> dict:
     """_time_frame of ``frame`` in a child process importing fgm_drake from
-    ``package``."""
-    env = dict(os.environ, PYTHONPATH=str(package))
+    ``package`` (None: this environment's). Every frame is timed in a
+    process of its own, the current code's as the baseline's: a frame's
+    time must not depend on the frames planned before it in one process
+    (the memory allocator's state they leave)."""
+    env = dict(os.environ)
+    if package is not None:
+        env["PYTHONPATH"] = str(package)
     out = subprocess.run(
         [sys.executable, str(Path(__file__).resolve()), "--time-frame",
          json.dumps(asdict(frame), default=str), "--repeats", str(repeats)],
-        check=True, capture_output=True, text=True, env=env, cwd=str(package)).stdout
+        check=True, capture_output=True, text=True, env=env,
+        cwd=str(package or ROOT)).stdout
     timing = json.loads(out.strip().splitlines()[-1])
-    if Path(timing["package"]).resolve() != (package / "fgm_drake").resolve():
+    if package is not None and (Path(timing["package"]).resolve()
+                                != (package / "fgm_drake").resolve()):
         raise SystemExit(f"the baseline run imported {timing['package']}, not {package}")
     return timing
 
 
 def _run(frame: Frame, repeats: int, private: Path) -> dict:
-    timing, scene = _time_frame(frame, repeats)
-    color = read_color(frame.folder / frame.color)
+    """The frame's row: its timing from a child process (:func:`_time_baseline`),
+    its labels and grasps from one plan here."""
+    timing = _time_baseline(None, frame, repeats)
+    color, depth, intrinsics, workspace = _load(frame)
+    scene = plan_scene(color, depth, intrinsics, workspace=workspace)
     counted = _counted(frame)
     alone, spare, problems = _alone(scene.labels, counted)
     overlay = None
@@ -399,12 +409,13 @@ def main() -> None:
     print(table)
     lines = [header("Real frames: every object in view, no background image"), ""]
     lines.append(
-        f"{args.repeats} timed runs of `plan_scene` per frame after one warm-up, "
-        f"single-threaded, default PlannerConfig (segmentation without a background: the "
-        f"support plane fitted to the depth image); goal: under {GOAL_MS:.0f} ms a frame. "
+        f"{args.repeats} timed runs of `plan_scene` per frame after one warm-up, each "
+        f"frame in a process of its own, single-threaded, default PlannerConfig "
+        f"(segmentation without a background: the support plane fitted to the depth "
+        f"image); goal: under {GOAL_MS:.0f} ms a frame. "
         f"Load average (1, 5, 15 min) before: {load_before}; after: {load_after} (other "
         f"work shared the 2 cores: wall times are upper bounds; the CPU time, "
-        f"time.process_time, is this process's own). 'objects alone': the label at "
+        f"time.process_time, is the timing process's own). 'objects alone': the label at "
         f"the counted object's pixel holds no other counted object's pixel.")
     lines += ["", table, ""]
     for frame in skipped:
