@@ -44,16 +44,11 @@ from _report import header, markdown_table, save, single_threaded  # noqa: E402
 single_threaded()
 
 import numpy as np  # noqa: E402
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator  # noqa: E402
 from segment_objects import GOOD_IOU, Scene, score  # noqa: E402
 
-from fgm_drake.systems.clutter import _on_table, scene_objects  # noqa: E402
-from fgm_drake.systems.pile import drop_pile  # noqa: E402
+from fgm_drake.systems.clutter import begin_scene, scene_objects  # noqa: E402
 from fgm_drake.systems.scenario import load_scenario  # noqa: E402
-from fgm_drake.systems.station import (  # noqa: E402
-    MakeGraspStation,
-    sample_calibration_error,
-)
+from fgm_drake.systems.station import MakeGraspStation  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -64,15 +59,8 @@ def first_look(scenario, pile: int) -> Scene:
     pick plans on (its depth-noise seed drawn as the trial draws it)."""
     indices, rng = scene_objects(scenario, pile)
     station = MakeGraspStation(scenario, [scenario.objects[i] for i in indices])
-    context = station.simulation_context()
-    # The trial draws the calibration error before the drops.
-    X_CCb = sample_calibration_error(scenario, rng)
-    station.to_gripper_pose.set_calibration_error(
-        station.to_gripper_pose.GetMyMutableContextFromRoot(context), X_CCb)
-    simulator = Simulator(station, context)
-    ApplySimulatorConfig(scenario.simulator_config, simulator)
-    simulator.Initialize()
-    drop_pile(station, simulator, rng, _on_table)
+    simulator, _ = begin_scene(station, rng)
+    context = simulator.get_context()
     background = station.capture_background(context, int(rng.integers(0, 2**31)), label=False)
     station.set_noise_seed(context, int(rng.integers(0, 2**31)))
     view = station.capture(context, label=True)

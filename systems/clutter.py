@@ -74,7 +74,7 @@ from fgm_drake.systems.motion import (
 )
 from fgm_drake.systems.perception import intrinsics_from_camera_info
 from fgm_drake.systems.physics import PHYSICS_ERROR, PhysicsError, advance_to
-from fgm_drake.systems.pile import drop_pile
+from fgm_drake.systems.pile import PileDrop, drop_pile
 from fgm_drake.systems.scenario import Scenario
 from fgm_drake.systems.station import (
     CapturedView,
@@ -601,6 +601,33 @@ def run_scene(scenario: Scenario, spec: TrialSpec, *, meshcat: Meshcat | None = 
     return record
 
 
+def begin_scene(station: GraspStation, rng: np.random.Generator
+                ) -> tuple[Simulator, PileDrop | None]:
+    """A scene's objects in place as its trial puts them, from the scene's
+    random stream ``rng`` (:func:`scene_objects`): placed apart and
+    settled, or (``placement.arrangement: dropped``) dropped into a pile;
+    the camera's calibration error drawn between the two (a pile's before
+    its drops, whatever number of redraws they take). Returns the
+    simulator, initialised, on the station's simulation context, and the
+    pile's :class:`~fgm_drake.systems.pile.PileDrop` (None for objects
+    placed apart)."""
+    scenario = station.scenario
+    context = station.simulation_context()
+    pile = scenario.placement.arrangement == "dropped"
+    if not pile:
+        place_apart(station, context, rng)
+    X_CCb = sample_calibration_error(scenario, rng)
+    station.to_gripper_pose.set_calibration_error(
+        station.to_gripper_pose.GetMyMutableContextFromRoot(context), X_CCb)
+    simulator = Simulator(station, context)
+    ApplySimulatorConfig(scenario.simulator_config, simulator)
+    simulator.Initialize()
+    if not pile:
+        grasp_play.settle_objects(station, simulator)
+        return simulator, None
+    return simulator, drop_pile(station, simulator, rng, _on_table)
+
+
 class _ClearingRun:
     """One scene's station, simulation and clearing loop."""
 
@@ -621,25 +648,14 @@ class _ClearingRun:
         station, rng, names = self.station, self.rng, self.names
         scenario = station.scenario
         record.objects_placed = names
-        context = station.simulation_context()
         pile = scenario.placement.arrangement == "dropped"
-        if not pile:
-            place_apart(station, context, rng)
-        # A pile's is drawn before its drops, whatever number of redraws they take.
-        X_CCb = sample_calibration_error(scenario, rng)
-        station.to_gripper_pose.set_calibration_error(
-            station.to_gripper_pose.GetMyMutableContextFromRoot(context), X_CCb)
-        simulator = Simulator(station, context)
-        ApplySimulatorConfig(scenario.simulator_config, simulator)
-        simulator.Initialize()
+        simulator, dropped = begin_scene(station, rng)
+        context = simulator.get_context()
         if pile:
-            dropped = drop_pile(station, simulator, rng, _on_table)
             record.drop_s, record.settled = dropped.drop_s, dropped.still
             record.redraws = [asdict(r) for r in dropped.redraws]
             record.touching = dropped.touching
             record.objects_lost, record.pushes = [], []
-        else:
-            grasp_play.settle_objects(station, simulator)
         station.capture_background(context, int(rng.integers(0, 2**31)), label=False)
         clearing_start_s = context.get_time()
 

@@ -281,22 +281,34 @@ def _speed_limits(plant: MultibodyPlant, control: RobotControl) -> tuple[np.ndar
     return transfer, limits
 
 
-def _time_motion(q_start, pregrasp, descent, lift, open_each, plant, control, X_WG):
-    transfer_limits, limits = _speed_limits(plant, control)
-    times = [0.0]
-    knots = [_with_fingers(q_start, open_each)]
+def _timed_approach(q_start: np.ndarray, pre: np.ndarray, descent: list[np.ndarray],
+                    transfer_limits: np.ndarray, limits: np.ndarray):
+    """The start of a timed trajectory: from ``q_start`` (9,) to ``pre``
+    (9,) above the target within ``transfer_limits`` (the first move's
+    [rad/s, m/s]), then down the ``descent`` waypoints (each (9,)) within
+    ``limits``. Returns the knot times [s] and knots so far, ``add(q,
+    minimum=, duration=, limits=)`` that appends a knot (its duration
+    ``duration`` [s], or the time the joint limits allow, at least
+    ``minimum``), and the times the transfer and the descent end [s]."""
+    times, knots = [0.0], [q_start]
 
     def add(q, minimum=_MIN_SEGMENT_S, duration=None, limits=limits):
         dt = duration if duration is not None else _segment_time(knots[-1], q, limits, minimum)
         times.append(times[-1] + dt)
         knots.append(q)
 
-    add(pregrasp, minimum=_MIN_TRANSFER_S, limits=transfer_limits)
+    add(pre, minimum=_MIN_TRANSFER_S, limits=transfer_limits)
     transfer_end = times[-1]
-    descend_s = _segment_time(pregrasp, descent[-1], limits, _MIN_DESCENT_S)
+    descend_s = _segment_time(pre, descent[-1], limits, _MIN_DESCENT_S)
     for q in descent:
         add(q, duration=descend_s / len(descent))
-    approach_end = times[-1]
+    return times, knots, add, transfer_end, times[-1]
+
+
+def _time_motion(q_start, pregrasp, descent, lift, open_each, plant, control, X_WG):
+    transfer_limits, limits = _speed_limits(plant, control)
+    times, knots, add, transfer_end, approach_end = _timed_approach(
+        _with_fingers(q_start, open_each), pregrasp, descent, transfer_limits, limits)
     # Close: the arm holds while the finger targets go to zero.
     add(_with_fingers(descent[-1], 0.0), duration=control.close_duration_s)
     close_end = times[-1]
@@ -507,19 +519,8 @@ def _time_push(plant, control, q_start, pre, descent, push, lift, q_home, length
     """Times the push's waypoints (each (9,), the fingers closed) within the
     speed limits, as :func:`_time_motion` times a grasp."""
     transfer_limits, limits = _speed_limits(plant, control)
-    times, knots = [0.0], [q_start]
-
-    def add(q, minimum=_MIN_SEGMENT_S, duration=None, limits=limits):
-        dt = duration if duration is not None else _segment_time(knots[-1], q, limits, minimum)
-        times.append(times[-1] + dt)
-        knots.append(q)
-
-    add(pre, minimum=_MIN_TRANSFER_S, limits=transfer_limits)
-    transfer_end = times[-1]
-    descend_s = _segment_time(pre, descent[-1], limits, _MIN_DESCENT_S)
-    for q in descent:
-        add(q, duration=descend_s / len(descent))
-    approach_end = times[-1]
+    times, knots, add, transfer_end, approach_end = _timed_approach(
+        q_start, pre, descent, transfer_limits, limits)
     push_s = max(length_m / PUSH_SPEED_M_PER_S, _segment_time(descent[-1], push[-1], limits,
                                                               _MIN_SEGMENT_S))
     for q in push:
